@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Installs what the build and the SITL stubs need on a fresh Debian machine that has only
+# Rust and Python: libclang (bindgen for the qhull crate) and a Python virtual environment
+# with the pinned pymavlink for sitl/. Safe to run again: it only does what is missing.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+have_libclang() {
+  ldconfig -p 2>/dev/null | grep -q 'libclang[-.0-9]*\.so' && return 0
+  compgen -G '/usr/lib/llvm-*/lib/libclang*.so*' >/dev/null && return 0
+  [ -n "${LIBCLANG_PATH:-}" ] && compgen -G "${LIBCLANG_PATH}/libclang*.so*" >/dev/null
+}
+
+if ! have_libclang; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "bootstrap: installing libclang-dev (needed by the qhull crate's bindgen)" >&2
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libclang-dev >/dev/null
+  else
+    echo "bootstrap: libclang is missing; run: sudo apt-get install -y libclang-dev" >&2
+    exit 1
+  fi
+fi
+
+if [ -f "$here/sitl/requirements.txt" ]; then
+  venv="$here/sitl/.venv"
+  stamp="$venv/.requirements.sha"
+  want="$(sha256sum "$here/sitl/requirements.txt" | cut -d' ' -f1)"
+  if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+    if ! python3 -m venv "$venv" 2>/dev/null; then
+      if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv >/dev/null
+        python3 -m venv "$venv"
+      else
+        echo "bootstrap: python3 venv is missing; run: sudo apt-get install -y python3-venv" >&2
+        exit 1
+      fi
+    fi
+    "$venv/bin/pip" install -q --disable-pip-version-check -r "$here/sitl/requirements.txt"
+    echo "$want" > "$stamp"
+  fi
+fi

@@ -1,0 +1,63 @@
+//! The command line: thin wrappers over the library, one file per subcommand.
+//!
+//! Exit status: 0 success, 1 a failure while doing the job (no path, link down, upload
+//! rejected), 2 bad input (a mission or plan file that does not validate, bad flags).
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+pub mod plan;
+
+#[derive(Debug, Parser)]
+#[command(name = "rendezvous", version, about = "Simultaneous rendezvous of fixed-wing UAVs over MAVLink")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Plan a mission file: waypoint graph, k-best paths, flyable equal-length paths.
+    Plan(plan::Args),
+}
+
+/// An error caused by what the user gave us (exit status 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Exit status for an error: 2 for bad input anywhere in the chain, else 1.
+pub fn exit_code_for(e: &anyhow::Error) -> u8 {
+    let bad_input = e.chain().any(|c| {
+        c.is::<InputError>() || c.is::<crate::scenario::ScenarioError>() || c.is::<crate::planfile::PlanFileError>()
+    });
+    if bad_input { 2 } else { 1 }
+}
+
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    init_tracing();
+    let result = match cli.command {
+        Command::Plan(a) => plan::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(exit_code_for(&e))
+        }
+    }
+}
+
+fn init_tracing() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_env("RENDEZVOUS_LOG").unwrap_or_else(|_| EnvFilter::new("info"));
+    let _ =
+        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+}

@@ -1,0 +1,13 @@
+//! Geometry: vectors, frames, and the path primitives (lines, arcs) every later stage uses.
+//!
+//! Pure: no I/O, no async. Everything is in local ENU metres unless a name says otherwise.
+
+pub mod vec3;
+
+pub use vec3::Vec3;
+
+/// Standard gravity, m/s^2 (the one value every turn-radius formula uses).
+pub const G: f64 = 9.80665;
+pub mod obstacle;
+
+pub use obstacle::{Obstacle, ObstacleIndex};

@@ -1,0 +1,268 @@
+//! Obstacles (spheres and vertical cylinders) and a spatial index for clearance queries.
+//!
+//! Clearance is the Euclidean distance from a point or segment to the obstacle *solid*
+//! (zero inside). Distance to a convex solid is a convex function of the position, and
+//! so of the parameter along a segment; that is why the cylinder case can be minimised
+//! by a golden-section search instead of a case analysis, and stays exact.
+
+use super::Vec3;
+use rstar::{AABB, RTree, RTreeObject};
+use serde::{Deserialize, Serialize};
+
+/// An obstacle solid in local ENU metres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Obstacle {
+    Sphere {
+        center: Vec3,
+        radius: f64,
+    },
+    /// A vertical cylinder from `base_z` up to `top_z`, axis through `(cx, cy)`.
+    Cylinder {
+        cx: f64,
+        cy: f64,
+        radius: f64,
+        base_z: f64,
+        top_z: f64,
+    },
+}
+
+/// Golden-section iterations: the bracket shrinks by 0.618 each, so 80 reach 1e-17 of the
+/// segment, below f64 resolution for any field of practical size.
+const GOLDEN_ITERATIONS: usize = 80;
+
+impl Obstacle {
+    pub fn radius(&self) -> f64 {
+        match *self {
+            Obstacle::Sphere { radius, .. } | Obstacle::Cylinder { radius, .. } => radius,
+        }
+    }
+
+    /// A representative centre (the Voronoi site of this obstacle).
+    pub fn center(&self) -> Vec3 {
+        match *self {
+            Obstacle::Sphere { center, .. } => center,
+            Obstacle::Cylinder { cx, cy, base_z, top_z, .. } => Vec3::new(cx, cy, 0.5 * (base_z + top_z)),
+        }
+    }
+
+    /// Axis-aligned bounding box of the solid.
+    pub fn aabb(&self) -> (Vec3, Vec3) {
+        match *self {
+            Obstacle::Sphere { center, radius } => {
+                let r = Vec3::new(radius, radius, radius);
+                (center - r, center + r)
+            }
+            Obstacle::Cylinder { cx, cy, radius, base_z, top_z } => {
+                (Vec3::new(cx - radius, cy - radius, base_z), Vec3::new(cx + radius, cy + radius, top_z))
+            }
+        }
+    }
+
+    /// Distance from `p` to the solid; 0 inside.
+    pub fn distance_to_point(&self, p: Vec3) -> f64 {
+        match *self {
+            Obstacle::Sphere { center, radius } => (p.dist(center) - radius).max(0.0),
+            Obstacle::Cylinder { cx, cy, radius, base_z, top_z } => {
+                let radial = ((p.x - cx).hypot(p.y - cy) - radius).max(0.0);
+                let vertical = if p.z < base_z {
+                    base_z - p.z
+                } else if p.z > top_z {
+                    p.z - top_z
+                } else {
+                    0.0
+                };
+                radial.hypot(vertical)
+            }
+        }
+    }
+
+    /// Signed distance: negative inside (depth of penetration), for reporting how deep a
+    /// UAV or target sits inside an obstacle.
+    pub fn signed_distance(&self, p: Vec3) -> f64 {
+        match *self {
+            Obstacle::Sphere { center, radius } => p.dist(center) - radius,
+            Obstacle::Cylinder { cx, cy, radius, base_z, top_z } => {
+                let d = self.distance_to_point(p);
+                if d > 0.0 {
+                    d
+                } else {
+                    let radial = radius - (p.x - cx).hypot(p.y - cy);
+                    -(radial.min(p.z - base_z).min(top_z - p.z))
+                }
+            }
+        }
+    }
+
+    /// Minimum distance from the segment `a..b` to the solid.
+    pub fn distance_to_segment(&self, a: Vec3, b: Vec3) -> f64 {
+        match *self {
+            Obstacle::Sphere { center, radius } => (point_segment_distance(center, a, b) - radius).max(0.0),
+            Obstacle::Cylinder { .. } => {
+                let f = |t: f64| self.distance_to_point(a.lerp(b, t));
+                golden_min(f, 0.0, 1.0)
+            }
+        }
+    }
+}
+
+/// Distance from point `p` to segment `a..b`.
+pub fn point_segment_distance(p: Vec3, a: Vec3, b: Vec3) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_sq();
+    if l2 <= 0.0 {
+        return p.dist(a);
+    }
+    let t = ((p - a).dot(ab) / l2).clamp(0.0, 1.0);
+    p.dist(a + ab * t)
+}
+
+/// Minimum of a convex function on `[lo, hi]` (value, including both ends).
+fn golden_min(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    let phi = 0.5 * (5f64.sqrt() - 1.0);
+    let ends = f(lo).min(f(hi));
+    let mut x1 = hi - phi * (hi - lo);
+    let mut x2 = lo + phi * (hi - lo);
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    for _ in 0..GOLDEN_ITERATIONS {
+        if f1 <= f2 {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - phi * (hi - lo);
+            f1 = f(x1);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + phi * (hi - lo);
+            f2 = f(x2);
+        }
+        if f1 == 0.0 || f2 == 0.0 {
+            return 0.0;
+        }
+    }
+    ends.min(f1).min(f2)
+}
+
+#[derive(Debug, Clone)]
+struct Indexed {
+    id: usize,
+    env: AABB<[f64; 3]>,
+}
+
+impl RTreeObject for Indexed {
+    type Envelope = AABB<[f64; 3]>;
+    fn envelope(&self) -> Self::Envelope {
+        self.env
+    }
+}
+
+/// R-tree over obstacle bounding boxes: a clearance query only looks at obstacles whose
+/// box, grown by the margin, meets the query's box, instead of at all of them.
+#[derive(Debug, Clone)]
+pub struct ObstacleIndex {
+    obstacles: Vec<Obstacle>,
+    tree: RTree<Indexed>,
+}
+
+impl ObstacleIndex {
+    pub fn new(obstacles: Vec<Obstacle>) -> Self {
+        let items = obstacles
+            .iter()
+            .enumerate()
+            .map(|(id, o)| {
+                let (lo, hi) = o.aabb();
+                Indexed { id, env: AABB::from_corners(lo.to_array(), hi.to_array()) }
+            })
+            .collect();
+        ObstacleIndex { obstacles, tree: RTree::bulk_load(items) }
+    }
+
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    fn candidates(&self, lo: Vec3, hi: Vec3, margin: f64) -> impl Iterator<Item = usize> + '_ {
+        let m = Vec3::new(margin, margin, margin);
+        let env = AABB::from_corners((lo - m).to_array(), (hi + m).to_array());
+        self.tree.locate_in_envelope_intersecting(&env).map(|i| i.id)
+    }
+
+    /// The first obstacle (by index) closer than `margin` to segment `a..b`, with that
+    /// distance; `None` if the segment keeps at least `margin` from every obstacle.
+    pub fn segment_violation(&self, a: Vec3, b: Vec3, margin: f64) -> Option<(usize, f64)> {
+        self.candidates(a.min(b), a.max(b), margin)
+            .filter_map(|id| {
+                let d = self.obstacles[id].distance_to_segment(a, b);
+                (d < margin).then_some((id, d))
+            })
+            .min_by_key(|&(id, _)| id)
+    }
+
+    pub fn segment_is_clear(&self, a: Vec3, b: Vec3, margin: f64) -> bool {
+        self.candidates(a.min(b), a.max(b), margin).all(|id| self.obstacles[id].distance_to_segment(a, b) >= margin)
+    }
+
+    /// The first obstacle closer than `margin` to point `p`, with that distance.
+    pub fn point_violation(&self, p: Vec3, margin: f64) -> Option<(usize, f64)> {
+        self.candidates(p, p, margin)
+            .filter_map(|id| {
+                let d = self.obstacles[id].distance_to_point(p);
+                (d < margin).then_some((id, d))
+            })
+            .min_by_key(|&(id, _)| id)
+    }
+
+    /// Smallest distance from the segment to any obstacle within `search` of it
+    /// (`f64::INFINITY` when none is that close).
+    pub fn segment_clearance(&self, a: Vec3, b: Vec3, search: f64) -> f64 {
+        self.candidates(a.min(b), a.max(b), search)
+            .map(|id| self.obstacles[id].distance_to_segment(a, b))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute_segment(o: &Obstacle, a: Vec3, b: Vec3) -> f64 {
+        (0..=20000).map(|i| o.distance_to_point(a.lerp(b, i as f64 / 20000.0))).fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn cylinder_segment_distance_matches_dense_sampling() {
+        let c = Obstacle::Cylinder { cx: 0.0, cy: 0.0, radius: 10.0, base_z: 0.0, top_z: 50.0 };
+        let cases = [
+            (Vec3::new(-30.0, 20.0, 25.0), Vec3::new(30.0, 20.0, 25.0)),
+            (Vec3::new(-30.0, 0.0, 70.0), Vec3::new(30.0, 5.0, 60.0)),
+            (Vec3::new(-30.0, 15.0, 80.0), Vec3::new(30.0, 12.0, 55.0)),
+            (Vec3::new(-30.0, 0.0, 25.0), Vec3::new(30.0, 0.0, 25.0)),
+        ];
+        for (a, b) in cases {
+            let exact = c.distance_to_segment(a, b);
+            let brute = brute_segment(&c, a, b);
+            assert!((exact - brute).abs() < 1e-3, "{exact} vs {brute}");
+        }
+    }
+
+    #[test]
+    fn index_finds_the_blocking_obstacle() {
+        let idx = ObstacleIndex::new(vec![
+            Obstacle::Sphere { center: Vec3::new(100.0, 0.0, 0.0), radius: 5.0 },
+            Obstacle::Sphere { center: Vec3::new(0.0, 0.0, 0.0), radius: 5.0 },
+        ]);
+        let v = idx.segment_violation(Vec3::new(-50.0, 3.0, 0.0), Vec3::new(50.0, 3.0, 0.0), 1.0);
+        assert_eq!(v.map(|x| x.0), Some(1));
+        assert!(idx.segment_is_clear(Vec3::new(-50.0, 20.0, 0.0), Vec3::new(150.0, 20.0, 0.0), 10.0));
+        assert!(!idx.segment_is_clear(Vec3::new(-50.0, 20.0, 0.0), Vec3::new(150.0, 20.0, 0.0), 16.0));
+    }
+
+    #[test]
+    fn signed_distance_inside_cylinder_is_negative() {
+        let c = Obstacle::Cylinder { cx: 0.0, cy: 0.0, radius: 10.0, base_z: 0.0, top_z: 50.0 };
+        assert!((c.signed_distance(Vec3::new(0.0, 0.0, 45.0)) + 5.0).abs() < 1e-12);
+        assert!((c.signed_distance(Vec3::new(0.0, 20.0, 25.0)) - 10.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,14 @@
+//! `rendezvous`: plan and fly a simultaneous arrival of fixed-wing UAVs at one target,
+//! through a 3D obstacle field, over MAVLink.
+//!
+//! Data flows one way: telemetry -> [`plan`] -> [`mission`] items -> [`upload`] ->
+//! monitoring. [`geometry`], [`scenario`] and [`plan`] are pure (no I/O, no async) and
+//! usable on their own.
+
+pub mod cli;
+pub mod geometry;
+pub mod ids;
+pub mod mission;
+pub mod plan;
+pub mod planfile;
+pub mod scenario;

@@ -1,0 +1,3 @@
+//! Planning: waypoint graph (3D Voronoi), k-best paths, flyable smoothing, rendezvous.
+//!
+//! Pure: no I/O, no async, no clocks except the caller's timing of stages.
