@@ -12,3 +12,4 @@ pub mod mission;
 pub mod plan;
 pub mod planfile;
 pub mod scenario;
+pub mod testgen;

@@ -1,3 +1,74 @@
 //! Planning: waypoint graph (3D Voronoi), k-best paths, flyable smoothing, rendezvous.
 //!
-//! Pure: no I/O, no async, no clocks except the caller's timing of stages.
+//! Pure: no I/O, no async. The only clock read is the timing of each stage for reports.
+
+pub mod graph;
+pub mod kbest;
+pub mod voronoi;
+
+use crate::geometry::{ObstacleIndex, Vec3};
+use crate::scenario::Scenario;
+use graph::{GraphError, WaypointGraph, build_graph, timed};
+use kbest::{GraphPath, distance_to_go, k_shortest_paths};
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Graph(#[from] GraphError),
+}
+
+/// The k-best waypoint paths of one UAV.
+#[derive(Debug, Clone)]
+pub struct UavPaths {
+    pub id: String,
+    pub candidates: Vec<GraphPath>,
+}
+
+/// Wall time of each stage, milliseconds.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StageTimes {
+    /// Inside Qhull alone (part of `graph_ms`).
+    pub qhull_ms: f64,
+    pub graph_ms: f64,
+    pub kbest_ms: f64,
+}
+
+/// The waypoint stage of a plan: graph and candidate paths.
+#[derive(Debug, Clone)]
+pub struct WaypointPlan {
+    pub graph: WaypointGraph,
+    pub obstacles: ObstacleIndex,
+    pub uavs: Vec<UavPaths>,
+    pub times: StageTimes,
+}
+
+impl WaypointPlan {
+    pub fn waypoints(&self, path: &GraphPath) -> Vec<Vec3> {
+        path.nodes.iter().map(|&n| self.graph.nodes[n as usize]).collect()
+    }
+}
+
+/// Graph construction and k-best paths for every UAV of `scenario`, with `k` paths each.
+pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, PlanError> {
+    let obstacles = ObstacleIndex::new(scenario.obstacles.clone());
+    let (graph, graph_ms) = timed(|| build_graph(scenario, &obstacles));
+    let graph = graph?;
+    let (uavs, kbest_ms) = timed(|| -> Result<Vec<UavPaths>, PlanError> {
+        let dtg = distance_to_go(&graph, graph.target_node);
+        scenario
+            .uavs
+            .iter()
+            .zip(&graph.uav_nodes)
+            .map(|(u, &node)| {
+                let candidates = k_shortest_paths(&graph, &dtg, node, graph.target_node, k);
+                if candidates.is_empty() {
+                    return Err(GraphError::NoPath(u.id.clone()).into());
+                }
+                Ok(UavPaths { id: u.id.clone(), candidates })
+            })
+            .collect()
+    });
+    let uavs = uavs?;
+    let times = StageTimes { qhull_ms: graph.qhull_ms, graph_ms, kbest_ms };
+    Ok(WaypointPlan { graph, obstacles, uavs, times })
+}

@@ -1,0 +1,302 @@
+//! The 3D Voronoi diagram of the sites (obstacles, UAVs, target), bounded by the flyable box.
+//!
+//! Computed as the dual of the Delaunay tetrahedralisation, which Qhull gives as the lower
+//! hull of the sites lifted onto a paraboloid in 4D. Three traps shape this module:
+//!
+//! * **Bounding.** Voronoi vertices outside the box cannot simply be dropped: in a sparse
+//!   field whole cells are unbounded and the graph falls apart. The sites are mirrored
+//!   across the six faces of the box, which makes every face a Voronoi face of the
+//!   combined set; the diagram restricted to the box is then closed, and its edges along
+//!   the faces keep sparse fields connected. (Sites deep inside a dense field are not
+//!   mirrored: see [`MIRROR_DEPTH_SPACINGS`].)
+//! * **Co-spherical sites** (obstacles on a lattice, and the mirrors themselves). Qhull
+//!   runs with its default facet merging, so a group of co-spherical sites is one merged
+//!   Delaunay cell rather than several flat tetrahedra; its Voronoi vertex is read off the
+//!   merged facet's hyperplane (one vertex, not duplicates), and vertices that are still
+//!   numerically coincident are merged within [`MERGE_TOLERANCE_REL`].
+//! * **Coplanar input** (every site at one altitude): the mirrors across the top and bottom
+//!   faces lift the set out of its plane, so Qhull always sees a full-dimensional input.
+//!
+//! The lifting is done here with one uniform scale: the `qhull` crate's own Delaunay helper
+//! scales each axis separately, which is not a similarity and changes the triangulation.
+
+use crate::geometry::Vec3;
+use crate::scenario::Bounds;
+
+/// Voronoi vertices closer than this fraction of the box diagonal are one vertex.
+pub const MERGE_TOLERANCE_REL: f64 = 1e-7;
+/// A vertex this far outside the box (relative to the diagonal) still counts as inside:
+/// vertices on the faces are computed with rounding error.
+pub const BOX_TOLERANCE_REL: f64 = 1e-9;
+/// A site closer than this (relative) to a face is on it and is not mirrored across it.
+const ON_FACE_REL: f64 = 1e-9;
+/// Only sites within this many mean site spacings of a face are mirrored across it: a
+/// site further in has neighbours all around, so its cell cannot reach the face, and the
+/// far mirrors would only triple Qhull's work on large fields.
+pub const MIRROR_DEPTH_SPACINGS: f64 = 4.0;
+/// Lower-hull facets have a 4th normal component below this: steeper facets are the
+/// vertical walls of the lifted hull, not Delaunay cells.
+const LOWER_FACET_NORMAL: f64 = -1e-12;
+
+#[derive(Debug, thiserror::Error)]
+pub enum VoronoiError {
+    #[error("Qhull failed on {sites} sites: {message}")]
+    Qhull { sites: usize, message: String },
+    #[error("need at least 2 distinct Voronoi sites, got {0}")]
+    TooFewSites(usize),
+}
+
+/// The bounded diagram. `site_cells[i]` lists the vertices of site `i`'s cell (for the
+/// original sites only).
+#[derive(Debug, Clone, Default)]
+pub struct Voronoi {
+    pub vertices: Vec<Vec3>,
+    pub edges: Vec<(u32, u32)>,
+    pub site_cells: Vec<Vec<u32>>,
+    /// Number of points given to Qhull (sites and their mirrors).
+    pub qhull_points: usize,
+    /// Milliseconds spent inside Qhull.
+    pub qhull_ms: f64,
+}
+
+/// Compute the Voronoi diagram of `sites` restricted to `bounds`.
+pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, VoronoiError> {
+    if sites.len() < 2 {
+        return Err(VoronoiError::TooFewSites(sites.len()));
+    }
+    let diag = bounds.size().norm();
+    let on_face = ON_FACE_REL * diag;
+    let size = bounds.size();
+    let spacing = (size.x * size.y * size.z / sites.len() as f64).cbrt();
+    let depth = MIRROR_DEPTH_SPACINGS * spacing;
+
+    // Originals first, so that point index < sites.len() means "an original site".
+    let mut points: Vec<Vec3> = Vec::with_capacity(sites.len() * 7);
+    points.extend_from_slice(sites);
+    for axis in 0..3 {
+        for (face, is_min) in [(bounds.min[axis], true), (bounds.max[axis], false)] {
+            for &s in sites {
+                let d = if is_min { s[axis] - face } else { face - s[axis] };
+                if d <= on_face || d > depth {
+                    continue;
+                }
+                let mut m = s.to_array();
+                m[axis] = 2.0 * face - m[axis];
+                points.push(Vec3::from(m));
+            }
+        }
+    }
+
+    // Lift with one uniform scale about the box centre.
+    let c = bounds.center();
+    let scale = 0.5 * diag * 3.0;
+    let mut coords = Vec::with_capacity(points.len() * 4);
+    for p in &points {
+        let q = (*p - c) / scale;
+        coords.extend_from_slice(&[q.x, q.y, q.z, q.norm_sq()]);
+    }
+
+    let t0 = std::time::Instant::now();
+    let qh = qhull::Qh::builder()
+        .build_managed(4, coords)
+        .map_err(|e| VoronoiError::Qhull { sites: points.len(), message: qhull_message(&e) })?;
+    let qhull_ms = t0.elapsed().as_secs_f64() * 1e3;
+
+    // One Voronoi vertex per lower facet.
+    let mut facet_vertex: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
+    let mut raw_vertices: Vec<Vec3> = Vec::new();
+    let mut facets = Vec::new();
+    for f in qh.facets() {
+        let Some(n) = f.normal() else { continue };
+        if n[3] >= LOWER_FACET_NORMAL {
+            continue;
+        }
+        // Hyperplane n.(q, w) + offset = 0 meets w = |q|^2 on the sphere centred at
+        // -n[0..3] / (2 n[3]).
+        let q = Vec3::new(n[0], n[1], n[2]) / (-2.0 * n[3]);
+        let p = c + q * scale;
+        if !p.is_finite() {
+            continue;
+        }
+        facet_vertex.insert(f.id(), raw_vertices.len() as u32);
+        raw_vertices.push(p);
+        facets.push(f);
+    }
+
+    // Merge coincident vertices, keep those inside the box.
+    let merge_tol = MERGE_TOLERANCE_REL * diag;
+    let box_tol = BOX_TOLERANCE_REL * diag;
+    let inside = |p: Vec3| (0..3).all(|i| p[i] >= bounds.min[i] - box_tol && p[i] <= bounds.max[i] + box_tol);
+    let (rep, merged) = merge_points(&raw_vertices, merge_tol);
+    let mut out_index = vec![u32::MAX; merged.len()];
+    let mut vertices = Vec::new();
+    for (i, p) in merged.iter().enumerate() {
+        if inside(*p) {
+            out_index[i] = vertices.len() as u32;
+            // Clamp onto the box so later "inside" checks need no tolerance.
+            vertices.push(p.max(bounds.min).min(bounds.max));
+        }
+    }
+    let final_of = |raw: u32| out_index[rep[raw as usize] as usize];
+
+    let mut edges: Vec<(u32, u32)> = Vec::new();
+    let mut site_cells: Vec<Vec<u32>> = vec![Vec::new(); sites.len()];
+    for (k, f) in facets.iter().enumerate() {
+        let a = final_of(k as u32);
+        if let Some(neigh) = f.neighbors() {
+            for g in neigh.iter() {
+                if let Some(&j) = facet_vertex.get(&g.id()) {
+                    let b = final_of(j);
+                    if a != u32::MAX && b != u32::MAX && a < b {
+                        edges.push((a, b));
+                    }
+                }
+            }
+        }
+        if a == u32::MAX {
+            continue;
+        }
+        if let Some(vs) = f.vertices() {
+            for v in vs.iter() {
+                if let Some(idx) = v.index(&qh)
+                    && idx < sites.len()
+                {
+                    site_cells[idx].push(a);
+                }
+            }
+        }
+    }
+    edges.sort_unstable();
+    edges.dedup();
+    for cell in &mut site_cells {
+        cell.sort_unstable();
+        cell.dedup();
+    }
+    Ok(Voronoi { vertices, edges, site_cells, qhull_points: points.len(), qhull_ms })
+}
+
+fn qhull_message(e: &qhull::QhError) -> String {
+    match &e.error_message {
+        Some(m) => format!("{:?}: {}", e.kind, m.trim()),
+        None => format!("{:?}", e.kind),
+    }
+}
+
+/// Cluster points closer than `tol` (transitively) on a hash grid. Returns, for each input
+/// point, the index of its cluster, and the cluster representatives (their means).
+fn merge_points(points: &[Vec3], tol: f64) -> (Vec<u32>, Vec<Vec3>) {
+    use std::collections::HashMap;
+    let key = |p: Vec3| ((p.x / tol).floor() as i64, (p.y / tol).floor() as i64, (p.z / tol).floor() as i64);
+    let mut grid: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::with_capacity(points.len());
+    let mut parent: Vec<u32> = (0..points.len() as u32).collect();
+    fn find(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            parent[i as usize] = parent[parent[i as usize] as usize];
+            i = parent[i as usize];
+        }
+        i
+    }
+    for (i, &p) in points.iter().enumerate() {
+        let (kx, ky, kz) = key(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(list) = grid.get(&(kx + dx, ky + dy, kz + dz)) {
+                        for &j in list {
+                            if points[j as usize].dist(p) <= tol {
+                                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
+                                if a != b {
+                                    parent[a.max(b) as usize] = a.min(b);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        grid.entry((kx, ky, kz)).or_default().push(i as u32);
+    }
+    let mut cluster_of_root: HashMap<u32, u32> = HashMap::new();
+    let mut sums: Vec<(Vec3, f64)> = Vec::new();
+    let mut rep = vec![0u32; points.len()];
+    for i in 0..points.len() {
+        let r = find(&mut parent, i as u32);
+        let c = *cluster_of_root.entry(r).or_insert_with(|| {
+            sums.push((Vec3::ZERO, 0.0));
+            (sums.len() - 1) as u32
+        });
+        rep[i] = c;
+        sums[c as usize].0 += points[i];
+        sums[c as usize].1 += 1.0;
+    }
+    (rep, sums.into_iter().map(|(s, n)| s / n).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit_box() -> Bounds {
+        Bounds { min: Vec3::new(0.0, 0.0, 0.0), max: Vec3::new(10.0, 10.0, 10.0) }
+    }
+
+    #[test]
+    fn single_pair_is_split_by_its_bisector() {
+        let v = bounded_voronoi(&[Vec3::new(2.0, 5.0, 5.0), Vec3::new(8.0, 5.0, 5.0)], &unit_box()).unwrap();
+        // The bisector plane x = 5 meets the box in a square: 4 corners on it, plus 8 box corners.
+        let on_bisector = v.vertices.iter().filter(|p| (p.x - 5.0).abs() < 1e-9).count();
+        assert_eq!(on_bisector, 4, "{:?}", v.vertices);
+        assert_eq!(v.vertices.len(), 12);
+        assert!(v.site_cells.iter().all(|c| c.len() == 8));
+    }
+
+    #[test]
+    fn lattice_sites_give_no_duplicate_vertices() {
+        let mut sites = Vec::new();
+        for i in 0..3 {
+            for j in 0..3 {
+                for k in 0..3 {
+                    sites.push(Vec3::new(2.0 + 3.0 * i as f64, 2.0 + 3.0 * j as f64, 2.0 + 3.0 * k as f64));
+                }
+            }
+        }
+        let v = bounded_voronoi(&sites, &unit_box()).unwrap();
+        for (i, a) in v.vertices.iter().enumerate() {
+            for b in &v.vertices[i + 1..] {
+                assert!(a.dist(*b) > 1e-6, "duplicate vertex {a:?}");
+            }
+        }
+        // Cubic lattice: Voronoi vertices at cell corners 0.5, 3.5, 6.5, 9.5 (+ the box faces).
+        assert!(v.vertices.iter().any(|p| p.dist(Vec3::new(3.5, 3.5, 3.5)) < 1e-6));
+        assert!(v.edges.iter().all(|&(a, b)| v.vertices[a as usize].dist(v.vertices[b as usize]) > 1e-6));
+    }
+
+    #[test]
+    fn coplanar_sites_work() {
+        let sites: Vec<Vec3> =
+            (0..12).map(|i| Vec3::new(1.0 + (i * 7 % 9) as f64, 1.0 + (i * 5 % 8) as f64, 5.0)).collect();
+        let v = bounded_voronoi(&sites, &unit_box()).unwrap();
+        assert!(!v.edges.is_empty());
+        assert!(v.site_cells.iter().all(|c| !c.is_empty()));
+    }
+
+    #[test]
+    fn every_vertex_is_equidistant_from_its_nearest_sites() {
+        let sites: Vec<Vec3> = (0..30)
+            .map(|i| {
+                let f = i as f64;
+                Vec3::new((f * 3.7) % 10.0, (f * 5.3 + 1.0) % 10.0, (f * 2.9 + 2.0) % 10.0)
+            })
+            .collect();
+        let v = bounded_voronoi(&sites, &unit_box()).unwrap();
+        for p in &v.vertices {
+            let mut d: Vec<f64> = sites.iter().map(|s| s.dist(*p)).collect();
+            d.sort_by(f64::total_cmp);
+            // On a box face a vertex may be equidistant from fewer originals (mirrors count).
+            let on_face = (0..3).any(|i| p[i] < 1e-9 || p[i] > 10.0 - 1e-9);
+            if !on_face {
+                assert!((d[3] - d[0]).abs() < 1e-6 * d[0].max(1.0), "{p:?}: {:?}", &d[..4]);
+            }
+        }
+    }
+}

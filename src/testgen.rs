@@ -1,0 +1,119 @@
+//! Random scenarios for property tests and benchmarks.
+//!
+//! Deterministic from a seed (SplitMix64), with no dependency on a `rand` version, so a
+//! failing seed printed by a test reproduces the same field anywhere.
+
+use crate::geometry::{Obstacle, Vec3};
+use crate::ids::SystemId;
+use crate::scenario::{
+    AfterArrival, Aircraft, AltitudeFrame, Bounds, Discretise, Origin, RendezvousMode, Scenario, UavSpec,
+};
+
+/// SplitMix64: tiny, fast, good enough for test fields.
+#[derive(Debug, Clone)]
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Rng(seed)
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+}
+
+/// Options for [`random_scenario`].
+#[derive(Debug, Clone, Copy)]
+pub struct FieldSpec {
+    pub uavs: usize,
+    pub obstacles: usize,
+    /// Side of the square field, metres.
+    pub size_m: f64,
+    /// Share of obstacles that are cylinders (buildings).
+    pub cylinder_share: f64,
+    pub k: usize,
+}
+
+impl Default for FieldSpec {
+    fn default() -> Self {
+        FieldSpec { uavs: 3, obstacles: 26, size_m: 5000.0, cylinder_share: 0.0, k: 5 }
+    }
+}
+
+/// A random, valid field: UAVs spread along the south and west edges, the target in the
+/// north-east, obstacles in between, nothing closer than the clearance to anything.
+pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
+    let mut rng = Rng::new(seed);
+    let s = spec.size_m;
+    let bounds = Bounds { min: Vec3::new(-0.1 * s, -0.1 * s, 60.0), max: Vec3::new(1.1 * s, 1.1 * s, 600.0) };
+    let aircraft = Aircraft::default();
+    let keep_out = aircraft.clearance_m + 5.0;
+    let target = Vec3::new(s * rng.range(0.85, 1.0), s * rng.range(0.85, 1.0), rng.range(200.0, 400.0));
+    let mut uavs: Vec<UavSpec> = Vec::new();
+    let mut tries = 0;
+    while uavs.len() < spec.uavs && tries < 100_000 {
+        tries += 1;
+        let along = rng.range(0.0, s * 0.6);
+        let p = if rng.unit() < 0.5 {
+            Vec3::new(along, rng.range(0.0, 0.05 * s), rng.range(150.0, 450.0))
+        } else {
+            Vec3::new(rng.range(0.0, 0.05 * s), along, rng.range(150.0, 450.0))
+        };
+        if uavs.iter().any(|u| u.position.dist(p) < 100.0) {
+            continue;
+        }
+        let n = uavs.len() + 1;
+        uavs.push(UavSpec {
+            id: format!("uav{n}"),
+            sysid: SystemId(n as u8),
+            position: p,
+            heading_deg: rng.range(0.0, 360.0),
+            aircraft,
+        });
+    }
+    let mut obstacles: Vec<Obstacle> = Vec::new();
+    tries = 0;
+    while obstacles.len() < spec.obstacles && tries < 1_000_000 {
+        tries += 1;
+        let c = Vec3::new(rng.range(0.05 * s, 0.95 * s), rng.range(0.05 * s, 0.95 * s), rng.range(80.0, 580.0));
+        let o = if rng.unit() < spec.cylinder_share {
+            Obstacle::Cylinder {
+                cx: c.x,
+                cy: c.y,
+                radius: rng.range(30.0, 80.0),
+                base_z: 0.0,
+                top_z: rng.range(150.0, 500.0),
+            }
+        } else {
+            Obstacle::Sphere { center: c, radius: rng.range(5.0, 40.0) }
+        };
+        let clear = |p: Vec3| o.distance_to_point(p) > keep_out;
+        if clear(target) && uavs.iter().all(|u| clear(u.position)) {
+            obstacles.push(o);
+        }
+    }
+    Scenario {
+        name: format!("random-{seed}"),
+        k: spec.k,
+        origin: Origin { lat: 22.3149, lon: 87.3105, alt_m: 50.0 },
+        bounds,
+        target,
+        obstacles,
+        uavs,
+        rendezvous: RendezvousMode::EqualLength,
+        after_arrival: AfterArrival::Loiter,
+        altitude_frame: AltitudeFrame::Relative,
+        discretise: Discretise::default(),
+    }
+}

@@ -1,0 +1,76 @@
+//! The `plan` command as a user runs it: exit codes, messages, JSON output.
+
+use std::path::Path;
+use std::process::Command;
+
+fn rendezvous() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rendezvous"))
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn plan_writes_json_with_candidates() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("plan.json");
+    let st =
+        rendezvous().arg("plan").arg(root().join("missions/paper-3uav.toml")).arg("--json").arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    assert!(stdout.contains("uav1") && stdout.contains("1st"), "{stdout}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let uavs = v["uavs"].as_array().unwrap();
+    assert_eq!(uavs.len(), 3);
+    for u in uavs {
+        assert!(u["id"].is_string() && u["sysid"].is_u64());
+        let c = u["candidates"].as_array().unwrap();
+        assert_eq!(c.len(), 5);
+        assert_eq!(c[0]["rank"], 1);
+        assert!(c[0]["polyline_length_m"].as_f64().unwrap() > 1000.0);
+        assert_eq!(c[0]["waypoints"][0].as_array().unwrap().len(), 3);
+    }
+    for stage in ["graph", "kbest", "qhull"] {
+        assert!(v["timings_ms"][stage].is_number(), "timings_ms.{stage}");
+    }
+}
+
+#[test]
+fn bad_mission_exits_2_with_file_line_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("missions/paper-3uav.toml")).unwrap();
+    let bad = text.replacen("radius = ", "radius = -", 1);
+    let line = bad.lines().position(|l| l.starts_with("radius = -")).unwrap() + 1;
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, bad).unwrap();
+    let st = rendezvous().arg("plan").arg(&path).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(err.contains(&format!("bad.toml:{line}:")), "{err}");
+    assert!(err.contains("obstacle[0].radius"), "{err}");
+}
+
+#[test]
+fn missing_file_and_bad_k_exit_2() {
+    let st = rendezvous().args(["plan", "/nonexistent/m.toml"]).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("/nonexistent/m.toml"));
+    let st = rendezvous().arg("plan").arg(root().join("missions/paper-3uav.toml")).args(["--k", "0"]).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+}
+
+#[test]
+fn garbage_input_never_panics() {
+    let dir = tempfile::tempdir().unwrap();
+    for (i, text) in ["\u{feff}garbage", "name = \"x\"\n[[uav]]\n", "[origin]\nlat = \"north\"", "k = -3", "\0\0\0"]
+        .iter()
+        .enumerate()
+    {
+        let p = dir.path().join(format!("g{i}.toml"));
+        std::fs::write(&p, text).unwrap();
+        let st = rendezvous().arg("plan").arg(&p).output().unwrap();
+        assert_eq!(st.status.code(), Some(2), "{text:?}");
+        assert!(!String::from_utf8_lossy(&st.stderr).contains("panicked"));
+    }
+}

@@ -1,0 +1,168 @@
+//! Planner core: waypoint graph and k-best paths on the shipped missions, random fields and
+//! the known traps (sparse fields, lattices, coplanar sites).
+
+use proptest::prelude::*;
+use rendezvous::geometry::{Obstacle, Vec3};
+use rendezvous::plan::{WaypointPlan, waypoint_plan};
+use rendezvous::scenario::Scenario;
+use rendezvous::testgen::{FieldSpec, random_scenario};
+use std::collections::HashSet;
+use std::path::Path;
+
+fn mission(name: &str) -> Scenario {
+    Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("missions").join(name)).unwrap()
+}
+
+/// Every invariant the issue names for k-best paths.
+fn check_plan(s: &Scenario, plan: &WaypointPlan, k: usize) {
+    let margin = s.max_clearance();
+    for (u, paths) in s.uavs.iter().zip(&plan.uavs) {
+        assert!(!paths.candidates.is_empty(), "{}: no path", u.id);
+        assert!(paths.candidates.len() <= k);
+        let mut seen = HashSet::new();
+        let mut last = 0.0;
+        for p in &paths.candidates {
+            let w = plan.waypoints(p);
+            assert_eq!(w[0], u.position, "{}: path must start at the UAV", u.id);
+            assert_eq!(*w.last().unwrap(), s.target, "{}: path must end at the target", u.id);
+            let uniq: HashSet<u32> = p.nodes.iter().copied().collect();
+            assert_eq!(uniq.len(), p.nodes.len(), "{}: loop in {:?}", u.id, p.nodes);
+            assert!(seen.insert(p.nodes.clone()), "{}: duplicate path", u.id);
+            assert!(p.length >= last - 1e-9, "{}: lengths must not decrease", u.id);
+            last = p.length;
+            let poly: f64 = w.windows(2).map(|x| x[0].dist(x[1])).sum();
+            assert!((poly - p.length).abs() < 1e-6 * poly.max(1.0));
+            for seg in w.windows(2) {
+                for (j, o) in s.obstacles.iter().enumerate() {
+                    let d = o.distance_to_segment(seg[0], seg[1]);
+                    assert!(d >= margin - 1e-6, "{}: segment passes {d:.2} m from obstacle[{j}]", u.id);
+                }
+                assert!(s.bounds.contains(seg[0]) && s.bounds.contains(seg[1]));
+            }
+        }
+    }
+}
+
+#[test]
+fn shipped_missions_plan() {
+    for name in ["paper-3uav.toml", "buildings-3uav.toml", "large-10uav.toml"] {
+        let s = mission(name);
+        let plan = waypoint_plan(&s, s.k).unwrap_or_else(|e| panic!("{name}: {e}"));
+        check_plan(&s, &plan, s.k);
+        for p in &plan.uavs {
+            assert_eq!(p.candidates.len(), s.k, "{name}: {} has fewer than k paths", p.id);
+        }
+    }
+}
+
+/// Regression: with vertices outside the box simply dropped, about half of random sparse
+/// 26-obstacle fields left some UAV without a path.
+#[test]
+fn sparse_fields_stay_connected() {
+    for seed in 0..60 {
+        let s = random_scenario(seed, FieldSpec { uavs: 3, obstacles: 26, ..FieldSpec::default() });
+        let plan = waypoint_plan(&s, 3).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        check_plan(&s, &plan, 3);
+    }
+}
+
+fn with_obstacles(mut s: Scenario, obstacles: Vec<Obstacle>) -> Scenario {
+    s.obstacles = obstacles;
+    s
+}
+
+/// Regression: obstacles on a lattice are co-spherical; their flat tetrahedra must become
+/// one vertex, never duplicates or zero-length edges.
+#[test]
+fn lattice_obstacles_give_no_duplicate_nodes() {
+    let base = random_scenario(1, FieldSpec { uavs: 3, obstacles: 0, ..FieldSpec::default() });
+    let mut obs = Vec::new();
+    for i in 0..6 {
+        for j in 0..6 {
+            for k in 0..3 {
+                obs.push(Obstacle::Sphere {
+                    center: Vec3::new(1000.0 + 600.0 * i as f64, 1000.0 + 600.0 * j as f64, 150.0 + 150.0 * k as f64),
+                    radius: 20.0,
+                });
+            }
+        }
+    }
+    let s = with_obstacles(base, obs);
+    let plan = waypoint_plan(&s, 5).unwrap();
+    check_plan(&s, &plan, 5);
+    let g = &plan.graph;
+    let tol = 1e-3;
+    let mut cells: std::collections::HashMap<(i64, i64, i64), Vec<Vec3>> = Default::default();
+    for p in &g.nodes {
+        let key = ((p.x / 1.0).floor() as i64, (p.y / 1.0).floor() as i64, (p.z / 1.0).floor() as i64);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(list) = cells.get(&(key.0 + dx, key.1 + dy, key.2 + dz)) {
+                        assert!(list.iter().all(|q| q.dist(*p) > tol), "duplicate node near {p:?}");
+                    }
+                }
+            }
+        }
+        cells.entry(key).or_default().push(*p);
+    }
+    for u in 0..g.len() as u32 {
+        for (v, w) in g.neighbors(u) {
+            assert!(w > tol, "zero-length edge {u}-{v}");
+        }
+    }
+}
+
+/// Regression: every site at one altitude is a flat input for a 3D Delaunay.
+#[test]
+fn coplanar_sites_plan() {
+    let mut s = random_scenario(2, FieldSpec { uavs: 3, obstacles: 20, ..FieldSpec::default() });
+    let z = 300.0;
+    for o in &mut s.obstacles {
+        if let Obstacle::Sphere { center, .. } = o {
+            center.z = z;
+        }
+    }
+    for u in &mut s.uavs {
+        u.position.z = z;
+    }
+    s.target.z = z;
+    s.obstacles.retain(|o| {
+        s.uavs.iter().all(|u| o.distance_to_point(u.position) > 30.0) && o.distance_to_point(s.target) > 30.0
+    });
+    let plan = waypoint_plan(&s, 4).unwrap();
+    check_plan(&s, &plan, 4);
+}
+
+#[test]
+fn uav_walled_in_gets_an_error_naming_it() {
+    let mut s = random_scenario(3, FieldSpec { uavs: 2, obstacles: 10, ..FieldSpec::default() });
+    let p = s.uavs[1].position;
+    // A ring of spheres all around uav2, close enough to block every way out.
+    for dx in [-1.0f64, 0.0, 1.0] {
+        for dy in [-1.0f64, 0.0, 1.0] {
+            for dz in [-1.0f64, 0.0, 1.0] {
+                if dx == 0.0 && dy == 0.0 && dz == 0.0 {
+                    continue;
+                }
+                let dir = Vec3::new(dx, dy, dz).unit();
+                s.obstacles.push(Obstacle::Sphere { center: p + dir * 45.0, radius: 25.0 });
+            }
+        }
+    }
+    let err = waypoint_plan(&s, 3).unwrap_err().to_string();
+    assert!(err.contains("uav2"), "{err}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
+    #[test]
+    fn random_fields_give_valid_k_best_paths(seed in 0u64..1_000_000, uavs in 1usize..6, obstacles in 0usize..60, cyl in 0.0f64..0.5, k in 1usize..7) {
+        let s = random_scenario(seed, FieldSpec { uavs, obstacles, size_m: 3000.0, cylinder_share: cyl, k });
+        match waypoint_plan(&s, k) {
+            Ok(plan) => check_plan(&s, &plan, k),
+            // Only a walled-in UAV or target may fail, and it must say which.
+            Err(e) => prop_assert!(e.to_string().contains("uav") || e.to_string().contains("target"), "{}", e),
+        }
+    }
+}
