@@ -11,3 +11,6 @@ pub const G: f64 = 9.80665;
 pub mod obstacle;
 
 pub use obstacle::{Obstacle, ObstacleIndex};
+pub mod path;
+
+pub use path::{Arc, Line, Path, Segment};

@@ -1,0 +1,282 @@
+//! Path primitives: straight lines and circular arcs in 3D, and paths made of them.
+//!
+//! An arc is stored as (centre, unit axis, radius, start point, sweep) rather than as
+//! three points because that is what the transition formulas produce directly, and it
+//! makes arc length, point and tangent at an arc length exact closed forms. The sense of
+//! rotation is the right-hand rule about `axis`, so a counter-turn is simply the negated
+//! axis; no separate sign has to be carried around.
+
+use super::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// Largest sweep of one chord when sampling by chord tolerance, so that even a huge
+/// tolerance never replaces a half circle by a single chord (which would lose its shape).
+const MAX_CHORD_SWEEP_RAD: f64 = std::f64::consts::FRAC_PI_4;
+
+/// A straight piece from `start` to `end`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Line {
+    pub start: Vec3,
+    pub end: Vec3,
+}
+
+impl Line {
+    pub fn new(start: Vec3, end: Vec3) -> Self {
+        Line { start, end }
+    }
+    pub fn length(&self) -> f64 {
+        self.start.dist(self.end)
+    }
+    /// Direction of flight; `None` for a zero-length line (it has no direction).
+    pub fn direction(&self) -> Option<Vec3> {
+        (self.end - self.start).try_unit()
+    }
+    pub fn point_at(&self, s: f64) -> Vec3 {
+        let l = self.length();
+        if l <= 0.0 { self.start } else { self.start.lerp(self.end, (s / l).clamp(0.0, 1.0)) }
+    }
+}
+
+/// A circular arc turning from `start` about `axis` (through `center`) by `sweep` radians.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Arc {
+    pub center: Vec3,
+    /// Unit rotation axis; the vehicle turns by the right-hand rule about it.
+    pub axis: Vec3,
+    pub radius: f64,
+    pub start: Vec3,
+    /// Sweep angle in radians, `>= 0`; may exceed `2*pi` (extra full turns).
+    pub sweep: f64,
+}
+
+impl Arc {
+    /// The arc through `start` about `center`; the radius is `|start - center|`.
+    pub fn new(center: Vec3, axis: Vec3, start: Vec3, sweep: f64) -> Self {
+        Arc { center, axis: axis.unit(), radius: start.dist(center), start, sweep }
+    }
+    pub fn length(&self) -> f64 {
+        self.radius * self.sweep
+    }
+    fn frame(&self) -> (Vec3, Vec3) {
+        let e1 = self.start - self.center;
+        (e1, self.axis.cross(e1))
+    }
+    /// Point at turn angle `t` (radians from the start).
+    pub fn point_at_angle(&self, t: f64) -> Vec3 {
+        let (e1, e2) = self.frame();
+        self.center + e1 * t.cos() + e2 * t.sin()
+    }
+    /// Unit tangent (direction of flight) at turn angle `t`.
+    pub fn tangent_at_angle(&self, t: f64) -> Vec3 {
+        let (e1, e2) = self.frame();
+        (e2 * t.cos() - e1 * t.sin()) / self.radius
+    }
+    pub fn point_at(&self, s: f64) -> Vec3 {
+        self.point_at_angle(self.angle_of(s))
+    }
+    pub fn tangent_at(&self, s: f64) -> Vec3 {
+        self.tangent_at_angle(self.angle_of(s))
+    }
+    fn angle_of(&self, s: f64) -> f64 {
+        if self.radius <= 0.0 { 0.0 } else { (s / self.radius).clamp(0.0, self.sweep) }
+    }
+    pub fn end(&self) -> Vec3 {
+        self.point_at_angle(self.sweep)
+    }
+    /// Angle step whose chord deviates from the arc by at most `tol` (the sagitta).
+    pub fn chord_step(&self, tol: f64) -> f64 {
+        if self.radius <= 0.0 || tol >= self.radius {
+            return MAX_CHORD_SWEEP_RAD;
+        }
+        (2.0 * (1.0 - tol / self.radius).acos()).clamp(f64::MIN_POSITIVE, MAX_CHORD_SWEEP_RAD)
+    }
+    /// Points from start to end (both included) whose chords stay within `tol` of the arc.
+    pub fn sample_chord(&self, tol: f64) -> Vec<Vec3> {
+        let n = ((self.sweep / self.chord_step(tol)).ceil() as usize).max(1);
+        (0..=n).map(|i| self.point_at_angle(self.sweep * i as f64 / n as f64)).collect()
+    }
+}
+
+/// One piece of a flyable path.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum Segment {
+    Line { start: Vec3, end: Vec3 },
+    Arc { center: Vec3, axis: Vec3, radius_m: f64, start: Vec3, sweep_rad: f64 },
+}
+
+impl From<Line> for Segment {
+    fn from(l: Line) -> Self {
+        Segment::Line { start: l.start, end: l.end }
+    }
+}
+
+impl From<Arc> for Segment {
+    fn from(a: Arc) -> Self {
+        Segment::Arc { center: a.center, axis: a.axis, radius_m: a.radius, start: a.start, sweep_rad: a.sweep }
+    }
+}
+
+impl Segment {
+    pub fn as_arc(&self) -> Option<Arc> {
+        match *self {
+            Segment::Arc { center, axis, radius_m, start, sweep_rad } => {
+                Some(Arc { center, axis, radius: radius_m, start, sweep: sweep_rad })
+            }
+            Segment::Line { .. } => None,
+        }
+    }
+    pub fn as_line(&self) -> Option<Line> {
+        match *self {
+            Segment::Line { start, end } => Some(Line { start, end }),
+            Segment::Arc { .. } => None,
+        }
+    }
+    pub fn length(&self) -> f64 {
+        match self {
+            Segment::Line { start, end } => start.dist(*end),
+            Segment::Arc { radius_m, sweep_rad, .. } => radius_m * sweep_rad,
+        }
+    }
+    pub fn start(&self) -> Vec3 {
+        match *self {
+            Segment::Line { start, .. } | Segment::Arc { start, .. } => start,
+        }
+    }
+    pub fn end(&self) -> Vec3 {
+        match self {
+            Segment::Line { end, .. } => *end,
+            Segment::Arc { .. } => self.as_arc().map(|a| a.end()).unwrap_or_default(),
+        }
+    }
+    pub fn point_at(&self, s: f64) -> Vec3 {
+        match self {
+            Segment::Line { start, end } => Line::new(*start, *end).point_at(s),
+            Segment::Arc { .. } => self.as_arc().map(|a| a.point_at(s)).unwrap_or_default(),
+        }
+    }
+    /// Unit tangent at arc length `s`; `None` only for a zero-length line.
+    pub fn tangent_at(&self, s: f64) -> Option<Vec3> {
+        match self {
+            Segment::Line { start, end } => Line::new(*start, *end).direction(),
+            Segment::Arc { .. } => self.as_arc().map(|a| a.tangent_at(s)),
+        }
+    }
+    pub fn start_tangent(&self) -> Option<Vec3> {
+        self.tangent_at(0.0)
+    }
+    pub fn end_tangent(&self) -> Option<Vec3> {
+        self.tangent_at(self.length())
+    }
+}
+
+/// A sequence of segments flown one after another.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Path {
+    pub segments: Vec<Segment>,
+}
+
+impl Path {
+    pub fn new(segments: Vec<Segment>) -> Self {
+        Path { segments }
+    }
+    pub fn length(&self) -> f64 {
+        self.segments.iter().map(Segment::length).sum()
+    }
+    /// The segment holding arc length `s` (clamped to the path) and the offset into it.
+    fn locate(&self, s: f64) -> Option<(&Segment, f64)> {
+        let mut rest = s.max(0.0);
+        let last = self.segments.len().checked_sub(1)?;
+        for (i, seg) in self.segments.iter().enumerate() {
+            let l = seg.length();
+            if rest <= l || i == last {
+                return Some((seg, rest.min(l)));
+            }
+            rest -= l;
+        }
+        None
+    }
+    pub fn point_at(&self, s: f64) -> Option<Vec3> {
+        self.locate(s).map(|(seg, o)| seg.point_at(o))
+    }
+    pub fn tangent_at(&self, s: f64) -> Option<Vec3> {
+        self.locate(s).and_then(|(seg, o)| seg.tangent_at(o))
+    }
+    pub fn start(&self) -> Option<Vec3> {
+        self.segments.first().map(Segment::start)
+    }
+    pub fn end(&self) -> Option<Vec3> {
+        self.segments.last().map(Segment::end)
+    }
+    /// Points every `spacing` metres of arc length, first and last point included.
+    pub fn sample(&self, spacing: f64) -> Vec<Vec3> {
+        let total = self.length();
+        if self.segments.is_empty() {
+            return Vec::new();
+        }
+        let spacing = if spacing > 0.0 && spacing.is_finite() { spacing } else { total.max(1.0) };
+        let n = ((total / spacing).ceil() as usize).max(1);
+        (0..=n).filter_map(|i| self.point_at(total * i as f64 / n as f64)).collect()
+    }
+    /// Points such that every chord stays within `tol` of the path: line ends, and arcs
+    /// split by [`Arc::sample_chord`]. Consecutive duplicates are not emitted.
+    pub fn sample_chord(&self, tol: f64) -> Vec<Vec3> {
+        let mut out: Vec<Vec3> = Vec::new();
+        let push = |p: Vec3, out: &mut Vec<Vec3>| {
+            if out.last().is_none_or(|q| q.dist(p) > 0.0) {
+                out.push(p);
+            }
+        };
+        for seg in &self.segments {
+            match seg.as_arc() {
+                Some(a) => a.sample_chord(tol).into_iter().for_each(|p| push(p, &mut out)),
+                None => {
+                    push(seg.start(), &mut out);
+                    push(seg.end(), &mut out);
+                }
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn quarter() -> Arc {
+        Arc::new(Vec3::new(9.0, 1.0, 0.0), Vec3::EZ, Vec3::new(9.0, 0.0, 0.0), PI / 2.0)
+    }
+
+    #[test]
+    fn arc_point_and_tangent() {
+        let a = quarter();
+        assert!((a.length() - PI / 2.0).abs() < 1e-15);
+        assert!(a.end().dist(Vec3::new(10.0, 1.0, 0.0)) < 1e-12);
+        assert!(a.tangent_at(0.0).dist(Vec3::EX) < 1e-12);
+        assert!(a.tangent_at(a.length()).dist(Vec3::EY) < 1e-12);
+    }
+
+    #[test]
+    fn chord_sampling_respects_tolerance() {
+        let a = Arc::new(Vec3::ZERO, Vec3::EZ, Vec3::new(100.0, 0.0, 0.0), 3.0 * PI);
+        let pts = a.sample_chord(0.5);
+        for w in pts.windows(2) {
+            let mid = (w[0] + w[1]) * 0.5;
+            assert!(100.0 - mid.norm() <= 0.5 + 1e-9);
+        }
+        assert!(pts.first().unwrap().dist(a.start) < 1e-12 && pts.last().unwrap().dist(a.end()) < 1e-9);
+    }
+
+    #[test]
+    fn path_locates_arc_length() {
+        let a = quarter();
+        let p = Path::new(vec![Line::new(Vec3::ZERO, a.start).into(), a.into()]);
+        assert!((p.length() - (9.0 + PI / 2.0)).abs() < 1e-12);
+        assert!(p.point_at(4.5).unwrap().dist(Vec3::new(4.5, 0.0, 0.0)) < 1e-12);
+        assert!(p.point_at(1e9).unwrap().dist(Vec3::new(10.0, 1.0, 0.0)) < 1e-9);
+        let s = p.sample(1.0);
+        assert_eq!(s.len(), 12);
+    }
+}

@@ -1,0 +1,361 @@
+//! Flyable paths: a k-best waypoint path becomes straight lines joined by the transitions
+//! of spec Sec. 6, each on the minimum turn radius of its own plane.
+//!
+//! The aircraft's current course is the incoming direction of a first corner at the UAV's
+//! own position, with no segment before it (`d12 = 0`). The selection rule then yields a
+//! gamma1 turn through the position (`dg = 0`) when segment 2 is long enough, and a loop
+//! otherwise, so an aircraft flying away from its first waypoint turns round on a flyable
+//! curve instead of reversing on the spot.
+
+use super::transitions::{self, Corner, CornerShape, Transition, TransitionKind};
+use super::turn_radius::{TurnRadiusError, min_turn_radius, plane_inclination};
+use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
+use crate::scenario::Aircraft;
+
+/// Consecutive waypoints closer than this are one waypoint (a zero-length segment has no
+/// direction, spec Sec. 1.3).
+pub const MIN_SEGMENT_M: f64 = 1e-6;
+/// Lines and arcs shorter than this are not emitted: they are rounding residue of a
+/// transition that consumes its segment exactly (7(b)ii, 7(c)ii) or of a zero sweep.
+pub const MIN_PIECE_M: f64 = 1e-9;
+/// Slack, relative to the segment length, allowed when transitions meet on a segment.
+pub const FIT_REL_TOL: f64 = 1e-9;
+/// Largest distance between an arc and the chords standing in for it in clearance
+/// checks; chords are checked against `clearance + ARC_SAGITTA_M`, which makes the arc
+/// check conservative (never passes an arc that is closer than the clearance).
+pub const ARC_SAGITTA_M: f64 = 0.05;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SmoothError {
+    #[error("a path needs at least two distinct points (the UAV position and the target), got {0}")]
+    TooFewWaypoints(usize),
+    #[error("waypoint {0} is not finite")]
+    NonFinite(usize),
+    #[error("turn at waypoint {waypoint}: {source}")]
+    TurnRadius { waypoint: usize, source: TurnRadiusError },
+    #[error("transitions overlap on the segment after waypoint {0}")]
+    Overlap(usize),
+    #[error(
+        "smoothed path loses clearance: segment {segment} ({piece}) passes {distance_m:.2} m from obstacle {obstacle}, less than {margin_m:.2} m (smoothed length {length_m:.2} m)"
+    )]
+    Clearance { segment: usize, piece: &'static str, obstacle: usize, distance_m: f64, margin_m: f64, length_m: f64 },
+}
+
+/// One corner of a smoothed path with the transition flown there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Turn {
+    /// Index into [`SmoothedPath::waypoints`]; 0 is the turn from the UAV's course.
+    pub waypoint: usize,
+    pub corner: Corner,
+    /// Minimum turn radius of the corner's plane at the path's airspeed.
+    pub min_radius: f64,
+    /// Inclination of the turn plane to the horizontal, rad.
+    pub inclination: f64,
+    /// Selection sub-case of spec Sec. 6 (`"7a-i"` ...), or the stage that changed it.
+    pub case: &'static str,
+    pub transition: Transition,
+}
+
+impl Turn {
+    pub fn kind(&self) -> TransitionKind {
+        self.transition.kind
+    }
+    /// `ds` of this corner at the flown radius.
+    pub fn ds(&self) -> f64 {
+        transitions::simple_distance(self.corner.beta, self.transition.radius)
+    }
+    /// The paper's gamma in `[0, 1]`: `dg / ds` (spec Sec. 3.3); 1 for simple and
+    /// straight, 0 for a loop (it passes through the waypoint).
+    pub fn gamma(&self) -> f64 {
+        match self.kind() {
+            TransitionKind::Straight | TransitionKind::Simple => 1.0,
+            TransitionKind::Loop => 0.0,
+            TransitionKind::Gamma1 | TransitionKind::Gamma2 => {
+                let ds = self.ds();
+                if ds > 0.0 { (self.transition.dg / ds).clamp(0.0, 1.0) } else { 1.0 }
+            }
+        }
+    }
+}
+
+/// A flyable path: the cleaned waypoints, one turn per corner, and the segments.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SmoothedPath {
+    pub waypoints: Vec<Vec3>,
+    pub course: Option<Vec3>,
+    pub airspeed_mps: f64,
+    pub turns: Vec<Turn>,
+    pub segments: Vec<Segment>,
+    /// Sum of the segment lengths (what is flown).
+    pub length: f64,
+    pub polyline_length: f64,
+}
+
+impl SmoothedPath {
+    /// `polyline + sum DeltaL` (spec Sec. 5); equals `length` up to rounding.
+    pub fn closed_form_length(&self) -> f64 {
+        self.polyline_length + self.turns.iter().map(|t| t.transition.delta_l()).sum::<f64>()
+    }
+    /// Length of original segment `i` (waypoint `i` to `i + 1`).
+    pub fn segment_length(&self, i: usize) -> f64 {
+        self.waypoints[i].dist(self.waypoints[i + 1])
+    }
+    /// Room left on the segment into turn `k` after the previous turn's exit, and on the
+    /// segment out of it before the next turn's entry, each including turn `k`'s own use.
+    pub fn room(&self, k: usize) -> (f64, f64) {
+        let t = &self.turns[k];
+        let w = t.waypoint;
+        let before = if k == 0 && self.course.is_some() && w == 0 {
+            0.0
+        } else {
+            let prev_x =
+                if k > 0 && self.turns[k - 1].waypoint + 1 == w { self.turns[k - 1].transition.x } else { 0.0 };
+            self.segment_length(w - 1) - prev_x
+        };
+        let next_e = self.turns.get(k + 1).filter(|n| n.waypoint == w + 1).map_or(0.0, |n| n.transition.e);
+        (before, self.segment_length(w) - next_e)
+    }
+    /// Rebuild `segments` and `length` after turns were changed.
+    pub fn reassemble(&mut self) -> Result<(), SmoothError> {
+        self.segments = assemble(&self.waypoints, &self.turns)?;
+        self.length = self.segments.iter().map(Segment::length).sum();
+        Ok(())
+    }
+    pub fn start(&self) -> Vec3 {
+        self.waypoints[0]
+    }
+    pub fn end(&self) -> Vec3 {
+        *self.waypoints.last().expect("a smoothed path has at least two waypoints")
+    }
+}
+
+/// Drop consecutive duplicates; the first point (UAV) and last (target) are kept exact.
+pub fn clean_waypoints(waypoints: &[Vec3]) -> Result<Vec<Vec3>, SmoothError> {
+    if let Some(i) = waypoints.iter().position(|w| !w.is_finite()) {
+        return Err(SmoothError::NonFinite(i));
+    }
+    let mut out: Vec<Vec3> = Vec::with_capacity(waypoints.len());
+    for &w in waypoints {
+        if out.last().is_none_or(|l| l.dist(w) >= MIN_SEGMENT_M) {
+            out.push(w);
+        }
+    }
+    if let (Some(&target), Some(last)) = (waypoints.last(), out.last_mut()) {
+        *last = target;
+    }
+    if out.len() >= 3 && out[out.len() - 2].dist(out[out.len() - 1]) < MIN_SEGMENT_M {
+        out.remove(out.len() - 2);
+    }
+    if out.len() < 2 {
+        return Err(SmoothError::TooFewWaypoints(out.len()));
+    }
+    Ok(out)
+}
+
+/// The segments of a path: line, transition arcs, line, ..., line to the target.
+pub fn assemble(waypoints: &[Vec3], turns: &[Turn]) -> Result<Vec<Segment>, SmoothError> {
+    let mut segs = Vec::with_capacity(turns.len() * 4 + 1);
+    let mut cur = waypoints[0];
+    let mut seg_index = 0usize;
+    let push_line = |from: Vec3, to: Vec3, seg: usize, segs: &mut Vec<Segment>| -> Result<(), SmoothError> {
+        let d = to - from;
+        let len = waypoints[seg].dist(waypoints[seg + 1]);
+        if d.norm() > MIN_PIECE_M {
+            let q = (waypoints[seg + 1] - waypoints[seg]).unit();
+            if d.dot(q) < -FIT_REL_TOL * len.max(1.0) {
+                return Err(SmoothError::Overlap(seg));
+            }
+            segs.push(Segment::Line { start: from, end: to });
+        }
+        Ok(())
+    };
+    for t in turns {
+        let entry = t.transition.entry(&t.corner);
+        if t.waypoint > 0 {
+            seg_index = t.waypoint - 1;
+            push_line(cur, entry, seg_index, &mut segs)?;
+        }
+        for a in &t.transition.arcs {
+            if a.length() > MIN_PIECE_M {
+                segs.push((*a).into());
+            }
+        }
+        cur = t.transition.exit(&t.corner);
+        seg_index = t.waypoint;
+    }
+    let target = *waypoints.last().expect("at least two waypoints");
+    push_line(cur, target, seg_index.min(waypoints.len() - 2), &mut segs)?;
+    Ok(segs)
+}
+
+/// The minimum radius and inclination of a corner's plane at `airspeed`.
+pub fn corner_radius(
+    c: &Corner,
+    airspeed: f64,
+    aircraft: &Aircraft,
+    waypoint: usize,
+) -> Result<(f64, f64), SmoothError> {
+    let theta = plane_inclination(c.u);
+    min_turn_radius(airspeed, aircraft.max_load_factor, theta)
+        .map(|r| (r, theta))
+        .map_err(|source| SmoothError::TurnRadius { waypoint, source })
+}
+
+/// Smooth without the clearance check (spec Sec. 6 steps 1-9).
+pub fn smooth_geometry(
+    waypoints: &[Vec3],
+    course: Option<Vec3>,
+    aircraft: &Aircraft,
+) -> Result<SmoothedPath, SmoothError> {
+    let w = clean_waypoints(waypoints)?;
+    let course = course.and_then(Vec3::try_unit);
+    let va = aircraft.airspeed_mps;
+    let dsensor = aircraft.sensor_range_m.max(0.0);
+    let mut turns = Vec::with_capacity(w.len());
+    // (waypoint index, q1) of every corner: the course corner first, then interior ones.
+    let first = course.map(|q| (0usize, q));
+    let interior = (1..w.len() - 1).map(|k| (k, (w[k] - w[k - 1]).unit()));
+    let mut wc = w[0];
+    for (k, q1) in first.into_iter().chain(interior) {
+        let q2 = (w[k + 1] - w[k]).unit();
+        let corner = Corner::new(w[k], q1, q2);
+        if corner.shape == CornerShape::Straight {
+            let tr = transitions::build(&corner, TransitionKind::Straight, 0.0, 0.0, 0);
+            turns.push(Turn {
+                waypoint: k,
+                corner,
+                min_radius: 0.0,
+                inclination: 0.0,
+                case: "straight",
+                transition: tr,
+            });
+            wc = w[k];
+            continue;
+        }
+        let (r, theta) = corner_radius(&corner, va, aircraft, k)?;
+        let d12 = if k == 0 { 0.0 } else { w[k].dist(wc) };
+        let d23 = w[k].dist(w[k + 1]);
+        let sel = transitions::select(corner.beta, r, d12, d23, dsensor);
+        let tr = transitions::build(&corner, sel.kind, r, sel.dg, 0);
+        wc = tr.exit(&corner);
+        turns.push(Turn { waypoint: k, corner, min_radius: r, inclination: theta, case: sel.case, transition: tr });
+    }
+    let polyline_length = w.windows(2).map(|p| p[0].dist(p[1])).sum();
+    let mut path = SmoothedPath {
+        waypoints: w,
+        course,
+        airspeed_mps: va,
+        turns,
+        segments: Vec::new(),
+        length: 0.0,
+        polyline_length,
+    };
+    path.reassemble()?;
+    Ok(path)
+}
+
+/// Smooth a waypoint path (UAV position first, target last) and check its clearance.
+pub fn smooth_path(
+    waypoints: &[Vec3],
+    course: Option<Vec3>,
+    aircraft: &Aircraft,
+    obstacles: &ObstacleIndex,
+) -> Result<SmoothedPath, SmoothError> {
+    let path = smooth_geometry(waypoints, course, aircraft)?;
+    check_clearance(&path, obstacles, aircraft.clearance_m)?;
+    Ok(path)
+}
+
+/// Closest obstacle hit of one segment: `(obstacle, distance)` if nearer than `margin`.
+pub fn segment_hit(seg: &Segment, obstacles: &ObstacleIndex, margin: f64) -> Option<(usize, f64)> {
+    match seg.as_arc() {
+        None => obstacles.segment_violation(seg.start(), seg.end(), margin),
+        Some(a) => arc_hit(&a, obstacles, margin),
+    }
+}
+
+/// Every arc point lies within `radius` of the centre, so a centre that keeps
+/// `margin + radius` from every obstacle clears the whole arc; only arcs failing that
+/// bound are checked chord by chord.
+fn arc_hit(a: &Arc, obstacles: &ObstacleIndex, margin: f64) -> Option<(usize, f64)> {
+    obstacles.point_violation(a.center, margin + a.radius)?;
+    let pts = a.sample_chord(ARC_SAGITTA_M);
+    pts.windows(2)
+        .filter_map(|p| obstacles.segment_violation(p[0], p[1], margin + ARC_SAGITTA_M))
+        .map(|(id, d)| (id, (d - ARC_SAGITTA_M).max(0.0)))
+        .min_by(|x, y| x.1.total_cmp(&y.1))
+}
+
+/// The first segment of `path` closer than `margin` to an obstacle, as an error.
+pub fn check_clearance(path: &SmoothedPath, obstacles: &ObstacleIndex, margin: f64) -> Result<(), SmoothError> {
+    for (i, seg) in path.segments.iter().enumerate() {
+        if let Some((obstacle, d)) = segment_hit(seg, obstacles, margin) {
+            let piece = if seg.as_arc().is_some() { "arc" } else { "line" };
+            return Err(SmoothError::Clearance {
+                segment: i,
+                piece,
+                obstacle,
+                distance_m: d,
+                margin_m: margin,
+                length_m: path.length,
+            });
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn aircraft() -> Aircraft {
+        Aircraft { airspeed_mps: 20.0, max_load_factor: 2.0, sensor_range_m: 100.0, ..Aircraft::default() }
+    }
+
+    #[test]
+    fn closed_form_equals_segment_sum() {
+        let w = [Vec3::ZERO, Vec3::new(200.0, 0.0, 0.0), Vec3::new(200.0, 200.0, 30.0), Vec3::new(0.0, 250.0, 0.0)];
+        let p = smooth_geometry(&w, Some(Vec3::EY), &aircraft()).unwrap();
+        assert_eq!(p.turns.len(), 3);
+        assert!((p.length - p.closed_form_length()).abs() < 1e-9 * p.length);
+    }
+
+    #[test]
+    fn duplicates_and_collinear_points_are_harmless() {
+        let w = [
+            Vec3::ZERO,
+            Vec3::ZERO,
+            Vec3::new(100.0, 0.0, 0.0),
+            Vec3::new(200.0, 0.0, 0.0),
+            Vec3::new(200.0, 0.0, 0.0),
+        ];
+        let p = smooth_geometry(&w, Some(Vec3::EX), &aircraft()).unwrap();
+        assert_eq!(p.waypoints.len(), 3);
+        assert!(p.turns.iter().all(|t| t.kind() == TransitionKind::Straight));
+        assert!((p.length - 200.0).abs() < 1e-12);
+        assert!(matches!(
+            smooth_geometry(&[Vec3::ZERO, Vec3::ZERO], None, &aircraft()),
+            Err(SmoothError::TooFewWaypoints(1))
+        ));
+    }
+
+    #[test]
+    fn flying_away_from_the_first_waypoint_gives_a_turn_at_the_uav() {
+        let w = [Vec3::ZERO, Vec3::new(500.0, 0.0, 0.0)];
+        let p = smooth_geometry(&w, Some(-Vec3::EX), &aircraft()).unwrap();
+        assert_eq!(p.turns[0].waypoint, 0);
+        assert_eq!(p.turns[0].kind(), TransitionKind::Loop);
+        let p = smooth_geometry(&w, Some(Vec3::EY), &aircraft()).unwrap();
+        assert_eq!((p.turns[0].kind(), p.turns[0].transition.dg), (TransitionKind::Gamma1, 0.0));
+    }
+
+    #[test]
+    fn bad_load_factor_is_a_typed_error() {
+        let a = Aircraft { max_load_factor: 1.0, ..aircraft() };
+        let w = [Vec3::ZERO, Vec3::new(100.0, 0.0, 0.0), Vec3::new(100.0, 100.0, 0.0)];
+        assert!(matches!(
+            smooth_geometry(&w, None, &a),
+            Err(SmoothError::TurnRadius { waypoint: 1, source: TurnRadiusError::LoadFactor(_) })
+        ));
+    }
+}

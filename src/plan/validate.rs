@@ -1,0 +1,188 @@
+//! One check for every flyable path the planner hands out, whichever stage built it:
+//! the smoothing, the rendezvous lengthening, or a test. It recomputes everything from
+//! the segments alone (no trust in the stage's bookkeeping) and lists every violation.
+
+use super::smooth::segment_hit;
+use super::turn_radius::{min_turn_radius, plane_inclination};
+use crate::geometry::obstacle::point_segment_distance;
+use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
+use crate::scenario::Aircraft;
+use std::f64::consts::TAU;
+
+/// Largest position gap at a joint, metres.
+pub const MAX_GAP_M: f64 = 1e-3;
+/// Largest direction change at a joint, radians.
+pub const MAX_KINK_RAD: f64 = 1e-6;
+/// Relative slack on the radius bound (rounding in the radius formula and arc centres).
+pub const RADIUS_REL_TOL: f64 = 1e-9;
+/// Slack on the sensor-range bound, metres (rounding of the closest approach).
+pub const SENSOR_TOL_M: f64 = 1e-6;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Violation {
+    #[error("the path has no segments")]
+    Empty,
+    #[error("segment {segment} is not finite")]
+    NonFinite { segment: usize },
+    #[error("gap of {gap_m:.3e} m between segments {joint} and {}", joint + 1)]
+    Gap { joint: usize, gap_m: f64 },
+    #[error("direction changes by {angle_rad:.3e} rad between segments {joint} and {}", joint + 1)]
+    Kink { joint: usize, angle_rad: f64 },
+    #[error("the path starts {angle_rad:.3e} rad off the UAV's course")]
+    StartCourse { angle_rad: f64 },
+    #[error("arc {segment} has radius {radius_m:.6} m, below the bound {bound_m:.6} m of its plane")]
+    RadiusBelowBound { segment: usize, radius_m: f64, bound_m: f64 },
+    #[error("arc {segment}: no turn possible in its plane ({reason})")]
+    NoTurnPossible { segment: usize, reason: String },
+    #[error("the path passes {distance_m:.3} m from waypoint {waypoint}, beyond the sensor range {limit_m:.3} m")]
+    SensorRange { waypoint: usize, distance_m: f64, limit_m: f64 },
+    #[error("segment {segment} passes {distance_m:.3} m from obstacle {obstacle} (clearance {margin_m:.3} m)")]
+    Clearance { segment: usize, obstacle: usize, distance_m: f64, margin_m: f64 },
+    #[error("the path starts {distance_m:.3e} m from the UAV")]
+    Start { distance_m: f64 },
+    #[error("the path ends {distance_m:.3e} m from the target")]
+    End { distance_m: f64 },
+}
+
+/// What a path must satisfy.
+#[derive(Debug, Clone, Copy)]
+pub struct Requirements<'a> {
+    pub start: Vec3,
+    pub target: Vec3,
+    /// The UAV's course: the path must start along it.
+    pub course: Option<Vec3>,
+    /// The aircraft, with `airspeed_mps` the speed the path is flown at.
+    pub aircraft: &'a Aircraft,
+    pub obstacles: &'a ObstacleIndex,
+    /// Waypoints whose turn the algorithm claims stays within `sensor_range_m`.
+    pub sensor_waypoints: &'a [Vec3],
+}
+
+/// Every violation of `req` by the path `segments`, in path order; empty means valid.
+pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
+    let mut v = Vec::new();
+    let (Some(first), Some(last)) = (segments.first(), segments.last()) else {
+        v.push(Violation::Empty);
+        return v;
+    };
+    for (i, s) in segments.iter().enumerate() {
+        let finite = match s {
+            Segment::Line { start, end } => start.is_finite() && end.is_finite(),
+            Segment::Arc { center, axis, radius_m, start, sweep_rad } => {
+                center.is_finite()
+                    && axis.is_finite()
+                    && start.is_finite()
+                    && radius_m.is_finite()
+                    && sweep_rad.is_finite()
+            }
+        };
+        if !finite {
+            v.push(Violation::NonFinite { segment: i });
+            return v;
+        }
+    }
+    let d0 = first.start().dist(req.start);
+    if d0 > MAX_GAP_M {
+        v.push(Violation::Start { distance_m: d0 });
+    }
+    if let (Some(c), Some(t)) = (req.course.and_then(Vec3::try_unit), first.start_tangent()) {
+        let a = angle(c, t);
+        if a > MAX_KINK_RAD {
+            v.push(Violation::StartCourse { angle_rad: a });
+        }
+    }
+    for (i, w) in segments.windows(2).enumerate() {
+        let gap = w[0].end().dist(w[1].start());
+        if gap > MAX_GAP_M {
+            v.push(Violation::Gap { joint: i, gap_m: gap });
+        }
+        if let (Some(a), Some(b)) = (w[0].end_tangent(), w[1].start_tangent()) {
+            let k = angle(a, b);
+            if k > MAX_KINK_RAD {
+                v.push(Violation::Kink { joint: i, angle_rad: k });
+            }
+        }
+    }
+    let ac = req.aircraft;
+    for (i, s) in segments.iter().enumerate() {
+        if let Some(a) = s.as_arc() {
+            match min_turn_radius(ac.airspeed_mps, ac.max_load_factor, plane_inclination(a.axis)) {
+                Ok(bound) if a.radius < bound * (1.0 - RADIUS_REL_TOL) => {
+                    v.push(Violation::RadiusBelowBound { segment: i, radius_m: a.radius, bound_m: bound })
+                }
+                Ok(_) => {}
+                Err(e) => v.push(Violation::NoTurnPossible { segment: i, reason: e.to_string() }),
+            }
+        }
+    }
+    for (k, &w) in req.sensor_waypoints.iter().enumerate() {
+        let d = segments.iter().map(|s| distance_to_point(s, w)).fold(f64::INFINITY, f64::min);
+        if d > ac.sensor_range_m + SENSOR_TOL_M {
+            v.push(Violation::SensorRange { waypoint: k, distance_m: d, limit_m: ac.sensor_range_m });
+        }
+    }
+    for (i, s) in segments.iter().enumerate() {
+        if let Some((obstacle, d)) = segment_hit(s, req.obstacles, ac.clearance_m) {
+            v.push(Violation::Clearance { segment: i, obstacle, distance_m: d, margin_m: ac.clearance_m });
+        }
+    }
+    let d1 = last.end().dist(req.target);
+    if d1 > MAX_GAP_M {
+        v.push(Violation::End { distance_m: d1 });
+    }
+    v
+}
+
+fn angle(a: Vec3, b: Vec3) -> f64 {
+    a.cross(b).norm().atan2(a.dot(b))
+}
+
+/// Exact distance from `p` to a segment (for arcs: to the flown part of the circle).
+pub fn distance_to_point(s: &Segment, p: Vec3) -> f64 {
+    match s.as_arc() {
+        None => point_segment_distance(p, s.start(), s.end()),
+        Some(a) => arc_distance(&a, p),
+    }
+}
+
+fn arc_distance(a: &Arc, p: Vec3) -> f64 {
+    let e1 = (a.start - a.center).unit();
+    let e2 = a.axis.cross(e1);
+    let d = p - a.center;
+    let (x, y, h) = (d.dot(e1), d.dot(e2), d.dot(a.axis));
+    let t = y.atan2(x).rem_euclid(TAU);
+    let ends = p.dist(a.start).min(p.dist(a.end()));
+    if t <= a.sweep || a.sweep >= TAU {
+        let radial = x.hypot(y) - a.radius;
+        radial.hypot(h).min(ends)
+    } else {
+        ends
+    }
+}
+
+/// [`validate`] for a smoothed path against the UAV position and the target, at the
+/// path's own airspeed, with the sensor claim at every waypoint that has a turn.
+pub fn validate_path(
+    path: &super::smooth::SmoothedPath,
+    uav: Vec3,
+    target: Vec3,
+    aircraft: &Aircraft,
+    obstacles: &ObstacleIndex,
+) -> Vec<Violation> {
+    let flown = Aircraft { airspeed_mps: path.airspeed_mps, ..*aircraft };
+    let sensor: Vec<Vec3> = path
+        .turns
+        .iter()
+        .filter(|t| t.kind() != super::transitions::TransitionKind::Straight)
+        .map(|t| t.corner.w2)
+        .collect();
+    let req = Requirements {
+        start: uav,
+        target,
+        course: path.course,
+        aircraft: &flown,
+        obstacles,
+        sensor_waypoints: &sensor,
+    };
+    validate(&path.segments, &req)
+}
