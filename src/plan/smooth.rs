@@ -7,7 +7,7 @@
 //! otherwise, so an aircraft flying away from its first waypoint turns round on a flyable
 //! curve instead of reversing on the spot.
 
-use super::transitions::{self, Corner, CornerShape, Transition, TransitionKind};
+use super::transitions::{self, Bump, Corner, CornerShape, Transition, TransitionKind};
 use super::turn_radius::{TurnRadiusError, min_turn_radius, plane_inclination};
 use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
 use crate::scenario::Aircraft;
@@ -85,6 +85,8 @@ pub struct SmoothedPath {
     pub course: Option<Vec3>,
     pub airspeed_mps: f64,
     pub turns: Vec<Turn>,
+    /// Lateral detours added by the rendezvous stage (none after smoothing).
+    pub bumps: Vec<Bump>,
     pub segments: Vec<Segment>,
     /// Sum of the segment lengths (what is flown).
     pub length: f64,
@@ -94,7 +96,9 @@ pub struct SmoothedPath {
 impl SmoothedPath {
     /// `polyline + sum DeltaL` (spec Sec. 5); equals `length` up to rounding.
     pub fn closed_form_length(&self) -> f64 {
-        self.polyline_length + self.turns.iter().map(|t| t.transition.delta_l()).sum::<f64>()
+        self.polyline_length
+            + self.turns.iter().map(|t| t.transition.delta_l()).sum::<f64>()
+            + self.bumps.iter().map(Bump::excess).sum::<f64>()
     }
     /// Length of original segment `i` (waypoint `i` to `i + 1`).
     pub fn segment_length(&self, i: usize) -> f64 {
@@ -117,9 +121,16 @@ impl SmoothedPath {
     }
     /// Rebuild `segments` and `length` after turns were changed.
     pub fn reassemble(&mut self) -> Result<(), SmoothError> {
-        self.segments = assemble(&self.waypoints, &self.turns)?;
+        self.segments = assemble(&self.waypoints, &self.turns, &self.bumps)?;
         self.length = self.segments.iter().map(Segment::length).sum();
         Ok(())
+    }
+    /// The straight part of original segment `i` left free by the turns at its ends, as
+    /// distances from waypoint `i`.
+    pub fn free_interval(&self, i: usize) -> (f64, f64) {
+        let x = self.turns.iter().find(|t| t.waypoint == i).map_or(0.0, |t| t.transition.x);
+        let e = self.turns.iter().find(|t| t.waypoint == i + 1).map_or(0.0, |t| t.transition.e);
+        (x, self.segment_length(i) - e)
     }
     pub fn start(&self) -> Vec3 {
         self.waypoints[0]
@@ -152,12 +163,11 @@ pub fn clean_waypoints(waypoints: &[Vec3]) -> Result<Vec<Vec3>, SmoothError> {
     Ok(out)
 }
 
-/// The segments of a path: line, transition arcs, line, ..., line to the target.
-pub fn assemble(waypoints: &[Vec3], turns: &[Turn]) -> Result<Vec<Segment>, SmoothError> {
-    let mut segs = Vec::with_capacity(turns.len() * 4 + 1);
-    let mut cur = waypoints[0];
-    let mut seg_index = 0usize;
-    let push_line = |from: Vec3, to: Vec3, seg: usize, segs: &mut Vec<Segment>| -> Result<(), SmoothError> {
+/// The segments of a path: line, transition arcs, line, ..., line to the target, with
+/// any bumps spliced into the line of their segment.
+pub fn assemble(waypoints: &[Vec3], turns: &[Turn], bumps: &[Bump]) -> Result<Vec<Segment>, SmoothError> {
+    let mut segs = Vec::with_capacity(turns.len() * 4 + bumps.len() * 4 + 1);
+    let line = |from: Vec3, to: Vec3, seg: usize, segs: &mut Vec<Segment>| -> Result<(), SmoothError> {
         let d = to - from;
         let len = waypoints[seg].dist(waypoints[seg + 1]);
         if d.norm() > MIN_PIECE_M {
@@ -169,6 +179,19 @@ pub fn assemble(waypoints: &[Vec3], turns: &[Turn]) -> Result<Vec<Segment>, Smoo
         }
         Ok(())
     };
+    let push_line = |from: Vec3, to: Vec3, seg: usize, segs: &mut Vec<Segment>| -> Result<(), SmoothError> {
+        let mut on: Vec<&Bump> = bumps.iter().filter(|b| b.segment == seg).collect();
+        on.sort_by(|a, b| a.start.dist(from).total_cmp(&b.start.dist(from)));
+        let mut cur = from;
+        for b in on {
+            line(cur, b.start, seg, segs)?;
+            segs.extend(b.arcs().iter().filter(|a| a.length() > MIN_PIECE_M).map(|&a| Segment::from(a)));
+            cur = b.end();
+        }
+        line(cur, to, seg, segs)
+    };
+    let mut cur = waypoints[0];
+    let mut seg_index = 0usize;
     for t in turns {
         let entry = t.transition.entry(&t.corner);
         if t.waypoint > 0 {
@@ -246,6 +269,7 @@ pub fn smooth_geometry(
         course,
         airspeed_mps: va,
         turns,
+        bumps: Vec::new(),
         segments: Vec::new(),
         length: 0.0,
         polyline_length,

@@ -306,6 +306,63 @@ pub fn build(c: &Corner, kind: TransitionKind, r: f64, dg: f64, extra_loops: u32
     }
 }
 
+/// A lateral S-shaped detour on a straight piece **[X]** (not in the paper): turn by
+/// `alpha`, counter-turn by `2 alpha` (plus `extra_loops` full revolutions), turn back by
+/// `alpha`, rejoining the same line `4 r sin(alpha)` further on. Its excess length
+/// `4 r (alpha - sin alpha) + 2 pi r m` is continuous and increasing in `alpha` on
+/// `[0, pi]` and covers `[0, 4 pi r]` before revolutions, so with revolutions it absorbs
+/// any deficit exactly; the rendezvous stage uses it only when no turn can.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bump {
+    /// Index of the original segment (waypoint `segment` to `segment + 1`) it sits on.
+    pub segment: usize,
+    pub start: Vec3,
+    /// Unit direction of the segment.
+    pub q: Vec3,
+    /// Unit normal of the bump's plane; the first arc turns about it.
+    pub axis: Vec3,
+    pub radius: f64,
+    pub alpha: f64,
+    pub extra_loops: u32,
+}
+
+impl Bump {
+    /// Length of segment the bump replaces.
+    pub fn span(&self) -> f64 {
+        4.0 * self.radius * self.alpha.sin().max(0.0)
+    }
+    pub fn excess(&self) -> f64 {
+        bump_excess(self.radius, self.alpha) + TAU_F * self.radius * self.extra_loops as f64
+    }
+    pub fn end(&self) -> Vec3 {
+        self.start + self.q * self.span()
+    }
+    pub fn arcs(&self) -> [Arc; 3] {
+        let r = self.radius;
+        let n = self.axis.cross(self.q);
+        let c1 = self.start + n * r;
+        let a1 = arc(c1, self.axis, r, self.start, self.alpha);
+        let p1 = a1.end();
+        let c2 = p1 * 2.0 - c1;
+        let a2 = arc(c2, -self.axis, r, p1, 2.0 * self.alpha + TAU_F * self.extra_loops as f64);
+        let p2 = a2.end();
+        let c3 = p2 * 2.0 - c2;
+        [a1, a2, arc(c3, self.axis, r, p2, self.alpha)]
+    }
+}
+
+const TAU_F: f64 = 2.0 * PI;
+
+/// `4 r (alpha - sin alpha)`: excess of a bump without revolutions.
+pub fn bump_excess(r: f64, alpha: f64) -> f64 {
+    4.0 * r * (alpha - alpha.sin())
+}
+
+/// The least-inclined plane normal containing direction `q` (also the bump's plane).
+pub fn lateral_normal(q: Vec3) -> Vec3 {
+    least_inclined_normal(q)
+}
+
 /// The choice of spec Sec. 6 step 7, with the sub-case that made it (e.g. `"7a-iii"`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Selection {
