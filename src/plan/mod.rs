@@ -4,6 +4,11 @@
 
 pub mod graph;
 pub mod kbest;
+pub mod rendezvous;
+pub mod smooth;
+pub mod transitions;
+pub mod turn_radius;
+pub mod validate;
 pub mod voronoi;
 
 use crate::geometry::{ObstacleIndex, Vec3};
