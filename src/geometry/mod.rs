@@ -2,6 +2,7 @@
 //!
 //! Pure: no I/O, no async. Everything is in local ENU metres unless a name says otherwise.
 
+pub mod frames;
 pub mod vec3;
 
 pub use vec3::Vec3;
