@@ -1,0 +1,225 @@
+//! Rendezvous on synthetic candidate sets: exact equal lengths (or times), valid paths,
+//! the paper's candidate rule and lengthening order.
+
+use proptest::prelude::*;
+use rendezvous::geometry::{Obstacle, ObstacleIndex, Vec3};
+use rendezvous::plan::rendezvous::{Phase, RendezvousError, StepAction, UavCandidates, lengthen, match_lengths};
+use rendezvous::plan::smooth::smooth_path;
+use rendezvous::plan::transitions::TransitionKind;
+use rendezvous::plan::validate::validate_path;
+use rendezvous::scenario::{Aircraft, RendezvousMode};
+
+fn aircraft(v: f64) -> Aircraft {
+    Aircraft {
+        airspeed_mps: v,
+        min_airspeed_mps: v * 0.7,
+        max_airspeed_mps: v * 1.3,
+        max_load_factor: 2.5,
+        sensor_range_m: 40.0,
+        clearance_m: 10.0,
+        acceptance_radius_m: 5.0,
+    }
+}
+
+const TARGET: Vec3 = Vec3::new(0.0, 0.0, 300.0);
+
+/// A UAV at `start` with `k` random waypoint paths to the target (each a jittered
+/// version of the straight line, with `n` intermediate waypoints).
+fn uav(i: usize, start: Vec3, heading: f64, jitter: &[Vec<(f64, f64, f64)>], v: f64) -> UavCandidates {
+    let candidates = jitter
+        .iter()
+        .map(|j| {
+            let mut w = vec![start];
+            let n = j.len();
+            for (s, &(a, b, c)) in j.iter().enumerate() {
+                let t = (s + 1) as f64 / (n + 1) as f64;
+                w.push(start.lerp(TARGET, t) + Vec3::new(a, b, c * 0.2));
+            }
+            w.push(TARGET);
+            w
+        })
+        .collect();
+    UavCandidates {
+        id: format!("uav{i}"),
+        position: start,
+        course: Some(Vec3::new(heading.sin(), heading.cos(), 0.0)),
+        aircraft: aircraft(v),
+        candidates,
+    }
+}
+
+fn jitter() -> impl Strategy<Value = Vec<Vec<(f64, f64, f64)>>> {
+    prop::collection::vec(prop::collection::vec((-400.0..400.0f64, -400.0..400.0f64, -400.0..400.0f64), 1..6), 1..6)
+}
+
+fn scenario() -> impl Strategy<Value = Vec<UavCandidates>> {
+    prop::collection::vec(((-3000.0..3000.0f64, -3000.0..3000.0f64, 100.0..500.0f64), 0.0..6.3f64, jitter()), 2..=10)
+        .prop_map(|v| {
+            v.into_iter().enumerate().map(|(i, ((x, y, z), h, j))| uav(i, Vec3::new(x, y, z), h, &j, 20.0)).collect()
+        })
+}
+
+fn no_obstacles() -> ObstacleIndex {
+    ObstacleIndex::new(Vec::new())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn equal_length_is_exact_and_follows_the_paper(uavs in scenario()) {
+        let obstacles = no_obstacles();
+        let plan = match_lengths(&uavs, TARGET, RendezvousMode::EqualLength, &obstacles).unwrap();
+        prop_assert!(plan.raised.is_none());
+        let l_ref = plan.reference_length_m;
+        // L_ref = max over UAVs of the shortest smoothed candidate.
+        let shortest: Vec<f64> = plan
+            .uavs
+            .iter()
+            .map(|u| u.smoothed.iter().flatten().map(|p| p.length).fold(f64::INFINITY, f64::min))
+            .collect();
+        prop_assert!((shortest.iter().cloned().fold(0.0, f64::max) - l_ref).abs() < 1e-6);
+        for (u, spec) in plan.uavs.iter().zip(&uavs) {
+            prop_assert!((u.final_length_m() - l_ref).abs() < 1e-3, "{} vs {l_ref}", u.final_length_m());
+            let v = validate_path(&u.final_path, spec.position, TARGET, &spec.aircraft, &obstacles);
+            prop_assert!(v.is_empty(), "{v:?}");
+            // The paper's rule: the longest candidate not above the reference.
+            let want = u
+                .smoothed
+                .iter()
+                .enumerate()
+                .filter_map(|(i, p)| p.as_ref().ok().map(|p| (i, p.length)))
+                .filter(|&(_, l)| l <= l_ref + 1e-6)
+                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+                .unwrap();
+            prop_assert_eq!(u.chosen_rank, want.0 + 1);
+            // Lengthening phases in the paper's order.
+            prop_assert!(u.steps.windows(2).all(|s| s[0].phase <= s[1].phase), "{:?}", u.steps);
+            prop_assert!(u.steps.iter().all(|s| s.gain_m >= -1e-9));
+        }
+    }
+
+    #[test]
+    fn common_time_arrivals_agree(uavs in scenario()) {
+        let obstacles = no_obstacles();
+        let plan = match_lengths(&uavs, TARGET, RendezvousMode::CommonTime, &obstacles).unwrap();
+        let eq = plan.other_mode_arrival_time_s.unwrap();
+        prop_assert!(plan.arrival_time_s <= eq + 1e-6, "common time {} later than equal length {eq}", plan.arrival_time_s);
+        for (u, spec) in plan.uavs.iter().zip(&uavs) {
+            prop_assert!((u.arrival_time_s() - plan.arrival_time_s).abs() < 1e-3);
+            let a = &spec.aircraft;
+            prop_assert!(u.airspeed_mps >= a.min_airspeed_mps - 1e-9 && u.airspeed_mps <= a.max_airspeed_mps + 1e-9);
+            let v = validate_path(&u.final_path, spec.position, TARGET, a, &obstacles);
+            prop_assert!(v.is_empty(), "{v:?}");
+        }
+    }
+
+    /// Lengthening one path to any longer length is exact and valid.
+    #[test]
+    fn lengthen_any_amount(j in jitter(), extra in 0.0..3000.0f64, h in 0.0..6.3f64) {
+        let u = uav(0, Vec3::new(-2000.0, 1500.0, 200.0), h, &j, 20.0);
+        let obstacles = no_obstacles();
+        let p = smooth_path(&u.candidates[0], u.course, &u.aircraft, &obstacles).unwrap();
+        let (q, steps) = lengthen(&p, p.length + extra, &u.aircraft, &obstacles).unwrap();
+        prop_assert!((q.length - p.length - extra).abs() < 1e-6);
+        prop_assert!(steps.windows(2).all(|s| s[0].phase <= s[1].phase));
+        let v = validate_path(&q, u.position, TARGET, &u.aircraft, &obstacles);
+        prop_assert!(v.is_empty(), "{v:?}");
+    }
+}
+
+/// Gamma2 turns are lowered first; loops get revolutions next; nothing overshoots.
+#[test]
+fn paper_order_gamma2_then_loops() {
+    // A sharp corner with a short segment 2 (gamma2 by 7c) and a reversal (loop).
+    let a = aircraft(20.0);
+    let w = [
+        Vec3::new(0.0, 0.0, 200.0),
+        Vec3::new(1000.0, 0.0, 200.0),
+        Vec3::new(1000.0 - 300.0, 40.0, 200.0),
+        Vec3::new(3000.0, 40.0, 200.0),
+        Vec3::new(500.0, 40.0, 200.0),
+    ];
+    let obstacles = no_obstacles();
+    let p = smooth_path(&w, Some(Vec3::EX), &a, &obstacles).unwrap();
+    let kinds: Vec<TransitionKind> = p.turns.iter().map(|t| t.kind()).collect();
+    assert!(kinds.contains(&TransitionKind::Loop), "{kinds:?}");
+    for extra in [1.0, 50.0, 400.0, 2500.0] {
+        let (q, steps) = lengthen(&p, p.length + extra, &a, &obstacles).unwrap();
+        assert!((q.length - p.length - extra).abs() < 1e-6);
+        assert!(steps.windows(2).all(|s| s[0].phase <= s[1].phase), "{steps:?}");
+        if extra > 2.0 * std::f64::consts::PI * 60.0 {
+            assert!(steps.iter().any(|s| matches!(s.action, StepAction::AddRevolutions { .. })), "{steps:?}");
+        }
+        if kinds.contains(&TransitionKind::Gamma2) {
+            assert_eq!(steps[0].phase, Phase::LowerGamma2, "{steps:?}");
+        }
+    }
+}
+
+/// A candidate that needs lengthening but whose only options hit obstacles is skipped,
+/// and with nothing else the reference is raised or the error says why.
+#[test]
+fn straight_path_in_a_tube_cannot_be_lengthened() {
+    let a = aircraft(20.0);
+    let mut obstacles = Vec::new();
+    for i in 0..60 {
+        let x = -3000.0 + i as f64 * 50.0;
+        for (y, z) in [(45.0, 300.0), (-45.0, 300.0), (0.0, 345.0), (0.0, 255.0)] {
+            obstacles.push(Obstacle::Sphere { center: Vec3::new(x, y, z), radius: 20.0 });
+        }
+    }
+    let obstacles = ObstacleIndex::new(obstacles);
+    let boxed = UavCandidates {
+        id: "boxed".into(),
+        position: Vec3::new(-3000.0, 0.0, 300.0),
+        course: Some(Vec3::EX),
+        aircraft: a,
+        candidates: vec![vec![Vec3::new(-3000.0, 0.0, 300.0), TARGET]],
+    };
+    let far = UavCandidates {
+        id: "far".into(),
+        position: Vec3::new(0.0, 5000.0, 300.0),
+        course: Some(-Vec3::EY),
+        aircraft: a,
+        candidates: vec![vec![Vec3::new(0.0, 5000.0, 300.0), TARGET]],
+    };
+    let err = match_lengths(&[boxed, far], TARGET, RendezvousMode::EqualLength, &obstacles).unwrap_err();
+    assert!(matches!(err, RendezvousError::Infeasible { ref uav, .. } if uav == "boxed"), "{err}");
+}
+
+#[test]
+fn inconsistent_limits_are_typed() {
+    let mut u = uav(0, Vec3::new(1000.0, 0.0, 300.0), 0.0, &[vec![(0.0, 0.0, 0.0)]], 20.0);
+    u.aircraft.min_airspeed_mps = 30.0;
+    let err = match_lengths(&[u], TARGET, RendezvousMode::CommonTime, &no_obstacles()).unwrap_err();
+    assert!(matches!(err, RendezvousError::InconsistentLimits { .. }), "{err}");
+}
+
+/// Over many random scenarios every lengthening device is exercised.
+#[test]
+fn every_lengthening_device_occurs() {
+    use proptest::strategy::ValueTree;
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    let mut seen = std::collections::BTreeMap::new();
+    for _ in 0..150 {
+        let uavs = scenario().new_tree(&mut runner).unwrap().current();
+        let plan = match_lengths(&uavs, TARGET, RendezvousMode::EqualLength, &no_obstacles()).unwrap();
+        for u in &plan.uavs {
+            for s in &u.steps {
+                let name = match s.action {
+                    StepAction::LowerGamma { .. } => format!("{:?}/lower {}", s.phase, s.kind.name()),
+                    StepAction::AddRevolutions { .. } => format!("{:?}/revolutions", s.phase),
+                    StepAction::ConvertToLoop { from } => format!("{:?}/{} to loop", s.phase, from.name()),
+                    StepAction::EnlargeLoop { .. } => format!("{:?}/enlarge loop", s.phase),
+                    StepAction::Bump { .. } => format!("{:?}/bump", s.phase),
+                };
+                *seen.entry(name).or_insert(0) += 1;
+            }
+        }
+    }
+    println!("{seen:#?}");
+    for want in ["LowerGamma2/lower gamma2", "AddRevolutions/revolutions", "Close/lower gamma1"] {
+        assert!(seen.contains_key(want), "{want} never occurred: {seen:?}");
+    }
+}
