@@ -3,9 +3,10 @@
 //! One schema, versioned by `schema`; fields are added by later stages, never renamed.
 //! Readers ignore unknown fields so that an older reader can still upload a newer plan.
 
-use crate::geometry::{Obstacle, Vec3};
+use crate::geometry::{Obstacle, Segment, Vec3};
 use crate::mission::MissionItem;
-use crate::scenario::{Bounds, Origin};
+use crate::plan::transitions::TransitionKind;
+use crate::scenario::{Bounds, Origin, RendezvousMode};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -22,6 +23,21 @@ pub struct PlanDoc {
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
     pub uavs: Vec<UavPlan>,
+    /// Length of the reference UAV's final path (the paper's `L_ref`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_length_m: Option<f64>,
+    /// Common arrival time after start, seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arrival_time_s: Option<f64>,
+    /// `equal_length` or `common_time`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rendezvous_mode: Option<RendezvousMode>,
+    /// Arrival time the other mode would give (null when infeasible).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub other_mode_arrival_time_s: Option<f64>,
+    /// Set when the reference had to be raised: why, and to what.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_raised: Option<String>,
     /// Wall time of each planning stage, milliseconds.
     #[serde(default)]
     pub timings_ms: BTreeMap<String, f64>,
@@ -32,8 +48,50 @@ pub struct UavPlan {
     pub id: String,
     pub sysid: u8,
     pub candidates: Vec<CandidateDoc>,
+    /// Rank of the candidate flown (1-based).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chosen_rank: Option<usize>,
+    /// Smoothed length of the chosen candidate before lengthening.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_length_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_length_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub airspeed_mps: Option<f64>,
+    /// The flown path.
+    #[serde(default)]
+    pub segments: Vec<Segment>,
+    #[serde(default)]
+    pub transitions: Vec<TransitionDoc>,
+    /// Lateral detours added to match the length (rarely needed).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bumps: Vec<BumpDoc>,
     #[serde(default)]
     pub mission_items: Vec<MissionItem>,
+}
+
+/// One turn of a smoothed path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TransitionDoc {
+    /// `simple`, `gamma1`, `gamma2` or `loop`.
+    #[serde(rename = "type")]
+    pub kind: TransitionKind,
+    /// Index of the corner's waypoint in `waypoints` (0: the turn from the UAV's course).
+    pub waypoint: usize,
+    /// `dg / ds` in [0, 1]: 1 simple, 0 through the waypoint.
+    pub gamma: f64,
+    pub extra_loops: u32,
+    pub radius_m: f64,
+    pub plane_inclination_deg: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BumpDoc {
+    /// Index of the waypoint segment it sits on.
+    pub segment: usize,
+    pub alpha_rad: f64,
+    pub extra_loops: u32,
+    pub radius_m: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,6 +101,16 @@ pub struct CandidateDoc {
     /// Indices of the waypoint-graph nodes (the paper's node sequences).
     pub nodes: Vec<usize>,
     pub polyline_length_m: f64,
+    /// Length after smoothing at the nominal airspeed (absent when rejected).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub smoothed_length_m: Option<f64>,
+    /// Why smoothing rejected this candidate (e.g. lost clearance).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rejected: Option<String>,
+    #[serde(default)]
+    pub transitions: Vec<TransitionDoc>,
+    #[serde(default)]
+    pub segments: Vec<Segment>,
 }
 
 #[derive(Debug, thiserror::Error)]

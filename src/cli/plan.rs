@@ -1,9 +1,12 @@
 //! `rendezvous plan MISSION.toml [--k N] [--json OUT.json]`.
 
 use crate::cli::InputError;
-use crate::plan::{WaypointPlan, waypoint_plan};
-use crate::planfile::{CandidateDoc, PlanDoc, SCHEMA_VERSION, UavPlan};
-use crate::scenario::{MAX_K, Scenario};
+use crate::plan::rendezvous::RendezvousPlan;
+use crate::plan::smooth::SmoothedPath;
+use crate::plan::transitions::TransitionKind;
+use crate::plan::{FlyablePlan, WaypointPlan, flyable_plan};
+use crate::planfile::{BumpDoc, CandidateDoc, PlanDoc, SCHEMA_VERSION, TransitionDoc, UavPlan};
+use crate::scenario::{MAX_K, RendezvousMode, Scenario};
 use anyhow::Context;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -29,8 +32,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(k) => k,
         None => scenario.k,
     };
-    let plan = waypoint_plan(&scenario, k)?;
-    print!("{}", report(&scenario, &plan));
+    let plan = flyable_plan(&scenario, k)?;
+    print!("{}", report(&scenario, &plan.waypoints));
+    print!("{}", rendezvous_report(&scenario, &plan));
     let doc = plan_doc(&scenario, &plan);
     if let Some(path) = &args.json {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -85,23 +89,51 @@ pub fn report(scenario: &Scenario, plan: &WaypointPlan) -> String {
     out
 }
 
-pub fn plan_doc(scenario: &Scenario, plan: &WaypointPlan) -> PlanDoc {
+pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
+    let plan = &full.waypoints;
+    let rv = &full.rendezvous;
     let uavs = scenario
         .uavs
         .iter()
         .zip(&plan.uavs)
-        .map(|(u, paths)| UavPlan {
+        .zip(&rv.uavs)
+        .map(|((u, paths), r)| UavPlan {
             id: u.id.clone(),
             sysid: u.sysid.0,
             candidates: paths
                 .candidates
                 .iter()
                 .enumerate()
-                .map(|(i, p)| CandidateDoc {
-                    rank: i + 1,
-                    waypoints: plan.waypoints(p),
-                    nodes: p.nodes.iter().map(|&n| n as usize).collect(),
-                    polyline_length_m: p.length,
+                .map(|(i, p)| {
+                    let smoothed = r.smoothed.get(i);
+                    let ok = smoothed.and_then(|s| s.as_ref().ok());
+                    CandidateDoc {
+                        rank: i + 1,
+                        waypoints: plan.waypoints(p),
+                        nodes: p.nodes.iter().map(|&n| n as usize).collect(),
+                        polyline_length_m: p.length,
+                        smoothed_length_m: ok.map(|s| s.length),
+                        rejected: smoothed.and_then(|s| s.as_ref().err()).map(|e| e.to_string()),
+                        transitions: ok.map(transition_docs).unwrap_or_default(),
+                        segments: ok.map(|s| s.segments.clone()).unwrap_or_default(),
+                    }
+                })
+                .collect(),
+            chosen_rank: Some(r.chosen_rank),
+            initial_length_m: Some(r.initial_length_m),
+            final_length_m: Some(r.final_length_m()),
+            airspeed_mps: Some(r.airspeed_mps),
+            segments: r.final_path.segments.clone(),
+            transitions: transition_docs(&r.final_path),
+            bumps: r
+                .final_path
+                .bumps
+                .iter()
+                .map(|b| BumpDoc {
+                    segment: b.segment,
+                    alpha_rad: b.alpha,
+                    extra_loops: b.extra_loops,
+                    radius_m: b.radius,
                 })
                 .collect(),
             mission_items: Vec::new(),
@@ -116,12 +148,148 @@ pub fn plan_doc(scenario: &Scenario, plan: &WaypointPlan) -> PlanDoc {
         target: scenario.target,
         obstacles: scenario.obstacles.clone(),
         uavs,
+        reference_length_m: Some(rv.reference_length_m),
+        arrival_time_s: Some(rv.arrival_time_s),
+        rendezvous_mode: Some(rv.mode),
+        other_mode_arrival_time_s: rv.other_mode_arrival_time_s,
+        reference_raised: rv
+            .raised
+            .as_ref()
+            .map(|r| format!("raised from {:.3} s to {:.3} s: {}", r.from_time_s, r.to_time_s, r.reason)),
         timings_ms: [
             ("graph".to_string(), t.graph_ms),
             ("qhull".to_string(), t.qhull_ms),
             ("kbest".to_string(), t.kbest_ms),
+            ("smooth_rendezvous".to_string(), full.rendezvous_ms),
         ]
         .into_iter()
         .collect(),
     }
+}
+
+/// The JSON record of every turn of `path` (collinear corners, which fly straight on,
+/// are left out).
+pub fn transition_docs(path: &SmoothedPath) -> Vec<TransitionDoc> {
+    path.turns
+        .iter()
+        .filter(|t| t.kind() != TransitionKind::Straight)
+        .map(|t| TransitionDoc {
+            kind: t.kind(),
+            waypoint: t.waypoint,
+            gamma: t.gamma(),
+            extra_loops: t.transition.extra_loops,
+            radius_m: t.transition.radius,
+            plane_inclination_deg: t.inclination.to_degrees(),
+        })
+        .collect()
+}
+
+fn mode_name(m: RendezvousMode) -> &'static str {
+    match m {
+        RendezvousMode::EqualLength => "equal_length",
+        RendezvousMode::CommonTime => "common_time",
+    }
+}
+
+/// Smoothed lengths (the paper's Table 5), the corners of each chosen path, and the
+/// rendezvous (Table 6) with the arrival time.
+pub fn rendezvous_report(scenario: &Scenario, plan: &FlyablePlan) -> String {
+    let rv: &RendezvousPlan = &plan.rendezvous;
+    let mut out = String::new();
+    let k = rv.uavs.iter().map(|u| u.smoothed.len()).max().unwrap_or(0);
+    let _ = writeln!(out, "\nsmoothed path lengths (m)");
+    let mut head = format!("  {:<10}", "UAV");
+    for i in 1..=k {
+        let _ = write!(head, " {:>10}", ordinal(i));
+    }
+    let _ = writeln!(out, "{head}");
+    for u in &rv.uavs {
+        let mut line = format!("  {:<10}", u.id);
+        for s in &u.smoothed {
+            match s {
+                Ok(p) => {
+                    let _ = write!(line, " {:>10.2}", p.length);
+                }
+                Err(_) => {
+                    let _ = write!(line, " {:>10}", "rejected");
+                }
+            }
+        }
+        let _ = writeln!(out, "{line}");
+        for (i, s) in u.smoothed.iter().enumerate() {
+            if let Err(e) = s {
+                let _ = writeln!(out, "    {} rejected: {e}", ordinal(i + 1));
+            }
+        }
+    }
+    for u in &rv.uavs {
+        let _ = writeln!(
+            out,
+            "\n{}: {} path at {:.2} m/s, corners of the final path",
+            u.id,
+            ordinal(u.chosen_rank),
+            u.airspeed_mps
+        );
+        for t in u.final_path.turns.iter().filter(|t| t.kind() != TransitionKind::Straight) {
+            let _ = writeln!(
+                out,
+                "  waypoint {:>2}: {:<7} gamma {:.3}  extra loops {}  radius {:>8.2} m  plane {:>5.1} deg  ({})",
+                t.waypoint,
+                t.kind().name(),
+                t.gamma(),
+                t.transition.extra_loops,
+                t.transition.radius,
+                t.inclination.to_degrees(),
+                t.case
+            );
+        }
+        for b in &u.final_path.bumps {
+            let _ = writeln!(
+                out,
+                "  segment  {:>2}: bump    alpha {:.4} rad  extra loops {}  radius {:>8.2} m",
+                b.segment, b.alpha, b.extra_loops, b.radius
+            );
+        }
+    }
+    let _ = writeln!(out, "\nrendezvous ({}): reference length {:.2} m", mode_name(rv.mode), rv.reference_length_m);
+    let _ = writeln!(
+        out,
+        "  {:<10} {:>6} {:>10} {:>12} {:>12} {:>11} {:>9} {:>10}",
+        "UAV", "path", "speed m/s", "initial (m)", "final (m)", "error (m)", "error %", "arrive (s)"
+    );
+    let reference = rv.reference_length_m;
+    for u in &rv.uavs {
+        let err = match rv.mode {
+            RendezvousMode::EqualLength => u.final_length_m() - reference,
+            RendezvousMode::CommonTime => (u.arrival_time_s() - rv.arrival_time_s) * u.airspeed_mps,
+        };
+        let _ = writeln!(
+            out,
+            "  {:<10} {:>6} {:>10.2} {:>12.2} {:>12.3} {:>11.2e} {:>9.5} {:>10.3}",
+            u.id,
+            ordinal(u.chosen_rank),
+            u.airspeed_mps,
+            u.initial_length_m,
+            u.final_length_m(),
+            err,
+            100.0 * err / reference,
+            u.arrival_time_s()
+        );
+    }
+    let other = match rv.other_mode_arrival_time_s {
+        Some(t) => format!("{t:.3} s"),
+        None => "infeasible".to_string(),
+    };
+    let (eq, ct) = match rv.mode {
+        RendezvousMode::EqualLength => (format!("{:.3} s", rv.arrival_time_s), other),
+        RendezvousMode::CommonTime => (other, format!("{:.3} s", rv.arrival_time_s)),
+    };
+    let _ =
+        writeln!(out, "common arrival after start: {:.3} s (equal_length {eq}, common_time {ct})", rv.arrival_time_s);
+    if let Some(r) = &rv.raised {
+        let _ = writeln!(out, "reference raised from {:.3} s to {:.3} s: {}", r.from_time_s, r.to_time_s, r.reason);
+    }
+    let _ = writeln!(out, "smoothing and rendezvous: {:.2} ms", plan.rendezvous_ms);
+    let _ = scenario;
+    out
 }

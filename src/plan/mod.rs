@@ -20,6 +20,10 @@ use kbest::{GraphPath, distance_to_go, k_shortest_paths};
 pub enum PlanError {
     #[error(transparent)]
     Graph(#[from] GraphError),
+    #[error(transparent)]
+    Rendezvous(#[from] rendezvous::RendezvousError),
+    #[error("UAV {uav}: planned path fails validation: {violations}")]
+    Invalid { uav: String, violations: String },
 }
 
 /// The k-best waypoint paths of one UAV.
@@ -76,4 +80,53 @@ pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, Plan
     let uavs = uavs?;
     let times = StageTimes { qhull_ms: graph.qhull_ms, graph_ms, kbest_ms };
     Ok(WaypointPlan { graph, obstacles, uavs, times })
+}
+
+/// The whole plan: waypoint stage, then every candidate smoothed and the rendezvous.
+#[derive(Debug, Clone)]
+pub struct FlyablePlan {
+    pub waypoints: WaypointPlan,
+    pub rendezvous: rendezvous::RendezvousPlan,
+    /// Smoothing plus length matching, milliseconds.
+    pub rendezvous_ms: f64,
+}
+
+/// The candidates of every UAV as the rendezvous stage takes them.
+pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezvous::UavCandidates> {
+    scenario
+        .uavs
+        .iter()
+        .zip(&plan.uavs)
+        .map(|(u, paths)| rendezvous::UavCandidates {
+            id: u.id.clone(),
+            position: u.position,
+            course: Some(u.course()),
+            aircraft: u.aircraft,
+            candidates: paths.candidates.iter().map(|p| plan.waypoints(p)).collect(),
+        })
+        .collect()
+}
+
+/// [`waypoint_plan`], then smoothing and rendezvous in the scenario's mode. Every final
+/// path is checked by [`validate::validate_path`] before it is returned.
+pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanError> {
+    let waypoints = waypoint_plan(scenario, k)?;
+    let input = rendezvous_input(scenario, &waypoints);
+    let (rv, rendezvous_ms) =
+        timed(|| rendezvous::match_lengths(&input, scenario.target, scenario.rendezvous, &waypoints.obstacles));
+    let rv = rv?;
+    for (u, spec) in rv.uavs.iter().zip(&scenario.uavs) {
+        let v = validate::validate_path(
+            &u.final_path,
+            spec.position,
+            scenario.target,
+            &spec.aircraft,
+            &waypoints.obstacles,
+        );
+        if !v.is_empty() {
+            let violations = v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ");
+            return Err(PlanError::Invalid { uav: u.id.clone(), violations });
+        }
+    }
+    Ok(FlyablePlan { waypoints, rendezvous: rv, rendezvous_ms })
 }

@@ -170,11 +170,15 @@ pub fn assemble(waypoints: &[Vec3], turns: &[Turn], bumps: &[Bump]) -> Result<Ve
     let line = |from: Vec3, to: Vec3, seg: usize, segs: &mut Vec<Segment>| -> Result<(), SmoothError> {
         let d = to - from;
         let len = waypoints[seg].dist(waypoints[seg + 1]);
-        if d.norm() > MIN_PIECE_M {
-            let q = (waypoints[seg + 1] - waypoints[seg]).unit();
-            if d.dot(q) < -FIT_REL_TOL * len.max(1.0) {
-                return Err(SmoothError::Overlap(seg));
-            }
+        // A line shorter than the slack is rounding residue of transitions that meet
+        // exactly; skipping it leaves a gap far below the G1 tolerance, whereas emitting
+        // it could point it backwards.
+        let slack = (FIT_REL_TOL * len.max(1.0)).max(MIN_PIECE_M);
+        let along = d.dot((waypoints[seg + 1] - waypoints[seg]).unit());
+        if along < -slack {
+            return Err(SmoothError::Overlap(seg));
+        }
+        if along > slack {
             segs.push(Segment::Line { start: from, end: to });
         }
         Ok(())
