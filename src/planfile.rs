@@ -38,6 +38,9 @@ pub struct PlanDoc {
     /// Set when the reference had to be raised: why, and to what.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_raised: Option<String>,
+    /// Common arrival time of the missions as flown along their waypoint polylines.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mission_arrival_time_s: Option<f64>,
     /// Wall time of each planning stage, milliseconds.
     #[serde(default)]
     pub timings_ms: BTreeMap<String, f64>,
@@ -66,8 +69,17 @@ pub struct UavPlan {
     /// Lateral detours added to match the length (rarely needed).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub bumps: Vec<BumpDoc>,
+    /// The MAVLink mission exactly as it is sent (item 0 home, x/y in 1e-7 degrees), each
+    /// item with its planned time after the common start.
     #[serde(default)]
     pub mission_items: Vec<MissionItem>,
+    /// Airspeed commanded by the mission (the planned one trimmed so the waypoint
+    /// polyline takes exactly the common arrival time).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mission_airspeed_mps: Option<f64>,
+    /// Length of the waypoint polyline the autopilot flies.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mission_length_m: Option<f64>,
 }
 
 /// One turn of a smoothed path.

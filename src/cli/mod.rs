@@ -6,6 +6,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+pub mod export;
 pub mod plan;
 
 #[derive(Debug, Parser)]
@@ -19,6 +20,8 @@ pub struct Cli {
 pub enum Command {
     /// Plan a mission file: waypoint graph, k-best paths, flyable equal-length paths.
     Plan(plan::Args),
+    /// Export a JSON plan for other tools: QGroundControl, Mission Planner/MAVProxy, GIS, a picture.
+    Export(export::Args),
 }
 
 /// An error caused by what the user gave us (exit status 2).
@@ -45,6 +48,7 @@ pub fn main() -> ExitCode {
     init_tracing();
     let result = match cli.command {
         Command::Plan(a) => plan::run(a),
+        Command::Export(a) => export::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

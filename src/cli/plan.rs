@@ -1,6 +1,8 @@
 //! `rendezvous plan MISSION.toml [--k N] [--json OUT.json]`.
 
 use crate::cli::InputError;
+use crate::geometry::frames::Geodetic;
+use crate::mission::build::{MissionInput, UavMission, build_missions};
 use crate::plan::rendezvous::RendezvousPlan;
 use crate::plan::smooth::SmoothedPath;
 use crate::plan::transitions::TransitionKind;
@@ -21,6 +23,9 @@ pub struct Args {
     /// Write the JSON plan here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Write a picture of the plan (SVG) here.
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -35,16 +40,82 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let plan = flyable_plan(&scenario, k)?;
     print!("{}", report(&scenario, &plan.waypoints));
     print!("{}", rendezvous_report(&scenario, &plan));
-    let doc = plan_doc(&scenario, &plan);
+    let missions = build_missions(&scenario, &mission_inputs(&scenario, &plan, &[]))?;
+    print!("{}", mission_report(&scenario, &missions));
+    let mut doc = plan_doc(&scenario, &plan);
+    attach_missions(&mut doc, &missions);
     if let Some(path) = &args.json {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
-        let text = serde_json::to_string_pretty(&doc)?;
-        std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
+        let text = serde_json::to_string_pretty(&doc)? + "\n";
+        write_file(path, &text)?;
         println!("plan written to {}", path.display());
     }
+    if let Some(path) = &args.svg {
+        let uavs: Vec<&UavPlan> = doc.uavs.iter().collect();
+        write_file(path, &crate::mission::export::svg::render(&doc, &uavs))?;
+        println!("picture written to {}", path.display());
+    }
     Ok(())
+}
+
+/// Write `text` to `path`, creating its directory.
+pub fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// What the mission builder needs of each UAV's final path; `homes` gives a live home
+/// (HOME_POSITION) per UAV id where one is known.
+pub fn mission_inputs<'a>(
+    scenario: &'a Scenario,
+    plan: &'a FlyablePlan,
+    homes: &[(String, Geodetic)],
+) -> Vec<MissionInput<'a>> {
+    scenario
+        .uavs
+        .iter()
+        .zip(&plan.rendezvous.uavs)
+        .map(|(u, r)| MissionInput {
+            id: &u.id,
+            path: crate::geometry::Path::new(r.final_path.segments.clone()),
+            airspeed_mps: r.airspeed_mps,
+            min_airspeed_mps: u.aircraft.min_airspeed_mps,
+            max_load_factor: u.aircraft.max_load_factor,
+            acceptance_radius_m: u.aircraft.acceptance_radius_m,
+            home: homes.iter().find(|(id, _)| *id == u.id).map(|(_, h)| *h),
+        })
+        .collect()
+}
+
+/// Put the missions into the JSON plan.
+pub fn attach_missions(doc: &mut PlanDoc, missions: &[UavMission]) {
+    for (u, m) in doc.uavs.iter_mut().zip(missions) {
+        u.mission_items = m.items.clone();
+        u.mission_airspeed_mps = Some(m.airspeed_mps);
+        u.mission_length_m = Some(m.polyline_length_m);
+    }
+    doc.mission_arrival_time_s = missions.first().map(|m| m.arrival_time_s);
+}
+
+/// Per UAV: items, polyline length, commanded speed and planned arrival.
+pub fn mission_report(scenario: &Scenario, missions: &[UavMission]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "\nmissions (waypoint polylines as the autopilots fly them)");
+    let _ =
+        writeln!(out, "  {:<10} {:>6} {:>13} {:>10} {:>11}", "UAV", "items", "polyline (m)", "speed m/s", "arrive (s)");
+    for (u, m) in scenario.uavs.iter().zip(missions) {
+        let _ = writeln!(
+            out,
+            "  {:<10} {:>6} {:>13.2} {:>10.4} {:>11.3}",
+            u.id,
+            m.items.len(),
+            m.polyline_length_m,
+            m.airspeed_mps,
+            m.arrival_time_s
+        );
+    }
+    out
 }
 
 fn ordinal(n: usize) -> String {
@@ -137,6 +208,8 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
                 })
                 .collect(),
             mission_items: Vec::new(),
+            mission_airspeed_mps: None,
+            mission_length_m: None,
         })
         .collect();
     let t = plan.times;
@@ -152,6 +225,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
         arrival_time_s: Some(rv.arrival_time_s),
         rendezvous_mode: Some(rv.mode),
         other_mode_arrival_time_s: rv.other_mode_arrival_time_s,
+        mission_arrival_time_s: None,
         reference_raised: rv
             .raised
             .as_ref()

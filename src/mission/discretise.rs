@@ -13,6 +13,9 @@ use crate::geometry::{Path, Vec3};
 /// Arc length between the dense samples against which chord deviation is measured; the
 /// sampling itself can then hide at most r(1 - cos(step / 2r)), under 0.1 mm here.
 const DENSE_STEP_M: f64 = 0.25;
+/// Lines are sampled too (more coarsely: they add no deviation of their own) so that a chord
+/// stretched to the minimum spacing can end part-way along a line.
+const LINE_STEP_M: f64 = 1.0;
 /// Share of the tolerance kept as margin for what the dense sampling cannot see.
 const TOLERANCE_MARGIN: f64 = 1e-3;
 
@@ -92,7 +95,7 @@ pub fn discretise(path: &Path, opt: DiscretiseOptions) -> Result<Vec<Vec3>, Disc
     Ok(out)
 }
 
-/// Line ends and arcs sampled every [`DENSE_STEP_M`].
+/// Arcs sampled every [`DENSE_STEP_M`], lines every [`LINE_STEP_M`].
 fn dense_samples(path: &Path) -> Vec<Vec3> {
     let mut out: Vec<Vec3> = Vec::new();
     let mut push = |p: Vec3| {
@@ -104,13 +107,17 @@ fn dense_samples(path: &Path) -> Vec<Vec3> {
         match seg.as_arc() {
             Some(a) => {
                 let n = ((a.length() / DENSE_STEP_M).ceil() as usize).max(8);
-                for k in 0..=n {
+                // The exact start: point_at_angle(0) = center + (start - center) rounds.
+                push(a.start);
+                for k in 1..=n {
                     push(a.point_at_angle(a.sweep * k as f64 / n as f64));
                 }
             }
             None => {
-                push(seg.start());
-                push(seg.end());
+                let n = ((seg.length() / LINE_STEP_M).ceil() as usize).max(1);
+                for k in 0..=n {
+                    push(seg.start().lerp(seg.end(), k as f64 / n as f64));
+                }
             }
         }
     }
@@ -174,6 +181,8 @@ mod tests {
     fn a_straight_path_is_its_two_ends() {
         let p = Path::new(vec![Segment::Line { start: Vec3::ZERO, end: Vec3::new(1000.0, 0.0, 0.0) }]);
         let w = discretise(&p, DiscretiseOptions { chord_tolerance_m: 2.0, min_spacing_m: 15.0 }).unwrap();
-        assert_eq!(w, vec![Vec3::ZERO, Vec3::new(1000.0, 0.0, 0.0)]);
+        assert_eq!(w.len(), 2);
+        assert_eq!(w[0], Vec3::ZERO);
+        assert!(w[1].dist(Vec3::new(1000.0, 0.0, 0.0)) < 1e-9);
     }
 }

@@ -1,6 +1,8 @@
 //! Mission items: from planned paths to the MAVLink items an autopilot flies.
 
+pub mod build;
 pub mod discretise;
+pub mod export;
 pub mod items;
 
 pub use items::MissionItem;

@@ -1,0 +1,239 @@
+//! Mission items and exports: discretisation bounds, common planned arrival, item layout,
+//! WPL round trip, QGroundControl fields, and a snapshot of the paper mission's items.
+
+use proptest::prelude::*;
+use rendezvous::geometry::frames::{EnuFrame, Geodetic, e7_to_deg};
+use rendezvous::geometry::Path;
+use rendezvous::mission::MissionItem;
+use rendezvous::mission::build::build_missions;
+use rendezvous::mission::discretise::{DiscretiseOptions, discretise, max_deviation};
+use rendezvous::mission::export::{Format, render, wpl};
+use rendezvous::mission::items::{cmd, frame};
+use rendezvous::plan::flyable_plan;
+use rendezvous::planfile::PlanDoc;
+use rendezvous::scenario::{AfterArrival, AltitudeFrame, Scenario};
+use rendezvous::testgen::{FieldSpec, random_scenario};
+
+fn mission(name: &str) -> Scenario {
+    Scenario::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("missions").join(name)).unwrap()
+}
+
+/// Plan a scenario all the way to the JSON document with mission items.
+fn plan_doc(s: &Scenario) -> PlanDoc {
+    let plan = flyable_plan(s, s.k).unwrap();
+    let missions = build_missions(s, &rendezvous::cli::plan::mission_inputs(s, &plan, &[])).unwrap();
+    let mut doc = rendezvous::cli::plan::plan_doc(s, &plan);
+    rendezvous::cli::plan::attach_missions(&mut doc, &missions);
+    doc
+}
+
+fn check_items(s: &Scenario, doc: &PlanDoc) {
+    let enu = EnuFrame::new(Geodetic::new(s.origin.lat, s.origin.lon, s.origin.alt_m));
+    let mut arrivals = Vec::new();
+    for u in &doc.uavs {
+        let it = &u.mission_items;
+        assert!(it.len() >= 4, "{}", u.id);
+        for (i, x) in it.iter().enumerate() {
+            assert_eq!(x.seq as usize, i);
+        }
+        assert_eq!(it[0].command, cmd::NAV_WAYPOINT);
+        assert_eq!(it[0].frame, frame::GLOBAL, "item 0 is home, absolute");
+        assert_eq!(it[1].command, cmd::DO_CHANGE_SPEED);
+        assert!((it[1].param2 as f64 - u.mission_airspeed_mps.unwrap()).abs() < 1e-3);
+        let nav: Vec<&MissionItem> = it[2..it.len() - 1].iter().collect();
+        assert!(nav.iter().all(|x| x.command == cmd::NAV_WAYPOINT));
+        let last = nav.last().unwrap();
+        let home_alt = it[0].z as f64;
+        let alt = |x: &MissionItem| match s.altitude_frame {
+            AltitudeFrame::Relative => {
+                assert_eq!(x.frame, frame::GLOBAL_RELATIVE_ALT_INT);
+                x.z as f64 + home_alt
+            }
+            AltitudeFrame::Amsl => {
+                assert_eq!(x.frame, frame::GLOBAL_INT);
+                x.z as f64
+            }
+        };
+        let p = enu.to_enu(Geodetic::new(e7_to_deg(last.x), e7_to_deg(last.y), alt(last)));
+        assert!(p.dist(s.target) < 0.05, "{}: last waypoint {p:?} is not the target", u.id);
+        let after = it.last().unwrap();
+        match s.after_arrival {
+            AfterArrival::Loiter => assert_eq!(after.command, cmd::NAV_LOITER_UNLIM),
+            AfterArrival::Rtl => assert_eq!(after.command, cmd::NAV_RETURN_TO_LAUNCH),
+        }
+        // Planned times grow along the mission and match distance / speed.
+        let mut t = 0.0;
+        let mut prev = u.segments[0].start();
+        for x in &nav {
+            let q = enu.to_enu(Geodetic::new(e7_to_deg(x.x), e7_to_deg(x.y), alt(x)));
+            let dt = q.dist(prev) / u.mission_airspeed_mps.unwrap();
+            t += dt;
+            assert!(
+                (x.planned_time_s.unwrap() - t).abs() < 0.01,
+                "{}: item {} planned {} vs {}",
+                u.id,
+                x.seq,
+                x.planned_time_s.unwrap(),
+                t
+            );
+            prev = q;
+        }
+        arrivals.push(last.planned_time_s.unwrap());
+    }
+    let (lo, hi) = arrivals.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &t| (a.min(t), b.max(t)));
+    assert!(hi - lo < 0.010, "planned arrival times differ by {:.4} s: {arrivals:?}", hi - lo);
+}
+
+#[test]
+fn shipped_missions_have_common_planned_arrival() {
+    for name in ["paper-3uav.toml", "buildings-3uav.toml", "large-10uav.toml"] {
+        let s = mission(name);
+        check_items(&s, &plan_doc(&s));
+    }
+}
+
+#[test]
+fn amsl_and_rtl_options() {
+    let mut s = mission("paper-3uav.toml");
+    s.altitude_frame = AltitudeFrame::Amsl;
+    s.after_arrival = AfterArrival::Rtl;
+    check_items(&s, &plan_doc(&s));
+}
+
+#[test]
+fn random_fields_have_common_planned_arrival() {
+    let mut planned = 0;
+    for seed in 0..8 {
+        let s = random_scenario(
+            seed,
+            FieldSpec { uavs: 2 + (seed as usize % 5), obstacles: 30, size_m: 3000.0, ..FieldSpec::default() },
+        );
+        let Ok(plan) = flyable_plan(&s, s.k) else { continue };
+        planned += 1;
+        let missions = build_missions(&s, &rendezvous::cli::plan::mission_inputs(&s, &plan, &[])).unwrap();
+        let mut doc = rendezvous::cli::plan::plan_doc(&s, &plan);
+        rendezvous::cli::plan::attach_missions(&mut doc, &missions);
+        check_items(&s, &doc);
+    }
+    assert!(planned >= 6, "only {planned} of 8 random fields planned");
+}
+
+#[test]
+fn wpl_parses_back_to_the_same_items() {
+    let s = mission("paper-3uav.toml");
+    let doc = plan_doc(&s);
+    for u in &doc.uavs {
+        let text = render(&doc, Format::Wpl, &[u]).unwrap();
+        let back = wpl::parse(&text).unwrap();
+        assert_eq!(back.len(), u.mission_items.len());
+        for (a, b) in back.iter().zip(&u.mission_items) {
+            assert!(a.same_on_vehicle(b), "{a:?}\n{b:?}");
+        }
+    }
+    assert!(wpl::parse("QGC WPL 110\n0\t1\t0\n").is_err());
+    assert!(wpl::parse("hello").is_err());
+}
+
+#[test]
+fn qgc_plan_has_the_fields_qgroundcontrol_requires() {
+    let s = mission("paper-3uav.toml");
+    let doc = plan_doc(&s);
+    let u = &doc.uavs[0];
+    let v: serde_json::Value = serde_json::from_str(&render(&doc, Format::Qgc, &[u]).unwrap()).unwrap();
+    assert_eq!(v["fileType"], "Plan");
+    assert_eq!(v["version"], 1);
+    assert!(v["groundStation"].is_string());
+    let m = &v["mission"];
+    assert_eq!(m["version"], 2);
+    for k in ["firmwareType", "vehicleType", "cruiseSpeed", "hoverSpeed", "globalPlanAltitudeMode"] {
+        assert!(m[k].is_number(), "mission.{k}");
+    }
+    assert_eq!(m["plannedHomePosition"].as_array().unwrap().len(), 3);
+    let items = m["items"].as_array().unwrap();
+    assert_eq!(items.len(), u.mission_items.len() - 1, "home is not an item in a .plan");
+    for (i, it) in items.iter().enumerate() {
+        assert_eq!(it["type"], "SimpleItem");
+        assert_eq!(it["doJumpId"], i + 1);
+        assert_eq!(it["params"].as_array().unwrap().len(), 7);
+        assert!(it["autoContinue"].is_boolean() && it["command"].is_number() && it["frame"].is_number());
+    }
+    assert_eq!(v["geoFence"]["version"], 2);
+    assert_eq!(v["rallyPoints"]["version"], 2);
+}
+
+#[test]
+fn geojson_and_svg_describe_the_plan() {
+    let s = mission("buildings-3uav.toml");
+    let doc = plan_doc(&s);
+    let all: Vec<_> = doc.uavs.iter().collect();
+    let g: serde_json::Value = serde_json::from_str(&render(&doc, Format::Geojson, &all).unwrap()).unwrap();
+    let feats = g["features"].as_array().unwrap();
+    let kinds = |k: &str| feats.iter().filter(|f| f["properties"]["kind"] == k).count();
+    assert_eq!(kinds("path"), 3);
+    assert_eq!(kinds("obstacle"), s.obstacles.len());
+    assert_eq!(kinds("target"), 1);
+    let line = feats.iter().find(|f| f["properties"]["kind"] == "path").unwrap();
+    assert_eq!(line["geometry"]["coordinates"][0].as_array().unwrap().len(), 3, "with altitude");
+    let svg = render(&doc, Format::Svg, &all).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    for u in &doc.uavs {
+        assert!(svg.contains(&u.id));
+    }
+    assert!(svg.contains("legend") && svg.contains(" m</text>"), "legend and scale");
+}
+
+/// Snapshot of the paper mission's items (floats compared to their wire precision).
+/// `UPDATE_SNAPSHOTS=1 cargo test --test missions` rewrites it after an intended change.
+#[test]
+fn paper_mission_items_snapshot() {
+    let s = mission("paper-3uav.toml");
+    let doc = plan_doc(&s);
+    let got: Vec<(String, Vec<MissionItem>)> =
+        doc.uavs.iter().map(|u| (u.id.clone(), u.mission_items.clone())).collect();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots/paper-3uav.items.json");
+    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() || !path.exists() {
+        std::fs::write(&path, serde_json::to_string_pretty(&got).unwrap() + "\n").unwrap();
+    }
+    let want: Vec<(String, Vec<MissionItem>)> = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(want.len(), got.len());
+    for ((wid, w), (gid, g)) in want.iter().zip(&got) {
+        assert_eq!(wid, gid);
+        assert_eq!(w.len(), g.len(), "{gid}: item count");
+        for (a, b) in w.iter().zip(g) {
+            assert_eq!((a.seq, a.frame, a.command, a.autocontinue), (b.seq, b.frame, b.command, b.autocontinue));
+            assert!((a.x - b.x).abs() <= 1 && (a.y - b.y).abs() <= 1, "{gid} item {}", a.seq);
+            assert!((a.z - b.z).abs() < 1e-3 && (a.param2 - b.param2).abs() < 1e-3, "{gid} item {}", a.seq);
+        }
+    }
+}
+
+fn check_discretisation(path: &Path, opt: DiscretiseOptions) {
+    let w = discretise(path, opt).unwrap();
+    assert!(w[0].dist(path.start().unwrap()) < 1e-9);
+    assert!(w.last().unwrap().dist(path.end().unwrap()) < 1e-6);
+    let dev = max_deviation(path, &w);
+    assert!(dev <= opt.chord_tolerance_m, "deviation {dev} over {}", opt.chord_tolerance_m);
+    for (i, s) in w.windows(2).enumerate() {
+        if i + 2 < w.len() {
+            assert!(s[0].dist(s[1]) >= opt.min_spacing_m - 1e-6, "spacing {} < {}", s[0].dist(s[1]), opt.min_spacing_m);
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, .. ProptestConfig::default() })]
+    /// The chord deviation bound and the spacing floor, on the real flyable paths of random fields.
+    #[test]
+    fn discretisation_respects_tolerance_and_spacing(seed in 0u64..100_000, tol in 1.0f64..4.0, spacing in 3.0f64..12.0) {
+        let s = random_scenario(seed, FieldSpec { uavs: 3, obstacles: 25, size_m: 3000.0, ..FieldSpec::default() });
+        if let Ok(plan) = flyable_plan(&s, 3) {
+            for u in &plan.rendezvous.uavs {
+                let path = Path::new(u.final_path.segments.clone());
+                let opt = DiscretiseOptions { chord_tolerance_m: tol, min_spacing_m: spacing };
+                if discretise(&path, opt).is_ok() {
+                    check_discretisation(&path, opt);
+                }
+            }
+        }
+    }
+}
