@@ -223,3 +223,90 @@ fn every_lengthening_device_occurs() {
         assert!(seen.contains_key(want), "{want} never occurred: {seen:?}");
     }
 }
+
+/// The missions of `missions/`, both modes: exact match, every path valid.
+#[test]
+fn missions_rendezvous_exactly() {
+    use rendezvous::plan::flyable_plan;
+    use rendezvous::scenario::Scenario;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("missions");
+    let mut files: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).collect();
+    files.retain(|p| p.extension().is_some_and(|e| e == "toml"));
+    files.sort();
+    assert!(!files.is_empty());
+    for f in files {
+        let mut s = Scenario::load(&f).unwrap();
+        for mode in [RendezvousMode::EqualLength, RendezvousMode::CommonTime] {
+            s.rendezvous = mode;
+            if mode == RendezvousMode::CommonTime {
+                for u in &mut s.uavs {
+                    u.aircraft.min_airspeed_mps = u.aircraft.airspeed_mps * 0.75;
+                    u.aircraft.max_airspeed_mps = u.aircraft.airspeed_mps * 1.25;
+                }
+            }
+            let plan = flyable_plan(&s, s.k).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            let rv = &plan.rendezvous;
+            let obstacles = &plan.waypoints.obstacles;
+            for (u, spec) in rv.uavs.iter().zip(&s.uavs) {
+                match mode {
+                    RendezvousMode::EqualLength => {
+                        assert!((u.final_length_m() - rv.reference_length_m).abs() < 1e-3, "{}", f.display())
+                    }
+                    RendezvousMode::CommonTime => {
+                        assert!((u.arrival_time_s() - rv.arrival_time_s).abs() < 1e-3, "{}", f.display())
+                    }
+                }
+                let v = validate_path(&u.final_path, spec.position, s.target, &spec.aircraft, obstacles);
+                assert!(v.is_empty(), "{}: {v:?}", f.display());
+                assert!(u.steps.windows(2).all(|w| w[0].phase <= w[1].phase));
+            }
+            if mode == RendezvousMode::CommonTime {
+                assert!(rv.arrival_time_s <= rv.other_mode_arrival_time_s.unwrap() + 1e-6);
+            }
+        }
+    }
+}
+
+/// `rendezvous plan --json`: Tables 5 and 6 on stdout, the new JSON fields in the file.
+#[test]
+fn cli_plan_reports_smoothing_and_rendezvous() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("plan.json");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_rendezvous"))
+        .arg("plan")
+        .arg(root.join("missions/paper-3uav.toml"))
+        .arg("--json")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    for want in ["smoothed path lengths", "rendezvous (equal_length)", "common arrival after start", "plane"] {
+        assert!(stdout.contains(want), "{want}: {stdout}");
+    }
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let l_ref = v["reference_length_m"].as_f64().unwrap();
+    assert!(v["arrival_time_s"].as_f64().unwrap() > 0.0);
+    for u in v["uavs"].as_array().unwrap() {
+        assert!((u["final_length_m"].as_f64().unwrap() - l_ref).abs() < 1e-3);
+        assert!(u["chosen_rank"].as_u64().unwrap() >= 1 && u["airspeed_mps"].is_number());
+        let segs = u["segments"].as_array().unwrap();
+        assert!(segs.iter().all(|s| s["type"] == "line" || s["type"] == "arc"));
+        let arc = segs.iter().find(|s| s["type"] == "arc").unwrap();
+        for key in ["center", "axis", "radius_m", "start", "sweep_rad"] {
+            assert!(!arc[key].is_null(), "arc.{key}");
+        }
+        for t in u["transitions"].as_array().unwrap() {
+            assert!(["simple", "gamma1", "gamma2", "loop"].contains(&t["type"].as_str().unwrap()));
+            for key in ["gamma", "extra_loops", "radius_m", "plane_inclination_deg"] {
+                assert!(t[key].is_number(), "transition.{key}");
+            }
+        }
+        for c in u["candidates"].as_array().unwrap() {
+            assert!(c["smoothed_length_m"].is_number() || c["rejected"].is_string());
+        }
+    }
+    // The document reads back.
+    rendezvous::planfile::PlanDoc::load(&out).unwrap();
+}
