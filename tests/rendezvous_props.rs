@@ -310,3 +310,53 @@ fn cli_plan_reports_smoothing_and_rendezvous() {
     // The document reads back.
     rendezvous::planfile::PlanDoc::load(&out).unwrap();
 }
+
+fn tube(x0: f64, x1: f64) -> ObstacleIndex {
+    let mut obstacles = Vec::new();
+    let mut x = x0;
+    while x <= x1 {
+        for (y, z) in [(45.0, 300.0), (-45.0, 300.0), (0.0, 345.0), (0.0, 255.0)] {
+            obstacles.push(Obstacle::Sphere { center: Vec3::new(x, y, z), radius: 20.0 });
+        }
+        x += 50.0;
+    }
+    ObstacleIndex::new(obstacles)
+}
+
+/// A UAV whose path runs in a tube can only be lengthened by a loop at its start, at
+/// least 4 pi r: a smaller deficit raises the reference to exactly that, and says so.
+#[test]
+fn reference_is_raised_to_the_smallest_reachable_length() {
+    let a = aircraft(20.0);
+    let obstacles = tube(-3000.0, -50.0);
+    let start = Vec3::new(-3100.0, 0.0, 300.0);
+    let boxed = UavCandidates {
+        id: "boxed".into(),
+        position: start,
+        course: Some(Vec3::EX),
+        aircraft: a,
+        candidates: vec![
+            vec![start, TARGET],
+            vec![start, Vec3::new(-3100.0, 1500.0, 300.0), Vec3::new(0.0, 1500.0, 300.0), TARGET],
+        ],
+    };
+    let b0 = Vec3::new(0.0, 3200.0, 300.0);
+    let free = UavCandidates {
+        id: "free".into(),
+        position: b0,
+        course: Some(-Vec3::EY),
+        aircraft: a,
+        candidates: vec![vec![b0, TARGET]],
+    };
+    let plan = match_lengths(&[boxed, free], TARGET, RendezvousMode::EqualLength, &obstacles).unwrap();
+    let raised = plan.raised.as_ref().expect("reference must be raised");
+    assert!((raised.from_time_s - 160.0).abs() < 1e-9, "{raised:?}");
+    let r = rendezvous::plan::turn_radius::min_turn_radius(20.0, a.max_load_factor, 0.0).unwrap();
+    let want = 3100.0 + 4.0 * std::f64::consts::PI * r;
+    assert!((plan.reference_length_m - want).abs() < 1e-6, "{} vs {want}", plan.reference_length_m);
+    assert_eq!(plan.uavs[0].chosen_rank, 1);
+    for u in &plan.uavs {
+        assert!((u.final_length_m() - want).abs() < 1e-3);
+    }
+    assert!(raised.reason.contains("boxed"), "{}", raised.reason);
+}

@@ -24,9 +24,12 @@
 //!
 //! Only when all of these fail (no room, or every option hits an obstacle) does a
 //! candidate fail; then the next shorter candidate is tried, and if no candidate of a
-//! UAV can reach the reference, the reference is raised to the next candidate time of
-//! any UAV (the reachable lengths of a path are `[L, inf)` whenever any of the devices
-//! above applies, so that is the smallest time every UAV can reach) and the plan says so.
+//! UAV can reach the reference, the reference is raised (and the plan says so, with the
+//! reason) to the next of: any UAV's candidate times, and for every failed candidate the
+//! length its cheapest loop conversion reaches (from which loop radius and revolutions
+//! reach every longer length). The levels are tried in increasing order, so the result
+//! is the smallest such level every UAV reaches; a failed candidate's reachable set
+//! between its length and that hint is not searched further.
 //!
 //! Every change is checked for room on its segments and for clearance; a change that
 //! fails is undone and the next turn is tried. Paths are linear in their `DeltaL`s
@@ -272,10 +275,9 @@ fn match_mode(
     let t0 = best[reference_uav];
     // Reference times to try: the original one, then every later candidate time.
     let mut levels: Vec<f64> = times.iter().flatten().flatten().map(|c| c.0).filter(|&t| t > t0).collect();
-    levels.sort_by(f64::total_cmp);
-    levels.dedup();
     let mut first_failure: Option<(String, Vec<String>)> = None;
-    for t in std::iter::once(t0).chain(levels) {
+    let mut next = Some(t0);
+    while let Some(t) = next {
         let mut out = Vec::with_capacity(per_uav.len());
         let mut failed = None;
         for (i, u) in per_uav.iter().enumerate() {
@@ -289,7 +291,8 @@ fn match_mode(
                     final_path: path,
                     steps,
                 }),
-                Err(reasons) => {
+                Err((reasons, hints)) => {
+                    levels.extend(hints);
                     failed = Some((u.id.clone(), reasons));
                     break;
                 }
@@ -317,6 +320,7 @@ fn match_mode(
                 first_failure.get_or_insert(f);
             }
         }
+        next = levels.iter().copied().filter(|&l| l > t * (1.0 + 1e-12)).min_by(f64::total_cmp);
     }
     let (uav, reasons) = first_failure.unwrap_or_default();
     Err(RendezvousError::Infeasible { uav, time_s: t0, reasons })
@@ -333,7 +337,7 @@ fn assign(
     mode: RendezvousMode,
     target: Vec3,
     obstacles: &ObstacleIndex,
-) -> Result<Assignment, Vec<String>> {
+) -> Result<Assignment, (Vec<String>, Vec<f64>)> {
     let tol = MATCH_TOL_M / reference_speed(&u.aircraft, mode);
     let mut order: Vec<(usize, f64, &SmoothedPath)> = row
         .iter()
@@ -343,7 +347,11 @@ fn assign(
         .collect();
     order.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     let mut reasons = Vec::new();
+    let mut hints = Vec::new();
     for (i, _, path) in order {
+        if let Some(gain) = min_loop_gain(path, &u.aircraft) {
+            hints.push((path.length + gain) / path.airspeed_mps);
+        }
         let attempt = match mode {
             RendezvousMode::EqualLength => {
                 let want = t * u.aircraft.airspeed_mps;
@@ -366,7 +374,22 @@ fn assign(
     if reasons.is_empty() {
         reasons.push(format!("every flyable candidate arrives after {t:.3} s"));
     }
-    Err(reasons)
+    Err((reasons, hints))
+}
+
+/// The smallest gain of turning one corner of `path` into a loop at its bound radius:
+/// from there on, loop radius and revolutions reach every longer length, so
+/// `length + gain` is a reference the path can reach even when smaller deficits fail
+/// (e.g. a straight path with no room for a bump). A hint for raising the reference.
+fn min_loop_gain(path: &SmoothedPath, aircraft: &Aircraft) -> Option<f64> {
+    path.turns
+        .iter()
+        .filter_map(|t| {
+            let (r, _) = corner_radius(&t.corner, path.airspeed_mps, aircraft, t.waypoint).ok()?;
+            Some(transitions::delta_l_loop(t.corner.beta, r, 0) - t.transition.delta_l())
+        })
+        .filter(|g| *g > 0.0)
+        .min_by(f64::total_cmp)
 }
 
 /// Common time: the slowest airspeed need not be taken; the UAV flies the largest
