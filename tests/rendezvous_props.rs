@@ -136,14 +136,15 @@ fn paper_order_gamma2_then_loops() {
     let w = [
         Vec3::new(0.0, 0.0, 200.0),
         Vec3::new(1000.0, 0.0, 200.0),
-        Vec3::new(1000.0 - 300.0, 40.0, 200.0),
-        Vec3::new(3000.0, 40.0, 200.0),
-        Vec3::new(500.0, 40.0, 200.0),
+        Vec3::new(970.0, 15.0, 200.0),
+        Vec3::new(970.0, 1000.0, 200.0),
+        Vec3::new(2000.0, 1000.0, 200.0),
+        Vec3::new(500.0, 1000.0, 200.0),
     ];
     let obstacles = no_obstacles();
     let p = smooth_path(&w, Some(Vec3::EX), &a, &obstacles).unwrap();
     let kinds: Vec<TransitionKind> = p.turns.iter().map(|t| t.kind()).collect();
-    assert!(kinds.contains(&TransitionKind::Loop), "{kinds:?}");
+    assert!(kinds.contains(&TransitionKind::Loop) && kinds.contains(&TransitionKind::Gamma2), "{kinds:?}");
     for extra in [1.0, 50.0, 400.0, 2500.0] {
         let (q, steps) = lengthen(&p, p.length + extra, &a, &obstacles).unwrap();
         assert!((q.length - p.length - extra).abs() < 1e-6);
@@ -151,9 +152,8 @@ fn paper_order_gamma2_then_loops() {
         if extra > 2.0 * std::f64::consts::PI * 60.0 {
             assert!(steps.iter().any(|s| matches!(s.action, StepAction::AddRevolutions { .. })), "{steps:?}");
         }
-        if kinds.contains(&TransitionKind::Gamma2) {
-            assert_eq!(steps[0].phase, Phase::LowerGamma2, "{steps:?}");
-        }
+        assert_eq!(steps[0].phase, Phase::LowerGamma2, "{steps:?}");
+        assert_eq!(steps[0].kind, TransitionKind::Gamma2);
     }
 }
 

@@ -259,10 +259,8 @@ pub fn rendezvous_report(scenario: &Scenario, plan: &FlyablePlan) -> String {
     );
     let reference = rv.reference_length_m;
     for u in &rv.uavs {
-        let err = match rv.mode {
-            RendezvousMode::EqualLength => u.final_length_m() - reference,
-            RendezvousMode::CommonTime => (u.arrival_time_s() - rv.arrival_time_s) * u.airspeed_mps,
-        };
+        // Length error against this UAV's target length (the reference at equal speeds).
+        let err = u.final_length_m() - rv.arrival_time_s * u.airspeed_mps;
         let _ = writeln!(
             out,
             "  {:<10} {:>6} {:>10.2} {:>12.2} {:>12.3} {:>11.2e} {:>9.5} {:>10.3}",

@@ -217,6 +217,23 @@ fn check_limits(u: &UavCandidates) -> Result<(), RendezvousError> {
     Ok(())
 }
 
+/// Smooth one candidate and run [`validate_path`] on it: every path handed out is checked.
+fn smooth_checked(
+    u: &UavCandidates,
+    waypoints: &[Vec3],
+    aircraft: &Aircraft,
+    target: Vec3,
+    obstacles: &ObstacleIndex,
+) -> Result<SmoothedPath, SmoothError> {
+    let p = smooth_path(waypoints, u.course, aircraft, obstacles)?;
+    let v = validate_path(&p, u.position, target, aircraft, obstacles);
+    if v.is_empty() {
+        Ok(p)
+    } else {
+        Err(SmoothError::Invalid(v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ")))
+    }
+}
+
 fn at_speed(a: &Aircraft, v: f64) -> Aircraft {
     Aircraft { airspeed_mps: v, ..*a }
 }
@@ -242,7 +259,7 @@ fn match_mode(
     per_uav.iter().try_for_each(check_limits)?;
     let nominal: Vec<Vec<Result<SmoothedPath, SmoothError>>> = per_uav
         .iter()
-        .map(|u| u.candidates.iter().map(|w| smooth_path(w, u.course, &u.aircraft, obstacles)).collect())
+        .map(|u| u.candidates.iter().map(|w| smooth_checked(u, w, &u.aircraft, target, obstacles)).collect())
         .collect();
     // Candidate times at the reference speed (re-smoothed there when it differs).
     let mut times: Vec<Vec<Option<(f64, SmoothedPath)>>> = Vec::with_capacity(per_uav.len());
@@ -253,7 +270,9 @@ fn match_mode(
         } else {
             u.candidates
                 .iter()
-                .map(|w| smooth_path(w, u.course, &at_speed(&u.aircraft, v), obstacles).ok().map(|p| (p.length / v, p)))
+                .map(|w| {
+                    smooth_checked(u, w, &at_speed(&u.aircraft, v), target, obstacles).ok().map(|p| (p.length / v, p))
+                })
                 .collect()
         };
         if row.iter().all(Option::is_none) {

@@ -39,6 +39,8 @@ pub enum SmoothError {
         "smoothed path loses clearance: segment {segment} ({piece}) passes {distance_m:.2} m from obstacle {obstacle}, less than {margin_m:.2} m (smoothed length {length_m:.2} m)"
     )]
     Clearance { segment: usize, piece: &'static str, obstacle: usize, distance_m: f64, margin_m: f64, length_m: f64 },
+    #[error("smoothed path fails validation: {0}")]
+    Invalid(String),
 }
 
 /// One corner of a smoothed path with the transition flown there.
