@@ -215,3 +215,40 @@ fn smoothing_that_loses_clearance_is_rejected() {
     let err = smooth_path(&w, None, &a, &obstacles).unwrap_err();
     assert!(err.to_string().contains("loses clearance"), "{err}");
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    /// Waypoints on a coarse lattice: duplicates, collinear points, exact reversals and
+    /// segments far shorter than the turn radius are common. Never a NaN, always valid.
+    #[test]
+    fn degenerate_lattice_paths_are_valid(
+        pts in prop::collection::vec((-3i32..=3, -3i32..=3, -1i32..=1), 2..10),
+        spacing in prop::sample::select(vec![0.5, 5.0, 40.0, 400.0]),
+        course in prop::option::of((-1i32..=1, -1i32..=1)),
+        sensor in prop::sample::select(vec![0.0, 5.0, 40.0, 1e6]),
+    ) {
+        let w: Vec<Vec3> = pts.iter().map(|&(x, y, z)| Vec3::new(x as f64, y as f64, z as f64) * spacing).collect();
+        let course = course.map(|(x, y)| Vec3::new(x as f64, y as f64, 0.0));
+        let aircraft = Aircraft { airspeed_mps: 20.0, max_load_factor: 2.5, sensor_range_m: sensor, ..Aircraft::default() };
+        let obstacles = ObstacleIndex::new(Vec::new());
+        match smooth_path(&w, course, &aircraft, &obstacles) {
+            Err(rendezvous::plan::smooth::SmoothError::TooFewWaypoints(_)) => {}
+            Err(e) => prop_assert!(false, "{e}"),
+            Ok(p) => {
+                prop_assert!(p.length.is_finite());
+                let v = validate_path(&p, w[0], *w.last().unwrap(), &aircraft, &obstacles);
+                prop_assert!(v.is_empty(), "{v:?}");
+                prop_assert!((p.length - p.closed_form_length()).abs() < 1e-8 * p.length.max(1.0));
+                let extra = 0.37 * p.length + 1.0;
+                // Tiny paths may have no device for a given deficit (an honest error);
+                // whatever is returned is exact and valid.
+                if let Ok((q, _)) = rendezvous::plan::rendezvous::lengthen(&p, p.length + extra, &aircraft, &obstacles) {
+                    prop_assert!((q.length - p.length - extra).abs() < 1e-6);
+                    let v = validate_path(&q, w[0], *w.last().unwrap(), &aircraft, &obstacles);
+                    prop_assert!(v.is_empty(), "{v:?}");
+                }
+            }
+        }
+    }
+}

@@ -58,6 +58,12 @@ const ROOM_TOL_M: f64 = 1e-9;
 const BISECTION_ITERATIONS: usize = 100;
 /// Airspeed bisection stops when the bracket is this narrow (m/s).
 const AIRSPEED_TOL_MPS: f64 = 1e-9;
+/// Lengthening stops once the deficit is below this (well inside [`MATCH_TOL_M`], so the
+/// rounding of the final reassembly cannot push the error over it).
+const DONE_TOL_M: f64 = 1e-8;
+/// A raised reference level must exceed the failed one by this relative margin, so a
+/// level equal up to rounding is not retried forever.
+const LEVEL_REL_EPS: f64 = 1e-12;
 
 /// The k-best waypoint paths of one UAV and what it can fly.
 #[derive(Debug, Clone, PartialEq)]
@@ -339,7 +345,7 @@ fn match_mode(
                 first_failure.get_or_insert(f);
             }
         }
-        next = levels.iter().copied().filter(|&l| l > t * (1.0 + 1e-12)).min_by(f64::total_cmp);
+        next = levels.iter().copied().filter(|&l| l > t * (1.0 + LEVEL_REL_EPS)).min_by(f64::total_cmp);
     }
     let (uav, reasons) = first_failure.unwrap_or_default();
     Err(RendezvousError::Infeasible { uav, time_s: t0, reasons })
@@ -483,7 +489,7 @@ impl Lengthener<'_> {
         self.target - self.path.closed_form_length()
     }
     fn done(&self) -> bool {
-        self.remaining() <= MATCH_TOL_M * 0.01
+        self.remaining() <= DONE_TOL_M
     }
 
     fn run(&mut self) {
