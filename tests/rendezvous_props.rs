@@ -250,7 +250,17 @@ fn missions_rendezvous_exactly() {
             for (u, spec) in rv.uavs.iter().zip(&s.uavs) {
                 match mode {
                     RendezvousMode::EqualLength => {
-                        assert!((u.final_length_m() - rv.reference_length_m).abs() < 1e-3, "{}", f.display())
+                        assert!((u.final_length_m() - rv.reference_length_m).abs() < 1e-3, "{}", f.display());
+                        // The paper's rule: the longest candidate not above the reference.
+                        let best = u
+                            .smoothed
+                            .iter()
+                            .enumerate()
+                            .filter_map(|(i, p)| p.as_ref().ok().map(|p| (i, p.length)))
+                            .filter(|&(_, l)| l <= rv.reference_length_m + 1e-6)
+                            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+                            .unwrap();
+                        assert_eq!(u.chosen_rank, best.0 + 1, "{}", f.display());
                     }
                     RendezvousMode::CommonTime => {
                         assert!((u.arrival_time_s() - rv.arrival_time_s).abs() < 1e-3, "{}", f.display())
