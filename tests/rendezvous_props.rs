@@ -136,14 +136,15 @@ fn paper_order_gamma2_then_loops() {
     let w = [
         Vec3::new(0.0, 0.0, 200.0),
         Vec3::new(1000.0, 0.0, 200.0),
-        Vec3::new(1000.0 - 300.0, 40.0, 200.0),
-        Vec3::new(3000.0, 40.0, 200.0),
-        Vec3::new(500.0, 40.0, 200.0),
+        Vec3::new(970.0, 15.0, 200.0),
+        Vec3::new(970.0, 1000.0, 200.0),
+        Vec3::new(2000.0, 1000.0, 200.0),
+        Vec3::new(500.0, 1000.0, 200.0),
     ];
     let obstacles = no_obstacles();
     let p = smooth_path(&w, Some(Vec3::EX), &a, &obstacles).unwrap();
     let kinds: Vec<TransitionKind> = p.turns.iter().map(|t| t.kind()).collect();
-    assert!(kinds.contains(&TransitionKind::Loop), "{kinds:?}");
+    assert!(kinds.contains(&TransitionKind::Loop) && kinds.contains(&TransitionKind::Gamma2), "{kinds:?}");
     for extra in [1.0, 50.0, 400.0, 2500.0] {
         let (q, steps) = lengthen(&p, p.length + extra, &a, &obstacles).unwrap();
         assert!((q.length - p.length - extra).abs() < 1e-6);
@@ -151,9 +152,8 @@ fn paper_order_gamma2_then_loops() {
         if extra > 2.0 * std::f64::consts::PI * 60.0 {
             assert!(steps.iter().any(|s| matches!(s.action, StepAction::AddRevolutions { .. })), "{steps:?}");
         }
-        if kinds.contains(&TransitionKind::Gamma2) {
-            assert_eq!(steps[0].phase, Phase::LowerGamma2, "{steps:?}");
-        }
+        assert_eq!(steps[0].phase, Phase::LowerGamma2, "{steps:?}");
+        assert_eq!(steps[0].kind, TransitionKind::Gamma2);
     }
 }
 
@@ -222,4 +222,151 @@ fn every_lengthening_device_occurs() {
     for want in ["LowerGamma2/lower gamma2", "AddRevolutions/revolutions", "Close/lower gamma1"] {
         assert!(seen.contains_key(want), "{want} never occurred: {seen:?}");
     }
+}
+
+/// The missions of `missions/`, both modes: exact match, every path valid.
+#[test]
+fn missions_rendezvous_exactly() {
+    use rendezvous::plan::flyable_plan;
+    use rendezvous::scenario::Scenario;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("missions");
+    let mut files: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).collect();
+    files.retain(|p| p.extension().is_some_and(|e| e == "toml"));
+    files.sort();
+    assert!(!files.is_empty());
+    for f in files {
+        let mut s = Scenario::load(&f).unwrap();
+        for mode in [RendezvousMode::EqualLength, RendezvousMode::CommonTime] {
+            s.rendezvous = mode;
+            if mode == RendezvousMode::CommonTime {
+                for u in &mut s.uavs {
+                    u.aircraft.min_airspeed_mps = u.aircraft.airspeed_mps * 0.75;
+                    u.aircraft.max_airspeed_mps = u.aircraft.airspeed_mps * 1.25;
+                }
+            }
+            let plan = flyable_plan(&s, s.k).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            let rv = &plan.rendezvous;
+            let obstacles = &plan.waypoints.obstacles;
+            for (u, spec) in rv.uavs.iter().zip(&s.uavs) {
+                match mode {
+                    RendezvousMode::EqualLength => {
+                        assert!((u.final_length_m() - rv.reference_length_m).abs() < 1e-3, "{}", f.display());
+                        // The paper's rule: the longest candidate not above the reference.
+                        let best = u
+                            .smoothed
+                            .iter()
+                            .enumerate()
+                            .filter_map(|(i, p)| p.as_ref().ok().map(|p| (i, p.length)))
+                            .filter(|&(_, l)| l <= rv.reference_length_m + 1e-6)
+                            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+                            .unwrap();
+                        assert_eq!(u.chosen_rank, best.0 + 1, "{}", f.display());
+                    }
+                    RendezvousMode::CommonTime => {
+                        assert!((u.arrival_time_s() - rv.arrival_time_s).abs() < 1e-3, "{}", f.display())
+                    }
+                }
+                let v = validate_path(&u.final_path, spec.position, s.target, &spec.aircraft, obstacles);
+                assert!(v.is_empty(), "{}: {v:?}", f.display());
+                assert!(u.steps.windows(2).all(|w| w[0].phase <= w[1].phase));
+            }
+            if mode == RendezvousMode::CommonTime {
+                assert!(rv.arrival_time_s <= rv.other_mode_arrival_time_s.unwrap() + 1e-6);
+            }
+        }
+    }
+}
+
+/// `rendezvous plan --json`: Tables 5 and 6 on stdout, the new JSON fields in the file.
+#[test]
+fn cli_plan_reports_smoothing_and_rendezvous() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("plan.json");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_rendezvous"))
+        .arg("plan")
+        .arg(root.join("missions/paper-3uav.toml"))
+        .arg("--json")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    for want in ["smoothed path lengths", "rendezvous (equal_length)", "common arrival after start", "plane"] {
+        assert!(stdout.contains(want), "{want}: {stdout}");
+    }
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let l_ref = v["reference_length_m"].as_f64().unwrap();
+    assert!(v["arrival_time_s"].as_f64().unwrap() > 0.0);
+    for u in v["uavs"].as_array().unwrap() {
+        assert!((u["final_length_m"].as_f64().unwrap() - l_ref).abs() < 1e-3);
+        assert!(u["chosen_rank"].as_u64().unwrap() >= 1 && u["airspeed_mps"].is_number());
+        let segs = u["segments"].as_array().unwrap();
+        assert!(segs.iter().all(|s| s["type"] == "line" || s["type"] == "arc"));
+        let arc = segs.iter().find(|s| s["type"] == "arc").unwrap();
+        for key in ["center", "axis", "radius_m", "start", "sweep_rad"] {
+            assert!(!arc[key].is_null(), "arc.{key}");
+        }
+        for t in u["transitions"].as_array().unwrap() {
+            assert!(["simple", "gamma1", "gamma2", "loop"].contains(&t["type"].as_str().unwrap()));
+            for key in ["gamma", "extra_loops", "radius_m", "plane_inclination_deg"] {
+                assert!(t[key].is_number(), "transition.{key}");
+            }
+        }
+        for c in u["candidates"].as_array().unwrap() {
+            assert!(c["smoothed_length_m"].is_number() || c["rejected"].is_string());
+        }
+    }
+    // The document reads back.
+    rendezvous::planfile::PlanDoc::load(&out).unwrap();
+}
+
+fn tube(x0: f64, x1: f64) -> ObstacleIndex {
+    let mut obstacles = Vec::new();
+    let mut x = x0;
+    while x <= x1 {
+        for (y, z) in [(45.0, 300.0), (-45.0, 300.0), (0.0, 345.0), (0.0, 255.0)] {
+            obstacles.push(Obstacle::Sphere { center: Vec3::new(x, y, z), radius: 20.0 });
+        }
+        x += 50.0;
+    }
+    ObstacleIndex::new(obstacles)
+}
+
+/// A UAV whose path runs in a tube can only be lengthened by a loop at its start, at
+/// least 4 pi r: a smaller deficit raises the reference to exactly that, and says so.
+#[test]
+fn reference_is_raised_to_the_smallest_reachable_length() {
+    let a = aircraft(20.0);
+    let obstacles = tube(-3000.0, -50.0);
+    let start = Vec3::new(-3100.0, 0.0, 300.0);
+    let boxed = UavCandidates {
+        id: "boxed".into(),
+        position: start,
+        course: Some(Vec3::EX),
+        aircraft: a,
+        candidates: vec![
+            vec![start, TARGET],
+            vec![start, Vec3::new(-3100.0, 1500.0, 300.0), Vec3::new(0.0, 1500.0, 300.0), TARGET],
+        ],
+    };
+    let b0 = Vec3::new(0.0, 3200.0, 300.0);
+    let free = UavCandidates {
+        id: "free".into(),
+        position: b0,
+        course: Some(-Vec3::EY),
+        aircraft: a,
+        candidates: vec![vec![b0, TARGET]],
+    };
+    let plan = match_lengths(&[boxed, free], TARGET, RendezvousMode::EqualLength, &obstacles).unwrap();
+    let raised = plan.raised.as_ref().expect("reference must be raised");
+    assert!((raised.from_time_s - 160.0).abs() < 1e-9, "{raised:?}");
+    let r = rendezvous::plan::turn_radius::min_turn_radius(20.0, a.max_load_factor, 0.0).unwrap();
+    let want = 3100.0 + 4.0 * std::f64::consts::PI * r;
+    assert!((plan.reference_length_m - want).abs() < 1e-6, "{} vs {want}", plan.reference_length_m);
+    assert_eq!(plan.uavs[0].chosen_rank, 1);
+    for u in &plan.uavs {
+        assert!((u.final_length_m() - want).abs() < 1e-3);
+    }
+    assert!(raised.reason.contains("boxed"), "{}", raised.reason);
 }
