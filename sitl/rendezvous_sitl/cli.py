@@ -1,0 +1,223 @@
+"""`stub.py`: one simulated ArduPlane-like aircraft on a MAVLink 2 link."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import sys
+import time
+
+from . import geo, scenario
+from .link import Faults, Link, open_transport
+from .mav import Codec
+from .model import Limits
+from .vehicle import AUTO, MODE_NAMES, Config, Vehicle
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="stub.py", description=__doc__,
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    g = p.add_argument_group("identity and start (a mission file supplies these; flags override)")
+    g.add_argument("--mission", metavar="FILE", help="rendezvous mission file (TOML)")
+    g.add_argument("--uav", metavar="ID", help="the [[uav]] id to fly from --mission")
+    g.add_argument("--sysid", type=int, help="MAVLink system id (default 1)")
+    g.add_argument("--origin", nargs=3, type=float, metavar=("LAT", "LON", "ALT"),
+                   help="ENU origin (deg, deg, m AMSL); default the mission file's or -35.363262 149.165237 584")
+    g.add_argument("--home", nargs=3, type=float, metavar=("LAT", "LON", "ALT"), help="home (default: the origin)")
+    g.add_argument("--position", nargs=3, type=float, metavar=("X", "Y", "Z"), help="start, ENU metres from the origin")
+    g.add_argument("--heading", type=float, help="initial heading, degrees from north clockwise")
+    g.add_argument("--airspeed", type=float, help="cruise airspeed m/s")
+    g = p.add_argument_group("airframe and guidance")
+    g.add_argument("--load-factor", type=float, help="max load factor eta (bank = acos(1/eta)); default file's or 1.414")
+    g.add_argument("--min-airspeed", type=float, help="DO_CHANGE_SPEED lower clamp (default file's or 5)")
+    g.add_argument("--max-airspeed", type=float, help="DO_CHANGE_SPEED upper clamp (default file's or 60)")
+    g.add_argument("--max-accel", type=float, default=1.5, help="airspeed change limit m/s^2")
+    g.add_argument("--max-climb", type=float, default=5.0, help="climb rate limit m/s")
+    g.add_argument("--max-sink", type=float, default=5.0, help="sink rate limit m/s")
+    g.add_argument("--roll-rate", type=float, default=90.0, help="roll rate limit deg/s")
+    g.add_argument("--lookahead-s", type=float, default=1.5, help="guidance look-ahead, seconds of ground speed")
+    g.add_argument("--lookahead-min", type=float, default=15.0, help="minimum look-ahead distance m")
+    g.add_argument("--wp-radius", type=float, help="acceptance radius when NAV_WAYPOINT param2 is 0 (default file's or 10)")
+    g.add_argument("--loiter-radius", type=float, default=60.0, help="loiter/RTL circle radius m")
+    g.add_argument("--rtl-alt", type=float, help="RTL altitude above home m (default: keep current)")
+    g.add_argument("--wind-north", type=float, default=0.0, help="constant wind towards north m/s")
+    g.add_argument("--wind-east", type=float, default=0.0, help="constant wind towards east m/s")
+    g = p.add_argument_group("autopilot behaviour")
+    g.add_argument("--request-int", action="store_true", help="request upload items with MISSION_REQUEST_INT (default: legacy MISSION_REQUEST like ArduPlane)")
+    rb = g.add_mutually_exclusive_group()
+    rb.add_argument("--ardupilot-readback", dest="ardupilot_readback", action="store_true", default=True,
+                    help="download like ArduPlane: frame 6->3, 5->0, item 0 = home (default)")
+    rb.add_argument("--exact-readback", dest="ardupilot_readback", action="store_false",
+                    help="download items exactly as uploaded")
+    g.add_argument("--rerequest-ms", type=int, default=1000, help="re-request an upload item after this long without it (wall ms)")
+    g.add_argument("--gps-delay", type=float, default=2.0, help="sim seconds until a 3D fix (before: 0,0 positions, no home, no arming)")
+    g.add_argument("--armed", action="store_true", help="start armed")
+    g.add_argument("--mode", default="MANUAL", choices=sorted(MODE_NAMES.values()), help="start mode")
+    g = p.add_argument_group("link")
+    g.add_argument("--gcs", default="udp:127.0.0.1:14550",
+                   help="udp:HOST:PORT (client, like SITL), udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT")
+    g.add_argument("--listen", type=int, metavar="PORT", help="shorthand for --gcs udpin:0.0.0.0:PORT")
+    g.add_argument("--source-port", type=int, default=0, help="local UDP port of the udp client (0: ephemeral)")
+    g.add_argument("--drop", type=float, default=0.0, help="packet loss probability")
+    g.add_argument("--dup", type=float, default=0.0, help="packet duplication probability")
+    g.add_argument("--delay", type=float, default=0.0, metavar="MS", help="added latency, wall ms")
+    g.add_argument("--fault-dir", choices=["both", "in", "out"], default="both", help="which direction faults hit")
+    g.add_argument("--seed", type=int, default=None, help="RNG seed for faults")
+    g = p.add_argument_group("time and output")
+    g.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
+    g.add_argument("--dt", type=float, default=0.02, help="physics step, sim seconds")
+    g.add_argument("--duration", type=float, default=0.0, help="exit after this many sim seconds (0: run until killed)")
+    g.add_argument("--log", metavar="FILE", help="append JSON-line events here")
+    g.add_argument("--log-positions", type=float, default=0.0, metavar="HZ", help="also log 'pos' events at this sim rate")
+    g.add_argument("--quiet", action="store_true", help="no start-up line on stderr")
+    return p
+
+
+def build_config(a) -> Config:
+    cfg = Config()
+    lf, minv, maxv, radius = None, None, None, None
+    if a.mission:
+        mf = scenario.load(a.mission)
+        if not a.uav:
+            if len(mf.uavs) != 1:
+                raise SystemExit("--uav ID is required with a mission file of several UAVs")
+            a.uav = mf.uavs[0].id
+        u = mf.uav(a.uav)
+        cfg.origin = mf.origin
+        cfg.uav_id, cfg.sysid = u.id, u.sysid
+        cfg.start, cfg.heading_deg, cfg.airspeed = u.position, u.heading_deg, u.airspeed_mps
+        lf, minv, maxv, radius = u.max_load_factor, u.min_airspeed_mps, u.max_airspeed_mps, u.acceptance_radius_m
+    if a.sysid is not None:
+        cfg.sysid = a.sysid
+    if a.uav and not cfg.uav_id:
+        cfg.uav_id = a.uav
+    if not cfg.uav_id:
+        cfg.uav_id = f"sys{cfg.sysid}"
+    if a.origin:
+        cfg.origin = geo.Origin(*a.origin)
+    if a.home:
+        cfg.home = tuple(a.home)
+    if a.position:
+        cfg.start = tuple(a.position)
+    if a.heading is not None:
+        cfg.heading_deg = a.heading
+    if a.airspeed is not None:
+        cfg.airspeed = a.airspeed
+    lim = Limits(
+        load_factor=a.load_factor or lf or 1.414,
+        max_accel=a.max_accel, max_climb=a.max_climb, max_sink=a.max_sink,
+        roll_rate=math.radians(a.roll_rate),
+        min_airspeed=a.min_airspeed if a.min_airspeed is not None else (minv if minv is not None else 5.0),
+        max_airspeed=a.max_airspeed if a.max_airspeed is not None else (maxv if maxv is not None else 60.0),
+        lookahead_s=a.lookahead_s, lookahead_min=a.lookahead_min)
+    lim.min_airspeed = min(lim.min_airspeed, cfg.airspeed)
+    lim.max_airspeed = max(lim.max_airspeed, cfg.airspeed)
+    cfg.limits = lim
+    cfg.wp_radius = a.wp_radius if a.wp_radius is not None else (radius if radius is not None else 10.0)
+    cfg.loiter_radius = a.loiter_radius
+    cfg.rtl_alt = a.rtl_alt
+    cfg.wind_n, cfg.wind_e = a.wind_north, a.wind_east
+    cfg.gps_delay_s = a.gps_delay
+    cfg.request_int = a.request_int
+    cfg.ardupilot_readback = a.ardupilot_readback
+    cfg.rerequest_ms = a.rerequest_ms
+    cfg.armed = a.armed
+    cfg.mode = {v: k for k, v in MODE_NAMES.items()}[a.mode]
+    return cfg
+
+
+class EventLog:
+    def __init__(self, path: str | None):
+        self.fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644) if path else None
+
+    def write(self, ev: dict):
+        if self.fd is not None:
+            os.write(self.fd, (json.dumps(ev, separators=(",", ":")) + "\n").encode())
+
+    def close(self):
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def main(argv=None) -> int:
+    a = parser().parse_args(argv)
+    if a.speedup <= 0 or a.dt <= 0:
+        raise SystemExit("--speedup and --dt must be positive")
+    cfg = build_config(a)
+    url = f"udpin:0.0.0.0:{a.listen}" if a.listen else a.gcs
+    transport = open_transport(url, a.source_port)
+    link = Link(transport, Faults(a.drop, a.dup, a.delay, a.fault_dir), a.seed)
+    codec = Codec(cfg.sysid, cfg.compid)
+    veh = Vehicle(cfg)
+    log = EventLog(a.log)
+    stop = {"sig": None}
+
+    def on_signal(signum, _frame):
+        stop["sig"] = signum
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    local = transport.local_address()
+    if not a.quiet:
+        print(f"stub {cfg.uav_id} sysid {cfg.sysid}: {url} from {local[0]}:{local[1]}, speedup {a.speedup:g}",
+              file=sys.stderr, flush=True)
+    veh._event("link", gcs=url, local_port=local[1], speedup=a.speedup)
+    pos_interval = 1.0 / a.log_positions if a.log_positions > 0 else 0.0
+    next_pos = 0.0
+    wall0 = time.monotonic()
+    sim0 = 0.0
+    try:
+        while stop["sig"] is None:
+            now = time.monotonic()
+            now_ms = now * 1000.0
+            for data in link.poll(now_ms):
+                for m in codec.decode(data):
+                    veh.handle(m, int(now_ms))
+            veh.tick(int(now_ms))
+            target = sim0 + (now - wall0) * a.speedup
+            steps = 0
+            while veh.sim_t + a.dt <= target + 1e-9 and steps < 500:
+                veh.step(a.dt)
+                steps += 1
+                if pos_interval and veh.sim_t + 1e-9 >= next_pos:
+                    next_pos = veh.sim_t + pos_interval
+                    veh._event("pos", heading_deg=round(math.degrees(veh.ac.state.heading), 2),
+                               airspeed=round(veh.ac.state.airspeed, 3), bank_deg=round(math.degrees(veh.ac.state.bank), 2),
+                               mode=MODE_NAMES.get(veh.mode), seq=veh.cur if veh.mode == AUTO else None)
+                # flush as we go so that telemetry is not bunched up at high speedups
+                if len(veh.outbox) > 20:
+                    break
+            if steps >= 500 or target - veh.sim_t > 1.0:
+                # too slow for this speedup: let simulated time fall behind rather than jump
+                wall0, sim0 = now, veh.sim_t
+            for m in veh.drain():
+                link.send(codec.encode(m), now_ms)
+            wall_t = time.time()
+            for ev in veh.events:
+                ev["wall_time"] = round(wall_t, 3)
+                log.write(ev)
+            veh.events.clear()
+            if a.duration and veh.sim_t >= a.duration:
+                break
+            # sleep until the next physics step, a delayed packet, or input
+            next_wall = wall0 + (veh.sim_t + a.dt - sim0) / a.speedup
+            timeout = next_wall - time.monotonic()
+            d = link.next_deadline()
+            if d is not None:
+                timeout = min(timeout, d / 1000.0 - time.monotonic())
+            timeout = min(timeout, 0.05)
+            if timeout > 0:
+                link.wait(timeout)
+    finally:
+        veh._event("exit", reason="signal" if stop["sig"] else "duration", link_stats=link.inj.stats,
+                   mission_stats=veh.server.stats, bad_packets=codec.bad)
+        for ev in veh.events:
+            ev["wall_time"] = round(time.time(), 3)
+            log.write(ev)
+        log.close()
+        link.close()
+    return 0

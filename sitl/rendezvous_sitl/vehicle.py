@@ -1,0 +1,623 @@
+"""The stub aircraft: ArduPlane-like modes, commands, mission execution and telemetry.
+
+Sans-IO: `handle(msg, wall_ms)` consumes a decoded message, `tick(wall_ms)` runs protocol
+timers, `step(dt)` advances simulated time (physics, mission, telemetry); whatever is to be
+sent accumulates in `outbox` and log events in `events` (both drained by the caller).
+
+Flight before AUTO (or while disarmed, or in MANUAL/FBWA/CRUISE-like modes): it flies
+straight on, holding the heading and altitude it had when it entered that state, at its
+commanded airspeed, like an aircraft handed over in cruise. LOITER/CIRCLE/GUIDED circle
+the position where the mode was entered; RTL circles home. In AUTO and armed it flies the
+mission from item 1 (item 0 is home); at the end of the mission it switches to RTL, as
+ArduPlane does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from . import geo
+from .mav import MissionCurrent, mavlink
+from .mission import MissionServer
+from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path, clamp, wrap_pi
+
+MANUAL, CIRCLE, STABILIZE, FBWA, FBWB, CRUISE, AUTO, RTL, LOITER, GUIDED = 0, 1, 2, 5, 6, 7, 10, 11, 12, 15
+MODE_NAMES = {MANUAL: "MANUAL", CIRCLE: "CIRCLE", STABILIZE: "STABILIZE", FBWA: "FBWA", FBWB: "FBWB",
+              CRUISE: "CRUISE", AUTO: "AUTO", RTL: "RTL", LOITER: "LOITER", GUIDED: "GUIDED"}
+STRAIGHT_MODES = {MANUAL, STABILIZE, FBWA, FBWB, CRUISE}
+CIRCLE_MODES = {CIRCLE, LOITER, GUIDED}
+
+C = mavlink
+NAV_WAYPOINT = C.MAV_CMD_NAV_WAYPOINT
+NAV_LOITER_UNLIM = C.MAV_CMD_NAV_LOITER_UNLIM
+NAV_LOITER_TURNS = C.MAV_CMD_NAV_LOITER_TURNS
+NAV_LOITER_TIME = C.MAV_CMD_NAV_LOITER_TIME
+NAV_RTL = C.MAV_CMD_NAV_RETURN_TO_LAUNCH
+NAV_TAKEOFF = C.MAV_CMD_NAV_TAKEOFF
+DO_CHANGE_SPEED = C.MAV_CMD_DO_CHANGE_SPEED
+DO_JUMP = C.MAV_CMD_DO_JUMP
+
+# Telemetry streams: message id -> default interval (ms of simulated time)
+DEFAULT_INTERVALS = {0: 1000, 1: 1000, 24: 200, 30: 100, 33: 100, 42: 1000, 74: 250, 242: 5000}
+
+
+def is_nav(cmd: int) -> bool:
+    return cmd < C.MAV_CMD_NAV_LAST
+
+
+@dataclass
+class Config:
+    sysid: int = 1
+    compid: int = 1
+    uav_id: str = ""
+    origin: geo.Origin = field(default_factory=lambda: geo.Origin(-35.363262, 149.165237, 584.0))
+    home: tuple[float, float, float] | None = None  # (lat, lon, alt AMSL); default: the origin
+    start: tuple[float, float, float] = (0.0, 0.0, 100.0)  # ENU
+    heading_deg: float = 0.0
+    airspeed: float = 20.0
+    limits: Limits = field(default_factory=Limits)
+    wind_n: float = 0.0
+    wind_e: float = 0.0
+    wp_radius: float = 10.0  # NAV_WAYPOINT param2 = 0 uses this
+    loiter_radius: float = 60.0
+    rtl_alt: float | None = None  # relative to home; None keeps the current altitude
+    gps_delay_s: float = 2.0
+    request_int: bool = False
+    ardupilot_readback: bool = True
+    rerequest_ms: int = 1000
+    armed: bool = False
+    mode: int = MANUAL
+
+
+class Vehicle:
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        self.origin = cfg.origin
+        self.home = cfg.home or (cfg.origin.lat, cfg.origin.lon, cfg.origin.alt_m)
+        self.home_enu = self.origin.geodetic_to_enu(*self.home)
+        sx, sy, sz = cfg.start
+        st = State(sx, sy, sz, math.radians(cfg.heading_deg) % (2 * math.pi), cfg.airspeed)
+        self.ac = Aircraft(st, cfg.limits, wind_e=cfg.wind_e, wind_n=cfg.wind_n, airspeed_cmd=cfg.airspeed)
+        self.server = MissionServer(cfg.sysid, cfg.compid, request_int=cfg.request_int,
+                                    ardupilot_readback=cfg.ardupilot_readback, rerequest_ms=cfg.rerequest_ms)
+        self.sim_t = 0.0
+        self.outbox: list = []
+        self.events: list[dict] = []
+        self.mode = cfg.mode
+        self.armed = cfg.armed
+        self.intervals = dict(DEFAULT_INTERVALS)
+        self.next_due = {k: 0.0 for k in self.intervals}
+        self.gps_fix = False
+        # flight state
+        self.hold_heading = st.heading
+        self.hold_z = sz
+        self.circle: tuple[float, float, float, float, bool] | None = None  # cx, cy, z, r, cw
+        # mission execution
+        self.cur = 0
+        self.mission_state = "not_started"  # not_started | active | complete
+        self.auto_active = False
+        self.prev = (sx, sy, sz)
+        self.closest = (math.inf, 0.0)
+        self.loiter_since: float | None = None
+        self.jump_counts: dict[int, int] = {}
+        self._seen_change = self.server.changed
+        self._enu_cache: dict[int, tuple[float, float, float]] = {}
+        self._event("boot", mode=MODE_NAMES.get(self.mode, str(self.mode)), armed=self.armed,
+                    heading_deg=cfg.heading_deg, airspeed=cfg.airspeed)
+
+    # -- small helpers -------------------------------------------------------------------
+    @property
+    def sim_ms(self) -> int:
+        return int(round(self.sim_t * 1000.0))
+
+    def pos_geodetic(self):
+        s = self.ac.state
+        return self.origin.enu_to_geodetic(s.x, s.y, s.z)
+
+    def _event(self, name: str, **kw):
+        s = self.ac.state
+        lat, lon, alt = self.pos_geodetic()
+        ev = {"event": name, "uav": self.cfg.uav_id, "sysid": self.cfg.sysid,
+              "sim_time_s": round(self.sim_t, 3), "time_boot_ms": self.sim_ms,
+              "enu": [round(s.x, 3), round(s.y, 3), round(s.z, 3)],
+              "lat": round(lat, 8), "lon": round(lon, 8), "alt": round(alt, 3)}
+        ev.update(kw)
+        self.events.append(ev)
+
+    def _send(self, msg):
+        self.outbox.append(msg)
+
+    def statustext(self, text: str, severity: int = C.MAV_SEVERITY_INFO):
+        self._send(C.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0))
+
+    def drain(self) -> list:
+        out, self.outbox = self.outbox, []
+        return out
+
+    # -- mission geometry ------------------------------------------------------------------
+    @property
+    def items(self):
+        return self.server.items
+
+    def item_enu(self, seq: int) -> tuple[float, float, float]:
+        if seq in self._enu_cache:
+            return self._enu_cache[seq]
+        it = self.items[seq]
+        s = self.ac.state
+        if it.x == 0 and it.y == 0:
+            e, n = s.x, s.y
+            lat, lon, _ = self.pos_geodetic()
+        else:
+            lat, lon = it.x / 1e7, it.y / 1e7
+        if it.frame in (0, 5):
+            h = it.z
+        else:  # relative (and terrain, treated as relative) to home
+            h = self.home[2] + it.z
+        if it.x == 0 and it.y == 0 and it.z == 0:
+            r = (s.x, s.y, s.z)
+        else:
+            r = self.origin.geodetic_to_enu(lat, lon, h)
+        self._enu_cache[seq] = r
+        return r
+
+    def _following_points(self, seq: int, limit: int = 12) -> list[tuple[float, float]]:
+        pts = []
+        j = seq + 1
+        while j < len(self.items) and len(pts) < limit:
+            it = self.items[j]
+            if is_nav(it.command):
+                if it.command != NAV_WAYPOINT:
+                    break
+                e, n, _ = self.item_enu(j)
+                pts.append((e, n))
+            elif it.command == DO_JUMP:
+                break
+            j += 1
+        return pts
+
+    # -- modes and arming --------------------------------------------------------------------
+    def set_mode(self, mode: int) -> bool:
+        if mode not in MODE_NAMES:
+            return False
+        if mode == self.mode:
+            return True  # e.g. AUTO while in AUTO: accepted, does nothing (ArduPlane)
+        self.mode = mode
+        s = self.ac.state
+        if mode in STRAIGHT_MODES:
+            self.hold_heading, self.hold_z = s.heading, s.z
+        elif mode in CIRCLE_MODES:
+            self.circle = (s.x, s.y, s.z, self._loiter_r(self.cfg.loiter_radius), True)
+        elif mode == RTL:
+            self._set_rtl_circle()
+        self._event("mode", mode=MODE_NAMES[mode])
+        self._update_auto()
+        return True
+
+    def _set_rtl_circle(self):
+        s = self.ac.state
+        z = s.z if self.cfg.rtl_alt is None else self.home_enu[2] + self.cfg.rtl_alt
+        self.circle = (self.home_enu[0], self.home_enu[1], z, self._loiter_r(self.cfg.loiter_radius), True)
+
+    def _loiter_r(self, r: float) -> float:
+        lim = self.ac.limits
+        rmin = self.ac.state.airspeed ** 2 / (9.80665 * math.tan(lim.bank_max))
+        return max(abs(r), 1.2 * rmin)
+
+    def arm(self, on: bool) -> int:
+        if on and not self.gps_fix:
+            self.statustext("PreArm: GPS 1: Bad fix", C.MAV_SEVERITY_CRITICAL)
+            return C.MAV_RESULT_FAILED
+        if self.armed != on:
+            self.armed = on
+            self._event("armed" if on else "disarmed")
+            if not on:
+                s = self.ac.state
+                self.hold_heading, self.hold_z = s.heading, s.z
+            self._update_auto()
+        return C.MAV_RESULT_ACCEPTED
+
+    def _update_auto(self):
+        active = self.mode == AUTO and self.armed
+        if active and not self.auto_active:
+            self.auto_active = True
+            if self.mission_state == "complete" or self.cur < 1:
+                self.cur = 1
+            self._start_at(self.cur)
+        elif not active and self.auto_active:
+            self.auto_active = False
+            s = self.ac.state
+            self.hold_heading, self.hold_z = s.heading, s.z
+
+    # -- mission execution ---------------------------------------------------------------------
+    def _start_at(self, seq: int):
+        """Make `seq` current (running DO items up to the next NAV item) from where we are."""
+        s = self.ac.state
+        self.prev = (s.x, s.y, s.z)
+        self._goto(max(seq, 1))
+
+    def _goto(self, seq: int, hops: int = 0):
+        j = seq
+        while j < len(self.items):
+            it = self.items[j]
+            if is_nav(it.command):
+                if it.command == NAV_TAKEOFF and it.x == 0 and it.y == 0:
+                    self._reached(j, 0.0)  # already flying: takeoff completes at once
+                    j += 1
+                    continue
+                self.cur = j
+                self.mission_state = "active"
+                self.closest = (math.inf, self.sim_t)
+                self.loiter_since = None
+                self.circle = None
+                self._send_current()
+                self._event("nav_start", seq=j, command=it.command, target_enu=[round(v, 3) for v in self.item_enu(j)])
+                return
+            target = self._do(j, it)
+            self._reached(j, 0.0)
+            if target is not None and hops < 100:
+                j = target
+                hops += 1
+            else:
+                j += 1
+        # mission complete
+        self.mission_state = "complete"
+        self.cur = max(len(self.items) - 1, 0)
+        self._event("mission_complete")
+        self.statustext("Mission complete, changing mode to RTL")
+        self.set_mode(RTL)
+
+    def _do(self, seq, it):
+        """Run a DO/condition item; returns a jump target or None."""
+        if it.command == DO_CHANGE_SPEED:
+            self.change_speed(it.param1, it.param2)
+        elif it.command == DO_JUMP:
+            left = self.jump_counts.get(seq, int(it.param2))
+            if left != 0:
+                if left > 0:
+                    self.jump_counts[seq] = left - 1
+                return int(it.param1)
+        return None
+
+    def change_speed(self, speed_type: float, speed: float) -> bool:
+        if speed <= 0:
+            return False
+        lim = self.ac.limits
+        v = clamp(speed, lim.min_airspeed, lim.max_airspeed)
+        self.ac.airspeed_cmd = v
+        self._event("speed", airspeed_cmd=v, speed_type=int(speed_type))
+        return True
+
+    def _reached(self, seq: int, dist: float, **kw):
+        self._send(C.MAVLink_mission_item_reached_message(seq))
+        it = self.items[seq]
+        if is_nav(it.command):
+            self.statustext(f"Reached waypoint #{seq} dist {int(round(dist))}m")
+        self._send(C.MAVLink_named_value_float_message(self.sim_ms, b"REACH_T", float(self.sim_t)))
+        self._event("item_reached", seq=seq, command=it.command, dist_m=round(dist, 3), **kw)
+
+    def _send_current(self):
+        self._send(self.make_message(42))
+
+    def set_current(self, seq: int) -> bool:
+        if seq < 0 or seq >= len(self.items) or len(self.items) <= 1:
+            self.statustext(f"Mission: invalid seq {seq}", C.MAV_SEVERITY_WARNING)
+            return False
+        self.cur = seq
+        self._event("set_current", seq=seq)
+        if self.auto_active:
+            self._start_at(seq)
+        else:
+            if self.mission_state == "complete":
+                self.mission_state = "not_started"
+            self._send_current()
+        return True
+
+    def _mission_changed(self):
+        self._enu_cache.clear()
+        self.jump_counts.clear()
+        self._event("mission_changed", count=len(self.items), opaque_id=self.server.opaque_id)
+        if self.auto_active and self.mission_state == "active":
+            # ArduPlane keeps flying the old index, now of the new mission.
+            if self.cur >= len(self.items) or not is_nav(self.items[self.cur].command):
+                self._goto(self.cur)
+        elif self.cur >= len(self.items):
+            self.cur = 0
+            self.mission_state = "not_started"
+
+    def _nav_step(self):
+        ac, s = self.ac, self.ac.state
+        it = self.items[self.cur]
+        tx, ty, tz = self.item_enu(self.cur)
+        d2 = math.hypot(tx - s.x, ty - s.y)
+        d3 = math.sqrt(d2 * d2 + (tz - s.z) ** 2)
+        if d3 < self.closest[0]:
+            self.closest = (d3, self.sim_t)
+        if it.command == NAV_WAYPOINT or it.command == NAV_TAKEOFF or it.command not in (
+                NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS, NAV_RTL):
+            px, py, pz = self.prev
+            pts = [(px, py), (tx, ty)] + self._following_points(self.cur)
+            cx, cy, frac = carrot_on_path(s.x, s.y, pts, ac.lookahead(), ac.limits.blend_angle)
+            ac.pursue(cx, cy)
+            seg = math.hypot(tx - px, ty - py)
+            f = clamp(frac, 0.0, 1.0)
+            slope = (tz - pz) / seg * ac.ground_speed() if (seg > 1e-3 and frac < 1.0) else 0.0
+            ac.hold_altitude(pz + f * (tz - pz), slope)
+            radius = it.param2 if (it.command == NAV_WAYPOINT and it.param2 > 0) else self.cfg.wp_radius
+            passed = seg > 1e-3 and ((s.x - tx) * (tx - px) + (s.y - ty) * (ty - py)) >= 0.0
+            if d2 <= radius or passed:
+                self._reached(self.cur, d2, closest_m=round(self.closest[0], 3),
+                              closest_sim_time_s=round(self.closest[1], 3), by="radius" if d2 <= radius else "plane")
+                self.prev = (tx, ty, tz)
+                self._goto(self.cur + 1)
+            return
+        if it.command == NAV_RTL:
+            if self.circle is None:
+                self._set_rtl_circle()
+        elif self.circle is None:
+            r = it.param3  # loiter radius; negative: counter-clockwise
+            cw = not (r < 0)
+            self.circle = (tx, ty, tz, self._loiter_r(abs(r) if r else self.cfg.loiter_radius), cw)
+        self._circle_step()
+        cx, cy, _, r, _ = self.circle
+        if self.loiter_since is None and math.hypot(s.x - cx, s.y - cy) <= 1.1 * r:
+            self.loiter_since = self.sim_t
+            self._event("loiter_enter", seq=self.cur, radius_m=round(r, 3))
+        if it.command in (NAV_LOITER_TIME, NAV_LOITER_TURNS) and self.loiter_since is not None:
+            dur = it.param1 if it.command == NAV_LOITER_TIME else it.param1 * 2 * math.pi * r / max(s.airspeed, 1.0)
+            if self.sim_t - self.loiter_since >= dur:
+                self.prev = (s.x, s.y, s.z)
+                self._reached(self.cur, d2)
+                self._goto(self.cur + 1)
+
+    def _circle_step(self):
+        ac, s = self.ac, self.ac.state
+        cx, cy, z, r, cw = self.circle
+        px, py = carrot_on_circle(s.x, s.y, cx, cy, r, cw, ac.lookahead())
+        ac.pursue(px, py)
+        ac.hold_altitude(z)
+
+    # -- physics and telemetry -------------------------------------------------------------------
+    def step(self, dt: float):
+        if self.server.changed != self._seen_change:
+            self._seen_change = self.server.changed
+            self._mission_changed()
+        ac = self.ac
+        if self.auto_active and self.mission_state == "active" and self.cur < len(self.items):
+            self._nav_step()
+        elif self.mode in CIRCLE_MODES or self.mode == RTL or (self.mode == AUTO and self.armed):
+            if self.circle is None:
+                self._set_rtl_circle()
+            self._circle_step()
+        else:
+            ac.hold_heading(self.hold_heading)
+            ac.hold_altitude(self.hold_z)
+        ac.step(dt)
+        self.sim_t += dt
+        if not self.gps_fix and self.sim_t >= self.cfg.gps_delay_s:
+            self.gps_fix = True
+            self.server.set_home(self.home)
+            self._event("gps_fix")
+            self._send(self.home_position())
+        self._telemetry()
+
+    def _telemetry(self):
+        t_ms = self.sim_t * 1000.0
+        for mid, interval in self.intervals.items():
+            if interval <= 0:
+                continue
+            if t_ms + 1e-6 >= self.next_due[mid]:
+                # keep the phase; do not burst after a long pause
+                self.next_due[mid] = max(self.next_due[mid] + interval, t_ms)
+                msg = self.make_message(mid)
+                if msg is not None:
+                    self._send(msg)
+
+    def make_message(self, mid: int):
+        s, ac = self.ac.state, self.ac
+        ms = self.sim_ms
+        if mid == 0:
+            base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            if self.armed:
+                base |= C.MAV_MODE_FLAG_SAFETY_ARMED
+            if self.mode == MANUAL:
+                base |= C.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+            else:
+                base |= C.MAV_MODE_FLAG_STABILIZE_ENABLED
+            if self.mode in (AUTO, RTL, LOITER, GUIDED, CIRCLE):
+                base |= C.MAV_MODE_FLAG_GUIDED_ENABLED
+            if self.mode == AUTO:
+                base |= C.MAV_MODE_FLAG_AUTO_ENABLED
+            status = C.MAV_STATE_ACTIVE if self.armed else C.MAV_STATE_STANDBY
+            return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                               base, self.mode, status, 3)
+        ve, vn, vz = ac.ground_velocity()
+        cog = math.degrees(ac.course()) % 360.0
+        lat, lon, alt = self.pos_geodetic()
+        if not self.gps_fix:
+            lat = lon = 0.0
+        if mid == 33:
+            rel = alt - self.home[2]
+            if not self.gps_fix:
+                alt = rel = 0.0
+            return C.MAVLink_global_position_int_message(
+                ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+                int(round(rel * 1000)), int(round(vn * 100)), int(round(ve * 100)), int(round(-vz * 100)),
+                int(round(math.degrees(s.heading) * 100)) % 36000)
+        if mid == 24:
+            fix = 3 if self.gps_fix else 1
+            return C.MAVLink_gps_raw_int_message(
+                ms * 1000, fix, int(round(lat * 1e7)), int(round(lon * 1e7)),
+                int(round(alt * 1000)) if self.gps_fix else 0, 121, 200,
+                int(round(ac.ground_speed() * 100)), int(round(cog * 100)) % 36000,
+                10 if self.gps_fix else 0)
+        if mid == 30:
+            pitch = math.asin(clamp(s.vz / max(s.airspeed, 1e-3), -1.0, 1.0))
+            return C.MAVLink_attitude_message(ms, s.bank, pitch, wrap_pi(s.heading), 0.0, 0.0, s.turn_rate)
+        if mid == 74:
+            thr = int(clamp(50 + 10 * (ac.airspeed_cmd - s.airspeed) + 8 * s.vz, 0, 100))
+            return C.MAVLink_vfr_hud_message(s.airspeed, ac.ground_speed(), int(round(math.degrees(s.heading))) % 360,
+                                             thr, alt, s.vz)
+        if mid == 1:
+            sensors = 0x0020FC2F  # gyro, accel, mag, baro, GPS, rate/attitude/yaw/xy/z control, motors
+            return C.MAVLink_sys_status_message(sensors, sensors, sensors, 150, 12600, 1000, 95,
+                                                0, 0, 0, 0, 0, 0)
+        if mid == 42:
+            n = len(self.items)
+            state = (C.MISSION_STATE_NO_MISSION if n <= 1 else C.MISSION_STATE_COMPLETE if self.mission_state == "complete"
+                     else C.MISSION_STATE_NOT_STARTED if self.mission_state == "not_started"
+                     else C.MISSION_STATE_ACTIVE if self.auto_active else C.MISSION_STATE_PAUSED)
+            self.server.current = self.cur
+            return MissionCurrent(self.cur, max(n - 1, 0), state, 1 if self.mode == AUTO else 2,
+                                  self.server.opaque_id, 0, 0)
+        if mid == 242:
+            return self.home_position() if self.gps_fix else None
+        return None
+
+    def home_position(self):
+        lat, lon, alt = self.home
+        return C.MAVLink_home_position_message(
+            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+            self.home_enu[0], self.home_enu[1], self.home_enu[2], [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+            self.sim_ms * 1000)
+
+    # -- inbound ---------------------------------------------------------------------------------
+    def tick(self, wall_ms: int):
+        for m in self.server.tick(wall_ms):
+            self._send(m)
+
+    def handle(self, m, wall_ms: int):
+        t = m.get_type()
+        if t.startswith("MISSION_") and t not in ("MISSION_SET_CURRENT", "MISSION_ACK"):
+            for out in self.server.handle(m, wall_ms):
+                self._send(out)
+            if self.server.changed != self._seen_change:
+                self._seen_change = self.server.changed
+                self._mission_changed()
+            return
+        ts = getattr(m, "target_system", 0)
+        if ts not in (0, self.cfg.sysid):
+            return
+        tc = getattr(m, "target_component", 0)
+        if t == "MISSION_SET_CURRENT":
+            self.set_current(m.seq)
+        elif t in ("COMMAND_LONG", "COMMAND_INT"):
+            if tc not in (0, self.cfg.compid):
+                return
+            res = self.command(m)
+            self._send(C.MAVLink_command_ack_message(m.command, res, 0, 0, m.get_srcSystem(), m.get_srcComponent()))
+            if res == C.MAV_RESULT_ACCEPTED and m.command == C.MAV_CMD_REQUEST_MESSAGE:
+                msg = self.make_message(int(m.param1)) if int(m.param1) != 242 else self.home_position()
+                if msg is not None:
+                    self._send(msg)
+            if res == C.MAV_RESULT_ACCEPTED and m.command == C.MAV_CMD_GET_HOME_POSITION:
+                self._send(self.home_position())
+        elif t == "SET_MODE":
+            if m.base_mode & C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                self.set_mode(m.custom_mode)
+        elif t == "REQUEST_DATA_STREAM":
+            self._data_stream(m)
+        elif t in ("PARAM_REQUEST_READ", "PARAM_REQUEST_LIST", "PARAM_SET"):
+            self._param(m)
+
+    def command(self, m) -> int:
+        cmd = m.command
+        p = [m.param1, m.param2, m.param3, m.param4]
+        if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
+            return self.arm(p[0] >= 0.5)
+        if cmd == C.MAV_CMD_DO_SET_MODE:
+            if not (int(p[0]) & C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
+                return C.MAV_RESULT_UNSUPPORTED
+            return C.MAV_RESULT_ACCEPTED if self.set_mode(int(p[1])) else C.MAV_RESULT_FAILED
+        if cmd == C.MAV_CMD_MISSION_START:
+            if p[0] != 0 or p[1] != 0:
+                return C.MAV_RESULT_DENIED
+            if self.mode == AUTO:
+                return C.MAV_RESULT_ACCEPTED  # ArduPlane: accepted, does nothing
+            return C.MAV_RESULT_ACCEPTED if self.set_mode(AUTO) else C.MAV_RESULT_FAILED
+        if cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
+            return C.MAV_RESULT_ACCEPTED if self.set_current(int(p[0])) else C.MAV_RESULT_FAILED
+        if cmd == C.MAV_CMD_DO_CHANGE_SPEED:
+            return C.MAV_RESULT_ACCEPTED if self.change_speed(p[0], p[1]) else C.MAV_RESULT_FAILED
+        if cmd == C.MAV_CMD_REQUEST_MESSAGE:
+            mid = int(p[0])
+            if mid == 242 and not self.gps_fix:
+                return C.MAV_RESULT_FAILED
+            return C.MAV_RESULT_ACCEPTED if mid in DEFAULT_INTERVALS else C.MAV_RESULT_UNSUPPORTED
+        if cmd == C.MAV_CMD_GET_HOME_POSITION:
+            return C.MAV_RESULT_ACCEPTED if self.gps_fix else C.MAV_RESULT_FAILED
+        if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
+            mid, us = int(p[0]), p[1]
+            if mid not in DEFAULT_INTERVALS:
+                return C.MAV_RESULT_FAILED
+            if us < 0:
+                self.intervals[mid] = 0
+            elif us == 0:
+                self.intervals[mid] = DEFAULT_INTERVALS[mid]
+            else:
+                self.intervals[mid] = us / 1000.0
+            self.next_due[mid] = self.sim_t * 1000.0
+            return C.MAV_RESULT_ACCEPTED
+        if cmd == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return C.MAV_RESULT_ACCEPTED if self.set_mode(RTL) else C.MAV_RESULT_FAILED
+        if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return C.MAV_RESULT_UNSUPPORTED
+        return C.MAV_RESULT_UNSUPPORTED
+
+    def _data_stream(self, m):
+        groups = {0: list(DEFAULT_INTERVALS), 2: [1, 24, 42], 6: [33], 10: [30], 11: [74]}
+        ids = groups.get(m.req_stream_id, [])
+        for mid in ids:
+            if mid == 0:
+                continue
+            if not m.start_stop or m.req_message_rate == 0:
+                self.intervals[mid] = 0
+            else:
+                self.intervals[mid] = 1000.0 / m.req_message_rate
+            self.next_due[mid] = self.sim_t * 1000.0
+
+    # -- parameters (a few read-only-ish ArduPlane names) ---------------------------------------
+    def _params(self):
+        lim = self.ac.limits
+        return {
+            "AIRSPEED_CRUISE": self.ac.airspeed_cmd,
+            "AIRSPEED_MIN": lim.min_airspeed,
+            "AIRSPEED_MAX": lim.max_airspeed,
+            "ROLL_LIMIT_DEG": math.degrees(lim.bank_max),
+            "WP_RADIUS": self.cfg.wp_radius,
+            "WP_LOITER_RAD": self.cfg.loiter_radius,
+            "MAV_SYSID": float(self.cfg.sysid),
+        }
+
+    def _param_value(self, name, idx, params):
+        return C.MAVLink_param_value_message(name.encode(), float(params[name]), C.MAV_PARAM_TYPE_REAL32,
+                                             len(params), idx)
+
+    def _param(self, m):
+        if getattr(m, "target_system", 0) not in (0, self.cfg.sysid):
+            return
+        params = self._params()
+        names = list(params)
+        t = m.get_type()
+        if t == "PARAM_REQUEST_LIST":
+            for i, n in enumerate(names):
+                self._send(self._param_value(n, i, params))
+            return
+        pid = m.param_id.decode(errors="ignore") if isinstance(m.param_id, bytes) else str(m.param_id)
+        pid = pid.rstrip("\x00")
+        if t == "PARAM_REQUEST_READ" and pid not in params and 0 <= m.param_index < len(names):
+            pid = names[m.param_index]
+        if pid not in params:
+            return
+        if t == "PARAM_SET":
+            v = float(m.param_value)
+            if pid == "AIRSPEED_CRUISE":
+                self.change_speed(0, v)
+            elif pid == "WP_RADIUS":
+                self.cfg.wp_radius = v
+            elif pid == "WP_LOITER_RAD":
+                self.cfg.loiter_radius = v
+            elif pid == "ROLL_LIMIT_DEG" and 0 < v < 89:
+                self.ac.limits.load_factor = 1.0 / math.cos(math.radians(v))
+            params = self._params()
+        self._send(self._param_value(pid, names.index(pid), params))
