@@ -1,0 +1,174 @@
+"""The fixed-wing model and its guidance, flown in-process through the vehicle."""
+
+import math
+
+from conftest import Wire, command, fly, item_int, upload
+
+from rendezvous_sitl.model import G, Aircraft, State, bank_limit, max_turn_rate
+from rendezvous_sitl.vehicle import AUTO, RTL, Config, Vehicle
+
+ARM, SET_MODE = 400, 176
+
+
+def make(**kw):
+    cfg = Config(**{"sysid": 1, "start": (0.0, 0.0, 100.0), "heading_deg": 0.0, "airspeed": 20.0,
+                    "gps_delay_s": 0.1, **kw})
+    return Vehicle(cfg), Wire()
+
+
+def mission_items(veh, wps, radius=5.0, extra=()):
+    o = veh.origin
+    its = [item_int(0, o.lat, o.lon, 0.0, frame=0)]
+    for e, n, u in wps:
+        lat, lon, h = o.enu_to_geodetic(e, n, u)
+        its.append(item_int(len(its), lat, lon, h - o.alt_m, p2=radius))
+    for cmd, frame, p1, p2, p3, enu in extra:
+        lat, lon, h = o.enu_to_geodetic(*enu) if enu else (0.0, 0.0, o.alt_m)
+        its.append(item_int(len(its), lat if enu else 0, lon if enu else 0, h - o.alt_m if enu else 0.0,
+                            command=cmd, frame=frame, p1=p1, p2=p2, p3=p3))
+    return its
+
+
+def start_auto(veh, w):
+    fly(veh, 0.2)
+    assert command(veh, w, ARM, 1) == 0
+    assert command(veh, w, SET_MODE, 1, AUTO) == 0
+
+
+def check_turn_bound(samples, load_factor):
+    for _, _, _, _, rate, v, bank in samples:
+        assert abs(bank) <= bank_limit(load_factor) + 1e-12
+        assert abs(rate) <= G * math.tan(bank_limit(load_factor)) / v + 1e-9
+
+
+def test_reaches_waypoints_in_order_within_radius():
+    veh, w = make()
+    wps = [(0, 500, 100), (500, 500, 140), (500, -100, 100), (-200, -300, 90)]
+    assert upload(veh, w, mission_items(veh, wps, radius=5.0)).type == 0
+    start_auto(veh, w)
+    ev, samples = fly(veh, 200)
+    reached = [e for e in ev if e["event"] == "item_reached"]
+    assert [e["seq"] for e in reached] == [1, 2, 3, 4]
+    for e, wp in zip(reached, wps):
+        assert e["dist_m"] <= 5.0 + 1e-9
+        assert math.dist(e["enu"], wp) < 6.0  # also in altitude
+        assert e["closest_m"] <= e["dist_m"] + 1.0
+    # a waypoint reached takes at least the straight-line flight time
+    assert reached[0]["sim_time_s"] > 500 / 20.0 - 3.0
+    # end of mission -> RTL (ArduPlane)
+    assert any(e["event"] == "mission_complete" for e in ev) and veh.mode == RTL
+    check_turn_bound(samples, veh.ac.limits.load_factor)
+
+
+def test_turn_rate_never_above_load_factor_bound():
+    for eta in (1.2, 1.414, 2.5):
+        veh, w = make(heading_deg=90.0)
+        veh.ac.limits.load_factor = eta
+        # a hairpin behind the aircraft, then a tight loiter asking for less than the minimum radius
+        wps = [(-50, 0, 100), (100, 60, 100)]
+        upload(veh, w, mission_items(veh, wps, extra=[(17, 6, 0, 0, 10.0, (0, 0, 100))]))
+        start_auto(veh, w)
+        ev, samples = fly(veh, 120)
+        check_turn_bound(samples, eta)
+        # it does turn as hard as allowed somewhere
+        peak = max(abs(s[4]) / max_turn_rate(eta, s[5]) for s in samples)
+        assert peak > 0.99
+        # the loiter circle is widened to what the bank limit allows
+        r_min = 20.0 ** 2 / (G * math.tan(bank_limit(eta)))
+        tail = samples[-1000:]
+        radii = [math.hypot(x, y) for _, x, y, *_ in tail]
+        assert min(radii) > r_min * 0.95
+
+
+def test_follows_arc_of_dense_waypoints_closely():
+    veh, w = make(start=(-300.0, 150.0, 100.0), heading_deg=90.0)
+    R, spacing = 150.0, 20.0
+    n = int(math.pi * R / spacing)  # half circle, clockwise from north point
+    arc = [(R * math.sin(i * spacing / R), R * math.cos(i * spacing / R), 100.0) for i in range(n + 1)]
+    wps = [(-100.0, 150.0, 100.0)] + arc
+    upload(veh, w, mission_items(veh, wps, radius=2.0))
+    start_auto(veh, w)
+    ev, samples = fly(veh, 60)
+    reached = [e for e in ev if e["event"] == "item_reached"]
+    assert [e["seq"] for e in reached] == list(range(1, len(wps) + 1))
+    t_end = reached[-1]["sim_time_s"]
+    # once established on the arc, it stays within a few metres of it up to its end
+    on_arc = [(x, y) for t, x, y, *_ in samples if t <= t_end and x > 0 and math.atan2(x, y) > 0.4]
+    assert len(on_arc) > 100
+    err = max(abs(math.hypot(x, y) - R) for x, y in on_arc)
+    assert err < 3.0, err
+    check_turn_bound(samples, veh.ac.limits.load_factor)
+
+
+def test_climb_sink_and_airspeed_limits():
+    veh, w = make()
+    veh.ac.limits.max_climb, veh.ac.limits.max_sink, veh.ac.limits.max_accel = 3.0, 2.0, 1.0
+    o = veh.origin
+    wps = [(0, 800, 250), (0, 1600, 50)]
+    its = mission_items(veh, wps)
+    its.insert(1, item_int(1, 0, 0, 0.0, command=178, frame=2, p1=0, p2=26.0))
+    for i, it in enumerate(its):
+        it.seq = i
+    upload(veh, w, its)
+    start_auto(veh, w)
+    ev, s = fly(veh, 120)
+    vz = [(b[3] - a[3]) / (b[0] - a[0]) for a, b in zip(s, s[1:])]
+    assert max(vz) <= 3.0 + 1e-6 and min(vz) >= -2.0 - 1e-6
+    assert max(vz) > 2.9 and min(vz) < -1.9
+    dv = [(b[5] - a[5]) / (b[0] - a[0]) for a, b in zip(s, s[1:])]
+    assert max(abs(x) for x in dv) <= 1.0 + 1e-6
+    assert abs(s[-1][5] - 26.0) < 1e-6
+    assert [e["seq"] for e in ev if e["event"] == "item_reached"][:1] == [1]  # DO item reported
+
+
+def test_before_auto_flies_straight_on_its_heading():
+    veh, w = make(heading_deg=60.0, start=(100.0, -50.0, 120.0))
+    ev, s = fly(veh, 30)
+    t, x, y, z = s[-1][:4]
+    assert abs(math.degrees(math.atan2(x - 100.0, y + 50.0)) - 60.0) < 1e-6
+    assert abs(math.hypot(x - 100.0, y + 50.0) - 20.0 * t) < 1e-6
+    assert abs(z - 120.0) < 1e-9
+    # armed but not in AUTO: still straight
+    command(veh, w, ARM, 1)
+    fly(veh, 5)
+    assert abs(math.degrees(veh.ac.state.heading) - 60.0) < 1e-6
+
+
+def test_wind_is_compensated_by_the_ground_track():
+    veh, w = make(wind_n=0.0, wind_e=6.0)
+    wps = [(0, 600, 100), (-600, 600, 100)]
+    upload(veh, w, mission_items(veh, wps, radius=5.0))
+    start_auto(veh, w)
+    ev, s = fly(veh, 120)
+    assert [e["seq"] for e in ev if e["event"] == "item_reached"] == [1, 2]
+    # along the first leg (after settling) the track stays near x = 0 despite the cross wind
+    leg = [x for t, x, y, *_ in s if 200 < y < 550 and t < 40]
+    assert leg and max(abs(x) for x in leg) < 3.0
+
+
+def test_loiter_unlim_circles_the_point_and_is_never_reached():
+    veh, w = make()
+    upload(veh, w, mission_items(veh, [(0, 300, 100)], extra=[(17, 6, 0, 0, -80.0, (0, 600, 100))]))
+    start_auto(veh, w)
+    ev, s = fly(veh, 150)
+    assert [e["seq"] for e in ev if e["event"] == "item_reached"] == [1]
+    tail = s[-2000:]
+    radii = [math.hypot(x, y - 600) for _, x, y, *_ in tail]
+    assert max(abs(r - 80.0) for r in radii) < 2.0
+    assert all(r[4] < 0 for r in tail)  # negative radius: counter-clockwise
+
+
+def test_model_step_integrates_a_level_turn():
+    ac = Aircraft(State(0.0, 0.0, 100.0, 0.0, 20.0))
+    ac.turn_cmd = 0.2
+    for _ in range(5000):
+        ac.step(0.02)
+    assert abs(ac.state.turn_rate - 0.2) < 1e-9
+    # a steady circle of radius V / omega = 100 m
+    pts = []
+    for _ in range(round(2 * math.pi / 0.2 / 0.02)):  # one full circle
+        ac.step(0.02)
+        pts.append((ac.state.x, ac.state.y))
+    cx = sum(p[0] for p in pts) / len(pts)
+    cy = sum(p[1] for p in pts) / len(pts)
+    assert max(abs(math.hypot(x - cx, y - cy) - 100.0) for x, y in pts) < 0.05
