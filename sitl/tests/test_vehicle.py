@@ -78,9 +78,13 @@ def test_heartbeat_and_rates():
     assert command(veh, w, INTERVAL, 33, 0) == 0  # back to the default
     assert [m for m in collect(veh, w, 1.0) if m.get_type() == "GLOBAL_POSITION_INT"]
     command(veh, w, ARM, 1)
+    command(veh, w, SET_MODE, 1, AUTO)  # no mission: complete at once, RTL like ArduPlane
+    hb = [m for m in collect(veh, w, 1.0) if m.get_type() == "HEARTBEAT"][-1]
+    assert hb.custom_mode == RTL and hb.base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED
+    upload(veh, w, simple_mission(veh, 2))
     command(veh, w, SET_MODE, 1, AUTO)
     hb = [m for m in collect(veh, w, 1.0) if m.get_type() == "HEARTBEAT"][-1]
-    assert hb.custom_mode == AUTO and hb.base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.custom_mode == AUTO and hb.base_mode & C.MAV_MODE_FLAG_AUTO_ENABLED
     assert command(veh, w, SET_MODE, 1, 99) == C.MAV_RESULT_FAILED
 
 
