@@ -91,8 +91,8 @@ class Vehicle:
         self.gps_fix = False
         # flight state
         self.hold_heading = st.heading
-        self.hold_z = sz
-        self.circle: tuple[float, float, float, float, bool] | None = None  # cx, cy, z, r, cw
+        self.hold_h = self.origin.enu_to_geodetic(sx, sy, sz)[2]  # geodetic height to hold
+        self.circle: tuple[float, float, float, float, bool] | None = None  # cx, cy, height, r, cw
         # mission execution
         self.cur = 0
         self.mission_state = "not_started"  # not_started | active | complete
@@ -185,9 +185,9 @@ class Vehicle:
         self.mode = mode
         s = self.ac.state
         if mode in STRAIGHT_MODES:
-            self.hold_heading, self.hold_z = s.heading, s.z
+            self._hold_here()
         elif mode in CIRCLE_MODES:
-            self.circle = (s.x, s.y, s.z, self._loiter_r(self.cfg.loiter_radius), True)
+            self.circle = (s.x, s.y, self.pos_geodetic()[2], self._loiter_r(self.cfg.loiter_radius), True)
         elif mode == RTL:
             self._set_rtl_circle()
         self._event("mode", mode=MODE_NAMES[mode])
@@ -195,9 +195,17 @@ class Vehicle:
         return True
 
     def _set_rtl_circle(self):
-        s = self.ac.state
-        z = s.z if self.cfg.rtl_alt is None else self.home_enu[2] + self.cfg.rtl_alt
-        self.circle = (self.home_enu[0], self.home_enu[1], z, self._loiter_r(self.cfg.loiter_radius), True)
+        h = self.pos_geodetic()[2] if self.cfg.rtl_alt is None else self.home[2] + self.cfg.rtl_alt
+        self.circle = (self.home_enu[0], self.home_enu[1], h, self._loiter_r(self.cfg.loiter_radius), True)
+
+    def _hold_here(self):
+        self.hold_heading, self.hold_h = self.ac.state.heading, self.pos_geodetic()[2]
+
+    def _z_for_height(self, h: float) -> float:
+        """ENU z that has geodetic height h at the current horizontal position (level flight
+        follows the ellipsoid, not the tangent plane)."""
+        lat, lon, _ = self.pos_geodetic()
+        return self.origin.geodetic_to_enu(lat, lon, h)[2]
 
     def _loiter_r(self, r: float) -> float:
         lim = self.ac.limits
@@ -212,8 +220,7 @@ class Vehicle:
             self.armed = on
             self._event("armed" if on else "disarmed")
             if not on:
-                s = self.ac.state
-                self.hold_heading, self.hold_z = s.heading, s.z
+                self._hold_here()
             self._update_auto()
         return C.MAV_RESULT_ACCEPTED
 
@@ -226,8 +233,7 @@ class Vehicle:
             self._start_at(self.cur)
         elif not active and self.auto_active:
             self.auto_active = False
-            s = self.ac.state
-            self.hold_heading, self.hold_z = s.heading, s.z
+            self._hold_here()
 
     # -- mission execution ---------------------------------------------------------------------
     def _start_at(self, seq: int):
@@ -357,7 +363,8 @@ class Vehicle:
         elif self.circle is None:
             r = it.param3  # loiter radius; negative: counter-clockwise
             cw = not (r < 0)
-            self.circle = (tx, ty, tz, self._loiter_r(abs(r) if r else self.cfg.loiter_radius), cw)
+            h = self.origin.enu_to_geodetic(tx, ty, tz)[2]
+            self.circle = (tx, ty, h, self._loiter_r(abs(r) if r else self.cfg.loiter_radius), cw)
         self._circle_step()
         cx, cy, _, r, _ = self.circle
         if self.loiter_since is None and math.hypot(s.x - cx, s.y - cy) <= 1.1 * r:
@@ -372,10 +379,10 @@ class Vehicle:
 
     def _circle_step(self):
         ac, s = self.ac, self.ac.state
-        cx, cy, z, r, cw = self.circle
+        cx, cy, h, r, cw = self.circle
         px, py = carrot_on_circle(s.x, s.y, cx, cy, r, cw, ac.lookahead())
         ac.pursue(px, py)
-        ac.hold_altitude(z)
+        ac.hold_altitude(self._z_for_height(h))
 
     # -- physics and telemetry -------------------------------------------------------------------
     def step(self, dt: float):
@@ -391,7 +398,7 @@ class Vehicle:
             self._circle_step()
         else:
             ac.hold_heading(self.hold_heading)
-            ac.hold_altitude(self.hold_z)
+            ac.hold_altitude(self._z_for_height(self.hold_h))
         ac.step(dt)
         self.sim_t += dt
         if not self.gps_fix and self.sim_t >= self.cfg.gps_delay_s:

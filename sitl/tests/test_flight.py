@@ -126,8 +126,9 @@ def test_before_auto_flies_straight_on_its_heading():
     ev, s = fly(veh, 30)
     t, x, y, z = s[-1][:4]
     assert abs(math.degrees(math.atan2(x - 100.0, y + 50.0)) - 60.0) < 1e-6
-    assert abs(math.hypot(x - 100.0, y + 50.0) - 20.0 * t) < 1e-6
-    assert abs(z - 120.0) < 1e-9
+    assert abs(math.hypot(x - 100.0, y + 50.0) - 20.0 * t) < 1e-3
+    # level flight keeps its height above the ellipsoid (not the tangent plane's z)
+    assert abs(veh.pos_geodetic()[2] - veh.origin.enu_to_geodetic(100.0, -50.0, 120.0)[2]) < 0.01
     # armed but not in AUTO: still straight
     command(veh, w, ARM, 1)
     fly(veh, 5)
