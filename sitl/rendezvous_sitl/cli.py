@@ -17,9 +17,16 @@ from .model import Limits
 from .vehicle import AUTO, MODE_NAMES, Config, Vehicle
 
 
+class _Fmt(argparse.ArgumentDefaultsHelpFormatter):
+    def _get_help_string(self, action):
+        h = action.help or ""
+        if "default" in h.lower() or action.default in (None, False, True) or action.default is argparse.SUPPRESS:
+            return h
+        return h + " (default: %(default)s)"
+
+
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="stub.py", description=__doc__,
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = argparse.ArgumentParser(prog="stub.py", description=__doc__, formatter_class=_Fmt)
     g = p.add_argument_group("identity and start (a mission file supplies these; flags override)")
     g.add_argument("--mission", metavar="FILE", help="rendezvous mission file (TOML)")
     g.add_argument("--uav", metavar="ID", help="the [[uav]] id to fly from --mission")

@@ -105,6 +105,7 @@ class Vehicle:
         self._enu_cache: dict[int, tuple[float, float, float]] = {}
         self._event("boot", mode=MODE_NAMES.get(self.mode, str(self.mode)), armed=self.armed,
                     heading_deg=cfg.heading_deg, airspeed=cfg.airspeed)
+        self._update_auto()  # --mode AUTO --armed: fly the (empty, so RTL) mission at once
 
     # -- small helpers -------------------------------------------------------------------
     @property
