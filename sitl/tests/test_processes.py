@@ -128,3 +128,54 @@ def test_launcher_starts_one_stub_per_uav_and_stops_them(tmp_path):
     evs = [json.loads(line) for line in log.read_text().splitlines()]
     assert {e["uav"] for e in evs if e["event"] == "boot"} == {"alpha", "bravo"}
     assert sum(1 for e in evs if e["event"] == "exit") == 2
+
+
+def test_upload_survives_a_lossy_link(tmp_path):
+    gcs = Gcs()
+    log = tmp_path / "events.jsonl"
+    p = subprocess.Popen([sys.executable, os.path.join(HERE, "stub.py"), "--sysid", "4", "--gcs",
+                          f"udp:127.0.0.1:{gcs.port}", "--speedup", "5", "--gps-delay", "0.2", "--drop", "0.25",
+                          "--dup", "0.1", "--delay", "5", "--seed", "5", "--rerequest-ms", "100", "--log", str(log),
+                          "--quiet"])
+    try:
+        gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT")
+        n = 12
+        items = [C.MAVLink_mission_item_int_message(4, 1, i, 6, 16, 0, 1, 0, 5.0, 0, 0,
+                                                    -353600000 + 1000 * i, 1491600000, 100.0, 0) for i in range(n)]
+        gcs.send(4, C.MAVLink_mission_count_message(4, 1, n, 0))
+        last, ack, end = None, None, time.monotonic() + 10
+        invalid = 0
+        while ack is None and time.monotonic() < end:
+            msgs = gcs.recv(0.3)
+            if not msgs:  # nothing for a while: COUNT or the last item (or its ACK) was lost
+                if last is None:
+                    gcs.send(4, C.MAVLink_mission_count_message(4, 1, n, 0))
+                else:
+                    gcs.send(4, items[last])
+            for m in msgs:
+                if m.get_type() in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
+                    last = m.seq
+                    gcs.send(4, items[m.seq])
+                elif m.get_type() == "MISSION_ACK":
+                    if m.type == C.MAV_MISSION_INVALID_SEQUENCE:
+                        invalid += 1  # duplicates: recoverable
+                    else:
+                        ack = m
+        assert ack is not None and ack.type == C.MAV_MISSION_ACCEPTED and ack.opaque_id != 0
+        cnt = None
+        for _ in range(20):  # the GCS drives a download and retries
+            gcs.send(4, C.MAVLink_mission_request_list_message(4, 1, 0))
+            try:
+                cnt = gcs.wait_for(lambda m: m.get_type() == "MISSION_COUNT", timeout=0.3)
+                break
+            except AssertionError:
+                pass
+        assert cnt is not None and cnt.count == n
+    finally:
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(5) == 0
+        gcs.close()
+    ex = [json.loads(line) for line in log.read_text().splitlines()][-1]
+    assert ex["event"] == "exit" and ex["mission_stats"]["uploads"] >= 1
+    packets, dropped, _ = ex["link_stats"]["out"]
+    assert dropped > 0 and packets > 20
