@@ -96,7 +96,7 @@ def test_follows_arc_of_dense_waypoints_closely():
     on_arc = [(x, y) for t, x, y, *_ in samples if t <= t_end and x > 0 and math.atan2(x, y) > 0.4]
     assert len(on_arc) > 100
     err = max(abs(math.hypot(x, y) - R) for x, y in on_arc)
-    assert err < 3.0, err
+    assert err < 1.0, err
     check_turn_bound(samples, veh.ac.limits.load_factor)
 
 

@@ -125,3 +125,38 @@ def test_everything_the_vehicle_sends_passes_a_strict_parser():
         seen.add(msgid)
     # every kind the stub emits was exercised
     assert {0, 1, 22, 24, 30, 33, 39, 40, 42, 44, 46, 47, 73, 74, 77, 242, 251, 253} <= seen, seen
+
+
+# Frames written by the Rust `mavlink` 0.21.0 crate (dialect common, write_v2_msg, from
+# 255/190): MISSION_COUNT with opaque_id, a trimmed MISSION_COUNT, MISSION_ITEM_INT (z = 0,
+# trimmed), MISSION_ACK with opaque_id, MISSION_REQUEST_LIST, MISSION_REQUEST_INT,
+# MISSION_CLEAR_ALL(ALL), MISSION_SET_CURRENT, COMMAND_LONG(224), HEARTBEAT.
+RUST_FRAMES = """
+fd09000009ffbe2c0000050001010078563412df1c
+fd03000009ffbe2c0000030001df32
+fd25000009ffbe49000000000000000080400000000000000000007eecea8002e8580000000001001000010106000107a9
+fd08000009ffbe2f000001010000bebafecae94c
+fd02000009ffbe2b000001019fa2
+fd04000009ffbe33000002000101f2c9
+fd03000009ffbe2d00000101ff964e
+fd04000009ffbe29000003000101d8e5
+fd20000009ffbe4c00000000803f000000000000000000000000000000000000000000000000e00001016a4a
+fd09000009ffbe000000000000000608800003e6d8
+""".split()
+
+
+def test_frames_written_by_rust_mavlink_parse():
+    codec = Codec(1)
+    msgs = [m for f in RUST_FRAMES for m in codec.decode(bytes.fromhex(f))]
+    assert codec.bad == 0
+    assert [m.get_type() for m in msgs] == [
+        "MISSION_COUNT", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "MISSION_REQUEST_LIST",
+        "MISSION_REQUEST_INT", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "COMMAND_LONG", "HEARTBEAT"]
+    assert (msgs[0].count, msgs[0].opaque_id) == (5, 0x12345678)
+    assert (msgs[1].count, msgs[1].target_component, msgs[1].opaque_id) == (3, 0, 0)
+    it = msgs[2]
+    assert (it.seq, it.frame, it.command, it.x, it.y, it.z, it.param2) == (1, 6, 16, -353600000, 1491600000, 0.0, 4.0)
+    assert (msgs[3].type, msgs[3].opaque_id) == (0, 0xCAFEBABE)
+    assert msgs[6].mission_type == 255
+    assert (msgs[8].command, msgs[8].param1) == (224, 1.0)
+    assert all((m.get_srcSystem(), m.get_srcComponent()) == (255, 190) for m in msgs)
