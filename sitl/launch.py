@@ -51,6 +51,9 @@ def parser():
     p.add_argument("--log", metavar="FILE", help="every stub appends its JSON-line events here")
     p.add_argument("--duration", type=float, default=0.0, help="stubs exit after this many sim seconds")
     p.add_argument("--grace", type=float, default=3.0, help="seconds between SIGTERM and SIGKILL on stop")
+    p.add_argument("--no-shared-clock", action="store_true",
+                   help="let each stub's simulated clock start at 0 at its own start (default: all share "
+                        "the launcher's start as epoch, --sim-epoch)")
     p.epilog = "Everything after a lone -- is passed to every stub.py unchanged."
     return p
 
@@ -65,6 +68,7 @@ def stub_commands(a) -> list[tuple[str, list[str]]]:
     if not uavs:
         raise SystemExit("launch.py: the mission file has no [[uav]]")
     cmds = []
+    epoch = time.time()
     for i, u in enumerate(uavs):
         cmd = [sys.executable, os.path.join(HERE, "stub.py"), "--mission", a.mission, "--uav", u.id,
                "--gcs", a.gcs, "--speedup", repr(a.speedup)]
@@ -82,6 +86,8 @@ def stub_commands(a) -> list[tuple[str, list[str]]]:
             cmd += ["--log", a.log]
         if a.duration:
             cmd += ["--duration", repr(a.duration)]
+        if not a.no_shared_clock:
+            cmd += ["--sim-epoch", repr(epoch)]
         cmd += a.extra
         cmds.append((u.id, cmd))
     return cmds

@@ -77,6 +77,9 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
     g.add_argument("--dt", type=float, default=0.02, help="physics step, sim seconds")
     g.add_argument("--duration", type=float, default=0.0, help="exit after this many sim seconds (0: run until killed)")
+    g.add_argument("--sim-epoch", type=float, default=None, metavar="UNIX_TIME",
+                   help="start the simulated clock at (now - UNIX_TIME) x speedup instead of 0, so that stubs "
+                        "started together share one clock (launch.py passes its start time)")
     g.add_argument("--log", metavar="FILE", help="append JSON-line events here")
     g.add_argument("--log-positions", type=float, default=0.0, metavar="HZ", help="also log 'pos' events at this sim rate")
     g.add_argument("--quiet", action="store_true", help="no start-up line on stderr")
@@ -159,7 +162,10 @@ def main(argv=None) -> int:
     transport = open_transport(url, a.source_port)
     link = Link(transport, Faults(a.drop, a.dup, a.delay, a.fault_dir), a.seed)
     codec = Codec(cfg.sysid, cfg.compid)
-    veh = Vehicle(cfg)
+    t0 = 0.0
+    if a.sim_epoch is not None:
+        t0 = max(0.0, (time.time() - a.sim_epoch) * a.speedup)
+    veh = Vehicle(cfg, t0)
     log = EventLog(a.log)
     stop = {"sig": None}
 
@@ -176,7 +182,7 @@ def main(argv=None) -> int:
     pos_interval = 1.0 / a.log_positions if a.log_positions > 0 else 0.0
     next_pos = 0.0
     wall0 = time.monotonic()
-    sim0 = 0.0
+    sim0 = veh.sim_t
     try:
         while stop["sig"] is None:
             now = time.monotonic()
@@ -200,6 +206,7 @@ def main(argv=None) -> int:
                     break
             if steps >= 500 or target - veh.sim_t > 1.0:
                 # too slow for this speedup: let simulated time fall behind rather than jump
+                veh._event("lag", behind_s=round(target - veh.sim_t, 3))
                 wall0, sim0 = now, veh.sim_t
             for m in veh.drain():
                 link.send(codec.encode(m), now_ms)
@@ -208,7 +215,7 @@ def main(argv=None) -> int:
                 ev["wall_time"] = round(wall_t, 3)
                 log.write(ev)
             veh.events.clear()
-            if a.duration and veh.sim_t >= a.duration:
+            if a.duration and veh.sim_t - veh.t0 >= a.duration:
                 break
             # sleep until the next physics step, a delayed packet, or input
             next_wall = wall0 + (veh.sim_t + a.dt - sim0) / a.speedup

@@ -71,7 +71,8 @@ class Config:
 
 
 class Vehicle:
-    def __init__(self, cfg: Config):
+    def __init__(self, cfg: Config, t0: float = 0.0):
+        """`t0`: simulated time at start (a shared epoch for several stubs; default 0 = boot)."""
         self.cfg = cfg
         self.origin = cfg.origin
         self.home = cfg.home or (cfg.origin.lat, cfg.origin.lon, cfg.origin.alt_m)
@@ -81,7 +82,8 @@ class Vehicle:
         self.ac = Aircraft(st, cfg.limits, wind_e=cfg.wind_e, wind_n=cfg.wind_n, airspeed_cmd=cfg.airspeed)
         self.server = MissionServer(cfg.sysid, cfg.compid, request_int=cfg.request_int,
                                     ardupilot_readback=cfg.ardupilot_readback, rerequest_ms=cfg.rerequest_ms)
-        self.sim_t = 0.0
+        self.sim_t = t0
+        self.t0 = t0
         self.outbox: list = []
         self.events: list[dict] = []
         self.mode = cfg.mode
@@ -402,7 +404,7 @@ class Vehicle:
             ac.hold_altitude(self._z_for_height(self.hold_h))
         ac.step(dt)
         self.sim_t += dt
-        if not self.gps_fix and self.sim_t >= self.cfg.gps_delay_s:
+        if not self.gps_fix and self.sim_t - self.t0 >= self.cfg.gps_delay_s:
             self.gps_fix = True
             self.server.set_home(self.home)
             self._event("gps_fix")
@@ -415,8 +417,9 @@ class Vehicle:
             if interval <= 0:
                 continue
             if t_ms + 1e-6 >= self.next_due[mid]:
-                # keep the phase; do not burst after a long pause
-                self.next_due[mid] = max(self.next_due[mid] + interval, t_ms)
+                # keep the phase; after a gap (start, rate change) restart from now, no burst
+                nd = self.next_due[mid] + interval
+                self.next_due[mid] = nd if nd > t_ms else t_ms + interval
                 msg = self.make_message(mid)
                 if msg is not None:
                     self._send(msg)

@@ -101,13 +101,16 @@ def test_launcher_starts_one_stub_per_uav_and_stops_them(tmp_path):
         line = p.stderr.readline()
         pids = [int(x) for x in re.findall(r"pid (\d+)", line)]
         assert len(pids) == 2, line
-        pos = {}
+        pos, offset = {}, {}
         end = time.monotonic() + 8
         while len(pos) < 2 and time.monotonic() < end:
             for m in gcs.recv(0.5):
                 if m.get_type() == "GLOBAL_POSITION_INT" and m.lat != 0:
                     pos[m.get_srcSystem()] = m
+                    offset[m.get_srcSystem()] = m.time_boot_ms - time.time() * 10_000  # speedup 10
         assert set(pos) == {11, 12}
+        # one simulated clock for both (the launcher's start is their epoch): no start skew
+        assert abs(offset[11] - offset[12]) < 400, offset
         assert gcs.peers[11] != gcs.peers[12]  # each its own source port
         o = geo.Origin(-35.363262, 149.165237, 584.0)
         e, n, u = o.geodetic_to_enu(pos[11].lat / 1e7, pos[11].lon / 1e7, pos[11].alt / 1000)

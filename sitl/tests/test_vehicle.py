@@ -177,3 +177,13 @@ def test_params():
     assert abs(pv.param_value - math.degrees(math.acos(1 / 1.414))) < 1e-3
     veh.handle(w.up(C.MAVLink_param_request_list_message(1, 1)), 0)
     assert len(w.down(veh.drain())) == pv.param_count
+
+
+def test_shared_epoch_start_time():
+    veh = Vehicle(Config(sysid=1, gps_delay_s=1.0), t0=100.0)
+    w = Wire()
+    msgs = collect(veh, w, 0.5)
+    assert all(m.time_boot_ms >= 100_000 for m in msgs if m.get_type() == "GLOBAL_POSITION_INT")
+    assert not veh.gps_fix  # the fix delay counts from the stub's own start
+    collect(veh, w, 0.6)
+    assert veh.gps_fix
