@@ -136,9 +136,15 @@ class TcpClient(Transport):
     def __init__(self, host: str, port: int):
         self.addr = (host, port)
         self.sock = None
+        self._last_try = 0.0
         self._connect()
 
     def _connect(self):
+        import time
+        now = time.monotonic()
+        if now - self._last_try < 1.0 and self._last_try:
+            return
+        self._last_try = now
         try:
             s = socket.create_connection(self.addr, timeout=0.5)
             s.setblocking(False)

@@ -103,6 +103,7 @@ class Vehicle:
         self.closest = (math.inf, 0.0)
         self.loiter_since: float | None = None
         self.jump_counts: dict[int, int] = {}
+        self.watch: list[list] = []  # [seq, command, (x, y, z), best_d, best_t, best_p, since]
         self._seen_change = self.server.changed
         self._enu_cache: dict[int, tuple[float, float, float]] = {}
         self._event("boot", mode=MODE_NAMES.get(self.mode, str(self.mode)), armed=self.armed,
@@ -357,6 +358,7 @@ class Vehicle:
             if d2 <= radius or passed:
                 self._reached(self.cur, d2, closest_m=round(self.closest[0], 3),
                               closest_sim_time_s=round(self.closest[1], 3), by="radius" if d2 <= radius else "plane")
+                self.watch.append([self.cur, it.command, (tx, ty, tz), math.inf, self.sim_t, None, self.sim_t])
                 self.prev = (tx, ty, tz)
                 self._goto(self.cur + 1)
             return
@@ -380,6 +382,26 @@ class Vehicle:
                 self._reached(self.cur, d2)
                 self._goto(self.cur + 1)
 
+    def _watch_step(self, p0, p1, t0, dt):
+        """Closest approach to recently reached waypoints, interpolated within the step."""
+        keep = []
+        for w in self.watch:
+            seq, cmd, c, best, best_t, best_p, since = w
+            d = [p1[i] - p0[i] for i in range(3)]
+            dd = sum(v * v for v in d)
+            u = 0.0 if dd < 1e-12 else clamp(sum((c[i] - p0[i]) * d[i] for i in range(3)) / dd, 0.0, 1.0)
+            q = [p0[i] + u * d[i] for i in range(3)]
+            dist = math.dist(q, c)
+            if dist < best:
+                w[3], w[4], w[5] = dist, t0 + u * dt, q
+            far = math.dist(p1, c)
+            if far > w[3] + 2.0 or self.sim_t - since > 120.0:
+                self._event("closest_approach", seq=seq, command=cmd, dist_m=round(w[3], 3),
+                            at_sim_time_s=round(w[4], 4), at_enu=[round(v, 3) for v in w[5]])
+            else:
+                keep.append(w)
+        self.watch = keep
+
     def _circle_step(self):
         ac, s = self.ac, self.ac.state
         cx, cy, h, r, cw = self.circle
@@ -402,8 +424,12 @@ class Vehicle:
         else:
             ac.hold_heading(self.hold_heading)
             ac.hold_altitude(self._z_for_height(self.hold_h))
+        s = ac.state
+        p0, t_prev = (s.x, s.y, s.z), self.sim_t
         ac.step(dt)
         self.sim_t += dt
+        if self.watch:
+            self._watch_step(p0, (s.x, s.y, s.z), t_prev, dt)
         if not self.gps_fix and self.sim_t - self.t0 >= self.cfg.gps_delay_s:
             self.gps_fix = True
             self.server.set_home(self.home)

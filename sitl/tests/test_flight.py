@@ -173,3 +173,23 @@ def test_model_step_integrates_a_level_turn():
     cx = sum(p[0] for p in pts) / len(pts)
     cy = sum(p[1] for p in pts) / len(pts)
     assert max(abs(math.hypot(x - cx, y - cy) - 100.0) for x, y in pts) < 0.05
+
+
+def test_arrival_time_matches_planned_path_length():
+    """Straight, a dense 90-degree arc, straight: the closest approach to the last waypoint
+    comes within a fraction of a second of planned length / airspeed."""
+    for R, spacing in ((100.0, 10.0), (60.0, 10.0)):
+        veh, w = make(start=(0.0, -500.0, 100.0), heading_deg=0.0, gps_delay_s=0.0)
+        n = int(round(math.pi / 2 * R / spacing))
+        arc = [(R - R * math.cos(i * math.pi / 2 / n), R * math.sin(i * math.pi / 2 / n), 100.0) for i in range(1, n + 1)]
+        wps = [(0.0, 0.0, 100.0)] + arc + [(R + 300.0, R, 100.0)]
+        upload(veh, w, mission_items(veh, wps, radius=2.0))
+        fly(veh, 0.02)
+        command(veh, w, ARM, 1)
+        command(veh, w, SET_MODE, 1, AUTO)
+        t0, y0 = veh.sim_t, veh.ac.state.y
+        ev, _ = fly(veh, 70)
+        (ca,) = [e for e in ev if e["event"] == "closest_approach" and e["seq"] == len(wps)]
+        planned = (-y0 + math.pi / 2 * R + 300.0) / 20.0
+        assert ca["dist_m"] < 0.5
+        assert abs(ca["at_sim_time_s"] - t0 - planned) < 0.2, (ca, planned)
