@@ -148,16 +148,19 @@ def test_upload_survives_a_lossy_link(tmp_path):
         gcs.send(4, C.MAVLink_mission_count_message(4, 1, n, 0))
         last, ack, end = None, None, time.monotonic() + 10
         invalid = 0
+        progress = time.monotonic()
         while ack is None and time.monotonic() < end:
-            msgs = gcs.recv(0.3)
-            if not msgs:  # nothing for a while: COUNT or the last item (or its ACK) was lost
+            msgs = gcs.recv(0.1)
+            if time.monotonic() - progress > 0.4:
+                # no protocol traffic for a while: COUNT, or the last item or its ACK, was lost
+                progress = time.monotonic()
                 if last is None:
                     gcs.send(4, C.MAVLink_mission_count_message(4, 1, n, 0))
                 else:
                     gcs.send(4, items[last])
             for m in msgs:
                 if m.get_type() in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
-                    last = m.seq
+                    last, progress = m.seq, time.monotonic()
                     gcs.send(4, items[m.seq])
                 elif m.get_type() == "MISSION_ACK":
                     if m.type == C.MAV_MISSION_INVALID_SEQUENCE:
