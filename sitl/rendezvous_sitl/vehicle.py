@@ -509,7 +509,17 @@ class Vehicle:
                                   self.server.opaque_id, 0, 0)
         if mid == 242:
             return self.home_position() if self.gps_fix else None
+        if mid == 148:
+            return self.autopilot_version()
         return None
+
+    def autopilot_version(self):
+        caps = (C.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | C.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | C.MAV_PROTOCOL_CAPABILITY_MISSION_INT | C.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | C.MAV_PROTOCOL_CAPABILITY_MAVLINK2)  # no fence/rally transfers here
+        version = (4 << 24) | (6 << 16) | (0 << 8) | 255  # "4.6.0 official", like a recent ArduPlane
+        return C.MAVLink_autopilot_version_message(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                                   0x1209, 0x5741, self.cfg.sysid, [0] * 18)
 
     def home_position(self):
         lat, lon, alt = self.home
@@ -549,6 +559,8 @@ class Vehicle:
                     self._send(msg)
             if res == C.MAV_RESULT_ACCEPTED and m.command == C.MAV_CMD_GET_HOME_POSITION:
                 self._send(self.home_position())
+            if res == C.MAV_RESULT_ACCEPTED and m.command == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+                self._send(self.autopilot_version())
         elif t == "SET_MODE":
             if m.base_mode & C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 self.set_mode(m.custom_mode)
@@ -580,7 +592,7 @@ class Vehicle:
             mid = int(p[0])
             if mid == 242 and not self.gps_fix:
                 return C.MAV_RESULT_FAILED
-            return C.MAV_RESULT_ACCEPTED if mid in DEFAULT_INTERVALS else C.MAV_RESULT_UNSUPPORTED
+            return C.MAV_RESULT_ACCEPTED if (mid in DEFAULT_INTERVALS or mid == 148) else C.MAV_RESULT_UNSUPPORTED
         if cmd == C.MAV_CMD_GET_HOME_POSITION:
             return C.MAV_RESULT_ACCEPTED if self.gps_fix else C.MAV_RESULT_FAILED
         if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
@@ -598,7 +610,7 @@ class Vehicle:
         if cmd == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return C.MAV_RESULT_ACCEPTED if self.set_mode(RTL) else C.MAV_RESULT_FAILED
         if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            return C.MAV_RESULT_UNSUPPORTED
+            return C.MAV_RESULT_ACCEPTED
         return C.MAV_RESULT_UNSUPPORTED
 
     def _data_stream(self, m):

@@ -187,3 +187,12 @@ def test_shared_epoch_start_time():
     assert not veh.gps_fix  # the fix delay counts from the stub's own start
     collect(veh, w, 0.6)
     assert veh.gps_fix
+
+
+def test_autopilot_version_on_request():
+    veh, w = make()
+    veh.handle(w.up(C.MAVLink_command_long_message(1, 1, REQ_MSG, 0, 148, 0, 0, 0, 0, 0, 0)), 0)
+    out = w.down(veh.drain())
+    assert [m.get_type() for m in out] == ["COMMAND_ACK", "AUTOPILOT_VERSION"]
+    assert out[1].capabilities & C.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    assert out[1].capabilities & C.MAV_PROTOCOL_CAPABILITY_MAVLINK2
