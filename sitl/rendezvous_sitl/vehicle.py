@@ -525,7 +525,8 @@ class Vehicle:
         lat, lon, alt = self.home
         return C.MAVLink_home_position_message(
             int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-            self.home_enu[0], self.home_enu[1], self.home_enu[2], [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+            # local position of home in MAVLink's NED local frame about the mission origin
+            self.home_enu[1], self.home_enu[0], -self.home_enu[2], [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
             self.sim_ms * 1000)
 
     # -- inbound ---------------------------------------------------------------------------------

@@ -193,3 +193,43 @@ def test_arrival_time_matches_planned_path_length():
         planned = (-y0 + math.pi / 2 * R + 300.0) / 20.0
         assert ca["dist_m"] < 0.5
         assert abs(ca["at_sim_time_s"] - t0 - planned) < 0.2, (ca, planned)
+
+
+def test_equal_length_paths_arrive_together():
+    """Three aircraft on equal-length paths (straight; quarter arcs turning left and right,
+    as dense waypoints, then straight), switched to AUTO at one simulated moment: their
+    closest approaches to the common target come within a fraction of a second."""
+    target = (0.0, 0.0, 120.0)
+    L, R, n = 1200.0, 200.0, 32
+    straight = L - math.pi / 2 * R
+    plans = [((0.0, -L, 120.0), 0.0, [target])]  # straight from the south
+    for side in (1.0, -1.0):
+        # start at (side*(straight+R), R) heading south, quarter turn towards the target onto
+        # the x axis at (side*straight, 0), then straight along it to the target
+        ts = [i * math.pi / 2 / n for i in range(1, n + 1)]
+        arc = [(side * (straight + R * math.cos(t)), R - R * math.sin(t), 120.0) for t in ts]
+        plans.append(((side * (straight + R), R, 120.0), 180.0, arc + [target]))
+    for start, _, wps in plans:  # the planned lengths really are equal (chords: ~0.1 m short)
+        pts = [start] + wps
+        assert abs(sum(math.dist(p[:2], q[:2]) for p, q in zip(pts, pts[1:])) - L) < 1.0
+    vehicles = []
+    for k, (start, hdg, wps) in enumerate(plans):
+        veh, _ = make(start=start, heading_deg=hdg, gps_delay_s=0.0, sysid=k + 1)
+        w = Wire(sysid=k + 1)
+        its = mission_items(veh, wps, radius=2.0)
+        for it in its:
+            it.target_system = k + 1
+        assert upload(veh, w, its).type == 0
+        fly(veh, 0.02)
+        assert command(veh, w, ARM, 1) == 0
+        assert command(veh, w, SET_MODE, 1, AUTO) == 0
+        vehicles.append((veh, len(wps)))
+    t_start = vehicles[0][0].sim_t
+    arrivals = []
+    for veh, n_wp in vehicles:
+        ev, _ = fly(veh, 65)
+        (ca,) = [e for e in ev if e["event"] == "closest_approach" and e["seq"] == n_wp]
+        assert ca["dist_m"] < 1.0
+        arrivals.append(ca["at_sim_time_s"] - t_start)
+    assert abs(arrivals[0] - L / 20.0) < 0.1
+    assert max(arrivals) - min(arrivals) < 0.2, arrivals
