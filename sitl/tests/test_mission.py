@@ -3,7 +3,7 @@
 from conftest import GCS_COMP, GCS_SYS, Wire, item_int
 
 from rendezvous_sitl import mission as mp
-from rendezvous_sitl.mav import mavlink as C
+from rendezvous_sitl.mav import Codec, mavlink as C
 
 HOME = (-35.363262, 149.165237, 584.0)
 
@@ -23,7 +23,7 @@ class Gcs:
     def __init__(self, srv, sysid=GCS_SYS, comp=GCS_COMP):
         self.srv = srv
         self.w = Wire()
-        self.w.gcs = __import__("rendezvous_sitl.mav", fromlist=["Codec"]).Codec(sysid, comp)
+        self.w.gcs = Codec(sysid, comp)
 
     def send(self, msg, now=0):
         return self.w.down(self.srv.handle(self.w.up(msg), now))

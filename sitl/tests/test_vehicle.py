@@ -2,7 +2,7 @@
 
 import math
 
-from conftest import Wire, command, fly, item_int, upload
+from conftest import Wire, command, item_int, upload
 
 from rendezvous_sitl.mav import mavlink as C
 from rendezvous_sitl.vehicle import AUTO, GUIDED, MANUAL, RTL, Config, Vehicle

@@ -3,7 +3,7 @@
 
 import struct
 
-from conftest import Wire, command, fly, item_int, upload
+from conftest import Wire, item_int
 
 from rendezvous_sitl.mav import WIRE, Codec, MissionAck, MissionCount, MissionCurrent, mavlink as C
 from rendezvous_sitl.vehicle import AUTO, Config, Vehicle
