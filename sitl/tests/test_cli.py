@@ -1,0 +1,48 @@
+"""stub.py's flags and the mission-file reader (no sockets)."""
+
+import math
+import os
+
+import pytest
+
+from rendezvous_sitl import scenario
+from rendezvous_sitl.cli import build_config, parser
+from rendezvous_sitl.vehicle import AUTO
+
+DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "two_uavs.toml")
+
+
+def cfg(*argv):
+    return build_config(parser().parse_args(list(argv)))
+
+
+def test_mission_file_supplies_identity_start_and_limits():
+    c = cfg("--mission", DATA, "--uav", "bravo")
+    assert (c.uav_id, c.sysid, c.start, c.heading_deg, c.airspeed) == ("bravo", 12, (500.0, 0.0, 110.0), 315.0, 20.0)
+    assert (c.origin.lat, c.origin.lon, c.origin.alt_m) == (-35.363262, 149.165237, 584.0)
+    assert c.limits.load_factor == 1.5 and c.wp_radius == 4.0  # from [aircraft]
+    a = cfg("--mission", DATA, "--uav", "alpha")
+    assert a.airspeed == 22.0  # [aircraft] default
+    with pytest.raises(SystemExit):
+        cfg("--mission", DATA)  # two UAVs: --uav needed
+    with pytest.raises(KeyError):
+        cfg("--mission", DATA, "--uav", "charlie")
+
+
+def test_flags_override_and_defaults():
+    c = cfg("--mission", DATA, "--uav", "alpha", "--sysid", "40", "--heading", "10", "--load-factor", "2",
+            "--exact-readback", "--request-int", "--rerequest-ms", "250", "--mode", "AUTO", "--armed",
+            "--wind-north", "3", "--wind-east", "-2", "--wp-radius", "7")
+    assert (c.sysid, c.heading_deg, c.limits.load_factor, c.wp_radius) == (40, 10.0, 2.0, 7.0)
+    assert not c.ardupilot_readback and c.request_int and c.rerequest_ms == 250
+    assert c.mode == AUTO and c.armed and (c.wind_n, c.wind_e) == (3.0, -2.0)
+    d = cfg("--position", "1", "2", "3")
+    assert d.sysid == 1 and d.limits.load_factor == 1.414 and d.ardupilot_readback and not d.request_int
+    assert d.wp_radius == 10.0 and d.start == (1.0, 2.0, 3.0)
+    assert abs(math.degrees(d.limits.bank_max) - 45.0) < 0.01
+
+
+def test_scenario_reader_ignores_other_keys():
+    mf = scenario.load(DATA)
+    assert [u.id for u in mf.uavs] == ["alpha", "bravo"]
+    assert mf.uav("alpha").acceptance_radius_m == 4.0
