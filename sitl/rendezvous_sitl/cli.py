@@ -60,6 +60,9 @@ def parser() -> argparse.ArgumentParser:
     rb.add_argument("--exact-readback", dest="ardupilot_readback", action="store_false",
                     help="download items exactly as uploaded")
     g.add_argument("--rerequest-ms", type=int, default=1000, help="re-request an upload item after this long without it (wall ms)")
+    g.add_argument("--ack-delay-ms", type=int, default=0,
+                   help="defer the final upload MISSION_ACK by this long (wall ms), as recent ArduPilot does "
+                        "(~500) while it computes the plan CRC; 0: at once")
     g.add_argument("--gps-delay", type=float, default=2.0, help="sim seconds until a 3D fix (before: 0,0 positions, no home, no arming)")
     g.add_argument("--armed", action="store_true", help="start armed")
     g.add_argument("--mode", default="MANUAL", choices=sorted(MODE_NAMES.values()), help="start mode")
@@ -134,6 +137,7 @@ def build_config(a) -> Config:
     cfg.request_int = a.request_int
     cfg.ardupilot_readback = a.ardupilot_readback
     cfg.rerequest_ms = a.rerequest_ms
+    cfg.ack_delay_ms = a.ack_delay_ms
     cfg.armed = a.armed
     cfg.mode = {v: k for k, v in MODE_NAMES.items()}[a.mode]
     return cfg

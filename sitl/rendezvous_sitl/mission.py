@@ -97,7 +97,7 @@ def opaque_id(items: list[Item]) -> int:
 class MissionServer:
     def __init__(self, sysid: int, compid: int = 1, *, request_int: bool = False,
                  ardupilot_readback: bool = True, rerequest_ms: int = 1000,
-                 upload_timeout_ms: int = 8000, max_items: int = 700, home=None):
+                 upload_timeout_ms: int = 8000, max_items: int = 700, home=None, ack_delay_ms: int = 0):
         self.sysid = sysid
         self.compid = compid
         self.request_int = request_int
@@ -105,6 +105,9 @@ class MissionServer:
         self.rerequest_ms = rerequest_ms
         self.upload_timeout_ms = upload_timeout_ms
         self.max_items = max_items
+        # Recent ArduPilot defers the final ACK until its plan CRC is ready (~500 ms).
+        self.ack_delay_ms = ack_delay_ms
+        self.pending_ack: tuple[tuple[int, int], int] | None = None  # (partner, due_ms)
         self.home = home  # (lat_deg, lon_deg, alt_m_amsl) or None before a fix
         self.items: list[Item] = []
         self._oid = 0
@@ -193,6 +196,7 @@ class MissionServer:
             self.receiving = False
             return [self._ack(src, NO_SPACE, MISSION)]
         self.receiving = True
+        self.pending_ack = None
         self.partner = src
         self.expected = count
         self.next_seq = 0
@@ -208,6 +212,8 @@ class MissionServer:
         if not self.receiving:
             # The final ACK may have been lost: the GCS repeats the last item; ACK again.
             if self.last_upload and self.last_upload[0] == src and m.seq == self.last_upload[1] - 1:
+                if self.pending_ack:
+                    return []  # not ready yet: the deferred ACK will come
                 return [self._ack(src, ACCEPTED, MISSION, self.opaque_id)]
             return []  # stale duplicate of an earlier item: ignore
         if src != self.partner:
@@ -227,11 +233,17 @@ class MissionServer:
             self.buffer = []
             self.stats["uploads"] += 1
             self.last_upload = (src, self.expected)
+            if self.ack_delay_ms > 0:
+                self.pending_ack = (src, now_ms + self.ack_delay_ms)
+                return []
             return [self._ack(src, ACCEPTED, MISSION, self.opaque_id)]
         self.last_request_ms = now_ms
         return [self._request(self.next_seq)]
 
     def tick(self, now_ms: int) -> list:
+        if self.pending_ack and now_ms >= self.pending_ack[1]:
+            to, self.pending_ack = self.pending_ack[0], None
+            return [self._ack(to, ACCEPTED, MISSION, self.opaque_id)]
         if not self.receiving:
             return []
         if now_ms - self.last_item_ms >= self.upload_timeout_ms:

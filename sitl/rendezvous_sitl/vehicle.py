@@ -66,6 +66,7 @@ class Config:
     request_int: bool = False
     ardupilot_readback: bool = True
     rerequest_ms: int = 1000
+    ack_delay_ms: int = 0
     armed: bool = False
     mode: int = MANUAL
 
@@ -81,7 +82,8 @@ class Vehicle:
         st = State(sx, sy, sz, math.radians(cfg.heading_deg) % (2 * math.pi), cfg.airspeed)
         self.ac = Aircraft(st, cfg.limits, wind_e=cfg.wind_e, wind_n=cfg.wind_n, airspeed_cmd=cfg.airspeed)
         self.server = MissionServer(cfg.sysid, cfg.compid, request_int=cfg.request_int,
-                                    ardupilot_readback=cfg.ardupilot_readback, rerequest_ms=cfg.rerequest_ms)
+                                    ardupilot_readback=cfg.ardupilot_readback, rerequest_ms=cfg.rerequest_ms,
+                                    ack_delay_ms=cfg.ack_delay_ms)
         self.sim_t = t0
         self.t0 = t0
         self.outbox: list = []

@@ -185,3 +185,19 @@ def test_messages_for_other_systems_are_ignored():
     assert g.send(C.MAVLink_mission_count_message(7, 1, 3, 0)) == []
     assert g.send(C.MAVLink_mission_count_message(1, 42, 3, 0)) == []
     assert not srv.receiving
+
+
+def test_deferred_final_ack():
+    srv = mp.MissionServer(1, ack_delay_ms=500)
+    g = Gcs(srv)
+    its = items(2)
+    g.count(2, now=1000)
+    g.send(its[0], now=1010)
+    assert g.send(its[1], now=1020) == []  # complete, ACK deferred
+    assert len(srv.items) == 2
+    assert g.send(its[1], now=1300) == []  # the GCS repeats the last item: still not ready
+    assert srv.tick(1519) == []
+    (ack,) = g.w.down(srv.tick(1520))
+    assert ack.type == C.MAV_MISSION_ACCEPTED and ack.opaque_id == srv.opaque_id
+    assert srv.tick(3000) == []
+    assert g.send(its[1], now=3000)[0].type == C.MAV_MISSION_ACCEPTED  # now re-ACKed at once
