@@ -48,8 +48,8 @@ class Limits:
     roll_rate: float = math.radians(90)  # rad/s
     min_airspeed: float = 5.0
     max_airspeed: float = 60.0
-    lookahead_s: float = 1.5  # carrot distance = max(lookahead_min, lookahead_s * ground speed)
-    lookahead_min: float = 15.0
+    lookahead_s: float = 0.75  # carrot distance = max(lookahead_min, lookahead_s * ground speed)
+    lookahead_min: float = 8.0
     blend_angle: float = math.radians(45)  # carrot walks past a waypoint turning less than this
     alt_gain: float = 0.5  # 1/s
 

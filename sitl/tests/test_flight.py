@@ -233,3 +233,42 @@ def test_equal_length_paths_arrive_together():
         arrivals.append(ca["at_sim_time_s"] - t_start)
     assert abs(arrivals[0] - L / 20.0) < 0.1
     assert max(arrivals) - min(arrivals) < 0.2, arrivals
+
+
+def test_flies_a_plan_of_the_rust_planner_and_arrives_together():
+    """Mission items the project's planner made for tests/data/two_uavs.toml (29-m chords,
+    ~30-degree turns, climbs and descents), flown from the file's start states."""
+    import json
+    import os
+
+    from rendezvous_sitl import scenario
+    from rendezvous_sitl.mav import mavlink as C
+
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
+    plan = json.load(open(os.path.join(here, "two_uavs.plan.json")))
+    mf = scenario.load(os.path.join(here, "two_uavs.toml"))
+    arrivals = []
+    for u in plan["uavs"]:
+        s = mf.uav(u["id"])
+        veh, _ = make(sysid=s.sysid, origin=mf.origin, start=s.position, heading_deg=s.heading_deg,
+                      airspeed=s.airspeed_mps, gps_delay_s=0.0)
+        veh.ac.limits.load_factor = s.max_load_factor
+        w = Wire(sysid=s.sysid)
+        items = [C.MAVLink_mission_item_int_message(
+            s.sysid, 1, it["seq"], it["frame"], it["command"], it["current"], it["autocontinue"], it["param1"],
+            it["param2"], it["param3"], it["param4"], it["x"], it["y"], it["z"], 0) for it in u["mission_items"]]
+        assert upload(veh, w, items).type == 0
+        fly(veh, 0.02)
+        command(veh, w, ARM, 1)
+        command(veh, w, SET_MODE, 1, AUTO)
+        t0 = veh.sim_t
+        ev, samples = fly(veh, 70)
+        check_turn_bound(samples, s.max_load_factor)
+        target = max(i for i, it in enumerate(u["mission_items"]) if it["command"] == 16)
+        assert [e["seq"] for e in ev if e["event"] == "item_reached"] == list(range(1, target + 1))
+        (ca,) = [e for e in ev if e["event"] == "closest_approach" and e["seq"] == target]
+        assert ca["dist_m"] < 1.0
+        arrivals.append(ca["at_sim_time_s"] - t0)
+        assert any(e["event"] == "loiter_enter" for e in ev)  # NAV_LOITER_UNLIM after the target
+    assert all(abs(a - plan["arrival_time_s"]) < 0.5 for a in arrivals), arrivals
+    assert max(arrivals) - min(arrivals) < 0.3, arrivals
