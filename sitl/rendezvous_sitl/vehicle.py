@@ -610,11 +610,33 @@ class Vehicle:
                 self.intervals[mid] = us / 1000.0
             self.next_due[mid] = self.sim_t * 1000.0
             return C.MAV_RESULT_ACCEPTED
+        if cmd == C.MAV_CMD_DO_REPOSITION and m.get_type() == "COMMAND_INT":
+            return self.reposition(m)
         if cmd == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return C.MAV_RESULT_ACCEPTED if self.set_mode(RTL) else C.MAV_RESULT_FAILED
         if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return C.MAV_RESULT_ACCEPTED
         return C.MAV_RESULT_UNSUPPORTED
+
+    def reposition(self, m) -> int:
+        """DO_REPOSITION (COMMAND_INT, as ArduPlane): loiter at x, y (deg * 1e7), z in the
+        command's frame, radius param3 (0: default); switches to GUIDED with flag bit 1."""
+        if not (int(m.param2) & C.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE) and self.mode != GUIDED:
+            return C.MAV_RESULT_FAILED
+        if m.x == 0 and m.y == 0:
+            return C.MAV_RESULT_DENIED
+        lat, lon = m.x / 1e7, m.y / 1e7
+        if m.frame in (C.MAV_FRAME_GLOBAL, C.MAV_FRAME_GLOBAL_INT):
+            h = m.z
+        else:
+            h = self.home[2] + m.z
+        e, n, _ = self.origin.geodetic_to_enu(lat, lon, h)
+        if self.mode != GUIDED:
+            self.set_mode(GUIDED)
+        r = abs(m.param3) if m.param3 else self.cfg.loiter_radius
+        self.circle = (e, n, h, self._loiter_r(r), not (m.param3 < 0))
+        self._event("reposition", target_enu=[round(e, 3), round(n, 3)], alt=round(h, 3))
+        return C.MAV_RESULT_ACCEPTED
 
     def _data_stream(self, m):
         groups = {0: list(DEFAULT_INTERVALS), 2: [1, 24, 42], 6: [33], 10: [30], 11: [74]}

@@ -196,3 +196,23 @@ def test_autopilot_version_on_request():
     assert [m.get_type() for m in out] == ["COMMAND_ACK", "AUTOPILOT_VERSION"]
     assert out[1].capabilities & C.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert out[1].capabilities & C.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
+def test_do_reposition_guided_loiter():
+    veh, w = make()
+    collect(veh, w, 1.2)
+    o = veh.origin
+    lat, lon, _ = o.enu_to_geodetic(800.0, 300.0, 0.0)
+
+    def reposition(flags):
+        veh.handle(w.up(C.MAVLink_command_int_message(1, 1, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, C.MAV_CMD_DO_REPOSITION,
+                                                      0, 0, -1, flags, 70.0, 0, round(lat * 1e7), round(lon * 1e7), 150.0)), 0)
+        (ack,) = [m for m in w.down(veh.drain()) if m.get_type() == "COMMAND_ACK"]
+        return ack.result
+
+    assert reposition(0) == C.MAV_RESULT_FAILED  # not in GUIDED and no change-mode flag
+    assert reposition(1) == C.MAV_RESULT_ACCEPTED and veh.mode == GUIDED
+    collect(veh, w, 150)
+    s = veh.ac.state
+    assert abs(math.hypot(s.x - 800.0, s.y - 300.0) - 70.0) < 2.0
+    assert abs(veh.pos_geodetic()[2] - (veh.home[2] + 150.0)) < 1.0
