@@ -64,6 +64,10 @@ def parser() -> argparse.ArgumentParser:
                    help="defer the final upload MISSION_ACK by this long (wall ms), as recent ArduPilot does "
                         "(~500) while it computes the plan CRC; 0: at once")
     g.add_argument("--gps-delay", type=float, default=2.0, help="sim seconds until a 3D fix (before: 0,0 positions, no home, no arming)")
+    g.add_argument("--idle", choices=["straight", "circle", "freeze"], default="straight",
+                   help="until the mission first runs: fly straight on (default, like a plane handed over in "
+                        "cruise), circle through the start state (clockwise, --loiter-radius), or freeze at the "
+                        "start state (a test aid: the plan's start state is still true when AUTO begins)")
     g.add_argument("--armed", action="store_true", help="start armed")
     g.add_argument("--mode", default="MANUAL", choices=sorted(MODE_NAMES.values()), help="start mode")
     g = p.add_argument_group("link")
@@ -139,6 +143,7 @@ def build_config(a) -> Config:
     cfg.rerequest_ms = a.rerequest_ms
     cfg.ack_delay_ms = a.ack_delay_ms
     cfg.armed = a.armed
+    cfg.idle = a.idle
     cfg.mode = {v: k for k, v in MODE_NAMES.items()}[a.mode]
     return cfg
 

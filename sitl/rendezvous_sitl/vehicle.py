@@ -69,6 +69,9 @@ class Config:
     ack_delay_ms: int = 0
     armed: bool = False
     mode: int = MANUAL
+    # until the mission first runs: "straight" on (cruise hand-over), "circle" through the start
+    # state (clockwise, --loiter-radius), or "freeze" at the start state (a test aid)
+    idle: str = "straight"
 
 
 class Vehicle:
@@ -101,6 +104,7 @@ class Vehicle:
         self.cur = 0
         self.mission_state = "not_started"  # not_started | active | complete
         self.auto_active = False
+        self.flown = False  # the mission has run at least once (ends the idle behaviour)
         self.prev = (sx, sy, sz)
         self.closest = (math.inf, 0.0)
         self.loiter_since: float | None = None
@@ -234,6 +238,7 @@ class Vehicle:
         active = self.mode == AUTO and self.armed
         if active and not self.auto_active:
             self.auto_active = True
+            self.flown = True
             if self.mission_state == "complete" or self.cur < 1:
                 self.cur = 1
             self._start_at(self.cur)
@@ -373,7 +378,7 @@ class Vehicle:
             h = self.origin.enu_to_geodetic(tx, ty, tz)[2]
             self.circle = (tx, ty, h, self._loiter_r(abs(r) if r else self.cfg.loiter_radius), cw)
         self._circle_step()
-        cx, cy, _, r, _ = self.circle
+        cx, cy, _, r, _ = self.circle[:5]
         if self.loiter_since is None and math.hypot(s.x - cx, s.y - cy) <= 1.1 * r:
             self.loiter_since = self.sim_t
             self._event("loiter_enter", seq=self.cur, radius_m=round(r, 3))
@@ -406,7 +411,7 @@ class Vehicle:
 
     def _circle_step(self):
         ac, s = self.ac, self.ac.state
-        cx, cy, h, r, cw = self.circle
+        cx, cy, h, r, cw = self.circle[:5]
         px, py = carrot_on_circle(s.x, s.y, cx, cy, r, cw, ac.lookahead())
         ac.pursue(px, py)
         ac.hold_altitude(self._z_for_height(h))
@@ -423,6 +428,17 @@ class Vehicle:
             if self.circle is None:
                 self._set_rtl_circle()
             self._circle_step()
+        elif not self.flown and self.cfg.idle == "freeze":
+            self.sim_t += dt  # the aircraft waits at its start state; time and telemetry go on
+            self._after_step()
+            return
+        elif not self.flown and self.cfg.idle == "circle":
+            if self.circle is None or self.circle[5:] != ("idle",):
+                st = ac.state
+                r = self._loiter_r(self.cfg.loiter_radius)
+                cx, cy = st.x + r * math.cos(st.heading), st.y - r * math.sin(st.heading)
+                self.circle = (cx, cy, self.pos_geodetic()[2], r, True, "idle")
+            self._circle_step()
         else:
             ac.hold_heading(self.hold_heading)
             ac.hold_altitude(self._z_for_height(self.hold_h))
@@ -432,6 +448,9 @@ class Vehicle:
         self.sim_t += dt
         if self.watch:
             self._watch_step(p0, (s.x, s.y, s.z), t_prev, dt)
+        self._after_step()
+
+    def _after_step(self):
         if not self.gps_fix and self.sim_t - self.t0 >= self.cfg.gps_delay_s:
             self.gps_fix = True
             self.server.set_home(self.home)

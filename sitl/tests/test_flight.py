@@ -272,3 +272,22 @@ def test_flies_a_plan_of_the_rust_planner_and_arrives_together():
         assert any(e["event"] == "loiter_enter" for e in ev)  # NAV_LOITER_UNLIM after the target
     assert all(abs(a - plan["arrival_time_s"]) < 0.5 for a in arrivals), arrivals
     assert max(arrivals) - min(arrivals) < 0.3, arrivals
+
+
+def test_idle_circle_and_freeze_before_auto():
+    veh, w = make(heading_deg=90.0, idle="circle", loiter_radius=80.0)
+    ev, s = fly(veh, 60)
+    # circles clockwise through the start state: centre 80 m south of the start
+    radii = [math.hypot(x, y + 80.0) for _, x, y, *_ in s]
+    assert max(abs(r - 80.0) for r in radii) < 1.5
+    assert all(r[4] > 0 for r in s[100:])
+    veh, w = make(heading_deg=90.0, idle="freeze", start=(10.0, 20.0, 100.0), gps_delay_s=0.0)
+    ev, s = fly(veh, 30)
+    assert all((x, y, z) == (10.0, 20.0, 100.0) for _, x, y, z, *_ in s) and veh.sim_t > 29.9
+    upload(veh, w, mission_items(veh, [(510.0, 20.0, 100.0)], radius=2.0))
+    command(veh, w, ARM, 1)
+    command(veh, w, SET_MODE, 1, AUTO)
+    t0 = veh.sim_t
+    ev, s = fly(veh, 30)
+    (ca,) = [e for e in ev if e["event"] == "closest_approach"]
+    assert abs(ca["at_sim_time_s"] - t0 - 25.0) < 0.05  # 500 m at 20 m/s from the frozen start
