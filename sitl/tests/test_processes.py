@@ -55,14 +55,14 @@ def test_one_stub_flies_an_uploaded_mission(tmp_path):
     gcs = Gcs()
     log = tmp_path / "events.jsonl"
     p = subprocess.Popen([sys.executable, os.path.join(HERE, "stub.py"), "--sysid", "3", "--position", "0", "0", "100",
-                          "--heading", "0", "--airspeed", "20", "--gcs", f"udp:127.0.0.1:{gcs.port}", "--speedup", "20",
+                          "--heading", "0", "--airspeed", "20", "--gcs", f"udp:127.0.0.1:{gcs.port}", "--speedup", "40",
                           "--gps-delay", "0.5", "--log", str(log), "--quiet"])
     try:
         hb = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT")
         assert hb.get_srcSystem() == 3 and hb.get_srcComponent() == 1
         gcs.wait_for(lambda m: m.get_type() == "GPS_RAW_INT" and m.fix_type == 3)
         o = geo.Origin(-35.363262, 149.165237, 584.0)
-        lat, lon, _ = o.enu_to_geodetic(0.0, 500.0, 100.0)
+        lat, lon, _ = o.enu_to_geodetic(0.0, 300.0, 100.0)
         items = [C.MAVLink_mission_item_int_message(3, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0,
                                                     round(o.lat * 1e7), round(o.lon * 1e7), 584.0, 0),
                  C.MAVLink_mission_item_int_message(3, 1, 1, 6, 16, 0, 1, 0, 3.0, 0, 0,
@@ -86,7 +86,7 @@ def test_one_stub_flies_an_uploaded_mission(tmp_path):
         gcs.close()
     events = [json.loads(line) for line in log.read_text().splitlines()]
     (ev,) = [e for e in events if e["event"] == "item_reached"]
-    assert ev["seq"] == 1 and ev["dist_m"] <= 3.0 and math.dist(ev["enu"], [0, 500, 100]) < 4.0
+    assert ev["seq"] == 1 and ev["dist_m"] <= 3.0 and math.dist(ev["enu"], [0, 300, 100]) < 4.0
     assert events[-1]["event"] == "exit"
 
 
