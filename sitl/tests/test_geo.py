@@ -8,6 +8,19 @@ CANBERRA = geo.Origin(-35.363262, 149.165237, 584.0)
 ZURICH = geo.Origin(47.397742, 8.545594, 488.0)
 
 
+def test_published_reference_values():
+    # Published examples: the `geodetic-to-ecef` npm package's README (WGS84, h = 0) ...
+    for (lat, lon), want in (((37.8043722, -122.2708026), (-2694044.4111565403, -4266368.805493665, 3888310.602276871)),
+                             ((-36.867, 174.767), (-5087568.564323121, 465959.663344287, -3805595.1124150762))):
+        got = geo.geodetic_to_ecef(lat, lon, 0.0)
+        assert max(abs(g - w) for g, w in zip(got, want)) < 1e-6
+        back = geo.ecef_to_geodetic(*want)
+        assert abs(back[0] - lat) < 1e-12 and abs(back[1] - lon) < 1e-12 and abs(back[2]) < 1e-6
+    # ... and MATLAB's geodetic2ecef example for Paris (km, 5 significant digits)
+    x, y, z = (v / 1000 for v in geo.geodetic_to_ecef(48.8562, 2.3508, 67.4))
+    assert (round(x, 1), round(y, 4), round(z, 1)) == (4201.0, 172.4603, 4780.1)
+
+
 def test_ecef_reference_value():
     x, y, z = geo.geodetic_to_ecef(33.3, 44.4, 6000.0)
     assert abs(x - 3816209.604493) < 1e-5
