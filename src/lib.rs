@@ -8,7 +8,10 @@
 pub mod cli;
 pub mod geometry;
 pub mod ids;
+pub mod link;
 pub mod mission;
 pub mod plan;
 pub mod planfile;
 pub mod scenario;
+pub mod testpeer;
+pub mod upload;

@@ -1,0 +1,312 @@
+//! Deterministic tests of the protocol machines against the simulated vehicle on a virtual
+//! network: every message dropped, duplicated and delayed in turn, NACKs, silence.
+
+use super::*;
+use crate::ids::{ComponentId, SystemId};
+use crate::mission::MissionItem;
+use crate::testpeer::{Dir, Fate, Rng, SimConfig, SimNet, SimVehicle};
+use mavlink::dialects::common::{MavMessage, MavMissionResult, MavResult};
+use std::time::Duration;
+
+const LAT: Duration = Duration::from_millis(10);
+
+fn peer() -> Peer {
+    Peer { gcs_system: SystemId(255), gcs_component: ComponentId(190), system: SystemId(7), component: ComponentId(1) }
+}
+
+fn items(n: usize) -> Vec<MissionItem> {
+    (0..n)
+        .map(|i| MissionItem {
+            seq: i as u16,
+            frame: 6,
+            command: 16,
+            current: 0,
+            autocontinue: 1,
+            param1: 0.0,
+            param2: 10.0,
+            param3: 0.0,
+            param4: f32::NAN,
+            x: 223_000_000 + i as i32 * 100,
+            y: 873_000_000 - i as i32 * 100,
+            z: 100.0 + i as f32,
+            planned_time_s: None,
+        })
+        .collect()
+}
+
+fn quiet(mut c: SimConfig) -> SimConfig {
+    c.system = SystemId(7);
+    c.heartbeat = None;
+    c
+}
+
+fn vehicle(cfg: SimConfig, net: &SimNet) -> SimVehicle {
+    SimVehicle::new(quiet(cfg), net.now)
+}
+
+fn upload(net: &mut SimNet, v: &mut SimVehicle, its: &[MissionItem]) -> Result<UploadStats, MissionError> {
+    let mut up = Uploader::new(peer(), its, MissionTiming::default(), RttEstimator::default());
+    net.run(&mut up, v, Duration::from_secs(60))
+}
+
+fn download(net: &mut SimNet, v: &mut SimVehicle) -> Result<Vec<MissionItem>, MissionError> {
+    let mut d = Downloader::new(peer(), MissionTiming::default(), RttEstimator::default());
+    net.run(&mut d, v, Duration::from_secs(60))
+}
+
+fn assert_stored(v: &SimVehicle, its: &[MissionItem]) {
+    assert_eq!(v.mission().len(), its.len());
+    for (a, b) in v.mission().iter().zip(its) {
+        assert!(a.same_on_vehicle(b), "{a:?} != {b:?}");
+    }
+}
+
+#[test]
+fn upload_without_loss_takes_one_round_trip_per_item() {
+    for cfg in [SimConfig::ardupilot(7), SimConfig::px4(7)] {
+        let mut net = SimNet::new(LAT);
+        let mut v = vehicle(cfg, &net);
+        let its = items(20);
+        let st = upload(&mut net, &mut v, &its).unwrap();
+        assert_stored(&v, &its);
+        assert_eq!(st.retries, 0);
+        // COUNT + 20 items, 2 x 10 ms each.
+        assert_eq!(st.elapsed, LAT * 2 * 21);
+        assert_eq!(st.srtt, Some(LAT * 2));
+    }
+}
+
+#[test]
+fn upload_survives_each_message_dropped_in_turn_faster_than_the_vehicle_timeout() {
+    for cfg in [SimConfig::ardupilot(7), SimConfig::px4(7)] {
+        for dir in [Dir::ToVehicle, Dir::ToGcs] {
+            for k in 0..8u64 {
+                let mut net = SimNet::new(LAT)
+                    .with_fate(move |d, i, _| if d == dir && i == k { Fate::Drop } else { Fate::Deliver });
+                let mut v = vehicle(cfg.clone(), &net);
+                let its = items(6);
+                let st = upload(&mut net, &mut v, &its).unwrap_or_else(|e| panic!("{dir:?} #{k}: {e}"));
+                assert_stored(&v, &its);
+                // Lossless: 7 round trips = 140 ms. A lost COUNT costs the initial 250 ms
+                // timeout; any later loss a few measured round trips, far below 1 s.
+                assert!(st.elapsed < Duration::from_millis(500), "{dir:?} #{k}: {:?}", st.elapsed);
+                assert_eq!(v.stats.rerequests, 0, "{dir:?} #{k}: recovered by the vehicle, not by us");
+            }
+        }
+    }
+}
+
+#[test]
+fn upload_survives_duplicates_and_reordering() {
+    for cfg in [SimConfig::ardupilot(7), SimConfig::px4(7)] {
+        for dir in [Dir::ToVehicle, Dir::ToGcs] {
+            for k in 0..8u64 {
+                for fate in [Fate::Duplicate, Fate::Delay(Duration::from_millis(15))] {
+                    let mut net = SimNet::new(LAT)
+                        .with_fate(move |d, i, _| if d == dir && i == k { fate } else { Fate::Deliver });
+                    let mut v = vehicle(cfg.clone(), &net);
+                    let its = items(6);
+                    upload(&mut net, &mut v, &its).unwrap_or_else(|e| panic!("{dir:?} #{k} {fate:?}: {e}"));
+                    assert_stored(&v, &its);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn upload_under_heavy_random_loss_beats_the_vehicle_rerequest_by_far() {
+    for seed in 1..6u64 {
+        let mut rng = Rng::new(seed);
+        let mut net =
+            SimNet::new(LAT).with_fate(move |_, _, _| if rng.next_f64() < 0.2 { Fate::Drop } else { Fate::Deliver });
+        let mut v = vehicle(SimConfig::ardupilot(7), &net);
+        let its = items(200);
+        let st = upload(&mut net, &mut v, &its).unwrap();
+        assert_stored(&v, &its);
+        // ~72 lost exchanges; a plain uploader would wait ~72 s for ArduPilot's re-requests.
+        assert!(st.elapsed < Duration::from_secs(15), "seed {seed}: {:?} {st:?}", st.elapsed);
+    }
+}
+
+#[test]
+fn nack_on_count_or_item_is_a_clear_error() {
+    let mut net = SimNet::new(LAT);
+    let mut cfg = SimConfig::ardupilot(7);
+    cfg.reject_count = Some(MavMissionResult::MAV_MISSION_NO_SPACE);
+    let mut v = vehicle(cfg, &net);
+    let e = upload(&mut net, &mut v, &items(5)).unwrap_err();
+    assert_eq!(e, MissionError::Rejected { stage: Stage::Upload, result: MavMissionResult::MAV_MISSION_NO_SPACE });
+    assert!(e.to_string().contains("MAV_MISSION_NO_SPACE"), "{e}");
+
+    let mut cfg = SimConfig::ardupilot(7);
+    cfg.reject_item = Some((3, MavMissionResult::MAV_MISSION_INVALID_PARAM5_X));
+    let mut v = vehicle(cfg, &net);
+    let e = upload(&mut net, &mut v, &items(5)).unwrap_err();
+    assert!(e.to_string().contains("x / latitude"), "{e}");
+}
+
+#[test]
+fn silent_vehicle_fails_with_a_timeout_in_bounded_time() {
+    let mut net = SimNet::new(LAT);
+    let mut cfg = SimConfig::ardupilot(7);
+    cfg.silent_after_items = Some(3);
+    let mut v = vehicle(cfg, &net);
+    let t0 = net.now;
+    let e = upload(&mut net, &mut v, &items(10)).unwrap_err();
+    let took = net.now - t0;
+    assert!(matches!(e, MissionError::Timeout { stage: Stage::Upload, .. }), "{e}");
+    assert!(e.to_string().contains("item 3"), "{e}");
+    // 5 misses at the full 250 ms item timeout after the backoff ramp.
+    assert!(took > Duration::from_millis(1250) && took < Duration::from_secs(3), "{took:?}");
+
+    let mut v = vehicle(SimConfig::ardupilot(7), &net);
+    v.set_silent(true);
+    let e = upload(&mut net, &mut v, &items(2)).unwrap_err();
+    assert!(e.to_string().contains("MISSION_COUNT"), "{e}");
+}
+
+#[test]
+fn an_accepted_ack_before_the_last_item_does_not_end_the_upload() {
+    // A stale ACCEPTED (e.g. of an earlier clear) arrives right after our COUNT.
+    let mut up = Uploader::new(peer(), &items(3), MissionTiming::default(), RttEstimator::default());
+    let now = std::time::Instant::now();
+    up.start(now);
+    let h = mavlink::MavHeader { system_id: 7, component_id: 1, sequence: 0 };
+    let ack = wire::ack(
+        &Peer {
+            gcs_system: SystemId(7),
+            gcs_component: ComponentId(1),
+            system: SystemId(255),
+            component: ComponentId(190),
+        },
+        MavMissionResult::MAV_MISSION_ACCEPTED,
+    );
+    up.handle_message(now, &h, &ack);
+    assert!(up.take_result().is_none());
+    // Messages from another system are ignored entirely.
+    let other = mavlink::MavHeader { system_id: 8, component_id: 1, sequence: 0 };
+    let nack = wire::ack(
+        &Peer {
+            gcs_system: SystemId(8),
+            gcs_component: ComponentId(1),
+            system: SystemId(255),
+            component: ComponentId(190),
+        },
+        MavMissionResult::MAV_MISSION_DENIED,
+    );
+    up.handle_message(now, &other, &nack);
+    assert!(up.take_result().is_none());
+}
+
+#[test]
+fn download_and_verify_ardupilot_readback() {
+    for cfg in [SimConfig::ardupilot(7), SimConfig::px4(7)] {
+        for dir in [Dir::ToVehicle, Dir::ToGcs] {
+            for k in 0..8u64 {
+                let mut net = SimNet::new(LAT);
+                let mut v = vehicle(cfg.clone(), &net);
+                let its = items(6);
+                upload(&mut net, &mut v, &its).unwrap();
+                let mut net = SimNet::new(LAT)
+                    .with_fate(move |d, i, _| if d == dir && i == k { Fate::Drop } else { Fate::Deliver });
+                let got = download(&mut net, &mut v).unwrap();
+                let item0 = if cfg.home_as_item0 { Item0::Loose } else { Item0::Strict };
+                verify(&its, &got, item0).unwrap();
+                if cfg.home_as_item0 {
+                    assert!(verify(&its, &got, Item0::Strict).is_err(), "item 0 is home on ArduPilot");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn verify_reports_a_changed_item_and_a_wrong_count() {
+    let mut net = SimNet::new(LAT);
+    let mut cfg = SimConfig::ardupilot(7);
+    cfg.corrupt_readback = Some(4);
+    let mut v = vehicle(cfg, &net);
+    let its = items(6);
+    upload(&mut net, &mut v, &its).unwrap();
+    let got = download(&mut net, &mut v).unwrap();
+    let e = verify(&its, &got, Item0::Loose).unwrap_err();
+    assert!(matches!(e, MissionError::Mismatch { seq: 4, .. }), "{e}");
+    let e = verify(&its[..5], &got, Item0::Loose).unwrap_err();
+    assert!(matches!(e, MissionError::CountMismatch { .. }), "{e}");
+}
+
+#[test]
+fn download_of_an_empty_mission_and_clear() {
+    let mut net = SimNet::new(LAT);
+    let mut v = vehicle(SimConfig::ardupilot(7), &net);
+    assert!(download(&mut net, &mut v).unwrap().is_empty());
+    upload(&mut net, &mut v, &items(3)).unwrap();
+    let mut c = Clearer::new(peer(), MissionTiming::default(), RttEstimator::default());
+    let mut net =
+        SimNet::new(LAT).with_fate(|d, i, _| if d == Dir::ToGcs && i == 0 { Fate::Drop } else { Fate::Deliver });
+    net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
+    assert!(v.mission().is_empty());
+    // An empty upload is a clear too.
+    upload(&mut net, &mut v, &items(3)).unwrap();
+    upload(&mut net, &mut v, &[]).unwrap();
+    assert!(v.mission().is_empty());
+}
+
+#[test]
+fn commands_are_retried_and_rejections_reported() {
+    let mut net =
+        SimNet::new(LAT).with_fate(|d, i, _| if d == Dir::ToGcs && i == 0 { Fate::Drop } else { Fate::Deliver });
+    let mut v = vehicle(SimConfig::ardupilot(7), &net);
+    let mut c =
+        CommandSender::new(peer(), Command::arm(true, false), MissionTiming::default(), RttEstimator::default());
+    let r = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
+    assert_eq!(r.retries, 1);
+    assert!(v.armed());
+    let mut c = CommandSender::new(peer(), Command::set_mode_auto(), MissionTiming::default(), RttEstimator::default());
+    net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
+    assert_eq!(v.custom_mode(), 10);
+    let unsupported =
+        Command { command: mavlink::dialects::common::MavCmd::MAV_CMD_DO_FLIGHTTERMINATION as u16, params: [1.0; 7] };
+    let mut c = CommandSender::new(peer(), unsupported, MissionTiming::default(), RttEstimator::default());
+    let e = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap_err();
+    assert!(matches!(e, MissionError::CommandRejected { result: MavResult::MAV_RESULT_UNSUPPORTED, .. }), "{e}");
+    let mut v2 = vehicle(SimConfig::ardupilot(7), &net);
+    v2.set_silent(true);
+    let mut c = CommandSender::new(peer(), Command::mission_start(), MissionTiming::default(), RttEstimator::default());
+    let e = net.run(&mut c, &mut v2, Duration::from_secs(20)).unwrap_err();
+    assert!(matches!(e, MissionError::Timeout { stage: Stage::Command, .. }), "{e}");
+}
+
+#[test]
+fn set_current_is_confirmed_from_mission_current_even_if_the_ack_is_lost() {
+    // Drop the COMMAND_ACK (first message to the GCS); MISSION_CURRENT confirms.
+    let mut net = SimNet::new(LAT).with_fate(|d, i, m| {
+        if d == Dir::ToGcs && i == 0 {
+            assert!(matches!(m, MavMessage::COMMAND_ACK(_)));
+            Fate::Drop
+        } else {
+            Fate::Deliver
+        }
+    });
+    let mut v = vehicle(SimConfig::ardupilot(7), &net);
+    v.set_mission(items(5));
+    let mut c = CommandSender::set_current(peer(), 3, MissionTiming::default(), RttEstimator::default());
+    net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
+    assert_eq!(v.current(), 3);
+    // Out of range: the vehicle denies.
+    let mut c = CommandSender::set_current(peer(), 9, MissionTiming::default(), RttEstimator::default());
+    let e = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap_err();
+    assert!(matches!(e, MissionError::CommandRejected { result: MavResult::MAV_RESULT_DENIED, .. }), "{e}");
+}
+
+#[test]
+fn items_that_cannot_be_encoded_fail_before_sending() {
+    let mut its = items(3);
+    its[1].command = 60000;
+    let mut net = SimNet::new(LAT);
+    let mut v = vehicle(SimConfig::ardupilot(7), &net);
+    let e = upload(&mut net, &mut v, &its).unwrap_err();
+    assert!(matches!(e, MissionError::Unencodable { seq: 1, .. }), "{e}");
+    assert_eq!(net.delivered, [0, 0]);
+}
