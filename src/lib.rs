@@ -15,3 +15,4 @@ pub mod planfile;
 pub mod scenario;
 pub mod testpeer;
 pub mod upload;
+pub mod vehicle;

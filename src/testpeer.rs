@@ -403,11 +403,9 @@ impl SimVehicle {
                 self.current = 0;
                 self.ack(MavMissionResult::MAV_MISSION_ACCEPTED);
             }
-            MavMessage::MISSION_SET_CURRENT(s) => {
-                if (s.seq as usize) < self.mission.len() {
-                    self.current = s.seq;
-                    self.out.push_back(self.mission_current());
-                }
+            MavMessage::MISSION_SET_CURRENT(s) if (s.seq as usize) < self.mission.len() => {
+                self.current = s.seq;
+                self.out.push_back(self.mission_current());
             }
             MavMessage::COMMAND_LONG(c) => self.on_command(c),
             _ => {}
@@ -674,7 +672,7 @@ impl SimNet {
 }
 
 /// Loss, duplication and delay applied by a [`TestPeer`] to what it sends and receives.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct LinkKnobs {
     /// Probability of dropping each datagram, in each direction.
     pub loss: f64,
@@ -683,11 +681,19 @@ pub struct LinkKnobs {
     /// Extra delay of everything the peer sends.
     pub delay: Duration,
     pub seed: u64,
+    /// Sign what the peer sends with this key (it does not check incoming signatures).
+    pub sign_with: Option<crate::link::SigningKey>,
 }
 
 impl Default for LinkKnobs {
     fn default() -> Self {
-        LinkKnobs { loss: 0.0, duplicate: 0.0, delay: Duration::ZERO, seed: 1 }
+        LinkKnobs { loss: 0.0, duplicate: 0.0, delay: Duration::ZERO, seed: 1, sign_with: None }
+    }
+}
+
+impl LinkKnobs {
+    pub fn lossy(loss: f64, seed: u64) -> Self {
+        LinkKnobs { loss, seed, ..Self::default() }
     }
 }
 
@@ -720,19 +726,30 @@ pub struct TestPeer {
 }
 
 impl TestPeer {
-    /// Bind 127.0.0.1:0 and talk to the GCS listening at `gcs`.
+    /// Bind 127.0.0.1:0 and talk to the GCS listening at `gcs` (like SITL's UDP client).
     pub async fn spawn(cfg: SimConfig, knobs: LinkKnobs, gcs: SocketAddr) -> std::io::Result<TestPeer> {
         let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
-        sock.connect(gcs).await?;
-        Self::from_socket(sock, cfg, knobs)
+        Self::from_socket(sock, Some(gcs), cfg, knobs)
     }
 
-    /// Run on a connected socket.
-    pub fn from_socket(sock: tokio::net::UdpSocket, cfg: SimConfig, knobs: LinkKnobs) -> std::io::Result<TestPeer> {
+    /// Bind 127.0.0.1:0 and wait for a GCS to talk first (for `udpout` GCS links); answers
+    /// whoever sent last.
+    pub async fn spawn_server(cfg: SimConfig, knobs: LinkKnobs) -> std::io::Result<TestPeer> {
+        let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
+        Self::from_socket(sock, None, cfg, knobs)
+    }
+
+    /// Run on a bound socket, sending to `gcs` (or, if `None`, to the last sender).
+    pub fn from_socket(
+        sock: tokio::net::UdpSocket,
+        gcs: Option<SocketAddr>,
+        cfg: SimConfig,
+        knobs: LinkKnobs,
+    ) -> std::io::Result<TestPeer> {
         let local_addr = sock.local_addr()?;
         let now = tokio::time::Instant::now().into_std();
         let sim = Arc::new(Mutex::new(SimVehicle::new(cfg, now)));
-        let task = tokio::spawn(run_peer(sock, sim.clone(), knobs));
+        let task = tokio::spawn(run_peer(sock, gcs, sim.clone(), knobs));
         Ok(TestPeer { sim, task, local_addr })
     }
 
@@ -752,7 +769,12 @@ impl Drop for TestPeer {
     }
 }
 
-async fn run_peer(sock: tokio::net::UdpSocket, sim: Arc<Mutex<SimVehicle>>, knobs: LinkKnobs) {
+async fn run_peer(
+    sock: tokio::net::UdpSocket,
+    mut remote: Option<SocketAddr>,
+    sim: Arc<Mutex<SimVehicle>>,
+    knobs: LinkKnobs,
+) {
     use tokio::time::Instant as TInstant;
     let mut rng = Rng::new(knobs.seed);
     let mut framer = Framer::new();
@@ -761,6 +783,7 @@ async fn run_peer(sock: tokio::net::UdpSocket, sim: Arc<Mutex<SimVehicle>>, knob
     let mut delayed: BTreeMap<(TInstant, u64), Vec<u8>> = BTreeMap::new();
     let mut serial = 0u64;
     let mut seq = 0u8;
+    let signing = knobs.sign_with.clone().map(|k| crate::link::Signing::new(k, 0, false));
     loop {
         // Everything the vehicle wants to say, through the lossy link.
         let mut outgoing = Vec::new();
@@ -773,13 +796,28 @@ async fn run_peer(sock: tokio::net::UdpSocket, sim: Arc<Mutex<SimVehicle>>, knob
                 if s.cfg.mavlink1 {
                     codec::encode_v1(header, &m, &mut enc);
                 } else {
-                    codec::encode_v2(header, &m, None, &mut enc);
+                    codec::encode_v2(header, &m, signing.as_ref(), &mut enc);
                 }
                 outgoing.push(enc.clone());
             }
             s.next_deadline()
         };
         let now = TInstant::now();
+        let Some(to) = remote else {
+            outgoing.clear();
+            // Nobody to talk to yet: wait for the first datagram.
+            if let Ok((n, from)) = sock.recv_from(&mut buf).await {
+                remote = Some(from);
+                let now = TInstant::now().into_std();
+                let mut s = sim.lock().expect("sim lock");
+                framer.decode_datagram(&buf[..n], None, |d| {
+                    if let Decoded::Frame(f) = d {
+                        s.handle(now, &f.header, &f.msg);
+                    }
+                });
+            }
+            continue;
+        };
         for bytes in outgoing {
             if rng.next_f64() < knobs.loss {
                 continue;
@@ -787,7 +825,7 @@ async fn run_peer(sock: tokio::net::UdpSocket, sim: Arc<Mutex<SimVehicle>>, knob
             let copies = if rng.next_f64() < knobs.duplicate { 2 } else { 1 };
             for _ in 0..copies {
                 if knobs.delay.is_zero() {
-                    let _ = sock.send(&bytes).await;
+                    let _ = sock.send_to(&bytes, to).await;
                 } else {
                     serial += 1;
                     delayed.insert((now + knobs.delay, serial), bytes.clone());
@@ -798,7 +836,7 @@ async fn run_peer(sock: tokio::net::UdpSocket, sim: Arc<Mutex<SimVehicle>>, knob
             if e.key().0 > now {
                 break;
             }
-            let _ = sock.send(&e.remove()).await;
+            let _ = sock.send_to(&e.remove(), to).await;
         }
         let wake = [next_tick.map(TInstant::from_std), delayed.keys().next().map(|k| k.0)].into_iter().flatten().min();
         let sleep = async {
@@ -808,8 +846,9 @@ async fn run_peer(sock: tokio::net::UdpSocket, sim: Arc<Mutex<SimVehicle>>, knob
             }
         };
         tokio::select! {
-            r = sock.recv(&mut buf) => {
-                let Ok(n) = r else { continue };
+            r = sock.recv_from(&mut buf) => {
+                let Ok((n, from)) = r else { continue };
+                remote = Some(from);
                 if rng.next_f64() < knobs.loss {
                     continue;
                 }

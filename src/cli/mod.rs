@@ -6,7 +6,10 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+pub mod link_args;
 pub mod plan;
+pub mod upload;
+pub mod vehicles;
 
 #[derive(Debug, Parser)]
 #[command(name = "rendezvous", version, about = "Simultaneous rendezvous of fixed-wing UAVs over MAVLink")]
@@ -19,6 +22,10 @@ pub struct Cli {
 pub enum Command {
     /// Plan a mission file: waypoint graph, k-best paths, flyable equal-length paths.
     Plan(plan::Args),
+    /// Upload each vehicle's mission from a plan, read it back and verify it.
+    Upload(upload::Args),
+    /// List the vehicles heard on a link.
+    Vehicles(vehicles::Args),
 }
 
 /// An error caused by what the user gave us (exit status 2).
@@ -45,6 +52,8 @@ pub fn main() -> ExitCode {
     init_tracing();
     let result = match cli.command {
         Command::Plan(a) => plan::run(a),
+        Command::Upload(a) => upload::run(a),
+        Command::Vehicles(a) => vehicles::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

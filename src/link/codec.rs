@@ -36,6 +36,8 @@ pub enum Reject {
 }
 
 /// Result of feeding bytes: frames and rejections, in arrival order.
+// Frames are the common case; boxing them would cost an allocation per frame.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum Decoded {
     Frame(Frame),

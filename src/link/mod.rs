@@ -1,8 +1,19 @@
-//! MAVLink links: addresses, framing, signing, and the task that owns each link's socket.
+//! MAVLink links: addresses, framing, signing, the task that owns each link's socket, and
+//! the [`Gcs`] handle over all of them.
+//!
+//! One task per link owns its transport (for `udpin` the socket itself, with a peer table
+//! keyed by the system id learned from HEARTBEAT, so many vehicles share one port and a
+//! vehicle that comes back from a new port is followed). One task per vehicle owns its
+//! state and mission exchanges ([`crate::vehicle`]). Frames are parsed and serialised here
+//! with the `mavlink` crate's functions; MAVLink 1 and 2 are accepted, MAVLink 2 is sent.
 
 pub mod codec;
+mod gcs;
 pub mod signing;
+mod task;
 pub mod url;
 
+pub use gcs::{Gcs, GcsError, LinkOptions, SigningOptions};
 pub use signing::{KeyError, Signing, SigningKey};
+pub use task::{GcsIdentity, LinkId, LinkStatus, VehicleTable};
 pub use url::{LinkUrl, LinkUrlError};

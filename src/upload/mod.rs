@@ -18,7 +18,7 @@ pub mod wire;
 pub use command::{Clearer, Command, CommandReport, CommandSender};
 pub use error::{MissionError, Stage};
 pub use machine::{Direction, Machine, Progress};
-pub use receive::Downloader;
+pub use receive::{DownloadReport, Downloader};
 pub use send::{UploadStats, Uploader};
 pub use timing::{MissionTiming, RttEstimator};
 pub use verify::{Item0, verify};

@@ -16,6 +16,16 @@ use mavlink::dialects::common::{MavMessage, MavMissionResult, MavMissionType};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
+/// A mission read from the vehicle.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DownloadReport {
+    pub items: Vec<MissionItem>,
+    /// Our retransmissions (REQUEST_LIST / REQUEST_INT re-sent).
+    pub retries: u32,
+    #[serde(with = "super::send::secs")]
+    pub elapsed: Duration,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
     List,
@@ -41,7 +51,7 @@ pub struct Downloader {
     last_progress: Option<Instant>,
     started: Option<Instant>,
     out: VecDeque<MavMessage>,
-    result: Option<Result<Vec<MissionItem>, MissionError>>,
+    result: Option<Result<DownloadReport, MissionError>>,
     retries: u32,
 }
 
@@ -104,10 +114,12 @@ impl Downloader {
         self.last_progress = Some(now);
     }
 
-    fn finish(&mut self, r: Result<(), MissionError>) {
+    fn finish(&mut self, now: Instant, r: Result<(), MissionError>) {
         self.phase = Phase::Done;
         self.deadline = None;
-        self.result = Some(r.map(|()| std::mem::take(&mut self.items)));
+        let elapsed = now - self.started.unwrap_or(now);
+        let retries = self.retries;
+        self.result = Some(r.map(|()| DownloadReport { items: std::mem::take(&mut self.items), retries, elapsed }));
     }
 
     fn on_item(&mut self, now: Instant, item: MissionItem) {
@@ -119,7 +131,7 @@ impl Downloader {
         self.received += 1;
         if self.items.len() == self.count as usize {
             self.out.push_back(wire::ack(&self.peer, MavMissionResult::MAV_MISSION_ACCEPTED));
-            self.finish(Ok(()));
+            self.finish(now, Ok(()));
         } else {
             self.ask(now, true);
         }
@@ -127,7 +139,7 @@ impl Downloader {
 }
 
 impl Machine for Downloader {
-    type Output = Vec<MissionItem>;
+    type Output = DownloadReport;
 
     fn start(&mut self, now: Instant) {
         self.started = Some(now);
@@ -151,7 +163,7 @@ impl Machine for Downloader {
                         self.items.reserve(c.count as usize);
                         if c.count == 0 {
                             self.out.push_back(wire::ack(&self.peer, MavMissionResult::MAV_MISSION_ACCEPTED));
-                            self.finish(Ok(()));
+                            self.finish(now, Ok(()));
                         } else {
                             self.phase = Phase::Items;
                             self.ask(now, true);
@@ -159,7 +171,7 @@ impl Machine for Downloader {
                     }
                     Phase::Items if c.count != self.count => {
                         let message = format!("mission changed during download ({} -> {} items)", self.count, c.count);
-                        self.finish(Err(MissionError::Protocol { stage: Stage::Download, message }));
+                        self.finish(now, Err(MissionError::Protocol { stage: Stage::Download, message }));
                     }
                     _ => {} // a duplicate COUNT (our list request was repeated)
                 }
@@ -181,7 +193,7 @@ impl Machine for Downloader {
                     // ArduPilot answers a request for an unexpected seq with COUNT + this NACK;
                     // ours will simply be repeated.
                     MavMissionResult::MAV_MISSION_ACCEPTED | MavMissionResult::MAV_MISSION_INVALID_SEQUENCE => {}
-                    other => self.finish(Err(MissionError::Rejected { stage: Stage::Download, result: other })),
+                    other => self.finish(now, Err(MissionError::Rejected { stage: Stage::Download, result: other })),
                 }
             }
             _ => {}
@@ -200,7 +212,7 @@ impl Machine for Downloader {
             };
             let elapsed = now - self.last_progress.unwrap_or(now);
             let e = MissionError::Timeout { stage: Stage::Download, waiting_for, retries: self.retries, elapsed };
-            self.finish(Err(e));
+            self.finish(now, Err(e));
             return;
         }
         self.retries += 1;
@@ -215,7 +227,7 @@ impl Machine for Downloader {
         self.deadline
     }
 
-    fn take_result(&mut self) -> Option<Result<Vec<MissionItem>, MissionError>> {
+    fn take_result(&mut self) -> Option<Result<DownloadReport, MissionError>> {
         self.result.take()
     }
 

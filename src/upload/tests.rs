@@ -51,7 +51,7 @@ fn upload(net: &mut SimNet, v: &mut SimVehicle, its: &[MissionItem]) -> Result<U
 
 fn download(net: &mut SimNet, v: &mut SimVehicle) -> Result<Vec<MissionItem>, MissionError> {
     let mut d = Downloader::new(peer(), MissionTiming::default(), RttEstimator::default());
-    net.run(&mut d, v, Duration::from_secs(60))
+    net.run(&mut d, v, Duration::from_secs(60)).map(|r| r.items)
 }
 
 fn assert_stored(v: &SimVehicle, its: &[MissionItem]) {

@@ -1,0 +1,186 @@
+//! [`Gcs`]: the handle the CLI, the daemon and `fly` use. It opens links, finds vehicles
+//! by system id and hands out [`VehicleHandle`]s for upload, download, commands and
+//! telemetry. Dropping it stops every task it started.
+
+use super::signing::{Signing, SigningKey};
+use super::task::{GcsIdentity, LinkId, LinkStatus, LinkTask, Source, VehicleTable, run_link};
+use super::url::LinkUrl;
+use crate::ids::SystemId;
+use crate::mission::MissionItem;
+use crate::upload::MissionError;
+use crate::vehicle::{UploadReport, VehicleHandle};
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::net::UdpSocket;
+use tokio::sync::watch;
+use tokio::task::JoinSet;
+use tokio_util::sync::CancellationToken;
+
+/// MAVLink 2 signing of one link.
+#[derive(Debug, Clone)]
+pub struct SigningOptions {
+    pub key: SigningKey,
+    /// Reject unsigned frames (and MAVLink 1). Badly signed frames are always rejected.
+    pub require: bool,
+    /// Link id written into our signatures.
+    pub link_id: u8,
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct LinkOptions {
+    pub signing: Option<SigningOptions>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum GcsError {
+    #[error("no heartbeat from system {system} within {waited:?} on {links}")]
+    NoVehicle { system: SystemId, waited: Duration, links: String },
+    #[error("system {system}: {source}")]
+    Mission { system: SystemId, source: MissionError },
+}
+
+/// A ground station: our identity, the links, the vehicles heard on them.
+pub struct Gcs {
+    identity: GcsIdentity,
+    links: Vec<(String, watch::Receiver<LinkStatus>)>,
+    table_tx: Arc<watch::Sender<VehicleTable>>,
+    table: watch::Receiver<VehicleTable>,
+    cancel: CancellationToken,
+    tasks: JoinSet<()>,
+}
+
+impl Gcs {
+    /// A GCS with no links yet (call inside a tokio runtime).
+    pub fn new(identity: GcsIdentity) -> Gcs {
+        let (tx, rx) = watch::channel(VehicleTable::new());
+        Gcs {
+            identity,
+            links: Vec::new(),
+            table_tx: Arc::new(tx),
+            table: rx,
+            cancel: CancellationToken::new(),
+            tasks: JoinSet::new(),
+        }
+    }
+
+    pub fn identity(&self) -> &GcsIdentity {
+        &self.identity
+    }
+
+    fn start(&mut self, name: String, source: Source, opts: LinkOptions) -> LinkId {
+        let id = self.links.len();
+        let (status_tx, status_rx) = watch::channel(LinkStatus { url: name.clone(), ..LinkStatus::default() });
+        let signing = opts.signing.map(|s| Arc::new(Signing::new(s.key, s.link_id, s.require)));
+        let task = LinkTask {
+            id,
+            name: name.clone(),
+            source,
+            signing,
+            gcs: self.identity.clone(),
+            status: status_tx,
+            vehicles: self.table_tx.clone(),
+            cancel: self.cancel.child_token(),
+        };
+        self.tasks.spawn(run_link(task));
+        self.links.push((name, status_rx));
+        id
+    }
+
+    /// Open a link. Never fails: a link that cannot be opened (or fails later) is retried
+    /// with backoff in its task; watch [`Gcs::link_status`].
+    pub fn open(&mut self, url: LinkUrl, opts: LinkOptions) -> LinkId {
+        self.start(url.to_string(), Source::Url(url), opts)
+    }
+
+    /// Use an already bound UDP socket: connected = `udpout`-like, else `udpin`-like
+    /// (tests bind port 0 and pass the socket in).
+    pub fn open_udp_socket(&mut self, sock: UdpSocket, opts: LinkOptions) -> std::io::Result<LinkId> {
+        let local = sock.local_addr()?;
+        let peer = sock.peer_addr().ok();
+        let name = match peer {
+            Some(p) => format!("udpout:{p}"),
+            None => format!("udpin:{local}"),
+        };
+        Ok(self.start(name, Source::Udp { sock: Some(sock), local, peer }, opts))
+    }
+
+    /// Counters and health of a link.
+    pub fn link_status(&self, id: LinkId) -> Option<watch::Receiver<LinkStatus>> {
+        self.links.get(id).map(|l| l.1.clone())
+    }
+
+    /// Every vehicle heard, keyed by (system, link). Follow with `changed()`.
+    pub fn vehicles(&self) -> watch::Receiver<VehicleTable> {
+        self.table.clone()
+    }
+
+    /// The vehicle with this system id, if heard (on the first link that heard it).
+    pub fn vehicle_now(&self, system: SystemId) -> Option<VehicleHandle> {
+        first(&self.table.borrow(), system)
+    }
+
+    /// Wait up to `timeout` for the first heartbeat of `system`.
+    pub async fn vehicle(&self, system: SystemId, timeout: Duration) -> Result<VehicleHandle, GcsError> {
+        match wait_vehicle(self.table.clone(), system, timeout).await {
+            Some(v) => Ok(v),
+            None => Err(GcsError::NoVehicle {
+                system,
+                waited: timeout,
+                links: self.links.iter().map(|l| l.0.as_str()).collect::<Vec<_>>().join(", "),
+            }),
+        }
+    }
+
+    /// Upload and verify several missions concurrently, each to the vehicle with that
+    /// system id (waited for up to `wait`). One vehicle failing does not affect the others;
+    /// results come back in the order of `jobs`.
+    pub async fn upload_all(
+        &self,
+        jobs: Vec<(SystemId, Vec<MissionItem>)>,
+        wait: Duration,
+    ) -> Vec<(SystemId, Result<UploadReport, GcsError>)> {
+        let mut set = JoinSet::new();
+        for (i, (system, items)) in jobs.into_iter().enumerate() {
+            let table = self.table.clone();
+            let links = self.links.iter().map(|l| l.0.clone()).collect::<Vec<_>>().join(", ");
+            set.spawn(async move {
+                let Some(v) = wait_vehicle(table, system, wait).await else {
+                    return (i, system, Err(GcsError::NoVehicle { system, waited: wait, links }));
+                };
+                let r = v.upload(&items).await.map_err(|source| GcsError::Mission { system, source });
+                (i, system, r)
+            });
+        }
+        let mut out: Vec<_> = set.join_all().await;
+        out.sort_by_key(|r| r.0);
+        out.into_iter().map(|(_, s, r)| (s, r)).collect()
+    }
+
+    /// Stop every link and vehicle task (also done on drop).
+    pub fn shutdown(&self) {
+        self.cancel.cancel();
+    }
+}
+
+impl Drop for Gcs {
+    fn drop(&mut self) {
+        self.cancel.cancel();
+        // `tasks` aborts whatever is still running when it drops.
+    }
+}
+
+async fn wait_vehicle(
+    mut rx: watch::Receiver<VehicleTable>,
+    system: SystemId,
+    timeout: Duration,
+) -> Option<VehicleHandle> {
+    let found = tokio::time::timeout(timeout, rx.wait_for(|t| first(t, system).is_some())).await;
+    match found {
+        Ok(Ok(t)) => first(&t, system),
+        _ => None,
+    }
+}
+
+fn first(t: &VehicleTable, system: SystemId) -> Option<VehicleHandle> {
+    t.range((system, 0)..=(system, usize::MAX)).next().map(|(_, v)| v.clone())
+}

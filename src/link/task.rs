@@ -1,0 +1,432 @@
+//! The task that owns one link: it opens (and after a failure re-opens, with backoff) the
+//! transport, decodes every frame, keeps the UDP peer table, starts a vehicle task for
+//! every autopilot it hears, sends the GCS heartbeat and everything the vehicles send.
+
+use super::codec::{self, Decoded, Framer, Reject};
+use super::signing::Signing;
+use super::url::LinkUrl;
+use crate::ids::{ComponentId, SystemId};
+use crate::upload::{MissionTiming, Peer};
+use crate::vehicle::{Inbound, Outbound, VehicleHandle, VehicleState, VehicleTask, spawn_vehicle};
+use mavlink::MavHeader;
+use mavlink::dialects::common::*;
+use std::collections::{BTreeMap, HashMap};
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+use tokio::net::UdpSocket;
+use tokio::sync::{mpsc, watch};
+use tokio::task::JoinSet;
+use tokio_util::sync::CancellationToken;
+use tracing::{debug, info, warn};
+
+/// Index of a link in its [`super::Gcs`].
+pub type LinkId = usize;
+
+/// Counters and health of one link, published on a `watch` channel.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct LinkStatus {
+    pub url: String,
+    /// Transport open (for UDP: socket bound).
+    pub open: bool,
+    pub frames_in: u64,
+    pub frames_out: u64,
+    pub rejected_crc: u64,
+    pub rejected_decode: u64,
+    pub rejected_unsigned: u64,
+    pub rejected_bad_signature: u64,
+    /// Frames for a vehicle whose queue was full (dropped, never blocking the link).
+    pub dropped_overflow: u64,
+    /// Frames we could not send (e.g. no address known for the target system).
+    pub unroutable: u64,
+    pub reopens: u64,
+    pub last_error: Option<String>,
+}
+
+/// Our identity and behaviour on every link.
+#[derive(Debug, Clone)]
+pub struct GcsIdentity {
+    pub system: SystemId,
+    pub component: ComponentId,
+    pub heartbeat_period: Duration,
+    pub timing: MissionTiming,
+    /// A vehicle is stale after this long without a heartbeat (5 missed at 1 Hz).
+    pub stale_after: Duration,
+}
+
+impl Default for GcsIdentity {
+    fn default() -> Self {
+        GcsIdentity {
+            system: SystemId::DEFAULT_GCS,
+            component: ComponentId::MISSION_PLANNER,
+            heartbeat_period: Duration::from_secs(1),
+            timing: MissionTiming::default(),
+            stale_after: Duration::from_secs(5),
+        }
+    }
+}
+
+/// Vehicles heard on all links of a GCS, keyed by system id then link.
+pub type VehicleTable = BTreeMap<(SystemId, LinkId), VehicleHandle>;
+
+/// How a link gets its transport.
+pub(crate) enum Source {
+    Url(LinkUrl),
+    /// An already bound UDP socket: connected (`peer`) = udpout-like, else udpin-like.
+    Udp {
+        sock: Option<UdpSocket>,
+        local: SocketAddr,
+        peer: Option<SocketAddr>,
+    },
+}
+
+pub(crate) struct LinkTask {
+    pub id: LinkId,
+    pub name: String,
+    pub source: Source,
+    pub signing: Option<Arc<Signing>>,
+    pub gcs: GcsIdentity,
+    pub status: watch::Sender<LinkStatus>,
+    pub vehicles: Arc<watch::Sender<VehicleTable>>,
+    pub cancel: CancellationToken,
+}
+
+enum Rx {
+    Udp(Arc<UdpSocket>),
+    Stream(Box<dyn AsyncRead + Unpin + Send>),
+}
+
+enum Tx {
+    /// udpin: answer every vehicle at its own address.
+    UdpServer(Arc<UdpSocket>),
+    /// udpout: a connected socket.
+    UdpClient(Arc<UdpSocket>),
+    Stream(Box<dyn AsyncWrite + Unpin + Send>),
+}
+
+struct VehicleEntry {
+    inbound: mpsc::Sender<Inbound>,
+}
+
+struct State {
+    peers: HashMap<SystemId, SocketAddr>,
+    vehicles: HashMap<SystemId, VehicleEntry>,
+    tasks: JoinSet<()>,
+    out_tx: mpsc::Sender<Outbound>,
+    stats: LinkStatus,
+    seq: u8,
+}
+
+const VEHICLE_QUEUE: usize = 1024;
+
+async fn open(source: &mut Source, listener: &mut Option<tokio::net::TcpListener>) -> std::io::Result<(Rx, Tx)> {
+    match source {
+        Source::Udp { sock, local, peer } => {
+            // The injected socket is used once; a re-open binds the same address again.
+            let s = match sock.take() {
+                Some(s) => s,
+                None => {
+                    let s = UdpSocket::bind(*local).await?;
+                    if let Some(p) = peer {
+                        s.connect(*p).await?;
+                    }
+                    s
+                }
+            };
+            let s = Arc::new(s);
+            Ok(if peer.is_some() {
+                (Rx::Udp(s.clone()), Tx::UdpClient(s))
+            } else {
+                (Rx::Udp(s.clone()), Tx::UdpServer(s))
+            })
+        }
+        Source::Url(LinkUrl::UdpIn { addr }) => {
+            let s = Arc::new(UdpSocket::bind(addr.as_str()).await?);
+            Ok((Rx::Udp(s.clone()), Tx::UdpServer(s)))
+        }
+        Source::Url(LinkUrl::UdpOut { addr }) => {
+            let remote = tokio::net::lookup_host(addr.as_str())
+                .await?
+                .next()
+                .ok_or_else(|| std::io::Error::other(format!("{addr}: no address")))?;
+            let local: SocketAddr =
+                if remote.is_ipv4() { "0.0.0.0:0".parse() } else { "[::]:0".parse() }.map_err(std::io::Error::other)?;
+            let s = UdpSocket::bind(local).await?;
+            s.connect(remote).await?;
+            let s = Arc::new(s);
+            Ok((Rx::Udp(s.clone()), Tx::UdpClient(s)))
+        }
+        Source::Url(LinkUrl::TcpOut { addr }) => {
+            let s = tokio::net::TcpStream::connect(addr.as_str()).await?;
+            s.set_nodelay(true)?;
+            let (r, w) = s.into_split();
+            Ok((Rx::Stream(Box::new(r)), Tx::Stream(Box::new(w))))
+        }
+        Source::Url(LinkUrl::TcpIn { addr }) => {
+            if listener.is_none() {
+                *listener = Some(tokio::net::TcpListener::bind(addr.as_str()).await?);
+            }
+            let l = listener.as_ref().expect("listener");
+            let (s, from) = l.accept().await?;
+            info!("tcpin:{addr}: client {from} connected");
+            s.set_nodelay(true)?;
+            let (r, w) = s.into_split();
+            Ok((Rx::Stream(Box::new(r)), Tx::Stream(Box::new(w))))
+        }
+        Source::Url(LinkUrl::Serial { path, baud }) => {
+            use tokio_serial::SerialPortBuilderExt;
+            let port = tokio_serial::new(path.as_str(), *baud).open_native_async().map_err(std::io::Error::other)?;
+            let (r, w) = tokio::io::split(port);
+            Ok((Rx::Stream(Box::new(r)), Tx::Stream(Box::new(w))))
+        }
+    }
+}
+
+/// Run a link until cancelled. Never returns an error: failures are logged, counted and
+/// followed by a re-open with exponential backoff (100 ms .. 5 s).
+pub(crate) async fn run_link(mut t: LinkTask) {
+    let (out_tx, mut out_rx) = mpsc::channel::<Outbound>(1024);
+    let mut st = State {
+        peers: HashMap::new(),
+        vehicles: HashMap::new(),
+        tasks: JoinSet::new(),
+        out_tx,
+        stats: LinkStatus { url: t.name.clone(), ..LinkStatus::default() },
+        seq: 0,
+    };
+    let mut listener = None;
+    let mut backoff = Duration::from_millis(100);
+    loop {
+        let opened = tokio::select! {
+            _ = t.cancel.cancelled() => return,
+            r = open(&mut t.source, &mut listener) => r,
+        };
+        let (mut rx, mut tx) = match opened {
+            Ok(io) => io,
+            Err(e) => {
+                warn!("link {}: cannot open: {e}; retrying in {backoff:?}", t.name);
+                st.stats.last_error = Some(e.to_string());
+                st.stats.open = false;
+                t.status.send_replace(st.stats.clone());
+                tokio::select! {
+                    _ = t.cancel.cancelled() => return,
+                    _ = tokio::time::sleep(backoff) => {}
+                }
+                backoff = (backoff * 2).min(Duration::from_secs(5));
+                continue;
+            }
+        };
+        info!("link {}: open", t.name);
+        backoff = Duration::from_millis(100);
+        st.stats.open = true;
+        t.status.send_replace(st.stats.clone());
+        match serve(&t, &mut st, &mut rx, &mut tx, &mut out_rx).await {
+            Ok(()) => return,
+            Err(e) => {
+                warn!("link {}: failed: {e}; re-opening", t.name);
+                st.stats.open = false;
+                st.stats.reopens += 1;
+                st.stats.last_error = Some(e.to_string());
+                t.status.send_replace(st.stats.clone());
+                tokio::select! {
+                    _ = t.cancel.cancelled() => return,
+                    _ = tokio::time::sleep(backoff) => {}
+                }
+            }
+        }
+    }
+}
+
+async fn recv(rx: &mut Rx, buf: &mut [u8]) -> std::io::Result<(usize, Option<SocketAddr>)> {
+    match rx {
+        Rx::Udp(s) => match s.recv_from(buf).await {
+            Ok((n, from)) => Ok((n, Some(from))),
+            // ICMP port unreachable from a previous send: not a link failure.
+            Err(e)
+                if matches!(e.kind(), std::io::ErrorKind::ConnectionRefused | std::io::ErrorKind::ConnectionReset) =>
+            {
+                Ok((0, None))
+            }
+            Err(e) => Err(e),
+        },
+        Rx::Stream(r) => {
+            let n = r.read(buf).await?;
+            if n == 0 {
+                return Err(std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "connection closed"));
+            }
+            Ok((n, None))
+        }
+    }
+}
+
+/// Serve an open transport; `Ok` on cancellation, `Err` when it fails.
+async fn serve(
+    t: &LinkTask,
+    st: &mut State,
+    rx: &mut Rx,
+    tx: &mut Tx,
+    out_rx: &mut mpsc::Receiver<Outbound>,
+) -> std::io::Result<()> {
+    let mut buf = vec![0u8; 65536];
+    let mut framer = Framer::new();
+    let mut enc = Vec::with_capacity(300);
+    let mut heartbeat = tokio::time::interval(t.gcs.heartbeat_period);
+    heartbeat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let is_stream = matches!(rx, Rx::Stream(_));
+    loop {
+        tokio::select! {
+            _ = t.cancel.cancelled() => return Ok(()),
+            r = recv(rx, &mut buf) => {
+                let (n, from) = r?;
+                let sig = t.signing.as_deref();
+                let mut decoded = Vec::new();
+                if is_stream {
+                    framer.push(&buf[..n]);
+                    while let Some(d) = framer.next(sig) {
+                        decoded.push(d);
+                    }
+                } else {
+                    framer.decode_datagram(&buf[..n], sig, |d| decoded.push(d));
+                }
+                for d in decoded {
+                    dispatch(t, st, d, from);
+                }
+            }
+            Some(out) = out_rx.recv() => {
+                send(t, st, tx, out.target, &out.msg, &mut enc).await?;
+                // Drain what else is queued without going back through select.
+                while let Ok(out) = out_rx.try_recv() {
+                    send(t, st, tx, out.target, &out.msg, &mut enc).await?;
+                }
+            }
+            _ = heartbeat.tick() => {
+                let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                    custom_mode: 0,
+                    mavtype: MavType::MAV_TYPE_GCS,
+                    autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                    base_mode: MavModeFlag::empty(),
+                    system_status: MavState::MAV_STATE_ACTIVE,
+                    mavlink_version: 3,
+                });
+                send(t, st, tx, None, &hb, &mut enc).await?;
+                t.status.send_replace(st.stats.clone());
+            }
+        }
+    }
+}
+
+fn dispatch(t: &LinkTask, st: &mut State, d: Decoded, from: Option<SocketAddr>) {
+    let f = match d {
+        Decoded::Frame(f) => f,
+        Decoded::Rejected(r) => {
+            match r {
+                Reject::Crc => st.stats.rejected_crc += 1,
+                Reject::Decode => st.stats.rejected_decode += 1,
+                Reject::Unsigned => st.stats.rejected_unsigned += 1,
+                Reject::BadSignature => st.stats.rejected_bad_signature += 1,
+            }
+            if matches!(r, Reject::Unsigned | Reject::BadSignature) {
+                t.status.send_replace(st.stats.clone());
+            }
+            return;
+        }
+    };
+    st.stats.frames_in += 1;
+    let Ok(sys) = u8::try_from(f.header.system_id) else { return };
+    let sys = SystemId(sys);
+    if sys == t.gcs.system && f.header.component_id == t.gcs.component.0 {
+        return; // our own frames echoed back
+    }
+    if let MavMessage::HEARTBEAT(hb) = &f.msg {
+        if let Some(addr) = from {
+            match st.peers.insert(sys, addr) {
+                Some(old) if old != addr => info!("link {}: system {sys} moved from {old} to {addr}", t.name),
+                None => debug!("link {}: system {sys} at {addr}", t.name),
+                _ => {}
+            }
+        }
+        let is_vehicle = hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID && hb.mavtype != MavType::MAV_TYPE_GCS;
+        if is_vehicle && !st.vehicles.contains_key(&sys) {
+            start_vehicle(t, st, sys, ComponentId(f.header.component_id));
+        }
+    }
+    if let Some(v) = st.vehicles.get(&sys) {
+        let inb = Inbound { header: f.header, version: f.version, msg: f.msg };
+        if v.inbound.try_send(inb).is_err() {
+            st.stats.dropped_overflow += 1;
+        }
+    }
+}
+
+fn start_vehicle(t: &LinkTask, st: &mut State, sys: SystemId, comp: ComponentId) {
+    info!("link {}: vehicle {sys} (component {comp}) heard", t.name);
+    let (in_tx, in_rx) = mpsc::channel(VEHICLE_QUEUE);
+    let peer = Peer { gcs_system: t.gcs.system, gcs_component: t.gcs.component, system: sys, component: comp };
+    let now = tokio::time::Instant::now().into_std();
+    let initial = VehicleState::new(sys, comp, t.name.clone(), now);
+    let (handle, fut) = spawn_vehicle(
+        VehicleTask {
+            peer,
+            timing: t.gcs.timing,
+            stale_after: t.gcs.stale_after,
+            inbound: in_rx,
+            outbound: st.out_tx.clone(),
+            cancel: t.cancel.child_token(),
+        },
+        initial,
+    );
+    st.tasks.spawn(fut);
+    st.vehicles.insert(sys, VehicleEntry { inbound: in_tx });
+    t.vehicles.send_modify(|v| {
+        v.insert((sys, t.id), handle);
+    });
+}
+
+async fn send(
+    t: &LinkTask,
+    st: &mut State,
+    tx: &mut Tx,
+    target: Option<SystemId>,
+    msg: &MavMessage,
+    enc: &mut Vec<u8>,
+) -> std::io::Result<()> {
+    let header = MavHeader { system_id: t.gcs.system.0 as u32, component_id: t.gcs.component.0, sequence: st.seq };
+    st.seq = st.seq.wrapping_add(1);
+    codec::encode_v2(header, msg, t.signing.as_deref(), enc);
+    match tx {
+        Tx::UdpServer(s) => match target {
+            Some(sys) => match st.peers.get(&sys) {
+                Some(addr) => {
+                    udp_send_to(s, enc, *addr, &t.name).await;
+                    st.stats.frames_out += 1;
+                }
+                None => st.stats.unroutable += 1,
+            },
+            None => {
+                for addr in st.peers.values() {
+                    udp_send_to(s, enc, *addr, &t.name).await;
+                    st.stats.frames_out += 1;
+                }
+            }
+        },
+        Tx::UdpClient(s) => {
+            // Errors here are ICMP echoes (nobody listening yet): not a link failure.
+            if let Err(e) = s.send(enc).await {
+                debug!("link {}: send: {e}", t.name);
+            }
+            st.stats.frames_out += 1;
+        }
+        Tx::Stream(w) => {
+            w.write_all(enc).await?;
+            st.stats.frames_out += 1;
+        }
+    }
+    Ok(())
+}
+
+async fn udp_send_to(s: &UdpSocket, bytes: &[u8], addr: SocketAddr, name: &str) {
+    if let Err(e) = s.send_to(bytes, addr).await {
+        debug!("link {name}: send to {addr}: {e}");
+    }
+}

@@ -1,0 +1,211 @@
+//! What the GCS knows about one vehicle, updated from its telemetry.
+
+use crate::ids::{ComponentId, SystemId};
+use mavlink::dialects::common::*;
+use mavlink::{MavHeader, MavlinkVersion};
+use serde::Serialize;
+use std::time::{Duration, Instant};
+
+/// Position and velocity from GLOBAL_POSITION_INT. Garbage (about 0,0) before a 3D GPS fix:
+/// use [`VehicleState::valid_position`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Position {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_amsl_m: f64,
+    pub rel_alt_m: f64,
+    /// North, east, down velocity.
+    pub vel_ned_m_s: [f32; 3],
+    /// Heading, `None` if the vehicle does not know.
+    pub heading_deg: Option<f32>,
+    /// The vehicle's own clock; never compare across vehicles.
+    pub time_boot_ms: u32,
+    /// When we received it (GCS clock).
+    #[serde(skip)]
+    pub received: Instant,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Battery {
+    pub voltage_v: f32,
+    /// `None` if not measured.
+    pub current_a: Option<f32>,
+    /// `None` if not estimated.
+    pub remaining_pct: Option<u8>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Home {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_amsl_m: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MissionStatus {
+    /// MISSION_CURRENT.seq.
+    pub current: u16,
+    /// Items on the vehicle (0 = not reported).
+    pub total: u16,
+    /// MISSION_STATE (0 unknown, 1 none, 2 not started, 3 active, 4 paused, 5 complete).
+    pub state: u8,
+    #[serde(skip)]
+    pub received: Instant,
+}
+
+/// The state of one vehicle (one autopilot component), published on a `watch` channel.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VehicleState {
+    pub system: SystemId,
+    pub component: ComponentId,
+    /// The link it was heard on (its URL).
+    pub link: String,
+    /// MAV_TYPE (1 = fixed wing).
+    pub mav_type: u8,
+    /// MAV_AUTOPILOT (3 = ArduPilot, 12 = PX4).
+    pub autopilot: u8,
+    pub base_mode: u8,
+    /// Autopilot-specific mode (ArduPlane: 10 = AUTO, 11 = RTL, 15 = GUIDED).
+    pub custom_mode: u32,
+    pub armed: bool,
+    /// MAV_STATE.
+    pub system_status: u8,
+    /// Protocol version of the last frame received.
+    pub mavlink2: bool,
+    pub position: Option<Position>,
+    pub airspeed_m_s: Option<f32>,
+    pub groundspeed_m_s: Option<f32>,
+    pub battery: Option<Battery>,
+    pub mission: Option<MissionStatus>,
+    /// Last MISSION_ITEM_REACHED seq and how many were received.
+    pub last_reached: Option<u16>,
+    pub reached_count: u32,
+    /// GPS_RAW_INT fix type (3 = 3D fix).
+    pub gps_fix_type: Option<u8>,
+    pub satellites: Option<u8>,
+    pub home: Option<Home>,
+    #[serde(skip)]
+    pub last_heartbeat: Instant,
+    /// Last frame of any kind (updated on every published change).
+    #[serde(skip)]
+    pub last_seen: Instant,
+    /// No heartbeat for the stale period (5 heartbeats).
+    pub stale: bool,
+    pub heartbeats: u64,
+}
+
+impl VehicleState {
+    pub fn new(system: SystemId, component: ComponentId, link: String, now: Instant) -> Self {
+        VehicleState {
+            system,
+            component,
+            link,
+            mav_type: 0,
+            autopilot: 0,
+            base_mode: 0,
+            custom_mode: 0,
+            armed: false,
+            system_status: 0,
+            mavlink2: true,
+            position: None,
+            airspeed_m_s: None,
+            groundspeed_m_s: None,
+            battery: None,
+            mission: None,
+            last_reached: None,
+            reached_count: 0,
+            gps_fix_type: None,
+            satellites: None,
+            home: None,
+            last_heartbeat: now,
+            last_seen: now,
+            stale: false,
+            heartbeats: 0,
+        }
+    }
+
+    pub fn is_ardupilot(&self) -> bool {
+        self.autopilot == MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA as u8
+    }
+
+    pub fn has_3d_fix(&self) -> bool {
+        self.gps_fix_type.is_some_and(|f| f >= GpsFixType::GPS_FIX_TYPE_3D_FIX as u8)
+    }
+
+    /// The position, only once the GPS has a 3D fix (before that it is about 0,0).
+    pub fn valid_position(&self) -> Option<&Position> {
+        if self.has_3d_fix() { self.position.as_ref() } else { None }
+    }
+
+    /// Time since the last heartbeat.
+    pub fn heartbeat_age(&self, now: Instant) -> Duration {
+        now.saturating_duration_since(self.last_heartbeat)
+    }
+
+    /// Apply one frame from this vehicle's system. Returns true if anything published changed.
+    pub fn update(&mut self, now: Instant, header: &MavHeader, version: MavlinkVersion, msg: &MavMessage) -> bool {
+        let from_autopilot = header.component_id == self.component.0;
+        self.mavlink2 = version == MavlinkVersion::V2;
+        if !from_autopilot {
+            return false;
+        }
+        match msg {
+            MavMessage::HEARTBEAT(h) => {
+                self.mav_type = h.mavtype as u8;
+                self.autopilot = h.autopilot as u8;
+                self.base_mode = h.base_mode.bits();
+                self.custom_mode = h.custom_mode;
+                self.armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                self.system_status = h.system_status as u8;
+                self.last_heartbeat = now;
+                self.stale = false;
+                self.heartbeats += 1;
+            }
+            MavMessage::GLOBAL_POSITION_INT(p) => {
+                self.position = Some(Position {
+                    lat_deg: p.lat as f64 * 1e-7,
+                    lon_deg: p.lon as f64 * 1e-7,
+                    alt_amsl_m: p.alt as f64 * 1e-3,
+                    rel_alt_m: p.relative_alt as f64 * 1e-3,
+                    vel_ned_m_s: [p.vx as f32 / 100.0, p.vy as f32 / 100.0, p.vz as f32 / 100.0],
+                    heading_deg: (p.hdg != u16::MAX).then(|| p.hdg as f32 / 100.0),
+                    time_boot_ms: p.time_boot_ms,
+                    received: now,
+                })
+            }
+            MavMessage::VFR_HUD(v) => {
+                self.airspeed_m_s = Some(v.airspeed);
+                self.groundspeed_m_s = Some(v.groundspeed);
+            }
+            MavMessage::SYS_STATUS(s) => {
+                self.battery = Some(Battery {
+                    voltage_v: s.voltage_battery as f32 / 1000.0,
+                    current_a: (s.current_battery >= 0).then(|| s.current_battery as f32 / 100.0),
+                    remaining_pct: (s.battery_remaining >= 0).then_some(s.battery_remaining as u8),
+                })
+            }
+            MavMessage::MISSION_CURRENT(c) => {
+                self.mission =
+                    Some(MissionStatus { current: c.seq, total: c.total, state: c.mission_state as u8, received: now })
+            }
+            MavMessage::MISSION_ITEM_REACHED(r) => {
+                self.last_reached = Some(r.seq);
+                self.reached_count += 1;
+            }
+            MavMessage::GPS_RAW_INT(g) => {
+                self.gps_fix_type = Some(g.fix_type as u8);
+                self.satellites = (g.satellites_visible != u8::MAX).then_some(g.satellites_visible);
+            }
+            MavMessage::HOME_POSITION(h) => {
+                self.home = Some(Home {
+                    lat_deg: h.latitude as f64 * 1e-7,
+                    lon_deg: h.longitude as f64 * 1e-7,
+                    alt_amsl_m: h.altitude as f64 * 1e-3,
+                })
+            }
+            _ => return false,
+        }
+        self.last_seen = now;
+        true
+    }
+}

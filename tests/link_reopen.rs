@@ -1,0 +1,59 @@
+//! Links that fail are re-opened with backoff, never taking the GCS down; the GCS
+//! heartbeat goes out on every (re)opened link.
+
+use rendezvous::link::codec::{Decoded, Framer};
+use rendezvous::link::{Gcs, GcsIdentity, LinkOptions, LinkUrl};
+use tokio::io::AsyncReadExt;
+use tokio::net::TcpListener;
+
+/// Read from `s` until a GCS heartbeat (MAV_TYPE_GCS, system 255, component 190) arrives.
+async fn expect_gcs_heartbeat(s: &mut tokio::net::TcpStream) {
+    use mavlink::dialects::common::{MavAutopilot, MavMessage, MavType};
+    let mut f = Framer::new();
+    let mut buf = [0u8; 512];
+    loop {
+        let n = s.read(&mut buf).await.unwrap();
+        assert!(n > 0, "closed before a heartbeat");
+        f.push(&buf[..n]);
+        while let Some(d) = f.next(None) {
+            if let Decoded::Frame(fr) = d
+                && let MavMessage::HEARTBEAT(hb) = fr.msg
+            {
+                assert_eq!((fr.header.system_id, fr.header.component_id), (255, 190));
+                assert_eq!(hb.mavtype, MavType::MAV_TYPE_GCS);
+                assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_INVALID);
+                return;
+            }
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tcpout_link_reconnects_after_the_server_drops_it() {
+    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let mut gcs = Gcs::new(GcsIdentity::default());
+    let id = gcs.open(LinkUrl::TcpOut { addr: addr.to_string() }, LinkOptions::default());
+    let (mut first, _) = listener.accept().await.unwrap();
+    expect_gcs_heartbeat(&mut first).await;
+    drop(first);
+    let (mut second, _) = listener.accept().await.unwrap();
+    expect_gcs_heartbeat(&mut second).await;
+    let mut status = gcs.link_status(id).unwrap();
+    let s = status.wait_for(|s| s.reopens >= 1 && s.open).await.unwrap().clone();
+    assert!(s.last_error.is_some(), "{s:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_link_that_cannot_open_is_retried_and_reported() {
+    let mut gcs = Gcs::new(GcsIdentity::default());
+    let id = gcs.open(LinkUrl::Serial { path: "/dev/does-not-exist".into(), baud: 57600 }, LinkOptions::default());
+    let mut status = gcs.link_status(id).unwrap();
+    let s = status.wait_for(|s| s.last_error.is_some()).await.unwrap().clone();
+    assert!(!s.open, "{s:?}");
+    // The GCS itself keeps working: another link opens fine.
+    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+    gcs.open(LinkUrl::TcpOut { addr: listener.local_addr().unwrap().to_string() }, LinkOptions::default());
+    let (mut s, _) = listener.accept().await.unwrap();
+    expect_gcs_heartbeat(&mut s).await;
+}
