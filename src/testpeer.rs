@@ -44,6 +44,9 @@ pub struct SimConfig {
     pub nack_out_of_sequence: bool,
     /// Read item 0 back as the home position (ArduPilot).
     pub home_as_item0: bool,
+    /// Answer an item that arrives after the upload completed with ACK(ACCEPTED) again
+    /// (PX4) instead of MAV_MISSION_ERROR (ArduPilot: "not receiving").
+    pub ack_again_when_idle: bool,
     /// Read `_INT` frames back as their non-INT twins (ArduPilot).
     pub readback_non_int_frames: bool,
     /// Answer MISSION_COUNT with this error (e.g. NO_SPACE) instead of requesting.
@@ -72,6 +75,7 @@ impl SimConfig {
             legacy_requests: true,
             nack_out_of_sequence: true,
             home_as_item0: true,
+            ack_again_when_idle: false,
             readback_non_int_frames: true,
             reject_count: None,
             reject_item: None,
@@ -91,6 +95,7 @@ impl SimConfig {
             legacy_requests: false,
             nack_out_of_sequence: false,
             home_as_item0: false,
+            ack_again_when_idle: true,
             readback_non_int_frames: false,
             ..Self::ardupilot(sysid)
         }
@@ -316,8 +321,11 @@ impl SimVehicle {
 
     fn on_item(&mut self, now: Instant, item: MissionItem) {
         let Some(r) = self.receiving.as_mut() else {
-            // Not receiving: a repeat of the last item of the finished upload gets the ACK again.
-            if !self.mission.is_empty() && item.seq as usize == self.mission.len() - 1 {
+            // Not receiving: PX4 repeats the ACK for a repeat of the last item; ArduPilot
+            // answers any item with MAV_MISSION_ERROR.
+            if !self.cfg.ack_again_when_idle {
+                self.ack(MavMissionResult::MAV_MISSION_ERROR);
+            } else if !self.mission.is_empty() && item.seq as usize == self.mission.len() - 1 {
                 self.ack(MavMissionResult::MAV_MISSION_ACCEPTED);
             }
             return;

@@ -53,10 +53,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for ((id, sys, _), (_, r)) in jobs.iter().zip(&results) {
         match r {
             Ok(rep) => println!(
-                "{id} (system {sys}): {} items, {} retries, {:.2} s: verified",
+                "{id} (system {sys}): {} items, {} retries, {:.2} s: verified{}",
                 rep.items,
                 rep.retries(),
-                rep.elapsed.as_secs_f64()
+                rep.elapsed.as_secs_f64(),
+                if rep.upload.ack_confirmed { "" } else { " (final MISSION_ACK lost; the read-back matches)" }
             ),
             Err(e) => {
                 failed += 1;

@@ -348,7 +348,7 @@ fn dispatch(t: &LinkTask, st: &mut State, d: Decoded, from: Option<SocketAddr>) 
         }
         let is_vehicle = hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID && hb.mavtype != MavType::MAV_TYPE_GCS;
         if is_vehicle && !st.vehicles.contains_key(&sys) {
-            start_vehicle(t, st, sys, ComponentId(f.header.component_id));
+            start_vehicle(t, st, sys, ComponentId(f.header.component_id), hb);
         }
     }
     if let Some(v) = st.vehicles.get(&sys) {
@@ -359,12 +359,16 @@ fn dispatch(t: &LinkTask, st: &mut State, d: Decoded, from: Option<SocketAddr>) 
     }
 }
 
-fn start_vehicle(t: &LinkTask, st: &mut State, sys: SystemId, comp: ComponentId) {
+fn start_vehicle(t: &LinkTask, st: &mut State, sys: SystemId, comp: ComponentId, hb: &HEARTBEAT_DATA) {
     info!("link {}: vehicle {sys} (component {comp}) heard", t.name);
     let (in_tx, in_rx) = mpsc::channel(VEHICLE_QUEUE);
     let peer = Peer { gcs_system: t.gcs.system, gcs_component: t.gcs.component, system: sys, component: comp };
     let now = tokio::time::Instant::now().into_std();
-    let initial = VehicleState::new(sys, comp, t.name.clone(), now);
+    let mut initial = VehicleState::new(sys, comp, t.name.clone(), now);
+    // Known before the task sees the heartbeat, so the first upload's read-back check
+    // already knows whether item 0 is ArduPilot's home.
+    initial.mav_type = hb.mavtype as u8;
+    initial.autopilot = hb.autopilot as u8;
     let (handle, fut) = spawn_vehicle(
         VehicleTask {
             peer,

@@ -37,6 +37,11 @@ pub struct UploadStats {
     pub repeated_requests: u32,
     /// MAV_MISSION_INVALID_SEQUENCE answers (harmless duplicates).
     pub sequence_nacks: u32,
+    /// The vehicle's MISSION_ACK(ACCEPTED) was received. `false` when, after every item had
+    /// been sent, the vehicle answered a repeated item with MAV_MISSION_ERROR: that is what
+    /// ArduPilot says to an item once its upload is complete (when our copy crossed or
+    /// followed a lost ACK). Only the read-back can then tell, and it always runs.
+    pub ack_confirmed: bool,
     #[serde(with = "secs")]
     pub elapsed: Duration,
     /// Smoothed round trip at the end, if measured.
@@ -165,6 +170,10 @@ impl Uploader {
         self.out.push_back(self.items[i].clone());
     }
 
+    fn all_sent(&self) -> bool {
+        self.sent_at.last().is_none_or(|t| t.is_some())
+    }
+
     fn cap(&self) -> Duration {
         match (self.phase, self.frontier) {
             (Phase::Items, Some(f)) if f + 1 < self.n() => self.timing.item_timeout,
@@ -174,19 +183,24 @@ impl Uploader {
 
     fn arm(&mut self, now: Instant) {
         let cap = self.cap();
-        let rto = self.rtt.rto(&self.timing, cap);
+        let mut rto = self.rtt.rto(&self.timing, cap);
+        if self.phase == Phase::Items && self.frontier == Some(self.n() - 1) {
+            // Waiting for the final ACK, which recent ArduPilot defers by >= 500 ms.
+            rto = rto.max(self.timing.final_ack_wait);
+        }
         self.interval = self.backoff.next_interval(rto, cap);
         self.deadline = Some(now + self.interval);
     }
 
-    fn finish(&mut self, now: Instant, r: Result<(), MissionError>) {
+    fn finish(&mut self, now: Instant, r: Result<bool, MissionError>) {
         self.phase = Phase::Done;
         self.deadline = None;
-        self.result = Some(r.map(|()| UploadStats {
+        self.result = Some(r.map(|ack_confirmed| UploadStats {
             items: self.items.len(),
             retries: self.retries,
             repeated_requests: self.repeated_requests,
             sequence_nacks: self.sequence_nacks,
+            ack_confirmed,
             elapsed: now - self.started,
             srtt: self.rtt.srtt(),
         }));
@@ -266,11 +280,17 @@ impl Machine for Uploader {
                         // Only an ACK after the last item was sent (requested, or sent ahead
                         // of a lost request) ends the upload; an earlier ACCEPTED is a stale
                         // answer to something else.
-                        if self.sent_at.last().is_none_or(|t| t.is_some()) {
-                            self.finish(now, Ok(()));
+                        if self.all_sent() {
+                            self.finish(now, Ok(true));
                         }
                     }
                     MavMissionResult::MAV_MISSION_INVALID_SEQUENCE => self.sequence_nacks += 1,
+                    // ArduPilot's answer to an item when it is no longer receiving: after all
+                    // items were sent this means "already complete" (our ACK was lost or is
+                    // still to come); the read-back decides.
+                    MavMissionResult::MAV_MISSION_ERROR if self.all_sent() && self.n() > 0 => {
+                        self.finish(now, Ok(false))
+                    }
                     other => self.finish(now, Err(MissionError::Rejected { stage: Stage::Upload, result: other })),
                 }
             }

@@ -88,12 +88,41 @@ fn upload_survives_each_message_dropped_in_turn_faster_than_the_vehicle_timeout(
                 let st = upload(&mut net, &mut v, &its).unwrap_or_else(|e| panic!("{dir:?} #{k}: {e}"));
                 assert_stored(&v, &its);
                 // Lossless: 7 round trips = 140 ms. A lost COUNT costs the initial 250 ms
-                // timeout; any later loss a few measured round trips, far below 1 s.
-                assert!(st.elapsed < Duration::from_millis(500), "{dir:?} #{k}: {:?}", st.elapsed);
-                assert_eq!(v.stats.rerequests, 0, "{dir:?} #{k}: recovered by the vehicle, not by us");
+                // timeout, a lost last item or ACK the 700 ms final-ACK wait, any other
+                // loss a few measured round trips: all below the vehicle's 1 s.
+                assert!(st.elapsed < Duration::from_millis(1000), "{dir:?} #{k}: {:?}", st.elapsed);
+                if cfg.rerequest >= Duration::from_secs(1) {
+                    // (A PX4-like vehicle re-requests a lost last item after 250 ms, before
+                    // our 700 ms final-ACK wait; that is fine.)
+                    assert_eq!(v.stats.rerequests, 0, "{dir:?} #{k}: recovered by the vehicle, not by us");
+                }
             }
         }
     }
+}
+
+#[test]
+fn a_lost_final_ack_is_survived_on_ardupilot_and_px4() {
+    // ArduPilot answers the re-sent last item with MAV_MISSION_ERROR (not receiving): the
+    // upload ends unconfirmed and the read-back decides. PX4 repeats the ACK.
+    for (cfg, confirmed) in [(SimConfig::ardupilot(7), false), (SimConfig::px4(7), true)] {
+        let mut net = SimNet::new(LAT).with_fate(|d, _, m| {
+            let final_ack =
+                matches!(m, MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED);
+            if d == Dir::ToGcs && final_ack && !ACK_DROPPED.replace(true) { Fate::Drop } else { Fate::Deliver }
+        });
+        ACK_DROPPED.set(false);
+        let mut v = vehicle(cfg, &net);
+        let its = items(4);
+        let st = upload(&mut net, &mut v, &its).unwrap();
+        assert_eq!(st.ack_confirmed, confirmed);
+        assert_stored(&v, &its);
+        assert!(st.elapsed < Duration::from_secs(1), "{:?}", st.elapsed);
+    }
+}
+
+thread_local! {
+    static ACK_DROPPED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
 #[test]

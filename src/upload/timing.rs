@@ -26,6 +26,9 @@ pub struct MissionTiming {
     /// most 8 ahead). This covers a lost request as well as a lost item; autopilots drop or
     /// NACK (MAV_MISSION_INVALID_SEQUENCE) the copies they do not need, and go on.
     pub speculative: bool,
+    /// After the last item, wait at least this long before re-sending it: recent ArduPilot
+    /// defers its final MISSION_ACK until its mission checksum is ready (500 ms of no change).
+    pub final_ack_wait: Duration,
 }
 
 impl Default for MissionTiming {
@@ -36,6 +39,7 @@ impl Default for MissionTiming {
             max_retries: 5,
             min_rto: Duration::from_millis(5),
             speculative: true,
+            final_ack_wait: Duration::from_millis(700),
         }
     }
 }
