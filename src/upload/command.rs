@@ -6,7 +6,7 @@
 
 use super::error::{MissionError, Stage};
 use super::machine::Machine;
-use super::timing::{Backoff, MissionTiming, RttEstimator};
+use super::timing::{Backoff, ERROR_STRIKES, MissionTiming, RttEstimator};
 use super::wire::{self, Peer};
 use mavlink::MavHeader;
 use mavlink::dialects::common::*;
@@ -161,13 +161,14 @@ impl Retry {
 pub struct Clearer {
     peer: Peer,
     retry: Retry,
+    error_strikes: u32,
     out: VecDeque<MavMessage>,
     result: Option<Result<(), MissionError>>,
 }
 
 impl Clearer {
     pub fn new(peer: Peer, timing: MissionTiming, rtt: RttEstimator) -> Self {
-        Clearer { peer, retry: Retry::new(timing, rtt), out: VecDeque::new(), result: None }
+        Clearer { peer, retry: Retry::new(timing, rtt), error_strikes: 0, out: VecDeque::new(), result: None }
     }
 }
 
@@ -187,6 +188,13 @@ impl Machine for Clearer {
             && self.peer.is_for_us(a.target_system, a.target_component)
             && a.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION
         {
+            if a.mavtype == MavMissionResult::MAV_MISSION_ERROR && self.error_strikes + 1 < ERROR_STRIKES {
+                // Maybe a stray answer to an earlier exchange: ask again.
+                self.error_strikes += 1;
+                self.out.push_back(wire::clear_all(&self.peer));
+                self.retry.sent(now);
+                return;
+            }
             self.retry.answered(now);
             self.result = Some(match a.mavtype {
                 MavMissionResult::MAV_MISSION_ACCEPTED => Ok(()),

@@ -8,7 +8,7 @@
 
 use super::error::{MissionError, Stage};
 use super::machine::{Direction, Machine, Progress};
-use super::timing::{Backoff, MissionTiming, RttEstimator};
+use super::timing::{Backoff, ERROR_STRIKES, MissionTiming, RttEstimator};
 use super::wire::{self, Peer};
 use crate::mission::MissionItem;
 use mavlink::MavHeader;
@@ -53,6 +53,7 @@ pub struct Downloader {
     out: VecDeque<MavMessage>,
     result: Option<Result<DownloadReport, MissionError>>,
     retries: u32,
+    error_strikes: u32,
 }
 
 impl Downloader {
@@ -75,6 +76,7 @@ impl Downloader {
             out: VecDeque::new(),
             result: None,
             retries: 0,
+            error_strikes: 0,
         }
     }
 
@@ -193,6 +195,18 @@ impl Machine for Downloader {
                     // ArduPilot answers a request for an unexpected seq with COUNT + this NACK;
                     // ours will simply be repeated.
                     MavMissionResult::MAV_MISSION_ACCEPTED | MavMissionResult::MAV_MISSION_INVALID_SEQUENCE => {}
+                    // A stray answer to an earlier exchange, or PX4 aborting the transfer
+                    // (it does on an unexpected request): start again from the list.
+                    MavMissionResult::MAV_MISSION_ERROR if self.error_strikes + 1 < ERROR_STRIKES => {
+                        self.error_strikes += 1;
+                        self.retries += 1;
+                        self.phase = Phase::List;
+                        self.items.clear();
+                        self.received = 0;
+                        self.count = 0;
+                        self.backoff.reset();
+                        self.ask(now, false);
+                    }
                     other => self.finish(now, Err(MissionError::Rejected { stage: Stage::Download, result: other })),
                 }
             }

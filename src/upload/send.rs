@@ -18,7 +18,7 @@
 
 use super::error::{MissionError, Stage};
 use super::machine::{Direction, Machine, Progress};
-use super::timing::{Backoff, MissionTiming, RttEstimator};
+use super::timing::{Backoff, ERROR_STRIKES, MissionTiming, RttEstimator};
 use super::wire::{self, Peer};
 use crate::mission::MissionItem;
 use mavlink::MavHeader;
@@ -97,6 +97,7 @@ pub struct Uploader {
     out: VecDeque<MavMessage>,
     result: Option<Result<UploadStats, MissionError>>,
     retries: u32,
+    error_strikes: u32,
     repeated_requests: u32,
     sequence_nacks: u32,
 }
@@ -148,6 +149,7 @@ impl Uploader {
             out: VecDeque::new(),
             result,
             retries: 0,
+            error_strikes: 0,
             repeated_requests: 0,
             sequence_nacks: 0,
         }
@@ -229,6 +231,7 @@ impl Uploader {
             }
             self.frontier = Some(seq);
             self.backoff.reset();
+            self.error_strikes = 0;
             self.last_progress = now;
         } else if self.sent_at[seq as usize].is_some() {
             self.repeated_requests += 1;
@@ -290,6 +293,16 @@ impl Machine for Uploader {
                     // still to come); the read-back decides.
                     MavMissionResult::MAV_MISSION_ERROR if self.all_sent() && self.n() > 0 => {
                         self.finish(now, Ok(false))
+                    }
+                    MavMissionResult::MAV_MISSION_ERROR if self.error_strikes + 1 < ERROR_STRIKES => {
+                        // Maybe a stray answer to an earlier exchange: count it, and before the
+                        // first request re-send COUNT (a real refusal repeats quickly).
+                        self.error_strikes += 1;
+                        if self.phase == Phase::Count {
+                            self.retries += 1;
+                            self.count_resent = true;
+                            self.out.push_back(wire::count(&self.peer, self.n()));
+                        }
                     }
                     other => self.finish(now, Err(MissionError::Rejected { stage: Stage::Upload, result: other })),
                 }

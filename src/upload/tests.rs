@@ -126,6 +126,31 @@ thread_local! {
 }
 
 #[test]
+fn a_stray_error_from_the_previous_upload_does_not_fail_the_next_exchange() {
+    // The last item is duplicated: ArduPilot completes on the first copy and answers the
+    // second with MAV_MISSION_ERROR, which arrives after the upload has ended.
+    for next in ["download", "upload", "clear"] {
+        let mut net = SimNet::new(LAT)
+            .with_fate(|d, i, _| if d == Dir::ToVehicle && i == 4 { Fate::Duplicate } else { Fate::Deliver });
+        let mut v = vehicle(SimConfig::ardupilot(7), &net);
+        let its = items(4);
+        upload(&mut net, &mut v, &its).unwrap();
+        match next {
+            "download" => verify(&its, &download(&mut net, &mut v).unwrap(), Item0::Loose).unwrap(),
+            "upload" => {
+                upload(&mut net, &mut v, &items(3)).unwrap();
+                assert_stored(&v, &items(3));
+            }
+            _ => {
+                let mut c = Clearer::new(peer(), MissionTiming::default(), RttEstimator::default());
+                net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
+                assert!(v.mission().is_empty());
+            }
+        }
+    }
+}
+
+#[test]
 fn upload_survives_duplicates_and_reordering() {
     for cfg in [SimConfig::ardupilot(7), SimConfig::px4(7)] {
         for dir in [Dir::ToVehicle, Dir::ToGcs] {

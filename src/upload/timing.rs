@@ -37,12 +37,17 @@ impl Default for MissionTiming {
             ack_timeout: Duration::from_millis(1500),
             item_timeout: Duration::from_millis(250),
             max_retries: 5,
-            min_rto: Duration::from_millis(5),
+            min_rto: Duration::from_millis(2),
             speculative: true,
             final_ack_wait: Duration::from_millis(700),
         }
     }
 }
+
+/// A generic MAV_MISSION_ERROR is only final after this many without progress in between:
+/// ArduPilot also sends it for a stray copy of an item that arrives after an upload has
+/// completed, which can reach us during the next exchange.
+pub const ERROR_STRIKES: u32 = 3;
 
 /// Round-trip estimator (RFC 6298: smoothed RTT and variance, Karn's rule applied by the
 /// callers, which only sample exchanges whose request was sent once).

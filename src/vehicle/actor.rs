@@ -5,7 +5,7 @@ use crate::ids::{ComponentId, SystemId};
 use crate::mission::MissionItem;
 use crate::upload::{
     Clearer, Command, CommandReport, CommandSender, DownloadReport, Downloader, Item0, Machine, MissionError,
-    MissionTiming, Peer, Progress, RttEstimator, UploadStats, Uploader, verify,
+    MissionTiming, Peer, Progress, RttEstimator, Stage, UploadStats, Uploader, verify,
 };
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
@@ -120,9 +120,14 @@ impl VehicleHandle {
         self.call(Request::Download).await
     }
 
-    /// MISSION_CLEAR_ALL.
+    /// MISSION_CLEAR_ALL, then read back: the vehicle must report an empty mission.
     pub async fn clear(&self) -> Result<(), MissionError> {
-        self.call(Request::Clear).await
+        self.call(Request::Clear).await?;
+        let back = self.download().await?;
+        if !back.items.is_empty() {
+            return Err(MissionError::CountMismatch { stage: Stage::Clear, sent: 0, got: back.items.len() });
+        }
+        Ok(())
     }
 
     /// COMMAND_LONG with COMMAND_ACK and retries (see [`Command`] for the usual ones).
