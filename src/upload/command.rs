@@ -104,11 +104,14 @@ struct Retry {
     resent: bool,
     retries: u32,
     started: Option<Instant>,
+    /// Lower bound of the first timeout (commands may take a while to execute).
+    floor: Duration,
 }
 
 impl Retry {
     fn new(timing: MissionTiming, rtt: RttEstimator) -> Self {
         Retry {
+            floor: Duration::ZERO,
             timing,
             rtt,
             backoff: Backoff::default(),
@@ -129,7 +132,7 @@ impl Retry {
             self.resent = true;
         }
         let cap = self.timing.ack_timeout;
-        let rto = self.rtt.rto(&self.timing, cap);
+        let rto = self.rtt.rto(&self.timing, cap).max(self.floor).min(cap);
         self.interval = self.backoff.next_interval(rto, cap);
         self.deadline = Some(now + self.interval);
     }
@@ -263,10 +266,12 @@ pub struct CommandSender {
 
 impl CommandSender {
     pub fn new(peer: Peer, command: Command, timing: MissionTiming, rtt: RttEstimator) -> Self {
+        let mut retry = Retry::new(timing, rtt);
+        retry.floor = timing.command_min_timeout;
         CommandSender {
             peer,
             command,
-            retry: Retry::new(timing, rtt),
+            retry,
             confirmation: 0,
             out: VecDeque::new(),
             result: None,

@@ -29,6 +29,9 @@ pub struct MissionTiming {
     /// After the last item, wait at least this long before re-sending it: recent ArduPilot
     /// defers its final MISSION_ACK until its mission checksum is ready (500 ms of no change).
     pub final_ack_wait: Duration,
+    /// Wait at least this long for a COMMAND_ACK before re-sending a command (execution
+    /// takes longer than a round trip; the re-send carries `confirmation` + 1).
+    pub command_min_timeout: Duration,
 }
 
 impl Default for MissionTiming {
@@ -40,6 +43,7 @@ impl Default for MissionTiming {
             min_rto: Duration::from_millis(2),
             speculative: true,
             final_ack_wait: Duration::from_millis(700),
+            command_min_timeout: Duration::from_millis(100),
         }
     }
 }
