@@ -7,7 +7,10 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 pub mod export;
+pub mod link_args;
 pub mod plan;
+pub mod upload;
+pub mod vehicles;
 
 #[derive(Debug, Parser)]
 #[command(name = "rendezvous", version, about = "Simultaneous rendezvous of fixed-wing UAVs over MAVLink")]
@@ -22,6 +25,10 @@ pub enum Command {
     Plan(plan::Args),
     /// Export a JSON plan for other tools: QGroundControl, Mission Planner/MAVProxy, GIS, a picture.
     Export(export::Args),
+    /// Upload each vehicle's mission from a plan, read it back and verify it.
+    Upload(upload::Args),
+    /// List the vehicles heard on a link.
+    Vehicles(vehicles::Args),
 }
 
 /// An error caused by what the user gave us (exit status 2).
@@ -49,6 +56,8 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Plan(a) => plan::run(a),
         Command::Export(a) => export::run(a),
+        Command::Upload(a) => upload::run(a),
+        Command::Vehicles(a) => vehicles::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
