@@ -6,6 +6,7 @@
 //! usable on their own.
 
 pub mod cli;
+pub mod flight;
 pub mod geometry;
 pub mod ids;
 pub mod link;

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 pub mod export;
+pub mod fly;
 pub mod link_args;
 pub mod plan;
 pub mod upload;
@@ -25,6 +26,8 @@ pub enum Command {
     Plan(plan::Args),
     /// Export a JSON plan for other tools: QGroundControl, Mission Planner/MAVProxy, GIS, a picture.
     Export(export::Args),
+    /// The whole mission: wait for the UAVs, plan from live telemetry, upload, start, follow, report arrivals.
+    Fly(fly::Args),
     /// Upload each vehicle's mission from a plan, read it back and verify it.
     Upload(upload::Args),
     /// List the vehicles heard on a link.
@@ -56,6 +59,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Plan(a) => plan::run(a),
         Command::Export(a) => export::run(a),
+        Command::Fly(a) => fly::run(a),
         Command::Upload(a) => upload::run(a),
         Command::Vehicles(a) => vehicles::run(a),
     };

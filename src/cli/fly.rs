@@ -1,0 +1,227 @@
+//! `rendezvous fly MISSION.toml --link URL...`: the whole mission as one command.
+//!
+//! Waits for the mission's UAVs on the links, plans from their live states, uploads and
+//! verifies every mission, starts them at one moment, follows them (a live table on a
+//! terminal, log lines otherwise) and reports each UAV's arrival, the spread and the plan.
+
+use crate::cli::InputError;
+use crate::cli::plan::write_file;
+use crate::flight::run::{FlyEvent, FlyOptions, FlyReport, UavProgress, fly};
+use crate::link::{Gcs, GcsIdentity, LinkOptions, LinkUrl};
+use crate::mission::export::svg;
+use crate::scenario::{MAX_K, Scenario};
+use anyhow::Context;
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Mission file (TOML).
+    pub mission: PathBuf,
+    /// MAVLink link(s): udpin:ADDR:PORT, udpout:HOST:PORT, tcpout:HOST:PORT, tcpin:ADDR:PORT, serial:DEV:BAUD.
+    #[arg(long = "link", required = true)]
+    pub links: Vec<String>,
+    /// Seconds to wait for every UAV's heartbeat and GPS fix.
+    #[arg(long, default_value_t = 60.0)]
+    pub wait: f64,
+    /// Wall seconds from planning to the common start (the aircraft fly on meanwhile).
+    #[arg(long, default_value_t = 4.0)]
+    pub lead: f64,
+    /// Candidate paths per UAV (overrides the file's `k`).
+    #[arg(long)]
+    pub k: Option<usize>,
+    /// Our MAVLink system id.
+    #[arg(long, default_value_t = 255)]
+    pub sysid: u8,
+    /// Write the flown plan (JSON) here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write a picture of the flown plan (SVG) here.
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
+    /// Write the arrival report (JSON) here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+fn secs(x: f64, what: &str) -> anyhow::Result<Duration> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(Duration::from_secs_f64(x))
+    } else {
+        Err(InputError(format!("--{what} must be a non-negative number of seconds, got {x}")).into())
+    }
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let scenario = Scenario::load(&args.mission)?;
+    let k = match args.k {
+        Some(k) if k == 0 || k > MAX_K => {
+            return Err(InputError(format!("--k must be within 1..={MAX_K}, got {k}")).into());
+        }
+        Some(k) => k,
+        None => scenario.k,
+    };
+    let urls: Vec<LinkUrl> = args
+        .links
+        .iter()
+        .map(|u| u.parse::<LinkUrl>().map_err(|e| InputError(format!("--link {u}: {e}"))))
+        .collect::<Result<_, _>>()?;
+    let opts =
+        FlyOptions { wait: secs(args.wait, "wait")?, lead: secs(args.lead, "lead")?, k, ..FlyOptions::default() };
+    let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    let report = rt.block_on(async {
+        let mut gcs = Gcs::new(GcsIdentity { system: crate::ids::SystemId(args.sysid), ..GcsIdentity::default() });
+        for url in urls {
+            // Bind udpin sockets here, so that port 0 works and the real port is printed.
+            if let LinkUrl::UdpIn { addr } = &url {
+                let sock = tokio::net::UdpSocket::bind(addr).await.with_context(|| format!("binding {url}"))?;
+                let local = sock.local_addr()?;
+                gcs.open_udp_socket(sock, LinkOptions::default())?;
+                println!("listening on udpin:{local}");
+            } else {
+                println!("link {url}");
+                gcs.open(url, LinkOptions::default());
+            }
+        }
+        let _ = std::io::stdout().flush();
+        let mut display = Display::new();
+        let flight = fly(&gcs, &scenario, &opts, |e| display.show(e));
+        tokio::select! {
+            r = flight => r.map_err(anyhow::Error::from),
+            s = shutdown_signal() => Err(anyhow::anyhow!("interrupted by {s}; the aircraft keep flying their missions")),
+        }
+    });
+    let report = report?;
+    print_report(&report);
+    if let Some(p) = &args.json {
+        write_file(p, &(serde_json::to_string_pretty(&report.plan)? + "\n"))?;
+        println!("plan written to {}", p.display());
+    }
+    if let Some(p) = &args.svg {
+        let uavs: Vec<_> = report.plan.uavs.iter().collect();
+        write_file(p, &svg::render(&report.plan, &uavs))?;
+        println!("picture written to {}", p.display());
+    }
+    if let Some(p) = &args.report {
+        let mut r = serde_json::to_value(&report)?;
+        if let Some(o) = r.as_object_mut() {
+            o.remove("plan");
+        }
+        write_file(p, &(serde_json::to_string_pretty(&r)? + "\n"))?;
+    }
+    Ok(())
+}
+
+async fn shutdown_signal() -> &'static str {
+    #[cfg(unix)]
+    {
+        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(t) => t,
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+                return "SIGINT";
+            }
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => "SIGINT",
+            _ = term.recv() => "SIGTERM",
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+        "Ctrl-C"
+    }
+}
+
+fn print_report(r: &FlyReport) {
+    println!("\narrivals at the target (vehicle clock, seconds after the common start)");
+    println!("  {:<10} {:>10} {:>10} {:>10} {:>8} {:>9}", "UAV", "arrived", "planned", "error", "retries", "upload s");
+    for u in &r.uavs {
+        let (retries, up) = u.upload.as_ref().map_or((0, 0.0), |x| (x.retries(), x.elapsed.as_secs_f64()));
+        match u.arrival_s {
+            Some(t) => println!(
+                "  {:<10} {:>10.3} {:>10.3} {:>+10.3} {:>8} {:>9.3}",
+                u.id,
+                t,
+                u.planned_arrival_s,
+                t - u.planned_arrival_s,
+                retries,
+                up
+            ),
+            None => println!("  {:<10} {:>10} {:>10.3}", u.id, "-", u.planned_arrival_s),
+        }
+    }
+    if let Some(s) = r.spread_s {
+        println!("spread of arrivals: {s:.3} s; planned arrival {:.3} s after the start", r.planned_arrival_s);
+    }
+}
+
+/// A live table on a terminal, plain log lines otherwise.
+struct Display {
+    tty: bool,
+    drawn: usize,
+    last_log: Option<std::time::Instant>,
+}
+
+impl Display {
+    fn new() -> Self {
+        Display { tty: std::io::stdout().is_terminal(), drawn: 0, last_log: None }
+    }
+
+    fn show(&mut self, e: FlyEvent) {
+        let mut out = std::io::stdout().lock();
+        match e {
+            FlyEvent::Info(m) => {
+                self.drawn = 0;
+                let _ = writeln!(out, "{m}");
+            }
+            FlyEvent::Uploaded(id, Ok(r)) => {
+                self.drawn = 0;
+                let _ = writeln!(
+                    out,
+                    "{id}: {} items uploaded and verified, {} retries, {:.3} s",
+                    r.items,
+                    r.retries(),
+                    r.elapsed.as_secs_f64()
+                );
+            }
+            FlyEvent::Uploaded(id, Err(e)) => {
+                self.drawn = 0;
+                let _ = writeln!(out, "{id}: upload FAILED: {e}");
+            }
+            FlyEvent::Progress(rows) => {
+                if self.tty {
+                    if self.drawn > 0 {
+                        let _ = write!(out, "\x1b[{}A", self.drawn);
+                    }
+                    for r in &rows {
+                        let _ = writeln!(out, "\x1b[2K{}", line(r));
+                    }
+                    self.drawn = rows.len();
+                } else {
+                    let due = self.last_log.is_none_or(|t| t.elapsed() >= Duration::from_secs(2));
+                    let finished = rows.iter().all(|r| r.arrived_s.is_some());
+                    if due || finished {
+                        self.last_log = Some(std::time::Instant::now());
+                        for r in &rows {
+                            let _ = writeln!(out, "{}", line(r));
+                        }
+                    }
+                }
+            }
+        }
+        let _ = out.flush();
+    }
+}
+
+fn line(r: &UavProgress) -> String {
+    match r.arrived_s {
+        Some(t) => format!("{:<10} arrived at {:.3} s", r.id, t),
+        None => format!(
+            "{:<10} item {:>4}/{:<4} {:>8.0} m to target  t+{:.1} s",
+            r.id, r.current, r.total, r.distance_to_target_m, r.elapsed_s
+        ),
+    }
+}
