@@ -24,13 +24,13 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             for u in &input {
                 for w in &u.candidates {
-                    let _ = black_box(smooth_path(w, u.course, &u.aircraft, &plan.obstacles));
+                    let _ = black_box(smooth_path(w, u.course, &u.aircraft, &plan.obstacles, &s.bounds));
                 }
             }
         })
     });
     g.bench_function("rendezvous_equal_length", |b| {
-        b.iter(|| black_box(match_lengths(&input, s.target, RendezvousMode::EqualLength, &plan.obstacles)))
+        b.iter(|| black_box(match_lengths(&input, s.target, RendezvousMode::EqualLength, &plan.obstacles, &s.bounds)))
     });
     g.finish();
 }

@@ -65,6 +65,20 @@ pub struct Bounds {
 }
 
 impl Bounds {
+    /// No box at all (every coordinate allowed): for library callers and tests that plan
+    /// without a flyable box. Mission files always give a finite one.
+    pub const UNBOUNDED: Bounds = Bounds {
+        min: Vec3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
+        max: Vec3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
+    };
+    /// The box shrunk by `margin[i]` on both faces of axis `i` (a margin above half the
+    /// extent collapses that axis onto the box's centre).
+    pub fn inset(&self, margin: Vec3) -> Bounds {
+        let c = self.center();
+        let half = self.size() * 0.5;
+        let h = (half - margin).max(Vec3::ZERO);
+        Bounds { min: c - h, max: c + h }
+    }
     pub fn contains(&self, p: Vec3) -> bool {
         (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
     }

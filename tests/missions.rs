@@ -2,8 +2,8 @@
 //! WPL round trip, QGroundControl fields, and a snapshot of the paper mission's items.
 
 use proptest::prelude::*;
-use rendezvous::geometry::frames::{EnuFrame, Geodetic, e7_to_deg};
 use rendezvous::geometry::Path;
+use rendezvous::geometry::frames::{EnuFrame, Geodetic, e7_to_deg};
 use rendezvous::mission::MissionItem;
 use rendezvous::mission::build::build_missions;
 use rendezvous::mission::discretise::{DiscretiseOptions, discretise, max_deviation};

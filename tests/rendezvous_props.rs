@@ -7,7 +7,7 @@ use rendezvous::plan::rendezvous::{Phase, RendezvousError, StepAction, UavCandid
 use rendezvous::plan::smooth::smooth_path;
 use rendezvous::plan::transitions::TransitionKind;
 use rendezvous::plan::validate::validate_path;
-use rendezvous::scenario::{Aircraft, RendezvousMode};
+use rendezvous::scenario::{Aircraft, Bounds, RendezvousMode};
 
 fn aircraft(v: f64) -> Aircraft {
     Aircraft {
@@ -69,7 +69,7 @@ proptest! {
     #[test]
     fn equal_length_is_exact_and_follows_the_paper(uavs in scenario()) {
         let obstacles = no_obstacles();
-        let plan = match_lengths(&uavs, TARGET, RendezvousMode::EqualLength, &obstacles).unwrap();
+        let plan = match_lengths(&uavs, TARGET, RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap();
         prop_assert!(plan.raised.is_none());
         let l_ref = plan.reference_length_m;
         // L_ref = max over UAVs of the shortest smoothed candidate.
@@ -81,7 +81,7 @@ proptest! {
         prop_assert!((shortest.iter().cloned().fold(0.0, f64::max) - l_ref).abs() < 1e-6);
         for (u, spec) in plan.uavs.iter().zip(&uavs) {
             prop_assert!((u.final_length_m() - l_ref).abs() < 1e-3, "{} vs {l_ref}", u.final_length_m());
-            let v = validate_path(&u.final_path, spec.position, TARGET, &spec.aircraft, &obstacles);
+            let v = validate_path(&u.final_path, spec.position, TARGET, &spec.aircraft, &obstacles, &Bounds::UNBOUNDED);
             prop_assert!(v.is_empty(), "{v:?}");
             // The paper's rule: the longest candidate not above the reference.
             let want = u
@@ -102,14 +102,14 @@ proptest! {
     #[test]
     fn common_time_arrivals_agree(uavs in scenario()) {
         let obstacles = no_obstacles();
-        let plan = match_lengths(&uavs, TARGET, RendezvousMode::CommonTime, &obstacles).unwrap();
+        let plan = match_lengths(&uavs, TARGET, RendezvousMode::CommonTime, &obstacles, &Bounds::UNBOUNDED).unwrap();
         let eq = plan.other_mode_arrival_time_s.unwrap();
         prop_assert!(plan.arrival_time_s <= eq + 1e-6, "common time {} later than equal length {eq}", plan.arrival_time_s);
         for (u, spec) in plan.uavs.iter().zip(&uavs) {
             prop_assert!((u.arrival_time_s() - plan.arrival_time_s).abs() < 1e-3);
             let a = &spec.aircraft;
             prop_assert!(u.airspeed_mps >= a.min_airspeed_mps - 1e-9 && u.airspeed_mps <= a.max_airspeed_mps + 1e-9);
-            let v = validate_path(&u.final_path, spec.position, TARGET, a, &obstacles);
+            let v = validate_path(&u.final_path, spec.position, TARGET, a, &obstacles, &Bounds::UNBOUNDED);
             prop_assert!(v.is_empty(), "{v:?}");
         }
     }
@@ -119,11 +119,11 @@ proptest! {
     fn lengthen_any_amount(j in jitter(), extra in 0.0..3000.0f64, h in 0.0..6.3f64) {
         let u = uav(0, Vec3::new(-2000.0, 1500.0, 200.0), h, &j, 20.0);
         let obstacles = no_obstacles();
-        let p = smooth_path(&u.candidates[0], u.course, &u.aircraft, &obstacles).unwrap();
-        let (q, steps) = lengthen(&p, p.length + extra, &u.aircraft, &obstacles).unwrap();
+        let p = smooth_path(&u.candidates[0], u.course, &u.aircraft, &obstacles, &Bounds::UNBOUNDED).unwrap();
+        let (q, steps) = lengthen(&p, p.length + extra, &u.aircraft, &obstacles, &Bounds::UNBOUNDED).unwrap();
         prop_assert!((q.length - p.length - extra).abs() < 1e-6);
         prop_assert!(steps.windows(2).all(|s| s[0].phase <= s[1].phase));
-        let v = validate_path(&q, u.position, TARGET, &u.aircraft, &obstacles);
+        let v = validate_path(&q, u.position, TARGET, &u.aircraft, &obstacles, &Bounds::UNBOUNDED);
         prop_assert!(v.is_empty(), "{v:?}");
     }
 }
@@ -142,11 +142,11 @@ fn paper_order_gamma2_then_loops() {
         Vec3::new(500.0, 1000.0, 200.0),
     ];
     let obstacles = no_obstacles();
-    let p = smooth_path(&w, Some(Vec3::EX), &a, &obstacles).unwrap();
+    let p = smooth_path(&w, Some(Vec3::EX), &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
     let kinds: Vec<TransitionKind> = p.turns.iter().map(|t| t.kind()).collect();
     assert!(kinds.contains(&TransitionKind::Loop) && kinds.contains(&TransitionKind::Gamma2), "{kinds:?}");
     for extra in [1.0, 50.0, 400.0, 2500.0] {
-        let (q, steps) = lengthen(&p, p.length + extra, &a, &obstacles).unwrap();
+        let (q, steps) = lengthen(&p, p.length + extra, &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
         assert!((q.length - p.length - extra).abs() < 1e-6);
         assert!(steps.windows(2).all(|s| s[0].phase <= s[1].phase), "{steps:?}");
         if extra > 2.0 * std::f64::consts::PI * 60.0 {
@@ -184,7 +184,8 @@ fn straight_path_in_a_tube_cannot_be_lengthened() {
         aircraft: a,
         candidates: vec![vec![Vec3::new(0.0, 5000.0, 300.0), TARGET]],
     };
-    let err = match_lengths(&[boxed, far], TARGET, RendezvousMode::EqualLength, &obstacles).unwrap_err();
+    let err =
+        match_lengths(&[boxed, far], TARGET, RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap_err();
     assert!(matches!(err, RendezvousError::Infeasible { ref uav, .. } if uav == "boxed"), "{err}");
 }
 
@@ -192,7 +193,7 @@ fn straight_path_in_a_tube_cannot_be_lengthened() {
 fn inconsistent_limits_are_typed() {
     let mut u = uav(0, Vec3::new(1000.0, 0.0, 300.0), 0.0, &[vec![(0.0, 0.0, 0.0)]], 20.0);
     u.aircraft.min_airspeed_mps = 30.0;
-    let err = match_lengths(&[u], TARGET, RendezvousMode::CommonTime, &no_obstacles()).unwrap_err();
+    let err = match_lengths(&[u], TARGET, RendezvousMode::CommonTime, &no_obstacles(), &Bounds::UNBOUNDED).unwrap_err();
     assert!(matches!(err, RendezvousError::InconsistentLimits { .. }), "{err}");
 }
 
@@ -204,7 +205,8 @@ fn every_lengthening_device_occurs() {
     let mut seen = std::collections::BTreeMap::new();
     for _ in 0..150 {
         let uavs = scenario().new_tree(&mut runner).unwrap().current();
-        let plan = match_lengths(&uavs, TARGET, RendezvousMode::EqualLength, &no_obstacles()).unwrap();
+        let plan =
+            match_lengths(&uavs, TARGET, RendezvousMode::EqualLength, &no_obstacles(), &Bounds::UNBOUNDED).unwrap();
         for u in &plan.uavs {
             for s in &u.steps {
                 let name = match s.action {
@@ -266,7 +268,7 @@ fn missions_rendezvous_exactly() {
                         assert!((u.arrival_time_s() - rv.arrival_time_s).abs() < 1e-3, "{}", f.display())
                     }
                 }
-                let v = validate_path(&u.final_path, spec.position, s.target, &spec.aircraft, obstacles);
+                let v = validate_path(&u.final_path, spec.position, s.target, &spec.aircraft, obstacles, &s.bounds);
                 assert!(v.is_empty(), "{}: {v:?}", f.display());
                 assert!(u.steps.windows(2).all(|w| w[0].phase <= w[1].phase));
             }
@@ -358,7 +360,8 @@ fn reference_is_raised_to_the_smallest_reachable_length() {
         aircraft: a,
         candidates: vec![vec![b0, TARGET]],
     };
-    let plan = match_lengths(&[boxed, free], TARGET, RendezvousMode::EqualLength, &obstacles).unwrap();
+    let plan =
+        match_lengths(&[boxed, free], TARGET, RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap();
     let raised = plan.raised.as_ref().expect("reference must be raised");
     assert!((raised.from_time_s - 160.0).abs() < 1e-9, "{raised:?}");
     let r = rendezvous::plan::turn_radius::min_turn_radius(20.0, a.max_load_factor, 0.0).unwrap();

@@ -6,7 +6,7 @@ use rendezvous::plan::smooth::{smooth_geometry, smooth_path};
 use rendezvous::plan::transitions::{self, Corner, CornerShape, Transition, TransitionKind};
 use rendezvous::plan::turn_radius::{min_turn_radius, plane_inclination};
 use rendezvous::plan::validate::{distance_to_point, validate_path};
-use rendezvous::scenario::Aircraft;
+use rendezvous::scenario::{Aircraft, Bounds};
 use std::f64::consts::PI;
 
 fn vec3() -> impl Strategy<Value = Vec3> {
@@ -125,8 +125,8 @@ proptest! {
         }
         let aircraft = Aircraft { airspeed_mps: va, max_load_factor: eta, sensor_range_m: sensor, ..Aircraft::default() };
         let obstacles = ObstacleIndex::new(Vec::new());
-        let p = smooth_path(&w, course, &aircraft, &obstacles).unwrap();
-        let v = validate_path(&p, w[0], *w.last().unwrap(), &aircraft, &obstacles);
+        let p = smooth_path(&w, course, &aircraft, &obstacles, &Bounds::UNBOUNDED).unwrap();
+        let v = validate_path(&p, w[0], *w.last().unwrap(), &aircraft, &obstacles, &Bounds::UNBOUNDED);
         prop_assert!(v.is_empty(), "{v:?}");
         prop_assert!((p.length - p.closed_form_length()).abs() < 1e-9 * p.length.max(1.0));
         let pts = rendezvous::geometry::Path::new(p.segments.clone()).sample_chord(1e-8);
@@ -172,7 +172,7 @@ fn golden_climbing_turn() {
     assert!((t.inclination.to_degrees() - 45.0).abs() < 1e-9);
     assert!((t.transition.radius - 35.050168).abs() < 1e-6);
     assert!((t.transition.e - 35.050168).abs() < 1e-6);
-    assert!(validate_path(&p, w[0], w[2], &level(), &ObstacleIndex::new(Vec::new())).is_empty());
+    assert!(validate_path(&p, w[0], w[2], &level(), &ObstacleIndex::new(Vec::new()), &Bounds::UNBOUNDED).is_empty());
 }
 
 /// Near and exact reversals: a loop, G1, never NaN; the exact one is 7 pi r / 3 long.
@@ -187,7 +187,7 @@ fn golden_near_reversal() {
             assert_eq!(p.turns[0].kind(), TransitionKind::Loop, "eps {eps}");
         }
         assert!(p.length.is_finite());
-        let v = validate_path(&p, w[0], w[2], &level(), &ObstacleIndex::new(Vec::new()));
+        let v = validate_path(&p, w[0], w[2], &level(), &ObstacleIndex::new(Vec::new()), &Bounds::UNBOUNDED);
         assert!(v.is_empty(), "eps {eps}: {v:?}");
         if eps == 0.0 {
             assert!((p.turns[0].transition.length - 7.0 * PI * r0 / 3.0).abs() < 1e-9 * r0);
@@ -212,7 +212,7 @@ fn smoothing_that_loses_clearance_is_rejected() {
     let obstacles =
         ObstacleIndex::new(vec![rendezvous::geometry::Obstacle::Sphere { center: near_fillet, radius: 1.0 }]);
     assert!(obstacles.segment_is_clear(w[0], w[1], 3.0) && obstacles.segment_is_clear(w[1], w[2], 3.0));
-    let err = smooth_path(&w, None, &a, &obstacles).unwrap_err();
+    let err = smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED).unwrap_err();
     assert!(err.to_string().contains("loses clearance"), "{err}");
 }
 
@@ -232,20 +232,20 @@ proptest! {
         let course = course.map(|(x, y)| Vec3::new(x as f64, y as f64, 0.0));
         let aircraft = Aircraft { airspeed_mps: 20.0, max_load_factor: 2.5, sensor_range_m: sensor, ..Aircraft::default() };
         let obstacles = ObstacleIndex::new(Vec::new());
-        match smooth_path(&w, course, &aircraft, &obstacles) {
+        match smooth_path(&w, course, &aircraft, &obstacles, &Bounds::UNBOUNDED) {
             Err(rendezvous::plan::smooth::SmoothError::TooFewWaypoints(_)) => {}
             Err(e) => prop_assert!(false, "{e}"),
             Ok(p) => {
                 prop_assert!(p.length.is_finite());
-                let v = validate_path(&p, w[0], *w.last().unwrap(), &aircraft, &obstacles);
+                let v = validate_path(&p, w[0], *w.last().unwrap(), &aircraft, &obstacles, &Bounds::UNBOUNDED);
                 prop_assert!(v.is_empty(), "{v:?}");
                 prop_assert!((p.length - p.closed_form_length()).abs() < 1e-8 * p.length.max(1.0));
                 let extra = 0.37 * p.length + 1.0;
                 // Tiny paths may have no device for a given deficit (an honest error);
                 // whatever is returned is exact and valid.
-                if let Ok((q, _)) = rendezvous::plan::rendezvous::lengthen(&p, p.length + extra, &aircraft, &obstacles) {
+                if let Ok((q, _)) = rendezvous::plan::rendezvous::lengthen(&p, p.length + extra, &aircraft, &obstacles, &Bounds::UNBOUNDED) {
                     prop_assert!((q.length - p.length - extra).abs() < 1e-6);
-                    let v = validate_path(&q, w[0], *w.last().unwrap(), &aircraft, &obstacles);
+                    let v = validate_path(&q, w[0], *w.last().unwrap(), &aircraft, &obstacles, &Bounds::UNBOUNDED);
                     prop_assert!(v.is_empty(), "{v:?}");
                 }
             }

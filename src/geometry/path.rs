@@ -8,6 +8,7 @@
 
 use super::Vec3;
 use serde::{Deserialize, Serialize};
+use std::f64::consts::{PI, TAU};
 
 /// Largest sweep of one chord when sampling by chord tolerance, so that even a huge
 /// tolerance never replaces a half circle by a single chord (which would lose its shape).
@@ -90,6 +91,36 @@ impl Arc {
         }
         (2.0 * (1.0 - tol / self.radius).acos()).clamp(f64::MIN_POSITIVE, MAX_CHORD_SWEEP_RAD)
     }
+    /// Smallest and largest coordinate along axis `i` (0 = x, 1 = y, 2 = z) of the flown
+    /// part of the arc, in closed form: the coordinate is `c + A cos t + B sin t =
+    /// c + R cos(t - phi)` with `(A, B)` the `i`-th components of the in-plane basis, so
+    /// its extremes are at `t = phi` and `t = phi + pi` when those lie in `[0, sweep]`,
+    /// and at the arc's ends otherwise.
+    pub fn axis_range(&self, i: usize) -> (f64, f64) {
+        let (e1, e2) = self.frame();
+        let (a, b) = (e1[i], e2[i]);
+        let c = self.center[i];
+        let amp = a.hypot(b);
+        if self.sweep >= TAU {
+            return (c - amp, c + amp);
+        }
+        let (p0, p1) = (c + a, c + a * self.sweep.cos() + b * self.sweep.sin());
+        let (mut lo, mut hi) = (p0.min(p1), p0.max(p1));
+        let phi = b.atan2(a).rem_euclid(TAU);
+        if phi <= self.sweep {
+            hi = hi.max(c + amp);
+        }
+        if (phi + PI).rem_euclid(TAU) <= self.sweep {
+            lo = lo.min(c - amp);
+        }
+        (lo, hi)
+    }
+    /// Axis-aligned bounding box `(min, max)` of the flown part of the arc (exact, see
+    /// [`Arc::axis_range`]).
+    pub fn bounding_box(&self) -> (Vec3, Vec3) {
+        let [x, y, z] = [0, 1, 2].map(|i| self.axis_range(i));
+        (Vec3::new(x.0, y.0, z.0), Vec3::new(x.1, y.1, z.1))
+    }
     /// Points from start to end (both included) whose chords stay within `tol` of the arc.
     pub fn sample_chord(&self, tol: f64) -> Vec<Vec3> {
         let n = ((self.sweep / self.chord_step(tol)).ceil() as usize).max(1);
@@ -160,6 +191,14 @@ impl Segment {
         match self {
             Segment::Line { start, end } => Line::new(*start, *end).direction(),
             Segment::Arc { .. } => self.as_arc().map(|a| a.tangent_at(s)),
+        }
+    }
+    /// Axis-aligned bounding box `(min, max)` of the segment: exact for lines (their
+    /// ends) and for arcs ([`Arc::bounding_box`]).
+    pub fn bounding_box(&self) -> (Vec3, Vec3) {
+        match *self {
+            Segment::Line { start, end } => (start.min(end), start.max(end)),
+            Segment::Arc { .. } => self.as_arc().map(|a| a.bounding_box()).unwrap_or_default(),
         }
     }
     pub fn start_tangent(&self) -> Option<Vec3> {
@@ -243,7 +282,6 @@ impl Path {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::f64::consts::PI;
 
     fn quarter() -> Arc {
         Arc::new(Vec3::new(9.0, 1.0, 0.0), Vec3::EZ, Vec3::new(9.0, 0.0, 0.0), PI / 2.0)
@@ -256,6 +294,22 @@ mod tests {
         assert!(a.end().dist(Vec3::new(10.0, 1.0, 0.0)) < 1e-12);
         assert!(a.tangent_at(0.0).dist(Vec3::EX) < 1e-12);
         assert!(a.tangent_at(a.length()).dist(Vec3::EY) < 1e-12);
+    }
+
+    #[test]
+    fn arc_bounding_box_is_exact() {
+        // Quarter circle from (9, 0) to (10, 1) about (9, 1): its ends are its extremes.
+        let (lo, hi) = quarter().bounding_box();
+        assert!(lo.dist(Vec3::new(9.0, 0.0, 0.0)) < 1e-12 && hi.dist(Vec3::new(10.0, 1.0, 0.0)) < 1e-12);
+        // Half circle in a vertical plane, starting level and going over the top.
+        let a = Arc::new(Vec3::new(0.0, 0.0, 10.0), Vec3::EY, Vec3::new(-5.0, 0.0, 10.0), PI);
+        let (lo, hi) = a.bounding_box();
+        assert!(lo.dist(Vec3::new(-5.0, 0.0, 10.0)) < 1e-12, "{lo:?}");
+        assert!(hi.dist(Vec3::new(5.0, 0.0, 15.0)) < 1e-12, "{hi:?}");
+        // Past a full turn: the whole circle.
+        let a = Arc { sweep: 7.0, ..a };
+        let (lo, hi) = a.bounding_box();
+        assert!(lo.dist(Vec3::new(-5.0, 0.0, 5.0)) < 1e-12 && hi.dist(Vec3::new(5.0, 0.0, 15.0)) < 1e-12);
     }
 
     #[test]

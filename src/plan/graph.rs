@@ -1,9 +1,10 @@
 //! The waypoint graph: obstacle-free Voronoi edges, plus each UAV and the target joined to
 //! the vertices of its own Voronoi cell (paper Sec. II.A).
 
+use super::turn_radius::min_turn_radius;
 use super::voronoi::{Voronoi, VoronoiError, bounded_voronoi};
 use crate::geometry::{Obstacle, ObstacleIndex, Vec3};
-use crate::scenario::Scenario;
+use crate::scenario::{Bounds, Scenario};
 use std::time::Instant;
 
 /// A sphere larger than this many clearances also contributes surface points as sites, so
@@ -13,6 +14,18 @@ pub const LARGE_OBSTACLE_CLEARANCES: f64 = 3.0;
 /// the radius, which bounds the sample count of huge obstacles).
 const SAMPLE_SPACING_CLEARANCES: f64 = 4.0;
 const SAMPLE_SPACING_MIN_RADIUS_SHARE: f64 = 1.0;
+/// The Voronoi diagram is built in the flyable box inset by this many turn radii on every
+/// face, the radius being the largest minimum turn radius of any UAV in a vertical plane
+/// at its maximum airspeed (the largest radius any turn of any UAV can need). Without the
+/// inset, the mirroring that bounds the diagram puts many waypoints exactly on the box
+/// faces, and every turn there (arcs in inclined or vertical planes, loops, the
+/// rendezvous stage's bumps) leaves the box. A loop at a waypoint reaches at most
+/// `4 r` from it (its far circle's centre is at most `3 r` away), so 5 radii hold a loop
+/// at the minimum radius in any plane with room to spare. See [`voronoi_box`].
+pub const VORONOI_MARGIN_TURN_RADII: f64 = 5.0;
+/// The inset never takes more than this share of the box's extent from each face of an
+/// axis, so a thin box (a low ceiling) keeps half its extent for the diagram.
+pub const VORONOI_MARGIN_MAX_SHARE: f64 = 0.25;
 /// When none of a UAV's own cell vertices can be reached in a straight line, it is joined
 /// to this many of the nearest reachable graph vertices instead.
 const FALLBACK_CONNECTIONS: usize = 8;
@@ -118,12 +131,19 @@ impl WaypointGraph {
     }
 }
 
-/// Sites of the Voronoi diagram: obstacle centres (and surface points of large ones), then
-/// the UAVs, then the target. Returns the sites and the index of the first UAV site.
-pub fn voronoi_sites(scenario: &Scenario) -> (Vec<Vec3>, usize) {
+/// Sites of the Voronoi diagram built in `vbox` ([`voronoi_box`]): obstacle centres (and
+/// surface points of large ones), then the UAVs, then the target. Returns the sites and
+/// the index of the first UAV site.
+///
+/// Obstacle sites must lie strictly inside `vbox`: a site outside it would not be
+/// mirrored, and its cell would punch a hole in the box faces the mirrors close (its
+/// obstacle is still kept clear of by every edge and link). A UAV or the target in the
+/// margin between `vbox` and the flyable box is represented by its nearest point of
+/// `vbox` (on a face, which is its own mirror), so it has a cell of the closed diagram;
+/// [`build_graph`] joins the true position to that cell's vertices.
+pub fn voronoi_sites(scenario: &Scenario, vbox: &Bounds) -> (Vec<Vec3>, usize) {
     let clearance = scenario.max_clearance();
-    // Strictly inside: a site outside the box would be mirrored into it.
-    let inside = |p: Vec3| (0..3).all(|i| p[i] > scenario.bounds.min[i] && p[i] < scenario.bounds.max[i]);
+    let inside = |p: Vec3| (0..3).all(|i| p[i] > vbox.min[i] && p[i] < vbox.max[i]);
     let mut sites = Vec::new();
     for o in &scenario.obstacles {
         let c = o.center();
@@ -137,8 +157,9 @@ pub fn voronoi_sites(scenario: &Scenario) -> (Vec<Vec3>, usize) {
         }
     }
     let first_uav = sites.len();
-    sites.extend(scenario.uavs.iter().map(|u| u.position));
-    sites.push(scenario.target);
+    let clamp = |p: Vec3| p.max(vbox.min).min(vbox.max);
+    sites.extend(scenario.uavs.iter().map(|u| clamp(u.position)));
+    sites.push(clamp(scenario.target));
     (sites, first_uav)
 }
 
@@ -182,10 +203,39 @@ pub fn surface_samples(o: &Obstacle, clearance: f64) -> Vec<Vec3> {
     }
 }
 
+/// The largest minimum turn radius of any UAV of `scenario` in a vertical plane at its
+/// maximum airspeed; infinite if some UAV cannot turn in a vertical plane at all.
+pub fn largest_vertical_turn_radius(scenario: &Scenario) -> f64 {
+    scenario
+        .uavs
+        .iter()
+        .map(|u| {
+            let a = &u.aircraft;
+            min_turn_radius(a.max_airspeed_mps.max(a.airspeed_mps), a.max_load_factor, std::f64::consts::FRAC_PI_2)
+                .unwrap_or(f64::INFINITY)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The box the Voronoi diagram is built in: the flyable box inset on each axis by
+/// `min(VORONOI_MARGIN_TURN_RADII * r, VORONOI_MARGIN_MAX_SHARE * extent)`, with `r` from
+/// [`largest_vertical_turn_radius`]. Waypoints then keep room for a turn (and a loop)
+/// from every face. UAVs and the target may lie in the margin (they only have to be in
+/// the flyable box): see [`voronoi_sites`]; they are joined to the graph by straight
+/// segments, which stay in the (convex) flyable box.
+pub fn voronoi_box(scenario: &Scenario) -> Bounds {
+    let b = &scenario.bounds;
+    let r = largest_vertical_turn_radius(scenario);
+    let size = b.size();
+    let margin = Vec3::from([0, 1, 2].map(|i| (VORONOI_MARGIN_TURN_RADII * r).min(VORONOI_MARGIN_MAX_SHARE * size[i])));
+    b.inset(margin)
+}
+
 /// Build the waypoint graph of a scenario.
 pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<WaypointGraph, GraphError> {
-    let (sites, first_uav) = voronoi_sites(scenario);
-    let vor: Voronoi = bounded_voronoi(&sites, &scenario.bounds)?;
+    let vbox = voronoi_box(scenario);
+    let (sites, first_uav) = voronoi_sites(scenario, &vbox);
+    let vor: Voronoi = bounded_voronoi(&sites, &vbox)?;
     let margin = scenario.max_clearance();
 
     let mut edges: Vec<(u32, u32)> = Vec::with_capacity(vor.edges.len());

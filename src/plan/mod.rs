@@ -108,12 +108,14 @@ pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezv
 }
 
 /// [`waypoint_plan`], then smoothing and rendezvous in the scenario's mode. Every final
-/// path is checked by [`validate::validate_path`] before it is returned.
+/// path is checked by [`validate::validate_path`] (including the scenario's bounds)
+/// before it is returned.
 pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanError> {
     let waypoints = waypoint_plan(scenario, k)?;
     let input = rendezvous_input(scenario, &waypoints);
-    let (rv, rendezvous_ms) =
-        timed(|| rendezvous::match_lengths(&input, scenario.target, scenario.rendezvous, &waypoints.obstacles));
+    let (rv, rendezvous_ms) = timed(|| {
+        rendezvous::match_lengths(&input, scenario.target, scenario.rendezvous, &waypoints.obstacles, &scenario.bounds)
+    });
     let rv = rv?;
     for (u, spec) in rv.uavs.iter().zip(&scenario.uavs) {
         let v = validate::validate_path(
@@ -122,6 +124,7 @@ pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanEr
             scenario.target,
             &spec.aircraft,
             &waypoints.obstacles,
+            &scenario.bounds,
         );
         if !v.is_empty() {
             let violations = v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ");

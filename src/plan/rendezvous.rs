@@ -31,8 +31,8 @@
 //! is the smallest such level every UAV reaches; a failed candidate's reachable set
 //! between its length and that hint is not searched further.
 //!
-//! Every change is checked for room on its segments and for clearance; a change that
-//! fails is undone and the next turn is tried. Paths are linear in their `DeltaL`s
+//! Every change is checked for room on its segments, for clearance and for staying inside
+//! the flyable box; a change that fails is undone and the next option is tried. Paths are linear in their `DeltaL`s
 //! (spec Sec. 5), so all targets are solved on closed forms.
 //!
 //! **Common time.** Each UAV may fly any airspeed in `[min, max]`. The turn radius scales
@@ -41,12 +41,12 @@
 //! largest airspeed whose smoothed path is not too long for `T`, found by bisection on
 //! the airspeed) and the remaining length, if any, is closed as above.
 
-use super::smooth::{SmoothError, SmoothedPath, Turn, check_clearance, corner_radius, smooth_path};
+use super::smooth::{SmoothError, SmoothedPath, Turn, check_bounds, check_clearance, corner_radius, smooth_path};
 use super::transitions::{self, Bump, CornerShape, Transition, TransitionKind};
 use super::turn_radius::{min_turn_radius, plane_inclination};
 use super::validate::validate_path;
 use crate::geometry::{ObstacleIndex, Vec3};
-use crate::scenario::{Aircraft, RendezvousMode};
+use crate::scenario::{Aircraft, Bounds, RendezvousMode};
 use std::f64::consts::TAU;
 
 /// Length error accepted as "exact", metres (the brief asks for 1 mm; this is 1 um).
@@ -189,13 +189,15 @@ pub fn match_lengths(
     target: Vec3,
     mode: RendezvousMode,
     obstacles: &ObstacleIndex,
+    bounds: &Bounds,
 ) -> Result<RendezvousPlan, RendezvousError> {
-    let mut plan = match_mode(per_uav, target, mode, obstacles)?;
+    let field = Field { obstacles, bounds };
+    let mut plan = match_mode(per_uav, target, mode, field)?;
     let other = match mode {
         RendezvousMode::EqualLength => RendezvousMode::CommonTime,
         RendezvousMode::CommonTime => RendezvousMode::EqualLength,
     };
-    plan.other_mode_arrival_time_s = match_mode(per_uav, target, other, obstacles).ok().map(|p| p.arrival_time_s);
+    plan.other_mode_arrival_time_s = match_mode(per_uav, target, other, field).ok().map(|p| p.arrival_time_s);
     Ok(plan)
 }
 
@@ -223,16 +225,24 @@ fn check_limits(u: &UavCandidates) -> Result<(), RendezvousError> {
     Ok(())
 }
 
+/// What every path must keep to: the obstacles (with the aircraft's clearance) and the
+/// flyable box.
+#[derive(Clone, Copy)]
+struct Field<'a> {
+    obstacles: &'a ObstacleIndex,
+    bounds: &'a Bounds,
+}
+
 /// Smooth one candidate and run [`validate_path`] on it: every path handed out is checked.
 fn smooth_checked(
     u: &UavCandidates,
     waypoints: &[Vec3],
     aircraft: &Aircraft,
     target: Vec3,
-    obstacles: &ObstacleIndex,
+    field: Field,
 ) -> Result<SmoothedPath, SmoothError> {
-    let p = smooth_path(waypoints, u.course, aircraft, obstacles)?;
-    let v = validate_path(&p, u.position, target, aircraft, obstacles);
+    let p = smooth_path(waypoints, u.course, aircraft, field.obstacles, field.bounds)?;
+    let v = validate_path(&p, u.position, target, aircraft, field.obstacles, field.bounds);
     if v.is_empty() {
         Ok(p)
     } else {
@@ -257,7 +267,7 @@ fn match_mode(
     per_uav: &[UavCandidates],
     target: Vec3,
     mode: RendezvousMode,
-    obstacles: &ObstacleIndex,
+    field: Field,
 ) -> Result<RendezvousPlan, RendezvousError> {
     if per_uav.is_empty() {
         return Err(RendezvousError::NoUavs);
@@ -265,7 +275,7 @@ fn match_mode(
     per_uav.iter().try_for_each(check_limits)?;
     let nominal: Vec<Vec<Result<SmoothedPath, SmoothError>>> = per_uav
         .iter()
-        .map(|u| u.candidates.iter().map(|w| smooth_checked(u, w, &u.aircraft, target, obstacles)).collect())
+        .map(|u| u.candidates.iter().map(|w| smooth_checked(u, w, &u.aircraft, target, field)).collect())
         .collect();
     // Candidate times at the reference speed (re-smoothed there when it differs).
     let mut times: Vec<Vec<Option<(f64, SmoothedPath)>>> = Vec::with_capacity(per_uav.len());
@@ -276,9 +286,7 @@ fn match_mode(
         } else {
             u.candidates
                 .iter()
-                .map(|w| {
-                    smooth_checked(u, w, &at_speed(&u.aircraft, v), target, obstacles).ok().map(|p| (p.length / v, p))
-                })
+                .map(|w| smooth_checked(u, w, &at_speed(&u.aircraft, v), target, field).ok().map(|p| (p.length / v, p)))
                 .collect()
         };
         if row.iter().all(Option::is_none) {
@@ -306,7 +314,7 @@ fn match_mode(
         let mut out = Vec::with_capacity(per_uav.len());
         let mut failed = None;
         for (i, u) in per_uav.iter().enumerate() {
-            match assign(u, &times[i], t, mode, target, obstacles) {
+            match assign(u, &times[i], t, mode, target, field) {
                 Ok((rank, initial, path, steps)) => out.push(UavRendezvous {
                     id: u.id.clone(),
                     smoothed: nominal[i].clone(),
@@ -361,7 +369,7 @@ fn assign(
     t: f64,
     mode: RendezvousMode,
     target: Vec3,
-    obstacles: &ObstacleIndex,
+    field: Field,
 ) -> Result<Assignment, (Vec<String>, Vec<f64>)> {
     let tol = MATCH_TOL_M / reference_speed(&u.aircraft, mode);
     let mut order: Vec<(usize, f64, &SmoothedPath)> = row
@@ -380,13 +388,13 @@ fn assign(
         let attempt = match mode {
             RendezvousMode::EqualLength => {
                 let want = t * u.aircraft.airspeed_mps;
-                lengthen(path, want, &u.aircraft, obstacles).map(|(p, s)| (path.length, p, s))
+                lengthen(path, want, &u.aircraft, field.obstacles, field.bounds).map(|(p, s)| (path.length, p, s))
             }
-            RendezvousMode::CommonTime => slow_down(u, &u.candidates[i], path, t, obstacles),
+            RendezvousMode::CommonTime => slow_down(u, &u.candidates[i], path, t, field),
         };
         match attempt {
             Ok((initial, p, steps)) => {
-                let v = validate_path(&p, u.position, target, &u.aircraft, obstacles);
+                let v = validate_path(&p, u.position, target, &u.aircraft, field.obstacles, field.bounds);
                 if v.is_empty() {
                     return Ok((i + 1, initial, p, steps));
                 }
@@ -425,10 +433,10 @@ fn slow_down(
     waypoints: &[Vec3],
     at_vmax: &SmoothedPath,
     t: f64,
-    obstacles: &ObstacleIndex,
+    field: Field,
 ) -> Result<(f64, SmoothedPath, Vec<Step>), String> {
     let a = &u.aircraft;
-    let smooth_at = |v: f64| smooth_path(waypoints, u.course, &at_speed(a, v), obstacles).ok();
+    let smooth_at = |v: f64| smooth_path(waypoints, u.course, &at_speed(a, v), field.obstacles, field.bounds).ok();
     let g = |p: &SmoothedPath| t * p.airspeed_mps - p.length;
     let mut hi = (a.max_airspeed_mps, at_vmax.clone());
     let low = smooth_at(a.min_airspeed_mps);
@@ -451,17 +459,20 @@ fn slow_down(
     };
     let want = t * chosen.airspeed_mps;
     let flown = at_speed(a, chosen.airspeed_mps);
-    lengthen(&chosen, want, &flown, obstacles).map(|(p, s)| (chosen.length, p, s))
+    lengthen(&chosen, want, &flown, field.obstacles, field.bounds).map(|(p, s)| (chosen.length, p, s))
 }
 
-/// Lengthen `path` to exactly `target_length` (see the module doc for the order).
+/// Lengthen `path` to exactly `target_length` (see the module doc for the order), every
+/// change keeping clearance from `obstacles` and staying inside `bounds`.
 pub fn lengthen(
     path: &SmoothedPath,
     target_length: f64,
     aircraft: &Aircraft,
     obstacles: &ObstacleIndex,
+    bounds: &Bounds,
 ) -> Result<(SmoothedPath, Vec<Step>), String> {
-    let mut l = Lengthener { path: path.clone(), target: target_length, aircraft, obstacles, steps: Vec::new() };
+    let mut l =
+        Lengthener { path: path.clone(), target: target_length, aircraft, obstacles, bounds, steps: Vec::new() };
     if l.remaining() < -MATCH_TOL_M {
         return Err(format!("path of {:.3} m is longer than the target {target_length:.3} m", path.length));
     }
@@ -481,6 +492,7 @@ struct Lengthener<'a> {
     target: f64,
     aircraft: &'a Aircraft,
     obstacles: &'a ObstacleIndex,
+    bounds: &'a Bounds,
     steps: Vec<Step>,
 }
 
@@ -490,6 +502,12 @@ impl Lengthener<'_> {
     }
     fn done(&self) -> bool {
         self.remaining() <= DONE_TOL_M
+    }
+    /// Reassemble the path and check it against the field: clearance, and inside the box.
+    fn reassembled_and_fits(&mut self) -> bool {
+        self.path.reassemble().is_ok()
+            && check_clearance(&self.path, self.obstacles, self.aircraft.clearance_m).is_ok()
+            && check_bounds(&self.path, self.bounds).is_ok()
     }
 
     fn run(&mut self) {
@@ -587,7 +605,8 @@ impl Lengthener<'_> {
         }
     }
 
-    /// Replace turn `k`'s transition if it fits on its segments and keeps clearance.
+    /// Replace turn `k`'s transition if it fits on its segments, keeps clearance and stays
+    /// inside the box.
     fn try_replace(&mut self, k: usize, tr: Transition, case: &'static str) -> bool {
         let (before, after) = self.path.room(k);
         if tr.e > before + ROOM_TOL_M || tr.x > after + ROOM_TOL_M {
@@ -595,8 +614,7 @@ impl Lengthener<'_> {
         }
         let old = std::mem::replace(&mut self.path.turns[k].transition, tr);
         let old_case = std::mem::replace(&mut self.path.turns[k].case, case);
-        let ok = self.path.reassemble().is_ok()
-            && check_clearance(&self.path, self.obstacles, self.aircraft.clearance_m).is_ok();
+        let ok = self.reassembled_and_fits();
         if !ok {
             self.path.turns[k].transition = old;
             self.path.turns[k].case = old_case;
@@ -732,9 +750,7 @@ impl Lengthener<'_> {
                 for axis in [u, -u] {
                     let bump = Bump { segment: i, start, q, axis, radius: r, alpha, extra_loops: m };
                     self.path.bumps.push(bump);
-                    let ok = self.path.reassemble().is_ok()
-                        && check_clearance(&self.path, self.obstacles, self.aircraft.clearance_m).is_ok();
-                    if ok {
+                    if self.reassembled_and_fits() {
                         self.steps.push(Step {
                             phase: Phase::Close,
                             turn: usize::MAX,
@@ -825,11 +841,12 @@ mod tests {
     fn lengthening_is_exact() {
         let w = [Vec3::ZERO, Vec3::new(300.0, 0.0, 0.0), Vec3::new(300.0, 300.0, 20.0), Vec3::new(0.0, 400.0, 0.0)];
         let obstacles = ObstacleIndex::new(Vec::new());
-        let p = smooth_path(&w, Some(Vec3::EY), &aircraft(), &obstacles).unwrap();
+        let b = Bounds::UNBOUNDED;
+        let p = smooth_path(&w, Some(Vec3::EY), &aircraft(), &obstacles, &b).unwrap();
         for extra in [0.0, 0.5, 3.0, 17.0, 123.4, 1000.0] {
-            let (q, _steps) = lengthen(&p, p.length + extra, &aircraft(), &obstacles).unwrap();
+            let (q, _steps) = lengthen(&p, p.length + extra, &aircraft(), &obstacles, &b).unwrap();
             assert!((q.length - p.length - extra).abs() < 1e-6, "{extra}: {}", q.length - p.length);
-            assert!(validate_path(&q, w[0], w[3], &aircraft(), &obstacles).is_empty());
+            assert!(validate_path(&q, w[0], w[3], &aircraft(), &obstacles, &b).is_empty());
         }
     }
 }

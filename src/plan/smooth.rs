@@ -9,8 +9,9 @@
 
 use super::transitions::{self, Bump, Corner, CornerShape, Transition, TransitionKind};
 use super::turn_radius::{TurnRadiusError, min_turn_radius, plane_inclination};
+use super::validate::{BOUNDS_TOL_M, BoundsExit, bounds_exit};
 use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
-use crate::scenario::Aircraft;
+use crate::scenario::{Aircraft, Bounds};
 
 /// Consecutive waypoints closer than this are one waypoint (a zero-length segment has no
 /// direction, spec Sec. 1.3).
@@ -39,6 +40,10 @@ pub enum SmoothError {
         "smoothed path loses clearance: segment {segment} ({piece}) passes {distance_m:.2} m from obstacle {obstacle}, less than {margin_m:.2} m (smoothed length {length_m:.2} m)"
     )]
     Clearance { segment: usize, piece: &'static str, obstacle: usize, distance_m: f64, margin_m: f64, length_m: f64 },
+    #[error(
+        "smoothed path leaves the flyable box: segment {segment} ({piece}): {exit} (smoothed length {length_m:.2} m)"
+    )]
+    OutOfBounds { segment: usize, piece: &'static str, exit: BoundsExit, length_m: f64 },
     #[error("smoothed path fails validation: {0}")]
     Invalid(String),
 }
@@ -284,16 +289,31 @@ pub fn smooth_geometry(
     Ok(path)
 }
 
-/// Smooth a waypoint path (UAV position first, target last) and check its clearance.
+/// Smooth a waypoint path (UAV position first, target last) and check its clearance and
+/// that it stays inside `bounds`.
 pub fn smooth_path(
     waypoints: &[Vec3],
     course: Option<Vec3>,
     aircraft: &Aircraft,
     obstacles: &ObstacleIndex,
+    bounds: &Bounds,
 ) -> Result<SmoothedPath, SmoothError> {
     let path = smooth_geometry(waypoints, course, aircraft)?;
     check_clearance(&path, obstacles, aircraft.clearance_m)?;
+    check_bounds(&path, bounds)?;
     Ok(path)
+}
+
+/// The first segment of `path` that leaves `bounds` by more than [`BOUNDS_TOL_M`] (the
+/// tolerance of [`super::validate::validate`]), as an error.
+pub fn check_bounds(path: &SmoothedPath, bounds: &Bounds) -> Result<(), SmoothError> {
+    for (i, seg) in path.segments.iter().enumerate() {
+        if let Some(exit) = bounds_exit(seg, bounds, BOUNDS_TOL_M) {
+            let piece = if seg.as_arc().is_some() { "arc" } else { "line" };
+            return Err(SmoothError::OutOfBounds { segment: i, piece, exit, length_m: path.length });
+        }
+    }
+    Ok(())
 }
 
 /// Closest obstacle hit of one segment: `(obstacle, distance)` if nearer than `margin`.

@@ -6,7 +6,7 @@ use super::smooth::segment_hit;
 use super::turn_radius::{min_turn_radius, plane_inclination};
 use crate::geometry::obstacle::point_segment_distance;
 use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
-use crate::scenario::Aircraft;
+use crate::scenario::{Aircraft, Bounds};
 use std::f64::consts::TAU;
 
 /// Largest position gap at a joint, metres.
@@ -17,6 +17,67 @@ pub const MAX_KINK_RAD: f64 = 1e-6;
 pub const RADIUS_REL_TOL: f64 = 1e-9;
 /// Slack on the sensor-range bound, metres (rounding of the closest approach).
 pub const SENSOR_TOL_M: f64 = 1e-6;
+/// How far a path may reach beyond a face of the flyable box, metres: waypoints on a face
+/// (a UAV or the target placed there) and arcs whose extreme touches it are computed
+/// with rounding error; 1 mm is far above that and far below anything that matters.
+pub const BOUNDS_TOL_M: f64 = 1e-3;
+
+/// Where a segment leaves the flyable box: the coordinate it reaches along `axis` beyond
+/// the face at `limit_m` (the worst axis and side of the segment).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundsExit {
+    /// 0 = x, 1 = y, 2 = z.
+    pub axis: usize,
+    pub reached_m: f64,
+    pub limit_m: f64,
+}
+
+impl BoundsExit {
+    /// How far beyond the face, metres (positive).
+    pub fn excess_m(&self) -> f64 {
+        (self.reached_m - self.limit_m).abs()
+    }
+    pub fn axis_name(&self) -> &'static str {
+        ["x", "y", "z"][self.axis.min(2)]
+    }
+    /// `"min"` when below the lower face, `"max"` when above the upper one.
+    pub fn face(&self) -> &'static str {
+        if self.reached_m < self.limit_m { "min" } else { "max" }
+    }
+}
+
+impl std::fmt::Display for BoundsExit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} reaches {:.3} m, beyond bounds.{} {} = {:.3} m by {:.3} m",
+            self.axis_name(),
+            self.reached_m,
+            self.face(),
+            self.axis_name(),
+            self.limit_m,
+            self.excess_m()
+        )
+    }
+}
+
+/// The worst exit of `seg` from `bounds` by more than `tol`, if any. Exact: the segment's
+/// bounding box ([`Segment::bounding_box`]) is its extent along every axis.
+pub fn bounds_exit(seg: &Segment, bounds: &Bounds, tol: f64) -> Option<BoundsExit> {
+    let (lo, hi) = seg.bounding_box();
+    let mut worst: Option<BoundsExit> = None;
+    for axis in 0..3 {
+        for (reached, limit, excess) in [
+            (lo[axis], bounds.min[axis], bounds.min[axis] - lo[axis]),
+            (hi[axis], bounds.max[axis], hi[axis] - bounds.max[axis]),
+        ] {
+            if excess > tol && worst.is_none_or(|w| excess > w.excess_m()) {
+                worst = Some(BoundsExit { axis, reached_m: reached, limit_m: limit });
+            }
+        }
+    }
+    worst
+}
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Violation {
@@ -38,6 +99,8 @@ pub enum Violation {
     SensorRange { waypoint: usize, distance_m: f64, limit_m: f64 },
     #[error("segment {segment} passes {distance_m:.3} m from obstacle {obstacle} (clearance {margin_m:.3} m)")]
     Clearance { segment: usize, obstacle: usize, distance_m: f64, margin_m: f64 },
+    #[error("segment {segment} leaves the flyable box: {exit}")]
+    OutOfBounds { segment: usize, exit: BoundsExit },
     #[error("the path starts {distance_m:.3e} m from the UAV")]
     Start { distance_m: f64 },
     #[error("the path ends {distance_m:.3e} m from the target")]
@@ -54,6 +117,8 @@ pub struct Requirements<'a> {
     /// The aircraft, with `airspeed_mps` the speed the path is flown at.
     pub aircraft: &'a Aircraft,
     pub obstacles: &'a ObstacleIndex,
+    /// The flyable box: every point of the path lies in it (within [`BOUNDS_TOL_M`]).
+    pub bounds: &'a Bounds,
     /// Waypoints whose turn the algorithm claims stays within `sensor_range_m`.
     pub sensor_waypoints: &'a [Vec3],
 }
@@ -126,6 +191,11 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
             v.push(Violation::Clearance { segment: i, obstacle, distance_m: d, margin_m: ac.clearance_m });
         }
     }
+    for (i, s) in segments.iter().enumerate() {
+        if let Some(exit) = bounds_exit(s, req.bounds, BOUNDS_TOL_M) {
+            v.push(Violation::OutOfBounds { segment: i, exit });
+        }
+    }
     let d1 = last.end().dist(req.target);
     if d1 > MAX_GAP_M {
         v.push(Violation::End { distance_m: d1 });
@@ -161,13 +231,15 @@ fn arc_distance(a: &Arc, p: Vec3) -> f64 {
 }
 
 /// [`validate`] for a smoothed path against the UAV position and the target, at the
-/// path's own airspeed, with the sensor claim at every waypoint that has a turn.
+/// path's own airspeed, with the sensor claim at every waypoint that has a turn, inside
+/// `bounds`.
 pub fn validate_path(
     path: &super::smooth::SmoothedPath,
     uav: Vec3,
     target: Vec3,
     aircraft: &Aircraft,
     obstacles: &ObstacleIndex,
+    bounds: &Bounds,
 ) -> Vec<Violation> {
     let flown = Aircraft { airspeed_mps: path.airspeed_mps, ..*aircraft };
     let sensor: Vec<Vec3> = path
@@ -182,6 +254,7 @@ pub fn validate_path(
         course: path.course,
         aircraft: &flown,
         obstacles,
+        bounds,
         sensor_waypoints: &sensor,
     };
     validate(&path.segments, &req)

@@ -8,7 +8,11 @@
 //!   across the six faces of the box, which makes every face a Voronoi face of the
 //!   combined set; the diagram restricted to the box is then closed, and its edges along
 //!   the faces keep sparse fields connected. (Sites deep inside a dense field are not
-//!   mirrored: see [`MIRROR_DEPTH_SPACINGS`].)
+//!   mirrored: see [`MIRROR_DEPTH_SPACINGS`]. Sites outside the box are not mirrored
+//!   either: their mirror would land inside it. Such a site's cell extends through the
+//!   face and leaves a hole in the closed faces, so the planner, which builds the diagram
+//!   in the flyable box inset by a margin, passes none: see
+//!   [`super::graph::voronoi_sites`].)
 //! * **Co-spherical sites** (obstacles on a lattice, and the mirrors themselves). Qhull
 //!   runs with its default facet merging, so a group of co-spherical sites is one merged
 //!   Delaunay cell rather than several flat tetrahedra; its Voronoi vertex is read off the
@@ -73,9 +77,11 @@ pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, Voron
     // Originals first, so that point index < sites.len() means "an original site".
     let mut points: Vec<Vec3> = Vec::with_capacity(sites.len() * 7);
     points.extend_from_slice(sites);
+    let outside = |s: Vec3| (0..3).any(|i| s[i] < bounds.min[i] - on_face || s[i] > bounds.max[i] + on_face);
+    let mirrored: Vec<Vec3> = sites.iter().copied().filter(|&s| !outside(s)).collect();
     for axis in 0..3 {
         for (face, is_min) in [(bounds.min[axis], true), (bounds.max[axis], false)] {
-            for &s in sites {
+            for &s in &mirrored {
                 let d = if is_min { s[axis] - face } else { face - s[axis] };
                 if d <= on_face || d > depth {
                     continue;
@@ -269,6 +275,21 @@ mod tests {
         // Cubic lattice: Voronoi vertices at cell corners 0.5, 3.5, 6.5, 9.5 (+ the box faces).
         assert!(v.vertices.iter().any(|p| p.dist(Vec3::new(3.5, 3.5, 3.5)) < 1e-6));
         assert!(v.edges.iter().all(|&(a, b)| v.vertices[a as usize].dist(v.vertices[b as usize]) > 1e-6));
+    }
+
+    #[test]
+    fn sites_outside_the_box_are_not_mirrored() {
+        let inside = [Vec3::new(3.0, 5.0, 5.0), Vec3::new(7.0, 5.0, 5.0)];
+        let v = bounded_voronoi(&inside, &unit_box()).unwrap();
+        // Two sites near every face except none: 2 originals + 6 mirrors each.
+        assert_eq!(v.qhull_points, 2 + 2 * 6);
+        let with_outside = [inside[0], inside[1], Vec3::new(5.0, 5.0, -2.0), Vec3::new(5.0, 12.0, 5.0)];
+        let v = bounded_voronoi(&with_outside, &unit_box()).unwrap();
+        assert_eq!(v.qhull_points, 4 + 2 * 6, "only the two inside sites are mirrored");
+        assert!(v.vertices.iter().all(|p| unit_box().contains(*p)));
+        // The site below the floor still shapes the diagram: its bisector with the
+        // inside sites cuts the box, so its cell has vertices in it.
+        assert!(!v.site_cells[2].is_empty());
     }
 
     #[test]
