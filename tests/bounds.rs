@@ -259,6 +259,82 @@ fn lengthening_keeps_inside_the_bounds() {
     assert!(seen_out, "the test should exercise a move that would leave the box");
 }
 
+/// A UAV with random waypoint candidates (jittered straight lines to the target).
+fn random_uav(i: usize, start: Vec3, heading: f64, target: Vec3, jitter: &[Vec<(f64, f64, f64)>]) -> UavCandidates {
+    let candidates = jitter
+        .iter()
+        .map(|j| {
+            let n = j.len();
+            let mut w = vec![start];
+            for (s, &(a, b, c)) in j.iter().enumerate() {
+                let t = (s + 1) as f64 / (n + 1) as f64;
+                w.push(start.lerp(target, t) + Vec3::new(a, b, c));
+            }
+            w.push(target);
+            w
+        })
+        .collect();
+    let aircraft = Aircraft {
+        min_airspeed_mps: 15.0,
+        max_airspeed_mps: 25.0,
+        sensor_range_m: 10.0,
+        clearance_m: 10.0,
+        ..Aircraft::default()
+    };
+    UavCandidates {
+        id: format!("uav{i}"),
+        position: start,
+        course: Some(Vec3::new(heading.sin(), heading.cos(), 0.0)),
+        aircraft,
+        candidates,
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Random candidate sets in a box barely larger than their waypoints (so turns,
+    /// loops and bumps at the outer waypoints would leave it): whatever the rendezvous
+    /// returns, in both modes, stays inside, final paths and kept candidates alike.
+    #[test]
+    fn rendezvous_in_a_tight_box_stays_inside(
+        uavs in prop::collection::vec(
+            ((-2000.0..2000.0f64, -2000.0..2000.0f64, 150.0..450.0f64), 0.0..6.3f64,
+             prop::collection::vec(prop::collection::vec(
+                 (-300.0..300.0f64, -300.0..300.0f64, -80.0..80.0f64), 1..5), 1..5)),
+            2..=5),
+        slack in 0.0..60.0f64,
+    ) {
+        let target = Vec3::new(0.0, 0.0, 300.0);
+        let input: Vec<UavCandidates> = uavs
+            .iter()
+            .enumerate()
+            .map(|(i, ((x, y, z), h, j))| random_uav(i, Vec3::new(*x, *y, *z), *h, target, j))
+            .collect();
+        let mut lo = target;
+        let mut hi = target;
+        for w in input.iter().flat_map(|u| &u.candidates).flatten() {
+            lo = lo.min(*w);
+            hi = hi.max(*w);
+        }
+        let b = Bounds { min: lo - Vec3::new(slack, slack, slack), max: hi + Vec3::new(slack, slack, slack) };
+        let none = ObstacleIndex::new(Vec::new());
+        for mode in [RendezvousMode::EqualLength, RendezvousMode::CommonTime] {
+            let Ok(plan) = match_lengths(&input, target, mode, &none, &b) else { continue };
+            for (u, spec) in plan.uavs.iter().zip(&input) {
+                let e = sampled_excess(&u.final_path.segments, &b);
+                prop_assert!(e <= BOUNDS_TOL_M, "{mode:?} {}: final path leaves by {e}", u.id);
+                let v = validate_path(&u.final_path, spec.position, target, &spec.aircraft, &none, &b);
+                prop_assert!(v.is_empty(), "{v:?}");
+                for c in u.smoothed.iter().flatten() {
+                    let e = sampled_excess(&c.segments, &b);
+                    prop_assert!(e <= BOUNDS_TOL_M, "{mode:?} {}: kept candidate leaves by {e}", u.id);
+                }
+            }
+        }
+    }
+}
+
 fn unit_vec() -> impl Strategy<Value = Vec3> {
     (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64).prop_filter_map("nonzero", |(x, y, z)| Vec3::new(x, y, z).try_unit())
 }
