@@ -47,6 +47,13 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--roll-rate", type=float, default=90.0, help="roll rate limit deg/s")
     g.add_argument("--lookahead-s", type=float, default=0.75, help="guidance look-ahead, seconds of ground speed")
     g.add_argument("--lookahead-min", type=float, default=8.0, help="minimum look-ahead distance m")
+    g.add_argument("--guidance", choices=["3d", "2d"], default="3d",
+                   help="AUTO waypoint legs: 3d = point mass turning toward a 3-D carrot on the waypoint "
+                        "polyline at most at the inclined-plane bound (no climb/sink limit); 2d = horizontal "
+                        "pursuit + altitude hold with --max-climb/--max-sink (ArduPlane L1+TECS-like)")
+    g.add_argument("--lookahead3d-r", type=float, default=0.3,
+                   help="3d carrot distance: this fraction of the level turn radius ...")
+    g.add_argument("--lookahead3d-s", type=float, default=0.2, help="... plus this many seconds of airspeed")
     g.add_argument("--wp-radius", type=float, help="acceptance radius when NAV_WAYPOINT param2 is 0 (default file's or 10)")
     g.add_argument("--loiter-radius", type=float, default=60.0, help="loiter/RTL circle radius m")
     g.add_argument("--rtl-alt", type=float, help="RTL altitude above home m (default: keep current)")
@@ -129,7 +136,8 @@ def build_config(a) -> Config:
         roll_rate=math.radians(a.roll_rate),
         min_airspeed=a.min_airspeed if a.min_airspeed is not None else (minv if minv is not None else 5.0),
         max_airspeed=a.max_airspeed if a.max_airspeed is not None else (maxv if maxv is not None else 60.0),
-        lookahead_s=a.lookahead_s, lookahead_min=a.lookahead_min)
+        lookahead_s=a.lookahead_s, lookahead_min=a.lookahead_min,
+        lookahead3d_r=a.lookahead3d_r, lookahead3d_s=a.lookahead3d_s)
     lim.min_airspeed = min(lim.min_airspeed, cfg.airspeed)
     lim.max_airspeed = max(lim.max_airspeed, cfg.airspeed)
     cfg.limits = lim
@@ -144,6 +152,7 @@ def build_config(a) -> Config:
     cfg.ack_delay_ms = a.ack_delay_ms
     cfg.armed = a.armed
     cfg.idle = a.idle
+    cfg.guidance = a.guidance
     cfg.mode = {v: k for k, v in MODE_NAMES.items()}[a.mode]
     return cfg
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from . import geo
 from .mav import MissionCurrent, mavlink
 from .mission import MissionServer
-from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path, clamp, wrap_pi
+from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path, carrot_on_path3d, carrot_polyline, clamp, wrap_pi
 
 MANUAL, CIRCLE, STABILIZE, FBWA, FBWB, CRUISE, AUTO, RTL, LOITER, GUIDED = 0, 1, 2, 5, 6, 7, 10, 11, 12, 15
 MODE_NAMES = {MANUAL: "MANUAL", CIRCLE: "CIRCLE", STABILIZE: "STABILIZE", FBWA: "FBWA", FBWB: "FBWB",
@@ -72,6 +72,9 @@ class Config:
     # until the mission first runs: "straight" on (cruise hand-over), "circle" through the start
     # state (clockwise, --loiter-radius), or "freeze" at the start state (a test aid)
     idle: str = "straight"
+    # waypoint legs in AUTO: "3d" (point mass turning toward a 3-D carrot within the inclined-
+    # plane bound, no climb/sink limit) or "2d" (horizontal pursuit + altitude hold, L1+TECS-like)
+    guidance: str = "3d"
 
 
 class Vehicle:
@@ -106,6 +109,7 @@ class Vehicle:
         self.auto_active = False
         self.flown = False  # the mission has run at least once (ends the idle behaviour)
         self.prev = (sx, sy, sz)
+        self.prev2 = None
         self.closest = (math.inf, 0.0)
         self.loiter_since: float | None = None
         self.jump_counts: dict[int, int] = {}
@@ -171,7 +175,7 @@ class Vehicle:
         self._enu_cache[seq] = r
         return r
 
-    def _following_points(self, seq: int, limit: int = 12) -> list[tuple[float, float]]:
+    def _following_points(self, seq: int, limit: int = 12, dims: int = 2) -> list[tuple]:
         pts = []
         j = seq + 1
         while j < len(self.items) and len(pts) < limit:
@@ -179,8 +183,8 @@ class Vehicle:
             if is_nav(it.command):
                 if it.command != NAV_WAYPOINT:
                     break
-                e, n, _ = self.item_enu(j)
-                pts.append((e, n))
+                p = self.item_enu(j)
+                pts.append(p[:dims])
             elif it.command == DO_JUMP:
                 break
             j += 1
@@ -251,6 +255,7 @@ class Vehicle:
         """Make `seq` current (running DO items up to the next NAV item) from where we are."""
         s = self.ac.state
         self.prev = (s.x, s.y, s.z)
+        self.prev2 = None  # the point before prev (3-D carrot polyline), if a waypoint
         self._goto(max(seq, 1))
 
     def _goto(self, seq: int, hops: int = 0):
@@ -353,6 +358,9 @@ class Vehicle:
         if it.command == NAV_WAYPOINT or it.command == NAV_TAKEOFF or it.command not in (
                 NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS, NAV_RTL):
             px, py, pz = self.prev
+            if self.cfg.guidance == "3d":
+                self._nav_step3d(it, (tx, ty, tz), d3)
+                return
             pts = [(px, py), (tx, ty)] + self._following_points(self.cur)
             cx, cy, frac = carrot_on_path(s.x, s.y, pts, ac.lookahead(), ac.limits.blend_angle)
             ac.pursue(cx, cy)
@@ -366,7 +374,7 @@ class Vehicle:
                 self._reached(self.cur, d2, closest_m=round(self.closest[0], 3),
                               closest_sim_time_s=round(self.closest[1], 3), by="radius" if d2 <= radius else "plane")
                 self.watch.append([self.cur, it.command, (tx, ty, tz), math.inf, self.sim_t, None, self.sim_t])
-                self.prev = (tx, ty, tz)
+                self.prev2, self.prev = self.prev, (tx, ty, tz)
                 self._goto(self.cur + 1)
             return
         if it.command == NAV_RTL:
@@ -385,9 +393,35 @@ class Vehicle:
         if it.command in (NAV_LOITER_TIME, NAV_LOITER_TURNS) and self.loiter_since is not None:
             dur = it.param1 if it.command == NAV_LOITER_TIME else it.param1 * 2 * math.pi * r / max(s.airspeed, 1.0)
             if self.sim_t - self.loiter_since >= dur:
-                self.prev = (s.x, s.y, s.z)
+                self.prev, self.prev2 = (s.x, s.y, s.z), None
                 self._reached(self.cur, d2)
                 self._goto(self.cur + 1)
+
+    def _nav_step3d(self, it, t, d3):
+        """A waypoint leg with 3-D guidance: carrot on the 3-D polyline, switching on the 3-D
+        acceptance radius or on passing the plane through the waypoint perpendicular to the leg."""
+        ac, s = self.ac, self.ac.state
+        p = self.prev
+        pts = [p, t] + self._following_points(self.cur, dims=3)
+        lim = ac.limits
+        if lim.chord_shift > 0:
+            pts = carrot_polyline([self.prev2 or p] + pts, lim.blend_angle3d, lim.chord_shift)[1:]
+        chord = math.dist(pts[0], pts[1])
+        if len(pts) > 2:
+            chord = min(chord, math.dist(pts[1], pts[2]))
+        c, _ = carrot_on_path3d((s.x, s.y, s.z), pts, ac.lookahead3d(chord), lim.blend_angle3d)
+        ac.mode3d = True
+        ac.pursue3d(*c)
+        radius = it.param2 if (it.command == NAV_WAYPOINT and it.param2 > 0) else self.cfg.wp_radius
+        leg = (t[0] - p[0], t[1] - p[1], t[2] - p[2])
+        seg = math.sqrt(leg[0] ** 2 + leg[1] ** 2 + leg[2] ** 2)
+        passed = seg > 1e-3 and ((s.x - t[0]) * leg[0] + (s.y - t[1]) * leg[1] + (s.z - t[2]) * leg[2]) >= 0.0
+        if d3 <= radius or passed:
+            self._reached(self.cur, d3, closest_m=round(self.closest[0], 3),
+                          closest_sim_time_s=round(self.closest[1], 3), by="radius" if d3 <= radius else "plane")
+            self.watch.append([self.cur, it.command, t, math.inf, self.sim_t, None, self.sim_t])
+            self.prev2, self.prev = p, t
+            self._goto(self.cur + 1)
 
     def _watch_step(self, p0, p1, t0, dt):
         """Closest approach to recently reached waypoints, interpolated within the step."""
@@ -422,6 +456,7 @@ class Vehicle:
             self._seen_change = self.server.changed
             self._mission_changed()
         ac = self.ac
+        ac.mode3d = False
         if self.auto_active and self.mission_state == "active" and self.cur < len(self.items):
             self._nav_step()
         elif self.mode in CIRCLE_MODES or self.mode == RTL or (self.mode == AUTO and self.armed):

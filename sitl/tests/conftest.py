@@ -65,14 +65,15 @@ def command(veh, wire, cmd, *params, now_ms=0):
 
 
 def fly(veh, seconds, dt=0.02, every=None):
-    """Step the vehicle; returns (events, samples) where samples are per-step states."""
+    """Step the vehicle; returns (events, samples) where samples are per-step states
+    (t, x, y, z, turn_rate, airspeed, bank, omega, theta, load)."""
     events, samples = [], []
     n = int(round(seconds / dt))
     for _ in range(n):
         veh.step(dt)
         veh.drain()
         s = veh.ac.state
-        samples.append((veh.sim_t, s.x, s.y, s.z, s.turn_rate, s.airspeed, s.bank))
+        samples.append((veh.sim_t, s.x, s.y, s.z, s.turn_rate, s.airspeed, s.bank, s.omega, s.theta, s.load))
         events.extend(veh.events)
         veh.events.clear()
     return events, samples

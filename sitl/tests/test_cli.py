@@ -46,3 +46,16 @@ def test_scenario_reader_ignores_other_keys():
     mf = scenario.load(DATA)
     assert [u.id for u in mf.uavs] == ["alpha", "bravo"]
     assert mf.uav("alpha").acceptance_radius_m == 4.0
+
+
+def test_guidance_flag_defaults_to_3d():
+    from rendezvous_sitl.vehicle import Config
+
+    assert Config().guidance == "3d"
+    c = cfg("--position", "1", "2", "3")
+    assert c.guidance == "3d"
+    assert (c.limits.lookahead3d_r, c.limits.lookahead3d_s) == (0.3, 0.2)
+    c = cfg("--guidance", "2d", "--lookahead3d-r", "0.5", "--lookahead3d-s", "0.1")
+    assert c.guidance == "2d" and (c.limits.lookahead3d_r, c.limits.lookahead3d_s) == (0.5, 0.1)
+    with pytest.raises(SystemExit):
+        cfg("--guidance", "4d")

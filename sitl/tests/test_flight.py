@@ -1,10 +1,15 @@
-"""The fixed-wing model and its guidance, flown in-process through the vehicle."""
+"""The fixed-wing model and its guidance, flown in-process through the vehicle.
+
+These are the 2d guidance's tests (`make` defaults to guidance="2d"); those that hold for
+any guidance also run with the 3d one (see also test_guidance3d.py)."""
 
 import math
 
+import pytest
+
 from conftest import Wire, command, fly, item_int, upload
 
-from rendezvous_sitl.model import G, Aircraft, State, bank_limit, max_turn_rate
+from rendezvous_sitl.model import G, Aircraft, State, bank_limit, inclined_turn_rate, max_turn_rate
 from rendezvous_sitl.vehicle import AUTO, RTL, Config, Vehicle
 
 ARM, SET_MODE = 400, 176
@@ -12,7 +17,7 @@ ARM, SET_MODE = 400, 176
 
 def make(**kw):
     cfg = Config(**{"sysid": 1, "start": (0.0, 0.0, 100.0), "heading_deg": 0.0, "airspeed": 20.0,
-                    "gps_delay_s": 0.1, **kw})
+                    "gps_delay_s": 0.1, "guidance": "2d", **kw})
     return Vehicle(cfg), Wire()
 
 
@@ -35,14 +40,19 @@ def start_auto(veh, w):
     assert command(veh, w, SET_MODE, 1, AUTO) == 0
 
 
-def check_turn_bound(samples, load_factor):
-    for _, _, _, _, rate, v, bank in samples:
-        assert abs(bank) <= bank_limit(load_factor) + 1e-12
+def check_turn_bound(samples, load_factor, guidance="2d"):
+    for _, _, _, _, rate, v, bank, omega, theta, load in samples:
+        if guidance == "2d":
+            assert abs(bank) <= bank_limit(load_factor) + 1e-12
+        else:  # 3d: the velocity vector turns at most at the bound of its turn plane
+            assert omega <= inclined_turn_rate(load_factor, v, theta) + 1e-9
+            assert load <= load_factor + 1e-6
         assert abs(rate) <= G * math.tan(bank_limit(load_factor)) / v + 1e-9
 
 
-def test_reaches_waypoints_in_order_within_radius():
-    veh, w = make()
+@pytest.mark.parametrize("guidance", ["2d", "3d"])
+def test_reaches_waypoints_in_order_within_radius(guidance):
+    veh, w = make(guidance=guidance)
     wps = [(0, 500, 100), (500, 500, 140), (500, -100, 100), (-200, -300, 90)]
     assert upload(veh, w, mission_items(veh, wps, radius=5.0)).type == 0
     start_auto(veh, w)
@@ -57,7 +67,7 @@ def test_reaches_waypoints_in_order_within_radius():
     assert reached[0]["sim_time_s"] > 500 / 20.0 - 3.0
     # end of mission -> RTL (ArduPlane)
     assert any(e["event"] == "mission_complete" for e in ev) and veh.mode == RTL
-    check_turn_bound(samples, veh.ac.limits.load_factor)
+    check_turn_bound(samples, veh.ac.limits.load_factor, guidance)
 
 
 def test_turn_rate_never_above_load_factor_bound():
@@ -80,8 +90,9 @@ def test_turn_rate_never_above_load_factor_bound():
         assert min(radii) > r_min * 0.95
 
 
-def test_follows_arc_of_dense_waypoints_closely():
-    veh, w = make(start=(-300.0, 150.0, 100.0), heading_deg=90.0)
+@pytest.mark.parametrize("guidance", ["2d", "3d"])
+def test_follows_arc_of_dense_waypoints_closely(guidance):
+    veh, w = make(guidance=guidance, start=(-300.0, 150.0, 100.0), heading_deg=90.0)
     R, spacing = 150.0, 20.0
     n = int(math.pi * R / spacing)  # half circle, clockwise from north point
     arc = [(R * math.sin(i * spacing / R), R * math.cos(i * spacing / R), 100.0) for i in range(n + 1)]
@@ -97,7 +108,7 @@ def test_follows_arc_of_dense_waypoints_closely():
     assert len(on_arc) > 100
     err = max(abs(math.hypot(x, y) - R) for x, y in on_arc)
     assert err < 1.0, err
-    check_turn_bound(samples, veh.ac.limits.load_factor)
+    check_turn_bound(samples, veh.ac.limits.load_factor, guidance)
 
 
 def test_climb_sink_and_airspeed_limits():
@@ -135,8 +146,9 @@ def test_before_auto_flies_straight_on_its_heading():
     assert abs(math.degrees(veh.ac.state.heading) - 60.0) < 1e-6
 
 
-def test_wind_is_compensated_by_the_ground_track():
-    veh, w = make(wind_n=0.0, wind_e=6.0)
+@pytest.mark.parametrize("guidance", ["2d", "3d"])
+def test_wind_is_compensated_by_the_ground_track(guidance):
+    veh, w = make(guidance=guidance, wind_n=0.0, wind_e=6.0)
     wps = [(0, 600, 100), (-600, 600, 100)]
     upload(veh, w, mission_items(veh, wps, radius=5.0))
     start_auto(veh, w)
@@ -175,11 +187,12 @@ def test_model_step_integrates_a_level_turn():
     assert max(abs(math.hypot(x - cx, y - cy) - 100.0) for x, y in pts) < 0.05
 
 
-def test_arrival_time_matches_planned_path_length():
+@pytest.mark.parametrize("guidance", ["2d", "3d"])
+def test_arrival_time_matches_planned_path_length(guidance):
     """Straight, a dense 90-degree arc, straight: the closest approach to the last waypoint
     comes within a fraction of a second of planned length / airspeed."""
     for R, spacing in ((100.0, 10.0), (60.0, 10.0)):
-        veh, w = make(start=(0.0, -500.0, 100.0), heading_deg=0.0, gps_delay_s=0.0)
+        veh, w = make(guidance=guidance, start=(0.0, -500.0, 100.0), heading_deg=0.0, gps_delay_s=0.0)
         n = int(round(math.pi / 2 * R / spacing))
         arc = [(R - R * math.cos(i * math.pi / 2 / n), R * math.sin(i * math.pi / 2 / n), 100.0) for i in range(1, n + 1)]
         wps = [(0.0, 0.0, 100.0)] + arc + [(R + 300.0, R, 100.0)]
@@ -195,7 +208,8 @@ def test_arrival_time_matches_planned_path_length():
         assert abs(ca["at_sim_time_s"] - t0 - planned) < 0.2, (ca, planned)
 
 
-def test_equal_length_paths_arrive_together():
+@pytest.mark.parametrize("guidance", ["2d", "3d"])
+def test_equal_length_paths_arrive_together(guidance):
     """Three aircraft on equal-length paths (straight; quarter arcs turning left and right,
     as dense waypoints, then straight), switched to AUTO at one simulated moment: their
     closest approaches to the common target come within a fraction of a second."""
@@ -214,7 +228,7 @@ def test_equal_length_paths_arrive_together():
         assert abs(sum(math.dist(p[:2], q[:2]) for p, q in zip(pts, pts[1:])) - L) < 1.0
     vehicles = []
     for k, (start, hdg, wps) in enumerate(plans):
-        veh, _ = make(start=start, heading_deg=hdg, gps_delay_s=0.0, sysid=k + 1)
+        veh, _ = make(guidance=guidance, start=start, heading_deg=hdg, gps_delay_s=0.0, sysid=k + 1)
         w = Wire(sysid=k + 1)
         its = mission_items(veh, wps, radius=2.0)
         for it in its:
@@ -235,7 +249,8 @@ def test_equal_length_paths_arrive_together():
     assert max(arrivals) - min(arrivals) < 0.2, arrivals
 
 
-def test_flies_a_plan_of_the_rust_planner_and_arrives_together():
+@pytest.mark.parametrize("guidance", ["2d", "3d"])
+def test_flies_a_plan_of_the_rust_planner_and_arrives_together(guidance):
     """Mission items the project's planner made for tests/data/two_uavs.toml (29-m chords,
     ~30-degree turns, climbs and descents), flown from the file's start states."""
     import json
@@ -250,7 +265,7 @@ def test_flies_a_plan_of_the_rust_planner_and_arrives_together():
     arrivals = []
     for u in plan["uavs"]:
         s = mf.uav(u["id"])
-        veh, _ = make(sysid=s.sysid, origin=mf.origin, start=s.position, heading_deg=s.heading_deg,
+        veh, _ = make(guidance=guidance, sysid=s.sysid, origin=mf.origin, start=s.position, heading_deg=s.heading_deg,
                       airspeed=s.airspeed_mps, gps_delay_s=0.0)
         veh.ac.limits.load_factor = s.max_load_factor
         w = Wire(sysid=s.sysid)
@@ -263,7 +278,7 @@ def test_flies_a_plan_of_the_rust_planner_and_arrives_together():
         command(veh, w, SET_MODE, 1, AUTO)
         t0 = veh.sim_t
         ev, samples = fly(veh, 70)
-        check_turn_bound(samples, s.max_load_factor)
+        check_turn_bound(samples, s.max_load_factor, guidance)
         target = max(i for i, it in enumerate(u["mission_items"]) if it["command"] == 16)
         assert [e["seq"] for e in ev if e["event"] == "item_reached"] == list(range(1, target + 1))
         (ca,) = [e for e in ev if e["event"] == "closest_approach" and e["seq"] == target]
