@@ -45,15 +45,15 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--max-climb", type=float, default=5.0, help="climb rate limit m/s")
     g.add_argument("--max-sink", type=float, default=5.0, help="sink rate limit m/s")
     g.add_argument("--roll-rate", type=float, default=90.0, help="roll rate limit deg/s")
-    g.add_argument("--lookahead-s", type=float, default=0.75, help="guidance look-ahead, seconds of ground speed")
-    g.add_argument("--lookahead-min", type=float, default=8.0, help="minimum look-ahead distance m")
+    g.add_argument("--lookahead-s", type=float, default=0.75, help="2d guidance look-ahead, seconds of ground speed")
+    g.add_argument("--lookahead-min", type=float, default=8.0, help="2d guidance minimum look-ahead distance m")
     g.add_argument("--guidance", choices=["3d", "2d"], default="3d",
                    help="AUTO waypoint legs: 3d = point mass turning toward a 3-D carrot on the waypoint "
                         "polyline at most at the inclined-plane bound (no climb/sink limit); 2d = horizontal "
                         "pursuit + altitude hold with --max-climb/--max-sink (ArduPlane L1+TECS-like)")
     g.add_argument("--lookahead3d-r", type=float, default=0.3,
                    help="3d carrot distance: this fraction of the level turn radius ...")
-    g.add_argument("--lookahead3d-s", type=float, default=0.2, help="... plus this many seconds of airspeed")
+    g.add_argument("--lookahead3d-s", type=float, default=0.2, help="... plus this many seconds of airspeed (and at least the local waypoint spacing, at most twice the sum)")
     g.add_argument("--wp-radius", type=float, help="acceptance radius when NAV_WAYPOINT param2 is 0 (default file's or 10)")
     g.add_argument("--loiter-radius", type=float, default=60.0, help="loiter/RTL circle radius m")
     g.add_argument("--rtl-alt", type=float, help="RTL altitude above home m (default: keep current)")
