@@ -162,7 +162,6 @@ class Aircraft:
             return
         s, lim = self.state, self.limits
         s.u = None
-        s.omega, s.theta, s.load = abs(s.turn_rate), 0.0, 1.0
         # airspeed
         cmd = clamp(self.airspeed_cmd, lim.min_airspeed, lim.max_airspeed)
         s.airspeed += clamp(cmd - s.airspeed, -lim.max_accel * dt, lim.max_accel * dt)
@@ -172,6 +171,7 @@ class Aircraft:
         s.bank += clamp(bank_cmd - s.bank, -lim.roll_rate * dt, lim.roll_rate * dt)
         s.bank = clamp(s.bank, -bmax, bmax)
         s.turn_rate = G * math.tan(s.bank) / max(s.airspeed, 1e-3)
+        s.omega, s.theta, s.load = abs(s.turn_rate), 0.0, 1.0 / math.cos(s.bank)
         # vertical
         vz_cmd = clamp(self.climb_cmd, -lim.max_sink, lim.max_climb)
         vz_cmd = clamp(vz_cmd, -0.9 * s.airspeed, 0.9 * s.airspeed)
