@@ -57,3 +57,37 @@ async fn a_link_that_cannot_open_is_retried_and_reported() {
     let (mut s, _) = listener.accept().await.unwrap();
     expect_gcs_heartbeat(&mut s).await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tcpin_link_frames_a_byte_stream_and_follows_a_reconnecting_client() {
+    use mavlink::MavHeader;
+    use mavlink::dialects::common::*;
+    use rendezvous::ids::SystemId;
+    use rendezvous::link::codec::encode_v2;
+    use tokio::io::AsyncWriteExt;
+    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let mut gcs = Gcs::new(GcsIdentity::default());
+    gcs.open_tcp_listener(listener, LinkOptions::default()).unwrap();
+    let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 10,
+        mavtype: MavType::MAV_TYPE_FIXED_WING,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        system_status: MavState::MAV_STATE_STANDBY,
+        mavlink_version: 3,
+    });
+    let mut frame = Vec::new();
+    encode_v2(MavHeader { system_id: 9, component_id: 1, sequence: 0 }, &hb, None, &mut frame);
+    for _ in 0..2 {
+        let mut c = tokio::net::TcpStream::connect(addr).await.unwrap();
+        // One byte at a time: the stream parser must reassemble the frame.
+        for b in &frame {
+            c.write_all(&[*b]).await.unwrap();
+        }
+        expect_gcs_heartbeat(&mut c).await;
+    }
+    let v = gcs.vehicle(SystemId(9), std::time::Duration::from_secs(5)).await.unwrap();
+    let mut st = v.state();
+    st.wait_for(|s| s.custom_mode == 10 && s.is_ardupilot()).await.unwrap();
+}

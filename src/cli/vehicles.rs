@@ -21,11 +21,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Err(InputError(format!("--wait {}: not a number of seconds", args.wait)).into());
     }
     let rt = runtime()?;
-    let states = rt.block_on(async {
+    let (states, now) = rt.block_on(async {
         let gcs = args.link.open()?;
         tokio::time::sleep(Duration::from_secs_f64(args.wait)).await;
         let table = gcs.vehicles().borrow().clone();
-        Ok::<_, anyhow::Error>(table.values().map(|v| v.state().borrow().clone()).collect::<Vec<_>>())
+        let states = table.values().map(|v| v.state().borrow().clone()).collect::<Vec<_>>();
+        Ok::<_, anyhow::Error>((states, std::time::Instant::now()))
     })?;
     if args.json {
         for s in &states {
@@ -49,8 +50,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let batt = s.battery.map_or("-".into(), |b| format!("{:.1}", b.voltage_v));
         let fix = s.gps_fix_type.map_or("-".into(), |f| f.to_string());
         println!(
-            "{:>5} {:>4} {:>4} {:>4} {:>6} {:>5} {:>3} {:>24} {:>7} {:>6}  {}",
-            s.system, s.component, s.mav_type, s.autopilot, s.custom_mode, s.armed, fix, pos, batt, s.stale, s.link
+            "{:>5} {:>4} {:>4} {:>4} {:>6} {:>5} {:>3} {:>24} {:>7} {:>6} {:>6.1}  {}",
+            s.system.0,
+            s.component.0,
+            s.mav_type,
+            s.autopilot,
+            s.custom_mode,
+            s.armed,
+            fix,
+            pos,
+            batt,
+            s.stale,
+            s.heartbeat_age(now).as_secs_f64(),
+            s.link
         );
     }
     Ok(())

@@ -104,6 +104,16 @@ impl Gcs {
         Ok(self.start(name, Source::Udp { sock: Some(sock), local, peer }, opts))
     }
 
+    /// Use an already bound TCP listener (`tcpin`-like; one client at a time).
+    pub fn open_tcp_listener(
+        &mut self,
+        listener: tokio::net::TcpListener,
+        opts: LinkOptions,
+    ) -> std::io::Result<LinkId> {
+        let local = listener.local_addr()?;
+        Ok(self.start(format!("tcpin:{local}"), Source::TcpListener(Some(listener), local), opts))
+    }
+
     /// Counters and health of a link.
     pub fn link_status(&self, id: LinkId) -> Option<watch::Receiver<LinkStatus>> {
         self.links.get(id).map(|l| l.1.clone())

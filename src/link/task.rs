@@ -79,6 +79,8 @@ pub(crate) enum Source {
         local: SocketAddr,
         peer: Option<SocketAddr>,
     },
+    /// An already bound TCP listener (`tcpin`-like).
+    TcpListener(Option<tokio::net::TcpListener>, SocketAddr),
 }
 
 pub(crate) struct LinkTask {
@@ -140,6 +142,13 @@ async fn open(source: &mut Source, listener: &mut Option<tokio::net::TcpListener
             } else {
                 (Rx::Udp(s.clone()), Tx::UdpServer(s))
             })
+        }
+        Source::TcpListener(l, addr) => {
+            let l = l.take().expect("listener handed over once");
+            let url = LinkUrl::TcpIn { addr: addr.to_string() };
+            *listener = Some(l);
+            *source = Source::Url(url);
+            Box::pin(open(source, listener)).await
         }
         Source::Url(LinkUrl::UdpIn { addr }) => {
             let s = Arc::new(UdpSocket::bind(addr.as_str()).await?);
