@@ -1,5 +1,7 @@
-//! Upload and verify against an external vehicle or SITL (the pymavlink stub in `sitl/` or
-//! a real ArduPlane SITL). Skipped unless `RENDEZVOUS_SITL_LINK` is set, e.g.
+//! Upload and verify against the pymavlink ArduPlane stubs in `sitl/` (launched here, when
+//! `sitl/.venv` and `sitl/stub.py` exist) or against any external vehicle / SITL named by
+//! `RENDEZVOUS_SITL_LINK` (then `RENDEZVOUS_SITL_SYSIDS`, default `1`). Skipped otherwise.
+//! `RENDEZVOUS_SITL_DIR` points at another `sitl/` directory.
 //!
 //! ```sh
 //! RENDEZVOUS_SITL_LINK=udpin:127.0.0.1:14550 RENDEZVOUS_SITL_SYSIDS=1,2,3 \
@@ -9,6 +11,7 @@
 use rendezvous::ids::SystemId;
 use rendezvous::link::{Gcs, GcsIdentity, LinkOptions, LinkUrl};
 use rendezvous::mission::MissionItem;
+use std::path::Path;
 use std::time::Duration;
 
 fn items(n: usize) -> Vec<MissionItem> {
@@ -31,8 +34,16 @@ fn items(n: usize) -> Vec<MissionItem> {
         .collect()
 }
 
+async fn upload_to(gcs: &Gcs, sysids: &[u8], n: usize) {
+    let jobs = sysids.iter().map(|s| (SystemId(*s), items(n))).collect();
+    for (sys, r) in gcs.upload_all(jobs, Duration::from_secs(30)).await {
+        let rep = r.unwrap_or_else(|e| panic!("system {sys}: {e}"));
+        eprintln!("system {sys}: {} items, {} retries, {:.2} s", rep.items, rep.retries(), rep.elapsed.as_secs_f64());
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn upload_and_verify_against_sitl() {
+async fn upload_and_verify_against_an_external_vehicle() {
     let Ok(link) = std::env::var("RENDEZVOUS_SITL_LINK") else {
         eprintln!("RENDEZVOUS_SITL_LINK not set: skipped");
         return;
@@ -44,9 +55,37 @@ async fn upload_and_verify_against_sitl() {
         .collect();
     let mut gcs = Gcs::new(GcsIdentity::default());
     gcs.open(link.parse::<LinkUrl>().unwrap(), LinkOptions::default());
-    let jobs = sysids.iter().map(|s| (SystemId(*s), items(20))).collect();
-    for (sys, r) in gcs.upload_all(jobs, Duration::from_secs(60)).await {
-        let rep = r.unwrap_or_else(|e| panic!("system {sys}: {e}"));
-        eprintln!("system {sys}: {} items, {} retries, {:.2} s", rep.items, rep.retries(), rep.elapsed.as_secs_f64());
+    upload_to(&gcs, &sysids, 20).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn upload_and_verify_against_lossy_pymavlink_stubs_with_deferred_acks() {
+    // `RENDEZVOUS_SITL_DIR` overrides where the stubs live (default: this repository's sitl/).
+    let dir = std::env::var_os("RENDEZVOUS_SITL_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("sitl"));
+    let python = dir.join(".venv/bin/python");
+    let stub = dir.join("stub.py");
+    if !python.exists() || !stub.exists() {
+        eprintln!("sitl/.venv or sitl/stub.py missing (deploy/bootstrap.sh makes them): skipped");
+        return;
     }
+    let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let port = sock.local_addr().unwrap().port();
+    let mut gcs = Gcs::new(GcsIdentity::default());
+    gcs.open_udp_socket(sock, LinkOptions::default()).unwrap();
+    let mut children = Vec::new();
+    for sys in [1u8, 2] {
+        let child = tokio::process::Command::new(&python)
+            .arg(&stub)
+            .args(["--sysid", &sys.to_string(), "--gcs", &format!("udp:127.0.0.1:{port}")])
+            .args(["--drop", "0.1", "--seed", &sys.to_string(), "--ack-delay-ms", "600", "--quiet"])
+            .env("PYTHONDONTWRITEBYTECODE", "1")
+            .stdout(std::process::Stdio::null())
+            .kill_on_drop(true)
+            .spawn()
+            .expect("start sitl/stub.py");
+        children.push(child);
+    }
+    upload_to(&gcs, &[1, 2], 100).await;
 }
