@@ -463,11 +463,25 @@ impl SimVehicle {
                     self.out.push_back(self.mission_current());
                     return;
                 }
+                self.status_text("Mission item out of range");
                 MavResult::MAV_RESULT_DENIED
             }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         };
         self.command_ack(c.command, result);
+    }
+
+    fn status_text(&mut self, text: &str) {
+        self.out.push_back(MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+            severity: MavSeverity::MAV_SEVERITY_WARNING,
+            text: text.into(),
+            ..STATUSTEXT_DATA::DEFAULT
+        }));
+    }
+
+    /// Report an item as reached (MISSION_ITEM_REACHED), as if the aircraft had flown it.
+    pub fn reach(&mut self, seq: u16) {
+        self.out.push_back(MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq }));
     }
 
     fn home_position(&self) -> MavMessage {
@@ -551,6 +565,7 @@ impl SimVehicle {
             ..SYS_STATUS_DATA::DEFAULT
         }));
         self.out.push_back(self.mission_current());
+        self.out.push_back(self.home_position());
     }
 }
 

@@ -6,6 +6,7 @@ use rendezvous::link::{Gcs, GcsIdentity, LinkOptions, SigningKey, SigningOptions
 use rendezvous::mission::MissionItem;
 use rendezvous::testpeer::{LinkKnobs, SimConfig, TestPeer};
 use rendezvous::upload::{Command, MissionError, Stage};
+use rendezvous::vehicle::VehicleEvent;
 use std::net::SocketAddr;
 use std::time::Duration;
 use tokio::net::UdpSocket;
@@ -171,4 +172,31 @@ async fn no_heartbeat_is_a_clear_error() {
     let (gcs, _addr) = gcs_udpin(LinkOptions::default()).await;
     let e = gcs.vehicle(SystemId(99), Duration::from_millis(200)).await.unwrap_err();
     assert!(e.to_string().contains("no heartbeat from system 99"), "{e}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn events_report_statustext_current_item_and_items_reached() {
+    let (gcs, addr) = gcs_udpin(LinkOptions::default()).await;
+    let peer = TestPeer::spawn(SimConfig::ardupilot(4), LinkKnobs::default(), addr).await.unwrap();
+    let v = gcs.vehicle(SystemId(4), WAIT).await.unwrap();
+    v.upload(&items(6)).await.unwrap();
+    let mut events = v.events();
+    let e = v.set_current(60).await.unwrap_err();
+    assert!(matches!(e, MissionError::CommandRejected { .. }), "{e}");
+    loop {
+        if let VehicleEvent::StatusText { text, .. } = events.recv().await.unwrap() {
+            assert_eq!(text, "Mission item out of range");
+            break;
+        }
+    }
+    v.set_current(2).await.unwrap();
+    peer.with(|s| s.reach(2));
+    let (mut current, mut reached) = (false, false);
+    while !(current && reached) {
+        match events.recv().await.unwrap() {
+            VehicleEvent::CurrentChanged { seq: 2, .. } => current = true,
+            VehicleEvent::Reached { seq: 2, .. } => reached = true,
+            _ => {}
+        }
+    }
 }

@@ -1,6 +1,6 @@
 //! The vehicle task and its handle.
 
-use super::state::VehicleState;
+use super::state::{VehicleEvent, VehicleState};
 use crate::ids::{ComponentId, SystemId};
 use crate::mission::MissionItem;
 use crate::upload::{
@@ -11,7 +11,7 @@ use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
-use tokio::sync::{mpsc, oneshot, watch};
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
 use tokio_util::sync::CancellationToken;
 
 /// A frame from the vehicle's system, handed over by the link task.
@@ -73,9 +73,16 @@ pub struct VehicleHandle {
     requests: mpsc::Sender<Request>,
     state: watch::Receiver<VehicleState>,
     progress: watch::Receiver<Progress>,
+    events: broadcast::Sender<VehicleEvent>,
 }
 
 impl VehicleHandle {
+    /// Events from now on (items reached, current item, mode, STATUSTEXT, staleness).
+    /// A slow subscriber gets `RecvError::Lagged` rather than blocking the vehicle.
+    pub fn events(&self) -> broadcast::Receiver<VehicleEvent> {
+        self.events.subscribe()
+    }
+
     /// Telemetry and status; `borrow()` for a snapshot, `changed()` to follow it.
     pub fn state(&self) -> watch::Receiver<VehicleState> {
         self.state.clone()
@@ -239,14 +246,16 @@ pub(crate) fn spawn_vehicle(
     let (req_tx, req_rx) = mpsc::channel(64);
     let (state_tx, state_rx) = watch::channel(initial);
     let (prog_tx, prog_rx) = watch::channel(Progress::default());
+    let (ev_tx, _) = broadcast::channel(256);
     let handle = VehicleHandle {
         system: task.peer.system,
         component: task.peer.component,
         requests: req_tx,
         state: state_rx,
         progress: prog_rx,
+        events: ev_tx.clone(),
     };
-    (handle, run(task, req_rx, state_tx, prog_tx))
+    (handle, run(task, req_rx, state_tx, prog_tx, ev_tx))
 }
 
 fn now() -> Instant {
@@ -258,7 +267,9 @@ async fn run(
     mut requests: mpsc::Receiver<Request>,
     state: watch::Sender<VehicleState>,
     progress: watch::Sender<Progress>,
+    events: broadcast::Sender<VehicleEvent>,
 ) {
+    let mut evs = Vec::new();
     let mut queue: VecDeque<Request> = VecDeque::new();
     let mut active: Option<Box<dyn Active>> = None;
     let mut rtt = RttEstimator::default();
@@ -299,7 +310,10 @@ async fn run(
             inb = t.inbound.recv() => {
                 let Some(inb) = inb else { return };
                 let n = now();
-                state.send_if_modified(|s| s.update(n, &inb.header, inb.version, &inb.msg));
+                state.send_if_modified(|s| s.update_with_events(n, &inb.header, inb.version, &inb.msg, &mut evs));
+                for e in evs.drain(..) {
+                    let _ = events.send(e); // no subscriber is fine
+                }
                 if let Some(a) = active.as_mut() {
                     a.handle_message(n, &inb.header, &inb.msg);
                 }
@@ -319,12 +333,15 @@ async fn run(
             _ = stale_check.tick() => {
                 let n = now();
                 let stale_after = t.stale_after;
-                state.send_if_modified(|s| {
+                let changed = state.send_if_modified(|s| {
                     let stale = s.heartbeat_age(n) > stale_after;
                     let changed = stale != s.stale;
                     s.stale = stale;
                     changed
                 });
+                if changed {
+                    let _ = events.send(VehicleEvent::Stale { stale: state.borrow().stale, at: n });
+                }
                 if active.as_ref().is_some_and(|a| a.abandoned()) {
                     active = None;
                 }

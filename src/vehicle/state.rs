@@ -89,6 +89,8 @@ pub struct VehicleState {
     /// Last frame of any kind (updated on every published change).
     #[serde(skip)]
     pub last_seen: Instant,
+    /// The last STATUSTEXT (severity, text): why a command failed, PreArm messages, ...
+    pub last_statustext: Option<(u8, String)>,
     /// No heartbeat for the stale period (5 heartbeats).
     pub stale: bool,
     pub heartbeats: u64,
@@ -119,6 +121,7 @@ impl VehicleState {
             home: None,
             last_heartbeat: now,
             last_seen: now,
+            last_statustext: None,
             stale: false,
             heartbeats: 0,
         }
@@ -203,9 +206,87 @@ impl VehicleState {
                     alt_amsl_m: h.altitude as f64 * 1e-3,
                 })
             }
+            MavMessage::STATUSTEXT(t) => {
+                let text = String::from_utf8_lossy(&t.text[..]).trim_end_matches('\0').to_string();
+                self.last_statustext = Some((t.severity as u8, text));
+            }
             _ => return false,
         }
         self.last_seen = now;
+        true
+    }
+}
+
+/// Something that happened to a vehicle, for subscribers that must not miss it (a
+/// `watch` only keeps the latest state).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum VehicleEvent {
+    /// MISSION_ITEM_REACHED.
+    Reached {
+        seq: u16,
+        #[serde(skip)]
+        at: Instant,
+    },
+    /// MISSION_CURRENT reported a different item than before.
+    CurrentChanged {
+        seq: u16,
+        #[serde(skip)]
+        at: Instant,
+    },
+    /// Mode or armed state changed (HEARTBEAT).
+    ModeChanged {
+        custom_mode: u32,
+        armed: bool,
+        #[serde(skip)]
+        at: Instant,
+    },
+    /// STATUSTEXT (chunked texts are not reassembled).
+    StatusText {
+        severity: u8,
+        text: String,
+        #[serde(skip)]
+        at: Instant,
+    },
+    /// No heartbeat for the stale period (`true`), or heartbeats again (`false`).
+    Stale {
+        stale: bool,
+        #[serde(skip)]
+        at: Instant,
+    },
+}
+
+impl VehicleState {
+    /// Apply a frame and return the events it causes (see [`VehicleState::update`]).
+    pub fn update_with_events(
+        &mut self,
+        now: Instant,
+        header: &MavHeader,
+        version: MavlinkVersion,
+        msg: &MavMessage,
+        events: &mut Vec<VehicleEvent>,
+    ) -> bool {
+        let before = (self.custom_mode, self.armed, self.mission.map(|m| m.current), self.heartbeats, self.stale);
+        let changed = self.update(now, header, version, msg);
+        if !changed {
+            return false;
+        }
+        match msg {
+            MavMessage::MISSION_ITEM_REACHED(r) => events.push(VehicleEvent::Reached { seq: r.seq, at: now }),
+            MavMessage::MISSION_CURRENT(c) if before.2 != Some(c.seq) => {
+                events.push(VehicleEvent::CurrentChanged { seq: c.seq, at: now })
+            }
+            // The first heartbeat sets the mode; later ones report changes.
+            MavMessage::HEARTBEAT(_) if before.3 > 0 && (before.0, before.1) != (self.custom_mode, self.armed) => {
+                events.push(VehicleEvent::ModeChanged { custom_mode: self.custom_mode, armed: self.armed, at: now })
+            }
+            MavMessage::HEARTBEAT(_) if before.4 => events.push(VehicleEvent::Stale { stale: false, at: now }),
+            MavMessage::STATUSTEXT(_) => {
+                if let Some((severity, text)) = self.last_statustext.clone() {
+                    events.push(VehicleEvent::StatusText { severity, text, at: now })
+                }
+            }
+            _ => {}
+        }
         true
     }
 }
