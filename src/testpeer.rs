@@ -784,6 +784,12 @@ impl TestPeer {
     pub fn stats(&self) -> SimStats {
         self.with(|s| s.stats)
     }
+
+    /// Stop the peer and wait until its socket is closed.
+    pub async fn shutdown(mut self) {
+        self.task.abort();
+        let _ = (&mut self.task).await;
+    }
 }
 
 impl Drop for TestPeer {

@@ -94,7 +94,7 @@ async fn a_vehicle_that_comes_back_from_a_new_port_is_followed() {
     let v = gcs.vehicle(SystemId(5), WAIT).await.unwrap();
     v.upload(&items(5)).await.unwrap();
     let old_port = a.local_addr;
-    drop(a);
+    a.shutdown().await;
     let b = TestPeer::spawn(SimConfig::ardupilot(5), LinkKnobs::default(), addr).await.unwrap();
     assert_ne!(b.local_addr, old_port);
     // Same handle: the link now sends to the new address.
