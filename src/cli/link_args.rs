@@ -2,7 +2,7 @@
 
 use super::InputError;
 use crate::ids::{ComponentId, SystemId};
-use crate::link::{Gcs, GcsIdentity, LinkOptions, LinkUrl, SigningKey, SigningOptions};
+use crate::link::{Gcs, GcsIdentity, LinkConfig};
 use std::path::PathBuf;
 
 #[derive(Debug, Clone, clap::Args)]
@@ -26,29 +26,28 @@ pub struct LinkArgs {
 }
 
 impl LinkArgs {
-    /// Validate the flags and open every link.
+    /// Validate the flags (bad URL or key file: [`InputError`]) and open every link.
     pub fn open(&self) -> Result<Gcs, InputError> {
-        let urls = self
+        let resolved = self
             .links
             .iter()
-            .map(|l| l.parse::<LinkUrl>().map_err(|e| InputError(e.to_string())))
+            .map(|url| {
+                let cfg = LinkConfig {
+                    url: url.clone(),
+                    signing_key: self.signing_key.clone(),
+                    require_signing: self.require_signing,
+                };
+                cfg.resolve().map_err(|e| InputError(e.to_string()))
+            })
             .collect::<Result<Vec<_>, _>>()?;
-        let signing = match &self.signing_key {
-            Some(p) => Some(SigningOptions {
-                key: SigningKey::load(p).map_err(|e| InputError(e.to_string()))?,
-                require: self.require_signing,
-                link_id: 0,
-            }),
-            None => None,
-        };
         let identity = GcsIdentity {
             system: SystemId(self.gcs_sysid),
             component: ComponentId(self.gcs_compid),
             ..GcsIdentity::default()
         };
         let mut gcs = Gcs::new(identity);
-        for url in urls {
-            gcs.open(url, LinkOptions { signing: signing.clone() });
+        for (url, opts) in resolved {
+            gcs.open(url, opts);
         }
         Ok(gcs)
     }

@@ -1,6 +1,32 @@
 //! [`Gcs`]: the handle the CLI, the daemon and `fly` use. It opens links, finds vehicles
 //! by system id and hands out [`VehicleHandle`]s for upload, download, commands and
 //! telemetry. Dropping it stops every task it started.
+//!
+//! ```no_run
+//! use rendezvous::ids::SystemId;
+//! use rendezvous::link::{Gcs, GcsIdentity, LinkOptions};
+//! use rendezvous::upload::Command;
+//! use std::time::Duration;
+//!
+//! # async fn fly(items: Vec<rendezvous::mission::MissionItem>) -> anyhow::Result<()> {
+//! let mut gcs = Gcs::new(GcsIdentity::default()); // sysid 255, compid 190, 1 Hz heartbeat
+//! gcs.open("udpin:0.0.0.0:14550".parse()?, LinkOptions::default());
+//! let v = gcs.vehicle(SystemId(1), Duration::from_secs(30)).await?; // first heartbeat
+//!
+//! let mut progress = v.progress(); // watch: items sent of total
+//! let report = v.upload(&items).await?; // upload + read-back + item-by-item check
+//! println!("{} items, {} retries in {:?}", report.items, report.retries(), report.elapsed);
+//!
+//! v.command(Command::set_message_interval(33, Some(Duration::from_millis(200)))).await?;
+//! v.set_mode_auto().await?;
+//! v.arm(true).await?;
+//! v.set_current(1).await?; // confirmed from MISSION_CURRENT
+//!
+//! let mut state = v.state(); // watch: position, speeds, battery, mission, fix, home, ...
+//! let s = state.wait_for(|s| s.valid_position().is_some()).await?;
+//! let mut events = v.events(); // broadcast: reached, current changed, STATUSTEXT, ...
+//! # let _ = (s, progress.changed(), events.recv()); Ok(()) }
+//! ```
 
 use super::signing::{Signing, SigningKey};
 use super::task::{GcsIdentity, LinkId, LinkStatus, LinkTask, Source, VehicleTable, run_link};
@@ -29,6 +55,44 @@ pub struct SigningOptions {
 #[derive(Debug, Clone, Default)]
 pub struct LinkOptions {
     pub signing: Option<SigningOptions>,
+}
+
+/// One link as written in a configuration file (e.g. the daemon's TOML):
+/// `{ url = "udpin:0.0.0.0:14550", signing_key = "key.bin", require_signing = true }`.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkConfig {
+    pub url: String,
+    /// MAVLink 2 signing key file (32 raw bytes or 64 hex digits).
+    #[serde(default)]
+    pub signing_key: Option<std::path::PathBuf>,
+    /// Reject unsigned frames (needs `signing_key`).
+    #[serde(default)]
+    pub require_signing: bool,
+}
+
+/// A [`LinkConfig`] that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkConfigError {
+    #[error(transparent)]
+    Url(#[from] super::url::LinkUrlError),
+    #[error(transparent)]
+    Key(#[from] super::signing::KeyError),
+    #[error("link {0}: require_signing needs a signing_key")]
+    RequireWithoutKey(String),
+}
+
+impl LinkConfig {
+    /// Parse the URL and load the key.
+    pub fn resolve(&self) -> Result<(LinkUrl, LinkOptions), LinkConfigError> {
+        let url: LinkUrl = self.url.parse()?;
+        let signing = match &self.signing_key {
+            Some(p) => Some(SigningOptions { key: SigningKey::load(p)?, require: self.require_signing, link_id: 0 }),
+            None if self.require_signing => return Err(LinkConfigError::RequireWithoutKey(self.url.clone())),
+            None => None,
+        };
+        Ok((url, LinkOptions { signing }))
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -90,6 +154,12 @@ impl Gcs {
     /// with backoff in its task; watch [`Gcs::link_status`].
     pub fn open(&mut self, url: LinkUrl, opts: LinkOptions) -> LinkId {
         self.start(url.to_string(), Source::Url(url), opts)
+    }
+
+    /// Open a link from its configuration (bad URL or key file: error, nothing opened).
+    pub fn open_config(&mut self, cfg: &LinkConfig) -> Result<LinkId, LinkConfigError> {
+        let (url, opts) = cfg.resolve()?;
+        Ok(self.open(url, opts))
     }
 
     /// Use an already bound UDP socket: connected = `udpout`-like, else `udpin`-like
@@ -193,4 +263,25 @@ async fn wait_vehicle(
 
 fn first(t: &VehicleTable, system: SystemId) -> Option<VehicleHandle> {
     t.range((system, 0)..=(system, usize::MAX)).next().map(|(_, v)| v.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn link_config_from_toml() {
+        let dir = tempfile::tempdir().unwrap();
+        let key = dir.path().join("key.hex");
+        std::fs::write(&key, "ab".repeat(32)).unwrap();
+        let text = format!("url = \"udpin:0.0.0.0:14550\"\nsigning_key = {:?}\nrequire_signing = true\n", key);
+        let cfg: LinkConfig = toml::from_str(&text).unwrap();
+        let (url, opts) = cfg.resolve().unwrap();
+        assert_eq!(url.to_string(), "udpin:0.0.0.0:14550");
+        assert!(opts.signing.unwrap().require);
+        let bad = LinkConfig { url: "udpin:x".into(), signing_key: None, require_signing: false };
+        assert!(matches!(bad.resolve(), Err(LinkConfigError::Url(_))));
+        let nokey = LinkConfig { url: "udpout:h:1".into(), signing_key: None, require_signing: true };
+        assert!(matches!(nokey.resolve(), Err(LinkConfigError::RequireWithoutKey(_))));
+    }
 }

@@ -13,7 +13,7 @@ pub mod signing;
 mod task;
 pub mod url;
 
-pub use gcs::{Gcs, GcsError, LinkOptions, SigningOptions};
+pub use gcs::{Gcs, GcsError, LinkConfig, LinkConfigError, LinkOptions, SigningOptions};
 pub use signing::{KeyError, Signing, SigningKey};
 pub use task::{GcsIdentity, LinkId, LinkStatus, VehicleTable};
 pub use url::{LinkUrl, LinkUrlError};
