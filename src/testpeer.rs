@@ -44,6 +44,9 @@ pub struct SimConfig {
     pub nack_out_of_sequence: bool,
     /// Read item 0 back as the home position (ArduPilot).
     pub home_as_item0: bool,
+    /// Store every item received during an upload, whatever its seq, and finish when
+    /// `count` items were stored (MAVSDK's MissionRawServer does this).
+    pub append_every_item: bool,
     /// Answer an item that arrives after the upload completed with ACK(ACCEPTED) again
     /// (PX4) instead of MAV_MISSION_ERROR (ArduPilot: "not receiving").
     pub ack_again_when_idle: bool,
@@ -75,6 +78,7 @@ impl SimConfig {
             legacy_requests: true,
             nack_out_of_sequence: true,
             home_as_item0: true,
+            append_every_item: false,
             ack_again_when_idle: false,
             readback_non_int_frames: true,
             reject_count: None,
@@ -85,6 +89,12 @@ impl SimConfig {
             mavlink1: false,
             home: (-353632620, 1491652370, 584.0),
         }
+    }
+
+    /// A vehicle like MAVSDK's MissionRawServer: MISSION_REQUEST_INT, 0.5 s re-request,
+    /// every received item stored (duplicates corrupt the mission), exact read-back.
+    pub fn mavsdk(sysid: u8) -> Self {
+        SimConfig { rerequest: Duration::from_millis(500), append_every_item: true, ..Self::px4(sysid) }
     }
 
     /// A PX4-like vehicle: MISSION_REQUEST_INT, 250 ms re-request, out-of-sequence items
@@ -330,7 +340,7 @@ impl SimVehicle {
             }
             return;
         };
-        if item.seq as usize != r.staged.len() {
+        if item.seq as usize != r.staged.len() && !self.cfg.append_every_item {
             self.stats.out_of_sequence += 1;
             if self.cfg.nack_out_of_sequence {
                 self.ack(MavMissionResult::MAV_MISSION_INVALID_SEQUENCE);

@@ -200,3 +200,18 @@ async fn events_report_statustext_current_item_and_items_reached() {
         }
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_that_stores_duplicated_items_gets_a_conservative_second_upload() {
+    let (gcs, addr) = gcs_udpin(LinkOptions::default()).await;
+    let peer = TestPeer::spawn(SimConfig::mavsdk(13), LinkKnobs::lossy(0.1, 5), addr).await.unwrap();
+    let v = gcs.vehicle(SystemId(13), WAIT).await.unwrap();
+    let its = items(15);
+    let rep = v.upload(&its).await.unwrap();
+    let stored = peer.with(|s| s.mission().to_vec());
+    assert_eq!(stored.len(), its.len());
+    for (a, b) in stored.iter().zip(&its) {
+        assert!(a.same_on_vehicle(b));
+    }
+    eprintln!("conservative retry: {}", rep.conservative_retry);
+}

@@ -177,6 +177,10 @@ impl Uploader {
     }
 
     fn cap(&self) -> Duration {
+        if !self.timing.proactive && self.phase == Phase::Items {
+            // Only the vehicle's re-requests (ArduPilot: every 1 s) can make progress.
+            return self.timing.ack_timeout;
+        }
         match (self.phase, self.frontier) {
             (Phase::Items, Some(f)) if f + 1 < self.n() => self.timing.item_timeout,
             _ => self.timing.ack_timeout,
@@ -332,13 +336,16 @@ impl Machine for Uploader {
             self.finish(now, Err(e));
             return;
         }
-        self.retries += 1;
         match (self.phase, self.frontier) {
             (Phase::Count, _) | (_, None) => {
+                self.retries += 1;
                 self.count_resent = true;
                 self.out.push_back(wire::count(&self.peer, self.n()));
             }
+            // Not proactive: wait for the vehicle's own re-request.
+            (_, Some(_)) if !self.timing.proactive => {}
             (_, Some(f)) => {
+                self.retries += 1;
                 // The vehicle wants some seq in f ..= sent_hi + 1: it asked for f and may have
                 // taken items we sent ahead. Send that range in order (bounded); it accepts
                 // from the one it wants and NACKs or drops the rest.

@@ -151,6 +151,29 @@ fn a_stray_error_from_the_previous_upload_does_not_fail_the_next_exchange() {
 }
 
 #[test]
+fn a_vehicle_that_stores_duplicates_needs_the_conservative_mode() {
+    // MAVSDK's MissionRawServer appends every item it receives. A lost request makes us
+    // re-send the last item, which it stores twice: the read-back shows it. Without
+    // proactive re-sends (the vehicle's 0.5 s re-request drives recovery) it is right.
+    let lose_request_2 =
+        |d: Dir, i: u64, _: &MavMessage| if d == Dir::ToGcs && i == 2 { Fate::Drop } else { Fate::Deliver };
+    let its = items(6);
+    let mut net = SimNet::new(LAT).with_fate(lose_request_2);
+    let mut v = vehicle(SimConfig::mavsdk(7), &net);
+    upload(&mut net, &mut v, &its).unwrap();
+    let back = download(&mut SimNet::new(LAT), &mut v).unwrap();
+    assert!(verify(&its, &back, Item0::Strict).is_err());
+
+    let mut net = SimNet::new(LAT).with_fate(lose_request_2);
+    let mut v = vehicle(SimConfig::mavsdk(7), &net);
+    let mut up = Uploader::new(peer(), &its, MissionTiming::default().conservative(), RttEstimator::default());
+    let st = net.run(&mut up, &mut v, Duration::from_secs(60)).unwrap();
+    assert_eq!(st.retries, 0);
+    assert_eq!(v.stats.rerequests, 1);
+    verify(&its, &download(&mut SimNet::new(LAT), &mut v).unwrap(), Item0::Strict).unwrap();
+}
+
+#[test]
 fn upload_survives_duplicates_and_reordering() {
     for cfg in [SimConfig::ardupilot(7), SimConfig::px4(7)] {
         for dir in [Dir::ToVehicle, Dir::ToGcs] {

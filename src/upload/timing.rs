@@ -26,12 +26,23 @@ pub struct MissionTiming {
     /// most 8 ahead). This covers a lost request as well as a lost item; autopilots drop or
     /// NACK (MAV_MISSION_INVALID_SEQUENCE) the copies they do not need, and go on.
     pub speculative: bool,
+    /// Re-send items on our own timeout at all. `false` leaves recovery to the vehicle's
+    /// re-requests (a plain QGC-like uploader), for vehicles that store every item they
+    /// receive, duplicates included (MAVSDK's MissionRawServer does).
+    pub proactive: bool,
     /// After the last item, wait at least this long before re-sending it: recent ArduPilot
     /// defers its final MISSION_ACK until its mission checksum is ready (500 ms of no change).
     pub final_ack_wait: Duration,
     /// Wait at least this long for a COMMAND_ACK before re-sending a command (execution
     /// takes longer than a round trip; the re-send carries `confirmation` + 1).
     pub command_min_timeout: Duration,
+}
+
+impl MissionTiming {
+    /// Answer requests only: no re-sent or speculative items (see [`MissionTiming::proactive`]).
+    pub fn conservative(self) -> Self {
+        MissionTiming { speculative: false, proactive: false, ..self }
+    }
 }
 
 impl Default for MissionTiming {
@@ -42,6 +53,7 @@ impl Default for MissionTiming {
             max_retries: 5,
             min_rto: Duration::from_millis(2),
             speculative: true,
+            proactive: true,
             final_ack_wait: Duration::from_millis(700),
             command_min_timeout: Duration::from_millis(100),
         }

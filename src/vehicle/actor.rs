@@ -32,7 +32,7 @@ pub(crate) struct Outbound {
 type Reply<T> = oneshot::Sender<Result<T, MissionError>>;
 
 enum Request {
-    Upload(Vec<MissionItem>, Reply<UploadStats>),
+    Upload(Vec<MissionItem>, Option<MissionTiming>, Reply<UploadStats>),
     Download(Reply<DownloadReport>),
     Clear(Reply<()>),
     Command(Command, Reply<CommandReport>),
@@ -45,8 +45,10 @@ pub struct UploadReport {
     pub system: SystemId,
     pub items: usize,
     pub upload: UploadStats,
-    /// Retransmissions during the read-back.
+    /// Retransmissions during the (last) read-back.
     pub readback_retries: u32,
+    /// The first read-back differed and the upload was repeated without re-sends.
+    pub conservative_retry: bool,
     /// Upload + read-back + check.
     #[serde(serialize_with = "ser_secs")]
     pub elapsed: Duration,
@@ -101,25 +103,51 @@ impl VehicleHandle {
 
     /// Upload `items` (as seq 0..n), read them back and compare item by item (item 0
     /// loosely on ArduPilot, which stores home there). A mismatch is an error.
+    ///
+    /// If the read-back differs after an upload in which we re-sent items on our own,
+    /// the upload is repeated once without doing so ([`MissionTiming::conservative`]):
+    /// some vehicles (MAVSDK's MissionRawServer) store duplicated items.
     pub async fn upload(&self, items: &[MissionItem]) -> Result<UploadReport, MissionError> {
         let t0 = tokio::time::Instant::now();
-        let upload = self.upload_unverified(items).await?;
-        let back = self.download().await?;
         let item0 = if self.state.borrow().is_ardupilot() { Item0::Loose } else { Item0::Strict };
-        verify(items, &back.items, item0)?;
+        let mut upload = self.upload_with(items, None).await?;
+        let mut back = self.download().await?;
+        let mut conservative_retry = false;
+        if let Err(e) = verify(items, &back.items, item0) {
+            let duplicates_possible = upload.retries > 0 || back.retries > 0;
+            if !duplicates_possible || !matches!(e, MissionError::Mismatch { .. } | MissionError::CountMismatch { .. })
+            {
+                return Err(e);
+            }
+            tracing::warn!("system {}: read-back differs ({e}); uploading again without re-sends", self.system);
+            conservative_retry = true;
+            upload = self.upload_with(items, Some(MissionTiming::default().conservative())).await?;
+            back = self.download().await?;
+            verify(items, &back.items, item0)?;
+        }
         Ok(UploadReport {
             system: self.system,
             items: items.len(),
             upload,
             readback_retries: back.retries,
+            conservative_retry,
             elapsed: t0.elapsed(),
         })
     }
 
     /// Upload without reading back.
     pub async fn upload_unverified(&self, items: &[MissionItem]) -> Result<UploadStats, MissionError> {
+        self.upload_with(items, None).await
+    }
+
+    /// Upload with other timing than the vehicle's default, without reading back.
+    pub async fn upload_with(
+        &self,
+        items: &[MissionItem],
+        timing: Option<MissionTiming>,
+    ) -> Result<UploadStats, MissionError> {
         let items = items.to_vec();
-        self.call(|r| Request::Upload(items, r)).await
+        self.call(|r| Request::Upload(items, timing, r)).await
     }
 
     /// Read the mission from the vehicle.
@@ -283,7 +311,9 @@ async fn run(
             let Some(req) = queue.pop_front() else { break };
             let (peer, timing) = (t.peer, t.timing);
             let mut a = match req {
-                Request::Upload(items, r) => running(Uploader::new(peer, &items, timing, rtt), r, |s| s),
+                Request::Upload(items, t, r) => {
+                    running(Uploader::new(peer, &items, t.unwrap_or(timing), rtt), r, |s| s)
+                }
                 Request::Download(r) => running(Downloader::new(peer, timing, rtt), r, |d| d),
                 Request::Clear(r) => running(Clearer::new(peer, timing, rtt), r, |()| ()),
                 Request::Command(c, r) => running(CommandSender::new(peer, c, timing, rtt), r, |x| x),
