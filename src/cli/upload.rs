@@ -57,7 +57,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 rep.items,
                 rep.retries(),
                 rep.elapsed.as_secs_f64(),
-                if rep.upload.ack_confirmed { "" } else { " (final MISSION_ACK lost; the read-back matches)" }
+                match (rep.upload.ack_confirmed, rep.conservative_retry) {
+                    (_, true) => " (after a second, conservative upload: the first read-back differed)",
+                    (false, _) => " (final MISSION_ACK lost; the read-back matches)",
+                    _ => "",
+                }
             ),
             Err(e) => {
                 failed += 1;
