@@ -92,8 +92,9 @@ pub struct Uploader {
     deadline: Option<Instant>,
     interval: Duration,
     backoff: Backoff,
-    last_progress: Instant,
-    started: Instant,
+    /// Set by `start` (time is only ever passed in).
+    last_progress: Option<Instant>,
+    started: Option<Instant>,
     out: VecDeque<MavMessage>,
     result: Option<Result<UploadStats, MissionError>>,
     retries: u32,
@@ -111,7 +112,6 @@ impl Uploader {
     /// An upload of `items` (sent as seq 0..n in order; their `seq` fields are ignored).
     /// Items that cannot be encoded fail the upload at [`Machine::start`].
     pub fn new(peer: Peer, items: &[MissionItem], timing: MissionTiming, rtt: RttEstimator) -> Self {
-        let now = Instant::now();
         let mut result = None;
         let mut msgs = Vec::with_capacity(items.len());
         if items.len() > u16::MAX as usize {
@@ -144,8 +144,8 @@ impl Uploader {
             deadline: None,
             interval: Duration::ZERO,
             backoff: Backoff::default(),
-            last_progress: now,
-            started: now,
+            last_progress: None,
+            started: None,
             out: VecDeque::new(),
             result,
             retries: 0,
@@ -207,7 +207,7 @@ impl Uploader {
             repeated_requests: self.repeated_requests,
             sequence_nacks: self.sequence_nacks,
             ack_confirmed,
-            elapsed: now - self.started,
+            elapsed: now - self.started.unwrap_or(now),
             srtt: self.rtt.srtt(),
         }));
     }
@@ -236,7 +236,7 @@ impl Uploader {
             self.frontier = Some(seq);
             self.backoff.reset();
             self.error_strikes = 0;
-            self.last_progress = now;
+            self.last_progress = Some(now);
         } else if self.sent_at[seq as usize].is_some() {
             self.repeated_requests += 1;
         }
@@ -251,8 +251,8 @@ impl Machine for Uploader {
     type Output = UploadStats;
 
     fn start(&mut self, now: Instant) {
-        self.started = now;
-        self.last_progress = now;
+        self.started = Some(now);
+        self.last_progress = Some(now);
         if self.phase == Phase::Done {
             return;
         }
@@ -331,7 +331,7 @@ impl Machine for Uploader {
                 stage: Stage::Upload,
                 waiting_for,
                 retries: self.retries,
-                elapsed: now - self.last_progress,
+                elapsed: now - self.last_progress.unwrap_or(now),
             };
             self.finish(now, Err(e));
             return;
