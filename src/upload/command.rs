@@ -6,7 +6,7 @@
 
 use super::error::{MissionError, Stage};
 use super::machine::Machine;
-use super::timing::{Backoff, ERROR_STRIKES, MissionTiming, RttEstimator};
+use super::timing::{Backoff, MissionTiming, RttEstimator};
 use super::wire::{self, Peer};
 use mavlink::MavHeader;
 use mavlink::dialects::common::*;
@@ -150,7 +150,8 @@ impl Retry {
         if now < d {
             return None;
         }
-        if self.backoff.miss(self.interval, self.timing.ack_timeout, &self.timing) {
+        let since = now - self.started.unwrap_or(now);
+        if self.backoff.miss(now, self.interval, self.timing.ack_timeout, &self.timing, since) {
             self.deadline = None;
             return Some(Err(now - self.started.unwrap_or(now)));
         }
@@ -164,14 +165,15 @@ impl Retry {
 pub struct Clearer {
     peer: Peer,
     retry: Retry,
-    error_strikes: u32,
+    /// A generic MAV_MISSION_ERROR seen (see the module docs of `upload`).
+    error_seen: bool,
     out: VecDeque<MavMessage>,
     result: Option<Result<(), MissionError>>,
 }
 
 impl Clearer {
     pub fn new(peer: Peer, timing: MissionTiming, rtt: RttEstimator) -> Self {
-        Clearer { peer, retry: Retry::new(timing, rtt), error_strikes: 0, out: VecDeque::new(), result: None }
+        Clearer { peer, retry: Retry::new(timing, rtt), error_seen: false, out: VecDeque::new(), result: None }
     }
 }
 
@@ -187,15 +189,14 @@ impl Machine for Clearer {
         if self.result.is_some() || self.retry.deadline.is_none() || !self.peer.is_from_vehicle(header) {
             return;
         }
+        self.retry.backoff.heard(now);
         if let MavMessage::MISSION_ACK(a) = msg
             && self.peer.is_for_us(a.target_system, a.target_component)
             && a.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION
         {
-            if a.mavtype == MavMissionResult::MAV_MISSION_ERROR && self.error_strikes + 1 < ERROR_STRIKES {
-                // Maybe a stray answer to an earlier exchange: ask again.
-                self.error_strikes += 1;
-                self.out.push_back(wire::clear_all(&self.peer));
-                self.retry.sent(now);
+            if a.mavtype == MavMissionResult::MAV_MISSION_ERROR {
+                // Maybe a stray answer to an earlier exchange: like silence, but remembered.
+                self.error_seen = true;
                 return;
             }
             self.retry.answered(now);
@@ -207,7 +208,15 @@ impl Machine for Clearer {
     }
 
     fn handle_timeout(&mut self, now: Instant) {
+        let at_cap = self.retry.interval >= self.retry.timing.ack_timeout;
         match self.retry.expired(now) {
+            Some(_) if self.error_seen && at_cap => {
+                self.retry.deadline = None;
+                self.result = Some(Err(MissionError::Rejected {
+                    stage: Stage::Clear,
+                    result: MavMissionResult::MAV_MISSION_ERROR,
+                }));
+            }
             Some(Ok(())) => {
                 self.out.push_back(wire::clear_all(&self.peer));
                 self.retry.sent(now);
@@ -333,6 +342,7 @@ impl Machine for CommandSender {
         if self.result.is_some() || !self.peer.is_from_vehicle(header) {
             return;
         }
+        self.retry.backoff.heard(now);
         match msg {
             MavMessage::COMMAND_ACK(a) if a.command as u16 == self.command.command && !self.acked => {
                 if !self.peer.is_for_us(a.target_system, a.target_component) {

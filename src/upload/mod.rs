@@ -5,6 +5,22 @@
 //!
 //! Everything here is deterministic: time is an `Instant` passed in, messages are values.
 //! That is what lets the tests drop, duplicate and reorder every message in turn.
+//!
+//! ## Answers that are not what they seem
+//!
+//! - MAV_MISSION_INVALID_SEQUENCE never ends anything: ArduPilot sends it for every
+//!   duplicate or out-of-order item.
+//! - A generic MAV_MISSION_ERROR is treated like silence (no progress, no immediate
+//!   failure): ArduPilot also sends it for every stray copy of an item that arrives after an
+//!   upload completed, and such strays can reach us in bursts during the next exchange. If
+//!   no progress follows, the exchange fails at its first miss at the full timeout, with
+//!   the ERROR as the reason. After the last item of an upload has been sent, an ERROR
+//!   means "already complete" (our ACK was lost or is on its way): the upload ends
+//!   unconfirmed and the read-back decides. A download restarts from MISSION_REQUEST_LIST
+//!   after an ERROR (PX4 aborts a download with it). Specific codes (NO_SPACE,
+//!   INVALID_PARAM*, UNSUPPORTED*, DENIED, OPERATION_CANCELLED) are final at once.
+//! - A stray MISSION_ACK(ACCEPTED) can end a clear early, so the vehicle handle verifies a
+//!   clear (and every upload) by reading the mission back.
 
 pub mod command;
 pub mod error;

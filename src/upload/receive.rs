@@ -8,7 +8,7 @@
 
 use super::error::{MissionError, Stage};
 use super::machine::{Direction, Machine, Progress};
-use super::timing::{Backoff, ERROR_STRIKES, MissionTiming, RttEstimator};
+use super::timing::{Backoff, MissionTiming, RttEstimator};
 use super::wire::{self, Peer};
 use crate::mission::MissionItem;
 use mavlink::MavHeader;
@@ -53,7 +53,9 @@ pub struct Downloader {
     out: VecDeque<MavMessage>,
     result: Option<Result<DownloadReport, MissionError>>,
     retries: u32,
-    error_strikes: u32,
+    /// A generic MAV_MISSION_ERROR since the last progress (see the module docs of `upload`).
+    error_seen: bool,
+    restarts: u32,
 }
 
 impl Downloader {
@@ -76,7 +78,8 @@ impl Downloader {
             out: VecDeque::new(),
             result: None,
             retries: 0,
-            error_strikes: 0,
+            error_seen: false,
+            restarts: 0,
         }
     }
 
@@ -114,6 +117,7 @@ impl Downloader {
         }
         self.backoff.reset();
         self.last_progress = Some(now);
+        self.error_seen = false;
     }
 
     fn finish(&mut self, now: Instant, r: Result<(), MissionError>) {
@@ -153,6 +157,7 @@ impl Machine for Downloader {
         if self.phase == Phase::Done || !self.peer.is_from_vehicle(header) {
             return;
         }
+        self.backoff.heard(now);
         let mission = MavMissionType::MAV_MISSION_TYPE_MISSION;
         match msg {
             MavMessage::MISSION_COUNT(c)
@@ -195,18 +200,10 @@ impl Machine for Downloader {
                     // ArduPilot answers a request for an unexpected seq with COUNT + this NACK;
                     // ours will simply be repeated.
                     MavMissionResult::MAV_MISSION_ACCEPTED | MavMissionResult::MAV_MISSION_INVALID_SEQUENCE => {}
-                    // A stray answer to an earlier exchange, or PX4 aborting the transfer
-                    // (it does on an unexpected request): start again from the list.
-                    MavMissionResult::MAV_MISSION_ERROR if self.error_strikes + 1 < ERROR_STRIKES => {
-                        self.error_strikes += 1;
-                        self.retries += 1;
-                        self.phase = Phase::List;
-                        self.items.clear();
-                        self.received = 0;
-                        self.count = 0;
-                        self.backoff.reset();
-                        self.ask(now, false);
-                    }
+                    // A stray answer to an earlier exchange, or PX4 aborting the transfer (it
+                    // does on an unexpected request): like silence, but remembered; a timeout
+                    // after it starts again from the list.
+                    MavMissionResult::MAV_MISSION_ERROR => self.error_seen = true,
                     other => self.finish(now, Err(MissionError::Rejected { stage: Stage::Download, result: other })),
                 }
             }
@@ -219,7 +216,28 @@ impl Machine for Downloader {
         if now < d || self.phase == Phase::Done {
             return;
         }
-        if self.backoff.miss(self.interval, self.cap(), &self.timing) {
+        let cap = self.cap();
+        let since = now - self.last_progress.unwrap_or(now);
+        let gave_up = self.backoff.miss(now, self.interval, cap, &self.timing, since);
+        if self.error_seen && self.restarts < 2 {
+            // PX4 aborts a download with ERROR and then ignores requests: start again.
+            self.error_seen = false;
+            self.restarts += 1;
+            self.retries += 1;
+            self.phase = Phase::List;
+            self.items.clear();
+            self.received = 0;
+            self.count = 0;
+            self.backoff.reset();
+            self.ask(now, false);
+            return;
+        }
+        if self.error_seen && self.interval >= cap {
+            let e = MissionError::Rejected { stage: Stage::Download, result: MavMissionResult::MAV_MISSION_ERROR };
+            self.finish(now, Err(e));
+            return;
+        }
+        if gave_up {
             let waiting_for = match self.phase {
                 Phase::List => "to MISSION_REQUEST_LIST (no MISSION_COUNT)".to_string(),
                 _ => format!("to the request for item {} of {}", self.items.len(), self.count),

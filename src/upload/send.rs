@@ -18,7 +18,7 @@
 
 use super::error::{MissionError, Stage};
 use super::machine::{Direction, Machine, Progress};
-use super::timing::{Backoff, ERROR_STRIKES, MissionTiming, RttEstimator};
+use super::timing::{Backoff, MissionTiming, RttEstimator};
 use super::wire::{self, Peer};
 use crate::mission::MissionItem;
 use mavlink::MavHeader;
@@ -98,7 +98,8 @@ pub struct Uploader {
     out: VecDeque<MavMessage>,
     result: Option<Result<UploadStats, MissionError>>,
     retries: u32,
-    error_strikes: u32,
+    /// A generic MAV_MISSION_ERROR since the last progress (see the module docs of `upload`).
+    error_seen: bool,
     repeated_requests: u32,
     sequence_nacks: u32,
 }
@@ -149,7 +150,7 @@ impl Uploader {
             out: VecDeque::new(),
             result,
             retries: 0,
-            error_strikes: 0,
+            error_seen: false,
             repeated_requests: 0,
             sequence_nacks: 0,
         }
@@ -235,7 +236,7 @@ impl Uploader {
             }
             self.frontier = Some(seq);
             self.backoff.reset();
-            self.error_strikes = 0;
+            self.error_seen = false;
             self.last_progress = Some(now);
         } else if self.sent_at[seq as usize].is_some() {
             self.repeated_requests += 1;
@@ -265,6 +266,7 @@ impl Machine for Uploader {
         if self.phase == Phase::Done || !self.peer.is_from_vehicle(header) {
             return;
         }
+        self.backoff.heard(now);
         match msg {
             MavMessage::MISSION_REQUEST_INT(r)
                 if self.peer.is_for_us(r.target_system, r.target_component)
@@ -298,16 +300,8 @@ impl Machine for Uploader {
                     MavMissionResult::MAV_MISSION_ERROR if self.all_sent() && self.n() > 0 => {
                         self.finish(now, Ok(false))
                     }
-                    MavMissionResult::MAV_MISSION_ERROR if self.error_strikes + 1 < ERROR_STRIKES => {
-                        // Maybe a stray answer to an earlier exchange: count it, and before the
-                        // first request re-send COUNT (a real refusal repeats quickly).
-                        self.error_strikes += 1;
-                        if self.phase == Phase::Count {
-                            self.retries += 1;
-                            self.count_resent = true;
-                            self.out.push_back(wire::count(&self.peer, self.n()));
-                        }
-                    }
+                    // Maybe a stray answer to an earlier exchange: like silence, but remembered.
+                    MavMissionResult::MAV_MISSION_ERROR => self.error_seen = true,
                     other => self.finish(now, Err(MissionError::Rejected { stage: Stage::Upload, result: other })),
                 }
             }
@@ -321,7 +315,14 @@ impl Machine for Uploader {
             return;
         }
         let cap = self.cap();
-        if self.backoff.miss(self.interval, cap, &self.timing) {
+        let since = now - self.last_progress.unwrap_or(now);
+        let gave_up = self.backoff.miss(now, self.interval, cap, &self.timing, since);
+        if self.error_seen && self.interval >= cap {
+            let e = MissionError::Rejected { stage: Stage::Upload, result: MavMissionResult::MAV_MISSION_ERROR };
+            self.finish(now, Err(e));
+            return;
+        }
+        if gave_up {
             let waiting_for = match (self.phase, self.frontier) {
                 (Phase::Count, _) => "to MISSION_COUNT (no MISSION_REQUEST for item 0)".to_string(),
                 (_, Some(f)) if f + 1 < self.n() => format!("to item {f} (no request for item {})", f + 1),

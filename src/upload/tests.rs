@@ -234,8 +234,8 @@ fn silent_vehicle_fails_with_a_timeout_in_bounded_time() {
     let took = net.now - t0;
     assert!(matches!(e, MissionError::Timeout { stage: Stage::Upload, .. }), "{e}");
     assert!(e.to_string().contains("item 3"), "{e}");
-    // 5 misses at the full 250 ms item timeout after the backoff ramp.
-    assert!(took > Duration::from_millis(1250) && took < Duration::from_secs(3), "{took:?}");
+    // Silent for the 2.5 s alive window, then 5 misses at the full 250 ms item timeout.
+    assert!(took > Duration::from_millis(2500) && took < Duration::from_secs(5), "{took:?}");
 
     let mut v = vehicle(SimConfig::ardupilot(7), &net);
     v.set_silent(true);
@@ -386,4 +386,37 @@ fn items_that_cannot_be_encoded_fail_before_sending() {
     let e = upload(&mut net, &mut v, &its).unwrap_err();
     assert!(matches!(e, MissionError::Unencodable { seq: 1, .. }), "{e}");
     assert_eq!(net.delivered, [0, 0]);
+}
+
+#[test]
+fn random_drops_duplicates_and_reordering_never_corrupt_or_fail_an_upload() {
+    // 300 runs of upload + read-back, every message dropped (10 %), duplicated (5 %) or
+    // delayed behind later ones (5 %), against ArduPilot- and PX4-like vehicles.
+    for seed in 1..=150u64 {
+        for cfg in [SimConfig::ardupilot(7), SimConfig::px4(7)] {
+            let mut rng = Rng::new(seed);
+            let fate = move |_: Dir, _: u64, _: &MavMessage| {
+                let r = rng.next_f64();
+                if r < 0.10 {
+                    Fate::Drop
+                } else if r < 0.15 {
+                    Fate::Duplicate
+                } else if r < 0.20 {
+                    Fate::Delay(Duration::from_millis(25))
+                } else {
+                    Fate::Deliver
+                }
+            };
+            let mut net = SimNet::new(LAT).with_fate(fate);
+            // With its 1 Hz heartbeat, as a real vehicle: a live vehicle is retried longer.
+            let cfg = SimConfig { heartbeat: Some(Duration::from_secs(1)), ..quiet(cfg) };
+            let mut v = SimVehicle::new(cfg.clone(), net.now);
+            let its = items(30);
+            upload(&mut net, &mut v, &its).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+            assert_stored(&v, &its);
+            let back = download(&mut net, &mut v).unwrap_or_else(|e| panic!("seed {seed}: read-back: {e}"));
+            let item0 = if cfg.home_as_item0 { Item0::Loose } else { Item0::Strict };
+            verify(&its, &back, item0).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        }
+    }
 }

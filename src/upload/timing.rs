@@ -1,6 +1,6 @@
 //! Timeouts, retries and the round-trip estimate shared by the protocol machines.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Timeouts and retries of the mission protocol, client side.
 ///
@@ -36,6 +36,13 @@ pub struct MissionTiming {
     /// Wait at least this long for a COMMAND_ACK before re-sending a command (execution
     /// takes longer than a round trip; the re-send carries `confirmation` + 1).
     pub command_min_timeout: Duration,
+    /// Give up after this long without progress even if the vehicle is heard (alive but
+    /// not answering the exchange); misses only count towards `max_retries` while the
+    /// vehicle is silent, so a lossy link to a live vehicle is retried until then.
+    pub stall_timeout: Duration,
+    /// The vehicle counts as alive while anything (heartbeat, telemetry) arrived this
+    /// recently.
+    pub alive_window: Duration,
 }
 
 impl MissionTiming {
@@ -56,14 +63,11 @@ impl Default for MissionTiming {
             proactive: true,
             final_ack_wait: Duration::from_millis(700),
             command_min_timeout: Duration::from_millis(100),
+            stall_timeout: Duration::from_secs(15),
+            alive_window: Duration::from_millis(2500),
         }
     }
 }
-
-/// A generic MAV_MISSION_ERROR is only final after this many without progress in between:
-/// ArduPilot also sends it for a stray copy of an item that arrives after an upload has
-/// completed, which can reach us during the next exchange.
-pub const ERROR_STRIKES: u32 = 3;
 
 /// Round-trip estimator (RFC 6298: smoothed RTT and variance, Karn's rule applied by the
 /// callers, which only sample exchanges whose request was sent once).
@@ -114,6 +118,7 @@ impl RttEstimator {
 pub(crate) struct Backoff {
     attempt: u32,
     full_misses: u32,
+    last_heard: Option<Instant>,
 }
 
 impl Backoff {
@@ -124,16 +129,35 @@ impl Backoff {
         iv
     }
 
-    /// Record a miss (the deadline passed); true when the operation should give up.
-    pub fn miss(&mut self, last_interval: Duration, cap: Duration, timing: &MissionTiming) -> bool {
-        if last_interval >= cap {
+    /// Something arrived from the vehicle (any message: it is alive, the link is lossy).
+    pub fn heard(&mut self, now: Instant) {
+        self.last_heard = Some(now);
+    }
+
+    /// Record a miss (the deadline passed); true when the operation should give up:
+    /// after `max_retries` misses at the full timeout while nothing at all was heard from
+    /// the vehicle for `alive_window`, or when nothing has progressed for `stall_timeout`.
+    pub fn miss(
+        &mut self,
+        now: Instant,
+        last_interval: Duration,
+        cap: Duration,
+        timing: &MissionTiming,
+        since_progress: Duration,
+    ) -> bool {
+        if since_progress >= timing.stall_timeout {
+            return true;
+        }
+        let alive = self.last_heard.is_some_and(|t| now.saturating_duration_since(t) < timing.alive_window);
+        if last_interval >= cap && !alive {
             self.full_misses += 1;
         }
         self.full_misses > timing.max_retries
     }
 
     pub fn reset(&mut self) {
-        *self = Backoff::default();
+        let last_heard = self.last_heard;
+        *self = Backoff { last_heard, ..Backoff::default() };
     }
 }
 
@@ -167,10 +191,19 @@ mod tests {
         loop {
             let iv = b.next_interval(rto, cap);
             ivs.push(iv.as_millis());
-            if b.miss(iv, cap, &t) {
+            if b.miss(Instant::now(), iv, cap, &t, Duration::ZERO) {
                 break;
             }
         }
         assert_eq!(ivs, vec![10, 20, 40, 80, 160, 250, 250, 250, 250, 250, 250]);
+        // A vehicle that is heard is retried until the stall timeout.
+        let mut b = Backoff::default();
+        let now = Instant::now();
+        for _ in 0..100 {
+            let iv = b.next_interval(rto, cap);
+            b.heard(now);
+            assert!(!b.miss(now, iv, cap, &t, Duration::from_secs(1)));
+        }
+        assert!(b.miss(now, cap, cap, &t, t.stall_timeout));
     }
 }
