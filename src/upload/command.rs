@@ -271,6 +271,8 @@ pub struct CommandSender {
     confirm_current: Option<u16>,
     acked: bool,
     fallback_sent: bool,
+    /// Last MISSION_CURRENT seq seen since the command was first sent.
+    current_seen: Option<u16>,
 }
 
 impl CommandSender {
@@ -287,6 +289,7 @@ impl CommandSender {
             confirm_current: None,
             acked: false,
             fallback_sent: false,
+            current_seen: None,
         }
     }
 
@@ -352,7 +355,7 @@ impl Machine for CommandSender {
                     MavResult::MAV_RESULT_ACCEPTED => {
                         self.retry.answered(now);
                         self.acked = true;
-                        if self.confirm_current.is_none() {
+                        if self.confirm_current.is_none() || self.current_seen == self.confirm_current {
                             self.done(now);
                         } else {
                             // Now wait for MISSION_CURRENT; re-send if it does not come.
@@ -379,9 +382,14 @@ impl Machine for CommandSender {
                     }
                 }
             }
-            MavMessage::MISSION_CURRENT(c) if self.confirm_current == Some(c.seq) => {
-                // The confirmation counts even if the ACK was lost.
-                self.done(now);
+            MavMessage::MISSION_CURRENT(c) if self.confirm_current.is_some() => {
+                // Done once the command was accepted and the vehicle reports the item (in
+                // either order; a lost ACK is recovered by re-sending the command). With
+                // the MISSION_SET_CURRENT fallback there is no ACK: the report alone counts.
+                self.current_seen = Some(c.seq);
+                if (self.acked || self.fallback_sent) && self.confirm_current == Some(c.seq) {
+                    self.done(now);
+                }
             }
             _ => {}
         }

@@ -356,8 +356,9 @@ fn commands_are_retried_and_rejections_reported() {
 }
 
 #[test]
-fn set_current_is_confirmed_from_mission_current_even_if_the_ack_is_lost() {
-    // Drop the COMMAND_ACK (first message to the GCS); MISSION_CURRENT confirms.
+fn set_current_needs_the_ack_and_mission_current_and_survives_a_lost_ack() {
+    // Drop the first COMMAND_ACK: the command is re-sent, ACKed, and MISSION_CURRENT
+    // (which arrived in between) confirms.
     let mut net = SimNet::new(LAT).with_fate(|d, i, m| {
         if d == Dir::ToGcs && i == 0 {
             assert!(matches!(m, MavMessage::COMMAND_ACK(_)));
@@ -369,8 +370,9 @@ fn set_current_is_confirmed_from_mission_current_even_if_the_ack_is_lost() {
     let mut v = vehicle(SimConfig::ardupilot(7), &net);
     v.set_mission(items(5));
     let mut c = CommandSender::set_current(peer(), 3, MissionTiming::default(), RttEstimator::default());
-    net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
+    let r = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
     assert_eq!(v.current(), 3);
+    assert_eq!(r.retries, 1);
     // Out of range: the vehicle denies.
     let mut c = CommandSender::set_current(peer(), 9, MissionTiming::default(), RttEstimator::default());
     let e = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap_err();
