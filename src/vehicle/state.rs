@@ -290,3 +290,97 @@ impl VehicleState {
         true
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn h(comp: u8) -> MavHeader {
+        MavHeader { system_id: 3, component_id: comp, sequence: 0 }
+    }
+
+    #[test]
+    fn telemetry_updates_state_and_position_is_valid_only_with_a_3d_fix() {
+        let t0 = Instant::now();
+        let mut s = VehicleState::new(SystemId(3), ComponentId(1), "udpin:x".into(), t0);
+        let mut ev = Vec::new();
+        let v2 = MavlinkVersion::V2;
+        let pos = MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            lat: -353_632_620,
+            lon: 1_491_652_370,
+            alt: 584_000,
+            relative_alt: 100_000,
+            vx: 1000,
+            hdg: u16::MAX,
+            ..GLOBAL_POSITION_INT_DATA::DEFAULT
+        });
+        assert!(s.update_with_events(t0, &h(1), v2, &pos, &mut ev));
+        assert!(s.position.is_some() && s.valid_position().is_none(), "no fix yet");
+        let gps = MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+            fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+            satellites_visible: 9,
+            ..GPS_RAW_INT_DATA::DEFAULT
+        });
+        s.update_with_events(t0, &h(1), v2, &gps, &mut ev);
+        let p = s.valid_position().unwrap();
+        assert!((p.lat_deg + 35.363262).abs() < 1e-9 && (p.rel_alt_m - 100.0).abs() < 1e-9);
+        assert_eq!(p.vel_ned_m_s[0], 10.0);
+        assert_eq!(p.heading_deg, None);
+        // Another component of the same system does not overwrite the autopilot's state.
+        let other = MavMessage::VFR_HUD(VFR_HUD_DATA { airspeed: 99.0, ..VFR_HUD_DATA::DEFAULT });
+        assert!(!s.update_with_events(t0, &h(154), v2, &other, &mut ev));
+        assert_eq!(s.airspeed_m_s, None);
+        assert!(ev.is_empty());
+    }
+
+    #[test]
+    fn events_for_reached_current_mode_statustext_and_fresh_again() {
+        let t0 = Instant::now();
+        let mut s = VehicleState::new(SystemId(3), ComponentId(1), "l".into(), t0);
+        let mut ev = Vec::new();
+        let v2 = MavlinkVersion::V2;
+        let hb = |mode: u32, armed: bool| {
+            let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+            if armed {
+                base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+            }
+            MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: mode,
+                mavtype: MavType::MAV_TYPE_FIXED_WING,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+                base_mode: base,
+                system_status: MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            })
+        };
+        s.update_with_events(t0, &h(1), v2, &hb(5, false), &mut ev);
+        assert!(ev.is_empty(), "the first heartbeat sets the mode: {ev:?}");
+        s.update_with_events(t0, &h(1), v2, &hb(10, true), &mut ev);
+        s.stale = true;
+        s.update_with_events(t0, &h(1), v2, &hb(10, true), &mut ev);
+        let cur = MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA { seq: 2, ..MISSION_CURRENT_DATA::DEFAULT });
+        s.update_with_events(t0, &h(1), v2, &cur, &mut ev);
+        s.update_with_events(t0, &h(1), v2, &cur, &mut ev); // unchanged: no event
+        let reached = MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq: 1 });
+        s.update_with_events(t0, &h(1), v2, &reached, &mut ev);
+        let text = MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+            severity: MavSeverity::MAV_SEVERITY_CRITICAL,
+            text: "PreArm: GPS".into(),
+            ..STATUSTEXT_DATA::DEFAULT
+        });
+        s.update_with_events(t0, &h(1), v2, &text, &mut ev);
+        let kinds: Vec<String> = ev
+            .iter()
+            .map(|e| match e {
+                VehicleEvent::ModeChanged { custom_mode, armed, .. } => format!("mode {custom_mode} {armed}"),
+                VehicleEvent::Stale { stale, .. } => format!("stale {stale}"),
+                VehicleEvent::CurrentChanged { seq, .. } => format!("current {seq}"),
+                VehicleEvent::Reached { seq, .. } => format!("reached {seq}"),
+                VehicleEvent::StatusText { severity, text, .. } => format!("text {severity} {text}"),
+            })
+            .collect();
+        assert_eq!(kinds, ["mode 10 true", "stale false", "current 2", "reached 1", "text 2 PreArm: GPS"]);
+        assert!(s.armed && s.custom_mode == 10 && s.is_ardupilot() && !s.stale);
+        assert_eq!(s.last_reached, Some(1));
+    }
+}
