@@ -7,7 +7,7 @@ use tokio::io::AsyncReadExt;
 use tokio::net::TcpListener;
 
 /// Read from `s` until a GCS heartbeat (MAV_TYPE_GCS, system 255, component 190) arrives.
-async fn expect_gcs_heartbeat(s: &mut tokio::net::TcpStream) {
+async fn expect_gcs_heartbeat(s: &mut tokio::net::TcpStream) -> mavlink::dialects::common::MavState {
     use mavlink::dialects::common::{MavAutopilot, MavMessage, MavType};
     let mut f = Framer::new();
     let mut buf = [0u8; 512];
@@ -22,7 +22,7 @@ async fn expect_gcs_heartbeat(s: &mut tokio::net::TcpStream) {
                 assert_eq!((fr.header.system_id, fr.header.component_id), (255, 190));
                 assert_eq!(hb.mavtype, MavType::MAV_TYPE_GCS);
                 assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_INVALID);
-                return;
+                return hb.system_status;
             }
         }
     }
@@ -39,6 +39,10 @@ async fn tcpout_link_reconnects_after_the_server_drops_it() {
     drop(first);
     let (mut second, _) = listener.accept().await.unwrap();
     expect_gcs_heartbeat(&mut second).await;
+    // The heartbeat says what the GCS says about itself.
+    use mavlink::dialects::common::MavState;
+    gcs.set_state(MavState::MAV_STATE_CRITICAL);
+    while expect_gcs_heartbeat(&mut second).await != MavState::MAV_STATE_CRITICAL {}
     let mut status = gcs.link_status(id).unwrap();
     let s = status.wait_for(|s| s.reopens >= 1 && s.open).await.unwrap().clone();
     assert!(s.last_error.is_some(), "{s:?}");

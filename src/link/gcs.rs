@@ -35,6 +35,7 @@ use crate::ids::SystemId;
 use crate::mission::MissionItem;
 use crate::upload::MissionError;
 use crate::vehicle::{UploadReport, VehicleHandle};
+use mavlink::dialects::common::MavState;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::UdpSocket;
@@ -109,6 +110,7 @@ pub struct Gcs {
     links: Vec<(String, watch::Receiver<LinkStatus>)>,
     table_tx: Arc<watch::Sender<VehicleTable>>,
     table: watch::Receiver<VehicleTable>,
+    state: watch::Sender<MavState>,
     cancel: CancellationToken,
     tasks: JoinSet<()>,
 }
@@ -122,6 +124,7 @@ impl Gcs {
             links: Vec::new(),
             table_tx: Arc::new(tx),
             table: rx,
+            state: watch::channel(MavState::MAV_STATE_ACTIVE).0,
             cancel: CancellationToken::new(),
             tasks: JoinSet::new(),
         }
@@ -143,6 +146,7 @@ impl Gcs {
             gcs: self.identity.clone(),
             status: status_tx,
             vehicles: self.table_tx.clone(),
+            gcs_state: self.state.subscribe(),
             cancel: self.cancel.child_token(),
         };
         self.tasks.spawn(run_link(task));
@@ -234,6 +238,12 @@ impl Gcs {
         let mut out: Vec<_> = set.join_all().await;
         out.sort_by_key(|r| r.0);
         out.into_iter().map(|(_, s, r)| (s, r)).collect()
+    }
+
+    /// What our heartbeat reports as our MAV_STATE from the next beat on (default ACTIVE;
+    /// e.g. CRITICAL when the daemon has lost a vehicle, POWEROFF before shutting down).
+    pub fn set_state(&self, state: MavState) {
+        self.state.send_replace(state);
     }
 
     /// Stop every link and vehicle task (also done on drop).

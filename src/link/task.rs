@@ -91,6 +91,8 @@ pub(crate) struct LinkTask {
     pub gcs: GcsIdentity,
     pub status: watch::Sender<LinkStatus>,
     pub vehicles: Arc<watch::Sender<VehicleTable>>,
+    /// What our heartbeat says about us (MAV_STATE), set through the `Gcs`.
+    pub gcs_state: watch::Receiver<MavState>,
     pub cancel: CancellationToken,
 }
 
@@ -315,7 +317,7 @@ async fn serve(
                     mavtype: MavType::MAV_TYPE_GCS,
                     autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
                     base_mode: MavModeFlag::empty(),
-                    system_status: MavState::MAV_STATE_ACTIVE,
+                    system_status: *t.gcs_state.borrow(),
                     mavlink_version: 3,
                 });
                 send(t, st, tx, None, &hb, &mut enc).await?;
