@@ -78,7 +78,8 @@ pub struct Uploader {
     peer: Peer,
     timing: MissionTiming,
     rtt: RttEstimator,
-    items: Vec<MissionMsg>,
+    /// The MISSION_ITEM_INT of every item, ready to send.
+    items: Vec<MavMessage>,
     phase: Phase,
     frontier: Option<u16>,
     /// Per item: time of the first transmission and whether it was transmitted again.
@@ -103,8 +104,6 @@ pub struct Uploader {
     repeated_requests: u32,
     sequence_nacks: u32,
 }
-
-type MissionMsg = MavMessage;
 
 /// At most this many items past the last request are sent ahead on a timeout.
 const SPECULATION_WINDOW: usize = 8;
