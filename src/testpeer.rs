@@ -33,6 +33,8 @@ use std::time::{Duration, Instant};
 pub struct SimConfig {
     pub system: SystemId,
     pub component: ComponentId,
+    /// What the heartbeat says (ArduPilot or PX4).
+    pub autopilot: MavAutopilot,
     /// Re-request the expected item after this long without it (ArduPilot 1 s, PX4 0.25 s).
     pub rerequest: Duration,
     /// Abort an upload after this long without an item (ArduPilot 8 s): OPERATION_CANCELLED.
@@ -52,6 +54,9 @@ pub struct SimConfig {
     pub ack_again_when_idle: bool,
     /// Read `_INT` frames back as their non-INT twins (ArduPilot).
     pub readback_non_int_frames: bool,
+    /// Read items back as ArduPlane stores them ([`crate::upload::ardupilot_plane_stored`]:
+    /// param1/param4 of waypoints dropped, radii in whole metres, DO_* in frame 0, ...).
+    pub ardupilot_storage: bool,
     /// Answer MISSION_COUNT with this error (e.g. NO_SPACE) instead of requesting.
     pub reject_count: Option<MavMissionResult>,
     /// Answer the item with this seq with this error.
@@ -73,11 +78,13 @@ impl SimConfig {
         SimConfig {
             system: SystemId(sysid),
             component: ComponentId::AUTOPILOT,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
             rerequest: Duration::from_secs(1),
             upload_timeout: Duration::from_secs(8),
             legacy_requests: true,
             nack_out_of_sequence: true,
             home_as_item0: true,
+            ardupilot_storage: true,
             append_every_item: false,
             ack_again_when_idle: false,
             readback_non_int_frames: true,
@@ -101,10 +108,12 @@ impl SimConfig {
     /// silently dropped, items read back as sent.
     pub fn px4(sysid: u8) -> Self {
         SimConfig {
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
             rerequest: Duration::from_millis(250),
             legacy_requests: false,
             nack_out_of_sequence: false,
             home_as_item0: false,
+            ardupilot_storage: false,
             ack_again_when_idle: true,
             readback_non_int_frames: false,
             ..Self::ardupilot(sysid)
@@ -274,6 +283,10 @@ impl SimVehicle {
                 z: alt,
                 planned_time_s: None,
             };
+        }
+        if self.cfg.ardupilot_storage && !(seq == 0 && self.cfg.home_as_item0) {
+            it = crate::upload::ardupilot_plane_stored(&it);
+            it.seq = seq;
         }
         if self.cfg.readback_non_int_frames {
             it.frame = frame::canonical(it.frame);
@@ -543,7 +556,7 @@ impl SimVehicle {
         self.out.push_back(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: self.custom_mode,
             mavtype: MavType::MAV_TYPE_FIXED_WING,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            autopilot: self.cfg.autopilot,
             base_mode: base,
             system_status: MavState::MAV_STATE_STANDBY,
             mavlink_version: 3,

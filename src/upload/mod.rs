@@ -37,7 +37,7 @@ pub use machine::{Direction, Machine, Progress};
 pub use receive::{DownloadReport, Downloader};
 pub use send::{UploadStats, Uploader};
 pub use timing::{MissionTiming, RttEstimator};
-pub use verify::{Item0, verify};
+pub use verify::{Item0, Storage, ardupilot_plane_stored, verify, verify_stored};
 pub use wire::Peer;
 
 #[cfg(test)]

@@ -54,6 +54,13 @@ fn download(net: &mut SimNet, v: &mut SimVehicle) -> Result<Vec<MissionItem>, Mi
     net.run(&mut d, v, Duration::from_secs(60)).map(|r| r.items)
 }
 
+/// The read-back check as the vehicle handle does it for this kind of vehicle.
+fn check(its: &[MissionItem], got: &[MissionItem], cfg: &SimConfig) -> Result<(), MissionError> {
+    let item0 = if cfg.home_as_item0 { Item0::Loose } else { Item0::Strict };
+    let storage = if cfg.ardupilot_storage { Storage::ArduPlane } else { Storage::Exact };
+    verify_stored(its, got, item0, storage)
+}
+
 fn assert_stored(v: &SimVehicle, its: &[MissionItem]) {
     assert_eq!(v.mission().len(), its.len());
     for (a, b) in v.mission().iter().zip(its) {
@@ -136,7 +143,7 @@ fn a_stray_error_from_the_previous_upload_does_not_fail_the_next_exchange() {
         let its = items(4);
         upload(&mut net, &mut v, &its).unwrap();
         match next {
-            "download" => verify(&its, &download(&mut net, &mut v).unwrap(), Item0::Loose).unwrap(),
+            "download" => check(&its, &download(&mut net, &mut v).unwrap(), &v.cfg).unwrap(),
             "upload" => {
                 upload(&mut net, &mut v, &items(3)).unwrap();
                 assert_stored(&v, &items(3));
@@ -288,10 +295,11 @@ fn download_and_verify_ardupilot_readback() {
                 let mut net = SimNet::new(LAT)
                     .with_fate(move |d, i, _| if d == dir && i == k { Fate::Drop } else { Fate::Deliver });
                 let got = download(&mut net, &mut v).unwrap();
-                let item0 = if cfg.home_as_item0 { Item0::Loose } else { Item0::Strict };
-                verify(&its, &got, item0).unwrap();
+                check(&its, &got, &cfg).unwrap();
                 if cfg.home_as_item0 {
-                    assert!(verify(&its, &got, Item0::Strict).is_err(), "item 0 is home on ArduPilot");
+                    let strict = verify_stored(&its, &got, Item0::Strict, Storage::ArduPlane);
+                    assert!(strict.is_err(), "item 0 is home on ArduPilot");
+                    assert!(verify(&its, &got, Item0::Loose).is_err(), "ArduPlane drops param4 = NaN");
                 }
             }
         }
@@ -307,9 +315,9 @@ fn verify_reports_a_changed_item_and_a_wrong_count() {
     let its = items(6);
     upload(&mut net, &mut v, &its).unwrap();
     let got = download(&mut net, &mut v).unwrap();
-    let e = verify(&its, &got, Item0::Loose).unwrap_err();
+    let e = check(&its, &got, &v.cfg).unwrap_err();
     assert!(matches!(e, MissionError::Mismatch { seq: 4, .. }), "{e}");
-    let e = verify(&its[..5], &got, Item0::Loose).unwrap_err();
+    let e = check(&its[..5], &got, &v.cfg).unwrap_err();
     assert!(matches!(e, MissionError::CountMismatch { .. }), "{e}");
 }
 
@@ -417,8 +425,7 @@ fn random_drops_duplicates_and_reordering_never_corrupt_or_fail_an_upload() {
             upload(&mut net, &mut v, &its).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
             assert_stored(&v, &its);
             let back = download(&mut net, &mut v).unwrap_or_else(|e| panic!("seed {seed}: read-back: {e}"));
-            let item0 = if cfg.home_as_item0 { Item0::Loose } else { Item0::Strict };
-            verify(&its, &back, item0).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+            check(&its, &back, &cfg).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
         }
     }
 }

@@ -5,7 +5,7 @@ use crate::ids::{ComponentId, SystemId};
 use crate::mission::MissionItem;
 use crate::upload::{
     Clearer, Command, CommandReport, CommandSender, DownloadReport, Downloader, Item0, Machine, MissionError,
-    MissionTiming, Peer, Progress, RttEstimator, Stage, UploadStats, Uploader, verify,
+    MissionTiming, Peer, Progress, RttEstimator, Stage, Storage, UploadStats, Uploader, verify_stored,
 };
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
@@ -101,19 +101,31 @@ impl VehicleHandle {
         rx.await.map_err(|_| MissionError::Closed)?
     }
 
-    /// Upload `items` (as seq 0..n), read them back and compare item by item (item 0
-    /// loosely on ArduPilot, which stores home there). A mismatch is an error.
+    /// Upload `items` (as seq 0..n), read them back and compare item by item with
+    /// [`MissionItem::same_on_vehicle`]: item 0 loosely on ArduPilot (it stores home
+    /// there) and, on ArduPlane, after its known storage rules
+    /// ([`crate::upload::ardupilot_plane_stored`]: waypoint param1/param4 dropped, radii in
+    /// whole metres, DO_* items in frame 0, altitude to the centimetre). A mismatch is an
+    /// error.
     ///
     /// If the read-back differs after an upload in which we re-sent items on our own,
     /// the upload is repeated once without doing so ([`MissionTiming::conservative`]):
     /// some vehicles (MAVSDK's MissionRawServer) store duplicated items.
     pub async fn upload(&self, items: &[MissionItem]) -> Result<UploadReport, MissionError> {
         let t0 = tokio::time::Instant::now();
-        let item0 = if self.state.borrow().is_ardupilot() { Item0::Loose } else { Item0::Strict };
+        let (item0, storage) = {
+            let s = self.state.borrow();
+            let plane = s.is_ardupilot() && s.mav_type == mavlink::dialects::common::MavType::MAV_TYPE_FIXED_WING as u8;
+            match (s.is_ardupilot(), plane) {
+                (true, true) => (Item0::Loose, Storage::ArduPlane),
+                (true, false) => (Item0::Loose, Storage::Exact),
+                _ => (Item0::Strict, Storage::Exact),
+            }
+        };
         let mut upload = self.upload_with(items, None).await?;
         let mut back = self.download().await?;
         let mut conservative_retry = false;
-        if let Err(e) = verify(items, &back.items, item0) {
+        if let Err(e) = verify_stored(items, &back.items, item0, storage) {
             let duplicates_possible = upload.retries > 0 || back.retries > 0;
             if !duplicates_possible || !matches!(e, MissionError::Mismatch { .. } | MissionError::CountMismatch { .. })
             {
@@ -123,7 +135,7 @@ impl VehicleHandle {
             conservative_retry = true;
             upload = self.upload_with(items, Some(MissionTiming::default().conservative())).await?;
             back = self.download().await?;
-            verify(items, &back.items, item0)?;
+            verify_stored(items, &back.items, item0, storage)?;
         }
         Ok(UploadReport {
             system: self.system,
