@@ -88,6 +88,8 @@ pub struct Uploader {
     distinct_sent: u16,
     /// Highest seq sent so far.
     sent_hi: u16,
+    /// The one long wait for a deferred final ACK has been armed.
+    final_wait_done: bool,
     count_sent_at: Option<Instant>,
     count_resent: bool,
     deadline: Option<Instant>,
@@ -139,6 +141,7 @@ impl Uploader {
             resent: vec![false; n],
             distinct_sent: 0,
             sent_hi: 0,
+            final_wait_done: false,
             count_sent_at: None,
             count_resent: false,
             deadline: None,
@@ -189,12 +192,14 @@ impl Uploader {
 
     fn arm(&mut self, now: Instant) {
         let cap = self.cap();
-        let mut rto = self.rtt.rto(&self.timing, cap);
-        if self.phase == Phase::Items && self.frontier == Some(self.n() - 1) {
-            // Waiting for the final ACK, which recent ArduPilot defers by >= 500 ms.
-            rto = rto.max(self.timing.final_ack_wait);
-        }
+        let rto = self.rtt.rto(&self.timing, cap);
         self.interval = self.backoff.next_interval(rto, cap);
+        if self.phase == Phase::Items && self.frontier == Some(self.n() - 1) && !self.final_wait_done {
+            // The first wait for the final ACK, which recent ArduPilot defers by >= 500 ms
+            // (once; later re-sends of the last item follow the normal backoff).
+            self.final_wait_done = true;
+            self.interval = self.interval.max(self.timing.final_ack_wait);
+        }
         self.deadline = Some(now + self.interval);
     }
 
