@@ -33,6 +33,8 @@ use std::time::{Duration, Instant};
 pub struct SimConfig {
     pub system: SystemId,
     pub component: ComponentId,
+    /// What the heartbeat says (ArduPilot or PX4).
+    pub autopilot: MavAutopilot,
     /// Re-request the expected item after this long without it (ArduPilot 1 s, PX4 0.25 s).
     pub rerequest: Duration,
     /// Abort an upload after this long without an item (ArduPilot 8 s): OPERATION_CANCELLED.
@@ -44,11 +46,17 @@ pub struct SimConfig {
     pub nack_out_of_sequence: bool,
     /// Read item 0 back as the home position (ArduPilot).
     pub home_as_item0: bool,
+    /// Store every item received during an upload, whatever its seq, and finish when
+    /// `count` items were stored (MAVSDK's MissionRawServer does this).
+    pub append_every_item: bool,
     /// Answer an item that arrives after the upload completed with ACK(ACCEPTED) again
     /// (PX4) instead of MAV_MISSION_ERROR (ArduPilot: "not receiving").
     pub ack_again_when_idle: bool,
     /// Read `_INT` frames back as their non-INT twins (ArduPilot).
     pub readback_non_int_frames: bool,
+    /// Read items back as ArduPlane stores them ([`crate::upload::ardupilot_plane_stored`]:
+    /// param1/param4 of waypoints dropped, radii in whole metres, DO_* in frame 0, ...).
+    pub ardupilot_storage: bool,
     /// Answer MISSION_COUNT with this error (e.g. NO_SPACE) instead of requesting.
     pub reject_count: Option<MavMissionResult>,
     /// Answer the item with this seq with this error.
@@ -70,11 +78,14 @@ impl SimConfig {
         SimConfig {
             system: SystemId(sysid),
             component: ComponentId::AUTOPILOT,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
             rerequest: Duration::from_secs(1),
             upload_timeout: Duration::from_secs(8),
             legacy_requests: true,
             nack_out_of_sequence: true,
             home_as_item0: true,
+            ardupilot_storage: true,
+            append_every_item: false,
             ack_again_when_idle: false,
             readback_non_int_frames: true,
             reject_count: None,
@@ -87,14 +98,22 @@ impl SimConfig {
         }
     }
 
+    /// A vehicle like MAVSDK's MissionRawServer: MISSION_REQUEST_INT, 0.5 s re-request,
+    /// every received item stored (duplicates corrupt the mission), exact read-back.
+    pub fn mavsdk(sysid: u8) -> Self {
+        SimConfig { rerequest: Duration::from_millis(500), append_every_item: true, ..Self::px4(sysid) }
+    }
+
     /// A PX4-like vehicle: MISSION_REQUEST_INT, 250 ms re-request, out-of-sequence items
     /// silently dropped, items read back as sent.
     pub fn px4(sysid: u8) -> Self {
         SimConfig {
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
             rerequest: Duration::from_millis(250),
             legacy_requests: false,
             nack_out_of_sequence: false,
             home_as_item0: false,
+            ardupilot_storage: false,
             ack_again_when_idle: true,
             readback_non_int_frames: false,
             ..Self::ardupilot(sysid)
@@ -265,6 +284,10 @@ impl SimVehicle {
                 planned_time_s: None,
             };
         }
+        if self.cfg.ardupilot_storage && !(seq == 0 && self.cfg.home_as_item0) {
+            it = crate::upload::ardupilot_plane_stored(&it);
+            it.seq = seq;
+        }
         if self.cfg.readback_non_int_frames {
             it.frame = frame::canonical(it.frame);
         }
@@ -330,7 +353,7 @@ impl SimVehicle {
             }
             return;
         };
-        if item.seq as usize != r.staged.len() {
+        if item.seq as usize != r.staged.len() && !self.cfg.append_every_item {
             self.stats.out_of_sequence += 1;
             if self.cfg.nack_out_of_sequence {
                 self.ack(MavMissionResult::MAV_MISSION_INVALID_SEQUENCE);
@@ -463,11 +486,25 @@ impl SimVehicle {
                     self.out.push_back(self.mission_current());
                     return;
                 }
+                self.status_text("Mission item out of range");
                 MavResult::MAV_RESULT_DENIED
             }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         };
         self.command_ack(c.command, result);
+    }
+
+    fn status_text(&mut self, text: &str) {
+        self.out.push_back(MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+            severity: MavSeverity::MAV_SEVERITY_WARNING,
+            text: text.into(),
+            ..STATUSTEXT_DATA::DEFAULT
+        }));
+    }
+
+    /// Report an item as reached (MISSION_ITEM_REACHED), as if the aircraft had flown it.
+    pub fn reach(&mut self, seq: u16) {
+        self.out.push_back(MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq }));
     }
 
     fn home_position(&self) -> MavMessage {
@@ -519,7 +556,7 @@ impl SimVehicle {
         self.out.push_back(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: self.custom_mode,
             mavtype: MavType::MAV_TYPE_FIXED_WING,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            autopilot: self.cfg.autopilot,
             base_mode: base,
             system_status: MavState::MAV_STATE_STANDBY,
             mavlink_version: 3,
@@ -551,6 +588,7 @@ impl SimVehicle {
             ..SYS_STATUS_DATA::DEFAULT
         }));
         self.out.push_back(self.mission_current());
+        self.out.push_back(self.home_position());
     }
 }
 
@@ -768,6 +806,12 @@ impl TestPeer {
 
     pub fn stats(&self) -> SimStats {
         self.with(|s| s.stats)
+    }
+
+    /// Stop the peer and wait until its socket is closed.
+    pub async fn shutdown(mut self) {
+        self.task.abort();
+        let _ = (&mut self.task).await;
     }
 }
 

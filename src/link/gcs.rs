@@ -1,6 +1,32 @@
 //! [`Gcs`]: the handle the CLI, the daemon and `fly` use. It opens links, finds vehicles
 //! by system id and hands out [`VehicleHandle`]s for upload, download, commands and
 //! telemetry. Dropping it stops every task it started.
+//!
+//! ```no_run
+//! use rendezvous::ids::SystemId;
+//! use rendezvous::link::{Gcs, GcsIdentity, LinkOptions};
+//! use rendezvous::upload::Command;
+//! use std::time::Duration;
+//!
+//! # async fn fly(items: Vec<rendezvous::mission::MissionItem>) -> anyhow::Result<()> {
+//! let mut gcs = Gcs::new(GcsIdentity::default()); // sysid 255, compid 190, 1 Hz heartbeat
+//! gcs.open("udpin:0.0.0.0:14550".parse()?, LinkOptions::default());
+//! let v = gcs.vehicle(SystemId(1), Duration::from_secs(30)).await?; // first heartbeat
+//!
+//! let mut progress = v.progress(); // watch: items sent of total
+//! let report = v.upload(&items).await?; // upload + read-back + item-by-item check
+//! println!("{} items, {} retries in {:?}", report.items, report.retries(), report.elapsed);
+//!
+//! v.command(Command::set_message_interval(33, Some(Duration::from_millis(200)))).await?;
+//! v.set_mode_auto().await?;
+//! v.arm(true).await?;
+//! v.set_current(1).await?; // confirmed from MISSION_CURRENT
+//!
+//! let mut state = v.state(); // watch: position, speeds, battery, mission, fix, home, ...
+//! let s = state.wait_for(|s| s.valid_position().is_some()).await?;
+//! let mut events = v.events(); // broadcast: reached, current changed, STATUSTEXT, ...
+//! # let _ = (s, progress.changed(), events.recv()); Ok(()) }
+//! ```
 
 use super::signing::{Signing, SigningKey};
 use super::task::{GcsIdentity, LinkId, LinkStatus, LinkTask, Source, VehicleTable, run_link};
@@ -9,6 +35,7 @@ use crate::ids::SystemId;
 use crate::mission::MissionItem;
 use crate::upload::MissionError;
 use crate::vehicle::{UploadReport, VehicleHandle};
+use mavlink::dialects::common::MavState;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::UdpSocket;
@@ -31,6 +58,44 @@ pub struct LinkOptions {
     pub signing: Option<SigningOptions>,
 }
 
+/// One link as written in a configuration file (e.g. the daemon's TOML):
+/// `{ url = "udpin:0.0.0.0:14550", signing_key = "key.bin", require_signing = true }`.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkConfig {
+    pub url: String,
+    /// MAVLink 2 signing key file (32 raw bytes or 64 hex digits).
+    #[serde(default)]
+    pub signing_key: Option<std::path::PathBuf>,
+    /// Reject unsigned frames (needs `signing_key`).
+    #[serde(default)]
+    pub require_signing: bool,
+}
+
+/// A [`LinkConfig`] that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkConfigError {
+    #[error(transparent)]
+    Url(#[from] super::url::LinkUrlError),
+    #[error(transparent)]
+    Key(#[from] super::signing::KeyError),
+    #[error("link {0}: require_signing needs a signing_key")]
+    RequireWithoutKey(String),
+}
+
+impl LinkConfig {
+    /// Parse the URL and load the key.
+    pub fn resolve(&self) -> Result<(LinkUrl, LinkOptions), LinkConfigError> {
+        let url: LinkUrl = self.url.parse()?;
+        let signing = match &self.signing_key {
+            Some(p) => Some(SigningOptions { key: SigningKey::load(p)?, require: self.require_signing, link_id: 0 }),
+            None if self.require_signing => return Err(LinkConfigError::RequireWithoutKey(self.url.clone())),
+            None => None,
+        };
+        Ok((url, LinkOptions { signing }))
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum GcsError {
     #[error("no heartbeat from system {system} within {waited:?} on {links}")]
@@ -45,6 +110,7 @@ pub struct Gcs {
     links: Vec<(String, watch::Receiver<LinkStatus>)>,
     table_tx: Arc<watch::Sender<VehicleTable>>,
     table: watch::Receiver<VehicleTable>,
+    state: watch::Sender<MavState>,
     cancel: CancellationToken,
     tasks: JoinSet<()>,
 }
@@ -58,6 +124,7 @@ impl Gcs {
             links: Vec::new(),
             table_tx: Arc::new(tx),
             table: rx,
+            state: watch::channel(MavState::MAV_STATE_ACTIVE).0,
             cancel: CancellationToken::new(),
             tasks: JoinSet::new(),
         }
@@ -79,6 +146,7 @@ impl Gcs {
             gcs: self.identity.clone(),
             status: status_tx,
             vehicles: self.table_tx.clone(),
+            gcs_state: self.state.subscribe(),
             cancel: self.cancel.child_token(),
         };
         self.tasks.spawn(run_link(task));
@@ -92,6 +160,12 @@ impl Gcs {
         self.start(url.to_string(), Source::Url(url), opts)
     }
 
+    /// Open a link from its configuration (bad URL or key file: error, nothing opened).
+    pub fn open_config(&mut self, cfg: &LinkConfig) -> Result<LinkId, LinkConfigError> {
+        let (url, opts) = cfg.resolve()?;
+        Ok(self.open(url, opts))
+    }
+
     /// Use an already bound UDP socket: connected = `udpout`-like, else `udpin`-like
     /// (tests bind port 0 and pass the socket in).
     pub fn open_udp_socket(&mut self, sock: UdpSocket, opts: LinkOptions) -> std::io::Result<LinkId> {
@@ -102,6 +176,16 @@ impl Gcs {
             None => format!("udpin:{local}"),
         };
         Ok(self.start(name, Source::Udp { sock: Some(sock), local, peer }, opts))
+    }
+
+    /// Use an already bound TCP listener (`tcpin`-like; one client at a time).
+    pub fn open_tcp_listener(
+        &mut self,
+        listener: tokio::net::TcpListener,
+        opts: LinkOptions,
+    ) -> std::io::Result<LinkId> {
+        let local = listener.local_addr()?;
+        Ok(self.start(format!("tcpin:{local}"), Source::TcpListener(Some(listener), local), opts))
     }
 
     /// Counters and health of a link.
@@ -156,6 +240,12 @@ impl Gcs {
         out.into_iter().map(|(_, s, r)| (s, r)).collect()
     }
 
+    /// What our heartbeat reports as our MAV_STATE from the next beat on (default ACTIVE;
+    /// e.g. CRITICAL when the daemon has lost a vehicle, POWEROFF before shutting down).
+    pub fn set_state(&self, state: MavState) {
+        self.state.send_replace(state);
+    }
+
     /// Stop every link and vehicle task (also done on drop).
     pub fn shutdown(&self) {
         self.cancel.cancel();
@@ -183,4 +273,25 @@ async fn wait_vehicle(
 
 fn first(t: &VehicleTable, system: SystemId) -> Option<VehicleHandle> {
     t.range((system, 0)..=(system, usize::MAX)).next().map(|(_, v)| v.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn link_config_from_toml() {
+        let dir = tempfile::tempdir().unwrap();
+        let key = dir.path().join("key.hex");
+        std::fs::write(&key, "ab".repeat(32)).unwrap();
+        let text = format!("url = \"udpin:0.0.0.0:14550\"\nsigning_key = {:?}\nrequire_signing = true\n", key);
+        let cfg: LinkConfig = toml::from_str(&text).unwrap();
+        let (url, opts) = cfg.resolve().unwrap();
+        assert_eq!(url.to_string(), "udpin:0.0.0.0:14550");
+        assert!(opts.signing.unwrap().require);
+        let bad = LinkConfig { url: "udpin:x".into(), signing_key: None, require_signing: false };
+        assert!(matches!(bad.resolve(), Err(LinkConfigError::Url(_))));
+        let nokey = LinkConfig { url: "udpout:h:1".into(), signing_key: None, require_signing: true };
+        assert!(matches!(nokey.resolve(), Err(LinkConfigError::RequireWithoutKey(_))));
+    }
 }

@@ -79,6 +79,8 @@ pub(crate) enum Source {
         local: SocketAddr,
         peer: Option<SocketAddr>,
     },
+    /// An already bound TCP listener (`tcpin`-like).
+    TcpListener(Option<tokio::net::TcpListener>, SocketAddr),
 }
 
 pub(crate) struct LinkTask {
@@ -89,6 +91,8 @@ pub(crate) struct LinkTask {
     pub gcs: GcsIdentity,
     pub status: watch::Sender<LinkStatus>,
     pub vehicles: Arc<watch::Sender<VehicleTable>>,
+    /// What our heartbeat says about us (MAV_STATE), set through the `Gcs`.
+    pub gcs_state: watch::Receiver<MavState>,
     pub cancel: CancellationToken,
 }
 
@@ -140,6 +144,13 @@ async fn open(source: &mut Source, listener: &mut Option<tokio::net::TcpListener
             } else {
                 (Rx::Udp(s.clone()), Tx::UdpServer(s))
             })
+        }
+        Source::TcpListener(l, addr) => {
+            let l = l.take().expect("listener handed over once");
+            let url = LinkUrl::TcpIn { addr: addr.to_string() };
+            *listener = Some(l);
+            *source = Source::Url(url);
+            Box::pin(open(source, listener)).await
         }
         Source::Url(LinkUrl::UdpIn { addr }) => {
             let s = Arc::new(UdpSocket::bind(addr.as_str()).await?);
@@ -306,7 +317,7 @@ async fn serve(
                     mavtype: MavType::MAV_TYPE_GCS,
                     autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
                     base_mode: MavModeFlag::empty(),
-                    system_status: MavState::MAV_STATE_ACTIVE,
+                    system_status: *t.gcs_state.borrow(),
                     mavlink_version: 3,
                 });
                 send(t, st, tx, None, &hb, &mut enc).await?;

@@ -18,7 +18,7 @@
 
 use super::error::{MissionError, Stage};
 use super::machine::{Direction, Machine, Progress};
-use super::timing::{Backoff, ERROR_STRIKES, MissionTiming, RttEstimator};
+use super::timing::{Backoff, MissionTiming, RttEstimator};
 use super::wire::{self, Peer};
 use crate::mission::MissionItem;
 use mavlink::MavHeader;
@@ -78,7 +78,8 @@ pub struct Uploader {
     peer: Peer,
     timing: MissionTiming,
     rtt: RttEstimator,
-    items: Vec<MissionMsg>,
+    /// The MISSION_ITEM_INT of every item, ready to send.
+    items: Vec<MavMessage>,
     phase: Phase,
     frontier: Option<u16>,
     /// Per item: time of the first transmission and whether it was transmitted again.
@@ -87,22 +88,24 @@ pub struct Uploader {
     distinct_sent: u16,
     /// Highest seq sent so far.
     sent_hi: u16,
+    /// The one long wait for a deferred final ACK has been armed.
+    final_wait_done: bool,
     count_sent_at: Option<Instant>,
     count_resent: bool,
     deadline: Option<Instant>,
     interval: Duration,
     backoff: Backoff,
-    last_progress: Instant,
-    started: Instant,
+    /// Set by `start` (time is only ever passed in).
+    last_progress: Option<Instant>,
+    started: Option<Instant>,
     out: VecDeque<MavMessage>,
     result: Option<Result<UploadStats, MissionError>>,
     retries: u32,
-    error_strikes: u32,
+    /// A generic MAV_MISSION_ERROR since the last progress (see the module docs of `upload`).
+    error_seen: bool,
     repeated_requests: u32,
     sequence_nacks: u32,
 }
-
-type MissionMsg = MavMessage;
 
 /// At most this many items past the last request are sent ahead on a timeout.
 const SPECULATION_WINDOW: usize = 8;
@@ -111,7 +114,6 @@ impl Uploader {
     /// An upload of `items` (sent as seq 0..n in order; their `seq` fields are ignored).
     /// Items that cannot be encoded fail the upload at [`Machine::start`].
     pub fn new(peer: Peer, items: &[MissionItem], timing: MissionTiming, rtt: RttEstimator) -> Self {
-        let now = Instant::now();
         let mut result = None;
         let mut msgs = Vec::with_capacity(items.len());
         if items.len() > u16::MAX as usize {
@@ -139,17 +141,18 @@ impl Uploader {
             resent: vec![false; n],
             distinct_sent: 0,
             sent_hi: 0,
+            final_wait_done: false,
             count_sent_at: None,
             count_resent: false,
             deadline: None,
             interval: Duration::ZERO,
             backoff: Backoff::default(),
-            last_progress: now,
-            started: now,
+            last_progress: None,
+            started: None,
             out: VecDeque::new(),
             result,
             retries: 0,
-            error_strikes: 0,
+            error_seen: false,
             repeated_requests: 0,
             sequence_nacks: 0,
         }
@@ -177,6 +180,10 @@ impl Uploader {
     }
 
     fn cap(&self) -> Duration {
+        if !self.timing.proactive && self.phase == Phase::Items {
+            // Only the vehicle's re-requests (ArduPilot: every 1 s) can make progress.
+            return self.timing.ack_timeout;
+        }
         match (self.phase, self.frontier) {
             (Phase::Items, Some(f)) if f + 1 < self.n() => self.timing.item_timeout,
             _ => self.timing.ack_timeout,
@@ -185,12 +192,14 @@ impl Uploader {
 
     fn arm(&mut self, now: Instant) {
         let cap = self.cap();
-        let mut rto = self.rtt.rto(&self.timing, cap);
-        if self.phase == Phase::Items && self.frontier == Some(self.n() - 1) {
-            // Waiting for the final ACK, which recent ArduPilot defers by >= 500 ms.
-            rto = rto.max(self.timing.final_ack_wait);
-        }
+        let rto = self.rtt.rto(&self.timing, cap);
         self.interval = self.backoff.next_interval(rto, cap);
+        if self.phase == Phase::Items && self.frontier == Some(self.n() - 1) && !self.final_wait_done {
+            // The first wait for the final ACK, which recent ArduPilot defers by >= 500 ms
+            // (once; later re-sends of the last item follow the normal backoff).
+            self.final_wait_done = true;
+            self.interval = self.interval.max(self.timing.final_ack_wait);
+        }
         self.deadline = Some(now + self.interval);
     }
 
@@ -203,7 +212,7 @@ impl Uploader {
             repeated_requests: self.repeated_requests,
             sequence_nacks: self.sequence_nacks,
             ack_confirmed,
-            elapsed: now - self.started,
+            elapsed: now - self.started.unwrap_or(now),
             srtt: self.rtt.srtt(),
         }));
     }
@@ -231,8 +240,8 @@ impl Uploader {
             }
             self.frontier = Some(seq);
             self.backoff.reset();
-            self.error_strikes = 0;
-            self.last_progress = now;
+            self.error_seen = false;
+            self.last_progress = Some(now);
         } else if self.sent_at[seq as usize].is_some() {
             self.repeated_requests += 1;
         }
@@ -247,8 +256,8 @@ impl Machine for Uploader {
     type Output = UploadStats;
 
     fn start(&mut self, now: Instant) {
-        self.started = now;
-        self.last_progress = now;
+        self.started = Some(now);
+        self.last_progress = Some(now);
         if self.phase == Phase::Done {
             return;
         }
@@ -261,6 +270,7 @@ impl Machine for Uploader {
         if self.phase == Phase::Done || !self.peer.is_from_vehicle(header) {
             return;
         }
+        self.backoff.heard(now);
         match msg {
             MavMessage::MISSION_REQUEST_INT(r)
                 if self.peer.is_for_us(r.target_system, r.target_component)
@@ -294,16 +304,8 @@ impl Machine for Uploader {
                     MavMissionResult::MAV_MISSION_ERROR if self.all_sent() && self.n() > 0 => {
                         self.finish(now, Ok(false))
                     }
-                    MavMissionResult::MAV_MISSION_ERROR if self.error_strikes + 1 < ERROR_STRIKES => {
-                        // Maybe a stray answer to an earlier exchange: count it, and before the
-                        // first request re-send COUNT (a real refusal repeats quickly).
-                        self.error_strikes += 1;
-                        if self.phase == Phase::Count {
-                            self.retries += 1;
-                            self.count_resent = true;
-                            self.out.push_back(wire::count(&self.peer, self.n()));
-                        }
-                    }
+                    // Maybe a stray answer to an earlier exchange: like silence, but remembered.
+                    MavMissionResult::MAV_MISSION_ERROR => self.error_seen = true,
                     other => self.finish(now, Err(MissionError::Rejected { stage: Stage::Upload, result: other })),
                 }
             }
@@ -317,7 +319,14 @@ impl Machine for Uploader {
             return;
         }
         let cap = self.cap();
-        if self.backoff.miss(self.interval, cap, &self.timing) {
+        let since = now - self.last_progress.unwrap_or(now);
+        let gave_up = self.backoff.miss(now, self.interval, cap, &self.timing, since);
+        if self.error_seen && self.interval >= cap {
+            let e = MissionError::Rejected { stage: Stage::Upload, result: MavMissionResult::MAV_MISSION_ERROR };
+            self.finish(now, Err(e));
+            return;
+        }
+        if gave_up {
             let waiting_for = match (self.phase, self.frontier) {
                 (Phase::Count, _) => "to MISSION_COUNT (no MISSION_REQUEST for item 0)".to_string(),
                 (_, Some(f)) if f + 1 < self.n() => format!("to item {f} (no request for item {})", f + 1),
@@ -327,18 +336,21 @@ impl Machine for Uploader {
                 stage: Stage::Upload,
                 waiting_for,
                 retries: self.retries,
-                elapsed: now - self.last_progress,
+                elapsed: now - self.last_progress.unwrap_or(now),
             };
             self.finish(now, Err(e));
             return;
         }
-        self.retries += 1;
         match (self.phase, self.frontier) {
             (Phase::Count, _) | (_, None) => {
+                self.retries += 1;
                 self.count_resent = true;
                 self.out.push_back(wire::count(&self.peer, self.n()));
             }
+            // Not proactive: wait for the vehicle's own re-request.
+            (_, Some(_)) if !self.timing.proactive => {}
             (_, Some(f)) => {
+                self.retries += 1;
                 // The vehicle wants some seq in f ..= sent_hi + 1: it asked for f and may have
                 // taken items we sent ahead. Send that range in order (bounded); it accepts
                 // from the one it wants and NACKs or drops the rest.

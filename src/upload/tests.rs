@@ -54,6 +54,13 @@ fn download(net: &mut SimNet, v: &mut SimVehicle) -> Result<Vec<MissionItem>, Mi
     net.run(&mut d, v, Duration::from_secs(60)).map(|r| r.items)
 }
 
+/// The read-back check as the vehicle handle does it for this kind of vehicle.
+fn check(its: &[MissionItem], got: &[MissionItem], cfg: &SimConfig) -> Result<(), MissionError> {
+    let item0 = if cfg.home_as_item0 { Item0::Loose } else { Item0::Strict };
+    let storage = if cfg.ardupilot_storage { Storage::ArduPlane } else { Storage::Exact };
+    verify_stored(its, got, item0, storage)
+}
+
 fn assert_stored(v: &SimVehicle, its: &[MissionItem]) {
     assert_eq!(v.mission().len(), its.len());
     for (a, b) in v.mission().iter().zip(its) {
@@ -136,7 +143,7 @@ fn a_stray_error_from_the_previous_upload_does_not_fail_the_next_exchange() {
         let its = items(4);
         upload(&mut net, &mut v, &its).unwrap();
         match next {
-            "download" => verify(&its, &download(&mut net, &mut v).unwrap(), Item0::Loose).unwrap(),
+            "download" => check(&its, &download(&mut net, &mut v).unwrap(), &v.cfg).unwrap(),
             "upload" => {
                 upload(&mut net, &mut v, &items(3)).unwrap();
                 assert_stored(&v, &items(3));
@@ -148,6 +155,29 @@ fn a_stray_error_from_the_previous_upload_does_not_fail_the_next_exchange() {
             }
         }
     }
+}
+
+#[test]
+fn a_vehicle_that_stores_duplicates_needs_the_conservative_mode() {
+    // MAVSDK's MissionRawServer appends every item it receives. A lost request makes us
+    // re-send the last item, which it stores twice: the read-back shows it. Without
+    // proactive re-sends (the vehicle's 0.5 s re-request drives recovery) it is right.
+    let lose_request_2 =
+        |d: Dir, i: u64, _: &MavMessage| if d == Dir::ToGcs && i == 2 { Fate::Drop } else { Fate::Deliver };
+    let its = items(6);
+    let mut net = SimNet::new(LAT).with_fate(lose_request_2);
+    let mut v = vehicle(SimConfig::mavsdk(7), &net);
+    upload(&mut net, &mut v, &its).unwrap();
+    let back = download(&mut SimNet::new(LAT), &mut v).unwrap();
+    assert!(verify(&its, &back, Item0::Strict).is_err());
+
+    let mut net = SimNet::new(LAT).with_fate(lose_request_2);
+    let mut v = vehicle(SimConfig::mavsdk(7), &net);
+    let mut up = Uploader::new(peer(), &its, MissionTiming::default().conservative(), RttEstimator::default());
+    let st = net.run(&mut up, &mut v, Duration::from_secs(60)).unwrap();
+    assert_eq!(st.retries, 0);
+    assert_eq!(v.stats.rerequests, 1);
+    verify(&its, &download(&mut SimNet::new(LAT), &mut v).unwrap(), Item0::Strict).unwrap();
 }
 
 #[test]
@@ -211,8 +241,8 @@ fn silent_vehicle_fails_with_a_timeout_in_bounded_time() {
     let took = net.now - t0;
     assert!(matches!(e, MissionError::Timeout { stage: Stage::Upload, .. }), "{e}");
     assert!(e.to_string().contains("item 3"), "{e}");
-    // 5 misses at the full 250 ms item timeout after the backoff ramp.
-    assert!(took > Duration::from_millis(1250) && took < Duration::from_secs(3), "{took:?}");
+    // Silent for the 2.5 s alive window, then 5 misses at the full 250 ms item timeout.
+    assert!(took > Duration::from_millis(2500) && took < Duration::from_secs(5), "{took:?}");
 
     let mut v = vehicle(SimConfig::ardupilot(7), &net);
     v.set_silent(true);
@@ -265,10 +295,11 @@ fn download_and_verify_ardupilot_readback() {
                 let mut net = SimNet::new(LAT)
                     .with_fate(move |d, i, _| if d == dir && i == k { Fate::Drop } else { Fate::Deliver });
                 let got = download(&mut net, &mut v).unwrap();
-                let item0 = if cfg.home_as_item0 { Item0::Loose } else { Item0::Strict };
-                verify(&its, &got, item0).unwrap();
+                check(&its, &got, &cfg).unwrap();
                 if cfg.home_as_item0 {
-                    assert!(verify(&its, &got, Item0::Strict).is_err(), "item 0 is home on ArduPilot");
+                    let strict = verify_stored(&its, &got, Item0::Strict, Storage::ArduPlane);
+                    assert!(strict.is_err(), "item 0 is home on ArduPilot");
+                    assert!(verify(&its, &got, Item0::Loose).is_err(), "ArduPlane drops param4 = NaN");
                 }
             }
         }
@@ -284,9 +315,9 @@ fn verify_reports_a_changed_item_and_a_wrong_count() {
     let its = items(6);
     upload(&mut net, &mut v, &its).unwrap();
     let got = download(&mut net, &mut v).unwrap();
-    let e = verify(&its, &got, Item0::Loose).unwrap_err();
+    let e = check(&its, &got, &v.cfg).unwrap_err();
     assert!(matches!(e, MissionError::Mismatch { seq: 4, .. }), "{e}");
-    let e = verify(&its[..5], &got, Item0::Loose).unwrap_err();
+    let e = check(&its[..5], &got, &v.cfg).unwrap_err();
     assert!(matches!(e, MissionError::CountMismatch { .. }), "{e}");
 }
 
@@ -333,8 +364,9 @@ fn commands_are_retried_and_rejections_reported() {
 }
 
 #[test]
-fn set_current_is_confirmed_from_mission_current_even_if_the_ack_is_lost() {
-    // Drop the COMMAND_ACK (first message to the GCS); MISSION_CURRENT confirms.
+fn set_current_needs_the_ack_and_mission_current_and_survives_a_lost_ack() {
+    // Drop the first COMMAND_ACK: the command is re-sent, ACKed, and MISSION_CURRENT
+    // (which arrived in between) confirms.
     let mut net = SimNet::new(LAT).with_fate(|d, i, m| {
         if d == Dir::ToGcs && i == 0 {
             assert!(matches!(m, MavMessage::COMMAND_ACK(_)));
@@ -346,8 +378,9 @@ fn set_current_is_confirmed_from_mission_current_even_if_the_ack_is_lost() {
     let mut v = vehicle(SimConfig::ardupilot(7), &net);
     v.set_mission(items(5));
     let mut c = CommandSender::set_current(peer(), 3, MissionTiming::default(), RttEstimator::default());
-    net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
+    let r = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
     assert_eq!(v.current(), 3);
+    assert_eq!(r.retries, 1);
     // Out of range: the vehicle denies.
     let mut c = CommandSender::set_current(peer(), 9, MissionTiming::default(), RttEstimator::default());
     let e = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap_err();
@@ -363,4 +396,36 @@ fn items_that_cannot_be_encoded_fail_before_sending() {
     let e = upload(&mut net, &mut v, &its).unwrap_err();
     assert!(matches!(e, MissionError::Unencodable { seq: 1, .. }), "{e}");
     assert_eq!(net.delivered, [0, 0]);
+}
+
+#[test]
+fn random_drops_duplicates_and_reordering_never_corrupt_or_fail_an_upload() {
+    // 300 runs of upload + read-back, every message dropped (10 %), duplicated (5 %) or
+    // delayed behind later ones (5 %), against ArduPilot- and PX4-like vehicles.
+    for seed in 1..=150u64 {
+        for cfg in [SimConfig::ardupilot(7), SimConfig::px4(7)] {
+            let mut rng = Rng::new(seed);
+            let fate = move |_: Dir, _: u64, _: &MavMessage| {
+                let r = rng.next_f64();
+                if r < 0.10 {
+                    Fate::Drop
+                } else if r < 0.15 {
+                    Fate::Duplicate
+                } else if r < 0.20 {
+                    Fate::Delay(Duration::from_millis(25))
+                } else {
+                    Fate::Deliver
+                }
+            };
+            let mut net = SimNet::new(LAT).with_fate(fate);
+            // With its 1 Hz heartbeat, as a real vehicle: a live vehicle is retried longer.
+            let cfg = SimConfig { heartbeat: Some(Duration::from_secs(1)), ..quiet(cfg) };
+            let mut v = SimVehicle::new(cfg.clone(), net.now);
+            let its = items(30);
+            upload(&mut net, &mut v, &its).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+            assert_stored(&v, &its);
+            let back = download(&mut net, &mut v).unwrap_or_else(|e| panic!("seed {seed}: read-back: {e}"));
+            check(&its, &back, &cfg).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        }
+    }
 }

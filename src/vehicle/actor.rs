@@ -1,17 +1,17 @@
 //! The vehicle task and its handle.
 
-use super::state::VehicleState;
+use super::state::{VehicleEvent, VehicleState};
 use crate::ids::{ComponentId, SystemId};
 use crate::mission::MissionItem;
 use crate::upload::{
     Clearer, Command, CommandReport, CommandSender, DownloadReport, Downloader, Item0, Machine, MissionError,
-    MissionTiming, Peer, Progress, RttEstimator, Stage, UploadStats, Uploader, verify,
+    MissionTiming, Peer, Progress, RttEstimator, Stage, Storage, UploadStats, Uploader, verify_stored,
 };
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
-use tokio::sync::{mpsc, oneshot, watch};
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
 use tokio_util::sync::CancellationToken;
 
 /// A frame from the vehicle's system, handed over by the link task.
@@ -32,7 +32,7 @@ pub(crate) struct Outbound {
 type Reply<T> = oneshot::Sender<Result<T, MissionError>>;
 
 enum Request {
-    Upload(Vec<MissionItem>, Reply<UploadStats>),
+    Upload(Vec<MissionItem>, Option<MissionTiming>, Reply<UploadStats>),
     Download(Reply<DownloadReport>),
     Clear(Reply<()>),
     Command(Command, Reply<CommandReport>),
@@ -45,8 +45,10 @@ pub struct UploadReport {
     pub system: SystemId,
     pub items: usize,
     pub upload: UploadStats,
-    /// Retransmissions during the read-back.
+    /// Retransmissions during the (last) read-back.
     pub readback_retries: u32,
+    /// The first read-back differed and the upload was repeated without re-sends.
+    pub conservative_retry: bool,
     /// Upload + read-back + check.
     #[serde(serialize_with = "ser_secs")]
     pub elapsed: Duration,
@@ -73,9 +75,16 @@ pub struct VehicleHandle {
     requests: mpsc::Sender<Request>,
     state: watch::Receiver<VehicleState>,
     progress: watch::Receiver<Progress>,
+    events: broadcast::Sender<VehicleEvent>,
 }
 
 impl VehicleHandle {
+    /// Events from now on (items reached, current item, mode, STATUSTEXT, staleness).
+    /// A slow subscriber gets `RecvError::Lagged` rather than blocking the vehicle.
+    pub fn events(&self) -> broadcast::Receiver<VehicleEvent> {
+        self.events.subscribe()
+    }
+
     /// Telemetry and status; `borrow()` for a snapshot, `changed()` to follow it.
     pub fn state(&self) -> watch::Receiver<VehicleState> {
         self.state.clone()
@@ -92,27 +101,65 @@ impl VehicleHandle {
         rx.await.map_err(|_| MissionError::Closed)?
     }
 
-    /// Upload `items` (as seq 0..n), read them back and compare item by item (item 0
-    /// loosely on ArduPilot, which stores home there). A mismatch is an error.
+    /// Upload `items` (as seq 0..n), read them back and compare item by item with
+    /// [`MissionItem::same_on_vehicle`]: item 0 loosely on ArduPilot (it stores home
+    /// there) and, on ArduPlane, after its known storage rules
+    /// ([`crate::upload::ardupilot_plane_stored`]: waypoint param1/param4 dropped, radii in
+    /// whole metres, DO_* items in frame 0, altitude to the centimetre). A mismatch is an
+    /// error.
+    ///
+    /// If the read-back differs after an upload in which we re-sent items on our own,
+    /// the upload is repeated once without doing so ([`MissionTiming::conservative`]):
+    /// some vehicles (MAVSDK's MissionRawServer) store duplicated items.
     pub async fn upload(&self, items: &[MissionItem]) -> Result<UploadReport, MissionError> {
         let t0 = tokio::time::Instant::now();
-        let upload = self.upload_unverified(items).await?;
-        let back = self.download().await?;
-        let item0 = if self.state.borrow().is_ardupilot() { Item0::Loose } else { Item0::Strict };
-        verify(items, &back.items, item0)?;
+        let (item0, storage) = {
+            let s = self.state.borrow();
+            let plane = s.is_ardupilot() && s.mav_type == mavlink::dialects::common::MavType::MAV_TYPE_FIXED_WING as u8;
+            match (s.is_ardupilot(), plane) {
+                (true, true) => (Item0::Loose, Storage::ArduPlane),
+                (true, false) => (Item0::Loose, Storage::Exact),
+                _ => (Item0::Strict, Storage::Exact),
+            }
+        };
+        let mut upload = self.upload_with(items, None).await?;
+        let mut back = self.download().await?;
+        let mut conservative_retry = false;
+        if let Err(e) = verify_stored(items, &back.items, item0, storage) {
+            let duplicates_possible = upload.retries > 0 || back.retries > 0;
+            if !duplicates_possible || !matches!(e, MissionError::Mismatch { .. } | MissionError::CountMismatch { .. })
+            {
+                return Err(e);
+            }
+            tracing::warn!("system {}: read-back differs ({e}); uploading again without re-sends", self.system);
+            conservative_retry = true;
+            upload = self.upload_with(items, Some(MissionTiming::default().conservative())).await?;
+            back = self.download().await?;
+            verify_stored(items, &back.items, item0, storage)?;
+        }
         Ok(UploadReport {
             system: self.system,
             items: items.len(),
             upload,
             readback_retries: back.retries,
+            conservative_retry,
             elapsed: t0.elapsed(),
         })
     }
 
     /// Upload without reading back.
     pub async fn upload_unverified(&self, items: &[MissionItem]) -> Result<UploadStats, MissionError> {
+        self.upload_with(items, None).await
+    }
+
+    /// Upload with other timing than the vehicle's default, without reading back.
+    pub async fn upload_with(
+        &self,
+        items: &[MissionItem],
+        timing: Option<MissionTiming>,
+    ) -> Result<UploadStats, MissionError> {
         let items = items.to_vec();
-        self.call(|r| Request::Upload(items, r)).await
+        self.call(|r| Request::Upload(items, timing, r)).await
     }
 
     /// Read the mission from the vehicle.
@@ -239,14 +286,16 @@ pub(crate) fn spawn_vehicle(
     let (req_tx, req_rx) = mpsc::channel(64);
     let (state_tx, state_rx) = watch::channel(initial);
     let (prog_tx, prog_rx) = watch::channel(Progress::default());
+    let (ev_tx, _) = broadcast::channel(256);
     let handle = VehicleHandle {
         system: task.peer.system,
         component: task.peer.component,
         requests: req_tx,
         state: state_rx,
         progress: prog_rx,
+        events: ev_tx.clone(),
     };
-    (handle, run(task, req_rx, state_tx, prog_tx))
+    (handle, run(task, req_rx, state_tx, prog_tx, ev_tx))
 }
 
 fn now() -> Instant {
@@ -258,7 +307,9 @@ async fn run(
     mut requests: mpsc::Receiver<Request>,
     state: watch::Sender<VehicleState>,
     progress: watch::Sender<Progress>,
+    events: broadcast::Sender<VehicleEvent>,
 ) {
+    let mut evs = Vec::new();
     let mut queue: VecDeque<Request> = VecDeque::new();
     let mut active: Option<Box<dyn Active>> = None;
     let mut rtt = RttEstimator::default();
@@ -272,7 +323,9 @@ async fn run(
             let Some(req) = queue.pop_front() else { break };
             let (peer, timing) = (t.peer, t.timing);
             let mut a = match req {
-                Request::Upload(items, r) => running(Uploader::new(peer, &items, timing, rtt), r, |s| s),
+                Request::Upload(items, t, r) => {
+                    running(Uploader::new(peer, &items, t.unwrap_or(timing), rtt), r, |s| s)
+                }
                 Request::Download(r) => running(Downloader::new(peer, timing, rtt), r, |d| d),
                 Request::Clear(r) => running(Clearer::new(peer, timing, rtt), r, |()| ()),
                 Request::Command(c, r) => running(CommandSender::new(peer, c, timing, rtt), r, |x| x),
@@ -299,7 +352,10 @@ async fn run(
             inb = t.inbound.recv() => {
                 let Some(inb) = inb else { return };
                 let n = now();
-                state.send_if_modified(|s| s.update(n, &inb.header, inb.version, &inb.msg));
+                state.send_if_modified(|s| s.update_with_events(n, &inb.header, inb.version, &inb.msg, &mut evs));
+                for e in evs.drain(..) {
+                    let _ = events.send(e); // no subscriber is fine
+                }
                 if let Some(a) = active.as_mut() {
                     a.handle_message(n, &inb.header, &inb.msg);
                 }
@@ -319,12 +375,15 @@ async fn run(
             _ = stale_check.tick() => {
                 let n = now();
                 let stale_after = t.stale_after;
-                state.send_if_modified(|s| {
+                let changed = state.send_if_modified(|s| {
                     let stale = s.heartbeat_age(n) > stale_after;
                     let changed = stale != s.stale;
                     s.stale = stale;
                     changed
                 });
+                if changed {
+                    let _ = events.send(VehicleEvent::Stale { stale: state.borrow().stale, at: n });
+                }
                 if active.as_ref().is_some_and(|a| a.abandoned()) {
                     active = None;
                 }
