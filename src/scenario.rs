@@ -115,7 +115,7 @@ impl Default for Aircraft {
             max_load_factor: 2.5,
             sensor_range_m: 40.0,
             clearance_m: 15.0,
-            acceptance_radius_m: 3.0,
+            acceptance_radius_m: 2.0,
         }
     }
 }

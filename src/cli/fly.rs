@@ -5,9 +5,11 @@
 //! terminal, log lines otherwise) and reports each UAV's arrival, the spread and the plan.
 
 use crate::cli::InputError;
+use crate::cli::link_args::{LinkArgs, runtime};
 use crate::cli::plan::write_file;
 use crate::flight::run::{FlyEvent, FlyOptions, FlyReport, UavProgress, fly};
-use crate::link::{Gcs, GcsIdentity, LinkOptions, LinkUrl};
+use crate::ids::{ComponentId, SystemId};
+use crate::link::{Gcs, GcsIdentity, LinkConfig, LinkUrl};
 use crate::mission::export::svg;
 use crate::scenario::{MAX_K, Scenario};
 use anyhow::Context;
@@ -15,13 +17,15 @@ use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::time::Duration;
 
+/// Floor of the command re-send timeout during `fly` (see where it is set).
+const COMMAND_MIN_TIMEOUT: Duration = Duration::from_millis(20);
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Mission file (TOML).
     pub mission: PathBuf,
-    /// MAVLink link(s): udpin:ADDR:PORT, udpout:HOST:PORT, tcpout:HOST:PORT, tcpin:ADDR:PORT, serial:DEV:BAUD.
-    #[arg(long = "link", required = true)]
-    pub links: Vec<String>,
+    #[command(flatten)]
+    pub link: LinkArgs,
     /// Seconds to wait for every UAV's heartbeat and GPS fix.
     #[arg(long, default_value_t = 60.0)]
     pub wait: f64,
@@ -31,9 +35,6 @@ pub struct Args {
     /// Candidate paths per UAV (overrides the file's `k`).
     #[arg(long)]
     pub k: Option<usize>,
-    /// Our MAVLink system id.
-    #[arg(long, default_value_t = 255)]
-    pub sysid: u8,
     /// Write the flown plan (JSON) here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -62,26 +63,42 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(k) => k,
         None => scenario.k,
     };
-    let urls: Vec<LinkUrl> = args
+    let links = args
+        .link
         .links
         .iter()
-        .map(|u| u.parse::<LinkUrl>().map_err(|e| InputError(format!("--link {u}: {e}"))))
-        .collect::<Result<_, _>>()?;
+        .map(|url| {
+            let cfg = LinkConfig {
+                url: url.clone(),
+                signing_key: args.link.signing_key.clone(),
+                require_signing: args.link.require_signing,
+            };
+            cfg.resolve().map_err(|e| InputError(format!("--link {url}: {e}")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let opts =
         FlyOptions { wait: secs(args.wait, "wait")?, lead: secs(args.lead, "lead")?, k, ..FlyOptions::default() };
-    let rt = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    let rt = runtime().context("starting the async runtime")?;
     let report = rt.block_on(async {
-        let mut gcs = Gcs::new(GcsIdentity { system: crate::ids::SystemId(args.sysid), ..GcsIdentity::default() });
-        for url in urls {
+        let mut identity = GcsIdentity {
+            system: SystemId(args.link.gcs_sysid),
+            component: ComponentId(args.link.gcs_compid),
+            ..GcsIdentity::default()
+        };
+        // The start is one command per vehicle and its timing is the rendezvous: re-send on
+        // the measured round trip, not after a fixed execution allowance.
+        identity.timing.command_min_timeout = COMMAND_MIN_TIMEOUT;
+        let mut gcs = Gcs::new(identity);
+        for (url, link_opts) in links {
             // Bind udpin sockets here, so that port 0 works and the real port is printed.
             if let LinkUrl::UdpIn { addr } = &url {
                 let sock = tokio::net::UdpSocket::bind(addr).await.with_context(|| format!("binding {url}"))?;
                 let local = sock.local_addr()?;
-                gcs.open_udp_socket(sock, LinkOptions::default())?;
+                gcs.open_udp_socket(sock, link_opts)?;
                 println!("listening on udpin:{local}");
             } else {
                 println!("link {url}");
-                gcs.open(url, LinkOptions::default());
+                gcs.open(url, link_opts);
             }
         }
         let _ = std::io::stdout().flush();

@@ -84,6 +84,7 @@ pub fn mission_inputs<'a>(
             max_load_factor: u.aircraft.max_load_factor,
             acceptance_radius_m: u.aircraft.acceptance_radius_m,
             home: homes.iter().find(|(id, _)| *id == u.id).map(|(_, h)| *h),
+            start_waypoint: false,
         })
         .collect()
 }

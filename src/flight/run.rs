@@ -44,11 +44,21 @@ pub struct FlyOptions {
     pub k: usize,
     /// Give up on a UAV this long (vehicle time) after its planned arrival.
     pub late_after_s: f64,
+    /// Vehicle seconds of straight flight between the start command and the plan's start
+    /// point (a waypoint): a start command that arrives late by less than this costs
+    /// nothing, since the aircraft was flying that line anyway.
+    pub lead_in_s: f64,
 }
 
 impl Default for FlyOptions {
     fn default() -> Self {
-        FlyOptions { wait: Duration::from_secs(60), lead: Duration::from_secs(4), k: 5, late_after_s: 60.0 }
+        FlyOptions {
+            wait: Duration::from_secs(60),
+            lead: Duration::from_secs(4),
+            k: 5,
+            late_after_s: 60.0,
+            lead_in_s: 3.0,
+        }
     }
 }
 
@@ -243,7 +253,7 @@ pub async fn fly(
                 let s = h.state().borrow().clone();
                 let fix = if *ok { fix_of(&s) } else { None }?;
                 let sample_t = s.position.as_ref()?.time_boot_ms as f64 / 1e3;
-                Some(predict(&enu, &fix, t0 - sample_t))
+                Some(predict(&enu, &fix, t0 + opts.lead_in_s - sample_t))
             })
             .collect();
         let live = live_scenario(scenario, &starts)?;
@@ -260,7 +270,11 @@ pub async fn fly(
                     .map(|hm| (u.id.clone(), Geodetic::new(hm.lat_deg, hm.lon_deg, hm.alt_amsl_m)))
             })
             .collect();
-        let missions = build_missions(&live, &mission_inputs(&live, &plan, &homes))?;
+        let mut inputs = mission_inputs(&live, &plan, &homes);
+        for i in &mut inputs {
+            i.start_waypoint = true;
+        }
+        let missions = build_missions(&live, &inputs)?;
         let mut doc = plan_doc(&live, &plan);
         attach_missions(&mut doc, &missions);
         events(FlyEvent::Info(format!(
@@ -301,7 +315,22 @@ pub async fn fly(
         events(FlyEvent::Info(format!("uploads outlasted the lead; planning again with a {lead:?} lead")));
     };
 
-    // 5. The common start: each vehicle when its clock reaches the planned start.
+    // 5. Arm now, so that the start itself is one command per vehicle.
+    let armed = futures_join(handles.iter().map(|h| async move {
+        if h.state().borrow().armed { Ok(()) } else { h.arm(true).await.map(|_| ()).map_err(|e| format!("arm: {e}")) }
+    }))
+    .await;
+    let errors: Vec<String> = scenario
+        .uavs
+        .iter()
+        .zip(&armed)
+        .filter_map(|(u, r)| r.as_ref().err().map(|e| format!("{}: {e}", u.id)))
+        .collect();
+    if !errors.is_empty() {
+        return Err(FlyError::Start(errors.join("; ")));
+    }
+
+    // 6. The common start: each vehicle when its clock reaches the planned start.
     let started = futures_join(handles.iter().zip(&start_boot).map(|(h, &t0)| async move {
         loop {
             let t = vehicle_now(&h.state().borrow(), rate, std::time::Instant::now()).unwrap_or(f64::INFINITY);
@@ -326,10 +355,12 @@ pub async fn fly(
     }
     events(FlyEvent::Info("all UAVs started".to_string()));
 
-    // 6. Follow to the target.
+    // 7. Follow to the target.
     let planned = missions.first().map_or(0.0, |m| m.arrival_time_s);
+    // Times are counted from the plan's start point, lead_in_s after the start command.
+    let plan_start: Vec<f64> = start_boot.iter().map(|t| t + opts.lead_in_s).collect();
     let outcomes =
-        follow(scenario, &enu, &handles, &missions, rate, &start_boot, start_wall, planned, opts, &mut events).await;
+        follow(scenario, &enu, &handles, &missions, rate, &plan_start, start_wall, planned, opts, &mut events).await;
     let mut uavs = Vec::new();
     let mut late = Vec::new();
     for (((u, up), (arrival, closest)), _m) in scenario.uavs.iter().zip(uploads).zip(outcomes).zip(&missions) {
@@ -359,13 +390,7 @@ pub async fn fly(
 /// Start one aircraft on its new mission: in AUTO, ArduPlane ignores MISSION_START and
 /// only a new current item restarts it; otherwise MISSION_START switches it to AUTO.
 async fn start_one(h: &VehicleHandle) -> Result<(), String> {
-    let (armed, mode) = {
-        let s = h.state().borrow().clone();
-        (s.armed, s.custom_mode)
-    };
-    if !armed {
-        h.arm(true).await.map_err(|e| format!("arm: {e}"))?;
-    }
+    let mode = h.state().borrow().custom_mode;
     if mode == MODE_AUTO {
         h.set_current(1).await.map_err(|e| format!("set current item: {e}"))?;
     } else {

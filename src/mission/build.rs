@@ -32,6 +32,9 @@ pub struct MissionInput<'a> {
     pub acceptance_radius_m: f64,
     /// Home (item 0) and the reference of relative altitudes; the origin when `None`.
     pub home: Option<Geodetic>,
+    /// Begin with a waypoint at the path's start (planned time 0): for an aircraft that is
+    /// still flying towards its start point when the mission begins (see `flight`).
+    pub start_waypoint: bool,
 }
 
 /// One UAV's mission.
@@ -140,6 +143,19 @@ fn mission_items(
         let g = enu.to_geodetic(p);
         (deg_to_e7(g.lat), deg_to_e7(g.lon), (g.alt - alt_of) as f32)
     };
+    if inp.start_waypoint {
+        let (x, y, z) = at(poly[0]);
+        items.push(MissionItem {
+            frame: nav_frame,
+            command: cmd::NAV_WAYPOINT,
+            param2: inp.acceptance_radius_m as f32,
+            x,
+            y,
+            z,
+            planned_time_s: Some(0.0),
+            ..blank
+        });
+    }
     let mut flown = 0.0;
     for w in poly.windows(2) {
         flown += w[0].dist(w[1]);

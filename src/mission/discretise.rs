@@ -41,7 +41,7 @@ pub enum DiscretiseError {
 
 /// Largest heading change between consecutive waypoints (unless the minimum spacing needs
 /// more): an autopilot follows gentle waypoint corners closely, sharp ones it cuts.
-pub const MAX_TURN_PER_WAYPOINT_RAD: f64 = 0.5;
+pub const MAX_TURN_PER_WAYPOINT_RAD: f64 = 0.35;
 /// Sweeps of the length-restoring adjustment (it converges geometrically; 8 is plenty).
 const RESTORE_SWEEPS: usize = 8;
 

@@ -82,6 +82,22 @@ pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, Plan
     Ok(WaypointPlan { graph, obstacles, uavs, times })
 }
 
+/// Share of each aircraft's load-factor excess over 1 g that the plan's turns use. A turn
+/// flown exactly at the bound leaves the autopilot no authority to correct a tracking error
+/// (it drifts outward and arrives late); this margin keeps about a tenth of the turn rate
+/// in hand. Every turn radius is then above the bound of the aircraft's real load factor.
+pub const PLANNING_LOAD_FACTOR_SHARE: f64 = 0.9;
+
+/// `scenario` with every UAV's load factor derated by [`PLANNING_LOAD_FACTOR_SHARE`].
+pub fn derate_turns(scenario: &Scenario) -> Scenario {
+    let mut s = scenario.clone();
+    for u in &mut s.uavs {
+        let eta = u.aircraft.max_load_factor;
+        u.aircraft.max_load_factor = 1.0 + PLANNING_LOAD_FACTOR_SHARE * (eta - 1.0);
+    }
+    s
+}
+
 /// The whole plan: waypoint stage, then every candidate smoothed and the rendezvous.
 #[derive(Debug, Clone)]
 pub struct FlyablePlan {
@@ -111,6 +127,8 @@ pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezv
 /// path is checked by [`validate::validate_path`] (including the scenario's bounds)
 /// before it is returned.
 pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanError> {
+    let derated = derate_turns(scenario);
+    let scenario = &derated;
     let waypoints = waypoint_plan(scenario, k)?;
     let input = rendezvous_input(scenario, &waypoints);
     let (rv, rendezvous_ms) = timed(|| {

@@ -1,0 +1,186 @@
+//! End to end: `rendezvous fly` against the three pymavlink SITL stubs of the paper
+//! mission, in simulated time, without and with 20% packet loss on every stub.
+//!
+//! Needs the stubs' virtual environment (`sitl/.venv`, made by `deploy/bootstrap.sh`, which
+//! the README's test command runs first).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+const SPEEDUP: &str = "10";
+const FLIGHT_TIMEOUT: Duration = Duration::from_secs(150);
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn python() -> PathBuf {
+    let p = root().join("sitl/.venv/bin/python");
+    assert!(p.exists(), "{} is missing: run `bash deploy/bootstrap.sh` (the README's test command does)", p.display());
+    p
+}
+
+/// Kills (process group) on drop, so a failing test leaves no stub behind.
+struct Guard(Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let pid = self.0.id() as i32;
+        // SIGTERM first: the launcher forwards it to its stubs.
+        let _ = Command::new("kill").args(["-TERM", &pid.to_string()]).status();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+struct Flight {
+    fly_status: std::process::ExitStatus,
+    fly_output: String,
+    events: Vec<serde_json::Value>,
+    plan: serde_json::Value,
+    report: serde_json::Value,
+}
+
+fn fly(stub_args: &[&str]) -> Flight {
+    let dir = tempfile::tempdir().unwrap();
+    let (plan_path, report_path, log) =
+        (dir.path().join("plan.json"), dir.path().join("report.json"), dir.path().join("sitl.jsonl"));
+    let mission = root().join("missions/paper-3uav.toml");
+    let mut gcs = Command::new(env!("CARGO_BIN_EXE_rendezvous"))
+        .arg("fly")
+        .arg(&mission)
+        .args(["--link", "udpin:127.0.0.1:0", "--wait", "30"])
+        .arg("--json")
+        .arg(&plan_path)
+        .arg("--report")
+        .arg(&report_path)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = gcs.stdout.take().unwrap();
+    let stderr = gcs.stderr.take().unwrap();
+    let gcs = Guard(gcs);
+    let (tx, rx) = mpsc::channel::<String>();
+    let tx2 = tx.clone();
+    std::thread::spawn(move || BufReader::new(stdout).lines().map_while(Result::ok).for_each(|l| drop(tx.send(l))));
+    std::thread::spawn(move || BufReader::new(stderr).lines().map_while(Result::ok).for_each(|l| drop(tx2.send(l))));
+    // The GCS binds port 0 and names the port it got.
+    let mut output = String::new();
+    let port = loop {
+        let line = rx.recv_timeout(Duration::from_secs(20)).expect("the GCS names its port");
+        output.push_str(&line);
+        output.push('\n');
+        if let Some(p) = line.strip_prefix("listening on udpin:127.0.0.1:") {
+            break p.trim().to_string();
+        }
+    };
+    let stubs = Command::new(python())
+        .arg(root().join("sitl/launch.py"))
+        .arg(&mission)
+        .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", SPEEDUP, "--log"])
+        .arg(&log)
+        .args(stub_args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let stubs = Guard(stubs);
+    let mut gcs = gcs;
+    let deadline = Instant::now() + FLIGHT_TIMEOUT;
+    let status = loop {
+        while let Ok(l) = rx.try_recv() {
+            output.push_str(&l);
+            output.push('\n');
+        }
+        if let Some(s) = gcs.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "fly did not finish in {FLIGHT_TIMEOUT:?}:\n{output}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    std::thread::sleep(Duration::from_millis(200));
+    while let Ok(l) = rx.try_recv() {
+        output.push_str(&l);
+        output.push('\n');
+    }
+    drop(stubs);
+    let read_json = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}\n{output}", p.display())))
+            .unwrap()
+    };
+    let events = std::fs::read_to_string(&log).unwrap().lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    Flight {
+        fly_status: status,
+        plan: read_json(&plan_path),
+        report: read_json(&report_path),
+        fly_output: output,
+        events,
+    }
+}
+
+/// The checks of the issue: every UAV arrives, the stubs' MISSION_ITEM_REACHED for the
+/// target item spread under 1 s of simulated time, and what was uploaded read back equal
+/// (fly verifies every upload by reading it back; here the stubs' own count agrees).
+fn check(f: &Flight, max_spread_s: f64) {
+    assert!(f.fly_status.success(), "fly failed:\n{}", f.fly_output);
+    let mut arrivals = Vec::new();
+    for u in f.plan["uavs"].as_array().unwrap() {
+        let id = u["id"].as_str().unwrap();
+        let items = u["mission_items"].as_array().unwrap();
+        let target_seq = items.len() as u64 - 2;
+        let reached = f
+            .events
+            .iter()
+            .find(|e| e["event"] == "item_reached" && e["uav"] == id && e["seq"].as_u64() == Some(target_seq))
+            .unwrap_or_else(|| {
+                panic!("{id}: no MISSION_ITEM_REACHED for the target item {target_seq}\n{}", f.fly_output)
+            });
+        arrivals.push((id.to_string(), reached["sim_time_s"].as_f64().unwrap()));
+        let count = f
+            .events
+            .iter()
+            .filter(|e| e["event"] == "mission_changed" && e["uav"] == id)
+            .filter_map(|e| e["count"].as_u64())
+            .next_back();
+        assert_eq!(count, Some(items.len() as u64), "{id}: the stub holds a different mission");
+        let r = f.report["uavs"].as_array().unwrap().iter().find(|r| r["id"] == id).unwrap();
+        assert_eq!(r["upload"]["items"].as_u64(), Some(items.len() as u64), "{id}: upload report");
+        assert!(r["arrival_s"].is_number(), "{id}: fly saw no arrival");
+    }
+    let times: Vec<f64> = arrivals.iter().map(|a| a.1).collect();
+    let spread = times.iter().cloned().fold(f64::MIN, f64::max) - times.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(
+        spread < max_spread_s,
+        "arrival spread {spread:.3} s (sim) over {max_spread_s}: {arrivals:?}\n{}",
+        f.fly_output
+    );
+}
+
+#[test]
+fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
+    let clean = fly(&[]);
+    check(&clean, 1.0);
+    let lossy = fly(&["--drop", "0.2", "--seed", "7"]);
+    check(&lossy, 1.0);
+    let retries: u64 = lossy.report["uavs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|u| {
+            u["upload"]["upload"]["retries"].as_u64().unwrap_or(0)
+                + u["upload"]["readback_retries"].as_u64().unwrap_or(0)
+        })
+        .sum();
+    assert!(retries > 0, "20% loss should have cost some retransmissions:\n{}", lossy.fly_output);
+}
