@@ -6,12 +6,12 @@
 
 use crate::cli::InputError;
 use crate::cli::link_args::{LinkArgs, runtime};
+use crate::cli::plan::resolve_k;
 use crate::cli::plan::write_file;
 use crate::flight::run::{FlyEvent, FlyOptions, FlyReport, UavProgress, fly};
-use crate::ids::{ComponentId, SystemId};
-use crate::link::{Gcs, GcsIdentity, LinkConfig, LinkUrl};
+use crate::link::{Gcs, LinkUrl};
 use crate::mission::export::svg;
-use crate::scenario::{MAX_K, Scenario};
+use crate::scenario::Scenario;
 use anyhow::Context;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -56,35 +56,13 @@ fn secs(x: f64, what: &str) -> anyhow::Result<Duration> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.mission)?;
-    let k = match args.k {
-        Some(k) if k == 0 || k > MAX_K => {
-            return Err(InputError(format!("--k must be within 1..={MAX_K}, got {k}")).into());
-        }
-        Some(k) => k,
-        None => scenario.k,
-    };
-    let links = args
-        .link
-        .links
-        .iter()
-        .map(|url| {
-            let cfg = LinkConfig {
-                url: url.clone(),
-                signing_key: args.link.signing_key.clone(),
-                require_signing: args.link.require_signing,
-            };
-            cfg.resolve().map_err(|e| InputError(format!("--link {url}: {e}")))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let k = resolve_k(args.k, &scenario)?;
+    let links = args.link.resolve()?;
     let opts =
         FlyOptions { wait: secs(args.wait, "wait")?, lead: secs(args.lead, "lead")?, k, ..FlyOptions::default() };
     let rt = runtime().context("starting the async runtime")?;
     let report = rt.block_on(async {
-        let mut identity = GcsIdentity {
-            system: SystemId(args.link.gcs_sysid),
-            component: ComponentId(args.link.gcs_compid),
-            ..GcsIdentity::default()
-        };
+        let mut identity = args.link.identity();
         // The start is one command per vehicle and its timing is the rendezvous: re-send on
         // the measured round trip, not after a fixed execution allowance.
         identity.timing.command_min_timeout = COMMAND_MIN_TIMEOUT;

@@ -2,7 +2,7 @@
 
 use super::InputError;
 use crate::ids::{ComponentId, SystemId};
-use crate::link::{Gcs, GcsIdentity, LinkConfig};
+use crate::link::{Gcs, GcsIdentity, LinkConfig, LinkOptions, LinkUrl};
 use std::path::PathBuf;
 
 #[derive(Debug, Clone, clap::Args)]
@@ -26,10 +26,9 @@ pub struct LinkArgs {
 }
 
 impl LinkArgs {
-    /// Validate the flags (bad URL or key file: [`InputError`]) and open every link.
-    pub fn open(&self) -> Result<Gcs, InputError> {
-        let resolved = self
-            .links
+    /// Validate every link flag (bad URL or key file: [`InputError`]).
+    pub fn resolve(&self) -> Result<Vec<(LinkUrl, LinkOptions)>, InputError> {
+        self.links
             .iter()
             .map(|url| {
                 let cfg = LinkConfig {
@@ -37,15 +36,24 @@ impl LinkArgs {
                     signing_key: self.signing_key.clone(),
                     require_signing: self.require_signing,
                 };
-                cfg.resolve().map_err(|e| InputError(e.to_string()))
+                cfg.resolve().map_err(|e| InputError(format!("--link {url}: {e}")))
             })
-            .collect::<Result<Vec<_>, _>>()?;
-        let identity = GcsIdentity {
+            .collect()
+    }
+
+    /// Our identity from the flags.
+    pub fn identity(&self) -> GcsIdentity {
+        GcsIdentity {
             system: SystemId(self.gcs_sysid),
             component: ComponentId(self.gcs_compid),
             ..GcsIdentity::default()
-        };
-        let mut gcs = Gcs::new(identity);
+        }
+    }
+
+    /// Validate the flags and open every link.
+    pub fn open(&self) -> Result<Gcs, InputError> {
+        let resolved = self.resolve()?;
+        let mut gcs = Gcs::new(self.identity());
         for (url, opts) in resolved {
             gcs.open(url, opts);
         }

@@ -30,13 +30,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.mission)?;
-    let k = match args.k {
-        Some(k) if k == 0 || k > MAX_K => {
-            return Err(InputError(format!("--k must be within 1..={MAX_K}, got {k}")).into());
-        }
-        Some(k) => k,
-        None => scenario.k,
-    };
+    let k = resolve_k(args.k, &scenario)?;
     let plan = flyable_plan(&scenario, k)?;
     print!("{}", report(&scenario, &plan.waypoints));
     print!("{}", rendezvous_report(&scenario, &plan));
@@ -55,6 +49,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("picture written to {}", path.display());
     }
     Ok(())
+}
+
+/// `--k` if given (checked), else the mission file's `k`.
+pub fn resolve_k(k: Option<usize>, scenario: &Scenario) -> Result<usize, InputError> {
+    match k {
+        Some(k) if k == 0 || k > MAX_K => Err(InputError(format!("--k must be within 1..={MAX_K}, got {k}"))),
+        Some(k) => Ok(k),
+        None => Ok(scenario.k),
+    }
 }
 
 /// Write `text` to `path`, creating its directory.
