@@ -14,19 +14,8 @@ use tokio::net::UdpSocket;
 fn items(n: usize) -> Vec<MissionItem> {
     (0..n)
         .map(|i| MissionItem {
-            seq: i as u16,
-            frame: 6,
-            command: 16,
-            current: 0,
-            autocontinue: 1,
-            param1: 0.0,
-            param2: 0.0,
-            param3: 0.0,
             param4: f32::NAN,
-            x: -353_600_000 + i as i32 * 50,
-            y: 1_491_600_000 + i as i32 * 30,
-            z: 100.0,
-            planned_time_s: None,
+            ..MissionItem::nav_waypoint(i as u16, 6, -353_600_000 + i as i32 * 50, 1_491_600_000 + i as i32 * 30, 100.0)
         })
         .collect()
 }

@@ -11,23 +11,7 @@ use tokio::net::UdpSocket;
 use tokio::time::Instant;
 
 fn items(n: usize) -> Vec<MissionItem> {
-    (0..n)
-        .map(|i| MissionItem {
-            seq: i as u16,
-            frame: 6,
-            command: 16,
-            current: 0,
-            autocontinue: 1,
-            param1: 0.0,
-            param2: 0.0,
-            param3: 0.0,
-            param4: 0.0,
-            x: 10 * i as i32,
-            y: 20 * i as i32,
-            z: 50.0,
-            planned_time_s: None,
-        })
-        .collect()
+    (0..n).map(|i| MissionItem::nav_waypoint(i as u16, 6, 10 * i as i32, 20 * i as i32, 50.0)).collect()
 }
 
 async fn setup(cfg: SimConfig) -> (Gcs, TestPeer) {

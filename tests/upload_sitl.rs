@@ -16,20 +16,14 @@ use std::time::Duration;
 
 fn items(n: usize) -> Vec<MissionItem> {
     (0..n)
-        .map(|i| MissionItem {
-            seq: i as u16,
-            frame: 6,
-            command: 16,
-            current: 0,
-            autocontinue: 1,
-            param1: 0.0,
-            param2: 0.0,
-            param3: 0.0,
-            param4: 0.0,
-            x: -353_632_620 + i as i32 * 1000,
-            y: 1_491_652_370 + i as i32 * 1000,
-            z: 100.0,
-            planned_time_s: None,
+        .map(|i| {
+            MissionItem::nav_waypoint(
+                i as u16,
+                6,
+                -353_632_620 + i as i32 * 1000,
+                1_491_652_370 + i as i32 * 1000,
+                100.0,
+            )
         })
         .collect()
 }

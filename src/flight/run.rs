@@ -224,7 +224,7 @@ pub async fn fly(
     let rate = if rates.is_empty() {
         1.0
     } else {
-        let mut r = rates.clone();
+        let mut r = rates;
         r.sort_by(f64::total_cmp);
         r[r.len() / 2]
     };
@@ -363,7 +363,7 @@ pub async fn fly(
         follow(scenario, &enu, &handles, &missions, rate, &plan_start, start_wall, planned, opts, &mut events).await;
     let mut uavs = Vec::new();
     let mut late = Vec::new();
-    for (((u, up), (arrival, closest)), _m) in scenario.uavs.iter().zip(uploads).zip(outcomes).zip(&missions) {
+    for ((u, up), (arrival, closest)) in scenario.uavs.iter().zip(uploads).zip(outcomes) {
         if arrival.is_none() {
             late.push(u.id.clone());
         }

@@ -123,14 +123,7 @@ fn mission_items(
         planned_time_s: None,
     };
     let mut items = Vec::with_capacity(poly.len() + 3);
-    items.push(MissionItem {
-        frame: frame::GLOBAL,
-        command: cmd::NAV_WAYPOINT,
-        x: deg_to_e7(home.lat),
-        y: deg_to_e7(home.lon),
-        z: home.alt as f32,
-        ..blank
-    });
+    items.push(MissionItem::nav_waypoint(0, frame::GLOBAL, deg_to_e7(home.lat), deg_to_e7(home.lon), home.alt as f32));
     items.push(MissionItem {
         command: cmd::DO_CHANGE_SPEED,
         param1: 0.0, // airspeed
@@ -143,33 +136,21 @@ fn mission_items(
         let g = enu.to_geodetic(p);
         (deg_to_e7(g.lat), deg_to_e7(g.lon), (g.alt - alt_of) as f32)
     };
-    if inp.start_waypoint {
-        let (x, y, z) = at(poly[0]);
-        items.push(MissionItem {
-            frame: nav_frame,
-            command: cmd::NAV_WAYPOINT,
+    let waypoint = |p: Vec3, t: f64| {
+        let (x, y, z) = at(p);
+        MissionItem {
             param2: inp.acceptance_radius_m as f32,
-            x,
-            y,
-            z,
-            planned_time_s: Some(0.0),
-            ..blank
-        });
+            planned_time_s: Some(t),
+            ..MissionItem::nav_waypoint(0, nav_frame, x, y, z)
+        }
+    };
+    if inp.start_waypoint {
+        items.push(waypoint(poly[0], 0.0));
     }
     let mut flown = 0.0;
     for w in poly.windows(2) {
         flown += w[0].dist(w[1]);
-        let (x, y, z) = at(w[1]);
-        items.push(MissionItem {
-            frame: nav_frame,
-            command: cmd::NAV_WAYPOINT,
-            param2: inp.acceptance_radius_m as f32,
-            x,
-            y,
-            z,
-            planned_time_s: Some(flown / speed),
-            ..blank
-        });
+        items.push(waypoint(w[1], flown / speed));
     }
     let arrival = flown / speed;
     let (x, y, z) = at(*poly.last().expect("a polyline has an end"));

@@ -73,6 +73,25 @@ mod nan_as_null {
 }
 
 impl MissionItem {
+    /// A NAV_WAYPOINT at (`x`, `y`, `z`) in `frame`, every param 0, autocontinue on.
+    pub fn nav_waypoint(seq: u16, frame: u8, x: i32, y: i32, z: f32) -> MissionItem {
+        MissionItem {
+            seq,
+            frame,
+            command: cmd::NAV_WAYPOINT,
+            current: 0,
+            autocontinue: 1,
+            param1: 0.0,
+            param2: 0.0,
+            param3: 0.0,
+            param4: 0.0,
+            x,
+            y,
+            z,
+            planned_time_s: None,
+        }
+    }
+
     /// Equality as a read-back check needs it: frames compared by their non-INT twin,
     /// NaN equal to NaN, floats bit-compared after the f32 round trip the wire imposes.
     pub fn same_on_vehicle(&self, other: &MissionItem) -> bool {

@@ -17,19 +17,15 @@ fn peer() -> Peer {
 fn items(n: usize) -> Vec<MissionItem> {
     (0..n)
         .map(|i| MissionItem {
-            seq: i as u16,
-            frame: 6,
-            command: 16,
-            current: 0,
-            autocontinue: 1,
-            param1: 0.0,
             param2: 10.0,
-            param3: 0.0,
             param4: f32::NAN,
-            x: 223_000_000 + i as i32 * 100,
-            y: 873_000_000 - i as i32 * 100,
-            z: 100.0 + i as f32,
-            planned_time_s: None,
+            ..MissionItem::nav_waypoint(
+                i as u16,
+                6,
+                223_000_000 + i as i32 * 100,
+                873_000_000 - i as i32 * 100,
+                100.0 + i as f32,
+            )
         })
         .collect()
 }
