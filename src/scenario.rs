@@ -48,6 +48,18 @@ pub enum AltitudeFrame {
     Amsl,
 }
 
+/// Which flight envelope the plan is made for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Guidance {
+    /// What an autopilot in AUTO flies (ArduPlane: L1 + TECS): flat turns within the bank
+    /// limit and wide enough for the L1 law, climbs and descents within the TECS limits.
+    #[default]
+    Autopilot,
+    /// The paper's point-mass model: turns in inclined planes bounded by the load factor.
+    Paper,
+}
+
 /// Geodetic origin of the local ENU frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Origin {
@@ -104,7 +116,29 @@ pub struct Aircraft {
     pub clearance_m: f64,
     /// Waypoint acceptance radius sent in NAV_WAYPOINT param 2.
     pub acceptance_radius_m: f64,
+    /// The flight envelope the plan is made for.
+    pub guidance: Guidance,
+    /// Steepest climb the autopilot flies (ArduPlane `TECS_CLMB_MAX`), m/s.
+    pub max_climb_mps: f64,
+    /// Steepest descent the autopilot flies (ArduPlane `TECS_SINK_MAX`), m/s.
+    pub max_sink_mps: f64,
+    /// Bank limit of the autopilot (ArduPlane `ROLL_LIMIT_DEG`), degrees.
+    pub max_bank_deg: f64,
+    /// Period of the L1 guidance law (ArduPlane `NAVL1_PERIOD`), seconds: its look-ahead, and
+    /// so the tightest curve it tracks, grows with it.
+    pub l1_period_s: f64,
+    /// Damping of the L1 law (ArduPlane `NAVL1_DAMPING`).
+    pub l1_damping: f64,
 }
+
+/// ArduPlane 4.5's defaults of the envelope parameters (`TECS_CLMB_MAX`, `TECS_SINK_MAX`,
+/// `ROLL_LIMIT_DEG`, `NAVL1_PERIOD`, `NAVL1_DAMPING`), used where neither the mission file
+/// nor the autopilot gives a value.
+pub const DEFAULT_MAX_CLIMB_MPS: f64 = 5.0;
+pub const DEFAULT_MAX_SINK_MPS: f64 = 5.0;
+pub const DEFAULT_MAX_BANK_DEG: f64 = 45.0;
+pub const DEFAULT_L1_PERIOD_S: f64 = 17.0;
+pub const DEFAULT_L1_DAMPING: f64 = 0.75;
 
 impl Default for Aircraft {
     fn default() -> Self {
@@ -116,6 +150,12 @@ impl Default for Aircraft {
             sensor_range_m: 40.0,
             clearance_m: 15.0,
             acceptance_radius_m: 2.0,
+            guidance: Guidance::Autopilot,
+            max_climb_mps: DEFAULT_MAX_CLIMB_MPS,
+            max_sink_mps: DEFAULT_MAX_SINK_MPS,
+            max_bank_deg: DEFAULT_MAX_BANK_DEG,
+            l1_period_s: DEFAULT_L1_PERIOD_S,
+            l1_damping: DEFAULT_L1_DAMPING,
         }
     }
 }
@@ -302,7 +342,7 @@ struct RawBounds {
     max: [f64; 3],
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Deserialize, Default, Clone)]
 #[serde(deny_unknown_fields)]
 struct RawAircraft {
     airspeed_mps: Option<f64>,
@@ -312,6 +352,12 @@ struct RawAircraft {
     sensor_range_m: Option<f64>,
     clearance_m: Option<f64>,
     acceptance_radius_m: Option<f64>,
+    guidance: Option<Guidance>,
+    max_climb_mps: Option<f64>,
+    max_sink_mps: Option<f64>,
+    max_bank_deg: Option<f64>,
+    l1_period_s: Option<f64>,
+    l1_damping: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -344,6 +390,33 @@ struct RawUav {
     sensor_range_m: Option<f64>,
     clearance_m: Option<f64>,
     acceptance_radius_m: Option<f64>,
+    guidance: Option<Guidance>,
+    max_climb_mps: Option<f64>,
+    max_sink_mps: Option<f64>,
+    max_bank_deg: Option<f64>,
+    l1_period_s: Option<f64>,
+    l1_damping: Option<f64>,
+}
+
+impl RawUav {
+    /// The `[aircraft]` keys this UAV overrides.
+    fn limits(&self) -> RawAircraft {
+        RawAircraft {
+            airspeed_mps: self.airspeed_mps,
+            min_airspeed_mps: self.min_airspeed_mps,
+            max_airspeed_mps: self.max_airspeed_mps,
+            max_load_factor: self.max_load_factor,
+            sensor_range_m: self.sensor_range_m,
+            clearance_m: self.clearance_m,
+            acceptance_radius_m: self.acceptance_radius_m,
+            guidance: self.guidance,
+            max_climb_mps: self.max_climb_mps,
+            max_sink_mps: self.max_sink_mps,
+            max_bank_deg: self.max_bank_deg,
+            l1_period_s: self.l1_period_s,
+            l1_damping: self.l1_damping,
+        }
+    }
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -440,14 +513,22 @@ impl Validator {
         x
     }
 
-    fn aircraft(
-        &mut self,
-        base: KeyPath,
-        defaults: Aircraft,
-        raw: [Option<f64>; 7],
-        given_speed_range: bool,
-    ) -> Aircraft {
-        let [airspeed, min_as, max_as, eta, sensor, clearance, accept] = raw;
+    fn aircraft(&mut self, base: KeyPath, defaults: Aircraft, raw: &RawAircraft, given_speed_range: bool) -> Aircraft {
+        let RawAircraft {
+            airspeed_mps: airspeed,
+            min_airspeed_mps: min_as,
+            max_airspeed_mps: max_as,
+            max_load_factor: eta,
+            sensor_range_m: sensor,
+            clearance_m: clearance,
+            acceptance_radius_m: accept,
+            guidance,
+            max_climb_mps,
+            max_sink_mps,
+            max_bank_deg,
+            l1_period_s,
+            l1_damping,
+        } = raw.clone();
         let at = |k: &'static str| {
             let mut p = base.clone();
             p.push(Seg::Key(k));
@@ -486,6 +567,28 @@ impl Validator {
         }
         if let Some(x) = accept {
             a.acceptance_radius_m = self.positive(at("acceptance_radius_m"), x, "acceptance radius");
+        }
+        if let Some(g) = guidance {
+            a.guidance = g;
+        }
+        if let Some(x) = max_climb_mps {
+            a.max_climb_mps = self.positive(at("max_climb_mps"), x, "climb rate limit");
+        }
+        if let Some(x) = max_sink_mps {
+            a.max_sink_mps = self.positive(at("max_sink_mps"), x, "sink rate limit");
+        }
+        if let Some(x) = max_bank_deg {
+            let x = self.finite(at("max_bank_deg"), x);
+            if !(x > 0.0 && x < 90.0) {
+                self.err(at("max_bank_deg"), format!("bank limit must be within (0, 90) degrees, got {x}"));
+            }
+            a.max_bank_deg = x;
+        }
+        if let Some(x) = l1_period_s {
+            a.l1_period_s = self.positive(at("l1_period_s"), x, "L1 period");
+        }
+        if let Some(x) = l1_damping {
+            a.l1_damping = self.positive(at("l1_damping"), x, "L1 damping");
         }
         a
     }
@@ -556,20 +659,7 @@ impl Validator {
 
         let ra = &raw.aircraft;
         let given_range = ra.min_airspeed_mps.is_some() || ra.max_airspeed_mps.is_some();
-        let defaults = self.aircraft(
-            path!["aircraft"],
-            Aircraft::default(),
-            [
-                ra.airspeed_mps,
-                ra.min_airspeed_mps,
-                ra.max_airspeed_mps,
-                ra.max_load_factor,
-                ra.sensor_range_m,
-                ra.clearance_m,
-                ra.acceptance_radius_m,
-            ],
-            given_range,
-        );
+        let defaults = self.aircraft(path!["aircraft"], Aircraft::default(), ra, given_range);
         self.check_speed_range(path!["aircraft"], &defaults);
 
         let chord_tolerance_m = match raw.discretise.chord_tolerance_m {
@@ -616,20 +706,7 @@ impl Validator {
             let position = self.vec3(path!["uav", i, "position"], u.position);
             let heading = self.finite(path!["uav", i, "heading_deg"], u.heading_deg).rem_euclid(360.0);
             let own_range = u.min_airspeed_mps.is_some() || u.max_airspeed_mps.is_some() || given_range;
-            let aircraft = self.aircraft(
-                base.clone(),
-                defaults,
-                [
-                    u.airspeed_mps,
-                    u.min_airspeed_mps,
-                    u.max_airspeed_mps,
-                    u.max_load_factor,
-                    u.sensor_range_m,
-                    u.clearance_m,
-                    u.acceptance_radius_m,
-                ],
-                own_range,
-            );
+            let aircraft = self.aircraft(base.clone(), defaults, &u.limits(), own_range);
             self.check_speed_range(base.clone(), &aircraft);
             let what = format!("uav \"{}\"", u.id);
             self.placement(path!["uav", i, "position"], &what, position, &bounds, &obstacles, aircraft.clearance_m);
@@ -927,6 +1004,32 @@ airspeed_mps = 25.0
             .replace("airspeed_mps = 20.0", "airspeed_mps = 20.0\nmin_airspeed_mps = 30.0\nmax_airspeed_mps = 25.0");
         let p = problems(&text);
         assert!(p.iter().any(|p| p.message.contains("inconsistent aircraft limits")), "{p:?}");
+    }
+
+    #[test]
+    fn envelope_defaults_overrides_and_bad_values() {
+        let s = Scenario::parse(EXAMPLE, "m.toml").unwrap();
+        let a = s.uavs[0].aircraft;
+        assert_eq!(a.guidance, Guidance::Autopilot);
+        assert_eq!((a.max_climb_mps, a.max_sink_mps, a.max_bank_deg), (5.0, 5.0, 45.0));
+        assert_eq!((a.l1_period_s, a.l1_damping), (DEFAULT_L1_PERIOD_S, DEFAULT_L1_DAMPING));
+        let text = EXAMPLE
+            .replace("clearance_m = 15.0", "clearance_m = 15.0\nguidance = \"paper\"\nmax_climb_mps = 3.0")
+            .replace("airspeed_mps = 25.0", "airspeed_mps = 25.0\nguidance = \"autopilot\"\nmax_bank_deg = 30.0");
+        let s = Scenario::parse(&text, "m.toml").unwrap();
+        assert_eq!((s.uavs[0].aircraft.guidance, s.uavs[0].aircraft.max_climb_mps), (Guidance::Paper, 3.0));
+        let b = s.uavs[1].aircraft;
+        assert_eq!((b.guidance, b.max_climb_mps, b.max_bank_deg), (Guidance::Autopilot, 3.0, 30.0));
+        let text = EXAMPLE.replace(
+            "clearance_m = 15.0",
+            "clearance_m = 15.0\nmax_bank_deg = 90.0\nmax_sink_mps = -1.0\nl1_period_s = 0.0",
+        );
+        let fields: Vec<String> = problems(&text).into_iter().map(|p| p.field).collect();
+        for f in ["aircraft.max_bank_deg", "aircraft.max_sink_mps", "aircraft.l1_period_s"] {
+            assert!(fields.iter().any(|x| x == f), "{f} missing in {fields:?}");
+        }
+        let err = Scenario::parse(&EXAMPLE.replace("clearance_m = 15.0", "guidance = \"ardu\""), "m.toml").unwrap_err();
+        assert!(err.to_string().starts_with("m.toml:15:") && err.to_string().contains("`ardu`"), "{err}");
     }
 
     #[test]

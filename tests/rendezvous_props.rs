@@ -18,6 +18,8 @@ fn aircraft(v: f64) -> Aircraft {
         sensor_range_m: 40.0,
         clearance_m: 10.0,
         acceptance_radius_m: 5.0,
+        guidance: rendezvous::scenario::Guidance::Paper,
+        ..Aircraft::default()
     }
 }
 

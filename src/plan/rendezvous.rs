@@ -834,6 +834,8 @@ mod tests {
             sensor_range_m: 30.0,
             clearance_m: 5.0,
             acceptance_radius_m: 5.0,
+            guidance: crate::scenario::Guidance::Paper,
+            ..Aircraft::default()
         }
     }
 
