@@ -80,6 +80,25 @@ pub struct UavPlan {
     /// Length of the waypoint polyline the autopilot flies.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mission_length_m: Option<f64>,
+    /// Every aircraft limit the plan used, and where it came from (mission file or
+    /// autopilot parameter).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub limits: Vec<LimitDoc>,
+}
+
+/// One aircraft limit as the plan used it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LimitDoc {
+    /// The mission-file key it stands for (`max_bank_deg`, `min_airspeed_mps`, ...).
+    pub name: String,
+    pub value: f64,
+    /// `mission file`, or `autopilot NAME` when the autopilot's parameter was stricter.
+    pub source: String,
+    /// The mission file's value (or its default).
+    pub mission: f64,
+    /// What the autopilot reported, if it did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub autopilot: Option<f64>,
 }
 
 /// One turn of a smoothed path.

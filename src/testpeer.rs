@@ -70,6 +70,30 @@ pub struct SimConfig {
     /// Send MAVLink 1 frames (receive side is always both).
     pub mavlink1: bool,
     pub home: (i32, i32, f32),
+    /// Parameters answered to PARAM_REQUEST_READ by name (others get no answer, as on
+    /// ArduPilot).
+    pub params: Vec<(String, f32)>,
+    /// MISSION_CURRENT only names NAV items: a set-current to a DO item makes the next NAV
+    /// item current (ArduPlane). Otherwise the item set is reported as it is.
+    pub current_is_nav_only: bool,
+}
+
+/// ArduPlane 4.5's values of the parameters `fly` reads, as in its SITL `plane.parm`.
+pub fn arduplane_params() -> Vec<(String, f32)> {
+    [
+        ("AIRSPEED_CRUISE", 22.0),
+        ("AIRSPEED_MIN", 10.0),
+        ("AIRSPEED_MAX", 30.0),
+        ("ROLL_LIMIT_DEG", 65.0),
+        ("TECS_CLMB_MAX", 5.0),
+        ("TECS_SINK_MAX", 5.0),
+        ("NAVL1_PERIOD", 15.0),
+        ("NAVL1_DAMPING", 0.75),
+        ("WP_RADIUS", 50.0),
+    ]
+    .into_iter()
+    .map(|(n, v)| (n.to_string(), v))
+    .collect()
 }
 
 impl SimConfig {
@@ -95,6 +119,8 @@ impl SimConfig {
             heartbeat: Some(Duration::from_secs(1)),
             mavlink1: false,
             home: (-353632620, 1491652370, 584.0),
+            params: arduplane_params(),
+            current_is_nav_only: true,
         }
     }
 
@@ -116,6 +142,8 @@ impl SimConfig {
             ardupilot_storage: false,
             ack_again_when_idle: true,
             readback_non_int_frames: false,
+            params: Vec::new(),
+            current_is_nav_only: false,
             ..Self::ardupilot(sysid)
         }
     }
@@ -129,6 +157,9 @@ pub struct SimStats {
     pub rerequests: u32,
     pub uploads_completed: u32,
     pub commands: u32,
+    /// Accepted set-currents: on ArduPlane each one restarts the mission from that item.
+    pub set_current_accepted: u32,
+    pub param_requests: u32,
 }
 
 #[derive(Debug)]
@@ -434,11 +465,30 @@ impl SimVehicle {
                 self.current = 0;
                 self.ack(MavMissionResult::MAV_MISSION_ACCEPTED);
             }
-            MavMessage::MISSION_SET_CURRENT(s) if (s.seq as usize) < self.mission.len() => {
-                self.current = s.seq;
+            MavMessage::MISSION_SET_CURRENT(s) if self.set_current(s.seq) => {
                 self.out.push_back(self.mission_current());
             }
             MavMessage::COMMAND_LONG(c) => self.on_command(c),
+            MavMessage::PARAM_REQUEST_READ(r) => {
+                self.stats.param_requests += 1;
+                let name = crate::upload::param::param_name(&r.param_id[..]);
+                let count = self.cfg.params.len() as u16;
+                let found = self
+                    .cfg
+                    .params
+                    .iter()
+                    .enumerate()
+                    .find(|(i, (n, _))| if r.param_index >= 0 { *i == r.param_index as usize } else { *n == name });
+                if let Some((i, (n, v))) = found {
+                    self.out.push_back(MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
+                        param_value: *v,
+                        param_count: count,
+                        param_index: i as u16,
+                        param_id: n.as_str().into(),
+                        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+                    }));
+                }
+            }
             _ => {}
         }
     }
@@ -480,8 +530,7 @@ impl SimVehicle {
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => {
-                if (c.param1 as usize) < self.mission.len() {
-                    self.current = c.param1 as u16;
+                if self.set_current(c.param1 as u16) {
                     self.command_ack(c.command, MavResult::MAV_RESULT_ACCEPTED);
                     self.out.push_back(self.mission_current());
                     return;
@@ -492,6 +541,30 @@ impl SimVehicle {
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         };
         self.command_ack(c.command, result);
+    }
+
+    /// Make item `seq` current as ArduPlane does (with `current_is_nav_only`): a DO item
+    /// is run and the first NAV item at or after it becomes current. False if out of range.
+    fn set_current(&mut self, seq: u16) -> bool {
+        if (seq as usize) >= self.mission.len() {
+            return false;
+        }
+        let mut cur = seq.max(1);
+        if self.cfg.current_is_nav_only {
+            while (cur as usize) < self.mission.len()
+                && !crate::mission::items::cmd::is_nav(self.mission[cur as usize].command)
+            {
+                cur += 1;
+            }
+            if cur as usize >= self.mission.len() {
+                return false;
+            }
+        } else {
+            cur = seq;
+        }
+        self.current = cur;
+        self.stats.set_current_accepted += 1;
+        true
     }
 
     fn status_text(&mut self, text: &str) {

@@ -91,6 +91,8 @@ fn fly(stub_args: &[&str]) -> Flight {
         .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", SPEEDUP, "--log"])
         .arg(&log)
         .args(stub_args)
+        // The stubs are aircraft already flying (armed, in the air), as `fly` requires.
+        .args(["--", "--armed"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()

@@ -139,7 +139,7 @@ async fn commands_set_current_and_clear() {
     v.upload(&items(6)).await.unwrap();
     v.arm(true).await.unwrap();
     v.set_mode_auto().await.unwrap();
-    v.set_current(4).await.unwrap();
+    v.set_current(4, 4).await.unwrap();
     v.command(Command::mission_start()).await.unwrap();
     v.command(Command::change_speed(0, 18.0)).await.unwrap();
     v.set_message_interval(33, Duration::from_millis(100)).await.unwrap();
@@ -147,7 +147,7 @@ async fn commands_set_current_and_clear() {
     assert!(peer.with(|s| s.armed() && s.custom_mode() == 10 && s.current() == 4));
     let mut st = v.state();
     st.wait_for(|s| s.home.is_some() && s.armed && s.custom_mode == 10).await.unwrap();
-    let e = v.set_current(60).await.unwrap_err();
+    let e = v.set_current(60, 60).await.unwrap_err();
     assert!(matches!(e, MissionError::CommandRejected { .. }), "{e}");
     v.clear().await.unwrap();
     assert!(peer.with(|s| s.mission().is_empty()));
@@ -181,7 +181,7 @@ async fn events_report_statustext_current_item_and_items_reached() {
     let v = gcs.vehicle(SystemId(4), WAIT).await.unwrap();
     v.upload(&items(6)).await.unwrap();
     let mut events = v.events();
-    let e = v.set_current(60).await.unwrap_err();
+    let e = v.set_current(60, 60).await.unwrap_err();
     assert!(matches!(e, MissionError::CommandRejected { .. }), "{e}");
     loop {
         if let VehicleEvent::StatusText { text, .. } = events.recv().await.unwrap() {
@@ -189,7 +189,7 @@ async fn events_report_statustext_current_item_and_items_reached() {
             break;
         }
     }
-    v.set_current(2).await.unwrap();
+    v.set_current(2, 2).await.unwrap();
     peer.with(|s| s.reach(2));
     let (mut current, mut reached) = (false, false);
     while !(current && reached) {

@@ -214,6 +214,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
             mission_items: Vec::new(),
             mission_airspeed_mps: None,
             mission_length_m: None,
+            limits: crate::flight::limits::from_file(&u.aircraft),
         })
         .collect();
     let t = plan.times;

@@ -10,6 +10,174 @@ use crate::scenario::Scenario;
 
 /// Below this ground speed the velocity says nothing about the course.
 pub const MIN_COURSE_SPEED_MPS: f64 = 2.0;
+/// How much recent track a motion fit looks at (vehicle seconds).
+pub const FIT_WINDOW_S: f64 = 12.0;
+/// A track counts as circling when it is fitted by a circle this well (RMS of the radial
+/// misfit, at least `CIRCLE_FIT_TOL_M` or this share of the radius) over at least
+/// `MIN_CIRCLE_SWEEP_RAD` of arc, turning one way throughout.
+pub const CIRCLE_FIT_TOL_M: f64 = 2.0;
+pub const CIRCLE_FIT_TOL_SHARE: f64 = 0.03;
+pub const MIN_CIRCLE_SWEEP_RAD: f64 = 1.0;
+/// Circles outside this radius range are taken for straight flight (GPS noise on a line
+/// fits huge circles; nothing flies tighter than the low end).
+pub const CIRCLE_RADIUS_RANGE_M: (f64, f64) = (10.0, 3000.0);
+
+/// One position sample in the mission's ENU frame, on the vehicle's own clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackPoint {
+    pub t_s: f64,
+    pub p: Vec3,
+    /// ENU velocity, m/s.
+    pub v: Vec3,
+}
+
+/// How an aircraft is moving, fitted to its recent track, for predicting where it will be
+/// at the start: an aircraft waiting for a plan is usually loitering, and a straight-line
+/// prediction of a loiter is off by a circle's diameter within seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Motion {
+    /// Straight on at the last sample's velocity.
+    Straight { last: TrackPoint },
+    /// On a horizontal circle about `center` (its z is ignored) at angular rate `omega`
+    /// (rad/s, positive = counter-clockwise seen from above, ENU), phase `phase` at `t_s`,
+    /// with the vertical speed `vz` of the track.
+    Circling { center: Vec3, radius: f64, omega: f64, phase: f64, t_s: f64, z: f64, vz: f64 },
+}
+
+impl Motion {
+    /// Fit the samples of the last [`FIT_WINDOW_S`] (oldest first). `None` without samples.
+    pub fn fit(track: &[TrackPoint]) -> Option<Motion> {
+        let last = *track.last()?;
+        let window: Vec<TrackPoint> =
+            track.iter().copied().filter(|s| s.t_s >= last.t_s - FIT_WINDOW_S && s.t_s <= last.t_s).collect();
+        Some(circle_fit(&window).unwrap_or(Motion::Straight { last }))
+    }
+
+    /// Position and velocity at vehicle time `t_s`.
+    pub fn at(&self, t_s: f64) -> (Vec3, Vec3) {
+        match *self {
+            Motion::Straight { last } => (last.p + last.v * (t_s - last.t_s), last.v),
+            Motion::Circling { center, radius, omega, phase, t_s: t0, z, vz } => {
+                let dt = t_s - t0;
+                let a = phase + omega * dt;
+                let p = Vec3::new(center.x + radius * a.cos(), center.y + radius * a.sin(), z + vz * dt);
+                let v = Vec3::new(-a.sin() * radius * omega, a.cos() * radius * omega, vz);
+                (p, v)
+            }
+        }
+    }
+}
+
+/// A circle through the horizontal track (algebraic least squares), with the angular rate
+/// from a least-squares line through the unwrapped phase; `None` unless it fits well.
+fn circle_fit(w: &[TrackPoint]) -> Option<Motion> {
+    if w.len() < 6 {
+        return None;
+    }
+    // Centred coordinates keep the normal equations well conditioned far from the origin.
+    let n = w.len() as f64;
+    let (mx, my) = (w.iter().map(|s| s.p.x).sum::<f64>() / n, w.iter().map(|s| s.p.y).sum::<f64>() / n);
+    // Minimise sum (x^2 + y^2 + D x + E y + F)^2 over D, E, F (Kasa).
+    let mut m = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for s in w {
+        let (x, y) = (s.p.x - mx, s.p.y - my);
+        let row = [x, y, 1.0];
+        let b = -(x * x + y * y);
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] += row[i] * row[j];
+            }
+            r[i] += row[i] * b;
+        }
+    }
+    let [d, e, f] = solve3(m, r)?;
+    let (cx, cy) = (-d / 2.0, -e / 2.0);
+    let radius = (cx * cx + cy * cy - f).sqrt();
+    if !radius.is_finite() || radius < CIRCLE_RADIUS_RANGE_M.0 || radius > CIRCLE_RADIUS_RANGE_M.1 {
+        return None;
+    }
+    let center = Vec3::new(cx + mx, cy + my, 0.0);
+    let misfit =
+        (w.iter().map(|s| ((s.p.x - center.x).hypot(s.p.y - center.y) - radius).powi(2)).sum::<f64>() / n).sqrt();
+    if misfit > CIRCLE_FIT_TOL_M.max(CIRCLE_FIT_TOL_SHARE * radius) {
+        return None;
+    }
+    // Unwrapped phases; every step must turn the same way.
+    let mut phases = Vec::with_capacity(w.len());
+    let mut prev: Option<f64> = None;
+    let mut sign = 0.0;
+    for s in w {
+        let raw = (s.p.y - center.y).atan2(s.p.x - center.x);
+        let a = match prev {
+            None => raw,
+            Some(p) => {
+                let mut d = raw - p.rem_euclid(std::f64::consts::TAU);
+                d = (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                if d.abs() > 1e-9 {
+                    if sign == 0.0 {
+                        sign = d.signum();
+                    } else if d.signum() != sign {
+                        return None;
+                    }
+                }
+                p + d
+            }
+        };
+        phases.push(a);
+        prev = Some(a);
+    }
+    let sweep = (phases.last()? - phases[0]).abs();
+    if sweep < MIN_CIRCLE_SWEEP_RAD {
+        return None;
+    }
+    // phase = a + omega t, least squares.
+    let t0 = w.last()?.t_s;
+    let (st, sp) = (w.iter().map(|s| s.t_s - t0).sum::<f64>() / n, phases.iter().sum::<f64>() / n);
+    let (mut num, mut den) = (0.0, 0.0);
+    for (s, a) in w.iter().zip(&phases) {
+        num += (s.t_s - t0 - st) * (a - sp);
+        den += (s.t_s - t0 - st).powi(2);
+    }
+    if den <= 0.0 {
+        return None;
+    }
+    let omega = num / den;
+    let phase = sp - omega * st;
+    let first = w[0];
+    let last = *w.last()?;
+    let vz = if last.t_s > first.t_s { (last.p.z - first.p.z) / (last.t_s - first.t_s) } else { 0.0 };
+    Some(Motion::Circling { center, radius, omega, phase, t_s: t0, z: last.p.z, vz })
+}
+
+/// Solve a 3x3 linear system by Cramer's rule; `None` if singular.
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |a: [[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(m);
+    let scale = m.iter().flatten().fold(0.0f64, |a, b| a.max(b.abs()));
+    if d.abs() <= 1e-12 * scale.powi(3) {
+        return None;
+    }
+    let mut out = [0.0; 3];
+    for (k, o) in out.iter_mut().enumerate() {
+        let mut a = m;
+        for i in 0..3 {
+            a[i][k] = r[i];
+        }
+        *o = det(a) / d;
+    }
+    Some(out)
+}
+
+/// The ENU track point of a position sample.
+pub fn track_point(enu: &EnuFrame, fix: &LiveFix, t_s: f64) -> TrackPoint {
+    let p = enu.to_enu(Geodetic::new(fix.lat_deg, fix.lon_deg, fix.alt_amsl_m));
+    let [n, e, d] = fix.vel_ned_mps;
+    TrackPoint { t_s, p, v: Vec3::new(e, n, -d) }
+}
 
 /// What telemetry says of one UAV.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,17 +204,14 @@ pub enum LiveError {
     TooClose { uav: String, obstacle: usize, distance_m: f64 },
 }
 
-/// Where a UAV will be after `ahead_s` seconds of straight flight, and its course.
-pub fn predict(enu: &EnuFrame, fix: &LiveFix, ahead_s: f64) -> (Vec3, Option<f64>) {
-    let p = enu.to_enu(Geodetic::new(fix.lat_deg, fix.lon_deg, fix.alt_amsl_m));
-    let [n, e, d] = fix.vel_ned_mps;
-    let v = Vec3::new(e, n, -d);
-    let course = if n.hypot(e) >= MIN_COURSE_SPEED_MPS {
-        Some(e.atan2(n).to_degrees().rem_euclid(360.0))
+/// Course over ground (degrees from north, clockwise) of an ENU velocity; below
+/// [`MIN_COURSE_SPEED_MPS`] the autopilot's heading, if it reports one.
+pub fn course_deg(v: Vec3, heading_deg: Option<f64>) -> Option<f64> {
+    if v.x.hypot(v.y) >= MIN_COURSE_SPEED_MPS {
+        Some(v.x.atan2(v.y).to_degrees().rem_euclid(360.0))
     } else {
-        fix.heading_deg
-    };
-    (p + v * ahead_s, course)
+        heading_deg
+    }
 }
 
 /// A copy of `scenario` with the given UAVs moved to their predicted start states
@@ -76,6 +241,56 @@ pub fn live_scenario(scenario: &Scenario, starts: &[Option<(Vec3, Option<f64>)>]
 mod tests {
     use super::*;
 
+    fn circle_track(center: Vec3, r: f64, omega: f64, n: usize, dt: f64, noise: f64) -> Vec<TrackPoint> {
+        let mut rng = 12345u64;
+        let mut jitter = || {
+            rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * noise
+        };
+        (0..n)
+            .map(|i| {
+                let t = 100.0 + i as f64 * dt;
+                let a = 0.3 + omega * (t - 100.0);
+                TrackPoint {
+                    t_s: t,
+                    p: Vec3::new(center.x + r * a.cos() + jitter(), center.y + r * a.sin() + jitter(), 200.0),
+                    v: Vec3::new(-a.sin() * r * omega, a.cos() * r * omega, 0.0),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_loiter_is_predicted_along_its_circle() {
+        // 80 m loiter at 22 m/s, clockwise, 10 Hz samples with 0.5 m noise: 40 s ahead
+        // (one and a half turns) the prediction is within a few metres.
+        let (c, r) = (Vec3::new(3000.0, -2000.0, 0.0), 80.0);
+        let omega = -22.0 / r;
+        let track = circle_track(c, r, omega, 120, 0.1, 0.5);
+        let m = Motion::fit(&track).unwrap();
+        assert!(matches!(m, Motion::Circling { .. }), "{m:?}");
+        let t = track.last().unwrap().t_s + 40.0;
+        let a = 0.3 + omega * (t - 100.0);
+        let truth = Vec3::new(c.x + r * a.cos(), c.y + r * a.sin(), 200.0);
+        let (p, v) = m.at(t);
+        assert!(p.dist(truth) < 3.0, "{p:?} vs {truth:?}");
+        assert!((v.norm() - 22.0).abs() < 0.2, "{v:?}");
+        // Straight flight stays straight.
+        let line: Vec<TrackPoint> = (0..50)
+            .map(|i| TrackPoint {
+                t_s: i as f64 * 0.2,
+                p: Vec3::new(10.0 * i as f64 * 0.2, 5.0, 100.0),
+                v: Vec3::new(10.0, 0.0, 0.0),
+            })
+            .collect();
+        let m = Motion::fit(&line).unwrap();
+        assert!(matches!(m, Motion::Straight { .. }), "{m:?}");
+        assert!(m.at(20.0).0.dist(Vec3::new(200.0, 5.0, 100.0)) < 1e-9);
+        // A short arc (less than a radian) is not trusted as a circle.
+        let short = circle_track(c, r, omega, 30, 0.1, 0.0);
+        assert!(matches!(Motion::fit(&short).unwrap(), Motion::Straight { .. }));
+    }
+
     #[test]
     fn prediction_follows_the_velocity() {
         let enu = EnuFrame::new(Geodetic::new(22.3, 87.3, 50.0));
@@ -87,10 +302,10 @@ mod tests {
             vel_ned_mps: [10.0, 10.0, -1.0],
             heading_deg: None,
         };
-        let (p, course) = predict(&enu, &fix, 10.0);
+        let tp = track_point(&enu, &fix, 5.0);
+        let (p, v) = Motion::Straight { last: tp }.at(15.0);
         assert!(p.dist(Vec3::new(200.0, 300.0, 160.0)) < 1e-3, "{p:?}");
-        assert!((course.unwrap() - 45.0).abs() < 1e-9);
-        let slow = LiveFix { vel_ned_mps: [0.1, 0.0, 0.0], heading_deg: Some(270.0), ..fix };
-        assert_eq!(predict(&enu, &slow, 1.0).1, Some(270.0));
+        assert!((course_deg(v, None).unwrap() - 45.0).abs() < 1e-9);
+        assert_eq!(course_deg(Vec3::new(0.0, 0.1, 0.0), Some(270.0)), Some(270.0));
     }
 }

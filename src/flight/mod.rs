@@ -2,5 +2,6 @@
 //! flights to the target. Used by `rendezvous fly` and the daemon.
 
 pub mod arrival;
+pub mod limits;
 pub mod live;
 pub mod run;

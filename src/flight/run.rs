@@ -2,23 +2,27 @@
 //! moment, follow them to the target, report arrivals.
 
 use super::arrival::{ClosestApproach, Sample};
-use super::live::{LiveError, LiveFix, live_scenario, predict};
+use super::limits::{AUTOPILOT_PARAMS, LimitsError};
+use super::live::{LiveError, LiveFix, Motion, TrackPoint, course_deg, live_scenario, track_point};
 use crate::cli::plan::{attach_missions, mission_inputs, plan_doc};
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::ids::SystemId;
 use crate::link::Gcs;
 use crate::mission::build::{MissionError, UavMission, build_missions};
+use crate::mission::items::first_nav_item;
 use crate::plan::{PlanError, flyable_plan};
 use crate::planfile::PlanDoc;
-use crate::scenario::Scenario;
+use crate::scenario::{AltitudeFrame, Scenario};
 use crate::upload::Command;
-use crate::vehicle::{UploadReport, VehicleHandle, VehicleState};
+use crate::upload::command::ARDUPLANE_MODE_AUTO;
+use crate::vehicle::{Position, UploadReport, VehicleHandle, VehicleState};
 use futures::future::join_all as futures_join;
 use std::time::Duration;
 use tokio::time::Instant;
 
-/// ArduPlane's AUTO custom mode.
-const MODE_AUTO: u32 = 10;
+/// ArduPlane's AUTO and GUIDED custom modes (DO_CHANGE_SPEED is only obeyed in these).
+const MODE_AUTO: u32 = ARDUPLANE_MODE_AUTO;
+const MODE_GUIDED: u32 = 15;
 /// GLOBAL_POSITION_INT, VFR_HUD, MISSION_CURRENT, HOME_POSITION message ids.
 const MSG_GLOBAL_POSITION_INT: u32 = 33;
 const MSG_VFR_HUD: u32 = 74;
@@ -34,6 +38,15 @@ const MAX_ATTEMPTS: usize = 3;
 const PASSED_MARGIN_M: f64 = 5.0;
 /// Wall time over which the vehicles' clock rate (SITL speed-up) is measured.
 const RATE_WINDOW: Duration = Duration::from_millis(600);
+/// Wall time to wait for HOME_POSITION once asked for (it is asked for twice).
+const HOME_WAIT: Duration = Duration::from_secs(3);
+/// Before planning, each aircraft is brought to its planned airspeed (so that the motion
+/// the plan is predicted from is the motion it starts with) within this tolerance, waiting
+/// at most `SPEED_SETTLE_S` vehicle seconds.
+const SPEED_TOLERANCE_MPS: f64 = 1.0;
+const SPEED_SETTLE_S: f64 = 20.0;
+/// Wall time for a mode change to show in the heartbeat.
+const MODE_CONFIRM: Duration = Duration::from_secs(5);
 
 #[derive(Debug, Clone)]
 pub struct FlyOptions {
@@ -66,6 +79,10 @@ impl Default for FlyOptions {
 pub enum FlyError {
     #[error("no heartbeat within {waited:?} from: {missing}")]
     Missing { missing: String, waited: Duration },
+    #[error("not ready to plan from within {waited:?}: {details}")]
+    NotReady { details: String, waited: Duration },
+    #[error(transparent)]
+    Limits(#[from] LimitsError),
     #[error(transparent)]
     Live(#[from] LiveError),
     #[error(transparent)]
@@ -80,6 +97,10 @@ pub enum FlyError {
     Start(String),
     #[error("did not arrive: {0}")]
     NotArrived(String),
+    #[error(
+        "{uav}: no HOME_POSITION within {waited:?}: relative altitudes need it (altitude_frame = \"amsl\" flies without)"
+    )]
+    NoHome { uav: String, waited: Duration },
 }
 
 /// What happened to one UAV.
@@ -124,15 +145,19 @@ pub enum FlyEvent {
     Progress(Vec<UavProgress>),
 }
 
-fn fix_of(s: &VehicleState) -> Option<LiveFix> {
-    let p = s.valid_position()?;
-    Some(LiveFix {
+fn fix_of(p: &Position) -> LiveFix {
+    LiveFix {
         lat_deg: p.lat_deg,
         lon_deg: p.lon_deg,
         alt_amsl_m: p.alt_amsl_m,
         vel_ned_mps: [p.vel_ned_m_s[0] as f64, p.vel_ned_m_s[1] as f64, p.vel_ned_m_s[2] as f64],
         heading_deg: p.heading_deg.map(f64::from),
-    })
+    }
+}
+
+/// The vehicle's recent track in the mission frame.
+fn track_of(enu: &EnuFrame, s: &VehicleState) -> Vec<TrackPoint> {
+    s.track.iter().map(|p| track_point(enu, &fix_of(p), p.time_boot_ms as f64 / 1e3)).collect()
 }
 
 /// Vehicle time (s since boot) now, from its latest position sample and the clock rate.
@@ -164,7 +189,15 @@ async fn clock_rate(h: &VehicleHandle) -> Option<f64> {
     (wall > 0.2 && boot > 0.0).then(|| boot / wall)
 }
 
+/// Each UAV's "name (sysid N)" for messages.
+fn who(scenario: &Scenario, i: usize) -> String {
+    let u = &scenario.uavs[i];
+    format!("{} (sysid {})", u.id, u.sysid)
+}
+
 /// Fly `scenario` with the vehicles on `gcs`. `events` receives progress to display.
+///
+/// Every wait has a deadline, and every failure names the aircraft and what was awaited.
 pub async fn fly(
     gcs: &Gcs,
     scenario: &Scenario,
@@ -175,10 +208,10 @@ pub async fn fly(
     let found = futures_join(scenario.uavs.iter().map(|u| gcs.vehicle(u.sysid, opts.wait))).await;
     let mut handles = Vec::new();
     let mut missing = Vec::new();
-    for (u, r) in scenario.uavs.iter().zip(found) {
+    for (i, r) in found.into_iter().enumerate() {
         match r {
             Ok(h) => handles.push(h),
-            Err(_) => missing.push(format!("{} (sysid {})", u.id, u.sysid)),
+            Err(_) => missing.push(who(scenario, i)),
         }
     }
     if !missing.is_empty() {
@@ -186,7 +219,8 @@ pub async fn fly(
     }
     events(FlyEvent::Info(format!("{} UAVs heard", handles.len())));
 
-    // 2. Telemetry rates and home; failures only cost precision.
+    // 2. Telemetry rates (ArduPilot streams about 1 Hz by default); failures only cost
+    // precision.
     for h in &handles {
         for (id, every) in [
             (MSG_GLOBAL_POSITION_INT, POSITION_INTERVAL),
@@ -199,27 +233,68 @@ pub async fn fly(
         }
     }
 
-    // 3. GPS fix, position and home, within the wait.
+    // 3. Airborne with a GPS fix and a home, within the wait.
     let deadline = Instant::now() + opts.wait;
-    let ready = futures_join(handles.iter().map(|h| async move {
-        if !wait_until(h, deadline, |s| s.has_3d_fix() && s.valid_position().is_some()).await {
-            return false;
+    let ready = futures_join(handles.iter().map(|h| wait_until(h, deadline, |s| s.not_ready().is_none()))).await;
+    let not_ready: Vec<String> = ready
+        .iter()
+        .enumerate()
+        .filter(|(_, ok)| !**ok)
+        .map(|(i, _)| format!("{}: {}", who(scenario, i), handles[i].state().borrow().not_ready().unwrap_or_default()))
+        .collect();
+    if !not_ready.is_empty() {
+        return Err(FlyError::NotReady { details: not_ready.join("; "), waited: opts.wait });
+    }
+    let homes = futures_join(handles.iter().map(|h| async move {
+        for _ in 0..2 {
+            if h.state().borrow().home.is_some() {
+                break;
+            }
+            if let Err(e) = h.command(Command::request_message(MSG_HOME_POSITION)).await {
+                tracing::warn!(system = %h.system, "asking for HOME_POSITION: {e}");
+            }
+            wait_until(h, Instant::now() + HOME_WAIT, |s| s.home.is_some()).await;
         }
-        if h.state().borrow().home.is_none() {
-            let _ = h.command(Command::request_message(MSG_HOME_POSITION)).await;
-            let _ = wait_until(h, Instant::now() + Duration::from_secs(3), |s| s.home.is_some()).await;
-        }
-        true
+        h.state().borrow().home.is_some()
     }))
     .await;
-    for (u, ok) in scenario.uavs.iter().zip(&ready) {
-        if !ok {
-            events(FlyEvent::Info(format!(
-                "{}: no GPS 3D fix within {:?}; planning from the mission file's position",
-                u.id, opts.wait
-            )));
-        }
+    if scenario.altitude_frame == AltitudeFrame::Relative
+        && let Some(i) = homes.iter().position(|ok| !ok)
+    {
+        return Err(FlyError::NoHome { uav: who(scenario, i), waited: HOME_WAIT * 2 });
     }
+
+    // 4. The aircraft's own limits, the stricter of them and the file's.
+    let params = futures_join(handles.iter().map(|h| h.read_params(AUTOPILOT_PARAMS))).await;
+    let mut limited = scenario.clone();
+    let mut limit_docs = Vec::with_capacity(handles.len());
+    for (i, r) in params.into_iter().enumerate() {
+        let values = match r {
+            Ok(rep) => {
+                if !rep.missing.is_empty() {
+                    events(FlyEvent::Info(format!(
+                        "{}: autopilot did not report {} (the mission file's limits apply)",
+                        scenario.uavs[i].id,
+                        rep.missing.join(", ")
+                    )));
+                }
+                rep.values
+            }
+            Err(e) => {
+                events(FlyEvent::Info(format!(
+                    "{}: reading parameters failed ({e}); the mission file's limits apply",
+                    scenario.uavs[i].id
+                )));
+                Default::default()
+            }
+        };
+        let u = &mut limited.uavs[i];
+        let (a, docs) = super::limits::apply(&u.id, &u.aircraft, &values)?;
+        u.aircraft = a;
+        limit_docs.push(docs);
+    }
+    let scenario = &limited;
+
     let rates: Vec<f64> = futures_join(handles.iter().map(clock_rate)).await.into_iter().flatten().collect();
     let rate = if rates.is_empty() {
         1.0
@@ -232,11 +307,15 @@ pub async fn fly(
         events(FlyEvent::Info(format!("vehicle clocks run {rate:.2}x wall time (SITL speed-up)")));
     }
 
-    // 4. Plan, build, upload; again with a longer lead if the uploads outlast it.
+    // 5. Fly the planned airspeed before planning, so the motion the start is predicted
+    // from is the motion the aircraft starts with.
+    settle_airspeeds(scenario, &handles, rate, &mut events).await;
+
+    // 6. Plan, build, upload; again with a longer lead if the uploads outlast it.
     let enu = EnuFrame::new(Geodetic::new(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_m));
     let mut lead = opts.lead;
     let mut attempt = 0;
-    let (doc, missions, uploads, start_boot) = loop {
+    let (mut doc, missions, uploads, start_boot) = loop {
         attempt += 1;
         let now = std::time::Instant::now();
         // Each vehicle starts when its own clock reaches its start time, so the prediction
@@ -245,17 +324,30 @@ pub async fn fly(
             .iter()
             .map(|h| vehicle_now(&h.state().borrow(), rate, now).unwrap_or(0.0) + rate * lead.as_secs_f64())
             .collect();
-        let starts: Vec<_> = handles
-            .iter()
-            .zip(&ready)
-            .zip(&start_boot)
-            .map(|((h, ok), &t0)| {
-                let s = h.state().borrow().clone();
-                let fix = if *ok { fix_of(&s) } else { None }?;
-                let sample_t = s.position.as_ref()?.time_boot_ms as f64 / 1e3;
-                Some(predict(&enu, &fix, t0 + opts.lead_in_s - sample_t))
-            })
-            .collect();
+        let mut starts = Vec::with_capacity(handles.len());
+        for (i, (h, &t0)) in handles.iter().zip(&start_boot).enumerate() {
+            let s = h.state().borrow().clone();
+            let Some(motion) = Motion::fit(&track_of(&enu, &s)) else {
+                starts.push(None);
+                continue;
+            };
+            // At the start command the aircraft is where its motion takes it; from there it
+            // flies straight to the start waypoint, `lead_in_s` ahead on its course.
+            let (p0, v0) = motion.at(t0);
+            let course = course_deg(v0, s.position.and_then(|p| p.heading_deg).map(f64::from));
+            if attempt == 1 {
+                let how = match motion {
+                    Motion::Straight { .. } => "flying straight".to_string(),
+                    Motion::Circling { radius, omega, .. } => format!(
+                        "circling ({:.0} m radius, {})",
+                        radius,
+                        if omega > 0.0 { "counter-clockwise" } else { "clockwise" }
+                    ),
+                };
+                events(FlyEvent::Info(format!("{}: {how}", scenario.uavs[i].id)));
+            }
+            starts.push(Some((p0 + v0 * opts.lead_in_s, course)));
+        }
         let live = live_scenario(scenario, &starts)?;
         let plan = flyable_plan(&live, opts.k)?;
         let homes: Vec<(String, Geodetic)> = live
@@ -314,24 +406,20 @@ pub async fn fly(
         lead *= 2;
         events(FlyEvent::Info(format!("uploads outlasted the lead; planning again with a {lead:?} lead")));
     };
-
-    // 5. Arm now, so that the start itself is one command per vehicle.
-    let armed = futures_join(handles.iter().map(|h| async move {
-        if h.state().borrow().armed { Ok(()) } else { h.arm(true).await.map(|_| ()).map_err(|e| format!("arm: {e}")) }
-    }))
-    .await;
-    let errors: Vec<String> = scenario
-        .uavs
-        .iter()
-        .zip(&armed)
-        .filter_map(|(u, r)| r.as_ref().err().map(|e| format!("{}: {e}", u.id)))
-        .collect();
-    if !errors.is_empty() {
-        return Err(FlyError::Start(errors.join("; ")));
+    for (u, docs) in doc.uavs.iter_mut().zip(limit_docs) {
+        u.limits = docs;
     }
 
-    // 6. The common start: each vehicle when its clock reaches the planned start.
-    let started = futures_join(handles.iter().zip(&start_boot).map(|(h, &t0)| async move {
+    // 7. The common start: each vehicle when its clock reaches the planned start, on its
+    // first NAV item (the start waypoint).
+    let firsts: Vec<u16> = missions.iter().map(|m| first_nav_item(&m.items).unwrap_or(1)).collect();
+    let started = futures_join(handles.iter().zip(&start_boot).zip(&firsts).map(|((h, &t0), &first)| async move {
+        // Out of AUTO, the index can be set ahead of time (it only moves the mission's
+        // resume point); the mode change is the start.
+        let in_auto = h.state().borrow().custom_mode == MODE_AUTO;
+        if !in_auto {
+            h.set_current(first, first).await.map_err(|e| format!("set current item {first}: {e}"))?;
+        }
         loop {
             let t = vehicle_now(&h.state().borrow(), rate, std::time::Instant::now()).unwrap_or(f64::INFINITY);
             if t >= t0 {
@@ -340,22 +428,21 @@ pub async fn fly(
             let wait = ((t0 - t) / rate).clamp(0.0005, 0.05);
             tokio::time::sleep(Duration::from_secs_f64(wait)).await;
         }
-        start_one(h).await
+        start_one(h, first, in_auto).await
     }))
     .await;
     let start_wall = std::time::Instant::now();
-    let errors: Vec<String> = scenario
-        .uavs
+    let errors: Vec<String> = started
         .iter()
-        .zip(&started)
-        .filter_map(|(u, r)| r.as_ref().err().map(|e| format!("{}: {e}", u.id)))
+        .enumerate()
+        .filter_map(|(i, r)| r.as_ref().err().map(|e| format!("{}: {e}", who(scenario, i))))
         .collect();
     if !errors.is_empty() {
         return Err(FlyError::Start(errors.join("; ")));
     }
     events(FlyEvent::Info("all UAVs started".to_string()));
 
-    // 7. Follow to the target.
+    // 8. Follow to the target.
     let planned = missions.first().map_or(0.0, |m| m.arrival_time_s);
     // Times are counted from the plan's start point, lead_in_s after the start command.
     let plan_start: Vec<f64> = start_boot.iter().map(|t| t + opts.lead_in_s).collect();
@@ -363,9 +450,17 @@ pub async fn fly(
         follow(scenario, &enu, &handles, &missions, rate, &plan_start, start_wall, planned, opts, &mut events).await;
     let mut uavs = Vec::new();
     let mut late = Vec::new();
-    for ((u, up), (arrival, closest)) in scenario.uavs.iter().zip(uploads).zip(outcomes) {
+    for (i, ((u, up), (arrival, closest))) in scenario.uavs.iter().zip(uploads).zip(outcomes).enumerate() {
         if arrival.is_none() {
-            late.push(u.id.clone());
+            let s = handles[i].state().borrow().clone();
+            late.push(format!(
+                "{}: not past the target {:.0} s (vehicle time) after the planned arrival (closest approach {}, at item {} of {})",
+                who(scenario, i),
+                opts.late_after_s,
+                closest.map_or("none".to_string(), |d| format!("{d:.0} m")),
+                s.mission.map_or(0, |m| m.current),
+                missions[i].items.len()
+            ));
         }
         uavs.push(UavOutcome {
             id: u.id.clone(),
@@ -381,24 +476,74 @@ pub async fn fly(
         .then(|| times.iter().cloned().fold(f64::MIN, f64::max) - times.iter().cloned().fold(f64::MAX, f64::min));
     let report = FlyReport { plan: doc, uavs, planned_arrival_s: planned, spread_s: spread, clock_rate: rate };
     if !late.is_empty() {
-        events(FlyEvent::Info(format!("not arrived: {}", late.join(", "))));
-        return Err(FlyError::NotArrived(late.join(", ")));
+        events(FlyEvent::Info(format!("not arrived: {}", late.join("; "))));
+        return Err(FlyError::NotArrived(late.join("; ")));
     }
     Ok(report)
 }
 
-/// Start one aircraft on its new mission: in AUTO, ArduPlane ignores MISSION_START and
-/// only a new current item restarts it; otherwise MISSION_START switches it to AUTO.
-async fn start_one(h: &VehicleHandle) -> Result<(), String> {
-    let mode = h.state().borrow().custom_mode;
-    if mode == MODE_AUTO {
-        h.set_current(1).await.map_err(|e| format!("set current item: {e}"))?;
-    } else {
-        h.command(Command::mission_start()).await.map_err(|e| format!("MISSION_START: {e}"))?;
-        let in_auto = wait_until(h, Instant::now() + Duration::from_secs(3), |s| s.custom_mode == MODE_AUTO).await;
-        if !in_auto {
-            h.set_mode_auto().await.map_err(|e| format!("set mode AUTO: {e}"))?;
+/// Bring every aircraft that obeys DO_CHANGE_SPEED now (AUTO or GUIDED) to its planned
+/// airspeed and wait, up to `SPEED_SETTLE_S` of vehicle time, until VFR_HUD shows it.
+/// Best effort: the mission's own DO_CHANGE_SPEED sets it at the start point anyway.
+async fn settle_airspeeds(
+    scenario: &Scenario,
+    handles: &[VehicleHandle],
+    rate: f64,
+    events: &mut impl FnMut(FlyEvent),
+) {
+    let settle = Duration::from_secs_f64(SPEED_SETTLE_S / rate.max(1e-3));
+    let results = futures_join(handles.iter().zip(&scenario.uavs).map(|(h, u)| async move {
+        let want = u.aircraft.airspeed_mps;
+        let s = h.state().borrow().clone();
+        let near = |s: &VehicleState| s.airspeed_m_s.is_some_and(|v| (v as f64 - want).abs() <= SPEED_TOLERANCE_MPS);
+        if near(&s) {
+            return None;
         }
+        if s.custom_mode != MODE_AUTO && s.custom_mode != MODE_GUIDED {
+            return Some(format!("{}: not in AUTO or GUIDED, its airspeed is set at the start point", u.id));
+        }
+        if let Err(e) = h.command(Command::change_speed(0, want as f32)).await {
+            return Some(format!("{}: DO_CHANGE_SPEED {want:.1} m/s: {e}", u.id));
+        }
+        if !wait_until(h, Instant::now() + settle, near).await {
+            let now = h.state().borrow().airspeed_m_s;
+            return Some(format!(
+                "{}: airspeed {} m/s, not yet {want:.1} m/s after {SPEED_SETTLE_S} s",
+                u.id,
+                now.map_or("unknown".to_string(), |v| format!("{v:.1}"))
+            ));
+        }
+        None
+    }))
+    .await;
+    for r in results.into_iter().flatten() {
+        events(FlyEvent::Info(r));
+    }
+}
+
+/// Start one aircraft on its new mission at its first NAV item `first`. In AUTO,
+/// ArduPlane ignores MISSION_START and only a new current item restarts the mission (sent
+/// once: an accepted one is never repeated, each restarts the mission). Out of AUTO the
+/// item was set beforehand and the switch to AUTO resumes there.
+async fn start_one(h: &VehicleHandle, first: u16, in_auto: bool) -> Result<(), String> {
+    if in_auto {
+        h.set_current(first, first).await.map_err(|e| format!("set current item {first}: {e}"))?;
+        return Ok(());
+    }
+    h.set_mode_auto().await.map_err(|e| format!("set mode AUTO: {e}"))?;
+    let deadline = Instant::now() + MODE_CONFIRM;
+    if !wait_until(h, deadline, |s| s.custom_mode == MODE_AUTO).await {
+        let mode = h.state().borrow().custom_mode;
+        return Err(format!(
+            "mode change to AUTO accepted, but the heartbeat still says mode {mode} after {MODE_CONFIRM:?}"
+        ));
+    }
+    if !wait_until(h, deadline, |s| s.mission.is_some_and(|m| m.current == first)).await {
+        let cur = h.state().borrow().mission.map(|m| m.current);
+        return Err(format!(
+            "in AUTO, but MISSION_CURRENT says {} instead of item {first} after {MODE_CONFIRM:?}",
+            cur.map_or("nothing".to_string(), |c| c.to_string())
+        ));
     }
     Ok(())
 }

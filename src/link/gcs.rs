@@ -20,7 +20,7 @@
 //! v.command(Command::set_message_interval(33, Some(Duration::from_millis(200)))).await?;
 //! v.set_mode_auto().await?;
 //! v.arm(true).await?;
-//! v.set_current(1).await?; // confirmed from MISSION_CURRENT
+//! v.set_current(1, 1).await?; // accepted, and confirmed from MISSION_CURRENT
 //!
 //! let mut state = v.state(); // watch: position, speeds, battery, mission, fix, home, ...
 //! let s = state.wait_for(|s| s.valid_position().is_some()).await?;

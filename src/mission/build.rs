@@ -2,7 +2,11 @@
 //!
 //! Each mission: item 0 home (ArduPilot reads it as home and overwrites it), item 1
 //! DO_CHANGE_SPEED, then NAV_WAYPOINTs along the discretised path ending at the target,
-//! then the after-arrival item. The aircraft flies the waypoint polyline, whose chords are
+//! then the after-arrival item. A mission with a start waypoint (what `fly` uploads) has
+//! the start waypoint at item 1 and DO_CHANGE_SPEED after it: `fly` starts it with a
+//! set-current to its first NAV item, which would skip a DO item before it, and ArduPlane
+//! runs the DO items that follow a NAV item when that item completes, i.e. at the start
+//! point, where the planned times begin. The aircraft flies the waypoint polyline, whose chords are
 //! shorter than the arcs they replace, so the arrival time is recomputed from the polyline
 //! lengths: every UAV's commanded airspeed is trimmed (only ever down, so turn radii stay
 //! within their bounds) until all polylines take the same time.
@@ -124,14 +128,14 @@ fn mission_items(
     };
     let mut items = Vec::with_capacity(poly.len() + 3);
     items.push(MissionItem::nav_waypoint(0, frame::GLOBAL, deg_to_e7(home.lat), deg_to_e7(home.lon), home.alt as f32));
-    items.push(MissionItem {
+    let change_speed = MissionItem {
         command: cmd::DO_CHANGE_SPEED,
         param1: 0.0, // airspeed
         param2: speed as f32,
         param3: -1.0, // throttle unchanged
         planned_time_s: Some(0.0),
         ..blank
-    });
+    };
     let at = |p: Vec3| {
         let g = enu.to_geodetic(p);
         (deg_to_e7(g.lat), deg_to_e7(g.lon), (g.alt - alt_of) as f32)
@@ -147,6 +151,7 @@ fn mission_items(
     if inp.start_waypoint {
         items.push(waypoint(poly[0], 0.0));
     }
+    items.push(change_speed);
     let mut flown = 0.0;
     for w in poly.windows(2) {
         flown += w[0].dist(w[1]);

@@ -30,6 +30,18 @@ pub mod cmd {
     pub const NAV_LOITER_UNLIM: u16 = 17;
     pub const NAV_RETURN_TO_LAUNCH: u16 = 20;
     pub const DO_CHANGE_SPEED: u16 = 178;
+    /// Commands below this are NAV commands in AP_Mission's sense (MAV_CMD_NAV_LAST): the
+    /// only ones ArduPlane's MISSION_CURRENT ever names.
+    pub const NAV_LAST: u16 = 95;
+
+    pub fn is_nav(command: u16) -> bool {
+        command < NAV_LAST
+    }
+}
+
+/// The first NAV item after home (item 0): where a mission is started with a set-current.
+pub fn first_nav_item(items: &[MissionItem]) -> Option<u16> {
+    items.iter().skip(1).find(|i| cmd::is_nav(i.command)).map(|i| i.seq)
 }
 
 /// One MISSION_ITEM_INT. `x`/`y` are degrees x 1e7 for global frames.

@@ -259,6 +259,12 @@ pub struct CommandReport {
 
 /// COMMAND_LONG -> COMMAND_ACK, re-sent with `confirmation` incremented on timeout;
 /// MAV_RESULT_IN_PROGRESS keeps waiting without re-sending.
+///
+/// A set-current ([`CommandSender::set_current`]) is not idempotent on ArduPlane: every
+/// accepted one restarts the mission from that item. So once it is ACCEPTED it is never
+/// sent again; the machine then only waits (up to [`MissionTiming::confirm_timeout`]) for
+/// MISSION_CURRENT to report the expected item. It is re-sent only while no ACK came at
+/// all, when the command itself was most likely lost.
 #[derive(Debug)]
 pub struct CommandSender {
     peer: Peer,
@@ -293,11 +299,14 @@ impl CommandSender {
         }
     }
 
-    /// MAV_CMD_DO_SET_MISSION_CURRENT, done only when MISSION_CURRENT reports `seq`
-    /// (falls back to the MISSION_SET_CURRENT message if the command is unsupported).
-    pub fn set_current(peer: Peer, seq: u16, timing: MissionTiming, rtt: RttEstimator) -> Self {
+    /// MAV_CMD_DO_SET_MISSION_CURRENT to item `seq`, done when it is ACCEPTED and
+    /// MISSION_CURRENT reports `expect` (in either order). `expect` differs from `seq` for
+    /// a DO item: ArduPlane runs it and reports the next NAV item, never the DO item. Falls
+    /// back to the MISSION_SET_CURRENT message if the command is unsupported (no ACK then:
+    /// the MISSION_CURRENT report alone confirms it).
+    pub fn set_current(peer: Peer, seq: u16, expect: u16, timing: MissionTiming, rtt: RttEstimator) -> Self {
         let mut c = Self::new(peer, Command::set_mission_current(seq), timing, rtt);
-        c.confirm_current = Some(seq);
+        c.confirm_current = Some(expect);
         c
     }
 
@@ -307,7 +316,7 @@ impl CommandSender {
 
     fn send(&mut self, now: Instant) {
         if self.fallback_sent {
-            let seq = self.confirm_current.unwrap_or(0);
+            let seq = self.command.params[0] as u16;
             self.out.push_back(MavMessage::MISSION_SET_CURRENT(MISSION_SET_CURRENT_DATA {
                 seq,
                 target_system: self.peer.system.0,
@@ -358,11 +367,9 @@ impl Machine for CommandSender {
                         if self.confirm_current.is_none() || self.current_seen == self.confirm_current {
                             self.done(now);
                         } else {
-                            // Now wait for MISSION_CURRENT; re-send if it does not come.
-                            self.retry.backoff.reset();
-                            self.retry.sent_at = None;
-                            self.retry.resent = false;
-                            self.retry.sent(now);
+                            // Now only wait for MISSION_CURRENT: a second accepted
+                            // set-current would restart the item.
+                            self.retry.deadline = Some(now + self.retry.timing.confirm_timeout);
                         }
                     }
                     MavResult::MAV_RESULT_IN_PROGRESS => {
@@ -396,14 +403,26 @@ impl Machine for CommandSender {
     }
 
     fn handle_timeout(&mut self, now: Instant) {
-        match self.retry.expired(now) {
-            Some(Ok(())) => {
-                if self.acked && !self.fallback_sent {
-                    // ACKed but MISSION_CURRENT not seen: ask again.
-                    self.acked = false;
-                }
-                self.send(now)
+        if self.acked && !self.fallback_sent {
+            // Accepted, but MISSION_CURRENT never named the item: never re-sent (it would
+            // restart the mission again), so this is the end.
+            if self.retry.deadline.is_some_and(|d| now >= d) {
+                self.retry.deadline = None;
+                let expect = self.confirm_current.unwrap_or(0);
+                let last = self.current_seen.map_or("none".to_string(), |s| s.to_string());
+                self.result = Some(Err(MissionError::Timeout {
+                    stage: self.stage(),
+                    waiting_for: format!(
+                        "confirming MISSION_CURRENT = {expect} after COMMAND_ACK ACCEPTED (last reported: {last})"
+                    ),
+                    retries: self.retry.retries,
+                    elapsed: now - self.retry.started.unwrap_or(now),
+                }));
             }
+            return;
+        }
+        match self.retry.expired(now) {
+            Some(Ok(())) => self.send(now),
             Some(Err(elapsed)) => {
                 let waiting_for = if self.acked {
                     format!("MISSION_CURRENT = {}", self.confirm_current.unwrap_or(0))

@@ -1,5 +1,6 @@
 //! The MAVLink mission protocol, client side, as sans-IO state machines
-//! ([`Uploader`], [`Downloader`], [`Clearer`], [`CommandSender`]; all [`Machine`]s) plus the
+//! ([`Uploader`], [`Downloader`], [`Clearer`], [`CommandSender`], [`ParamReader`]; all
+//! [`Machine`]s) plus the
 //! read-back check. The async side (one task per vehicle driving these machines) lives in
 //! [`crate::vehicle`]; the handle API in [`crate::link::Gcs`].
 //!
@@ -25,6 +26,7 @@
 pub mod command;
 pub mod error;
 pub mod machine;
+pub mod param;
 pub mod receive;
 pub mod send;
 pub mod timing;
@@ -34,6 +36,7 @@ pub mod wire;
 pub use command::{Clearer, Command, CommandReport, CommandSender};
 pub use error::{MissionError, Stage};
 pub use machine::{Direction, Machine, Progress};
+pub use param::{ParamReader, ParamReport};
 pub use receive::{DownloadReport, Downloader};
 pub use send::{UploadStats, Uploader};
 pub use timing::{MissionTiming, RttEstimator};

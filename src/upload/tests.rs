@@ -361,8 +361,8 @@ fn commands_are_retried_and_rejections_reported() {
 
 #[test]
 fn set_current_needs_the_ack_and_mission_current_and_survives_a_lost_ack() {
-    // Drop the first COMMAND_ACK: the command is re-sent, ACKed, and MISSION_CURRENT
-    // (which arrived in between) confirms.
+    // Drop the first COMMAND_ACK: the command is re-sent (nothing said it was accepted),
+    // ACKed, and MISSION_CURRENT (which arrived in between) confirms.
     let mut net = SimNet::new(LAT).with_fate(|d, i, m| {
         if d == Dir::ToGcs && i == 0 {
             assert!(matches!(m, MavMessage::COMMAND_ACK(_)));
@@ -373,14 +373,89 @@ fn set_current_needs_the_ack_and_mission_current_and_survives_a_lost_ack() {
     });
     let mut v = vehicle(SimConfig::ardupilot(7), &net);
     v.set_mission(items(5));
-    let mut c = CommandSender::set_current(peer(), 3, MissionTiming::default(), RttEstimator::default());
+    let mut c = CommandSender::set_current(peer(), 3, 3, MissionTiming::default(), RttEstimator::default());
     let r = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
     assert_eq!(v.current(), 3);
     assert_eq!(r.retries, 1);
     // Out of range: the vehicle denies.
-    let mut c = CommandSender::set_current(peer(), 9, MissionTiming::default(), RttEstimator::default());
+    let mut c = CommandSender::set_current(peer(), 9, 9, MissionTiming::default(), RttEstimator::default());
     let e = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap_err();
     assert!(matches!(e, MissionError::CommandRejected { result: MavResult::MAV_RESULT_DENIED, .. }), "{e}");
+}
+
+/// A mission as `fly` uploads it: home, the start waypoint, DO_CHANGE_SPEED, waypoints.
+fn mission_with_speed_change() -> Vec<MissionItem> {
+    let mut its = items(5);
+    its[2] =
+        MissionItem { command: 178, frame: 2, param1: 0.0, param2: 20.0, param3: -1.0, x: 0, y: 0, z: 0.0, ..its[2] };
+    its
+}
+
+#[test]
+fn set_current_to_a_do_item_is_confirmed_by_the_next_nav_item() {
+    // ArduPlane runs the DO item and reports the NAV item after it: waiting for the DO
+    // item's seq would never end (the hang of issue 10).
+    let mut net = SimNet::new(LAT);
+    let mut v = vehicle(SimConfig::ardupilot(7), &net);
+    v.set_mission(mission_with_speed_change());
+    let mut c = CommandSender::set_current(peer(), 2, 3, MissionTiming::default(), RttEstimator::default());
+    net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
+    assert_eq!(v.current(), 3);
+    assert_eq!(v.stats.set_current_accepted, 1);
+    // Expecting the DO item itself fails clearly, after one accepted command: it is never
+    // re-sent once accepted (every accepted one restarts the mission).
+    let mut c = CommandSender::set_current(peer(), 2, 2, MissionTiming::default(), RttEstimator::default());
+    let e = net.run(&mut c, &mut v, Duration::from_secs(30)).unwrap_err();
+    assert_eq!(v.stats.set_current_accepted, 2, "{e}");
+    let text = e.to_string();
+    assert!(text.contains("MISSION_CURRENT = 2") && text.contains("last reported: 3"), "{text}");
+}
+
+#[test]
+fn set_current_is_never_resent_once_accepted_even_when_mission_current_is_lost() {
+    // Every MISSION_CURRENT is lost for a while: the accepted command must not be sent
+    // again; a later streamed MISSION_CURRENT confirms it.
+    let mut lost = 0;
+    let mut net = SimNet::new(LAT).with_fate(move |d, _, m| {
+        if d == Dir::ToGcs && matches!(m, MavMessage::MISSION_CURRENT(_)) && lost < 3 {
+            lost += 1;
+            Fate::Drop
+        } else {
+            Fate::Deliver
+        }
+    });
+    // The vehicle streams MISSION_CURRENT with its telemetry, every 400 ms here.
+    let cfg = SimConfig { heartbeat: Some(Duration::from_millis(400)), ..SimConfig::ardupilot(7) };
+    let mut v = SimVehicle::new(cfg, net.now);
+    v.set_mission(items(5));
+    let mut c = CommandSender::set_current(peer(), 1, 1, MissionTiming::default(), RttEstimator::default());
+    let r = net.run(&mut c, &mut v, Duration::from_secs(10)).unwrap();
+    assert_eq!(v.stats.set_current_accepted, 1);
+    assert_eq!(r.retries, 0);
+}
+
+#[test]
+fn parameters_are_read_by_name_and_unknown_ones_are_reported_missing() {
+    for loss in [0.0, 0.3] {
+        let mut rng = Rng::new(11);
+        let mut net =
+            SimNet::new(LAT).with_fate(move |_, _, _| if rng.next_f64() < loss { Fate::Drop } else { Fate::Deliver });
+        let mut v = vehicle(SimConfig::ardupilot(7), &net);
+        let names = ["AIRSPEED_MIN", "ROLL_LIMIT_DEG", "NO_SUCH_PARAM", "AIRSPEED_MIN"];
+        let mut r = ParamReader::new(peer(), &names, MissionTiming::default(), RttEstimator::default()).unwrap();
+        let rep = net.run(&mut r, &mut v, Duration::from_secs(30)).unwrap();
+        assert_eq!(rep.values.get("AIRSPEED_MIN"), Some(&10.0), "loss {loss}: {rep:?}");
+        assert_eq!(rep.values.get("ROLL_LIMIT_DEG"), Some(&65.0));
+        assert_eq!(rep.missing, ["NO_SUCH_PARAM"]);
+        if loss == 0.0 {
+            // One request per distinct name, then re-requests of the unknown one only.
+            let t = MissionTiming::default();
+            assert_eq!(v.stats.param_requests, 3 + t.max_retries);
+        }
+    }
+    let e = ParamReader::new(peer(), &["A_NAME_LONGER_THAN_16"], MissionTiming::default(), RttEstimator::default())
+        .unwrap_err();
+    assert!(e.to_string().contains("A_NAME_LONGER_THAN_16"), "{e}");
 }
 
 #[test]

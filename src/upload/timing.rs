@@ -43,6 +43,9 @@ pub struct MissionTiming {
     /// The vehicle counts as alive while anything (heartbeat, telemetry) arrived this
     /// recently.
     pub alive_window: Duration,
+    /// After an accepted set-current, how long MISSION_CURRENT may take to name the item
+    /// (ArduPilot streams it at its EXT_STAT rate, 1 Hz by default).
+    pub confirm_timeout: Duration,
 }
 
 impl MissionTiming {
@@ -65,6 +68,7 @@ impl Default for MissionTiming {
             command_min_timeout: Duration::from_millis(100),
             stall_timeout: Duration::from_secs(15),
             alive_window: Duration::from_millis(2500),
+            confirm_timeout: Duration::from_secs(3),
         }
     }
 }

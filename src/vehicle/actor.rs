@@ -5,7 +5,8 @@ use crate::ids::{ComponentId, SystemId};
 use crate::mission::MissionItem;
 use crate::upload::{
     Clearer, Command, CommandReport, CommandSender, DownloadReport, Downloader, Item0, Machine, MissionError,
-    MissionTiming, Peer, Progress, RttEstimator, Stage, Storage, UploadStats, Uploader, verify_stored,
+    MissionTiming, ParamReader, ParamReport, Peer, Progress, RttEstimator, Stage, Storage, UploadStats, Uploader,
+    verify_stored,
 };
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
@@ -36,7 +37,8 @@ enum Request {
     Download(Reply<DownloadReport>),
     Clear(Reply<()>),
     Command(Command, Reply<CommandReport>),
-    SetCurrent(u16, Reply<CommandReport>),
+    SetCurrent(u16, u16, Reply<CommandReport>),
+    Params(Vec<String>, Reply<ParamReport>),
 }
 
 /// An upload that was read back and verified.
@@ -182,9 +184,19 @@ impl VehicleHandle {
         self.call(|r| Request::Command(command, r)).await
     }
 
-    /// MAV_CMD_DO_SET_MISSION_CURRENT, confirmed from MISSION_CURRENT.
-    pub async fn set_current(&self, seq: u16) -> Result<CommandReport, MissionError> {
-        self.call(|r| Request::SetCurrent(seq, r)).await
+    /// MAV_CMD_DO_SET_MISSION_CURRENT to item `seq`, done once it is ACCEPTED and
+    /// MISSION_CURRENT reports `expect` (see [`CommandSender::set_current`]: ArduPlane only
+    /// ever reports NAV items, so a set-current to a DO item is confirmed by the NAV item
+    /// after it).
+    pub async fn set_current(&self, seq: u16, expect: u16) -> Result<CommandReport, MissionError> {
+        self.call(|r| Request::SetCurrent(seq, expect, r)).await
+    }
+
+    /// Read parameters by name (PARAM_REQUEST_READ); names the vehicle never answers for
+    /// are listed in [`ParamReport::missing`].
+    pub async fn read_params(&self, names: &[&str]) -> Result<ParamReport, MissionError> {
+        let names: Vec<String> = names.iter().map(|n| n.to_string()).collect();
+        self.call(|r| Request::Params(names, r)).await
     }
 
     /// Arm (or disarm).
@@ -329,7 +341,19 @@ async fn run(
                 Request::Download(r) => running(Downloader::new(peer, timing, rtt), r, |d| d),
                 Request::Clear(r) => running(Clearer::new(peer, timing, rtt), r, |()| ()),
                 Request::Command(c, r) => running(CommandSender::new(peer, c, timing, rtt), r, |x| x),
-                Request::SetCurrent(seq, r) => running(CommandSender::set_current(peer, seq, timing, rtt), r, |x| x),
+                Request::SetCurrent(seq, expect, r) => {
+                    running(CommandSender::set_current(peer, seq, expect, timing, rtt), r, |x| x)
+                }
+                Request::Params(names, r) => {
+                    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+                    match ParamReader::new(peer, &names, timing, rtt) {
+                        Ok(m) => running(m, r, |x| x),
+                        Err(e) => {
+                            let _ = r.send(Err(e)); // the caller may have gone; fine
+                            continue;
+                        }
+                    }
+                }
             };
             if a.abandoned() {
                 continue;

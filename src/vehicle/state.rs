@@ -4,7 +4,12 @@ use crate::ids::{ComponentId, SystemId};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion};
 use serde::Serialize;
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
+
+/// Position samples kept per vehicle for motion prediction: at the 10 Hz `fly` asks for,
+/// about 13 s of flight, more than half a loiter circle.
+pub const TRACK_SAMPLES: usize = 128;
 
 /// Position and velocity from GLOBAL_POSITION_INT. Garbage (about 0,0) before a 3D GPS fix:
 /// use [`VehicleState::valid_position`].
@@ -94,6 +99,10 @@ pub struct VehicleState {
     /// No heartbeat for the stale period (5 heartbeats).
     pub stale: bool,
     pub heartbeats: u64,
+    /// The last [`TRACK_SAMPLES`] positions with a 3D fix, oldest first, one per vehicle
+    /// time stamp: what a prediction of the aircraft's motion is fitted to.
+    #[serde(skip)]
+    pub track: VecDeque<Position>,
 }
 
 impl VehicleState {
@@ -124,6 +133,7 @@ impl VehicleState {
             last_statustext: None,
             stale: false,
             heartbeats: 0,
+            track: VecDeque::new(),
         }
     }
 
@@ -133,6 +143,48 @@ impl VehicleState {
 
     pub fn has_3d_fix(&self) -> bool {
         self.gps_fix_type.is_some_and(|f| f >= GpsFixType::GPS_FIX_TYPE_3D_FIX as u8)
+    }
+
+    /// Armed and flying: ArduPlane (and PX4) report MAV_STATE_ACTIVE only while the
+    /// aircraft is in the air (`is_flying`), STANDBY on the ground, CRITICAL in a failsafe.
+    pub fn airborne(&self) -> bool {
+        self.armed && self.system_status == MavState::MAV_STATE_ACTIVE as u8
+    }
+
+    /// What the vehicle lacks to be planned from, for error messages; `None` when ready.
+    pub fn not_ready(&self) -> Option<String> {
+        if self.heartbeats == 0 {
+            return Some("no heartbeat yet".into());
+        }
+        if !self.has_3d_fix() {
+            return Some(format!(
+                "no GPS 3D fix (fix type {})",
+                self.gps_fix_type.map_or("unknown".into(), |f| f.to_string())
+            ));
+        }
+        if self.position.is_none() {
+            return Some("no GLOBAL_POSITION_INT yet".into());
+        }
+        if !self.airborne() {
+            let status = match self.system_status {
+                0 => "UNINIT",
+                1 => "BOOT",
+                2 => "CALIBRATING",
+                3 => "STANDBY (on the ground)",
+                4 => "ACTIVE",
+                5 => "CRITICAL (failsafe)",
+                6 => "EMERGENCY",
+                7 => "POWEROFF",
+                8 => "FLIGHT_TERMINATION",
+                _ => "unknown",
+            };
+            return Some(format!(
+                "not airborne (armed: {}, system status {status}, mode {})",
+                if self.armed { "yes" } else { "no" },
+                self.custom_mode
+            ));
+        }
+        None
     }
 
     /// The position, only once the GPS has a 3D fix (before that it is about 0,0).
@@ -165,7 +217,7 @@ impl VehicleState {
                 self.heartbeats += 1;
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
-                self.position = Some(Position {
+                let pos = Position {
                     lat_deg: p.lat as f64 * 1e-7,
                     lon_deg: p.lon as f64 * 1e-7,
                     alt_amsl_m: p.alt as f64 * 1e-3,
@@ -174,7 +226,20 @@ impl VehicleState {
                     heading_deg: (p.hdg != u16::MAX).then(|| p.hdg as f32 / 100.0),
                     time_boot_ms: p.time_boot_ms,
                     received: now,
-                })
+                };
+                if self.has_3d_fix() {
+                    // A reboot (time going back) starts a new track.
+                    if self.track.back().is_some_and(|b| b.time_boot_ms > pos.time_boot_ms) {
+                        self.track.clear();
+                    }
+                    if self.track.back().is_none_or(|b| b.time_boot_ms < pos.time_boot_ms) {
+                        if self.track.len() == TRACK_SAMPLES {
+                            self.track.pop_front();
+                        }
+                        self.track.push_back(pos);
+                    }
+                }
+                self.position = Some(pos);
             }
             MavMessage::VFR_HUD(v) => {
                 self.airspeed_m_s = Some(v.airspeed);
