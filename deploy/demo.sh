@@ -41,8 +41,9 @@ if [ -z "$port" ]; then
   echo "demo: the GCS did not start" >&2
   exit 1
 fi
+# The stubs are aircraft already in the air (armed), as `fly` requires.
 sitl/.venv/bin/python sitl/launch.py "$mission" --gcs "udp:127.0.0.1:$port" --speedup "$speedup" \
-  --log "$out/sitl.jsonl" >"$out/sitl.log" 2>&1 &
+  --log "$out/sitl.jsonl" -- --armed >"$out/sitl.log" 2>&1 &
 sitl_pid=$!
 tail -n +1 -f --pid="$fly_pid" "$out/fly.log" &
 status=0
