@@ -22,6 +22,9 @@ pub const MIN_CIRCLE_SWEEP_RAD: f64 = 1.0;
 /// fits huge circles; nothing flies tighter than the low end).
 pub const CIRCLE_RADIUS_RANGE_M: (f64, f64) = (10.0, 3000.0);
 
+/// Largest vertical speed that counts as level flight, m/s.
+pub const MAX_LEVEL_VZ_MPS: f64 = 1.0;
+
 /// One position sample in the mission's ENU frame, on the vehicle's own clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackPoint {
@@ -33,15 +36,18 @@ pub struct TrackPoint {
 
 /// How an aircraft is moving, fitted to its recent track, for predicting where it will be
 /// at the start: an aircraft waiting for a plan is usually loitering, and a straight-line
-/// prediction of a loiter is off by a circle's diameter within seconds.
+/// prediction of a loiter is off by a circle's diameter within seconds. Heights are held:
+/// `fly` only plans from level flight ([`MAX_LEVEL_VZ_MPS`]), and an autopilot waiting
+/// for a plan holds its altitude, where extrapolating a small climb rate over the lead
+/// time would invent one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Motion {
-    /// Straight on at the last sample's velocity.
+    /// Straight on at the last sample's horizontal velocity, at its height.
     Straight { last: TrackPoint },
     /// On a horizontal circle about `center` (its z is ignored) at angular rate `omega`
     /// (rad/s, positive = counter-clockwise seen from above, ENU), phase `phase` at `t_s`,
-    /// with the vertical speed `vz` of the track.
-    Circling { center: Vec3, radius: f64, omega: f64, phase: f64, t_s: f64, z: f64, vz: f64 },
+    /// at height `z`.
+    Circling { center: Vec3, radius: f64, omega: f64, phase: f64, t_s: f64, z: f64 },
 }
 
 impl Motion {
@@ -56,12 +62,14 @@ impl Motion {
     /// Position and velocity at vehicle time `t_s`.
     pub fn at(&self, t_s: f64) -> (Vec3, Vec3) {
         match *self {
-            Motion::Straight { last } => (last.p + last.v * (t_s - last.t_s), last.v),
-            Motion::Circling { center, radius, omega, phase, t_s: t0, z, vz } => {
-                let dt = t_s - t0;
-                let a = phase + omega * dt;
-                let p = Vec3::new(center.x + radius * a.cos(), center.y + radius * a.sin(), z + vz * dt);
-                let v = Vec3::new(-a.sin() * radius * omega, a.cos() * radius * omega, vz);
+            Motion::Straight { last } => {
+                let v = Vec3::new(last.v.x, last.v.y, 0.0);
+                (last.p + v * (t_s - last.t_s), v)
+            }
+            Motion::Circling { center, radius, omega, phase, t_s: t0, z } => {
+                let a = phase + omega * (t_s - t0);
+                let p = Vec3::new(center.x + radius * a.cos(), center.y + radius * a.sin(), z);
+                let v = Vec3::new(-a.sin() * radius * omega, a.cos() * radius * omega, 0.0);
                 (p, v)
             }
         }
@@ -144,10 +152,7 @@ fn circle_fit(w: &[TrackPoint]) -> Option<Motion> {
     }
     let omega = num / den;
     let phase = sp - omega * st;
-    let first = w[0];
-    let last = *w.last()?;
-    let vz = if last.t_s > first.t_s { (last.p.z - first.p.z) / (last.t_s - first.t_s) } else { 0.0 };
-    Some(Motion::Circling { center, radius, omega, phase, t_s: t0, z: last.p.z, vz })
+    Some(Motion::Circling { center, radius, omega, phase, t_s: t0, z: w.last()?.p.z })
 }
 
 /// Solve a 3x3 linear system by Cramer's rule; `None` if singular.
@@ -304,7 +309,7 @@ mod tests {
         };
         let tp = track_point(&enu, &fix, 5.0);
         let (p, v) = Motion::Straight { last: tp }.at(15.0);
-        assert!(p.dist(Vec3::new(200.0, 300.0, 160.0)) < 1e-3, "{p:?}");
+        assert!(p.dist(Vec3::new(200.0, 300.0, 150.0)) < 1e-3, "{p:?}");
         assert!((course_deg(v, None).unwrap() - 45.0).abs() < 1e-9);
         assert_eq!(course_deg(Vec3::new(0.0, 0.1, 0.0), Some(270.0)), Some(270.0));
     }

@@ -3,7 +3,7 @@
 
 use super::arrival::{ClosestApproach, Sample};
 use super::limits::{AUTOPILOT_PARAMS, LimitsError};
-use super::live::{LiveError, LiveFix, Motion, TrackPoint, course_deg, live_scenario, track_point};
+use super::live::{LiveError, LiveFix, MAX_LEVEL_VZ_MPS, Motion, TrackPoint, course_deg, live_scenario, track_point};
 use crate::cli::plan::{attach_missions, mission_inputs, plan_doc};
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::ids::SystemId;
@@ -189,6 +189,18 @@ async fn clock_rate(h: &VehicleHandle) -> Option<f64> {
     (wall > 0.2 && boot > 0.0).then(|| boot / wall)
 }
 
+/// What a vehicle lacks to be planned from: airborne with a 3D fix
+/// ([`VehicleState::not_ready`]) and level, since the start is predicted at its height.
+fn not_ready(s: &VehicleState) -> Option<String> {
+    if let Some(why) = s.not_ready() {
+        return Some(why);
+    }
+    let vz = -s.position.map_or(0.0, |p| p.vel_ned_m_s[2] as f64);
+    (vz.abs() > MAX_LEVEL_VZ_MPS).then(|| {
+        format!("not in level flight ({} at {:.1} m/s)", if vz > 0.0 { "climbing" } else { "descending" }, vz.abs())
+    })
+}
+
 /// Each UAV's "name (sysid N)" for messages.
 fn who(scenario: &Scenario, i: usize) -> String {
     let u = &scenario.uavs[i];
@@ -235,12 +247,12 @@ pub async fn fly(
 
     // 3. Airborne with a GPS fix and a home, within the wait.
     let deadline = Instant::now() + opts.wait;
-    let ready = futures_join(handles.iter().map(|h| wait_until(h, deadline, |s| s.not_ready().is_none()))).await;
+    let ready = futures_join(handles.iter().map(|h| wait_until(h, deadline, |s| not_ready(s).is_none()))).await;
     let not_ready: Vec<String> = ready
         .iter()
         .enumerate()
         .filter(|(_, ok)| !**ok)
-        .map(|(i, _)| format!("{}: {}", who(scenario, i), handles[i].state().borrow().not_ready().unwrap_or_default()))
+        .map(|(i, _)| format!("{}: {}", who(scenario, i), not_ready(&handles[i].state().borrow()).unwrap_or_default()))
         .collect();
     if !not_ready.is_empty() {
         return Err(FlyError::NotReady { details: not_ready.join("; "), waited: opts.wait });
