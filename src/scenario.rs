@@ -60,6 +60,43 @@ pub enum Guidance {
     Paper,
 }
 
+/// What closed-loop arrival control does when an aircraft cannot make the common time
+/// even at its airspeed limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OnInfeasible {
+    /// Move the common time, for everyone, to the earliest time all can make.
+    #[default]
+    MoveTime,
+    /// Keep the common time; the late aircraft flies at its limit and arrives late.
+    LetLate,
+}
+
+/// `[control]`: in-flight airspeed control towards the common arrival time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ControlSettings {
+    pub enabled: bool,
+    pub on_infeasible: OnInfeasible,
+    /// Smallest airspeed change worth a command, m/s.
+    pub deadband_mps: f64,
+    /// Shortest time between two commands to one aircraft, vehicle seconds.
+    pub min_interval_s: f64,
+    /// No commands within this many seconds of the common time.
+    pub stop_before_s: f64,
+}
+
+impl Default for ControlSettings {
+    fn default() -> Self {
+        ControlSettings {
+            enabled: true,
+            on_infeasible: OnInfeasible::MoveTime,
+            deadband_mps: 0.2,
+            min_interval_s: 15.0,
+            stop_before_s: 15.0,
+        }
+    }
+}
+
 /// Geodetic origin of the local ENU frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Origin {
@@ -213,6 +250,7 @@ pub struct Scenario {
     pub after_arrival: AfterArrival,
     pub altitude_frame: AltitudeFrame,
     pub discretise: Discretise,
+    pub control: ControlSettings,
 }
 
 impl Scenario {
@@ -325,6 +363,18 @@ struct RawScenario {
     altitude_frame: AltitudeFrame,
     #[serde(default)]
     discretise: RawDiscretise,
+    #[serde(default)]
+    control: RawControl,
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawControl {
+    enabled: Option<bool>,
+    on_infeasible: Option<OnInfeasible>,
+    deadband_mps: Option<f64>,
+    min_interval_s: Option<f64>,
+    stop_before_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -671,6 +721,22 @@ impl Validator {
             None => Discretise::default().min_spacing_factor,
         };
 
+        let d = ControlSettings::default();
+        let rc = &raw.control;
+        let control = ControlSettings {
+            enabled: rc.enabled.unwrap_or(d.enabled),
+            on_infeasible: rc.on_infeasible.unwrap_or(d.on_infeasible),
+            deadband_mps: rc
+                .deadband_mps
+                .map_or(d.deadband_mps, |x| self.non_negative(path!["control", "deadband_mps"], x, "dead band")),
+            min_interval_s: rc.min_interval_s.map_or(d.min_interval_s, |x| {
+                self.non_negative(path!["control", "min_interval_s"], x, "command interval")
+            }),
+            stop_before_s: rc
+                .stop_before_s
+                .map_or(d.stop_before_s, |x| self.non_negative(path!["control", "stop_before_s"], x, "stop time")),
+        };
+
         let mut obstacles = Vec::with_capacity(raw.obstacles.len());
         for (i, o) in raw.obstacles.iter().enumerate() {
             if let Some(ob) = self.obstacle(i, o) {
@@ -728,6 +794,7 @@ impl Validator {
             after_arrival: raw.after_arrival,
             altitude_frame: raw.altitude_frame,
             discretise: Discretise { chord_tolerance_m, min_spacing_factor },
+            control,
         }
     }
 

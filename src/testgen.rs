@@ -115,5 +115,6 @@ pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
         after_arrival: AfterArrival::Loiter,
         altitude_frame: AltitudeFrame::Relative,
         discretise: Discretise::default(),
+        control: crate::scenario::ControlSettings::default(),
     }
 }

@@ -44,6 +44,30 @@ pub struct Args {
     /// Write the arrival report (JSON) here.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Fly open loop: no in-flight airspeed commands towards the common time (to compare).
+    #[arg(long)]
+    pub no_control: bool,
+    /// Test aid: send UAV ID's start command SECONDS (vehicle time) late, e.g. `uav2=4`,
+    /// to see arrival control absorb a late start. Repeatable.
+    #[arg(long, value_name = "ID=SECONDS")]
+    pub start_delay: Vec<String>,
+}
+
+fn start_delays(args: &[String], scenario: &Scenario) -> Result<Vec<(String, f64)>, InputError> {
+    args.iter()
+        .map(|a| {
+            let (id, secs) = a
+                .split_once('=')
+                .ok_or_else(|| InputError(format!("--start-delay {a:?}: expected ID=SECONDS, e.g. uav2=4")))?;
+            if scenario.uav(id).is_none() {
+                return Err(InputError(format!("--start-delay {a:?}: the mission has no UAV {id:?}")));
+            }
+            match secs.trim().parse::<f64>() {
+                Ok(x) if x.is_finite() && x >= 0.0 => Ok((id.to_string(), x)),
+                _ => Err(InputError(format!("--start-delay {a:?}: SECONDS must be a non-negative number"))),
+            }
+        })
+        .collect()
 }
 
 fn secs(x: f64, what: &str) -> anyhow::Result<Duration> {
@@ -58,8 +82,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.mission)?;
     let k = resolve_k(args.k, &scenario)?;
     let links = args.link.resolve()?;
-    let opts =
-        FlyOptions { wait: secs(args.wait, "wait")?, lead: secs(args.lead, "lead")?, k, ..FlyOptions::default() };
+    let opts = FlyOptions {
+        wait: secs(args.wait, "wait")?,
+        lead: secs(args.lead, "lead")?,
+        k,
+        control: !args.no_control,
+        start_delays: start_delays(&args.start_delay, &scenario)?,
+        ..FlyOptions::default()
+    };
     let rt = runtime().context("starting the async runtime")?;
     let report = rt.block_on(async {
         let mut identity = args.link.identity();
@@ -132,24 +162,37 @@ async fn shutdown_signal() -> &'static str {
 
 fn print_report(r: &FlyReport) {
     println!("\narrivals at the target (vehicle clock, seconds after the common start)");
-    println!("  {:<10} {:>10} {:>10} {:>10} {:>8} {:>9}", "UAV", "arrived", "planned", "error", "retries", "upload s");
+    println!(
+        "  {:<10} {:>10} {:>10} {:>10} {:>8} {:>9} {:>9} {:>12}",
+        "UAV", "arrived", "target", "error", "retries", "upload s", "commands", "wind e/n"
+    );
     for u in &r.uavs {
         let (retries, up) = u.upload.as_ref().map_or((0, 0.0), |x| (x.retries(), x.elapsed.as_secs_f64()));
+        let wind = u.wind_mps.map_or("-".to_string(), |w| format!("{:+.1}/{:+.1}", w[0], w[1]));
         match u.arrival_s {
             Some(t) => println!(
-                "  {:<10} {:>10.3} {:>10.3} {:>+10.3} {:>8} {:>9.3}",
+                "  {:<10} {:>10.3} {:>10.3} {:>+10.3} {:>8} {:>9.3} {:>9} {:>12}",
                 u.id,
                 t,
-                u.planned_arrival_s,
-                t - u.planned_arrival_s,
+                r.target_arrival_s,
+                t - r.target_arrival_s,
                 retries,
-                up
+                up,
+                u.commanded_airspeeds.len(),
+                wind
             ),
-            None => println!("  {:<10} {:>10} {:>10.3}", u.id, "-", u.planned_arrival_s),
+            None => println!("  {:<10} {:>10} {:>10.3}", u.id, "-", r.target_arrival_s),
         }
     }
+    for e in &r.control_events {
+        println!("  t+{:.1} s: {}", e.at_s, e.message);
+    }
     if let Some(s) = r.spread_s {
-        println!("spread of arrivals: {s:.3} s; planned arrival {:.3} s after the start", r.planned_arrival_s);
+        println!(
+            "spread of arrivals: {s:.3} s; planned arrival {:.3} s after the start{}",
+            r.planned_arrival_s,
+            if r.control { ", airspeed control on" } else { ", airspeed control off" }
+        );
     }
 }
 
@@ -215,8 +258,17 @@ fn line(r: &UavProgress) -> String {
     match r.arrived_s {
         Some(t) => format!("{:<10} arrived at {:.3} s", r.id, t),
         None => format!(
-            "{:<10} item {:>4}/{:<4} {:>8.0} m to target  t+{:.1} s",
-            r.id, r.current, r.total, r.distance_to_target_m, r.elapsed_s
+            "{:<10} item {:>4}/{:<4} {:>8.0} m to target  t+{:.1} s  arrive {}  ({})  {:.1} m/s  wind {:+.1}/{:+.1}",
+            r.id,
+            r.current,
+            r.total,
+            r.distance_to_target_m,
+            r.elapsed_s,
+            r.predicted_arrival_s.map_or("-".to_string(), |p| format!("{p:.1} s")),
+            r.predicted_arrival_s.map_or("-".to_string(), |p| format!("{:+.1} s", p - r.target_arrival_s)),
+            r.commanded_airspeed_mps,
+            r.wind_mps[0],
+            r.wind_mps[1]
         ),
     }
 }

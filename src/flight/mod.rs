@@ -2,6 +2,8 @@
 //! flights to the target. Used by `rendezvous fly` and the daemon.
 
 pub mod arrival;
+pub mod control;
 pub mod limits;
 pub mod live;
+pub mod progress;
 pub mod run;

@@ -2,9 +2,12 @@
 //! moment, follow them to the target, report arrivals.
 
 use super::arrival::{ClosestApproach, Sample};
+use super::control::{CommonTime, Decision, SpeedController, TimeEvent, WindEstimator};
 use super::limits::{AUTOPILOT_PARAMS, LimitsError};
 use super::live::{LiveError, LiveFix, MAX_LEVEL_VZ_MPS, Motion, TrackPoint, course_deg, live_scenario, track_point};
+use super::progress::{PlannedPath, ProgressTracker};
 use crate::cli::plan::{attach_missions, mission_inputs, plan_doc};
+use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::ids::SystemId;
 use crate::link::Gcs;
@@ -45,6 +48,11 @@ const HOME_WAIT: Duration = Duration::from_secs(3);
 /// at most `SPEED_SETTLE_S` vehicle seconds.
 const SPEED_TOLERANCE_MPS: f64 = 1.0;
 const SPEED_SETTLE_S: f64 = 20.0;
+/// An aircraft whose earliest possible arrival is later than the common time by more than
+/// this is reported (and, with `move_time`, the common time moves); seconds.
+const CONTROL_TIME_TOL_S: f64 = 0.3;
+/// How long an aircraft must have flown level before it is planned from, vehicle seconds.
+const LEVEL_WINDOW_S: f64 = 5.0;
 /// Wall time for a mode change to show in the heartbeat.
 const MODE_CONFIRM: Duration = Duration::from_secs(5);
 
@@ -61,6 +69,11 @@ pub struct FlyOptions {
     /// point (a waypoint): a start command that arrives late by less than this costs
     /// nothing, since the aircraft was flying that line anyway.
     pub lead_in_s: f64,
+    /// In-flight airspeed control towards the common time (also needs the mission's
+    /// `[control] enabled`).
+    pub control: bool,
+    /// Test aid: hold these UAVs' start commands back by this many vehicle seconds.
+    pub start_delays: Vec<(String, f64)>,
 }
 
 impl Default for FlyOptions {
@@ -71,6 +84,8 @@ impl Default for FlyOptions {
             k: 5,
             late_after_s: 60.0,
             lead_in_s: 3.0,
+            control: true,
+            start_delays: Vec::new(),
         }
     }
 }
@@ -113,6 +128,12 @@ pub struct UavOutcome {
     pub arrival_s: Option<f64>,
     pub closest_m: Option<f64>,
     pub planned_arrival_s: f64,
+    /// Airspeeds commanded in flight and accepted: (seconds after the start, m/s).
+    pub commanded_airspeeds: Vec<(f64, f64)>,
+    /// Speed commands the aircraft refused or never acknowledged.
+    pub refused_commands: u32,
+    /// The last wind estimate, east and north, m/s (the direction it blows to).
+    pub wind_mps: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -124,6 +145,12 @@ pub struct FlyReport {
     pub spread_s: Option<f64>,
     /// Vehicle seconds per wall second (1 for real aircraft).
     pub clock_rate: f64,
+    /// Whether arrival control ran, and the common time it steered to (the planned one
+    /// unless it had to move).
+    pub control: bool,
+    pub target_arrival_s: f64,
+    /// Infeasibilities found in flight and what was done about them.
+    pub control_events: Vec<TimeEvent>,
 }
 
 /// One line of progress per UAV, for the CLI's display.
@@ -135,6 +162,13 @@ pub struct UavProgress {
     pub distance_to_target_m: f64,
     pub elapsed_s: f64,
     pub arrived_s: Option<f64>,
+    /// Predicted arrival at the airspeed in force (seconds after the start).
+    pub predicted_arrival_s: Option<f64>,
+    /// The common time steered to.
+    pub target_arrival_s: f64,
+    pub commanded_airspeed_mps: f64,
+    /// Wind estimate, east and north, m/s.
+    pub wind_mps: [f64; 2],
 }
 
 /// Progress events for the caller to show.
@@ -190,15 +224,45 @@ async fn clock_rate(h: &VehicleHandle) -> Option<f64> {
 }
 
 /// What a vehicle lacks to be planned from: airborne with a 3D fix
-/// ([`VehicleState::not_ready`]) and level, since the start is predicted at its height.
-fn not_ready(s: &VehicleState) -> Option<String> {
+/// ([`VehicleState::not_ready`]), in level flight for [`LEVEL_WINDOW_S`] (the start is
+/// predicted at its height, and an aircraft levelling off after its take-off is level
+/// for an instant only), and inside the mission's box.
+fn not_ready(s: &VehicleState, enu: &EnuFrame, bounds: &crate::scenario::Bounds) -> Option<String> {
     if let Some(why) = s.not_ready() {
         return Some(why);
     }
-    let vz = -s.position.map_or(0.0, |p| p.vel_ned_m_s[2] as f64);
-    (vz.abs() > MAX_LEVEL_VZ_MPS).then(|| {
-        format!("not in level flight ({} at {:.1} m/s)", if vz > 0.0 { "climbing" } else { "descending" }, vz.abs())
-    })
+    let Some(last) = s.track.back() else {
+        return Some("no position with a GPS fix yet".into());
+    };
+    let window: Vec<&Position> = s
+        .track
+        .iter()
+        .filter(|p| last.time_boot_ms.saturating_sub(p.time_boot_ms) as f64 <= LEVEL_WINDOW_S * 1e3)
+        .collect();
+    if let Some(p) = window.iter().find(|p| (p.vel_ned_m_s[2] as f64).abs() > MAX_LEVEL_VZ_MPS) {
+        let vz = -p.vel_ned_m_s[2] as f64;
+        return Some(format!(
+            "not in level flight ({} at {:.1} m/s)",
+            if vz > 0.0 { "climbing" } else { "descending" },
+            vz.abs()
+        ));
+    }
+    let span = (last.time_boot_ms - window[0].time_boot_ms) as f64 / 1e3;
+    if span < 0.9 * LEVEL_WINDOW_S {
+        return Some(format!("level for {span:.1} s only (needs {LEVEL_WINDOW_S} s)"));
+    }
+    let q = enu.to_enu(Geodetic::new(last.lat_deg, last.lon_deg, last.alt_amsl_m));
+    if !bounds.contains(q) {
+        return Some(format!(
+            "outside the mission bounds at [{:.0}, {:.0}, {:.0}] (ENU, box {:?} .. {:?})",
+            q.x,
+            q.y,
+            q.z,
+            bounds.min.to_array(),
+            bounds.max.to_array()
+        ));
+    }
+    None
 }
 
 /// Each UAV's "name (sysid N)" for messages.
@@ -247,12 +311,19 @@ pub async fn fly(
 
     // 3. Airborne with a GPS fix and a home, within the wait.
     let deadline = Instant::now() + opts.wait;
-    let ready = futures_join(handles.iter().map(|h| wait_until(h, deadline, |s| not_ready(s).is_none()))).await;
+    let enu = EnuFrame::new(Geodetic::new(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_m));
+    let ready = futures_join(
+        handles.iter().map(|h| wait_until(h, deadline, |s| not_ready(s, &enu, &scenario.bounds).is_none())),
+    )
+    .await;
     let not_ready: Vec<String> = ready
         .iter()
         .enumerate()
         .filter(|(_, ok)| !**ok)
-        .map(|(i, _)| format!("{}: {}", who(scenario, i), not_ready(&handles[i].state().borrow()).unwrap_or_default()))
+        .map(|(i, _)| {
+            let why = not_ready(&handles[i].state().borrow(), &enu, &scenario.bounds);
+            format!("{}: {}", who(scenario, i), why.unwrap_or_else(|| "no position yet".into()))
+        })
         .collect();
     if !not_ready.is_empty() {
         return Err(FlyError::NotReady { details: not_ready.join("; "), waited: opts.wait });
@@ -324,7 +395,6 @@ pub async fn fly(
     settle_airspeeds(scenario, &handles, rate, &mut events).await;
 
     // 6. Plan, build, upload; again with a longer lead if the uploads outlast it.
-    let enu = EnuFrame::new(Geodetic::new(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_m));
     let mut lead = opts.lead;
     let mut attempt = 0;
     let (mut doc, missions, uploads, start_boot) = loop {
@@ -425,23 +495,31 @@ pub async fn fly(
     // 7. The common start: each vehicle when its clock reaches the planned start, on its
     // first NAV item (the start waypoint).
     let firsts: Vec<u16> = missions.iter().map(|m| first_nav_item(&m.items).unwrap_or(1)).collect();
-    let started = futures_join(handles.iter().zip(&start_boot).zip(&firsts).map(|((h, &t0), &first)| async move {
-        // Out of AUTO, the index can be set ahead of time (it only moves the mission's
-        // resume point); the mode change is the start.
-        let in_auto = h.state().borrow().custom_mode == MODE_AUTO;
-        if !in_auto {
-            h.set_current(first, first).await.map_err(|e| format!("set current item {first}: {e}"))?;
-        }
-        loop {
-            let t = vehicle_now(&h.state().borrow(), rate, std::time::Instant::now()).unwrap_or(f64::INFINITY);
-            if t >= t0 {
-                break;
+    let delays: Vec<f64> = scenario
+        .uavs
+        .iter()
+        .map(|u| opts.start_delays.iter().filter(|(id, _)| *id == u.id).map(|(_, d)| *d).sum())
+        .collect();
+    let started = futures_join(handles.iter().zip(&start_boot).zip(&firsts).zip(&delays).map(
+        |(((h, &t0), &first), &delay)| async move {
+            let t0 = t0 + delay;
+            // Out of AUTO, the index can be set ahead of time (it only moves the mission's
+            // resume point); the mode change is the start.
+            let in_auto = h.state().borrow().custom_mode == MODE_AUTO;
+            if !in_auto {
+                h.set_current(first, first).await.map_err(|e| format!("set current item {first}: {e}"))?;
             }
-            let wait = ((t0 - t) / rate).clamp(0.0005, 0.05);
-            tokio::time::sleep(Duration::from_secs_f64(wait)).await;
-        }
-        start_one(h, first, in_auto).await
-    }))
+            loop {
+                let t = vehicle_now(&h.state().borrow(), rate, std::time::Instant::now()).unwrap_or(f64::INFINITY);
+                if t >= t0 {
+                    break;
+                }
+                let wait = ((t0 - t) / rate).clamp(0.0005, 0.05);
+                tokio::time::sleep(Duration::from_secs_f64(wait)).await;
+            }
+            start_one(h, first, in_auto).await
+        },
+    ))
     .await;
     let start_wall = std::time::Instant::now();
     let errors: Vec<String> = started
@@ -458,11 +536,12 @@ pub async fn fly(
     let planned = missions.first().map_or(0.0, |m| m.arrival_time_s);
     // Times are counted from the plan's start point, lead_in_s after the start command.
     let plan_start: Vec<f64> = start_boot.iter().map(|t| t + opts.lead_in_s).collect();
-    let outcomes =
+    let (outcomes, common, control_events) =
         follow(scenario, &enu, &handles, &missions, rate, &plan_start, start_wall, planned, opts, &mut events).await;
     let mut uavs = Vec::new();
     let mut late = Vec::new();
-    for (i, ((u, up), (arrival, closest))) in scenario.uavs.iter().zip(uploads).zip(outcomes).enumerate() {
+    for (i, ((u, up), o)) in scenario.uavs.iter().zip(uploads).zip(outcomes).enumerate() {
+        let (arrival, closest) = (o.arrival_s, o.closest_m);
         if arrival.is_none() {
             let s = handles[i].state().borrow().clone();
             late.push(format!(
@@ -481,12 +560,24 @@ pub async fn fly(
             arrival_s: arrival,
             closest_m: closest,
             planned_arrival_s: planned,
+            commanded_airspeeds: o.commands,
+            refused_commands: o.refused,
+            wind_mps: o.wind,
         });
     }
     let times: Vec<f64> = uavs.iter().filter_map(|u| u.arrival_s).collect();
     let spread = (times.len() == uavs.len() && !times.is_empty())
         .then(|| times.iter().cloned().fold(f64::MIN, f64::max) - times.iter().cloned().fold(f64::MAX, f64::min));
-    let report = FlyReport { plan: doc, uavs, planned_arrival_s: planned, spread_s: spread, clock_rate: rate };
+    let report = FlyReport {
+        plan: doc,
+        uavs,
+        planned_arrival_s: planned,
+        spread_s: spread,
+        clock_rate: rate,
+        control: scenario.control.enabled && opts.control,
+        target_arrival_s: common.target_s,
+        control_events,
+    };
     if !late.is_empty() {
         events(FlyEvent::Info(format!("not arrived: {}", late.join("; "))));
         return Err(FlyError::NotArrived(late.join("; ")));
@@ -560,6 +651,51 @@ async fn start_one(h: &VehicleHandle, first: u16, in_auto: bool) -> Result<(), S
     Ok(())
 }
 
+/// Which polyline vertex each mission item flies to: the k-th NAV_WAYPOINT after home is
+/// polyline vertex k; the item after the target (loiter or RTL) is past the end.
+fn vertex_of_seq(m: &UavMission) -> Vec<Option<usize>> {
+    let mut k = 0;
+    m.items
+        .iter()
+        .map(|it| {
+            if it.seq == 0 || !crate::mission::items::cmd::is_nav(it.command) {
+                None
+            } else if it.command == crate::mission::items::cmd::NAV_WAYPOINT && k < m.polyline.len() {
+                k += 1;
+                Some(k - 1)
+            } else {
+                Some(m.polyline.len())
+            }
+        })
+        .collect()
+}
+
+/// What `follow` found for one aircraft.
+#[derive(Debug, Clone, Default)]
+struct Followed {
+    arrival_s: Option<f64>,
+    closest_m: Option<f64>,
+    commands: Vec<(f64, f64)>,
+    wind: Option<[f64; 2]>,
+    refused: u32,
+}
+
+/// Per-aircraft state of the follow loop.
+struct Follower {
+    approach: ClosestApproach,
+    progress: ProgressTracker,
+    wind: WindEstimator,
+    control: SpeedController,
+    vertex_of_seq: Vec<Option<usize>>,
+    last_boot: u32,
+    /// Plan time of the latest sample.
+    t_s: f64,
+    decision: Option<Decision>,
+    pending: bool,
+    done: Option<(Option<f64>, Option<f64>)>,
+    refused: u32,
+}
+
 #[allow(clippy::too_many_arguments)]
 async fn follow(
     scenario: &Scenario,
@@ -572,56 +708,168 @@ async fn follow(
     planned: f64,
     opts: &FlyOptions,
     events: &mut impl FnMut(FlyEvent),
-) -> Vec<(Option<f64>, Option<f64>)> {
+) -> (Vec<Followed>, CommonTime, Vec<TimeEvent>) {
+    use futures::stream::{FuturesUnordered, StreamExt};
     let n = handles.len();
     let target = scenario.target;
+    let settings = scenario.control;
+    let control_on = settings.enabled && opts.control;
     let target_seq: Vec<u16> = missions.iter().map(|m| (m.items.len().saturating_sub(2)) as u16).collect();
-    let mut trackers: Vec<ClosestApproach> = (0..n).map(|_| ClosestApproach::new(target)).collect();
-    let mut last_boot: Vec<u32> = vec![0; n];
-    let mut done: Vec<Option<(Option<f64>, Option<f64>)>> = vec![None; n];
-    let give_up_wall = Duration::from_secs_f64((planned + opts.late_after_s) / rate.max(1e-3));
+    let mut f: Vec<Follower> = missions
+        .iter()
+        .zip(&scenario.uavs)
+        .map(|(m, u)| Follower {
+            approach: ClosestApproach::new(target),
+            progress: ProgressTracker::new(PlannedPath::new(m.polyline.clone(), scenario.origin.alt_m)),
+            wind: WindEstimator::default(),
+            control: SpeedController::new(
+                settings,
+                u.aircraft.min_airspeed_mps,
+                u.aircraft.max_airspeed_mps,
+                m.airspeed_mps,
+            ),
+            vertex_of_seq: vertex_of_seq(m),
+            last_boot: 0,
+            t_s: 0.0,
+            decision: None,
+            pending: false,
+            done: None,
+            refused: 0,
+        })
+        .collect();
+    let mut common = CommonTime::new(planned, settings.on_infeasible);
+    let mut time_events = Vec::new();
+    let mut give_up_wall = Duration::from_secs_f64((planned + opts.late_after_s) / rate.max(1e-3));
     let mut tick = tokio::time::interval(Duration::from_millis(50));
     let mut shown = std::time::Instant::now() - Duration::from_secs(10);
-    while done.iter().any(Option::is_none) {
-        tick.tick().await;
+    type CommandDone = (usize, f64, f64, Result<crate::upload::CommandReport, crate::upload::MissionError>);
+    let mut commands: FuturesUnordered<std::pin::Pin<Box<dyn std::future::Future<Output = CommandDone> + Send>>> =
+        FuturesUnordered::new();
+    while f.iter().any(|x| x.done.is_none()) {
+        tokio::select! {
+            _ = tick.tick() => {}
+            Some((i, v, t, r)) = commands.next() => {
+                let x: &mut Follower = &mut f[i];
+                x.pending = false;
+                match r {
+                    Ok(_) => {
+                        x.control.accepted(t, v);
+                        tracing::info!(uav = %scenario.uavs[i].id, "airspeed {v:.2} m/s accepted at t+{t:.1} s");
+                    }
+                    Err(e) => {
+                        x.control.failed(t);
+                        x.refused += 1;
+                        events(FlyEvent::Info(format!("{}: DO_CHANGE_SPEED {v:.2} m/s failed: {e}", scenario.uavs[i].id)));
+                    }
+                }
+                continue;
+            }
+        }
         let elapsed_wall = start_wall.elapsed();
-        let mut progress = Vec::with_capacity(n);
+        let mut windows: Vec<(usize, f64, f64)> = Vec::new();
         for i in 0..n {
             let s = handles[i].state().borrow().clone();
+            let x = &mut f[i];
+            let to_vertex = s.mission.as_ref().and_then(|m| x.vertex_of_seq.get(m.current as usize).copied().flatten());
             if let Some(p) = s.valid_position()
-                && p.time_boot_ms != last_boot[i]
+                && p.time_boot_ms != x.last_boot
             {
-                last_boot[i] = p.time_boot_ms;
+                x.last_boot = p.time_boot_ms;
+                let t_boot = p.time_boot_ms as f64 / 1e3;
                 let q = enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m));
-                trackers[i].push(Sample { t_s: p.time_boot_ms as f64 / 1e3, p: q });
+                x.approach.push(Sample { t_s: t_boot, p: q });
+                x.progress.update(q, to_vertex);
+                x.t_s = t_boot - start_vehicle[i];
+                let ground = Vec3::new(p.vel_ned_m_s[1] as f64, p.vel_ned_m_s[0] as f64, -p.vel_ned_m_s[2] as f64);
+                if let (Some(hdg), Some(eas)) = (p.heading_deg, s.airspeed_m_s) {
+                    x.wind.sample(t_boot, ground, hdg as f64, eas as f64, p.alt_amsl_m);
+                }
+                let last = missions[i].polyline.len() - 1;
+                // Controlled from the start point on, until the last leg.
+                let active = control_on && to_vertex.is_some_and(|v| v >= 1 && v < last);
+                let d = x.control.decide(
+                    x.t_s,
+                    x.progress.s(),
+                    x.progress.path(),
+                    x.wind.wind(t_boot),
+                    common.target_s,
+                    active,
+                );
+                if active {
+                    windows.push((i, d.earliest_s, d.latest_s));
+                }
+                if let Some(v) = d.command.filter(|_| !x.pending && x.done.is_none()) {
+                    x.pending = true;
+                    let h = handles[i].clone();
+                    let t = x.t_s;
+                    commands
+                        .push(Box::pin(async move { (i, v, t, h.command(Command::change_speed(0, v as f32)).await) }));
+                }
+                x.decision = Some(d);
             }
             let reached = s.last_reached.is_some_and(|r| r >= target_seq[i])
                 || s.mission.as_ref().is_some_and(|m| m.current > target_seq[i]);
-            if done[i].is_none() {
-                if reached && trackers[i].passed(PASSED_MARGIN_M) {
-                    let b = trackers[i].best().expect("samples were seen");
-                    done[i] = Some((Some(b.t_s - start_vehicle[i]), Some(b.distance_m)));
+            if x.done.is_none() {
+                if reached && x.approach.passed(PASSED_MARGIN_M) {
+                    let b = x.approach.best().expect("samples were seen");
+                    x.done = Some((Some(b.t_s - start_vehicle[i]), Some(b.distance_m)));
                 } else if elapsed_wall > give_up_wall {
-                    done[i] = Some((None, trackers[i].best().map(|b| b.distance_m)));
+                    x.done = Some((None, x.approach.best().map(|b| b.distance_m)));
                 }
             }
-            let now_v = vehicle_now(&s, rate, std::time::Instant::now()).unwrap_or(start_vehicle[i]);
-            progress.push(UavProgress {
-                id: scenario.uavs[i].id.clone(),
-                current: s.mission.as_ref().map_or(0, |m| m.current),
-                total: missions[i].items.len() as u16,
-                distance_to_target_m: s
-                    .valid_position()
-                    .map(|p| enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m)).dist(target))
-                    .unwrap_or(f64::NAN),
-                elapsed_s: now_v - start_vehicle[i],
-                arrived_s: done[i].and_then(|d| d.0),
-            });
         }
-        if shown.elapsed() >= Duration::from_millis(200) || done.iter().all(Option::is_some) {
+        if control_on {
+            let ids: Vec<(&str, f64, f64)> =
+                windows.iter().map(|&(i, e, l)| (scenario.uavs[i].id.as_str(), e, l)).collect();
+            let at = f.iter().map(|x| x.t_s).fold(0.0, f64::max);
+            if let Some(ev) = common.update(at, &ids, CONTROL_TIME_TOL_S) {
+                events(FlyEvent::Info(ev.message.clone()));
+                tracing::warn!("{}", ev.message);
+                give_up_wall = Duration::from_secs_f64((common.target_s + opts.late_after_s) / rate.max(1e-3));
+                time_events.push(ev);
+            }
+        }
+        if shown.elapsed() >= Duration::from_millis(200) || f.iter().all(|x| x.done.is_some()) {
             shown = std::time::Instant::now();
-            events(FlyEvent::Progress(progress));
+            let rows = (0..n)
+                .map(|i| {
+                    let s = handles[i].state().borrow().clone();
+                    let x = &f[i];
+                    let now_v = vehicle_now(&s, rate, std::time::Instant::now()).unwrap_or(start_vehicle[i]);
+                    let w = x.wind.wind(now_v);
+                    UavProgress {
+                        id: scenario.uavs[i].id.clone(),
+                        current: s.mission.as_ref().map_or(0, |m| m.current),
+                        total: missions[i].items.len() as u16,
+                        distance_to_target_m: s
+                            .valid_position()
+                            .map(|p| enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m)).dist(target))
+                            .unwrap_or(f64::NAN),
+                        elapsed_s: now_v - start_vehicle[i],
+                        arrived_s: x.done.and_then(|d| d.0),
+                        predicted_arrival_s: x.decision.map(|d| d.predicted_arrival_s),
+                        target_arrival_s: common.target_s,
+                        commanded_airspeed_mps: x.control.commanded(),
+                        wind_mps: [w.x, w.y],
+                    }
+                })
+                .collect();
+            events(FlyEvent::Progress(rows));
         }
     }
-    done.into_iter().map(|d| d.unwrap_or((None, None))).collect()
+    let out = f
+        .into_iter()
+        .map(|x| {
+            let (arrival_s, closest_m) = x.done.unwrap_or((None, None));
+            let w = x.wind.wind(f64::INFINITY);
+            Followed {
+                arrival_s,
+                closest_m,
+                commands: x.control.history.clone(),
+                wind: Some([w.x, w.y]),
+                refused: x.refused,
+            }
+        })
+        .collect();
+    (out, common, time_events)
 }

@@ -1,0 +1,319 @@
+//! Closed-loop arrival-time control: while the aircraft fly, each one's airspeed is set so
+//! that its predicted arrival converges on the common time.
+//!
+//! Equal path lengths give a common arrival only in still air, with a perfect start and
+//! perfect tracking. ArduPlane holds airspeed, so wind changes ground speed leg by leg; a
+//! start a second late stays a second late; corners flown wider than planned add length.
+//! The controller closes that loop with the one input every autopilot obeys in AUTO:
+//! MAV_CMD_DO_CHANGE_SPEED.
+//!
+//! The law is a re-plan, not a PID: at each decision the airspeed that makes the rest of
+//! the path (flown leg by leg in the estimated wind, [`PlannedPath::time_to_go`]) take
+//! exactly the time left is solved for, and commanded when it differs from the last
+//! command by more than a dead band, at most once per `min_interval_s`. Because the
+//! prediction is made with the commanded airspeed, a command that has been sent already
+//! accounts for itself: nothing integrates, so nothing winds up or oscillates; what the
+//! prediction gets wrong (tracking, transients) shows up as a new error next time and is
+//! corrected then, on a shorter remaining path. Near the end a small time error would
+//! need a large speed change, and the autopilot needs time to reach it: control stops
+//! once the aircraft is on the last leg or within `stop_before_s` of the target.
+//!
+//! Wind comes from the autopilot where it sends an estimate, otherwise from the wind
+//! triangle: ground velocity minus true airspeed along the heading, low-pass filtered.
+
+use super::progress::{PlannedPath, eas2tas};
+use crate::geometry::Vec3;
+use crate::scenario::{ControlSettings, OnInfeasible};
+
+/// Time constant of the wind filter, seconds of vehicle time.
+pub const WIND_TAU_S: f64 = 10.0;
+/// When the common time has to move, it moves this much beyond the latest aircraft's
+/// earliest arrival, so that one aircraft falling further behind by a few tenths does not
+/// move it again at every decision; seconds.
+pub const MOVE_MARGIN_S: f64 = 1.0;
+/// A reported wind (WIND_COV) older than this is not used, vehicle seconds.
+pub const REPORTED_WIND_MAX_AGE_S: f64 = 5.0;
+
+/// Low-pass wind estimate from the wind triangle, or the autopilot's own estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WindEstimator {
+    est: Option<Vec3>,
+    last_t: Option<f64>,
+    reported: Option<(f64, Vec3)>,
+}
+
+impl WindEstimator {
+    /// A sample at vehicle time `t_s`: ground velocity (ENU, with its vertical part),
+    /// heading (deg from north), equivalent airspeed and height above mean sea level.
+    pub fn sample(&mut self, t_s: f64, ground: Vec3, heading_deg: f64, eas_mps: f64, h_amsl_m: f64) {
+        if !(ground.x.is_finite()
+            && ground.y.is_finite()
+            && ground.z.is_finite()
+            && heading_deg.is_finite()
+            && eas_mps.is_finite())
+        {
+            return;
+        }
+        let tas = eas_mps.max(0.0) * eas2tas(h_amsl_m);
+        // Climbing, the air velocity is partly vertical (and the wind, nearly all
+        // horizontal, is not): only the horizontal part of the true airspeed is along the
+        // heading.
+        let horizontal = (tas * tas - ground.z * ground.z).max(0.0).sqrt();
+        let (s, c) = heading_deg.to_radians().sin_cos();
+        let w = Vec3::new(ground.x - horizontal * s, ground.y - horizontal * c, 0.0);
+        match (self.est, self.last_t) {
+            (Some(e), Some(t0)) if t_s > t0 => {
+                let k = 1.0 - (-(t_s - t0) / WIND_TAU_S).exp();
+                self.est = Some(e + (w - e) * k);
+                self.last_t = Some(t_s);
+            }
+            (Some(_), Some(t0)) if t_s <= t0 => {}
+            _ => {
+                self.est = Some(w);
+                self.last_t = Some(t_s);
+            }
+        }
+    }
+
+    /// The autopilot's own wind estimate (ENU, m/s, the direction it blows to).
+    pub fn reported(&mut self, t_s: f64, wind: Vec3) {
+        if wind.x.is_finite() && wind.y.is_finite() {
+            self.reported = Some((t_s, Vec3::new(wind.x, wind.y, 0.0)));
+        }
+    }
+
+    /// The best estimate at vehicle time `t_s` (calm until anything is known).
+    pub fn wind(&self, t_s: f64) -> Vec3 {
+        match self.reported {
+            Some((t, w)) if t_s - t <= REPORTED_WIND_MAX_AGE_S => w,
+            _ => self.est.unwrap_or(Vec3::new(0.0, 0.0, 0.0)),
+        }
+    }
+}
+
+/// What the controller decided for one aircraft at one moment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    /// Predicted arrival (plan time) at the airspeed last commanded.
+    pub predicted_arrival_s: f64,
+    /// The airspeed that would make the common time, clamped to the aircraft's range.
+    pub needed_mps: f64,
+    /// The airspeed to command now, if any.
+    pub command: Option<f64>,
+    /// Earliest and latest arrival the aircraft can still make (at its maximum and
+    /// minimum airspeed).
+    pub earliest_s: f64,
+    pub latest_s: f64,
+}
+
+/// One aircraft's speed controller.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedController {
+    settings: ControlSettings,
+    min_mps: f64,
+    max_mps: f64,
+    /// Airspeed in force (the mission's, until a command of ours was accepted).
+    commanded: f64,
+    last_command_t: Option<f64>,
+    /// Every accepted command: (plan time, equivalent airspeed).
+    pub history: Vec<(f64, f64)>,
+}
+
+impl SpeedController {
+    pub fn new(settings: ControlSettings, min_mps: f64, max_mps: f64, mission_mps: f64) -> Self {
+        SpeedController {
+            settings,
+            min_mps,
+            max_mps,
+            commanded: mission_mps,
+            last_command_t: None,
+            history: Vec::new(),
+        }
+    }
+
+    pub fn commanded(&self) -> f64 {
+        self.commanded
+    }
+
+    /// Decide at plan time `t_s`, `s` metres along `path`, in `wind`, for arrival at
+    /// `target_s`; `active` is false outside the controlled part of the flight (before
+    /// the start point, on the last leg), where only the prediction is made.
+    pub fn decide(&self, t_s: f64, s: f64, path: &PlannedPath, wind: Vec3, target_s: f64, active: bool) -> Decision {
+        let predicted = t_s + path.time_to_go(s, self.commanded, wind);
+        let earliest_s = t_s + path.time_to_go(s, self.max_mps, wind);
+        let latest_s = t_s + path.time_to_go(s, self.min_mps, wind);
+        let needed = path.airspeed_for(s, target_s - t_s, wind, self.min_mps, self.max_mps);
+        let due = self.last_command_t.is_none_or(|t0| t_s - t0 >= self.settings.min_interval_s);
+        let time_left = target_s - t_s;
+        let command = (active
+            && due
+            && time_left > self.settings.stop_before_s
+            && (needed - self.commanded).abs() >= self.settings.deadband_mps)
+            .then_some(needed);
+        Decision { predicted_arrival_s: predicted, needed_mps: needed, command, earliest_s, latest_s }
+    }
+
+    /// A command was acknowledged (ACCEPTED) at plan time `t_s`.
+    pub fn accepted(&mut self, t_s: f64, mps: f64) {
+        self.commanded = mps;
+        self.last_command_t = Some(t_s);
+        self.history.push((t_s, mps));
+    }
+
+    /// A command was refused or lost for good: do not retry before the next interval.
+    pub fn failed(&mut self, t_s: f64) {
+        self.last_command_t = Some(t_s);
+    }
+}
+
+/// What the flight does when the common time cannot be met.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommonTime {
+    pub target_s: f64,
+    /// The plan's common time.
+    pub planned_s: f64,
+    pub policy: OnInfeasible,
+    /// Aircraft already reported late under `let_late` (reported once each).
+    reported: Vec<String>,
+}
+
+/// A change of the common time or an infeasibility, for the log and the report.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TimeEvent {
+    /// Plan time of the decision (the latest of the aircraft's clocks).
+    pub at_s: f64,
+    pub message: String,
+    pub target_s: f64,
+}
+
+impl CommonTime {
+    pub fn new(planned_s: f64, policy: OnInfeasible) -> Self {
+        CommonTime { target_s: planned_s, planned_s, policy, reported: Vec::new() }
+    }
+
+    /// Given every active aircraft's feasible window `(id, earliest, latest)`, keep or
+    /// move the common time. Returns what changed, with the aircraft and amounts to name.
+    /// The time only ever moves later under `move_time`, so two aircraft can never make
+    /// it oscillate; `let_late` keeps it and lets the late ones fly at their limit.
+    pub fn update(&mut self, at_s: f64, windows: &[(&str, f64, f64)], tol_s: f64) -> Option<TimeEvent> {
+        let (late_id, earliest) = windows
+            .iter()
+            .filter(|(_, e, _)| e.is_finite())
+            .map(|(id, e, _)| (*id, *e))
+            .max_by(|a, b| a.1.total_cmp(&b.1))?;
+        if earliest <= self.target_s + tol_s {
+            return None;
+        }
+        let by = earliest - self.target_s;
+        match self.policy {
+            OnInfeasible::MoveTime => {
+                let old = self.target_s;
+                self.target_s = earliest + MOVE_MARGIN_S.max(tol_s);
+                Some(TimeEvent {
+                    at_s,
+                    message: format!(
+                        "{late_id} cannot arrive at {old:.1} s even at its maximum airspeed ({by:.1} s late): common time moved to {:.1} s for every UAV",
+                        self.target_s
+                    ),
+                    target_s: self.target_s,
+                })
+            }
+            OnInfeasible::LetLate if self.reported.iter().any(|r| r == late_id) => None,
+            OnInfeasible::LetLate => {
+                self.reported.push(late_id.to_string());
+                Some(TimeEvent {
+                    at_s,
+                    message: format!(
+                        "{late_id} cannot arrive at {:.1} s even at its maximum airspeed: {by:.1} s late (on_infeasible = let_late)",
+                        self.target_s
+                    ),
+                    target_s: self.target_s,
+                })
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> ControlSettings {
+        ControlSettings::default()
+    }
+
+    fn line(len: f64) -> PlannedPath {
+        PlannedPath::new(vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(len, 0.0, 0.0)], 0.0)
+    }
+
+    #[test]
+    fn the_wind_triangle_estimate_converges() {
+        let mut w = WindEstimator::default();
+        // Heading east at 20 m/s air, wind 4 m/s towards the north: ground (20, 4).
+        for i in 0..200 {
+            w.sample(i as f64 * 0.5, Vec3::new(20.0, 4.0, 0.0), 90.0, 20.0, 0.0);
+        }
+        let e = w.wind(100.0);
+        assert!((e - Vec3::new(0.0, 4.0, 0.0)).norm() < 1e-6, "{e:?}");
+        // Climbing at 12 m/s with 20 m/s of true airspeed, only 16 m/s is horizontal.
+        let mut climb = WindEstimator::default();
+        climb.sample(0.0, Vec3::new(16.0, 4.0, 12.0), 90.0, 20.0, 0.0);
+        assert!((climb.wind(0.0) - Vec3::new(0.0, 4.0, 0.0)).norm() < 1e-9);
+        // A reported wind wins while fresh.
+        w.reported(100.0, Vec3::new(-3.0, 0.0, 0.0));
+        assert_eq!(w.wind(102.0), Vec3::new(-3.0, 0.0, 0.0));
+        assert!((w.wind(200.0) - Vec3::new(0.0, 4.0, 0.0)).norm() < 1e-6);
+    }
+
+    #[test]
+    fn a_late_aircraft_is_sped_up_once_then_left_alone() {
+        // 2000 m at 20 m/s = 100 s; it is 4 s late at the start.
+        let p = line(2000.0);
+        let mut c = SpeedController::new(settings(), 15.0, 25.0, 20.0);
+        let calm = Vec3::new(0.0, 0.0, 0.0);
+        let d = c.decide(4.0, 0.0, &p, calm, 100.0, true);
+        assert!((d.predicted_arrival_s - 104.0).abs() < 1e-9);
+        let v = d.command.expect("a command");
+        assert!((v - 2000.0 / 96.0).abs() < 1e-6, "{v}");
+        c.accepted(4.0, v);
+        // Flying at the new speed, the prediction is on time: no further command.
+        let d = c.decide(28.0, v * 24.0, &p, calm, 100.0, true);
+        assert!((d.predicted_arrival_s - 100.0).abs() < 1e-6 && d.command.is_none(), "{d:?}");
+        // Inactive (last leg): prediction only.
+        let d = c.decide(40.0, 0.0, &p, calm, 100.0, false);
+        assert!(d.command.is_none() && d.earliest_s < d.latest_s);
+    }
+
+    #[test]
+    fn commands_respect_the_interval_and_the_dead_band() {
+        let p = line(2000.0);
+        let mut c = SpeedController::new(settings(), 15.0, 25.0, 20.0);
+        let calm = Vec3::new(0.0, 0.0, 0.0);
+        c.accepted(0.0, 20.0);
+        // 2 s late right after a command: not yet due.
+        assert!(c.decide(2.0, 0.0, &p, calm, 100.0, true).command.is_none());
+        let later = settings().min_interval_s + 1.0;
+        // Within the dead band: nothing.
+        let tiny = c.decide(later, 20.0 * later - 1.0, &p, calm, 100.0, true);
+        assert!(tiny.command.is_none(), "{tiny:?}");
+        // Beyond the speed range: clamped to it.
+        let d = c.decide(later + 14.0, 0.0, &p, calm, 100.0, true);
+        assert_eq!(d.command, Some(25.0));
+        assert!(d.earliest_s > 100.0);
+    }
+
+    #[test]
+    fn the_common_time_moves_later_only_when_someone_cannot_make_it() {
+        let mut t = CommonTime::new(100.0, OnInfeasible::MoveTime);
+        assert!(t.update(10.0, &[("a", 95.0, 120.0), ("b", 99.9, 130.0)], 0.2).is_none());
+        let e = t.update(11.0, &[("a", 95.0, 120.0), ("b", 104.0, 130.0)], 0.2).unwrap();
+        assert!(e.message.contains("b cannot arrive") && e.message.contains("4.0 s late"), "{}", e.message);
+        assert!((t.target_s - 105.0).abs() < 1e-9);
+        // Falling a little further behind stays within the margin.
+        assert!(t.update(12.0, &[("b", 104.9, 130.0)], 0.2).is_none());
+        let mut keep = CommonTime::new(100.0, OnInfeasible::LetLate);
+        assert!(keep.update(11.0, &[("b", 104.0, 130.0)], 0.2).unwrap().message.contains("let_late"));
+        assert!(keep.update(12.0, &[("b", 104.5, 130.0)], 0.2).is_none(), "reported once");
+        assert_eq!(keep.target_s, 100.0);
+    }
+}
