@@ -55,6 +55,7 @@ def parser() -> argparse.ArgumentParser:
                    help="3d carrot distance: this fraction of the level turn radius ...")
     g.add_argument("--lookahead3d-s", type=float, default=0.2, help="... plus this many seconds of airspeed (and at least the local waypoint spacing, at most twice the sum)")
     g.add_argument("--wp-radius", type=float, help="acceptance radius when NAV_WAYPOINT param2 is 0 (default file's or 10)")
+    g.add_argument("--navl1-period", type=float, default=15.0, help="NAVL1_PERIOD reported (and used by L1 guidance)")
     g.add_argument("--loiter-radius", type=float, default=60.0, help="loiter/RTL circle radius m")
     g.add_argument("--rtl-alt", type=float, help="RTL altitude above home m (default: keep current)")
     g.add_argument("--wind-north", type=float, default=0.0, help="constant wind towards north m/s")
@@ -66,10 +67,14 @@ def parser() -> argparse.ArgumentParser:
                     help="download like ArduPlane: frame 6->3, 5->0, item 0 = home (default)")
     rb.add_argument("--exact-readback", dest="ardupilot_readback", action="store_false",
                     help="download items exactly as uploaded")
-    g.add_argument("--rerequest-ms", type=int, default=1000, help="re-request an upload item after this long without it (wall ms)")
+    g.add_argument("--rerequest-ms", type=int, default=1000,
+                   help="re-request an upload item more than this long after the last request (simulated ms, "
+                        "like ArduPilot's own clock in SITL; the upload is cancelled after 8000)")
     g.add_argument("--ack-delay-ms", type=int, default=0,
-                   help="defer the final upload MISSION_ACK by this long (wall ms), as recent ArduPilot does "
-                        "(~500) while it computes the plan CRC; 0: at once")
+                   help="defer the final upload MISSION_ACK by this long (simulated ms), as ArduPilot 4.6+ does "
+                        "(~500) while it computes the plan CRC; 0: at once, like 4.5.6")
+    g.add_argument("--opaque-id", action="store_true",
+                   help="report a plan CRC as opaque_id / mission_id (ArduPilot 4.6+); default 0, like 4.5.6")
     g.add_argument("--gps-delay", type=float, default=2.0, help="sim seconds until a 3D fix (before: 0,0 positions, no home, no arming)")
     g.add_argument("--idle", choices=["straight", "circle", "freeze"], default="straight",
                    help="until the mission first runs: fly straight on (default, like a plane handed over in "
@@ -150,6 +155,8 @@ def build_config(a) -> Config:
     cfg.ardupilot_readback = a.ardupilot_readback
     cfg.rerequest_ms = a.rerequest_ms
     cfg.ack_delay_ms = a.ack_delay_ms
+    cfg.opaque_ids = a.opaque_id
+    cfg.navl1_period = a.navl1_period
     cfg.armed = a.armed
     cfg.idle = a.idle
     cfg.guidance = a.guidance

@@ -222,7 +222,7 @@ class Gcs:
         for _ in range(tries):
             self.send(C.MAVLink_param_request_read_message(sysid, 1, name.encode(), index), sysid)
             m = self.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.get_srcSystem() == sysid
-                          and (index != -1 or param_name(m) == name), timeout)
+                          and (m.param_index == index if index != -1 else param_name(m) == name), timeout)
             if m is not None:
                 return m
         return None

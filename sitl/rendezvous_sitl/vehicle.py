@@ -1,25 +1,38 @@
-"""The stub aircraft: ArduPlane-like modes, commands, mission execution and telemetry.
+"""The stub aircraft: ArduPlane 4.5.6's modes, commands, mission execution and telemetry on
+the MAVLink side, flown by a point-mass model (model.py).
 
 Sans-IO: `handle(msg, wall_ms)` consumes a decoded message, `tick(wall_ms)` runs protocol
 timers, `step(dt)` advances simulated time (physics, mission, telemetry); whatever is to be
-sent accumulates in `outbox` and log events in `events` (both drained by the caller).
+sent accumulates in `outbox` and log events in `events` (both drained by the caller). The
+protocol's own timers (mission upload re-requests and timeout) run on the simulated clock,
+as ArduPilot's do in SITL.
 
-Flight before AUTO (or while disarmed, or in MANUAL/FBWA/CRUISE-like modes): it flies
-straight on, holding the heading and altitude it had when it entered that state, at its
-commanded airspeed, like an aircraft handed over in cruise. LOITER/CIRCLE/GUIDED circle
-the position where the mode was entered; RTL circles home. In AUTO and armed it flies the
-mission from item 1 (item 0 is home); at the end of the mission it switches to RTL, as
-ArduPlane does.
+Mission execution is a port of AP_Mission (Plane-4.5.6): a mission state (stopped,
+running, complete), the current NAV command (cached: a new upload does not change the item
+being flown) and at most one DO command being run. AUTO entry starts or resumes the
+mission (it runs disarmed too; the aircraft only follows it when armed), leaving AUTO stops
+it. Advancing runs the DO items up to the next NAV item and starts that one; a DO item
+completes (MISSION_ITEM_REACHED) at the next mission update unless the NAV item completes
+first; MISSION_ITEM_REACHED has one slot per update, so of several items completing in one
+update only the last is reported (ArduPlane loses a waypoint's report when a DO item
+follows it). A set-current to a DO item makes the next NAV item current and runs the DO item
+when the mission runs; every accepted set-current in AUTO restarts from that item. The end of
+the mission switches to RTL.
+
+Flight outside the mission (or before AUTO, or disarmed): it flies straight on, holding the
+heading and altitude it had when it entered that state, at cruise airspeed, like an aircraft
+handed over in cruise. LOITER/CIRCLE/GUIDED circle the position where the mode was entered;
+RTL circles home.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from . import geo
 from .mav import MissionCurrent, mavlink
-from .mission import MissionServer
+from .mission import MissionServer, statustext
 from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path, carrot_on_path3d, carrot_polyline, clamp, wrap_pi
 
 MANUAL, CIRCLE, STABILIZE, FBWA, FBWB, CRUISE, AUTO, RTL, LOITER, GUIDED = 0, 1, 2, 5, 6, 7, 10, 11, 12, 15
@@ -27,6 +40,8 @@ MODE_NAMES = {MANUAL: "MANUAL", CIRCLE: "CIRCLE", STABILIZE: "STABILIZE", FBWA: 
               CRUISE: "CRUISE", AUTO: "AUTO", RTL: "RTL", LOITER: "LOITER", GUIDED: "GUIDED"}
 STRAIGHT_MODES = {MANUAL, STABILIZE, FBWA, FBWB, CRUISE}
 CIRCLE_MODES = {CIRCLE, LOITER, GUIDED}
+# base_mode GUIDED flag (ArduPlane's GCS_MAVLINK_Plane::base_mode())
+GUIDED_FLAG_MODES = {AUTO, RTL, LOITER, GUIDED, CIRCLE}
 
 C = mavlink
 NAV_WAYPOINT = C.MAV_CMD_NAV_WAYPOINT
@@ -38,12 +53,53 @@ NAV_TAKEOFF = C.MAV_CMD_NAV_TAKEOFF
 DO_CHANGE_SPEED = C.MAV_CMD_DO_CHANGE_SPEED
 DO_JUMP = C.MAV_CMD_DO_JUMP
 
-# Telemetry streams: message id -> default interval (ms of simulated time)
-DEFAULT_INTERVALS = {0: 1000, 1: 1000, 24: 200, 30: 100, 33: 100, 42: 1000, 74: 250, 242: 5000}
+# Telemetry streams: message id -> default interval (ms of simulated time). ArduPlane 4.5.6
+# streams every group at 1 Hz on a SERIAL1 link (SR1_* defaults); HOME_POSITION is sent when
+# home is set and on request, EXTENDED_SYS_STATE only on request (0 = not streamed).
+DEFAULT_INTERVALS = {0: 1000, 1: 1000, 24: 1000, 30: 1000, 33: 1000, 42: 1000, 74: 1000, 242: 0, 245: 0}
+# Message ids ArduPlane 4.5.6 knows for SET_MESSAGE_INTERVAL / REQUEST_MESSAGE
+# (GCS_MAVLINK::mavlink_id_to_ap_message_id); the stub produces DEFAULT_INTERVALS' and 148.
+KNOWN_MESSAGE_IDS = {
+    0, 30, 31, 33, 242, 49, 1, 125, 152, 62, 42, 74, 36, 65, 35, 27, 26, 116, 129, 29, 137, 143, 24, 127, 124,
+    128, 2, 34, 22, 162, 163, 164, 108, 178, 165, 168, 173, 132, 133, 181, 180, 259, 260, 271, 262, 285, 286,
+    280, 281, 100, 191, 192, 193, 32, 194, 241, 226, 46, 83, 87, 85, 246, 147, 11020, 195, 245, 148, 225,
+    11030, 301,
+}
+# REQUEST_DATA_STREAM groups (ArduPlane's STREAM_* lists) of the messages the stub sends
+DATA_STREAMS = {2: [1, 24, 42], 6: [33], 10: [30], 11: [74]}
+# Named ArduPlane parameters: (name, MAV_PARAM_TYPE) in the order PARAM_REQUEST_LIST sends them.
+PARAM_TYPES = {"AIRSPEED_CRUISE": C.MAV_PARAM_TYPE_REAL32, "AIRSPEED_MIN": C.MAV_PARAM_TYPE_INT16,
+               "AIRSPEED_MAX": C.MAV_PARAM_TYPE_INT16, "ROLL_LIMIT_DEG": C.MAV_PARAM_TYPE_REAL32,
+               "TECS_CLMB_MAX": C.MAV_PARAM_TYPE_REAL32, "TECS_SINK_MAX": C.MAV_PARAM_TYPE_REAL32,
+               "NAVL1_PERIOD": C.MAV_PARAM_TYPE_REAL32, "WP_RADIUS": C.MAV_PARAM_TYPE_INT16,
+               "WP_LOITER_RAD": C.MAV_PARAM_TYPE_INT16, "SYSID_THISMAV": C.MAV_PARAM_TYPE_INT16}
+PARAM_INDEX_NONE = 0xFFFF  # PARAM_VALUE.param_index of a read by name or a set
+FORCE_ARM, FORCE_DISARM = 2989.0, 21196.0
+# AUTOPILOT_VERSION of ArduPlane 4.5.6 SITL (version 4.5.6 official, git bbf0b066)
+AP_VERSION = (4 << 24) | (5 << 16) | (6 << 8) | 255
+AP_CAPABILITIES = 62319
+AP_GIT_HASH = list(b"bbf0b066")
+
+STOPPED, RUNNING, COMPLETE = "stopped", "running", "complete"
 
 
 def is_nav(cmd: int) -> bool:
-    return cmd < C.MAV_CMD_NAV_LAST
+    return cmd < C.MAV_CMD_NAV_LAST or cmd in (213, 42702, 42703)  # + SET_YAW_SPEED, SCRIPT_TIME, ATTITUDE_TIME
+
+
+def cmd_type(cmd: int) -> str:
+    """AP_Mission::Mission_Command::type() for the STATUSTEXT "Mission: N <type>"."""
+    return {16: "WP", 20: "RTL", 17: "LoitUnlim", 19: "LoitTime", 92: "GuidedEnable", 18: "LoitTurns",
+            31: "LoitAltitude", 213: "SetYawSpd", 112: "CondDelay", 114: "CondDist", 178: "ChangeSpeed",
+            179: "SetHome", 183: "SetServo", 181: "SetRelay", 184: "RepeatServo", 182: "RepeatRelay",
+            202: "DigiCamCfg", 203: "DigiCamCtrl", 206: "SetCamTrigDst", 201: "SetROI", 194: "SetReverse",
+            215: "SetRepeatDist", 222: "GuidedLimits", 22: "Takeoff", 21: "Land", 30: "ContinueAndChangeAlt",
+            83: "AltitudeWait", 84: "VTOLTakeoff", 85: "VTOLLand", 210: "InvertedFlight", 207: "FenceEnable",
+            212: "AutoTuneEnable", 3000: "VTOLTransition", 223: "EngineControl", 115: "CondYaw",
+            189: "LandStart", 93: "Delay", 211: "Gripper", 94: "PayloadPlace", 208: "Parachute", 216: "Sprayer",
+            218: "AuxFunction", 205: "MountControl", 42600: "Winch", 217: "Scripting", 177: "Jump",
+            601: "JumpToTag", 600: "Tag", 191: "Go Around", 42702: "NavScriptTime", 42703: "NavAttitudeTime",
+            193: "PauseContinue", 1000: "GimbalPitchYaw"}.get(cmd, "?")
 
 
 @dataclass
@@ -55,18 +111,20 @@ class Config:
     home: tuple[float, float, float] | None = None  # (lat, lon, alt AMSL); default: the origin
     start: tuple[float, float, float] = (0.0, 0.0, 100.0)  # ENU
     heading_deg: float = 0.0
-    airspeed: float = 20.0
+    airspeed: float = 20.0  # AIRSPEED_CRUISE
     limits: Limits = field(default_factory=Limits)
     wind_n: float = 0.0
     wind_e: float = 0.0
-    wp_radius: float = 10.0  # NAV_WAYPOINT param2 = 0 uses this
-    loiter_radius: float = 60.0
+    wp_radius: float = 10.0  # WP_RADIUS: NAV_WAYPOINT param2 = 0 uses this
+    loiter_radius: float = 60.0  # WP_LOITER_RAD
+    navl1_period: float = 15.0  # NAVL1_PERIOD (reported; the L1 guidance reads it)
     rtl_alt: float | None = None  # relative to home; None keeps the current altitude
     gps_delay_s: float = 2.0
     request_int: bool = False
     ardupilot_readback: bool = True
-    rerequest_ms: int = 1000
+    rerequest_ms: int = 1000  # simulated ms, like ArduPilot's millis() in SITL
     ack_delay_ms: int = 0
+    opaque_ids: bool = False  # report a plan CRC as opaque_id (ArduPilot 4.6+); 4.5.6 sends 0
     armed: bool = False
     mode: int = MANUAL
     # until the mission first runs: "straight" on (cruise hand-over), "circle" through the start
@@ -89,7 +147,8 @@ class Vehicle:
         self.ac = Aircraft(st, cfg.limits, wind_e=cfg.wind_e, wind_n=cfg.wind_n, airspeed_cmd=cfg.airspeed)
         self.server = MissionServer(cfg.sysid, cfg.compid, request_int=cfg.request_int,
                                     ardupilot_readback=cfg.ardupilot_readback, rerequest_ms=cfg.rerequest_ms,
-                                    ack_delay_ms=cfg.ack_delay_ms)
+                                    ack_delay_ms=cfg.ack_delay_ms, opaque_ids=cfg.opaque_ids)
+        self.server.can_clear = lambda: not (self.armed and self.mstate == RUNNING)
         self.sim_t = t0
         self.t0 = t0
         self.outbox: list = []
@@ -99,14 +158,27 @@ class Vehicle:
         self.intervals = dict(DEFAULT_INTERVALS)
         self.next_due = {k: 0.0 for k in self.intervals}
         self.gps_fix = False
+        self.new_airspeed: float | None = None  # DO_CHANGE_SPEED target in AUTO/GUIDED
+        self.min_groundspeed = 0.0
+        self.params = {"AIRSPEED_CRUISE": float(cfg.airspeed), "AIRSPEED_MIN": float(int(cfg.limits.min_airspeed)),
+                       "AIRSPEED_MAX": float(int(cfg.limits.max_airspeed)),
+                       "ROLL_LIMIT_DEG": math.degrees(cfg.limits.bank_max),
+                       "TECS_CLMB_MAX": float(cfg.limits.max_climb), "TECS_SINK_MAX": float(cfg.limits.max_sink),
+                       "NAVL1_PERIOD": float(cfg.navl1_period), "WP_RADIUS": float(int(cfg.wp_radius)),
+                       "WP_LOITER_RAD": float(int(cfg.loiter_radius)), "SYSID_THISMAV": float(cfg.sysid)}
         # flight state
         self.hold_heading = st.heading
         self.hold_h = self.origin.enu_to_geodetic(sx, sy, sz)[2]  # geodetic height to hold
         self.circle: tuple[float, float, float, float, bool] | None = None  # cx, cy, height, r, cw
-        # mission execution
-        self.cur = 0
-        self.mission_state = "not_started"  # not_started | active | complete
-        self.auto_active = False
+        # mission execution (AP_Mission): state, current NAV (cached) and DO command
+        self.mstate = STOPPED
+        self.nav_idx: int | None = None
+        self.nav_item = None
+        self.nav_loaded = False
+        self.do_idx: int | None = None
+        self.do_loaded = False
+        self.do_all_done = False
+        self.cur = 0  # the current NAV index as MISSION_CURRENT reports it (0: none)
         self.flown = False  # the mission has run at least once (ends the idle behaviour)
         self.prev = (sx, sy, sz)
         self.prev2 = None
@@ -114,11 +186,17 @@ class Vehicle:
         self.loiter_since: float | None = None
         self.jump_counts: dict[int, int] = {}
         self.watch: list[list] = []  # [seq, command, (x, y, z), best_d, best_t, best_p, since]
+        self._reached_slot: int | None = None  # MISSION_ITEM_REACHED to send after this update
+        self._after_ack: list | None = None  # messages a command handler sends after its ACK
         self._seen_change = self.server.changed
         self._enu_cache: dict[int, tuple[float, float, float]] = {}
+        self._view_key = None
+        self._view: list = []
         self._event("boot", mode=MODE_NAMES.get(self.mode, str(self.mode)), armed=self.armed,
                     heading_deg=cfg.heading_deg, airspeed=cfg.airspeed)
-        self._update_auto()  # --mode AUTO --armed: fly the (empty, so RTL) mission at once
+        if self.mode == AUTO:
+            self._m_start_or_resume()  # --mode AUTO: the (empty, so RTL) mission at once
+        self._apply_airspeed()
 
     # -- small helpers -------------------------------------------------------------------
     @property
@@ -140,7 +218,10 @@ class Vehicle:
         self.events.append(ev)
 
     def _send(self, msg):
-        self.outbox.append(msg)
+        if self._after_ack is not None:
+            self._after_ack.append(msg)  # a command handler's output follows its COMMAND_ACK
+        else:
+            self.outbox.append(msg)
 
     def statustext(self, text: str, severity: int = C.MAV_SEVERITY_INFO):
         self._send(C.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0))
@@ -152,7 +233,25 @@ class Vehicle:
     # -- mission geometry ------------------------------------------------------------------
     @property
     def items(self):
-        return self.server.items
+        """The stored plan as the mission runs it: the current NAV item is the copy taken when
+        it started (AP_Mission caches it), whatever an upload has written since."""
+        st = self.server.items
+        if self.nav_item is None or self.nav_idx is None:
+            return st
+        i = self.nav_idx
+        if i < len(st) and st[i] is self.nav_item:
+            return st
+        key = (self.server.changed, id(self.nav_item), i)
+        if key != self._view_key:
+            v = list(st)
+            while len(v) < i:  # storage truncated below the cached item: placeholders before it
+                v.append(replace(self.nav_item, seq=len(v), command=DO_JUMP, param1=0, param2=0))
+            if i < len(v):
+                v[i] = self.nav_item
+            else:
+                v.append(self.nav_item)
+            self._view_key, self._view = key, v
+        return self._view
 
     def item_enu(self, seq: int) -> tuple[float, float, float]:
         if seq in self._enu_cache:
@@ -191,12 +290,17 @@ class Vehicle:
         return pts
 
     # -- modes and arming --------------------------------------------------------------------
+
+    # -- modes and arming --------------------------------------------------------------------
     def set_mode(self, mode: int) -> bool:
         if mode not in MODE_NAMES:
             return False
         if mode == self.mode:
             return True  # e.g. AUTO while in AUTO: accepted, does nothing (ArduPlane)
+        if self.mode == AUTO and self.mstate == RUNNING:
+            self.mstate = STOPPED  # ModeAuto::_exit
         self.mode = mode
+        self.new_airspeed = None  # Mode::enter resets the DO_CHANGE_SPEED target
         s = self.ac.state
         if mode in STRAIGHT_MODES:
             self._hold_here()
@@ -205,8 +309,341 @@ class Vehicle:
         elif mode == RTL:
             self._set_rtl_circle()
         self._event("mode", mode=MODE_NAMES[mode])
-        self._update_auto()
+        if mode == AUTO:
+            self._from_here()
+            self._m_start_or_resume()
+        elif not self.auto_active:
+            self._hold_here()
+        self._apply_airspeed()
         return True
+
+    @property
+    def auto_active(self) -> bool:
+        return self.mode == AUTO and self.mstate == RUNNING
+
+    @property
+    def flying(self) -> bool:
+        """ArduPlane's is_flying(): disarmed it needs airspeed and GPS-confirmed movement;
+        the stub always moves through the air, so: once it has a fix."""
+        return self.gps_fix
+
+    def _apply_airspeed(self):
+        """ArduPlane's target airspeed: a DO_CHANGE_SPEED target in AUTO/GUIDED, else cruise."""
+        v = self.new_airspeed if (self.new_airspeed and self.mode in (AUTO, GUIDED)) else self.params["AIRSPEED_CRUISE"]
+        if self.ac.airspeed_cmd != v:
+            self.ac.airspeed_cmd = v
+            self._event("speed", airspeed_cmd=v, speed_type=0)
+
+    def arm_command(self, p1: float, p2: float) -> int:
+        """MAV_CMD_COMPONENT_ARM_DISARM as GCS_MAVLINK::handle_command_component_arm_disarm."""
+        if p1 == 1.0:
+            if self.armed:
+                return C.MAV_RESULT_ACCEPTED
+            if not self.gps_fix and p2 != FORCE_ARM:
+                self.statustext("Arm: AHRS: waiting for home", C.MAV_SEVERITY_CRITICAL)
+                return C.MAV_RESULT_FAILED
+            self.arm(True)
+            return C.MAV_RESULT_ACCEPTED
+        if p1 == 0.0:
+            if not self.armed:
+                return C.MAV_RESULT_ACCEPTED
+            if self.flying and p2 != FORCE_DISARM:
+                return C.MAV_RESULT_FAILED  # no disarm while flying unless forced
+            self.arm(False)
+            return C.MAV_RESULT_ACCEPTED
+        return C.MAV_RESULT_UNSUPPORTED
+
+    def arm(self, on: bool) -> int:
+        """Arm or disarm without checks (the command path is arm_command)."""
+        if on and not self.gps_fix:
+            return C.MAV_RESULT_FAILED
+        if self.armed != on:
+            self.armed = on
+            self._event("armed" if on else "disarmed")
+            self.statustext("Throttle armed" if on else "Throttle disarmed")
+            if not on:
+                self.new_airspeed = None
+                if self.mode != AUTO:
+                    self._m_reset()  # AP_Arming_Plane::disarm: reset the mission unless in AUTO
+                self._hold_here()
+                self._apply_airspeed()
+        return C.MAV_RESULT_ACCEPTED
+
+    def _from_here(self):
+        """The next leg starts where the aircraft is (start, restart, set-current)."""
+        s = self.ac.state
+        self.prev = (s.x, s.y, s.z)
+        self.prev2 = None  # the point before prev (3-D carrot polyline), if a waypoint
+
+    # -- mission execution: AP_Mission ---------------------------------------------------------
+    def _sync_cur(self):
+        self.cur = self.nav_idx if self.nav_idx is not None else 0
+        self.server.current = self.nav_idx if self.nav_idx is not None else 0xFFFF
+
+    def _m_reset(self):
+        self.nav_loaded = self.do_loaded = self.do_all_done = False
+        self.nav_idx = self.do_idx = None
+        self.nav_item = None
+        self.jump_counts.clear()
+        self._sync_cur()
+
+    def _m_start(self):
+        self.mstate = RUNNING
+        self._m_reset()
+        if not self._m_advance(0):
+            self._m_complete()
+
+    def _m_start_or_resume(self):
+        """MIS_RESTART = 0: resume."""
+        if self.mstate == COMPLETE:
+            self._m_start()
+            return
+        if self.mstate == STOPPED:
+            self.mstate = RUNNING
+            if self.nav_idx is None:
+                self._m_start()
+                return
+        if self.nav_idx >= len(self.server.items):
+            self._m_start()  # the cached command is not in the plan any more
+            return
+        self.nav_item = self.server.items[self.nav_idx]  # cache coherence on resume
+        if self.do_loaded and self.do_idx is not None:
+            self._m_set_current(self.do_idx)
+        elif self.nav_loaded:
+            self._m_set_current(self.nav_idx)
+
+    def _next_cmd(self, start: int, count_jumps: bool):
+        """AP_Mission::get_next_cmd: the first non-jump item from `start` (jumps followed while
+        they have repeats left); (index, item) or None."""
+        items = self.server.items
+        j = start
+        loops = 64
+        first_jump = None
+        while j < len(items):
+            it = items[j]
+            if it.command != DO_JUMP:
+                return j, it
+            loops -= 1
+            target, times = int(it.param1), int(it.param2)
+            if loops == 0 or target >= len(items) or target == 0:
+                return None
+            if not count_jumps and first_jump == j:
+                return None
+            if first_jump is None:
+                first_jump = j
+            done = self.jump_counts.get(j, 0)
+            if times == -1 or done < times:
+                if count_jumps:
+                    self.jump_counts[j] = done + 1
+                j = target
+            else:
+                j += 1
+        return None
+
+    def _m_advance(self, start: int) -> bool:
+        """AP_Mission::advance_current_nav_cmd: run the DO items up to the next NAV item from
+        `start` (0: after the current one) and start it."""
+        if self.mstate != RUNNING or self.nav_loaded:
+            return False
+        self.do_idx, self.do_loaded, self.do_all_done = None, False, False
+        j = start if start > 0 else (1 if self.nav_idx is None else self.nav_idx + 1)
+        loops = 255
+        while not self.nav_loaded and loops > 0:
+            loops -= 1
+            r = self._next_cmd(j, True)
+            if r is None:
+                return False
+            j, it = r
+            if is_nav(it.command):
+                self.nav_idx, self.nav_item, self.nav_loaded = j, it, True
+                self._sync_cur()
+                self._start_command(j, it)
+            elif not self.do_loaded:
+                self.do_idx, self.do_loaded = j, True
+                self._start_command(j, it)
+            j += 1
+        if loops == 0:
+            return False
+        if not self.do_loaded:
+            self.do_all_done = True
+        return True
+
+    def _m_set_current(self, index: int) -> bool:
+        """AP_Mission::set_current_cmd."""
+        n = len(self.server.items)
+        if index >= n or n == 1:
+            return False
+        self.do_idx, self.do_loaded, self.do_all_done = None, False, False
+        self.nav_loaded = False
+        if index == 0 or self.mstate == COMPLETE:
+            self.jump_counts.clear()
+            index = max(index, 1)
+        if self.mstate != RUNNING:
+            j = index
+            while not self.nav_loaded:
+                r = self._next_cmd(j, True)
+                if r is None:
+                    self.nav_idx = None
+                    self._sync_cur()
+                    return False
+                j, it = r
+                if is_nav(it.command):
+                    self.nav_idx, self.nav_item, self.nav_loaded = j, it, True
+                elif not self.do_loaded:
+                    self.do_idx, self.do_loaded = j, True
+                j += 1
+            if not self.do_loaded:
+                self.do_all_done = True
+            self.mstate = STOPPED
+            self._sync_cur()
+            return True
+        if not self._m_advance(index):
+            self._m_complete()
+            return False
+        return True
+
+    def _m_advance_do(self):
+        """AP_Mission::advance_current_do_cmd: the next DO item before the next NAV item."""
+        if self.mstate != RUNNING or self.do_all_done:
+            return
+        j = 1 if self.do_idx is None else self.do_idx + 1
+        r = self._next_cmd(j, False) if j < len(self.server.items) else None
+        if r is None or is_nav(r[1].command):
+            self.do_all_done = True
+            return
+        self.do_idx, self.do_loaded = r[0], True
+        self._start_command(*r)
+
+    def _m_update_do(self):
+        """The DO half of AP_Mission::update() (after the NAV half, which the flight code
+        runs: _reached + _goto)."""
+        if self.mstate != RUNNING:
+            return
+        if not self.do_loaded:
+            self._m_advance_do()
+        elif self.mode == AUTO:  # verify_command_callback: only in AUTO
+            self.do_loaded = False  # DO commands the stub runs complete at once
+            self._verified(self.do_idx, self.server.items[self.do_idx] if self.do_idx < len(self.server.items)
+                           else None, 0.0)
+
+    def _m_complete(self):
+        self.mstate = COMPLETE
+        self._event("mission_complete")
+        if self.mode == AUTO:  # exit_mission_callback
+            self.set_mode(RTL)
+            self.statustext("Mission complete, changing mode to RTL")
+
+    def _start_command(self, seq: int, it):
+        """AP_Mission::start_command + Plane::start_command_callback (effects only in AUTO)."""
+        if it.command == DO_JUMP:
+            self.statustext(f"Mission: {seq} {cmd_type(it.command)} {int(it.param1)}")
+        else:
+            self.statustext(f"Mission: {seq} {cmd_type(it.command)}")
+        if self.mode != AUTO:
+            return
+        if is_nav(it.command):
+            self.flown = True
+            self.closest = (math.inf, self.sim_t)
+            self.loiter_since = None
+            self.circle = None
+            self._enu_cache.pop(seq, None)
+            self._event("nav_start", seq=seq, command=it.command, target_enu=[round(v, 3) for v in self.item_enu(seq)])
+            if it.command == NAV_RTL:
+                self.set_mode(RTL)
+        elif it.command == DO_CHANGE_SPEED:
+            self.change_speed(it.param1, it.param2, it.param3)
+
+    def _goto(self, seq: int):
+        """The flight code's NAV item completed (after _reached): advance from `seq`."""
+        self.nav_loaded = False
+        if not self._m_advance(seq):
+            self._m_complete()
+
+    def change_speed(self, speed_type: float, speed: float, throttle: float = -1.0) -> bool:
+        """Plane::do_change_speed: airspeed within AIRSPEED_MIN..MAX (inclusive) or -2 (back to
+        cruise); groundspeed sets the minimum ground speed; else a throttle in (0, 100]."""
+        st = int(speed_type)
+        if st == 0:
+            if speed == -2.0:
+                self.new_airspeed = None
+                self._apply_airspeed()
+                return True
+            if self.params["AIRSPEED_MIN"] <= speed <= self.params["AIRSPEED_MAX"]:
+                self.new_airspeed = float(speed)
+                self.statustext(f"Set airspeed {int(speed)} m/s")
+                self._apply_airspeed()
+                return True
+        elif st == 1:
+            self.statustext(f"Set groundspeed {int(speed)}")
+            self.min_groundspeed = float(speed)
+            return True
+        if 0 < throttle <= 100:
+            self.statustext(f"Set throttle {int(throttle)}")
+            return True
+        return False
+
+    def _reached(self, seq: int, dist: float, **kw):
+        """The flight code's NAV item `seq` completed (Plane::verify_command true)."""
+        it = self.items[seq] if seq < len(self.items) else None
+        if it is not None and it.command == NAV_WAYPOINT:
+            how = "Passed" if kw.get("by") == "plane" else "Reached"
+            self.statustext(f"{how} waypoint #{seq} dist {int(dist)}m")
+        self._verified(seq, it, dist, **kw)
+
+    def _verified(self, seq: int, it, dist: float, **kw):
+        """verify_command_callback: MISSION_ITEM_REACHED (one slot per update) and the log."""
+        self._reached_slot = seq
+        self._event("item_reached", seq=seq, command=None if it is None else it.command, dist_m=round(dist, 3), **kw)
+
+    def _flush_reached(self):
+        if self._reached_slot is not None:
+            self._send(C.MAVLink_mission_item_reached_message(self._reached_slot))
+            self._reached_slot = None
+
+    def _send_current(self, seq: int | None = None):
+        msg = self.make_message(42)
+        if seq is not None:
+            msg.seq = seq
+        self._send(msg)
+
+    def set_current(self, seq: int, reset: bool = False) -> int:
+        """DO_SET_MISSION_CURRENT (GCS_MAVLINK::handle_command_do_set_mission_current)."""
+        if not (0 <= seq < len(self.server.items)):
+            return C.MAV_RESULT_DENIED
+        if reset:
+            self._m_reset()
+        if self.mstate == RUNNING:
+            self._from_here()
+        if not self._m_set_current(seq):
+            return C.MAV_RESULT_FAILED
+        if reset:
+            self._m_start_or_resume()
+        self._event("set_current", seq=seq)
+        self._send_current()  # volunteered after the ACK
+        return C.MAV_RESULT_ACCEPTED
+
+    def _mission_changed(self):
+        keep = self._enu_cache.get(self.nav_idx) if self.nav_idx is not None else None
+        self._enu_cache.clear()
+        if keep is not None and self.nav_item is not None:
+            self._enu_cache[self.nav_idx] = keep  # the cached NAV item keeps its target
+        self._event("mission_changed", count=len(self.server.items), opaque_id=self.server.opaque_id)
+
+    def _takeoff_step(self):
+        """NAV_TAKEOFF in flight: climb straight ahead to its altitude; complete above it
+        (Plane::verify_takeoff)."""
+        it = self.items[self.cur]
+        target = self.home[2] + it.z if it.frame in (3, 6, 10, 11) else it.z
+        rel = self.pos_geodetic()[2] - self.home[2]
+        if self.pos_geodetic()[2] > target:
+            self.statustext(f"Takeoff complete at {rel:.2f}m")
+            self._verified(self.cur, it, 0.0)
+            self._from_here()
+            self._goto(self.cur + 1)
+            return
+        self.ac.hold_heading(self.hold_heading)
+        self.ac.hold_altitude(self._z_for_height(target + 1.0))
+
 
     def _set_rtl_circle(self):
         h = self.pos_geodetic()[2] if self.cfg.rtl_alt is None else self.home[2] + self.cfg.rtl_alt
@@ -226,126 +663,6 @@ class Vehicle:
         rmin = self.ac.state.airspeed ** 2 / (9.80665 * math.tan(lim.bank_max))
         return max(abs(r), 1.2 * rmin)
 
-    def arm(self, on: bool) -> int:
-        if on and not self.gps_fix:
-            self.statustext("PreArm: GPS 1: Bad fix", C.MAV_SEVERITY_CRITICAL)
-            return C.MAV_RESULT_FAILED
-        if self.armed != on:
-            self.armed = on
-            self._event("armed" if on else "disarmed")
-            if not on:
-                self._hold_here()
-            self._update_auto()
-        return C.MAV_RESULT_ACCEPTED
-
-    def _update_auto(self):
-        active = self.mode == AUTO and self.armed
-        if active and not self.auto_active:
-            self.auto_active = True
-            self.flown = True
-            if self.mission_state == "complete" or self.cur < 1:
-                self.cur = 1
-            self._start_at(self.cur)
-        elif not active and self.auto_active:
-            self.auto_active = False
-            self._hold_here()
-
-    # -- mission execution ---------------------------------------------------------------------
-    def _start_at(self, seq: int):
-        """Make `seq` current (running DO items up to the next NAV item) from where we are."""
-        s = self.ac.state
-        self.prev = (s.x, s.y, s.z)
-        self.prev2 = None  # the point before prev (3-D carrot polyline), if a waypoint
-        self._goto(max(seq, 1))
-
-    def _goto(self, seq: int, hops: int = 0):
-        j = seq
-        while j < len(self.items):
-            it = self.items[j]
-            if is_nav(it.command):
-                if it.command == NAV_TAKEOFF and it.x == 0 and it.y == 0:
-                    self._reached(j, 0.0)  # already flying: takeoff completes at once
-                    j += 1
-                    continue
-                self.cur = j
-                self.mission_state = "active"
-                self.closest = (math.inf, self.sim_t)
-                self.loiter_since = None
-                self.circle = None
-                self._send_current()
-                self._event("nav_start", seq=j, command=it.command, target_enu=[round(v, 3) for v in self.item_enu(j)])
-                return
-            target = self._do(j, it)
-            self._reached(j, 0.0)
-            if target is not None and hops < 100:
-                j = target
-                hops += 1
-            else:
-                j += 1
-        # mission complete
-        self.mission_state = "complete"
-        self.cur = max(len(self.items) - 1, 0)
-        self._event("mission_complete")
-        self.statustext("Mission complete, changing mode to RTL")
-        self.set_mode(RTL)
-
-    def _do(self, seq, it):
-        """Run a DO/condition item; returns a jump target or None."""
-        if it.command == DO_CHANGE_SPEED:
-            self.change_speed(it.param1, it.param2)
-        elif it.command == DO_JUMP:
-            left = self.jump_counts.get(seq, int(it.param2))
-            if left != 0:
-                if left > 0:
-                    self.jump_counts[seq] = left - 1
-                return int(it.param1)
-        return None
-
-    def change_speed(self, speed_type: float, speed: float) -> bool:
-        if speed <= 0:
-            return False
-        lim = self.ac.limits
-        v = clamp(speed, lim.min_airspeed, lim.max_airspeed)
-        self.ac.airspeed_cmd = v
-        self._event("speed", airspeed_cmd=v, speed_type=int(speed_type))
-        return True
-
-    def _reached(self, seq: int, dist: float, **kw):
-        self._send(C.MAVLink_mission_item_reached_message(seq))
-        it = self.items[seq]
-        if is_nav(it.command):
-            self.statustext(f"Reached waypoint #{seq} dist {int(round(dist))}m")
-        self._send(C.MAVLink_named_value_float_message(self.sim_ms, b"REACH_T", float(self.sim_t)))
-        self._event("item_reached", seq=seq, command=it.command, dist_m=round(dist, 3), **kw)
-
-    def _send_current(self):
-        self._send(self.make_message(42))
-
-    def set_current(self, seq: int) -> bool:
-        if seq < 0 or seq >= len(self.items) or len(self.items) <= 1:
-            self.statustext(f"Mission: invalid seq {seq}", C.MAV_SEVERITY_WARNING)
-            return False
-        self.cur = seq
-        self._event("set_current", seq=seq)
-        if self.auto_active:
-            self._start_at(seq)
-        else:
-            if self.mission_state == "complete":
-                self.mission_state = "not_started"
-            self._send_current()
-        return True
-
-    def _mission_changed(self):
-        self._enu_cache.clear()
-        self.jump_counts.clear()
-        self._event("mission_changed", count=len(self.items), opaque_id=self.server.opaque_id)
-        if self.auto_active and self.mission_state == "active":
-            # ArduPlane keeps flying the old index, now of the new mission.
-            if self.cur >= len(self.items) or not is_nav(self.items[self.cur].command):
-                self._goto(self.cur)
-        elif self.cur >= len(self.items):
-            self.cur = 0
-            self.mission_state = "not_started"
 
     def _nav_step(self):
         ac, s = self.ac, self.ac.state
@@ -451,15 +768,23 @@ class Vehicle:
         ac.hold_altitude(self._z_for_height(h))
 
     # -- physics and telemetry -------------------------------------------------------------------
+
+    # -- physics and telemetry -------------------------------------------------------------------
     def step(self, dt: float):
         if self.server.changed != self._seen_change:
             self._seen_change = self.server.changed
             self._mission_changed()
         ac = self.ac
         ac.mode3d = False
-        if self.auto_active and self.mission_state == "active" and self.cur < len(self.items):
+        if self.mode == AUTO and self.mstate != RUNNING:
+            self.set_mode(RTL)  # ModeAuto::update without a running mission
+            self.statustext("Aircraft in auto without a running mission")
+        following = self.auto_active and self.armed and self.nav_loaded and self.cur < len(self.items)
+        if following and self.items[self.cur].command == NAV_TAKEOFF:
+            self._takeoff_step()
+        elif following:
             self._nav_step()
-        elif self.mode in CIRCLE_MODES or self.mode == RTL or (self.mode == AUTO and self.armed):
+        elif self.mode in CIRCLE_MODES or self.mode == RTL:
             if self.circle is None:
                 self._set_rtl_circle()
             self._circle_step()
@@ -486,6 +811,9 @@ class Vehicle:
         self._after_step()
 
     def _after_step(self):
+        if self.mode == AUTO:
+            self._m_update_do()
+        self._flush_reached()
         if not self.gps_fix and self.sim_t - self.t0 >= self.cfg.gps_delay_s:
             self.gps_fix = True
             self.server.set_home(self.home)
@@ -506,24 +834,41 @@ class Vehicle:
                 if msg is not None:
                     self._send(msg)
 
+    def base_mode(self) -> int:
+        """GCS_MAVLINK_Plane::base_mode(): no AUTO flag in any mode; STABILIZE and (stick
+        mixing on by default) MANUAL_INPUT in every mode; GUIDED in the navigating modes."""
+        base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | C.MAV_MODE_FLAG_STABILIZE_ENABLED
+        base |= C.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        if self.mode in GUIDED_FLAG_MODES:
+            base |= C.MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.armed:
+            base |= C.MAV_MODE_FLAG_SAFETY_ARMED
+        return base
+
+    def mission_state_code(self) -> int:
+        if len(self.server.items) < 2:
+            return C.MISSION_STATE_NO_MISSION
+        return {STOPPED: C.MISSION_STATE_NOT_STARTED, RUNNING: C.MISSION_STATE_ACTIVE,
+                COMPLETE: C.MISSION_STATE_COMPLETE}[self.mstate]
+
     def make_message(self, mid: int):
         s, ac = self.ac.state, self.ac
         ms = self.sim_ms
         if mid == 0:
-            base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-            if self.armed:
-                base |= C.MAV_MODE_FLAG_SAFETY_ARMED
-            if self.mode == MANUAL:
-                base |= C.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-            else:
-                base |= C.MAV_MODE_FLAG_STABILIZE_ENABLED
-            if self.mode in (AUTO, RTL, LOITER, GUIDED, CIRCLE):
-                base |= C.MAV_MODE_FLAG_GUIDED_ENABLED
-            if self.mode == AUTO:
-                base |= C.MAV_MODE_FLAG_AUTO_ENABLED
-            status = C.MAV_STATE_ACTIVE if self.armed else C.MAV_STATE_STANDBY
+            status = C.MAV_STATE_ACTIVE if self.flying else C.MAV_STATE_STANDBY
             return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                               base, self.mode, status, 3)
+                                               self.base_mode(), self.mode, status, 3)
+        if mid == 42:
+            # ArduPlane 4.5.6 sends MISSION_CURRENT without the mission_id extension (reads as 0)
+            return MissionCurrent(self.cur, max(len(self.server.items) - 1, 0), self.mission_state_code(),
+                                  1 if self.mode == AUTO else 0, self.server.wire_opaque_id, 0, 0)
+        if mid == 245:
+            landed = C.MAV_LANDED_STATE_IN_AIR if self.flying else C.MAV_LANDED_STATE_ON_GROUND
+            return C.MAVLink_extended_sys_state_message(C.MAV_VTOL_STATE_UNDEFINED, landed)
+        if mid == 242:
+            return self.home_position() if self.gps_fix else None
+        if mid == 148:
+            return self.autopilot_version()
         ve, vn, vz = ac.ground_velocity()
         cog = math.degrees(ac.course()) % 360.0
         lat, lon, alt = self.pos_geodetic()
@@ -555,27 +900,11 @@ class Vehicle:
             sensors = 0x0020FC2F  # gyro, accel, mag, baro, GPS, rate/attitude/yaw/xy/z control, motors
             return C.MAVLink_sys_status_message(sensors, sensors, sensors, 150, 12600, 1000, 95,
                                                 0, 0, 0, 0, 0, 0)
-        if mid == 42:
-            n = len(self.items)
-            state = (C.MISSION_STATE_NO_MISSION if n <= 1 else C.MISSION_STATE_COMPLETE if self.mission_state == "complete"
-                     else C.MISSION_STATE_NOT_STARTED if self.mission_state == "not_started"
-                     else C.MISSION_STATE_ACTIVE if self.auto_active else C.MISSION_STATE_PAUSED)
-            self.server.current = self.cur
-            return MissionCurrent(self.cur, max(n - 1, 0), state, 1 if self.mode == AUTO else 2,
-                                  self.server.opaque_id, 0, 0)
-        if mid == 242:
-            return self.home_position() if self.gps_fix else None
-        if mid == 148:
-            return self.autopilot_version()
         return None
 
     def autopilot_version(self):
-        caps = (C.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | C.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                | C.MAV_PROTOCOL_CAPABILITY_MISSION_INT | C.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | C.MAV_PROTOCOL_CAPABILITY_MAVLINK2)  # no fence/rally transfers here
-        version = (4 << 24) | (6 << 16) | (0 << 8) | 255  # "4.6.0 official", like a recent ArduPlane
-        return C.MAVLink_autopilot_version_message(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-                                                   0x1209, 0x5741, self.cfg.sysid, [0] * 18)
+        return C.MAVLink_autopilot_version_message(AP_CAPABILITIES, AP_VERSION, 0, 0, 0, AP_GIT_HASH, [0] * 8, [0] * 8,
+                                                   0, 0, 0, [0] * 18)
 
     def home_position(self):
         lat, lon, alt = self.home
@@ -587,13 +916,14 @@ class Vehicle:
 
     # -- inbound ---------------------------------------------------------------------------------
     def tick(self, wall_ms: int):
-        for m in self.server.tick(wall_ms):
+        """Protocol timers; they run on the simulated clock (`wall_ms` is not used)."""
+        for m in self.server.tick(self.sim_ms):
             self._send(m)
 
     def handle(self, m, wall_ms: int):
         t = m.get_type()
         if t.startswith("MISSION_") and t not in ("MISSION_SET_CURRENT", "MISSION_ACK"):
-            for out in self.server.handle(m, wall_ms):
+            for out in self.server.handle(m, self.sim_ms):
                 self._send(out)
             if self.server.changed != self._seen_change:
                 self._seen_change = self.server.changed
@@ -604,23 +934,31 @@ class Vehicle:
             return
         tc = getattr(m, "target_component", 0)
         if t == "MISSION_SET_CURRENT":
-            self.set_current(m.seq)
+            # no ACK; ArduPlane echoes the requested seq in one MISSION_CURRENT (even a DO item's)
+            if self.mstate == RUNNING:
+                self._from_here()
+            if self._m_set_current(m.seq):
+                self._event("set_current", seq=m.seq)
+                self._send_current(m.seq)
         elif t in ("COMMAND_LONG", "COMMAND_INT"):
             if tc not in (0, self.cfg.compid):
                 return
-            res = self.command(m)
+            self._after_ack = []
+            try:
+                res = self.command(m)
+            finally:
+                after, self._after_ack = self._after_ack, None
             self._send(C.MAVLink_command_ack_message(m.command, res, 0, 0, m.get_srcSystem(), m.get_srcComponent()))
-            if res == C.MAV_RESULT_ACCEPTED and m.command == C.MAV_CMD_REQUEST_MESSAGE:
-                msg = self.make_message(int(m.param1)) if int(m.param1) != 242 else self.home_position()
-                if msg is not None:
-                    self._send(msg)
-            if res == C.MAV_RESULT_ACCEPTED and m.command == C.MAV_CMD_GET_HOME_POSITION:
-                self._send(self.home_position())
-            if res == C.MAV_RESULT_ACCEPTED and m.command == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-                self._send(self.autopilot_version())
+            for out in after:
+                self._send(out)
         elif t == "SET_MODE":
             if m.base_mode & C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                self.set_mode(m.custom_mode)
+                res = C.MAV_RESULT_ACCEPTED if self.set_mode(m.custom_mode) else C.MAV_RESULT_FAILED
+            else:
+                res = C.MAV_RESULT_DENIED
+            # ArduPilot ACKs the SET_MODE message with a COMMAND_ACK for "command" 11
+            self._send(C.MAVLink_command_ack_message(C.MAVLINK_MSG_ID_SET_MODE, res, 0, 0, m.get_srcSystem(),
+                                                     m.get_srcComponent()))
         elif t == "REQUEST_DATA_STREAM":
             self._data_stream(m)
         elif t in ("PARAM_REQUEST_READ", "PARAM_REQUEST_LIST", "PARAM_SET"):
@@ -630,47 +968,78 @@ class Vehicle:
         cmd = m.command
         p = [m.param1, m.param2, m.param3, m.param4]
         if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
-            return self.arm(p[0] >= 0.5)
+            return self.arm_command(p[0], p[1])
         if cmd == C.MAV_CMD_DO_SET_MODE:
             if not (int(p[0]) & C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
-                return C.MAV_RESULT_UNSUPPORTED
+                return C.MAV_RESULT_DENIED
             return C.MAV_RESULT_ACCEPTED if self.set_mode(int(p[1])) else C.MAV_RESULT_FAILED
         if cmd == C.MAV_CMD_MISSION_START:
-            if p[0] != 0 or p[1] != 0:
-                return C.MAV_RESULT_DENIED
-            if self.mode == AUTO:
-                return C.MAV_RESULT_ACCEPTED  # ArduPlane: accepted, does nothing
-            return C.MAV_RESULT_ACCEPTED if self.set_mode(AUTO) else C.MAV_RESULT_FAILED
+            self.set_mode(AUTO)  # ArduPlane: no check of first/last items; AUTO in AUTO does nothing
+            return C.MAV_RESULT_ACCEPTED
         if cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
-            return C.MAV_RESULT_ACCEPTED if self.set_current(int(p[0])) else C.MAV_RESULT_FAILED
+            return self.set_current(int(p[0]), reset=p[1] == 1.0)
         if cmd == C.MAV_CMD_DO_CHANGE_SPEED:
-            return C.MAV_RESULT_ACCEPTED if self.change_speed(p[0], p[1]) else C.MAV_RESULT_FAILED
+            if self.mode not in (AUTO, GUIDED):
+                return C.MAV_RESULT_FAILED
+            return C.MAV_RESULT_ACCEPTED if self.change_speed(p[0], p[1], p[2]) else C.MAV_RESULT_FAILED
         if cmd == C.MAV_CMD_REQUEST_MESSAGE:
             mid = int(p[0])
-            if mid == 242 and not self.gps_fix:
+            if mid not in KNOWN_MESSAGE_IDS:
                 return C.MAV_RESULT_FAILED
-            return C.MAV_RESULT_ACCEPTED if (mid in DEFAULT_INTERVALS or mid == 148) else C.MAV_RESULT_UNSUPPORTED
-        if cmd == C.MAV_CMD_GET_HOME_POSITION:
-            return C.MAV_RESULT_ACCEPTED if self.gps_fix else C.MAV_RESULT_FAILED
-        if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
-            mid, us = int(p[0]), p[1]
-            if mid not in DEFAULT_INTERVALS:
-                return C.MAV_RESULT_FAILED
-            if us < 0:
-                self.intervals[mid] = 0
-            elif us == 0:
-                self.intervals[mid] = DEFAULT_INTERVALS[mid]
-            else:
-                self.intervals[mid] = us / 1000.0
-            self.next_due[mid] = self.sim_t * 1000.0
+            msg = self.make_message(mid)
+            if msg is not None:
+                self._send(msg)
             return C.MAV_RESULT_ACCEPTED
+        if cmd == C.MAV_CMD_GET_HOME_POSITION:
+            if not self.gps_fix:
+                return C.MAV_RESULT_FAILED
+            self._send(self.home_position())
+            return C.MAV_RESULT_ACCEPTED
+        if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(int(p[0]), int(p[1]))
+        if cmd == C.MAV_CMD_GET_MESSAGE_INTERVAL:
+            return self._get_interval(int(p[0]))
         if cmd == C.MAV_CMD_DO_REPOSITION and m.get_type() == "COMMAND_INT":
             return self.reposition(m)
         if cmd == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return C.MAV_RESULT_ACCEPTED if self.set_mode(RTL) else C.MAV_RESULT_FAILED
+            self.set_mode(RTL)
+            return C.MAV_RESULT_ACCEPTED
+        if cmd == C.MAV_CMD_NAV_LOITER_UNLIM:
+            self.set_mode(LOITER)
+            return C.MAV_RESULT_ACCEPTED
         if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._send(self.autopilot_version())
             return C.MAV_RESULT_ACCEPTED
         return C.MAV_RESULT_UNSUPPORTED
+
+    def _set_interval(self, mid: int, us: int) -> int:
+        """GCS_MAVLINK::set_message_interval: 0 = default, -1 = off, sub-ms = 1 ms, at most 60 s."""
+        if mid not in KNOWN_MESSAGE_IDS:
+            self.statustext(f"No ap_message for mavlink id ({mid})")
+            return C.MAV_RESULT_DENIED
+        if us == 0:
+            ms = DEFAULT_INTERVALS.get(mid, 0)
+        elif us == -1:
+            ms = 0
+        elif us < 1000:
+            ms = 1
+        elif us > 60_000_000:
+            ms = 60_000
+        else:
+            ms = us // 1000
+        if mid in DEFAULT_INTERVALS:  # a message the stub can stream
+            self.intervals[mid] = ms
+            self.next_due[mid] = self.sim_t * 1000.0
+        return C.MAV_RESULT_ACCEPTED
+
+    def _get_interval(self, mid: int) -> int:
+        """GCS_MAVLINK::handle_command_get_message_interval: MESSAGE_INTERVAL before the ACK."""
+        if mid >= 1 << 16 or mid not in KNOWN_MESSAGE_IDS:
+            self.outbox.append(C.MAVLink_message_interval_message(mid, 0))
+            return C.MAV_RESULT_FAILED
+        ms = self.intervals.get(mid, 0)
+        self.outbox.append(C.MAVLink_message_interval_message(mid, ms * 1000 if ms > 0 else -1))
+        return C.MAV_RESULT_ACCEPTED
 
     def reposition(self, m) -> int:
         """DO_REPOSITION (COMMAND_INT, as ArduPlane): loiter at x, y (deg * 1e7), z in the
@@ -693,59 +1062,70 @@ class Vehicle:
         return C.MAV_RESULT_ACCEPTED
 
     def _data_stream(self, m):
-        groups = {0: list(DEFAULT_INTERVALS), 2: [1, 24, 42], 6: [33], 10: [30], 11: [74]}
-        ids = groups.get(m.req_stream_id, [])
-        for mid in ids:
-            if mid == 0:
-                continue
+        if getattr(m, "target_system", 0) not in (0, self.cfg.sysid):
+            return
+        groups = dict(DATA_STREAMS)
+        groups[0] = [mid for ids in DATA_STREAMS.values() for mid in ids]
+        for mid in groups.get(m.req_stream_id, []):
             if not m.start_stop or m.req_message_rate == 0:
                 self.intervals[mid] = 0
             else:
                 self.intervals[mid] = 1000.0 / m.req_message_rate
             self.next_due[mid] = self.sim_t * 1000.0
 
-    # -- parameters (a few read-only-ish ArduPlane names) ---------------------------------------
-    def _params(self):
-        lim = self.ac.limits
-        return {
-            "AIRSPEED_CRUISE": self.ac.airspeed_cmd,
-            "AIRSPEED_MIN": lim.min_airspeed,
-            "AIRSPEED_MAX": lim.max_airspeed,
-            "ROLL_LIMIT_DEG": math.degrees(lim.bank_max),
-            "WP_RADIUS": self.cfg.wp_radius,
-            "WP_LOITER_RAD": self.cfg.loiter_radius,
-            "MAV_SYSID": float(self.cfg.sysid),
-        }
+    # -- parameters (the ArduPlane 4.5.6 names a GCS reads) ----------------------------------------
+    def _param_value(self, name: str, index: int):
+        return C.MAVLink_param_value_message(name.encode(), float(self.params[name]), PARAM_TYPES[name],
+                                             len(self.params), index)
 
-    def _param_value(self, name, idx, params):
-        return C.MAVLink_param_value_message(name.encode(), float(params[name]), C.MAV_PARAM_TYPE_REAL32,
-                                             len(params), idx)
+    def set_param(self, name: str, value: float) -> None:
+        """Store a parameter as ArduPilot does (integers truncated) and apply it."""
+        if PARAM_TYPES[name] != C.MAV_PARAM_TYPE_REAL32:
+            value = float(int(max(-32768.0, min(32767.0, value))))
+        self.params[name] = value
+        lim = self.ac.limits
+        if name == "AIRSPEED_CRUISE":
+            self.cfg.airspeed = value
+            self._apply_airspeed()
+        elif name == "AIRSPEED_MIN":
+            lim.min_airspeed = value
+        elif name == "AIRSPEED_MAX":
+            lim.max_airspeed = value
+        elif name == "ROLL_LIMIT_DEG" and 0 < value < 89:
+            lim.load_factor = 1.0 / math.cos(math.radians(value))
+        elif name == "TECS_CLMB_MAX":
+            lim.max_climb = value
+        elif name == "TECS_SINK_MAX":
+            lim.max_sink = value
+        elif name == "NAVL1_PERIOD":
+            self.cfg.navl1_period = value
+        elif name == "WP_RADIUS":
+            self.cfg.wp_radius = value
+        elif name == "WP_LOITER_RAD":
+            self.cfg.loiter_radius = value
 
     def _param(self, m):
         if getattr(m, "target_system", 0) not in (0, self.cfg.sysid):
             return
-        params = self._params()
-        names = list(params)
+        names = list(self.params)
         t = m.get_type()
         if t == "PARAM_REQUEST_LIST":
             for i, n in enumerate(names):
-                self._send(self._param_value(n, i, params))
+                self._send(self._param_value(n, i))
             return
         pid = m.param_id.decode(errors="ignore") if isinstance(m.param_id, bytes) else str(m.param_id)
         pid = pid.rstrip("\x00")
-        if t == "PARAM_REQUEST_READ" and pid not in params and 0 <= m.param_index < len(names):
-            pid = names[m.param_index]
-        if pid not in params:
+        if t == "PARAM_REQUEST_READ":
+            if m.param_index != -1:  # by index: the name is ignored
+                if 0 <= m.param_index < len(names):
+                    self._send(self._param_value(names[m.param_index], m.param_index))
+                return
+            if pid in self.params:
+                self._send(self._param_value(pid, PARAM_INDEX_NONE))
             return
-        if t == "PARAM_SET":
-            v = float(m.param_value)
-            if pid == "AIRSPEED_CRUISE":
-                self.change_speed(0, v)
-            elif pid == "WP_RADIUS":
-                self.cfg.wp_radius = v
-            elif pid == "WP_LOITER_RAD":
-                self.cfg.loiter_radius = v
-            elif pid == "ROLL_LIMIT_DEG" and 0 < v < 89:
-                self.ac.limits.load_factor = 1.0 / math.cos(math.radians(v))
-            params = self._params()
-        self._send(self._param_value(pid, names.index(pid), params))
+        # PARAM_SET: unknown names and NaN/inf are ignored without a reply
+        v = float(m.param_value)
+        if pid not in self.params or math.isnan(v) or math.isinf(v):
+            return
+        self.set_param(pid, v)
+        self._send(self._param_value(pid, PARAM_INDEX_NONE))

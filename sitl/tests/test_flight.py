@@ -128,7 +128,10 @@ def test_climb_sink_and_airspeed_limits():
     assert max(vz) > 2.9 and min(vz) < -1.9
     dv = [(b[5] - a[5]) / (b[0] - a[0]) for a, b in zip(s, s[1:])]
     assert max(abs(x) for x in dv) <= 1.0 + 1e-6
-    assert abs(s[-1][5] - 26.0) < 1e-6
+    # the DO_CHANGE_SPEED target holds while the mission runs; the RTL at its end resets it
+    # to cruise (ArduPlane's Mode::enter clears DO_CHANGE_SPEED's target)
+    assert max(x[5] for x in s) == pytest.approx(26.0, abs=1e-6)
+    assert any(e["event"] == "mode" and e["mode"] == "RTL" for e in ev) and abs(s[-1][5] - 20.0) < 1e-6
     assert [e["seq"] for e in ev if e["event"] == "item_reached"][:1] == [1]  # DO item reported
 
 

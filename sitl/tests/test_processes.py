@@ -165,9 +165,12 @@ def test_upload_survives_a_lossy_link(tmp_path):
                 elif m.get_type() == "MISSION_ACK":
                     if m.type == C.MAV_MISSION_INVALID_SEQUENCE:
                         invalid += 1  # duplicates: recoverable
+                    elif m.type == C.MAV_MISSION_ERROR and last == n - 1:
+                        ack = m  # the final ACK was lost: ArduPlane answers the repeated last item with ERROR
                     else:
                         ack = m
-        assert ack is not None and ack.type == C.MAV_MISSION_ACCEPTED and ack.opaque_id != 0
+        # ArduPlane 4.5.6 has no opaque_id; after a lost final ACK the read-back decides
+        assert ack is not None and ack.type in (C.MAV_MISSION_ACCEPTED, C.MAV_MISSION_ERROR) and ack.opaque_id == 0
         cnt = None
         for _ in range(20):  # the GCS drives a download and retries
             gcs.send(4, C.MAVLink_mission_request_list_message(4, 1, 0))

@@ -1,11 +1,12 @@
-"""Commands, modes, start-up behaviour and telemetry of the vehicle."""
+"""Commands, modes, start-up behaviour and telemetry of the vehicle: ArduPlane 4.5.6's
+(see vehicle.py; the same behaviours against the real binary: test_conformance.py)."""
 
 import math
 
 from conftest import Wire, command, item_int, upload
 
 from rendezvous_sitl.mav import mavlink as C
-from rendezvous_sitl.vehicle import AUTO, GUIDED, MANUAL, RTL, Config, Vehicle
+from rendezvous_sitl.vehicle import AUTO, GUIDED, LOITER, MANUAL, RTL, Config, Vehicle
 
 ARM, SET_MODE, START, SET_CURRENT, SPEED, REQ_MSG, INTERVAL = 400, 176, 300, 224, 178, 512, 511
 
@@ -40,13 +41,21 @@ def test_gps_start_up_home_and_arming():
     assert gpi and all(m.lat == 0 and m.lon == 0 for m in gpi)  # like ArduPlane before a fix
     assert gps and all(m.fix_type < 3 for m in gps)
     assert not [m for m in msgs if m.get_type() == "HOME_POSITION"]
-    assert command(veh, w, REQ_MSG, 242) == C.MAV_RESULT_FAILED
-    assert command(veh, w, ARM, 1) == C.MAV_RESULT_FAILED
+    # before home: REQUEST_MESSAGE is accepted but nothing comes; arming fails with a text
+    veh.handle(w.up(C.MAVLink_command_long_message(1, 1, REQ_MSG, 0, 242, 0, 0, 0, 0, 0, 0)), 0)
+    assert [(m.get_type(), m.result) for m in w.down(veh.drain())] == [("COMMAND_ACK", C.MAV_RESULT_ACCEPTED)]
+    assert command(veh, w, 410) == C.MAV_RESULT_FAILED  # GET_HOME_POSITION
+    veh.handle(w.up(C.MAVLink_command_long_message(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0)), 0)
+    out = w.down(veh.drain())
+    assert out[0].get_type() == "COMMAND_ACK" and out[0].result == C.MAV_RESULT_FAILED
+    assert [(m.severity, m.text[:5]) for m in out[1:]] == [(C.MAV_SEVERITY_CRITICAL, "Arm: ")]
+    assert not veh.flying and [m for m in msgs if m.get_type() == "HEARTBEAT"][-1].system_status == C.MAV_STATE_STANDBY
     msgs = collect(veh, w, 1.0)
     assert [m for m in msgs if m.get_type() == "HOME_POSITION"]  # sent once the fix arrives
     gps = [m for m in msgs if m.get_type() == "GPS_RAW_INT"]
     assert gps[-1].fix_type == 3 and gps[-1].lat != 0
-    gpi = [m for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"][-1]
+    veh.handle(w.up(C.MAVLink_command_long_message(1, 1, REQ_MSG, 0, 33, 0, 0, 0, 0, 0, 0)), 0)
+    gpi = [m for m in w.down(veh.drain()) if m.get_type() == "GLOBAL_POSITION_INT"][-1]
     lat, lon, alt = veh.pos_geodetic()
     assert gpi.lat == round(lat * 1e7) and gpi.lon == round(lon * 1e7) and gpi.alt == round(alt * 1000)
     assert gpi.relative_alt == round((alt - veh.home[2]) * 1000)
@@ -56,6 +65,12 @@ def test_gps_start_up_home_and_arming():
     assert [m.get_type() for m in out] == ["COMMAND_ACK", "HOME_POSITION"]
     assert out[0].result == 0 and out[1].latitude == round(veh.home[0] * 1e7)
     assert command(veh, w, ARM, 1) == C.MAV_RESULT_ACCEPTED and veh.armed
+    assert command(veh, w, ARM, 1) == C.MAV_RESULT_ACCEPTED  # already armed
+    assert command(veh, w, ARM, 0.5) == C.MAV_RESULT_UNSUPPORTED  # param1 must be exactly 0 or 1
+    # flying: a disarm is refused unless forced (21196)
+    assert command(veh, w, ARM, 0) == C.MAV_RESULT_FAILED and veh.armed
+    assert command(veh, w, ARM, 0, 21196) == C.MAV_RESULT_ACCEPTED and not veh.armed
+    assert command(veh, w, ARM, 0) == C.MAV_RESULT_ACCEPTED  # already disarmed
 
 
 def test_heartbeat_and_rates():
@@ -64,11 +79,11 @@ def test_heartbeat_and_rates():
     hb = [m for m in msgs if m.get_type() == "HEARTBEAT"]
     assert len(hb) == 3  # 1 Hz in simulated time: t = 0, 1, 2
     assert hb[0].type == C.MAV_TYPE_FIXED_WING and hb[0].autopilot == C.MAV_AUTOPILOT_ARDUPILOTMEGA
-    assert hb[0].custom_mode == MANUAL and hb[0].base_mode & C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    assert not hb[0].base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED
-    assert len([m for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]) == 30  # 10 Hz: t = 0 .. 2.9
-    for t in ("ATTITUDE", "VFR_HUD", "SYS_STATUS", "MISSION_CURRENT", "GPS_RAW_INT"):
-        assert [m for m in msgs if m.get_type() == t], t
+    # ArduPlane's base_mode in MANUAL, disarmed: CUSTOM | STABILIZE | MANUAL_INPUT = 81
+    assert hb[0].custom_mode == MANUAL and hb[0].base_mode == 81
+    # ArduPlane's default streams on a GCS link: every group at 1 Hz
+    for t in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "SYS_STATUS", "MISSION_CURRENT", "GPS_RAW_INT"):
+        assert len([m for m in msgs if m.get_type() == t]) == 3, t
     # SET_MESSAGE_INTERVAL: 50 ms, then disable
     assert command(veh, w, INTERVAL, 33, 50_000) == 0
     msgs = collect(veh, w, 1.0)
@@ -77,6 +92,15 @@ def test_heartbeat_and_rates():
     assert not [m for m in collect(veh, w, 1.0) if m.get_type() == "GLOBAL_POSITION_INT"]
     assert command(veh, w, INTERVAL, 33, 0) == 0  # back to the default
     assert [m for m in collect(veh, w, 1.0) if m.get_type() == "GLOBAL_POSITION_INT"]
+    # an id ArduPlane has no message for: DENIED with a text; one it knows but the stub does not
+    # send: accepted
+    veh.handle(w.up(C.MAVLink_command_long_message(1, 1, INTERVAL, 0, 9999, 100_000, 0, 0, 0, 0, 0)), 0)
+    out = w.down(veh.drain())
+    assert out[0].result == C.MAV_RESULT_DENIED and out[1].text == "No ap_message for mavlink id (9999)"
+    assert command(veh, w, INTERVAL, 62, 100_000) == C.MAV_RESULT_ACCEPTED
+    veh.handle(w.up(C.MAVLink_command_long_message(1, 1, 510, 0, 33, 0, 0, 0, 0, 0, 0)), 0)
+    out = w.down(veh.drain())
+    assert [m.get_type() for m in out] == ["MESSAGE_INTERVAL", "COMMAND_ACK"] and out[0].interval_us == 1_000_000
     command(veh, w, ARM, 1)
     command(veh, w, SET_MODE, 1, AUTO)  # no mission: complete at once, RTL like ArduPlane
     hb = [m for m in collect(veh, w, 1.0) if m.get_type() == "HEARTBEAT"][-1]
@@ -84,20 +108,26 @@ def test_heartbeat_and_rates():
     upload(veh, w, simple_mission(veh, 2))
     command(veh, w, SET_MODE, 1, AUTO)
     hb = [m for m in collect(veh, w, 1.0) if m.get_type() == "HEARTBEAT"][-1]
-    assert hb.custom_mode == AUTO and hb.base_mode & C.MAV_MODE_FLAG_AUTO_ENABLED
+    # ArduPlane never sets AUTO_ENABLED: AUTO armed is CUSTOM | GUIDED | STABILIZE | MANUAL | ARMED
+    assert hb.custom_mode == AUTO and hb.base_mode == 217 and hb.system_status == C.MAV_STATE_ACTIVE
     assert command(veh, w, SET_MODE, 1, 99) == C.MAV_RESULT_FAILED
+    assert command(veh, w, SET_MODE, 0, AUTO) == C.MAV_RESULT_DENIED  # no custom-mode flag
+    veh.handle(w.up(C.MAVLink_set_mode_message(1, 1, LOITER)), 0)
+    (ack,) = [m for m in w.down(veh.drain()) if m.get_type() == "COMMAND_ACK"]
+    assert (ack.command, ack.result, veh.mode) == (11, C.MAV_RESULT_ACCEPTED, LOITER)
 
 
 def test_set_current_and_mission_current():
     veh, w = make()
     upload(veh, w, simple_mission(veh, 3))
     collect(veh, w, 1.2)
-    assert command(veh, w, SET_CURRENT, 9) == C.MAV_RESULT_FAILED
+    assert command(veh, w, SET_CURRENT, 9) == C.MAV_RESULT_DENIED
     veh.handle(w.up(C.MAVLink_command_long_message(1, 1, SET_CURRENT, 0, 2, 0, 0, 0, 0, 0, 0)), 0)
     out = w.down(veh.drain())
-    cur = [m for m in out if m.get_type() == "MISSION_CURRENT"]
-    assert cur and cur[-1].seq == 2 and cur[-1].total == 3
-    assert cur[-1].mission_id == veh.server.opaque_id
+    assert [m.get_type() for m in out] == ["COMMAND_ACK", "MISSION_CURRENT"]  # volunteered after the ACK
+    cur = out[1]
+    assert (cur.seq, cur.total, cur.mission_state, cur.mission_mode) == (2, 3, C.MISSION_STATE_NOT_STARTED, 0)
+    assert cur.mission_id == 0  # 4.5.6 has no mission_id
     command(veh, w, ARM, 1)
     command(veh, w, SET_MODE, 1, AUTO)  # resumes at the current item, 2
     assert veh.cur == 2
@@ -120,10 +150,16 @@ def test_mission_start_and_auto_while_in_auto_do_nothing():
     assert veh.cur == 2
     assert command(veh, w, START, 0, 0) == 0 and veh.cur == 2  # accepted, does nothing
     assert command(veh, w, SET_MODE, 1, AUTO) == 0 and veh.cur == 2
-    assert command(veh, w, START, 1, 3) == C.MAV_RESULT_DENIED  # non-zero first/last
-    # a new mission uploaded while in AUTO: keeps flying the old index
+    assert command(veh, w, START, 1, 3) == 0 and veh.cur == 2  # 4.5.6 ignores first/last items
+    # a new mission uploaded while in AUTO: the item being flown is the cached old one (800 m
+    # north, not the new item 2 at 600 m) until it completes or a set-current
     upload(veh, w, simple_mission(veh, 3, spacing=300.0))
-    assert veh.cur == 2 and veh.item_enu(2)[1] == pytest_approx(600.0)
+    assert veh.cur == 2 and veh.item_enu(2)[1] == pytest_approx(800.0)
+    msgs = []
+    while veh.cur == 2 and len(msgs) < 100_000:
+        msgs += collect(veh, w, 0.5)
+    assert veh.cur == 3 and veh.item_enu(3)[1] == pytest_approx(900.0)  # then the new plan's next item
+    assert [m.seq for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"] == [2]
 
 
 def pytest_approx(v):
@@ -134,16 +170,21 @@ def pytest_approx(v):
 def test_change_speed_command_and_modes():
     veh, w = make()
     collect(veh, w, 1.2)
-    assert command(veh, w, SPEED, 0, 24.0, -1) == 0
-    collect(veh, w, 10)
-    assert abs(veh.ac.state.airspeed - 24.0) < 1e-9
+    # only in AUTO or GUIDED
+    assert command(veh, w, SPEED, 0, 24.0, -1) == C.MAV_RESULT_FAILED
     command(veh, w, ARM, 1)
     assert command(veh, w, SET_MODE, 1, GUIDED) == 0
+    assert command(veh, w, SPEED, 0, 24.0, -1) == 0
+    assert command(veh, w, SPEED, 0, 61.0, -1) == C.MAV_RESULT_FAILED  # above AIRSPEED_MAX: refused
+    assert command(veh, w, SPEED, 0, 4.0, -1) == C.MAV_RESULT_FAILED
+    collect(veh, w, 10)
+    assert abs(veh.ac.state.airspeed - 24.0) < 1e-9
     collect(veh, w, 60)
     cx, cy = veh.circle[0], veh.circle[1]
     assert abs(math.hypot(veh.ac.state.x - cx, veh.ac.state.y - cy) - veh.circle[3]) < 3.0
     assert command(veh, w, SET_MODE, 1, RTL) == 0
     collect(veh, w, 120)
+    assert abs(veh.ac.state.airspeed - 20.0) < 1e-9  # a mode change resets to cruise
     assert math.hypot(veh.ac.state.x - veh.home_enu[0], veh.ac.state.y - veh.home_enu[1]) < veh.circle[3] + 3.0
     assert command(veh, w, 31000, 0) == C.MAV_RESULT_UNSUPPORTED
 
@@ -162,19 +203,37 @@ def test_reached_reports_sim_time():
         events.extend(veh.events)
         veh.events.clear()
     (r,) = [m for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"]
-    (nv,) = [m for m in msgs if m.get_type() == "NAMED_VALUE_FLOAT"]
+    assert not [m for m in msgs if m.get_type() == "NAMED_VALUE_FLOAT"]  # ArduPlane sends no REACH_T
     (ev,) = [e for e in events if e["event"] == "item_reached"]
-    assert r.seq == 1 and nv.name in (b"REACH_T", "REACH_T")
-    assert abs(nv.value - ev["sim_time_s"]) < 1e-3 and nv.time_boot_ms == ev["time_boot_ms"]
+    assert r.seq == 1 and ev["seq"] == 1 and ev["sim_time_s"] > 0
     texts = [m.text if isinstance(m.text, str) else m.text.decode() for m in msgs if m.get_type() == "STATUSTEXT"]
     assert any(t.startswith("Reached waypoint #1 dist ") for t in texts), texts
 
 
+def read(veh, w, name, index=-1):
+    veh.handle(w.up(C.MAVLink_param_request_read_message(1, 1, name.encode(), index)), 0)
+    return w.down(veh.drain())
+
+
 def test_params():
-    veh, w = make()
-    veh.handle(w.up(C.MAVLink_param_request_read_message(1, 1, b"ROLL_LIMIT_DEG", -1)), 0)
-    (pv,) = w.down(veh.drain())
+    veh, w = make(wp_radius=50.0)
+    (pv,) = read(veh, w, "ROLL_LIMIT_DEG")
     assert abs(pv.param_value - math.degrees(math.acos(1 / 1.414))) < 1e-3
+    assert pv.param_type == C.MAV_PARAM_TYPE_REAL32 and pv.param_index == 65535  # read by name
+    for name, value, ptype in [("AIRSPEED_CRUISE", 20.0, 9), ("AIRSPEED_MIN", 5.0, 4), ("AIRSPEED_MAX", 60.0, 4),
+                               ("TECS_CLMB_MAX", 5.0, 9), ("TECS_SINK_MAX", 5.0, 9), ("NAVL1_PERIOD", 15.0, 9),
+                               ("WP_RADIUS", 50.0, 4), ("SYSID_THISMAV", 1.0, 4)]:
+        (pv,) = read(veh, w, name)
+        assert (pv.param_value, pv.param_type) == (value, ptype), name
+    assert read(veh, w, "MAV_SYSID") == [] and read(veh, w, "NO_SUCH_PARAM") == []  # 4.5.6: silence
+    (pv,) = read(veh, w, "WHATEVER", index=1)  # by index the name is ignored
+    assert pv.param_index == 1 and pv.param_id == "AIRSPEED_MIN"
+    assert read(veh, w, "WP_RADIUS", index=9999) == []
+    veh.handle(w.up(C.MAVLink_param_set_message(1, 1, b"WP_RADIUS", 45.7, C.MAV_PARAM_TYPE_INT16)), 0)
+    (pv,) = w.down(veh.drain())
+    assert (pv.param_value, pv.param_index, veh.cfg.wp_radius) == (45.0, 65535, 45.0)  # an integer parameter
+    veh.handle(w.up(C.MAVLink_param_set_message(1, 1, b"NO_SUCH_PARAM", 1.0, 9)), 0)
+    assert w.down(veh.drain()) == []
     veh.handle(w.up(C.MAVLink_param_request_list_message(1, 1)), 0)
     assert len(w.down(veh.drain())) == pv.param_count
 
@@ -194,8 +253,13 @@ def test_autopilot_version_on_request():
     veh.handle(w.up(C.MAVLink_command_long_message(1, 1, REQ_MSG, 0, 148, 0, 0, 0, 0, 0, 0)), 0)
     out = w.down(veh.drain())
     assert [m.get_type() for m in out] == ["COMMAND_ACK", "AUTOPILOT_VERSION"]
+    assert out[1].flight_sw_version == 0x040506FF and out[1].capabilities == 62319  # ArduPlane 4.5.6
     assert out[1].capabilities & C.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert out[1].capabilities & C.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert command(veh, w, REQ_MSG, 9999) == C.MAV_RESULT_FAILED  # no such message
+    veh.handle(w.up(C.MAVLink_command_long_message(1, 1, REQ_MSG, 0, 245, 0, 0, 0, 0, 0, 0)), 0)
+    out = w.down(veh.drain())
+    assert out[1].get_type() == "EXTENDED_SYS_STATE" and out[1].landed_state == C.MAV_LANDED_STATE_ON_GROUND
 
 
 def test_do_reposition_guided_loiter():

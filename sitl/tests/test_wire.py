@@ -112,6 +112,8 @@ def test_everything_the_vehicle_sends_passes_a_strict_parser():
     veh.handle(w.up(C.MAVLink_mission_request_message(7, 1, 2, 0)), 0)
     veh.handle(w.up(C.MAVLink_param_request_list_message(7, 1)), 0)
     veh.handle(w.up(C.MAVLink_command_long_message(7, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0)), 0)
+    veh.handle(w.up(C.MAVLink_command_long_message(7, 1, 512, 0, 245, 0, 0, 0, 0, 0, 0)), 0)
+    veh.handle(w.up(C.MAVLink_command_long_message(7, 1, 510, 0, 33, 0, 0, 0, 0, 0, 0)), 0)
     for _ in range(20):
         veh.step(0.02)
     veh.handle(w.up(C.MAVLink_command_long_message(7, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)), 0)
@@ -125,7 +127,7 @@ def test_everything_the_vehicle_sends_passes_a_strict_parser():
         assert (sysid, compid) == (7, 1)
         seen.add(msgid)
     # every kind the stub emits was exercised
-    assert {0, 1, 22, 24, 30, 33, 39, 40, 42, 44, 46, 47, 73, 74, 77, 148, 242, 251, 253} <= seen, seen
+    assert {0, 1, 22, 24, 30, 33, 39, 40, 42, 44, 46, 47, 73, 74, 77, 148, 242, 244, 245, 253} <= seen, seen
 
 
 # Frames written by the Rust `mavlink` 0.21.0 crate (dialect common, write_v2_msg, from
