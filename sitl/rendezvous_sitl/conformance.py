@@ -153,28 +153,30 @@ class Script:
                 mode = m.custom_mode
         return mc, mode
 
-    def events(self, msgs) -> list:
-        """The GCS-relevant events among `msgs`, in order: kept texts, reached, changes of
-        MISSION_CURRENT and of the mode (against what was received before), MISSION_ACKs."""
-        out = []
+    def events(self, msgs, kinds=("text", "reached", "current", "mode", "mission_ack")) -> dict:
+        """The GCS-relevant events among `msgs`, one ordered list per kind: kept texts
+        ([severity, text]), MISSION_ITEM_REACHED seqs, changes of MISSION_CURRENT and of the mode
+        (against what was received before), MISSION_ACK results. Kinds are kept apart because
+        ArduPlane sends them from separate queues: their relative order is not a protocol fact."""
+        out: dict[str, list] = {}
         last_mc, last_mode = self.state_before(msgs)
         for m in msgs:
             t = m.get_type()
             if t == "STATUSTEXT":
                 txt = text_of(m)
                 if TEXT_KEEP.match(txt):
-                    out.append(["text", m.severity, norm_text(txt)])
+                    out.setdefault("text", []).append([m.severity, norm_text(txt)])
             elif t == "MISSION_ITEM_REACHED":
-                out.append(["reached", m.seq])
+                out.setdefault("reached", []).append(m.seq)
             elif t == "MISSION_CURRENT" and self.mc(m) != last_mc:
                 last_mc = self.mc(m)
-                out.append(["current", *last_mc])
+                out.setdefault("current", []).append(last_mc)
             elif t == "HEARTBEAT" and m.custom_mode != last_mode:
                 last_mode = m.custom_mode
-                out.append(["mode", m.custom_mode])
+                out.setdefault("mode", []).append(m.custom_mode)
             elif t == "MISSION_ACK":
-                out.append(["mission_ack", m.type])
-        return out
+                out.setdefault("mission_ack", []).append(m.type)
+        return {k: v for k, v in out.items() if k in kinds}
 
     def command(self, cmd, params=(), sim_after: float = 1.0, tries: int = 3):
         col = []
@@ -246,7 +248,7 @@ class Script:
         # arming before the GPS fix
         a, msgs = self.command(C.MAV_CMD_COMPONENT_ARM_DISARM, [1], sim_after=1.0, tries=1)
         texts = sorted({norm_text(text_of(m)) for m in msgs if m.get_type() == "STATUSTEXT"
-                        and TEXT_KEEP.match(text_of(m))})
+                        and TEXT_KEEP.match(text_of(m))})  # which checks fail differs: one line suffices
         sev = sorted({m.severity for m in msgs if m.get_type() == "STATUSTEXT" and text_of(m).startswith("Arm: ")})
         self.rec("arm_before_fix", ack=self.ack(a), texts=texts, severities=sev)
 
@@ -301,7 +303,7 @@ class Script:
         self.rec("upload", requests=reqs, ack={"result": ack.type, "mission_type": ack.mission_type,
                                                "opaque_id": ack.opaque_id, "target": [ack.target_system,
                                                                                        ack.target_component]},
-                 events=[e for e in self.events(after) if e[0] in ("text", "mission_ack")])
+                 events=self.events(after, ("text", "mission_ack")))
         mc = self.first(after, "MISSION_CURRENT") or self.next_current()
         self.rec("mission_current_after_upload", current=self.mc(mc))
         g.send(items[6], s)
@@ -317,8 +319,7 @@ class Script:
         col = []
         it = self.wait(lambda m: m.get_type() == "MISSION_ITEM", 2.0, "MISSION_ITEM for a MISSION_REQUEST", keep=col)
         col += self.gather(0.5)
-        self.rec("download_float_item_1", item=self.item(it),
-                 events=[e for e in self.events(col) if e[0] == "text"])
+        self.rec("download_float_item_1", item=self.item(it), events=self.events(col, ("text",)))
         g.send(C.MAVLink_mission_request_int_message(s, 1, 99, 0), s)
         col = self.gather(1.0)
         self.rec("download_past_end", replies=[[m.get_type(), m.count if m.get_type() == "MISSION_COUNT" else m.type]
@@ -390,7 +391,7 @@ class Script:
             self.gather(1.5)
         hb = self.wait(lambda m: m.get_type() == "HEARTBEAT", 3.0, "a heartbeat after arming", keep=msgs)
         self.rec("arm_after_fix", ack=self.ack(a),
-                 texts=[e for e in self.events(msgs) if e[0] == "text"],
+                 texts=self.events(msgs, ("text",)),
                  # system_status: ArduPlane is on the ground (STANDBY), the stub flying (ACTIVE)
                  heartbeat={"base_mode": hb.base_mode, "custom_mode": hb.custom_mode})
         a, msgs = self.command(C.MAV_CMD_COMPONENT_ARM_DISARM, [1], sim_after=0.3)
@@ -398,9 +399,9 @@ class Script:
 
         # phase 2: MISSION_START in MANUAL flies the mission to its loiter (DO 1 was made current)
         a, msgs = self.command(C.MAV_CMD_MISSION_START, [0, 0], sim_after=1.0)
-        ev = self.events(msgs)
-        self.rec("mission_start_manual", ack=self.ack(a),
-                 first_events=[e for e in ev if e[0] in ("mode", "text")][:4])
+        ev = self.events(msgs, ("mode", "text"))
+        # the first three texts: ArduPlane on the ground then climbs, the stub's take-off completes at once
+        self.rec("mission_start_manual", ack=self.ack(a), mode=ev.get("mode"), first_texts=ev.get("text", [])[:3])
         self.wait(lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == 6, 300.0, "the loiter (seq 6)")
         self.wait(lambda m: m.get_type() == "GLOBAL_POSITION_INT" and abs(m.relative_alt / 1000.0 - 80.0) < 3.0,
                   120.0, "the loiter's altitude")
@@ -424,26 +425,24 @@ class Script:
                         ("10_min", [0, 10, -1]), ("30_max", [0, 30, -1]), ("30.5", [0, 30.5, -1]),
                         ("cruise_-2", [0, -2, -1]), ("groundspeed_15", [1, 15, -1]), ("groundspeed_0", [1, 0, -1])]:
             a, msgs = self.command(C.MAV_CMD_DO_CHANGE_SPEED, p, sim_after=0.3)
-            self.rec(f"change_speed_auto_{name}", ack=self.ack(a),
-                     texts=[e for e in self.events(msgs) if e[0] == "text"])
+            self.rec(f"change_speed_auto_{name}", ack=self.ack(a), texts=self.events(msgs, ("text",)))
 
         # set-current to the DO item while flying AUTO: a restart from it
         a, msgs = self.command(C.MAV_CMD_DO_SET_MISSION_CURRENT, [1], sim_after=0.5)
         col = list(msgs)
         self.wait(lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == 6, 200.0, "the loiter again", keep=col)
         col += self.gather(4.0)
-        self.rec("set_current_do_item_auto", ack=self.ack(a),
-                 events=[e for e in self.events(col) if e[0] in ("text", "reached", "current")])
+        self.rec("set_current_do_item_auto", ack=self.ack(a), events=self.events(col, ("text", "reached", "current")))
         a, msgs = self.command(C.MAV_CMD_DO_SET_MISSION_CURRENT, [6], sim_after=2.0)
         self.rec("set_current_current_nav_item", ack=self.ack(a),
-                 events=[e for e in self.events(msgs) if e[0] in ("text", "reached", "current")])
+                 events=self.events(msgs, ("text", "reached", "current")))
 
         # a new plan while flying: the current item keeps flying until set-current
         items = self.mission(loiter_at=(-300.0, 200.0))
         ack = g.upload(s, items, timeout=max(2.0, self.wall(5.0)))
         msgs = self.gather(2.0)
         self.rec("upload_in_flight", ack=None if ack is None else ack.type,
-                 events=[e for e in self.events(msgs) if e[0] in ("text", "current", "reached")])
+                 events=self.events(msgs, ("text", "current", "reached")))
         g.send(C.MAVLink_mission_clear_all_message(s, 1, 0), s)
         m = self.wait(lambda m: m.get_type() == "MISSION_ACK", 2.0, "an answer to MISSION_CLEAR_ALL")
         self.rec("clear_all_in_flight", result=m.type)
@@ -454,7 +453,7 @@ class Script:
         a, msgs = self.command(C.MAV_CMD_MISSION_START, [0, 0], sim_after=2.0)
         self.rec("mission_start_from_rtl", ack=self.ack(a), events=self.events(msgs))
         a, msgs = self.command(C.MAV_CMD_NAV_LOITER_UNLIM, [], sim_after=2.0)
-        self.rec("loiter_command", ack=self.ack(a), events=[e for e in self.events(msgs) if e[0] == "mode"])
+        self.rec("loiter_command", ack=self.ack(a), events=self.events(msgs, ("mode",)))
         return self.steps
 
 
