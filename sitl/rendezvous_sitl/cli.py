@@ -80,6 +80,11 @@ def parser() -> argparse.ArgumentParser:
                    help="until the mission first runs: fly straight on (default, like a plane handed over in "
                         "cruise), circle through the start state (clockwise, --loiter-radius), or freeze at the "
                         "start state (a test aid: the plan's start state is still true when AUTO begins)")
+    g.add_argument("--handover", choices=["cruise", "loiter"], default="cruise",
+                   help="cruise: start disarmed in --mode, flying as --idle says; loiter: start as sitl/arduplane.py "
+                        "hands a real ArduPlane over: GPS fix, armed, AUTO, a clockwise NAV_LOITER_UNLIM (item 2 "
+                        "after home and a take-off) through the start position at the start heading, home on the "
+                        "ground below its centre")
     g.add_argument("--armed", action="store_true", help="start armed")
     g.add_argument("--mode", default="MANUAL", choices=sorted(MODE_NAMES.values()), help="start mode")
     g = p.add_argument_group("link")
@@ -159,6 +164,7 @@ def build_config(a) -> Config:
     cfg.navl1_period = a.navl1_period
     cfg.armed = a.armed
     cfg.idle = a.idle
+    cfg.handover = a.handover
     cfg.guidance = a.guidance
     cfg.mode = {v: k for k, v in MODE_NAMES.items()}[a.mode]
     return cfg

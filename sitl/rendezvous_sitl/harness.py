@@ -38,7 +38,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from . import geo, scenario
+from . import geo, handover, scenario
 from .gcsclient import Gcs, GcsTimeout, item_int
 from .mav import mavlink as C
 
@@ -46,11 +46,10 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_NO_BINARY = 0, 1, 2, 3
 
 AUTO_MODE = 10
 INITIALISING_MODE = 16
-# Loiter geometry (see module doc and README): commanded radius and the radius flown.
-LOITER_CMD_M = 100.0
+# Loiter geometry (handover.py; module doc and README): the radius commanded and the radius
+# ArduPlane 4.5.6 flies it at with plane.parm at 22 m/s, no wind (measured: 116.6-117.7 m mean).
+LOITER_CMD_M = handover.LOITER_CMD_M
 LOITER_FLOWN_M = 117.0
-TAKEOFF_ALT_M = 40.0
-TAKEOFF_PITCH_DEG = 15.0
 # Ready when the aircraft circles within these of its circle and altitude.
 ALT_TOL_M = 3.0
 RADIUS_TOL_M = 30.0
@@ -138,9 +137,7 @@ def place(origin: geo.Origin, uav, instance: int, radius_cmd: float = LOITER_CMD
     """Where to put one aircraft so that its clockwise loiter passes through the UAV's
     position at its course (module doc)."""
     x, y, z = uav.position
-    psi = math.radians(uav.heading_deg)
-    # course unit vector (sin psi, cos psi); its right-hand normal (cos psi, -sin psi)
-    cx, cy = x + radius_flown * math.cos(psi), y - radius_flown * math.sin(psi)
+    cx, cy = handover.centre((x, y), uav.heading_deg, radius_flown)
     clat, clon, _ = origin.enu_to_geodetic(cx, cy, 0.0)
     ground = origin.alt_m
     _, _, h = origin.enu_to_geodetic(x, y, z)  # P's height (the tangent plane curves away from the ellipsoid)
@@ -148,7 +145,7 @@ def place(origin: geo.Origin, uav, instance: int, radius_cmd: float = LOITER_CMD
     if rel < 2 * ALT_TOL_M:
         raise UsageError(f"uav {uav.id}: position z = {z:g} m is too close to the ground (the origin's height)")
     return Placement(uav.id, uav.sysid, instance, (x, y, z), uav.heading_deg, (cx, cy), (clat, clon, ground),
-                     (clat, clon), rel, min(TAKEOFF_ALT_M, 0.8 * rel), radius_cmd, radius_flown)
+                     (clat, clon), rel, handover.takeoff_alt(rel), radius_cmd, radius_flown)
 
 
 def takeoff_mission(p: Placement) -> list:
@@ -157,8 +154,8 @@ def takeoff_mission(p: Placement) -> list:
     lat, lon, alt = p.home
     return [
         item_int(s, 0, C.MAV_CMD_NAV_WAYPOINT, 0, lat=lat, lon=lon, alt=alt),
-        item_int(s, 1, C.MAV_CMD_NAV_TAKEOFF, 6, p=(TAKEOFF_PITCH_DEG, 0, 0, 0), alt=p.takeoff_rel_alt),
-        item_int(s, 2, C.MAV_CMD_NAV_LOITER_UNLIM, 6, p=(0, 0, p.radius_cmd, 0), lat=p.centre_geo[0],
+        item_int(s, 1, C.MAV_CMD_NAV_TAKEOFF, 6, p=(handover.TAKEOFF_PITCH_DEG, 0, 0, 0), alt=p.takeoff_rel_alt),
+        item_int(s, handover.LOITER_SEQ, C.MAV_CMD_NAV_LOITER_UNLIM, 6, p=(0, 0, p.radius_cmd, 0), lat=p.centre_geo[0],
                  lon=p.centre_geo[1], alt=p.loiter_rel_alt),
     ]
 
@@ -399,7 +396,8 @@ class Harness:
                 raise RuntimeError(f"DO_SET_MODE AUTO not accepted: {ack}")
             self.event(ac, "auto")
             ac.state = "taking off"
-            self._wait(ac, lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == 2, deadline, ac.state)
+            self._wait(ac, lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == handover.LOITER_SEQ, deadline,
+                       ac.state)
             self.event(ac, "takeoff_complete")
             ac.state = "climbing into the loiter"
             cx, cy = p.centre

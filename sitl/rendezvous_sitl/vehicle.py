@@ -30,9 +30,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from . import geo
+from . import geo, handover
 from .mav import MissionCurrent, mavlink
-from .mission import MissionServer, statustext
+from .mission import Item, MissionServer, statustext
 from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path, carrot_on_path3d, carrot_polyline, clamp, wrap_pi
 
 MANUAL, CIRCLE, STABILIZE, FBWA, FBWB, CRUISE, AUTO, RTL, LOITER, GUIDED = 0, 1, 2, 5, 6, 7, 10, 11, 12, 15
@@ -130,6 +130,10 @@ class Config:
     # until the mission first runs: "straight" on (cruise hand-over), "circle" through the start
     # state (clockwise, --loiter-radius), or "freeze" at the start state (a test aid)
     idle: str = "straight"
+    # "cruise": start disarmed in `mode`, flying as `idle` says; "loiter": start as the ArduPlane
+    # harness hands a real aircraft over (handover.py): fix, armed, AUTO, flying a clockwise
+    # NAV_LOITER_UNLIM through `start` at `heading_deg`, home on the ground below its centre
+    handover: str = "cruise"
     # waypoint legs in AUTO: "3d" (point mass turning toward a 3-D carrot within the inclined-
     # plane bound, no climb/sink limit) or "2d" (horizontal pursuit + altitude hold, L1+TECS-like)
     guidance: str = "3d"
@@ -194,9 +198,43 @@ class Vehicle:
         self._view: list = []
         self._event("boot", mode=MODE_NAMES.get(self.mode, str(self.mode)), armed=self.armed,
                     heading_deg=cfg.heading_deg, airspeed=cfg.airspeed)
-        if self.mode == AUTO:
+        if cfg.handover == "loiter":
+            self._handover_loiter()
+        elif self.mode == AUTO:
             self._m_start_or_resume()  # --mode AUTO: the (empty, so RTL) mission at once
         self._apply_airspeed()
+
+    def _handover_loiter(self):
+        """The state sitl/arduplane.py hands an ArduPlane over in (see handover.py)."""
+        x, y, z = self.cfg.start
+        r = self._loiter_r(handover.LOITER_CMD_M)
+        cx, cy = handover.centre((x, y), self.cfg.heading_deg, r)
+        clat, clon, _ = self.origin.enu_to_geodetic(cx, cy, 0.0)
+        if self.cfg.home is None:
+            self.home = (clat, clon, self.origin.alt_m)
+            self.home_enu = self.origin.geodetic_to_enu(*self.home)
+        h = self.origin.enu_to_geodetic(x, y, z)[2]
+        rel = h - self.home[2]
+        lat, lon, alt = self.home
+        self.server.items = [
+            Item(0, 0, NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, int(round(lat * 1e7)), int(round(lon * 1e7)), alt),
+            Item(1, 6, NAV_TAKEOFF, 0, 1, handover.TAKEOFF_PITCH_DEG, 0, 0, 0, 0, 0, handover.takeoff_alt(rel)),
+            Item(handover.LOITER_SEQ, 6, NAV_LOITER_UNLIM, 0, 1, 0, 0, handover.LOITER_CMD_M, 0,
+                 int(round(clat * 1e7)), int(round(clon * 1e7)), rel),
+        ]
+        self.server.changed += 1
+        self._seen_change = self.server.changed
+        self.gps_fix = True
+        self.server.set_home(self.home)
+        self.armed, self.mode, self.flown = True, AUTO, True
+        self.mstate = RUNNING
+        self.nav_idx, self.nav_item, self.nav_loaded = handover.LOITER_SEQ, self.server.items[-1], True
+        self.do_all_done = True
+        self._sync_cur()
+        tx, ty, tz = self.item_enu(self.cur)
+        self.circle = (tx, ty, self.origin.enu_to_geodetic(tx, ty, tz)[2], r, True)
+        self.loiter_since = self.sim_t
+        self._event("handover", centre_enu=[round(tx, 3), round(ty, 3)], radius_m=round(r, 3), rel_alt=round(rel, 3))
 
     # -- small helpers -------------------------------------------------------------------
     @property

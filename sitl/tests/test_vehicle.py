@@ -280,3 +280,24 @@ def test_do_reposition_guided_loiter():
     s = veh.ac.state
     assert abs(math.hypot(s.x - 800.0, s.y - 300.0) - 70.0) < 2.0
     assert abs(veh.pos_geodetic()[2] - (veh.home[2] + 150.0)) < 1.0
+
+
+def test_handover_loiter_starts_like_the_arduplane_harness():
+    from rendezvous_sitl import handover
+
+    veh = Vehicle(Config(sysid=1, start=(300.0, -200.0, 150.0), heading_deg=45.0, airspeed=20.0, handover="loiter"))
+    w = Wire()
+    msgs = collect(veh, w, 3.0)
+    hb = [m for m in msgs if m.get_type() == "HEARTBEAT"][-1]
+    mc = [m for m in msgs if m.get_type() == "MISSION_CURRENT"][-1]
+    assert (hb.custom_mode, hb.base_mode, hb.system_status) == (AUTO, 217, C.MAV_STATE_ACTIVE)
+    assert (mc.seq, mc.total, mc.mission_state, mc.mission_mode) == (2, 2, C.MISSION_STATE_ACTIVE, 1)
+    assert [it.command for it in veh.server.items] == [16, 22, 17]
+    # home on the ground below the centre; the circle passes through the start at its course
+    cx, cy = veh.circle[:2]
+    assert (cx, cy) == tuple(pytest_approx(v) for v in handover.centre((300.0, -200.0), 45.0, veh.circle[3]))
+    assert math.hypot(veh.home_enu[0] - cx, veh.home_enu[1] - cy) < 0.01 and veh.home[2] == veh.origin.alt_m
+    assert abs(veh.pos_geodetic()[2] - veh.origin.enu_to_geodetic(300.0, -200.0, 150.0)[2]) < 1.0
+    collect(veh, w, 60.0)
+    s = veh.ac.state
+    assert abs(math.hypot(s.x - cx, s.y - cy) - veh.circle[3]) < 3.0 and veh.cur == 2
