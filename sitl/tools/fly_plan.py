@@ -76,6 +76,9 @@ class Gcs:
                     self.send(sysid, items[m.seq])
                 elif t == "MISSION_ACK" and m.type == C.MAV_MISSION_ACCEPTED:
                     return m
+                elif t == "MISSION_ACK" and m.type == C.MAV_MISSION_ERROR and last == n - 1:
+                    # the final ACK was lost and the last item re-sent: ArduPlane answers ERROR
+                    return m
                 elif t == "MISSION_ACK" and m.type != C.MAV_MISSION_INVALID_SEQUENCE:
                     raise RuntimeError(f"upload to {sysid} failed: {m}")
         raise TimeoutError(f"upload to {sysid} timed out")
