@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 
 from . import geo, handover
 from .mav import MissionCurrent, mavlink
-from .mission import Item, MissionServer, statustext
+from .mission import Item, MissionServer
 from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path, carrot_on_path3d, carrot_polyline, clamp, wrap_pi
 
 MANUAL, CIRCLE, STABILIZE, FBWA, FBWB, CRUISE, AUTO, RTL, LOITER, GUIDED = 0, 1, 2, 5, 6, 7, 10, 11, 12, 15

@@ -16,7 +16,7 @@ import time
 
 import pytest
 
-from rendezvous_sitl import geo, harness, scenario
+from rendezvous_sitl import harness, scenario
 from rendezvous_sitl.gcsclient import Gcs
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -198,6 +198,10 @@ def test_three_aircraft_airborne_on_one_port_then_sigterm_cleans_up(tmp_path):
             assert hb.custom_mode == 10 and hb.base_mode & 128 and hb.system_status == 4  # AUTO, armed, ACTIVE
             pos = [m for m in seen if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == u.sysid][-1]
             assert abs(pos.relative_alt / 1000.0 - u.position[2]) < 2 * harness.ALT_TOL_M
+            # the harness asked for 5 Hz positions on SERIAL0 only: the GCS link keeps ArduPlane's 1 Hz
+            ts = [m.time_boot_ms for m in seen if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == u.sysid]
+            dts = sorted(b - a for a, b in zip(ts, ts[1:]))
+            assert len(dts) >= 5 and 900 <= dts[len(dts) // 2] <= 1100, dts
             p = harness.place(mf.origin, u, 0)
             e, n, _ = mf.origin.geodetic_to_enu(pos.lat / 1e7, pos.lon / 1e7, pos.alt / 1000.0)
             assert abs(math.hypot(e - p.centre[0], n - p.centre[1]) - harness.LOITER_FLOWN_M) < harness.RADIUS_TOL_M
