@@ -80,8 +80,9 @@ if [ "$arduplane" = 1 ]; then
   sitl_pid=$!
   sitl_log="$out/arduplane.log (events $out/arduplane.jsonl)"
 else
+  # The stubs are aircraft already in the air (armed), as `fly` requires.
   "$py" sitl/launch.py "$mission" --gcs "udp:127.0.0.1:$port" --speedup "$speedup" \
-    --log "$out/sitl.jsonl" >"$out/sitl.log" 2>&1 &
+    --log "$out/sitl.jsonl" -- --armed >"$out/sitl.log" 2>&1 &
   sitl_pid=$!
   sitl_log="$out/sitl.jsonl"
 fi
