@@ -5,7 +5,9 @@
 //! monitoring. [`geometry`], [`scenario`] and [`plan`] are pure (no I/O, no async) and
 //! usable on their own.
 
+pub mod api;
 pub mod cli;
+pub mod daemon;
 pub mod flight;
 pub mod geometry;
 pub mod ids;
@@ -14,6 +16,7 @@ pub mod mission;
 pub mod plan;
 pub mod planfile;
 pub mod scenario;
+pub mod store;
 pub mod testgen;
 pub mod testpeer;
 pub mod upload;

@@ -196,30 +196,38 @@ impl Scenario {
 
     /// Parse and validate `text`; `file` names it in error messages.
     pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
-        let raw: RawScenario = toml::from_str(text).map_err(|e| {
-            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((0, 0));
-            ScenarioError {
-                file: file.to_string(),
-                problems: vec![Problem { line, column, field: String::new(), message: e.message().trim().to_string() }],
-            }
-        })?;
+        let raw: RawScenario = parse_toml(text, file)?;
         let mut v = Validator { problems: Vec::new() };
         let scenario = v.scenario(raw);
-        if v.problems.is_empty() {
-            Ok(scenario)
-        } else {
-            let locator = Locator::new(text);
-            let problems = v
-                .problems
-                .into_iter()
-                .map(|(path, message)| {
-                    let (line, column) = locator.find(&path);
-                    Problem { line, column, field: path_string(&path), message }
-                })
-                .collect();
-            Err(ScenarioError { file: file.to_string(), problems })
-        }
+        if v.problems.is_empty() { Ok(scenario) } else { Err(located_error(text, file, v.problems)) }
     }
+}
+
+/// Read the raw shape of any TOML file with serde, a syntax, type or unknown-key error
+/// becoming one [`Problem`] at its line and column (the daemon's configuration file is
+/// read this way too, so both files report errors alike).
+pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &str) -> Result<T, ScenarioError> {
+    toml::from_str(text).map_err(|e| {
+        let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((0, 0));
+        ScenarioError {
+            file: file.to_string(),
+            problems: vec![Problem { line, column, field: String::new(), message: e.message().trim().to_string() }],
+        }
+    })
+}
+
+/// Every (key path, message) found by a validation of `text`, each placed at the line and
+/// column of the deepest part of its path present in the file.
+pub fn located_error(text: &str, file: &str, problems: Vec<(KeyPath, String)>) -> ScenarioError {
+    let locator = Locator::new(text);
+    let problems = problems
+        .into_iter()
+        .map(|(path, message)| {
+            let (line, column) = locator.find(&path);
+            Problem { line, column, field: path_string(&path), message }
+        })
+        .collect();
+    ScenarioError { file: file.to_string(), problems }
 }
 
 /// One thing wrong with a mission file.
@@ -233,7 +241,8 @@ pub struct Problem {
     pub message: String,
 }
 
-/// Every problem found in one mission file.
+/// Every problem found in one mission file (or another TOML file read with [`parse_toml`]
+/// and [`located_error`], such as the daemon's configuration).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub struct ScenarioError {
     pub file: String,
@@ -356,13 +365,15 @@ struct RawDiscretise {
 // ---------------------------------------------------------------------------------------
 // Validation.
 
+/// One step of a key path into a TOML document: `obstacle[3].radius` is
+/// `[Key("obstacle"), Index(3), Key("radius")]`.
 #[derive(Debug, Clone, PartialEq)]
-enum Seg {
+pub enum Seg {
     Key(&'static str),
     Index(usize),
 }
 
-type KeyPath = Vec<Seg>;
+pub type KeyPath = Vec<Seg>;
 
 fn path_string(p: &[Seg]) -> String {
     let mut s = String::new();

@@ -17,8 +17,9 @@ use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::time::Duration;
 
-/// Floor of the command re-send timeout during `fly` (see where it is set).
-const COMMAND_MIN_TIMEOUT: Duration = Duration::from_millis(20);
+/// Floor of the command re-send timeout during `fly` (see where it is set; the daemon's
+/// flights use it too).
+pub const COMMAND_MIN_TIMEOUT: Duration = Duration::from_millis(20);
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -186,6 +187,7 @@ impl Display {
                 self.drawn = 0;
                 let _ = writeln!(out, "{id}: upload FAILED: {e}");
             }
+            FlyEvent::Stage(_) | FlyEvent::Planned(_) => {}
             FlyEvent::Progress(rows) => {
                 if self.tty {
                     if self.drawn > 0 {

@@ -10,6 +10,7 @@ pub mod export;
 pub mod fly;
 pub mod link_args;
 pub mod plan;
+pub mod serve;
 pub mod upload;
 pub mod vehicles;
 
@@ -32,6 +33,8 @@ pub enum Command {
     Upload(upload::Args),
     /// List the vehicles heard on a link.
     Vehicles(vehicles::Args),
+    /// The service: HTTP API, store and flights, until SIGINT/SIGTERM.
+    Serve(serve::Args),
 }
 
 /// An error caused by what the user gave us (exit status 2).
@@ -42,7 +45,10 @@ pub struct InputError(pub String);
 /// Exit status for an error: 2 for bad input anywhere in the chain, else 1.
 pub fn exit_code_for(e: &anyhow::Error) -> u8 {
     let bad_input = e.chain().any(|c| {
-        c.is::<InputError>() || c.is::<crate::scenario::ScenarioError>() || c.is::<crate::planfile::PlanFileError>()
+        c.is::<InputError>()
+            || c.is::<crate::scenario::ScenarioError>()
+            || c.is::<crate::planfile::PlanFileError>()
+            || c.is::<crate::daemon::ConfigError>()
     });
     if bad_input { 2 } else { 1 }
 }
@@ -62,6 +68,7 @@ pub fn main() -> ExitCode {
         Command::Fly(a) => fly::run(a),
         Command::Upload(a) => upload::run(a),
         Command::Vehicles(a) => vehicles::run(a),
+        Command::Serve(a) => serve::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -72,9 +79,20 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// Logs on standard error: colours only on a terminal; under systemd (`JOURNAL_STREAM`
+/// set) without timestamps, which journald adds itself.
 fn init_tracing() {
+    use std::io::IsTerminal;
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_env("RENDEZVOUS_LOG").unwrap_or_else(|_| EnvFilter::new("info"));
-    let _ =
-        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .with_ansi(std::io::stderr().is_terminal());
+    let _ = if std::env::var_os("JOURNAL_STREAM").is_some() {
+        builder.without_time().try_init()
+    } else {
+        builder.try_init()
+    };
 }

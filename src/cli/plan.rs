@@ -34,10 +34,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let plan = flyable_plan(&scenario, k)?;
     print!("{}", report(&scenario, &plan.waypoints));
     print!("{}", rendezvous_report(&scenario, &plan));
-    let missions = build_missions(&scenario, &mission_inputs(&scenario, &plan, &[]))?;
+    let (doc, missions) = plan_with_missions(&scenario, &plan)?;
     print!("{}", mission_report(&scenario, &missions));
-    let mut doc = plan_doc(&scenario, &plan);
-    attach_missions(&mut doc, &missions);
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&doc)? + "\n";
         write_file(path, &text)?;
@@ -49,6 +47,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("picture written to {}", path.display());
     }
     Ok(())
+}
+
+/// The JSON plan of `scenario` with every UAV's mission, as `plan --json` writes it (the
+/// daemon's `POST /v1/plans` serves the same).
+pub fn plan_with_missions(
+    scenario: &Scenario,
+    plan: &FlyablePlan,
+) -> Result<(PlanDoc, Vec<UavMission>), crate::mission::build::MissionError> {
+    let missions = build_missions(scenario, &mission_inputs(scenario, plan, &[]))?;
+    let mut doc = plan_doc(scenario, plan);
+    attach_missions(&mut doc, &missions);
+    Ok((doc, missions))
 }
 
 /// `--k` if given (checked), else the mission file's `k`.

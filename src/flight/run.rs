@@ -114,6 +114,25 @@ pub struct UavProgress {
     pub distance_to_target_m: f64,
     pub elapsed_s: f64,
     pub arrived_s: Option<f64>,
+    /// Predicted arrival, seconds after the start on the vehicle's clock (`None` until the
+    /// flow predicts one).
+    pub predicted_arrival_s: Option<f64>,
+}
+
+/// The stages of the flow, in order, for callers that track where a flight is (the
+/// daemon's flight status).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlyStage {
+    /// Waiting for every UAV's heartbeat, telemetry and GPS fix.
+    Waiting,
+    /// Planning from the live states (again after uploads that outlasted the lead).
+    Planning,
+    /// Uploading and verifying every mission.
+    Uploading,
+    /// Arming and the common start.
+    Starting,
+    /// Every UAV started; following them to the target.
+    Flying,
 }
 
 /// Progress events for the caller to show.
@@ -122,9 +141,14 @@ pub enum FlyEvent {
     Info(String),
     Uploaded(String, Result<UploadReport, String>),
     Progress(Vec<UavProgress>),
+    /// The flow entered a stage.
+    Stage(FlyStage),
+    /// The plan about to be uploaded (with its missions); again for each new plan.
+    Planned(Box<PlanDoc>),
 }
 
-fn fix_of(s: &VehicleState) -> Option<LiveFix> {
+/// What a vehicle's telemetry says of its position and course (`None` without a 3D fix).
+pub fn fix_of(s: &VehicleState) -> Option<LiveFix> {
     let p = s.valid_position()?;
     Some(LiveFix {
         lat_deg: p.lat_deg,
@@ -171,6 +195,7 @@ pub async fn fly(
     opts: &FlyOptions,
     mut events: impl FnMut(FlyEvent),
 ) -> Result<FlyReport, FlyError> {
+    events(FlyEvent::Stage(FlyStage::Waiting));
     // 1. Every UAV's heartbeat.
     let found = futures_join(scenario.uavs.iter().map(|u| gcs.vehicle(u.sysid, opts.wait))).await;
     let mut handles = Vec::new();
@@ -238,6 +263,7 @@ pub async fn fly(
     let mut attempt = 0;
     let (doc, missions, uploads, start_boot) = loop {
         attempt += 1;
+        events(FlyEvent::Stage(FlyStage::Planning));
         let now = std::time::Instant::now();
         // Each vehicle starts when its own clock reaches its start time, so the prediction
         // (made on that clock) holds however the wall-to-vehicle rate drifts.
@@ -277,6 +303,8 @@ pub async fn fly(
         let missions = build_missions(&live, &inputs)?;
         let mut doc = plan_doc(&live, &plan);
         attach_missions(&mut doc, &missions);
+        events(FlyEvent::Planned(Box::new(doc.clone())));
+        events(FlyEvent::Stage(FlyStage::Uploading));
         events(FlyEvent::Info(format!(
             "planned from live states: arrival {:.1} s after the start; uploading",
             missions.first().map_or(0.0, |m| m.arrival_time_s)
@@ -316,6 +344,7 @@ pub async fn fly(
     };
 
     // 5. Arm now, so that the start itself is one command per vehicle.
+    events(FlyEvent::Stage(FlyStage::Starting));
     let armed = futures_join(handles.iter().map(|h| async move {
         if h.state().borrow().armed { Ok(()) } else { h.arm(true).await.map(|_| ()).map_err(|e| format!("arm: {e}")) }
     }))
@@ -354,6 +383,7 @@ pub async fn fly(
         return Err(FlyError::Start(errors.join("; ")));
     }
     events(FlyEvent::Info("all UAVs started".to_string()));
+    events(FlyEvent::Stage(FlyStage::Flying));
 
     // 7. Follow to the target.
     let planned = missions.first().map_or(0.0, |m| m.arrival_time_s);
@@ -459,6 +489,7 @@ async fn follow(
                     .unwrap_or(f64::NAN),
                 elapsed_s: now_v - start_vehicle[i],
                 arrived_s: done[i].and_then(|d| d.0),
+                predicted_arrival_s: None,
             });
         }
         if shown.elapsed() >= Duration::from_millis(200) || done.iter().all(Option::is_some) {
