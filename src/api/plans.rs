@@ -112,7 +112,10 @@ async fn create(
     .map_err(|e| ApiError::Internal(format!("planning task: {e}")))?;
     let (doc, took) = planned.map_err(|e| ApiError::Unprocessable(format!("no plan: {e}")))?;
     svc.metrics.plan_seconds.observe(took);
-    let plan = serde_json::to_value(&doc).map_err(|e| ApiError::Internal(format!("plan JSON: {e}")))?;
+    // Through the text, so that the answer is exactly the file `plan --json` writes (f32
+    // fields printed as f32, not widened to f64).
+    let plan_json = serde_json::to_string(&doc).map_err(|e| ApiError::Internal(format!("plan JSON: {e}")))?;
+    let plan: Value = serde_json::from_str(&plan_json).map_err(|e| ApiError::Internal(format!("plan JSON: {e}")))?;
     let source = if live { "live" } else { "file" };
     let stored = svc.store.insert_plan(&NewPlan {
         mission: &doc.mission,
@@ -120,7 +123,7 @@ async fn create(
         flight_id: None,
         arrival_time_s: doc.mission_arrival_time_s,
         uavs: doc.uavs.iter().map(|u| u.id.clone()).collect(),
-        plan_json: &plan.to_string(),
+        plan_json: &plan_json,
         mission_toml: &text,
     })?;
     tracing::info!("plan {}: {} ({source}) in {:.1} ms", stored.id, doc.mission, took.as_secs_f64() * 1e3);

@@ -69,6 +69,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let _ = out.flush();
         })
         .await
+    })
+    .map_err(|e| match e {
+        // Bad input keeps its type, for exit status 2.
+        crate::daemon::DaemonError::Config(c) => anyhow::Error::from(c),
+        other => other.into(),
     })?;
     Ok(())
 }

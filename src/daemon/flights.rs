@@ -280,7 +280,10 @@ impl Tracker {
                     self.planning_since = Some(Instant::now());
                 }
                 tracing::info!("flight {id}: {}", status.as_str());
-                self.change(vec![NewEvent::new("status", status.as_str())], |v| {
+                // The flight was stored as waiting when it was requested.
+                let same = self.view.borrow().status == status;
+                let events = if same { Vec::new() } else { vec![NewEvent::new("status", status.as_str())] };
+                self.change(events, |v| {
                     v.status = status;
                     for u in &mut v.uavs {
                         if u.status != UavStatus::Arrived {

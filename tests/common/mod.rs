@@ -1,0 +1,373 @@
+//! Helpers for the service tests: the real `rendezvous serve` on ephemeral ports, a tiny
+//! HTTP/1.1 client over `std::net::TcpStream` (no client crate needed), the SITL stubs.
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+pub const TOKEN: &str = "test-token-0123456789";
+
+pub fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn mission(name: &str) -> PathBuf {
+    root().join("missions").join(name)
+}
+
+/// A running `rendezvous serve`; killed (SIGKILL) on drop if still running.
+pub struct Server {
+    pub child: Child,
+    pub addr: SocketAddr,
+    /// The udpin link's port (if a link was given).
+    pub udp_port: Option<u16>,
+    pub stderr: mpsc::Receiver<String>,
+}
+
+pub struct ServerOpts<'a> {
+    pub dir: &'a Path,
+    /// Extra configuration file lines (after the [http] table's bind and token_file).
+    pub config: &'a str,
+    pub link: bool,
+    pub env: Vec<(&'a str, String)>,
+}
+
+impl<'a> ServerOpts<'a> {
+    pub fn new(dir: &'a Path) -> Self {
+        ServerOpts { dir, config: "", link: true, env: Vec::new() }
+    }
+}
+
+/// Write the token and a config file in `dir`, start the server, wait for its first line.
+pub fn start(o: ServerOpts<'_>) -> Server {
+    std::fs::write(o.dir.join("token"), format!("{TOKEN}\n")).unwrap();
+    let cfg = o.dir.join("config.toml");
+    let link = if o.link { "[[link]]\nurl = \"udpin:127.0.0.1:0\"\n" } else { "" };
+    std::fs::write(
+        &cfg,
+        format!(
+            "[http]\nbind = \"127.0.0.1:0\"\ntoken_file = \"token\"\n{}\n{link}[store]\npath = \"store/rendezvous.db\"\n",
+            o.config
+        ),
+    )
+    .unwrap();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_rendezvous"));
+    cmd.arg("serve").arg("--config").arg(&cfg).stdout(Stdio::piped()).stderr(Stdio::piped());
+    for (k, v) in &o.env {
+        cmd.env(k, v);
+    }
+    let mut child = cmd.spawn().unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (etx, erx) = mpsc::channel();
+    std::thread::spawn(move || BufReader::new(stderr).lines().map_while(Result::ok).for_each(|l| drop(etx.send(l))));
+    let (otx, orx) = mpsc::channel();
+    std::thread::spawn(move || BufReader::new(stdout).lines().map_while(Result::ok).for_each(|l| drop(otx.send(l))));
+    let first = orx.recv_timeout(Duration::from_secs(30)).unwrap_or_else(|_| {
+        let err: Vec<String> = erx.try_iter().collect();
+        panic!("the server printed no first line:\n{}", err.join("\n"))
+    });
+    let addr =
+        first.strip_prefix("listening on http://").unwrap_or_else(|| panic!("first line: {first}")).parse().unwrap();
+    let mut udp_port = None;
+    if o.link {
+        let l = orx.recv_timeout(Duration::from_secs(5)).expect("the link line");
+        udp_port = l.rsplit(':').next().and_then(|p| p.parse().ok());
+    }
+    Server { child, addr, udp_port, stderr: erx }
+}
+
+impl Server {
+    pub fn signal(&self, sig: &str) {
+        let ok = Command::new("kill").args([sig, &self.child.id().to_string()]).status().unwrap().success();
+        assert!(ok, "kill {sig}");
+    }
+
+    /// Wait for the process to exit; its exit status.
+    pub fn wait_exit(&mut self, within: Duration) -> std::process::ExitStatus {
+        let deadline = Instant::now() + within;
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s;
+            }
+            assert!(Instant::now() < deadline, "the server did not exit within {within:?}");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    pub fn log(&self) -> String {
+        self.stderr.try_iter().collect::<Vec<_>>().join("\n")
+    }
+
+    pub fn get(&self, path: &str) -> Response {
+        request(self.addr, "GET", path, &[], b"")
+    }
+
+    pub fn get_json(&self, path: &str) -> serde_json::Value {
+        let r = self.get(path);
+        assert_eq!(r.status, 200, "GET {path}: {}", r.text());
+        r.json()
+    }
+
+    /// POST with the token.
+    pub fn post(&self, path: &str, content_type: &str, body: &[u8]) -> Response {
+        let auth = format!("Bearer {TOKEN}");
+        request(self.addr, "POST", path, &[("Authorization", &auth), ("Content-Type", content_type)], body)
+    }
+
+    pub fn post_mission(&self, path: &str, file: &Path) -> Response {
+        self.post(path, "application/toml", &std::fs::read(file).unwrap())
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+#[derive(Debug)]
+pub struct Response {
+    pub status: u16,
+    pub headers: Vec<(String, String)>,
+    pub body: Vec<u8>,
+}
+
+impl Response {
+    pub fn header(&self, name: &str) -> Option<&str> {
+        self.headers.iter().find(|(k, _)| k.eq_ignore_ascii_case(name)).map(|(_, v)| v.as_str())
+    }
+    pub fn text(&self) -> String {
+        String::from_utf8_lossy(&self.body).into_owned()
+    }
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::from_slice(&self.body).unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.text()))
+    }
+    /// The `error` of an error body (which must be JSON with one).
+    pub fn error(&self) -> String {
+        self.json()["error"].as_str().unwrap_or_else(|| panic!("no error field: {}", self.text())).to_string()
+    }
+}
+
+fn head_request(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &[u8],
+    close: bool,
+) -> Vec<u8> {
+    let mut req = format!("{method} {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: {}\r\n", body.len());
+    if close {
+        req.push_str("Connection: close\r\n");
+    }
+    for (k, v) in headers {
+        req.push_str(&format!("{k}: {v}\r\n"));
+    }
+    req.push_str("\r\n");
+    let mut bytes = req.into_bytes();
+    bytes.extend_from_slice(body);
+    bytes
+}
+
+/// One request on a new connection (`Connection: close`), the whole response.
+pub fn request(addr: SocketAddr, method: &str, path: &str, headers: &[(&str, &str)], body: &[u8]) -> Response {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+    // The server may answer (413, 401) before reading a large body and close: a failed
+    // write is fine, the answer is what counts.
+    let _ = s.write_all(&head_request(addr, method, path, headers, body, true));
+    let mut raw = Vec::new();
+    let _ = s.read_to_end(&mut raw);
+    parse_response(&raw)
+        .unwrap_or_else(|| panic!("{method} {path}: no HTTP response: {:?}", String::from_utf8_lossy(&raw)))
+}
+
+fn parse_response(raw: &[u8]) -> Option<Response> {
+    let end = raw.windows(4).position(|w| w == b"\r\n\r\n")?;
+    let head = std::str::from_utf8(&raw[..end]).ok()?;
+    let mut lines = head.split("\r\n");
+    let status: u16 = lines.next()?.split(' ').nth(1)?.parse().ok()?;
+    let headers: Vec<(String, String)> =
+        lines.filter_map(|l| l.split_once(':').map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))).collect();
+    let mut body = raw[end + 4..].to_vec();
+    let chunked = headers.iter().any(|(k, v)| k.eq_ignore_ascii_case("transfer-encoding") && v.contains("chunked"));
+    if chunked {
+        body = dechunk(&body);
+    }
+    Some(Response { status, headers, body })
+}
+
+fn dechunk(mut b: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    loop {
+        let Some(nl) = b.windows(2).position(|w| w == b"\r\n") else { return out };
+        let size = usize::from_str_radix(std::str::from_utf8(&b[..nl]).unwrap_or("0").trim(), 16).unwrap_or(0);
+        if size == 0 {
+            return out;
+        }
+        let start = nl + 2;
+        out.extend_from_slice(&b[start..(start + size).min(b.len())]);
+        b = &b[(start + size + 2).min(b.len())..];
+    }
+}
+
+/// A keep-alive connection for many requests (the benchmark's and latency's client).
+pub struct KeepAlive {
+    addr: SocketAddr,
+    reader: BufReader<TcpStream>,
+}
+
+impl KeepAlive {
+    pub fn connect(addr: SocketAddr) -> KeepAlive {
+        let s = TcpStream::connect(addr).unwrap();
+        s.set_nodelay(true).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        KeepAlive { addr, reader: BufReader::new(s) }
+    }
+
+    /// GET with a Content-Length response (what the JSON routes send).
+    pub fn get(&mut self, path: &str) -> (u16, Vec<u8>) {
+        let req = head_request(self.addr, "GET", path, &[], b"", false);
+        self.reader.get_mut().write_all(&req).unwrap();
+        let mut line = String::new();
+        self.reader.read_line(&mut line).unwrap();
+        let status: u16 = line.split(' ').nth(1).and_then(|s| s.parse().ok()).expect("status line");
+        let mut len = 0usize;
+        loop {
+            line.clear();
+            self.reader.read_line(&mut line).unwrap();
+            let l = line.trim_end();
+            if l.is_empty() {
+                break;
+            }
+            if let Some((k, v)) = l.split_once(':')
+                && k.eq_ignore_ascii_case("content-length")
+            {
+                len = v.trim().parse().unwrap();
+            }
+        }
+        let mut body = vec![0; len];
+        self.reader.read_exact(&mut body).unwrap();
+        (status, body)
+    }
+}
+
+/// Server-sent events from `/v1/events`, read by a thread: (event name, data).
+pub fn subscribe(addr: SocketAddr) -> mpsc::Receiver<(String, String)> {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.write_all(&head_request(addr, "GET", "/v1/events", &[], b"", false)).unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let mut r = BufReader::new(s);
+        let mut name = String::new();
+        let mut line = String::new();
+        // Chunked framing: chunk-size lines are hex numbers; event lines carry a colon.
+        loop {
+            line.clear();
+            match r.read_line(&mut line) {
+                Ok(0) | Err(_) => return,
+                Ok(_) => {}
+            }
+            let l = line.trim_end();
+            if let Some(n) = l.strip_prefix("event: ").or_else(|| l.strip_prefix("event:")) {
+                name = n.trim().to_string();
+            } else if let Some(d) = l.strip_prefix("data: ").or_else(|| l.strip_prefix("data:")) {
+                if tx.send((name.clone(), d.trim().to_string())).is_err() {
+                    return;
+                }
+            }
+        }
+    });
+    rx
+}
+
+/// Wait for an event named `name` whose data satisfies `ok`; the events seen before it.
+pub fn wait_event(
+    rx: &mpsc::Receiver<(String, String)>,
+    name: &str,
+    within: Duration,
+    ok: impl Fn(&serde_json::Value) -> bool,
+) -> Vec<(String, String)> {
+    let deadline = Instant::now() + within;
+    let mut seen = Vec::new();
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let (n, d) =
+            rx.recv_timeout(left).unwrap_or_else(|_| panic!("no `{name}` event within {within:?}; saw {seen:?}"));
+        let v: serde_json::Value = serde_json::from_str(&d).unwrap_or(serde_json::Value::Null);
+        let hit = n == name && ok(&v);
+        seen.push((n, d));
+        if hit {
+            return seen;
+        }
+    }
+}
+
+/// The pymavlink SITL stubs of a mission, talking to `port`; stopped on drop.
+pub struct Stubs(Child);
+
+pub fn python() -> PathBuf {
+    let p = root().join("sitl/.venv/bin/python");
+    assert!(p.exists(), "{} is missing: run `bash deploy/bootstrap.sh` (the README's test command does)", p.display());
+    p
+}
+
+impl Stubs {
+    pub fn launch(mission: &Path, port: u16, speedup: &str) -> Stubs {
+        let child = Command::new(python())
+            .arg(root().join("sitl/launch.py"))
+            .arg(mission)
+            .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", speedup])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        Stubs(child)
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.0.id()
+    }
+}
+
+impl Drop for Stubs {
+    fn drop(&mut self) {
+        // SIGTERM first: the launcher forwards it to its stubs.
+        let _ = Command::new("kill").args(["-TERM", &self.0.id().to_string()]).status();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Poll `GET path` until `done` holds for its JSON; the last value.
+pub fn poll(
+    server: &Server,
+    path: &str,
+    within: Duration,
+    done: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let deadline = Instant::now() + within;
+    loop {
+        let v = server.get_json(path);
+        if done(&v) {
+            return v;
+        }
+        assert!(Instant::now() < deadline, "GET {path} did not get there within {within:?}: {v}\n{}", server.log());
+        std::thread::sleep(Duration::from_millis(250));
+    }
+}
