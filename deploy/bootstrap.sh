@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Installs what the build and the SITL stubs need on a fresh Debian machine that has only
-# Rust and Python: libclang (bindgen for the qhull crate) and a Python virtual environment
-# with the pinned pymavlink for sitl/. Safe to run again: it only does what is missing.
+# Installs what the build and the tests need on a fresh Debian machine that has only Rust
+# and Python: libclang (bindgen for the qhull crate), Debian's chromium (the status page
+# test) and a Python virtual environment with the pinned pymavlink for sitl/. Safe to run
+# again: it only does what is missing.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
@@ -22,6 +23,18 @@ if ! have_libclang; then
   else
     echo "bootstrap: libclang is missing; run: sudo apt-get install -y libclang-dev" >&2
     exit 1
+  fi
+fi
+
+# Debian's headless Chromium, for the status-page test (tests/service_e2e.rs); without it
+# that check is skipped with a message, everything else runs.
+if [ ! -x /usr/bin/chromium ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "bootstrap: installing chromium (the status page test opens the page headless)" >&2
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  else
+    echo "bootstrap: chromium is missing, the status page test will be skipped; to run it: sudo apt-get install -y chromium" >&2
   fi
 fi
 
