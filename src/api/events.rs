@@ -35,18 +35,16 @@ async fn events(State(svc): State<AppState>) -> Sse<impl Stream<Item = Result<Ev
         if let Some(h) = hello {
             return Some((Ok(h), (rx, stop, None)));
         }
-        loop {
-            tokio::select! {
-                _ = stop.cancelled() => return None,
-                r = rx.recv() => match r {
-                    Ok(e) => return Some((Ok(sse_event(&e)), (rx, stop, None))),
-                    Err(RecvError::Lagged(n)) => {
-                        let ev = Event::default().event("lagged").data(format!("{{\"missed\":{n}}}"));
-                        return Some((Ok(ev), (rx, stop, None)));
-                    }
-                    Err(RecvError::Closed) => return None,
-                },
-            }
+        tokio::select! {
+            _ = stop.cancelled() => None,
+            r = rx.recv() => match r {
+                Ok(e) => Some((Ok(sse_event(&e)), (rx, stop, None))),
+                Err(RecvError::Lagged(n)) => {
+                    let ev = Event::default().event("lagged").data(format!("{{\"missed\":{n}}}"));
+                    Some((Ok(ev), (rx, stop, None)))
+                }
+                Err(RecvError::Closed) => None,
+            },
         }
     });
     Sse::new(stream).keep_alive(KeepAlive::default())

@@ -173,7 +173,7 @@ fn flight_event(v: &FlightView) -> ServiceEvent {
 }
 
 enum Outcome {
-    Done(Result<FlyReport, FlyError>),
+    Done(Box<Result<FlyReport, FlyError>>),
     Abort,
     Shutdown,
 }
@@ -198,7 +198,7 @@ async fn run_flight(
             tokio::select! {
                 biased;
                 Some(e) = ev_rx.recv() => t.apply(e),
-                r = &mut flight => break Outcome::Done(r),
+                r = &mut flight => break Outcome::Done(Box::new(r)),
                 _ = abort.cancelled() => break Outcome::Abort,
                 _ = svc.shutdown.cancelled() => break Outcome::Shutdown,
             }
@@ -209,8 +209,10 @@ async fn run_flight(
         t.apply(e);
     }
     match outcome {
-        Outcome::Done(Ok(report)) => t.arrived(&report),
-        Outcome::Done(Err(e)) => t.failed(&e),
+        Outcome::Done(r) => match *r {
+            Ok(report) => t.arrived(&report),
+            Err(e) => t.failed(&e),
+        },
         Outcome::Abort => {
             let results = command_all(&gcs, &scenario, svc.config.on_abort).await;
             t.aborted(svc.config.on_abort, results);
@@ -365,9 +367,12 @@ impl Tracker {
                 self.change(vec![NewEvent::new("upload", msg)], |v| {
                     if let Some(u) = v.uavs.iter_mut().find(|u| u.id == uav) {
                         u.status = status;
-                        u.upload = upload.or_else(|| {
-                            Some(UploadView { items: u.items as usize, retries: 0, verified: false, elapsed_s: 0.0 })
-                        });
+                        u.upload = upload.or(Some(UploadView {
+                            items: u.items as usize,
+                            retries: 0,
+                            verified: false,
+                            elapsed_s: 0.0,
+                        }));
                     }
                 });
             }

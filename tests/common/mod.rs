@@ -279,10 +279,10 @@ pub fn subscribe(addr: SocketAddr) -> mpsc::Receiver<(String, String)> {
             let l = line.trim_end();
             if let Some(n) = l.strip_prefix("event: ").or_else(|| l.strip_prefix("event:")) {
                 name = n.trim().to_string();
-            } else if let Some(d) = l.strip_prefix("data: ").or_else(|| l.strip_prefix("data:")) {
-                if tx.send((name.clone(), d.trim().to_string())).is_err() {
-                    return;
-                }
+            } else if let Some(d) = l.strip_prefix("data: ").or_else(|| l.strip_prefix("data:"))
+                && tx.send((name.clone(), d.trim().to_string())).is_err()
+            {
+                return;
             }
         }
     });
