@@ -3,8 +3,9 @@
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, limit, mission_body, parse_id};
 use crate::daemon::events::ServiceEvent;
-use crate::flight::live::{live_scenario, predict};
+use crate::flight::live::{course_deg, live_scenario, track_point};
 use crate::flight::run::fix_of;
+use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::mission::export::{Format, render, select};
 use crate::planfile::PlanDoc;
@@ -60,9 +61,14 @@ fn live_now(svc: &AppState, scenario: &Scenario) -> ApiResult<Scenario> {
     let mut missing = Vec::new();
     for u in &scenario.uavs {
         let state = svc.gcs.vehicle_now(u.sysid).map(|h| h.state().borrow().clone());
-        match state.as_ref().and_then(|s| Some((fix_of(s)?, s.position?))) {
-            // Advanced to now along its velocity (wall clock: the plan is for this moment).
-            Some((fix, p)) => starts.push(Some(predict(&enu, &fix, p.received.elapsed().as_secs_f64()))),
+        match state.as_ref().and_then(|s| s.valid_position().map(|p| (fix_of(p), *p))) {
+            // Advanced to now along its horizontal velocity at its height (wall clock: the
+            // plan is for this moment).
+            Some((fix, p)) => {
+                let tp = track_point(&enu, &fix, 0.0);
+                let at = tp.p + Vec3::new(tp.v.x, tp.v.y, 0.0) * p.received.elapsed().as_secs_f64();
+                starts.push(Some((at, course_deg(tp.v, fix.heading_deg))));
+            }
             None if state.is_some() => missing.push(format!("{} (sysid {}): no GPS 3D fix yet", u.id, u.sysid)),
             None => missing.push(format!("{} (sysid {}): not heard on any link", u.id, u.sysid)),
         }

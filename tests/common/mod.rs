@@ -326,6 +326,8 @@ impl Stubs {
             .arg(root().join("sitl/launch.py"))
             .arg(mission)
             .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", speedup])
+            // Aircraft already flying (armed, in the air), as `fly` requires.
+            .args(["--", "--armed"])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
