@@ -162,7 +162,8 @@ pub struct UavProgress {
     pub distance_to_target_m: f64,
     pub elapsed_s: f64,
     pub arrived_s: Option<f64>,
-    /// Predicted arrival at the airspeed in force (seconds after the start).
+    /// Predicted arrival at the airspeed in force (seconds after the start on the
+    /// vehicle's clock; `None` until a prediction is made).
     pub predicted_arrival_s: Option<f64>,
     /// The common time steered to.
     pub target_arrival_s: f64,
@@ -171,15 +172,36 @@ pub struct UavProgress {
     pub wind_mps: [f64; 2],
 }
 
+/// The stages of the flow, in order, for callers that track where a flight is (the
+/// daemon's flight status).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlyStage {
+    /// Waiting for every UAV's heartbeat, telemetry and GPS fix.
+    Waiting,
+    /// Planning from the live states (again after uploads that outlasted the lead).
+    Planning,
+    /// Uploading and verifying every mission.
+    Uploading,
+    /// Arming and the common start.
+    Starting,
+    /// Every UAV started; following them to the target.
+    Flying,
+}
+
 /// Progress events for the caller to show.
 #[derive(Debug, Clone)]
 pub enum FlyEvent {
     Info(String),
     Uploaded(String, Result<UploadReport, String>),
     Progress(Vec<UavProgress>),
+    /// The flow entered a stage.
+    Stage(FlyStage),
+    /// The plan about to be uploaded (with its missions); again for each new plan.
+    Planned(Box<PlanDoc>),
 }
 
-fn fix_of(p: &Position) -> LiveFix {
+/// What a position sample says of a vehicle's position and course.
+pub fn fix_of(p: &Position) -> LiveFix {
     LiveFix {
         lat_deg: p.lat_deg,
         lon_deg: p.lon_deg,
@@ -280,6 +302,7 @@ pub async fn fly(
     opts: &FlyOptions,
     mut events: impl FnMut(FlyEvent),
 ) -> Result<FlyReport, FlyError> {
+    events(FlyEvent::Stage(FlyStage::Waiting));
     // 1. Every UAV's heartbeat.
     let found = futures_join(scenario.uavs.iter().map(|u| gcs.vehicle(u.sysid, opts.wait))).await;
     let mut handles = Vec::new();
@@ -397,8 +420,9 @@ pub async fn fly(
     // 6. Plan, build, upload; again with a longer lead if the uploads outlast it.
     let mut lead = opts.lead;
     let mut attempt = 0;
-    let (mut doc, missions, uploads, start_boot) = loop {
+    let (doc, missions, uploads, start_boot) = loop {
         attempt += 1;
+        events(FlyEvent::Stage(FlyStage::Planning));
         let now = std::time::Instant::now();
         // Each vehicle starts when its own clock reaches its start time, so the prediction
         // (made on that clock) holds however the wall-to-vehicle rate drifts.
@@ -451,6 +475,11 @@ pub async fn fly(
         let missions = build_missions(&live, &inputs)?;
         let mut doc = plan_doc(&live, &plan);
         attach_missions(&mut doc, &missions);
+        for (u, docs) in doc.uavs.iter_mut().zip(&limit_docs) {
+            u.limits = docs.clone();
+        }
+        events(FlyEvent::Planned(Box::new(doc.clone())));
+        events(FlyEvent::Stage(FlyStage::Uploading));
         events(FlyEvent::Info(format!(
             "planned from live states: arrival {:.1} s after the start; uploading",
             missions.first().map_or(0.0, |m| m.arrival_time_s)
@@ -488,10 +517,8 @@ pub async fn fly(
         lead *= 2;
         events(FlyEvent::Info(format!("uploads outlasted the lead; planning again with a {lead:?} lead")));
     };
-    for (u, docs) in doc.uavs.iter_mut().zip(limit_docs) {
-        u.limits = docs;
-    }
 
+    events(FlyEvent::Stage(FlyStage::Starting));
     // 7. The common start: each vehicle when its clock reaches the planned start, on its
     // first NAV item (the start waypoint).
     let firsts: Vec<u16> = missions.iter().map(|m| first_nav_item(&m.items).unwrap_or(1)).collect();
@@ -531,6 +558,7 @@ pub async fn fly(
         return Err(FlyError::Start(errors.join("; ")));
     }
     events(FlyEvent::Info("all UAVs started".to_string()));
+    events(FlyEvent::Stage(FlyStage::Flying));
 
     // 8. Follow to the target.
     let planned = missions.first().map_or(0.0, |m| m.arrival_time_s);
