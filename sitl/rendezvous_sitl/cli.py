@@ -13,6 +13,7 @@ import time
 from . import geo, scenario
 from .link import Faults, Link, open_transport
 from .mav import Codec
+from .apmodel import ApParams
 from .model import Limits
 from .vehicle import AUTO, MODE_NAMES, Config, Vehicle
 
@@ -38,27 +39,38 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--heading", type=float, help="initial heading, degrees from north clockwise")
     g.add_argument("--airspeed", type=float, help="cruise airspeed m/s")
     g = p.add_argument_group("airframe and guidance")
-    g.add_argument("--load-factor", type=float, help="max load factor eta (bank = acos(1/eta)); default file's or 1.414")
-    g.add_argument("--min-airspeed", type=float, help="DO_CHANGE_SPEED lower clamp (default file's or 5)")
-    g.add_argument("--max-airspeed", type=float, help="DO_CHANGE_SPEED upper clamp (default file's or 60)")
-    g.add_argument("--max-accel", type=float, default=1.5, help="airspeed change limit m/s^2")
-    g.add_argument("--max-climb", type=float, default=5.0, help="climb rate limit m/s")
-    g.add_argument("--max-sink", type=float, default=5.0, help="sink rate limit m/s")
-    g.add_argument("--roll-rate", type=float, default=90.0, help="roll rate limit deg/s")
-    g.add_argument("--lookahead-s", type=float, default=0.75, help="2d guidance look-ahead, seconds of ground speed")
-    g.add_argument("--lookahead-min", type=float, default=8.0, help="2d guidance minimum look-ahead distance m")
-    g.add_argument("--guidance", choices=["3d", "2d"], default="3d",
-                   help="AUTO waypoint legs: 3d = point mass turning toward a 3-D carrot on the waypoint "
-                        "polyline at most at the inclined-plane bound (no climb/sink limit); 2d = horizontal "
-                        "pursuit + altitude hold with --max-climb/--max-sink (ArduPlane L1+TECS-like)")
+    g.add_argument("--guidance", choices=["ap", "paper3d"], default="ap",
+                   help="ap = ArduPlane's own AUTO/LOITER/RTL guidance and control on its SITL airframe (L1 "
+                        "tracking of each leg with its corner overshoot, flat turns within ROLL_LIMIT_DEG, TECS "
+                        "climb/sink limits and speed/height coupling, ArduPlane's waypoint completion; "
+                        "parameters by ArduPlane name, see --param); paper3d = the paper's point mass turning "
+                        "toward a 3-D carrot on the waypoint polyline at most at the inclined-plane bound (no "
+                        "climb/sink limit)")
+    g.add_argument("--param", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
+                   help="ap: set an ArduPlane parameter of the model (repeatable; also settable by PARAM_SET): "
+                        + ", ".join(ApParams.names()) + "; defaults are ArduPilot SITL's plane.parm")
+    g.add_argument("--load-factor", type=float, help="paper3d: max load factor eta (bank = acos(1/eta)); default file's or 1.414")
+    g.add_argument("--min-airspeed", type=float, help="AIRSPEED_MIN: DO_CHANGE_SPEED lower limit (default file's, else ap 10, paper3d 5)")
+    g.add_argument("--max-airspeed", type=float, help="AIRSPEED_MAX: DO_CHANGE_SPEED upper limit (default file's, else ap 30, paper3d 60)")
+    g.add_argument("--max-accel", type=float, default=1.5, help="paper3d: airspeed change limit m/s^2")
+    g.add_argument("--max-climb", type=float, help="TECS_CLMB_MAX: climb rate limit m/s (default 5)")
+    g.add_argument("--max-sink", type=float, help="TECS_SINK_MAX: sink rate limit m/s (default 5)")
+    g.add_argument("--roll-rate", type=float, default=90.0, help="paper3d: roll rate limit deg/s (ap: RLL2SRV_RMAX)")
+    g.add_argument("--lookahead-s", type=float, default=0.75, help="paper3d loiter/idle pursuit look-ahead, seconds of ground speed")
+    g.add_argument("--lookahead-min", type=float, default=8.0, help="paper3d loiter/idle pursuit minimum look-ahead distance m")
     g.add_argument("--lookahead3d-r", type=float, default=0.3,
-                   help="3d carrot distance: this fraction of the level turn radius ...")
+                   help="paper3d carrot distance: this fraction of the level turn radius ...")
     g.add_argument("--lookahead3d-s", type=float, default=0.2, help="... plus this many seconds of airspeed (and at least the local waypoint spacing, at most twice the sum)")
-    g.add_argument("--wp-radius", type=float, help="acceptance radius when NAV_WAYPOINT param2 is 0 (default file's or 10)")
-    g.add_argument("--loiter-radius", type=float, default=60.0, help="loiter/RTL circle radius m")
-    g.add_argument("--rtl-alt", type=float, help="RTL altitude above home m (default: keep current)")
+    g.add_argument("--wp-radius", type=float, help="WP_RADIUS: acceptance radius when NAV_WAYPOINT param2 is 0 (default ap 50; paper3d file's or 10)")
+    g.add_argument("--loiter-radius", type=float, help="WP_LOITER_RAD: loiter/RTL circle radius m (default ap 80, paper3d 60)")
+    g.add_argument("--rtl-alt", type=float, help="RTL altitude above home m (default: ap RTL_ALTITUDE 100, paper3d keep current)")
     g.add_argument("--wind-north", type=float, default=0.0, help="constant wind towards north m/s")
     g.add_argument("--wind-east", type=float, default=0.0, help="constant wind towards east m/s")
+    g.add_argument("--gust-std", type=float, default=0.0, metavar="M_S",
+                   help="ap: gusts on top of the steady wind, standard deviation per axis (east, north, up), "
+                        "a first-order Gauss-Markov process seeded by --seed (ArduPilot SITL's SIM_WIND_TURB is "
+                        "this std with a correlation time of 50 physics steps)")
+    g.add_argument("--gust-tau", type=float, default=2.0, metavar="S", help="ap: correlation time of the gusts")
     g = p.add_argument_group("autopilot behaviour")
     g.add_argument("--request-int", action="store_true", help="request upload items with MISSION_REQUEST_INT (default: legacy MISSION_REQUEST like ArduPlane)")
     rb = g.add_mutually_exclusive_group()
@@ -130,21 +142,46 @@ def build_config(a) -> Config:
         cfg.heading_deg = a.heading
     if a.airspeed is not None:
         cfg.airspeed = a.airspeed
+    minv = a.min_airspeed if a.min_airspeed is not None else minv
+    maxv = a.max_airspeed if a.max_airspeed is not None else maxv
     lim = Limits(
         load_factor=a.load_factor or lf or 1.414,
-        max_accel=a.max_accel, max_climb=a.max_climb, max_sink=a.max_sink,
+        max_accel=a.max_accel,
+        max_climb=a.max_climb if a.max_climb is not None else 5.0,
+        max_sink=a.max_sink if a.max_sink is not None else 5.0,
         roll_rate=math.radians(a.roll_rate),
-        min_airspeed=a.min_airspeed if a.min_airspeed is not None else (minv if minv is not None else 5.0),
-        max_airspeed=a.max_airspeed if a.max_airspeed is not None else (maxv if maxv is not None else 60.0),
+        min_airspeed=minv if minv is not None else 5.0,
+        max_airspeed=maxv if maxv is not None else 60.0,
         lookahead_s=a.lookahead_s, lookahead_min=a.lookahead_min,
         lookahead3d_r=a.lookahead3d_r, lookahead3d_s=a.lookahead3d_s)
     lim.min_airspeed = min(lim.min_airspeed, cfg.airspeed)
     lim.max_airspeed = max(lim.max_airspeed, cfg.airspeed)
     cfg.limits = lim
     cfg.wp_radius = a.wp_radius if a.wp_radius is not None else (radius if radius is not None else 10.0)
-    cfg.loiter_radius = a.loiter_radius
+    cfg.loiter_radius = a.loiter_radius if a.loiter_radius is not None else 60.0
     cfg.rtl_alt = a.rtl_alt
     cfg.wind_n, cfg.wind_e = a.wind_north, a.wind_east
+    # ArduPlane parameters of the "ap" model: plane.parm, then what the file and flags say
+    ap = ApParams(AIRSPEED_CRUISE=cfg.airspeed)
+    for name, value, given in (("AIRSPEED_MIN", minv, minv is not None), ("AIRSPEED_MAX", maxv, maxv is not None),
+                               ("TECS_CLMB_MAX", a.max_climb, a.max_climb is not None),
+                               ("TECS_SINK_MAX", a.max_sink, a.max_sink is not None),
+                               ("WP_RADIUS", a.wp_radius, a.wp_radius is not None),
+                               ("WP_LOITER_RAD", a.loiter_radius, a.loiter_radius is not None)):
+        if given:
+            ap.set(name, value)
+    ap.AIRSPEED_MIN = min(ap.AIRSPEED_MIN, cfg.airspeed)
+    ap.AIRSPEED_MAX = max(ap.AIRSPEED_MAX, cfg.airspeed)
+    for name, value in a.param:
+        try:
+            v = float(value)
+        except ValueError:
+            raise SystemExit(f"--param {name} {value}: the value is not a number")
+        if not ap.set(name.upper(), v):
+            raise SystemExit(f"--param {name}: not a parameter of the ap model (known: {', '.join(ApParams.names())})")
+    cfg.ap = ap
+    cfg.gust_std, cfg.gust_tau = a.gust_std, a.gust_tau
+    cfg.wind_seed = None if a.seed is None else a.seed * 1000003 + 17  # its own stream, apart from the faults'
     cfg.gps_delay_s = a.gps_delay
     cfg.request_int = a.request_int
     cfg.ardupilot_readback = a.ardupilot_readback
@@ -175,6 +212,8 @@ def main(argv=None) -> int:
     a = parser().parse_args(argv)
     if a.speedup <= 0 or a.dt <= 0:
         raise SystemExit("--speedup and --dt must be positive")
+    if a.gust_std < 0 or a.gust_tau <= 0:
+        raise SystemExit("--gust-std must be >= 0 and --gust-tau positive")
     cfg = build_config(a)
     url = f"udpin:0.0.0.0:{a.listen}" if a.listen else a.gcs
     transport = open_transport(url, a.source_port)

@@ -18,9 +18,10 @@ import math
 from dataclasses import dataclass, field
 
 from . import geo
+from .apmodel import ApAircraft, ApParams, Wind
 from .mav import MissionCurrent, mavlink
 from .mission import MissionServer
-from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path, carrot_on_path3d, carrot_polyline, clamp, wrap_pi
+from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path3d, carrot_polyline, clamp, wrap_pi
 
 MANUAL, CIRCLE, STABILIZE, FBWA, FBWB, CRUISE, AUTO, RTL, LOITER, GUIDED = 0, 1, 2, 5, 6, 7, 10, 11, 12, 15
 MODE_NAMES = {MANUAL: "MANUAL", CIRCLE: "CIRCLE", STABILIZE: "STABILIZE", FBWA: "FBWA", FBWB: "FBWB",
@@ -72,9 +73,15 @@ class Config:
     # until the mission first runs: "straight" on (cruise hand-over), "circle" through the start
     # state (clockwise, --loiter-radius), or "freeze" at the start state (a test aid)
     idle: str = "straight"
-    # waypoint legs in AUTO: "3d" (point mass turning toward a 3-D carrot within the inclined-
-    # plane bound, no climb/sink limit) or "2d" (horizontal pursuit + altitude hold, L1+TECS-like)
-    guidance: str = "3d"
+    # "ap": ArduPlane's own guidance and control (L1, TECS, its SITL airframe; apmodel.py) in
+    # every mode; "paper3d": the paper's point mass turning toward a 3-D carrot on the
+    # waypoint polyline within the inclined-plane bound (no climb/sink limit), with a
+    # horizontal pursuit law for loiter, RTL and the idle modes (model.py)
+    guidance: str = "ap"
+    ap: ApParams = field(default_factory=ApParams)  # guidance "ap": ArduPlane's parameters
+    gust_std: float = 0.0  # m/s, per axis (east, north, up)
+    gust_tau: float = 2.0  # s, correlation time of the gusts
+    wind_seed: int | None = None
 
 
 class Vehicle:
@@ -85,8 +92,15 @@ class Vehicle:
         self.home = cfg.home or (cfg.origin.lat, cfg.origin.lon, cfg.origin.alt_m)
         self.home_enu = self.origin.geodetic_to_enu(*self.home)
         sx, sy, sz = cfg.start
-        st = State(sx, sy, sz, math.radians(cfg.heading_deg) % (2 * math.pi), cfg.airspeed)
-        self.ac = Aircraft(st, cfg.limits, wind_e=cfg.wind_e, wind_n=cfg.wind_n, airspeed_cmd=cfg.airspeed)
+        self.ap = cfg.guidance == "ap"
+        if self.ap:
+            wind = Wind(cfg.wind_e, cfg.wind_n, cfg.gust_std, cfg.gust_tau, cfg.wind_seed)
+            self.ac = ApAircraft(sx, sy, sz, math.radians(cfg.heading_deg), cfg.airspeed, cfg.ap, wind=wind,
+                                 origin_alt=cfg.origin.alt_m)
+            st = self.ac.state
+        else:
+            st = State(sx, sy, sz, math.radians(cfg.heading_deg) % (2 * math.pi), cfg.airspeed)
+            self.ac = Aircraft(st, cfg.limits, wind_e=cfg.wind_e, wind_n=cfg.wind_n, airspeed_cmd=cfg.airspeed)
         self.server = MissionServer(cfg.sysid, cfg.compid, request_int=cfg.request_int,
                                     ardupilot_readback=cfg.ardupilot_readback, rerequest_ms=cfg.rerequest_ms,
                                     ack_delay_ms=cfg.ack_delay_ms)
@@ -116,6 +130,7 @@ class Vehicle:
         self.watch: list[list] = []  # [seq, command, (x, y, z), best_d, best_t, best_p, since]
         self._seen_change = self.server.changed
         self._enu_cache: dict[int, tuple[float, float, float]] = {}
+        self._ap_key = None  # guidance "ap": what the autopilot was last told to fly
         self._event("boot", mode=MODE_NAMES.get(self.mode, str(self.mode)), armed=self.armed,
                     heading_deg=cfg.heading_deg, airspeed=cfg.airspeed)
         self._update_auto()  # --mode AUTO --armed: fly the (empty, so RTL) mission at once
@@ -201,7 +216,7 @@ class Vehicle:
         if mode in STRAIGHT_MODES:
             self._hold_here()
         elif mode in CIRCLE_MODES:
-            self.circle = (s.x, s.y, self.pos_geodetic()[2], self._loiter_r(self.cfg.loiter_radius), True)
+            self.circle = (s.x, s.y, self.pos_geodetic()[2], self._loiter_r(self.loiter_radius), True)
         elif mode == RTL:
             self._set_rtl_circle()
         self._event("mode", mode=MODE_NAMES[mode])
@@ -209,8 +224,24 @@ class Vehicle:
         return True
 
     def _set_rtl_circle(self):
-        h = self.pos_geodetic()[2] if self.cfg.rtl_alt is None else self.home[2] + self.cfg.rtl_alt
-        self.circle = (self.home_enu[0], self.home_enu[1], h, self._loiter_r(self.cfg.loiter_radius), True)
+        rtl_alt = self.cfg.rtl_alt
+        radius = self.loiter_radius
+        if self.ap:  # ArduPlane: RTL_ALTITUDE above home (-1: keep), circle RTL_RADIUS or WP_LOITER_RAD
+            if rtl_alt is None and self.cfg.ap.RTL_ALTITUDE >= 0:
+                rtl_alt = self.cfg.ap.RTL_ALTITUDE
+            if abs(self.cfg.ap.RTL_RADIUS) > 1:
+                radius = self.cfg.ap.RTL_RADIUS
+        h = self.pos_geodetic()[2] if rtl_alt is None else self.home[2] + rtl_alt
+        self.circle = (self.home_enu[0], self.home_enu[1], h, self._loiter_r(radius), radius >= 0)
+
+    @property
+    def loiter_radius(self) -> float:
+        """The default loiter/RTL radius (ArduPlane: WP_LOITER_RAD, negative = counter-clockwise)."""
+        return self.cfg.ap.WP_LOITER_RAD if self.ap else self.cfg.loiter_radius
+
+    @property
+    def wp_radius(self) -> float:
+        return self.cfg.ap.WP_RADIUS if self.ap else self.cfg.wp_radius
 
     def _hold_here(self):
         self.hold_heading, self.hold_h = self.ac.state.heading, self.pos_geodetic()[2]
@@ -222,6 +253,8 @@ class Vehicle:
         return self.origin.geodetic_to_enu(lat, lon, h)[2]
 
     def _loiter_r(self, r: float) -> float:
+        if self.ap:  # ArduPlane flies the radius asked for (scaled by EAS2TAS^2 in apmodel)
+            return abs(r)
         lim = self.ac.limits
         rmin = self.ac.state.airspeed ** 2 / (9.80665 * math.tan(lim.bank_max))
         return max(abs(r), 1.2 * rmin)
@@ -256,6 +289,8 @@ class Vehicle:
         s = self.ac.state
         self.prev = (s.x, s.y, s.z)
         self.prev2 = None  # the point before prev (3-D carrot polyline), if a waypoint
+        if self.ap:  # ArduPlane: no crosstrack on the first leg after a mode change or set-current
+            self.ac.reset_crosstrack()
         self._goto(max(seq, 1))
 
     def _goto(self, seq: int, hops: int = 0):
@@ -274,6 +309,8 @@ class Vehicle:
                 self.circle = None
                 self._send_current()
                 self._event("nav_start", seq=j, command=it.command, target_enu=[round(v, 3) for v in self.item_enu(j)])
+                if self.ap:
+                    self._ap_begin(j, it)
                 return
             target = self._do(j, it)
             self._reached(j, 0.0)
@@ -304,17 +341,22 @@ class Vehicle:
     def change_speed(self, speed_type: float, speed: float) -> bool:
         if speed <= 0:
             return False
-        lim = self.ac.limits
-        v = clamp(speed, lim.min_airspeed, lim.max_airspeed)
+        if self.ap:
+            lo, hi = self.cfg.ap.AIRSPEED_MIN, self.cfg.ap.AIRSPEED_MAX
+        else:
+            lo, hi = self.ac.limits.min_airspeed, self.ac.limits.max_airspeed
+        v = clamp(speed, lo, hi)
         self.ac.airspeed_cmd = v
         self._event("speed", airspeed_cmd=v, speed_type=int(speed_type))
         return True
 
-    def _reached(self, seq: int, dist: float, **kw):
+    def _reached(self, seq: int, dist: float, how: str = "Reached", **kw):
         self._send(C.MAVLink_mission_item_reached_message(seq))
         it = self.items[seq]
         if is_nav(it.command):
-            self.statustext(f"Reached waypoint #{seq} dist {int(round(dist))}m")
+            # ArduPlane truncates the distance; "Passed" when it crossed the finish line outside the radius
+            d = int(dist) if self.ap else int(round(dist))
+            self.statustext(f"{how} waypoint #{seq} dist {d}m")
         self._send(C.MAVLink_named_value_float_message(self.sim_ms, b"REACH_T", float(self.sim_t)))
         self._event("item_reached", seq=seq, command=it.command, dist_m=round(dist, 3), **kw)
 
@@ -337,6 +379,8 @@ class Vehicle:
 
     def _mission_changed(self):
         self._enu_cache.clear()
+        if self.ap and self._ap_key is not None and self._ap_key[0] == "item":
+            self._ap_key = None  # re-read the current item (the index is kept, like ArduPlane)
         self.jump_counts.clear()
         self._event("mission_changed", count=len(self.items), opaque_id=self.server.opaque_id)
         if self.auto_active and self.mission_state == "active":
@@ -348,7 +392,7 @@ class Vehicle:
             self.mission_state = "not_started"
 
     def _nav_step(self):
-        ac, s = self.ac, self.ac.state
+        s = self.ac.state
         it = self.items[self.cur]
         tx, ty, tz = self.item_enu(self.cur)
         d2 = math.hypot(tx - s.x, ty - s.y)
@@ -357,25 +401,7 @@ class Vehicle:
             self.closest = (d3, self.sim_t)
         if it.command == NAV_WAYPOINT or it.command == NAV_TAKEOFF or it.command not in (
                 NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS, NAV_RTL):
-            px, py, pz = self.prev
-            if self.cfg.guidance == "3d":
-                self._nav_step3d(it, (tx, ty, tz), d3)
-                return
-            pts = [(px, py), (tx, ty)] + self._following_points(self.cur)
-            cx, cy, frac = carrot_on_path(s.x, s.y, pts, ac.lookahead(), ac.limits.blend_angle)
-            ac.pursue(cx, cy)
-            seg = math.hypot(tx - px, ty - py)
-            f = clamp(frac, 0.0, 1.0)
-            slope = (tz - pz) / seg * ac.ground_speed() if (seg > 1e-3 and frac < 1.0) else 0.0
-            ac.hold_altitude(pz + f * (tz - pz), slope)
-            radius = it.param2 if (it.command == NAV_WAYPOINT and it.param2 > 0) else self.cfg.wp_radius
-            passed = seg > 1e-3 and ((s.x - tx) * (tx - px) + (s.y - ty) * (ty - py)) >= 0.0
-            if d2 <= radius or passed:
-                self._reached(self.cur, d2, closest_m=round(self.closest[0], 3),
-                              closest_sim_time_s=round(self.closest[1], 3), by="radius" if d2 <= radius else "plane")
-                self.watch.append([self.cur, it.command, (tx, ty, tz), math.inf, self.sim_t, None, self.sim_t])
-                self.prev2, self.prev = self.prev, (tx, ty, tz)
-                self._goto(self.cur + 1)
+            self._nav_step3d(it, (tx, ty, tz), d3)
             return
         if it.command == NAV_RTL:
             if self.circle is None:
@@ -450,11 +476,127 @@ class Vehicle:
         ac.pursue(px, py)
         ac.hold_altitude(self._z_for_height(h))
 
+    # -- ArduPlane guidance (guidance "ap") ------------------------------------------------------
+    def _next_nav_point(self, seq: int):
+        """(x, y) of the NAV item after `seq` (ArduPlane's next ground course), None if none."""
+        j, hops = seq + 1, 0
+        while j < len(self.items) and hops < 100:
+            it = self.items[j]
+            if is_nav(it.command):
+                if it.x == 0 and it.y == 0:
+                    return None
+                p = self.item_enu(j)
+                return p[0], p[1]
+            if it.command == DO_JUMP and int(it.param2) != 0:
+                j, hops = int(it.param1), hops + 1
+                continue
+            j += 1
+        return None
+
+    def _ap_target(self, seq: int):
+        """(x, y, height above the origin's ellipsoid height): ArduPlane holds altitudes, not ENU z."""
+        x, y, z = self.item_enu(seq)
+        return x, y, self.origin.enu_to_geodetic(x, y, z)[2] - self.origin.alt_m
+
+    def _ap_begin(self, seq: int, it):
+        """ArduPlane's start of a NAV item (set_next_WP and friends)."""
+        ac = self.ac
+        cmd = it.command
+        if cmd == NAV_RTL:
+            self._set_rtl_circle()
+            self._ap_circle(from_here=True)
+        elif cmd in (NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS):
+            r = 0.0 if cmd == NAV_LOITER_TIME else abs(it.param3)
+            ac.begin_loiter(self._ap_target(seq), r, -1 if it.param3 < 0 else 1, seq=seq)
+            self._ap_key = ("item", seq)
+        else:
+            wp = cmd == NAV_WAYPOINT
+            ac.begin_waypoint(self._ap_target(seq), accept=it.param2 if wp else 0.0, passby=it.param3 if wp else 0.0,
+                              following=self._next_nav_point(seq), seq=seq)
+            self._ap_key = ("item", seq)
+
+    def _ap_circle(self, from_here: bool = True):
+        """Loiter about self.circle (LOITER/CIRCLE/GUIDED/RTL modes, the RTL item, idle circle)."""
+        if getattr(self, "_ap_key", None) == ("circle", self.circle):
+            return
+        cx, cy, h, r, cw = self.circle[:5]
+        self.ac.begin_loiter((cx, cy, h - self.origin.alt_m), r, 1 if cw else -1, from_here=from_here)
+        self._ap_key = ("circle", self.circle)
+
+    def _ap_hold(self):
+        key = ("hold", self.hold_heading, self.hold_h)
+        if getattr(self, "_ap_key", None) != key:
+            self.ac.begin_heading(self.hold_heading, self.hold_h - self.origin.alt_m)
+            self._ap_key = key
+
+    def _ap_step(self, dt: float):
+        ac, s = self.ac, self.ac.state
+        mission = self.auto_active and self.mission_state == "active" and self.cur < len(self.items)
+        if mission:
+            it = self.items[self.cur]
+            if self._ap_key != ("item", self.cur) and it.command != NAV_RTL:
+                self._ap_begin(self.cur, it)
+        elif self.mode in CIRCLE_MODES or self.mode == RTL or (self.mode == AUTO and self.armed):
+            if self.circle is None:
+                self._set_rtl_circle()
+            self._ap_circle()
+        elif not self.flown and self.cfg.idle == "freeze":
+            self.sim_t += dt
+            self._after_step()
+            return
+        elif not self.flown and self.cfg.idle == "circle":
+            if self.circle is None or self.circle[5:] != ("idle",):
+                r = abs(self.loiter_radius)
+                cx, cy = s.x + r * math.cos(s.heading), s.y - r * math.sin(s.heading)
+                self.circle = (cx, cy, self.pos_geodetic()[2], r, True, "idle")
+            self._ap_circle()
+        else:
+            self._ap_hold()
+        p0, t_prev = (s.x, s.y, s.z), self.sim_t
+        done = ac.step(dt)
+        self.sim_t += dt
+        if mission:
+            self._ap_mission_after(done)
+        if self.watch:
+            self._watch_step(p0, (s.x, s.y, s.z), t_prev, dt)
+        self._after_step()
+
+    def _ap_mission_after(self, done):
+        s = self.ac.state
+        it = self.items[self.cur]
+        t = self.item_enu(self.cur)
+        d3 = math.dist((s.x, s.y, s.z), t)
+        if d3 < self.closest[0]:
+            self.closest = (d3, self.sim_t)
+        leg = self.ac.leg
+        if leg is not None and leg.kind == "loiter":
+            if self.loiter_since is None and leg.started_loiter:
+                self.loiter_since = self.sim_t
+                self._event("loiter_enter", seq=self.cur, radius_m=round(leg.radius * self.ac.e2t() ** 2, 3))
+            if it.command in (NAV_LOITER_TIME, NAV_LOITER_TURNS) and self.loiter_since is not None:
+                r = leg.radius * self.ac.e2t() ** 2
+                dur = it.param1 if it.command == NAV_LOITER_TIME else it.param1 * 2 * math.pi * r / max(s.tas, 1.0)
+                if self.sim_t - self.loiter_since >= dur:
+                    self.prev, self.prev2 = (s.x, s.y, s.z), None
+                    self._reached(self.cur, math.hypot(t[0] - s.x, t[1] - s.y))
+                    self._goto(self.cur + 1)
+            return
+        if done is not None:
+            how, dist = done
+            self._reached(self.cur, dist, how=how, closest_m=round(self.closest[0], 3),
+                          closest_sim_time_s=round(self.closest[1], 3), by="radius" if how == "Reached" else "plane")
+            self.watch.append([self.cur, it.command, t, math.inf, self.sim_t, None, self.sim_t])
+            self.prev2, self.prev = self.prev, t
+            self._goto(self.cur + 1)
+
     # -- physics and telemetry -------------------------------------------------------------------
     def step(self, dt: float):
         if self.server.changed != self._seen_change:
             self._seen_change = self.server.changed
             self._mission_changed()
+        if self.ap:
+            self._ap_step(dt)
+            return
         ac = self.ac
         ac.mode3d = False
         if self.auto_active and self.mission_state == "active" and self.cur < len(self.items):
@@ -545,11 +687,14 @@ class Vehicle:
                 int(round(ac.ground_speed() * 100)), int(round(cog * 100)) % 36000,
                 10 if self.gps_fix else 0)
         if mid == 30:
-            pitch = math.asin(clamp(s.vz / max(s.airspeed, 1e-3), -1.0, 1.0))
+            pitch = s.pitch if self.ap else math.asin(clamp(s.vz / max(s.airspeed, 1e-3), -1.0, 1.0))
             return C.MAVLink_attitude_message(ms, s.bank, pitch, wrap_pi(s.heading), 0.0, 0.0, s.turn_rate)
         if mid == 74:
-            thr = int(clamp(50 + 10 * (ac.airspeed_cmd - s.airspeed) + 8 * s.vz, 0, 100))
-            return C.MAVLink_vfr_hud_message(s.airspeed, ac.ground_speed(), int(round(math.degrees(s.heading))) % 360,
+            if self.ap:  # ArduPlane's VFR_HUD airspeed is the sensor's (equivalent) airspeed
+                thr, asp = int(round(100 * s.throttle)), ac.eas()
+            else:
+                thr, asp = int(clamp(50 + 10 * (ac.airspeed_cmd - s.airspeed) + 8 * s.vz, 0, 100)), s.airspeed
+            return C.MAVLink_vfr_hud_message(asp, ac.ground_speed(), int(round(math.degrees(s.heading))) % 360,
                                              thr, alt, s.vz)
         if mid == 1:
             sensors = 0x0020FC2F  # gyro, accel, mag, baro, GPS, rate/attitude/yaw/xy/z control, motors
@@ -706,6 +851,9 @@ class Vehicle:
 
     # -- parameters (a few read-only-ish ArduPlane names) ---------------------------------------
     def _params(self):
+        if self.ap:  # the flight model's own parameters, by their ArduPlane names
+            ap = self.cfg.ap
+            return {**{n: getattr(ap, n) for n in ApParams.names()}, "MAV_SYSID": float(self.cfg.sysid)}
         lim = self.ac.limits
         return {
             "AIRSPEED_CRUISE": self.ac.airspeed_cmd,
@@ -737,7 +885,9 @@ class Vehicle:
             pid = names[m.param_index]
         if pid not in params:
             return
-        if t == "PARAM_SET":
+        if t == "PARAM_SET" and self.ap and self.cfg.ap.set(pid, m.param_value):
+            params = self._params()
+        elif t == "PARAM_SET":
             v = float(m.param_value)
             if pid == "AIRSPEED_CRUISE":
                 self.change_speed(0, v)
