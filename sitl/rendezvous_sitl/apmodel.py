@@ -75,13 +75,25 @@ def wrap_pi(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def isa_pressure(alt_amsl: float) -> float:
+    h = clamp(alt_amsl, -500.0, 10000.0)
+    return 101325.0 * (1.0 - LAPSE * h / 288.15) ** 5.25588
+
+
 def eas2tas(alt_amsl: float) -> float:
     """True / equivalent airspeed at `alt_amsl` m: ISA pressure, temperature 25 C at sea
-    level minus the ISA lapse (as ArduPilot SITL's airspeed sensor computes it)."""
-    h = clamp(alt_amsl, -500.0, 10000.0)
-    p = 101325.0 * (1.0 - LAPSE * h / 288.15) ** 5.25588
-    t = 298.15 - LAPSE * h
-    return math.sqrt(RHO0 * GAS_R * t / p)
+    level minus the ISA lapse. ArduPilot SITL's airspeed sensor converts this way, so it is
+    what the aircraft really flies: TAS = EAS x eas2tas (22 m/s at 684 m AMSL: 23.15 m/s)."""
+    return math.sqrt(RHO0 * GAS_R * (298.15 - LAPSE * alt_amsl) / isa_pressure(alt_amsl))
+
+
+def autopilot_eas2tas(alt_amsl: float, ground_alt: float, ground_temp_c: float = 28.7) -> float:
+    """ArduPlane's own estimate of it (pressure and the ground temperature it calibrated
+    with, lapsing from the ground): what scales its loiter radius and WP_RADIUS. The ground
+    temperature was measured on the SITL (a 150 m loiter at 100 m is flown at 177 m with a
+    6.8 m radial error: EAS2TAS^2 = 1.135 at 684 m AMSL)."""
+    t = ground_temp_c + 273.15 - LAPSE * (alt_amsl - ground_alt)
+    return math.sqrt(RHO0 * GAS_R * t / isa_pressure(alt_amsl))
 
 
 @dataclass
@@ -152,7 +164,8 @@ class Airframe:
     cl_alpha: float = 6.9
     thrust_per_g: float = 1.0 / 0.7  # full-throttle thrust / weight
     # measured on the SITL airframe (see sitl/tools/compare_flight.py)
-    turn_efficiency: float = 0.73  # lateral acceleration / (g tan bank)
+    turn_efficiency: float = 0.725  # lateral acceleration / (g tan bank) in a steady turn
+    ground_temp_c: float = 28.7  # the autopilot's calibration temperature (its EAS2TAS)
     roll_lag: float = 0.08  # s: roll rate reaching its demand
     pitch_rate_lag: float = 0.1  # s: body pitch rate reaching its demand
     throttle_lag: float = 0.05  # s
@@ -531,6 +544,16 @@ class Leg:
     offset: float = 0.0  # glide slope: target height - previous height, 0 = none
     started_loiter: bool = False  # loiter: the circle (not the approach) was reached once
     seq: int = -1
+    # loiters that complete (NAV_LOITER_TURNS / _TIME): ArduPlane's angle sum and exit heading
+    goal: str = "unlim"  # "unlim" | "turns" | "time"
+    turns: float = 0.0
+    time_s: float = 0.0
+    xtrack_exit: bool = False
+    following: tuple | None = None  # (x, y) of the next NAV item
+    angle_sum: float = 0.0  # rad turned about the centre since the circle was reached
+    old_bearing: float = 0.0
+    timer: float | None = None
+    phase: str = "goal"  # "goal", then "heading" (lining up with the next waypoint)
 
 
 class ApAircraft:
@@ -583,6 +606,10 @@ class ApAircraft:
     def e2t(self) -> float:
         return eas2tas(self.origin_alt + self.state.h)
 
+    def ap_e2t(self) -> float:
+        """The autopilot's EAS2TAS (see `autopilot_eas2tas`; the origin is taken as ground)."""
+        return autopilot_eas2tas(self.origin_alt + self.state.h, self.origin_alt, self.af.ground_temp_c)
+
     def air_velocity(self):
         s = self.state
         vh = s.tas * math.cos(s.gamma)
@@ -626,15 +653,20 @@ class ApAircraft:
         return q_m * cd, alpha
 
     def _trim(self):
+        """Steady level flight at the start airspeed (the sensor reading given as `eas`)."""
         s = self.state
-        drag, alpha = self._aero(s.tas, 1.0)
+        eas = s.tas / self.e2t()
+        for _ in range(3):  # the sensor sees TAS cos(alpha)
+            drag, alpha = self._aero(s.tas, 1.0)
+            s.tas = eas * self.e2t() / math.cos(alpha)
         self.alpha = alpha
         s.gamma = 0.0
         s.pitch = alpha
         s.throttle = clamp(drag / (G * self.af.thrust_per_g), 0.0, 1.0)
-        self.tecs.init(s.h, s.tas, 0.0, s.pitch, s.throttle)
+        tas_tecs = eas * self.ap_e2t()
+        self.tecs.init(s.h, tas_tecs, 0.0, s.pitch, s.throttle)
         self.tecs.integ_thr = s.throttle - self.p.TRIM_THROTTLE / 100.0
-        self.tecs.integ_seb = s.pitch * s.tas * G
+        self.tecs.integ_seb = s.pitch * tas_tecs * G
         self.alt_target = s.h
 
     # -- NAV targets (set by the vehicle) -------------------------------------------------------
@@ -666,9 +698,12 @@ class ApAircraft:
             leg.turn_angle_deg = math.degrees(wrap_pi(c2 - c1))
         self._update_alt_target()
 
-    def begin_loiter(self, center, radius: float = 0.0, direction: int = 1, seq: int = -1, from_here: bool = False):
+    def begin_loiter(self, center, radius: float = 0.0, direction: int = 1, seq: int = -1, from_here: bool = False,
+                     goal: str = "unlim", turns: float = 0.0, time_s: float = 0.0, xtrack_exit: bool = False,
+                     following=None):
         """NAV_LOITER_* / RTL / LOITER modes: circle `center` (x, y, h); radius <= 1:
-        WP_LOITER_RAD (its sign: direction)."""
+        WP_LOITER_RAD (its sign: direction). `goal` "turns"/"time" complete (see
+        `_loiter_goal`) and then leave when heading for `following` (x, y)."""
         s = self.state
         here = (s.x, s.y, s.h)
         if self.next_wp_crosstrack and self.leg is not None and not from_here:
@@ -679,7 +714,9 @@ class ApAircraft:
         if abs(radius) <= 1.0:
             direction = -1 if (direction < 0 or self.p.WP_LOITER_RAD < 0) else 1
             radius = abs(self.p.WP_LOITER_RAD) if abs(self.p.WP_LOITER_RAD) > 1 else 60.0
-        self.leg = Leg("loiter", tuple(center), tuple(prev), cross, radius=abs(radius), direction=direction, seq=seq)
+        self.leg = Leg("loiter", tuple(center), tuple(prev), cross, radius=abs(radius), direction=direction, seq=seq,
+                       goal=goal, turns=turns, time_s=time_s, xtrack_exit=xtrack_exit,
+                       following=None if following is None else tuple(following))
         if self._proportion(self.leg.prev, self.leg.target) >= 1.0:
             self.leg.prev = here
         self._setup_glide_slope()
@@ -741,7 +778,7 @@ class ApAircraft:
     def turn_distance(self) -> float:
         """The acceptance distance of a waypoint with param2 = 0."""
         leg = self.leg
-        d90 = min(self.p.WP_RADIUS * self.e2t() ** 2, self.l1.l1_dist)
+        d90 = min(self.p.WP_RADIUS * self.ap_e2t() ** 2, self.l1.l1_dist)
         a = abs(leg.turn_angle_deg)
         return d90 if a >= 90 else d90 * a / 90.0
 
@@ -778,7 +815,7 @@ class ApAircraft:
             elif self._proportion(leg.prev, (tx, ty)) >= 1.0:
                 done = ("Passed", dist)
         elif leg.kind == "loiter":
-            r = leg.radius * self.e2t() ** 2
+            r = leg.radius * self.ap_e2t() ** 2
             far = math.hypot(leg.target[0] - s.x, leg.target[1] - s.y) > 3 * leg.radius
             if not leg.started_loiter and leg.crosstrack and far:
                 self.l1.waypoint((leg.prev[1], leg.prev[0]), (leg.target[1], leg.target[0]), pos, vel, yaw, NAV_PERIOD)
@@ -786,10 +823,55 @@ class ApAircraft:
                 self.l1.loiter((leg.target[1], leg.target[0]), r, leg.direction, pos, vel, yaw)
             if not leg.started_loiter and (self.l1.circling or self._proportion(leg.prev, leg.target) > 1.0):
                 leg.started_loiter = True
+            done = self._loiter_goal(leg)
         else:
             self.l1.heading_hold(leg.heading, yaw, vel)
         self._update_alt_target()
         return done
+
+    def _loiter_goal(self, leg: Leg):
+        """ArduPlane's loiter bookkeeping: the angle turned about the centre (summed from when
+        the circle is reached), the turns or time goal, then the exit once the ground course
+        points at the next waypoint within 10 deg (+10 deg per further circle)."""
+        tb = self.l1.target_bearing
+        if leg.angle_sum == 0.0 and not self.l1.circling:
+            pass
+        elif leg.angle_sum == 0.0:
+            leg.angle_sum = math.radians(0.01)
+        else:
+            leg.angle_sum += wrap_pi(tb - leg.old_bearing) * leg.direction
+        leg.old_bearing = tb
+        if leg.goal == "unlim":
+            return None
+        if leg.phase == "goal":
+            if leg.goal == "turns":
+                met = leg.angle_sum > 2 * math.pi * leg.turns and leg.angle_sum > math.radians(0.01)
+            else:
+                if leg.timer is None and self.l1.circling and leg.angle_sum > math.radians(0.01):
+                    leg.timer = 0.0
+                elif leg.timer is not None:
+                    leg.timer += NAV_PERIOD
+                met = leg.timer is not None and leg.timer > leg.time_s
+            if not met:
+                return None
+            leg.phase, leg.angle_sum = "heading", 0.0
+        s = self.state
+        if leg.following is None:
+            return self._loiter_exit(leg)
+        fx, fy = leg.following
+        if math.hypot(fx - leg.target[0], fy - leg.target[1]) < 1.05 * leg.radius:
+            return self._loiter_exit(leg)
+        bearing = math.atan2(fx - s.x, fy - s.y)
+        tol = math.radians(10.0) * (1 + int(abs(leg.angle_sum) / (2 * math.pi)))
+        if abs(wrap_pi(bearing - self.course())) <= tol:
+            return self._loiter_exit(leg)
+        return None
+
+    def _loiter_exit(self, leg: Leg):
+        if leg.xtrack_exit:  # the next leg crosstracks from where the loiter was left
+            s = self.state
+            leg.target = (s.x, s.y, leg.target[2])
+        return ("Loiter", math.hypot(leg.target[0] - self.state.x, leg.target[1] - self.state.y))
 
     # -- physics and control (50 Hz) -------------------------------------------------------------------
     def step(self, dt: float):
@@ -801,9 +883,9 @@ class ApAircraft:
         if self.nav_clock >= NAV_PERIOD - 1e-9:
             self.nav_clock -= NAV_PERIOD
             done = self._nav_tick()
-        e2t = self.e2t()
-        tas_meas = s.tas * math.cos(self.alpha)
-        eas = tas_meas / e2t
+        eas = s.tas * math.cos(self.alpha) / self.e2t()  # what the airspeed sensor reads
+        e2t = self.ap_e2t()
+        tas_meas = eas * e2t  # TECS's true airspeed: the reading times the autopilot's EAS2TAS
         # roll: demand from the lateral acceleration, limits, rate-limited first-order response
         lim = math.radians(p.ROLL_LIMIT_DEG)
         cp = math.cos(clamp(s.pitch, -math.radians(60), math.radians(60)))

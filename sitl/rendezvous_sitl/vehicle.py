@@ -131,6 +131,7 @@ class Vehicle:
         self._seen_change = self.server.changed
         self._enu_cache: dict[int, tuple[float, float, float]] = {}
         self._ap_key = None  # guidance "ap": what the autopilot was last told to fly
+        self._last_reached = None  # (sim_t, message) of the last MISSION_ITEM_REACHED queued
         self._event("boot", mode=MODE_NAMES.get(self.mode, str(self.mode)), armed=self.armed,
                     heading_deg=cfg.heading_deg, airspeed=cfg.airspeed)
         self._update_auto()  # --mode AUTO --armed: fly the (empty, so RTL) mission at once
@@ -350,10 +351,21 @@ class Vehicle:
         self._event("speed", airspeed_cmd=v, speed_type=int(speed_type))
         return True
 
-    def _reached(self, seq: int, dist: float, how: str = "Reached", **kw):
-        self._send(C.MAVLink_mission_item_reached_message(seq))
+    def _reached(self, seq: int, dist: float, how: str = "Reached", text: str | None = None, **kw):
+        msg = C.MAVLink_mission_item_reached_message(seq)
+        if self.ap and self._last_reached is not None and self._last_reached[0] == self.sim_t:
+            # ArduPilot keeps one pending MISSION_ITEM_REACHED per link: of items completing in
+            # one navigation tick (a waypoint and the DO items after it) only the last is sent
+            try:
+                self.outbox.remove(self._last_reached[1])
+            except ValueError:
+                pass
+        self._last_reached = (self.sim_t, msg)
+        self._send(msg)
         it = self.items[seq]
-        if is_nav(it.command):
+        if text is not None:
+            self.statustext(text)
+        elif is_nav(it.command):
             # ArduPlane truncates the distance; "Passed" when it crossed the finish line outside the radius
             d = int(dist) if self.ap else int(round(dist))
             self.statustext(f"{how} waypoint #{seq} dist {d}m")
@@ -506,8 +518,13 @@ class Vehicle:
             self._set_rtl_circle()
             self._ap_circle(from_here=True)
         elif cmd in (NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS):
-            r = 0.0 if cmd == NAV_LOITER_TIME else abs(it.param3)
-            ac.begin_loiter(self._ap_target(seq), r, -1 if it.param3 < 0 else 1, seq=seq)
+            # radii as AP_Mission stores them: whole metres, above 255 m in tens (turns)
+            r = abs(it.param3)
+            r = 0.0 if cmd == NAV_LOITER_TIME else (float(int(r)) if r <= 255 or cmd != NAV_LOITER_TURNS else 10.0 * int(r / 10))
+            goal = {NAV_LOITER_TIME: "time", NAV_LOITER_TURNS: "turns"}.get(cmd, "unlim")
+            ac.begin_loiter(self._ap_target(seq), r, -1 if it.param3 < 0 else 1, seq=seq, goal=goal,
+                            turns=max(it.param1, 0.0), time_s=max(it.param1, 0.0), xtrack_exit=it.param4 > 0,
+                            following=self._next_nav_point(seq))
             self._ap_key = ("item", seq)
         else:
             wp = cmd == NAV_WAYPOINT
@@ -572,14 +589,12 @@ class Vehicle:
         if leg is not None and leg.kind == "loiter":
             if self.loiter_since is None and leg.started_loiter:
                 self.loiter_since = self.sim_t
-                self._event("loiter_enter", seq=self.cur, radius_m=round(leg.radius * self.ac.e2t() ** 2, 3))
-            if it.command in (NAV_LOITER_TIME, NAV_LOITER_TURNS) and self.loiter_since is not None:
-                r = leg.radius * self.ac.e2t() ** 2
-                dur = it.param1 if it.command == NAV_LOITER_TIME else it.param1 * 2 * math.pi * r / max(s.tas, 1.0)
-                if self.sim_t - self.loiter_since >= dur:
-                    self.prev, self.prev2 = (s.x, s.y, s.z), None
-                    self._reached(self.cur, math.hypot(t[0] - s.x, t[1] - s.y))
-                    self._goto(self.cur + 1)
+                self._event("loiter_enter", seq=self.cur, radius_m=round(leg.radius * self.ac.ap_e2t() ** 2, 3))
+            if done is not None:
+                self.prev, self.prev2 = (s.x, s.y, s.z), None
+                text = "Loiter time complete" if it.command == NAV_LOITER_TIME else "Loiter orbits complete"
+                self._reached(self.cur, done[1], text=text)
+                self._goto(self.cur + 1)
             return
         if done is not None:
             how, dist = done

@@ -70,6 +70,8 @@ class Sample:
     yaw: float = math.nan
     throttle: float = math.nan
     seq: int = -1  # MISSION_CURRENT at the time
+    nav_roll: float = math.nan  # NAV_CONTROLLER_OUTPUT: the bank L1 asks for (deg)
+    xtrack: float = math.nan  # NAV_CONTROLLER_OUTPUT: cross-track error (m)
 
 
 @dataclass
@@ -102,6 +104,7 @@ class ArduPlane:
         self.last_t = 0.0
         self._att = None
         self._hud = None
+        self._nav = None
         self._cur = -1
 
     # -- process --------------------------------------------------------------------------
@@ -177,7 +180,11 @@ class ArduPlane:
                 s.roll, s.pitch, s.yaw = self._att
             if self._hud is not None:
                 s.airspeed, s.throttle = self._hud
+            if self._nav is not None:
+                s.nav_roll, s.xtrack = self._nav
             self.rec.samples.append(s)
+        elif t == "NAV_CONTROLLER_OUTPUT":
+            self._nav = (m.nav_roll, m.xtrack_error)
         elif t == "ATTITUDE":
             self.last_t = max(self.last_t, m.time_boot_ms / 1000.0)
             self._att = (m.roll, m.pitch, m.yaw)
@@ -266,7 +273,7 @@ class ArduPlane:
     def wait_ready(self, timeout: float = 120.0):
         """Streams up, GPS 3D fix, home known, and arming accepted."""
         self.pump(2.0)
-        for mid, hz in ((33, 25), (30, 25), (74, 10), (42, 5), (2, 5), (24, 2), (242, 0.5)):
+        for mid, hz in ((33, 25), (30, 25), (74, 10), (62, 10), (42, 5), (2, 5), (24, 2), (242, 0.5)):
             self.set_interval(mid, hz)
         end = time.monotonic() + timeout
         while time.monotonic() < end:

@@ -127,7 +127,27 @@ def _composite():
     arc(250.0, 75.0, True, chord=30.0)
     hd = math.atan2(wps[-1][1] - wps[-2][1], wps[-1][0] - wps[-2][0])
     go(1000.0 * math.cos(hd), 1000.0 * math.sin(hd), -10.0)
+    arc(200.0, 90.0, False)
+    hd = math.atan2(wps[-1][1] - wps[-2][1], wps[-1][0] - wps[-2][0])
+    go(700.0 * math.cos(hd), 700.0 * math.sin(hd))
     return wps
+
+
+def _speed(v_to, v_back=None):
+    """Straight 4 km with DO_CHANGE_SPEED to v_to after 300 m (and back after 2.3 km)."""
+    x = L1_X + 300.0
+    wps = [(x, 0.0, ALT, 2.0), dict(cmd=178, p1=0.0, p2=v_to, p3=-1.0)]
+    if v_back is not None:
+        wps += [(x + 2000.0, 0.0, ALT, 2.0), dict(cmd=178, p1=0.0, p2=v_back, p3=-1.0)]
+    wps.append((L1_X + 4000.0, 0.0, ALT, 2.0))
+    return wps
+
+
+def _loiter(turns, radius):
+    """NAV_LOITER_TURNS of `radius` 1 km ahead (counter-clockwise), then 1.5 km east."""
+    x = L1_X + 1000.0
+    return [(x - 400.0, 0.0, ALT, 2.0), dict(cmd=18, x=x, y=0.0, z=ALT, p1=turns, p3=-radius),
+            (x + 1500.0, 0.0, ALT, 2.0), (x + 2100.0, 0.0, ALT, 2.0)]
 
 
 def cases() -> dict:
@@ -142,8 +162,14 @@ def cases() -> dict:
     for g in (5, 10, 20, 30):
         for v in (20, 25):
             out[f"climb{g}v{v}"] = dict(wps=_climb(g / 100.0), params={"AIRSPEED_CRUISE": v})
+    out["speed22to28to16"] = dict(wps=_speed(28.0, 16.0))
+    out["loiter2x150"] = dict(wps=_loiter(2, 150.0))
     out["composite"] = dict(wps=_composite())
     return out
+
+
+def is_wp(w) -> bool:
+    return not isinstance(w, dict)
 
 
 def case_items(make_item, origin, wps):
@@ -154,10 +180,19 @@ def case_items(make_item, origin, wps):
     items = [make_item(0, 16, origin.lat, origin.lon, 0.0, frame=0),
              make_item(1, 22, 0.0, 0.0, ALT, p1=15.0)]
     items.append(make_item(2, 16, *at(L1_X, 0.0), ALT, p2=0.0))
-    for x, y, z, acc in wps:
-        items.append(make_item(len(items), 16, *at(x, y), z, p2=acc))
-    x, y, z, _ = wps[-1]
-    px, py = wps[-2][:2] if len(wps) > 1 else (L1_X, 0.0)
+    for w in wps:
+        if is_wp(w):
+            x, y, z, acc = w
+            items.append(make_item(len(items), 16, *at(x, y), z, p2=acc))
+        elif "x" in w:
+            items.append(make_item(len(items), w["cmd"], *at(w["x"], w["y"]), w["z"], p1=w.get("p1", 0.0),
+                                   p3=w.get("p3", 0.0)))
+        else:
+            items.append(make_item(len(items), w["cmd"], 0.0, 0.0, 0.0, p1=w.get("p1", 0.0), p2=w.get("p2", 0.0),
+                                   p3=w.get("p3", 0.0), frame=2))
+    pts = [w for w in wps if is_wp(w)]
+    x, y, z, _ = pts[-1]
+    px, py = pts[-2][:2] if len(pts) > 1 else (L1_X, 0.0)
     d = math.hypot(x - px, y - py)
     items.append(make_item(len(items), 17, *at(x + (x - px) / d * 400.0, y + (y - py) / d * 400.0), z))
     return items
@@ -177,8 +212,8 @@ def fly_arduplane(name, case, wind, instance, speedup=10.0):
         home = ap.rec.home
         origin = geo.Origin(*home)
 
-        def mk(seq, cmd, lat, lon, alt, p1=0.0, p2=0.0, frame=apm.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-            return ap.item(seq, cmd, lat, lon, alt, p1=p1, p2=p2, frame=frame)
+        def mk(seq, cmd, lat, lon, alt, p1=0.0, p2=0.0, p3=0.0, frame=apm.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            return ap.item(seq, cmd, lat, lon, alt, p1=p1, p2=p2, p3=p3, frame=frame)
 
         items = case_items(mk, origin, case["wps"])
         ap.upload(items)
@@ -194,7 +229,7 @@ def fly_arduplane(name, case, wind, instance, speedup=10.0):
             raise TimeoutError(f"{name}: ArduPlane did not finish the mission")
         rec = ap.rec
     return dict(home=home, samples=[[s.t, s.lat, s.lon, s.alt, s.vn, s.ve, s.vd, s.airspeed, s.roll, s.pitch,
-                                     s.throttle, s.seq] for s in rec.samples],
+                                     s.throttle, s.seq, s.nav_roll, s.xtrack] for s in rec.samples],
                 reached=rec.reached, texts=rec.texts, wall_s=time.monotonic() - t_wall)
 
 
@@ -202,7 +237,7 @@ def ap_track(raw):
     """ENU track (t, x, y, z, vx, vy, vz, eas, roll) of an ArduPlane recording, and its origin."""
     origin = geo.Origin(*raw["home"])
     out = []
-    for t, lat, lon, alt, vn, ve, vd, eas, roll, pitch, thr, seq in raw["samples"]:
+    for t, lat, lon, alt, vn, ve, vd, eas, roll, pitch, thr, seq, *_ in raw["samples"]:
         if abs(lat) < 1e-6 and abs(lon) < 1e-6:
             continue
         x, y, z = origin.geodetic_to_enu(lat, lon, alt)
@@ -265,8 +300,8 @@ class InProcessGcs:
         raise RuntimeError("in-process upload did not finish")
 
 
-def stub_item(seq, cmd, lat, lon, alt, p1=0.0, p2=0.0, frame=6):
-    return C.MAVLink_mission_item_int_message(1, 1, seq, frame, cmd, 0, 1, p1, p2, 0.0, 0.0, int(round(lat * 1e7)),
+def stub_item(seq, cmd, lat, lon, alt, p1=0.0, p2=0.0, p3=0.0, frame=6):
+    return C.MAVLink_mission_item_int_message(1, 1, seq, frame, cmd, 0, 1, p1, p2, p3, 0.0, int(round(lat * 1e7)),
                                               int(round(lon * 1e7)), alt, 0)
 
 
@@ -390,12 +425,30 @@ def circle_radius(track, center, t0, t1):
 
 
 def case_points(case):
-    return [(START_X, 0.0), (L1_X, 0.0)] + [(x, y) for x, y, *_ in case["wps"]]
+    return [(START_X, 0.0), (L1_X, 0.0)] + [(w[0], w[1]) for w in case["wps"] if is_wp(w)]
+
+
+def speed_response(track, t0, t_change, target, tol=0.5):
+    """Seconds from `t_change` until the EAS stays within `tol` of `target` for 3 s."""
+    tr = [s for s in track if s[0] >= t_change]
+    for i, s in enumerate(tr):
+        if abs(s[7] - target) <= tol and all(abs(u[7] - target) <= tol for u in tr[i:] if u[0] <= s[0] + 3.0):
+            return round(s[0] - t_change, 2)
+    return None
 
 
 def summarize(name, case, track, t0, reached):
     pts = case_points(case)
     m = metrics(track, pts, t0, reached)
+    if name.startswith("speed") and reached:
+        seqs = {s: t for s, t in reached}
+        out = []
+        for k, w in enumerate(case["wps"]):
+            if not is_wp(w) and w["cmd"] == 178:
+                seq = 3 + k
+                if seq in seqs:
+                    out.append(speed_response(track, t0, seqs[seq], w["p2"]))
+        m["speed_settle_s"] = out
     if name.startswith("circle"):
         c = case["wps"]
         x0 = c[0][0]
