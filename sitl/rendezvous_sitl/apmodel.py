@@ -166,6 +166,10 @@ class Airframe:
     # measured on the SITL airframe (see sitl/tools/compare_flight.py)
     turn_efficiency: float = 0.725  # lateral acceleration / (g tan bank) in a steady turn
     ground_temp_c: float = 28.7  # the autopilot's calibration temperature (its EAS2TAS)
+    # the SITL airspeed sensor's zero-offset error (its noise is rectified at zero airspeed
+    # when the offset is calibrated): it reads sqrt(EAS^2 - this), so the aircraft flies a
+    # little faster than its airspeed demand (+0.39 % at 16 m/s, +0.15 % at 22, +0.08 % at 28)
+    pitot_offset_sq: float = 0.0  # m^2/s^2
     roll_lag: float = 0.08  # s: roll rate reaching its demand
     pitch_rate_lag: float = 0.1  # s: body pitch rate reaching its demand
     throttle_lag: float = 0.05  # s
@@ -632,8 +636,10 @@ class ApAircraft:
 
     def eas(self) -> float:
         """What the airspeed sensor reads (and VFR_HUD reports): the pitot sees the air
-        velocity along the body axis, TAS cos(alpha), as equivalent airspeed."""
-        return self.state.tas * math.cos(self.alpha) / self.e2t()
+        velocity along the body axis, TAS cos(alpha), as equivalent airspeed (less its
+        zero-offset error)."""
+        v = self.state.tas * math.cos(self.alpha) / self.e2t()
+        return math.sqrt(max(v * v - self.af.pitot_offset_sq, 0.0))
 
     def _sync(self):
         s = self.state
@@ -656,9 +662,9 @@ class ApAircraft:
         """Steady level flight at the start airspeed (the sensor reading given as `eas`)."""
         s = self.state
         eas = s.tas / self.e2t()
-        for _ in range(3):  # the sensor sees TAS cos(alpha)
+        for _ in range(3):  # the sensor sees TAS cos(alpha), less its offset
             drag, alpha = self._aero(s.tas, 1.0)
-            s.tas = eas * self.e2t() / math.cos(alpha)
+            s.tas = math.sqrt(eas * eas + self.af.pitot_offset_sq) * self.e2t() / math.cos(alpha)
         self.alpha = alpha
         s.gamma = 0.0
         s.pitch = alpha
@@ -883,7 +889,7 @@ class ApAircraft:
         if self.nav_clock >= NAV_PERIOD - 1e-9:
             self.nav_clock -= NAV_PERIOD
             done = self._nav_tick()
-        eas = s.tas * math.cos(self.alpha) / self.e2t()  # what the airspeed sensor reads
+        eas = self.eas()  # what the airspeed sensor reads
         e2t = self.ap_e2t()
         tas_meas = eas * e2t  # TECS's true airspeed: the reading times the autopilot's EAS2TAS
         # roll: demand from the lateral acceleration, limits, rate-limited first-order response

@@ -84,3 +84,31 @@ class Origin:
         n = -sphi * clam * dx - sphi * slam * dy + cphi * dz
         u = cphi * clam * dx + cphi * slam * dy + sphi * dz
         return e, n, u
+
+
+# ArduPilot's metres per 1e-7 degree (a 6378100 m sphere), its LOCATION_SCALING_FACTOR.
+ARDUPILOT_M_PER_DEG = 0.011131884502145034 * 1e7
+
+
+@dataclass(frozen=True)
+class ArduPilotOrigin:
+    """The local frame of ArduPilot's SITL world (and of ArduPilot's own navigation): flat,
+    north = dlat x 111318.8 m/deg, east = dlon x the same x cos(mid latitude), height =
+    altitude. SITL integrates its aircraft in these metres, so a mission given in lat/lon is
+    flown 0.33 % longer north-south and 0.11 % shorter east-west (at 35 deg latitude) than
+    its WGS84 lengths: a stand-in for SITL must live in the same world."""
+
+    lat: float
+    lon: float
+    alt_m: float
+
+    def _lon_scale(self, lat: float) -> float:
+        return max(math.cos(math.radians(0.5 * (self.lat + lat))), 0.01)
+
+    def enu_to_geodetic(self, e: float, n: float, u: float) -> tuple[float, float, float]:
+        lat = self.lat + n / ARDUPILOT_M_PER_DEG
+        return lat, self.lon + e / (ARDUPILOT_M_PER_DEG * self._lon_scale(lat)), self.alt_m + u
+
+    def geodetic_to_enu(self, lat: float, lon: float, h: float) -> tuple[float, float, float]:
+        return ((lon - self.lon) * ARDUPILOT_M_PER_DEG * self._lon_scale(lat), (lat - self.lat) * ARDUPILOT_M_PER_DEG,
+                h - self.alt_m)

@@ -88,15 +88,16 @@ class Vehicle:
     def __init__(self, cfg: Config, t0: float = 0.0):
         """`t0`: simulated time at start (a shared epoch for several stubs; default 0 = boot)."""
         self.cfg = cfg
-        self.origin = cfg.origin
+        self.ap = cfg.guidance == "ap"
+        # "ap" lives in ArduPilot SITL's flat world (its lat/lon <-> metres), the paper model in WGS84
+        self.origin = geo.ArduPilotOrigin(cfg.origin.lat, cfg.origin.lon, cfg.origin.alt_m) if self.ap else cfg.origin
         self.home = cfg.home or (cfg.origin.lat, cfg.origin.lon, cfg.origin.alt_m)
         self.home_enu = self.origin.geodetic_to_enu(*self.home)
         sx, sy, sz = cfg.start
-        self.ap = cfg.guidance == "ap"
         if self.ap:
             wind = Wind(cfg.wind_e, cfg.wind_n, cfg.gust_std, cfg.gust_tau, cfg.wind_seed)
             self.ac = ApAircraft(sx, sy, sz, math.radians(cfg.heading_deg), cfg.airspeed, cfg.ap, wind=wind,
-                                 origin_alt=cfg.origin.alt_m)
+                                 origin_alt=cfg.origin.alt_m, curved=False)
             st = self.ac.state
         else:
             st = State(sx, sy, sz, math.radians(cfg.heading_deg) % (2 * math.pi), cfg.airspeed)

@@ -157,8 +157,12 @@ def cases() -> dict:
     for r, chords in ((60, (10, 20)), (100, (10, 20, 40)), (150, (20, 40)), (250, (20, 40))):
         for c in chords:
             out[f"circle{r}c{c}"] = dict(wps=_circle(r, c))
+    out["circle40c10"] = dict(wps=_circle(40, 10))
     out["circle150c20a2"] = dict(wps=_circle(150, 20, accept=2.0))
     out["circle100c20p10"] = dict(wps=_circle(100, 20), params={"NAVL1_PERIOD": 10})
+    out["circle100c20d085"] = dict(wps=_circle(100, 20), params={"NAVL1_DAMPING": 0.85})
+    out["circle150c20v16"] = dict(wps=_circle(150, 20), params={"AIRSPEED_CRUISE": 16})
+    out["circle150c20v28"] = dict(wps=_circle(150, 20), params={"AIRSPEED_CRUISE": 28})
     for g in (5, 10, 20, 30):
         for v in (20, 25):
             out[f"climb{g}v{v}"] = dict(wps=_climb(g / 100.0), params={"AIRSPEED_CRUISE": v})
@@ -172,30 +176,35 @@ def is_wp(w) -> bool:
     return not isinstance(w, dict)
 
 
-def case_items(make_item, origin, wps):
-    """Mission items: home, takeoff, L1, the test waypoints, loiter at the end."""
+def case_items(origin, wps):
+    """Mission items [command, frame, lat, lon, alt above home, p1, p2, p3] (seq = index):
+    home, takeoff, L1, the test items, a loiter 400 m beyond the last waypoint. `origin`
+    is ArduPilot SITL's flat world (geo.ArduPilotOrigin), so ArduPlane flies the case's metres."""
     def at(x, y):
         lat, lon, _ = origin.enu_to_geodetic(x, y, 0.0)
         return lat, lon
-    items = [make_item(0, 16, origin.lat, origin.lon, 0.0, frame=0),
-             make_item(1, 22, 0.0, 0.0, ALT, p1=15.0)]
-    items.append(make_item(2, 16, *at(L1_X, 0.0), ALT, p2=0.0))
+    items = [[16, 0, origin.lat, origin.lon, 0.0, 0.0, 0.0, 0.0], [22, 6, 0.0, 0.0, ALT, 15.0, 0.0, 0.0],
+             [16, 6, *at(L1_X, 0.0), ALT, 0.0, 0.0, 0.0]]
     for w in wps:
         if is_wp(w):
             x, y, z, acc = w
-            items.append(make_item(len(items), 16, *at(x, y), z, p2=acc))
+            items.append([16, 6, *at(x, y), z, 0.0, acc, 0.0])
         elif "x" in w:
-            items.append(make_item(len(items), w["cmd"], *at(w["x"], w["y"]), w["z"], p1=w.get("p1", 0.0),
-                                   p3=w.get("p3", 0.0)))
+            items.append([w["cmd"], 6, *at(w["x"], w["y"]), w["z"], w.get("p1", 0.0), 0.0, w.get("p3", 0.0)])
         else:
-            items.append(make_item(len(items), w["cmd"], 0.0, 0.0, 0.0, p1=w.get("p1", 0.0), p2=w.get("p2", 0.0),
-                                   p3=w.get("p3", 0.0), frame=2))
+            items.append([w["cmd"], 2, 0.0, 0.0, 0.0, w.get("p1", 0.0), w.get("p2", 0.0), w.get("p3", 0.0)])
     pts = [w for w in wps if is_wp(w)]
     x, y, z, _ = pts[-1]
     px, py = pts[-2][:2] if len(pts) > 1 else (L1_X, 0.0)
     d = math.hypot(x - px, y - py)
-    items.append(make_item(len(items), 17, *at(x + (x - px) / d * 400.0, y + (y - py) / d * 400.0), z))
+    items.append([17, 6, *at(x + (x - px) / d * 400.0, y + (y - py) / d * 400.0), z, 0.0, 0.0, 0.0])
     return items
+
+
+def item_points(items, home):
+    """(x, y) in SITL's metres of the comparison start, L1 and every later NAV_WAYPOINT."""
+    o = geo.ArduPilotOrigin(*home)
+    return [(START_X, 0.0)] + [o.geodetic_to_enu(it[2], it[3], 0.0)[:2] for it in items[2:] if it[0] == 16]
 
 
 # -- flying ArduPlane -----------------------------------------------------------------------------
@@ -210,13 +219,11 @@ def fly_arduplane(name, case, wind, instance, speedup=10.0):
     with ArduPlane(instance, sysid=1, speedup=speedup, params=params) as ap:
         ap.wait_ready()
         home = ap.rec.home
-        origin = geo.Origin(*home)
+        origin = geo.ArduPilotOrigin(*home)
 
-        def mk(seq, cmd, lat, lon, alt, p1=0.0, p2=0.0, p3=0.0, frame=apm.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-            return ap.item(seq, cmd, lat, lon, alt, p1=p1, p2=p2, p3=p3, frame=frame)
-
-        items = case_items(mk, origin, case["wps"])
-        ap.upload(items)
+        items = case_items(origin, case["wps"])
+        ap.upload([ap.item(i, cmd, lat, lon, alt, p1=p1, p2=p2, p3=p3, frame=fr)
+                   for i, (cmd, fr, lat, lon, alt, p1, p2, p3) in enumerate(items)])
         ap.start_auto()
         last = n_items - 1
         limit = time.monotonic() + 1200.0 / speedup + 120
@@ -228,14 +235,15 @@ def fly_arduplane(name, case, wind, instance, speedup=10.0):
         else:
             raise TimeoutError(f"{name}: ArduPlane did not finish the mission")
         rec = ap.rec
-    return dict(home=home, samples=[[s.t, s.lat, s.lon, s.alt, s.vn, s.ve, s.vd, s.airspeed, s.roll, s.pitch,
-                                     s.throttle, s.seq, s.nav_roll, s.xtrack] for s in rec.samples],
+    return dict(home=home, items=items, samples=[[s.t, s.lat, s.lon, s.alt, s.vn, s.ve, s.vd, s.airspeed, s.roll,
+                                                  s.pitch, s.throttle, s.seq, s.nav_roll, s.xtrack] for s in rec.samples],
                 reached=rec.reached, texts=rec.texts, wall_s=time.monotonic() - t_wall)
 
 
 def ap_track(raw):
-    """ENU track (t, x, y, z, vx, vy, vz, eas, roll) of an ArduPlane recording, and its origin."""
-    origin = geo.Origin(*raw["home"])
+    """ENU track (t, x, y, z, vx, vy, vz, eas, roll) of an ArduPlane recording, and its origin
+    (metres as SITL's world has them: geo.ArduPilotOrigin)."""
+    origin = geo.ArduPilotOrigin(*raw["home"])
     out = []
     for t, lat, lon, alt, vn, ve, vd, eas, roll, pitch, thr, seq, *_ in raw["samples"]:
         if abs(lat) < 1e-6 and abs(lon) < 1e-6:
@@ -300,17 +308,18 @@ class InProcessGcs:
         raise RuntimeError("in-process upload did not finish")
 
 
-def stub_item(seq, cmd, lat, lon, alt, p1=0.0, p2=0.0, p3=0.0, frame=6):
+def stub_item(seq, cmd, frame, lat, lon, alt, p1=0.0, p2=0.0, p3=0.0):
     return C.MAVLink_mission_item_int_message(1, 1, seq, frame, cmd, 0, 1, p1, p2, p3, 0.0, int(round(lat * 1e7)),
                                               int(round(lon * 1e7)), alt, 0)
 
 
-def fly_stub(case, wind, start, home, duration=None, gust=None):
-    """The stub's Vehicle in-process from `start`; returns its track and reached events."""
+def fly_stub(case, items, wind, start, home, duration=None, gust=None):
+    """The stub's Vehicle in-process from `start` with mission `items` (case_items' form);
+    returns its track and reached events."""
     from rendezvous_sitl.apmodel import ApParams
     from rendezvous_sitl.vehicle import AUTO, Config, Vehicle
 
-    origin = geo.Origin(*home)
+    origin = geo.ArduPilotOrigin(*home)
     ap = ApParams()
     for k, v in case.get("params", {}).items():
         ap.set(k, v)
@@ -323,8 +332,7 @@ def fly_stub(case, wind, start, home, duration=None, gust=None):
     veh._after_step()  # gps_delay 0: the fix (and home) at t = 0, without moving
     gcs = InProcessGcs(veh)
     gcs.recv()
-    items = case_items(stub_item, origin, case["wps"])
-    gcs.upload(items)
+    gcs.upload([stub_item(i, *it) for i, it in enumerate(items)])
     for cmd, *p in ((400, 1), (224, 2), (176, 1, AUTO)):
         if gcs.command(cmd, *p) != 0:
             raise RuntimeError(f"stub refused command {cmd}")
@@ -424,8 +432,6 @@ def circle_radius(track, center, t0, t1):
     return sum(r) / len(r) if r else None
 
 
-def case_points(case):
-    return [(START_X, 0.0), (L1_X, 0.0)] + [(w[0], w[1]) for w in case["wps"] if is_wp(w)]
 
 
 def speed_response(track, t0, t_change, target, tol=0.5):
@@ -437,8 +443,8 @@ def speed_response(track, t0, t_change, target, tol=0.5):
     return None
 
 
-def summarize(name, case, track, t0, reached):
-    pts = case_points(case)
+def summarize(name, case, items, home, track, t0, reached):
+    pts = item_points(items, home)
     m = metrics(track, pts, t0, reached)
     if name.startswith("speed") and reached:
         seqs = {s: t for s, t in reached}
@@ -450,23 +456,24 @@ def summarize(name, case, track, t0, reached):
                     out.append(speed_response(track, t0, seqs[seq], w["p2"]))
         m["speed_settle_s"] = out
     if name.startswith("circle"):
-        c = case["wps"]
-        x0 = c[0][0]
-        radius = float(name[6:].split("c")[0])
+        # pts: start, L1, the circle's entry, its n waypoints (the last = the entry), the exit
+        ring = pts[3:-1]
+        centre = (sum(p[0] for p in ring) / len(ring), sum(p[1] for p in ring) / len(ring))
         cr = m["cross_s"]
         # steady part: the second half of the circle (cross_s[0] is L1, [1] the circle's entry)
-        n = len(c) - 2
+        n = len(ring)
         i0, i1 = 1 + n // 2, 1 + n
         if cr[i0] is not None and cr[i1] is not None:
-            m["flown_radius_m"] = round(circle_radius(track, (x0, radius), t0 + cr[i0], t0 + cr[i1]), 2)
+            m["flown_radius_m"] = round(circle_radius(track, centre, t0 + cr[i0], t0 + cr[i1]), 2)
     return m
 
 
-def decimate(track, t0, hz=5.0):
+def decimate(track, t0, hz=2.0):
+    """[t, x, y, z, eas, roll deg] at `hz` from t0, for inspection (metrics use the full track)."""
     out, nxt = [], t0
     for s in track:
         if s[0] + 1e-9 >= nxt:
-            out.append([round(s[0] - t0, 3), round(s[1], 2), round(s[2], 2), round(s[3], 2), round(s[7], 2),
+            out.append([round(s[0] - t0, 2), round(s[1], 1), round(s[2], 1), round(s[3], 1), round(s[7], 2),
                         round(math.degrees(s[8]), 1)])
             nxt = s[0] + 1.0 / hz - 1e-6
     return out
@@ -478,8 +485,8 @@ def record_one(name, case, wind, instance):
     origin, track = ap_track(raw)
     st = start_state(track, wind)
     t0 = st["t"]
-    m = summarize(name, case, track, t0, raw["reached"])
-    return dict(name=name, wind=wind, home=raw["home"], start={k: round(v, 4) for k, v in st.items()},
+    m = summarize(name, case, raw["items"], raw["home"], track, t0, raw["reached"])
+    return dict(name=name, wind=wind, home=raw["home"], items=raw["items"], start={k: round(v, 4) for k, v in st.items()},
                 metrics=m, track=decimate(track, t0), texts=[(round(t - t0, 3), s) for t, s in raw["texts"] if t >= t0],
                 wall_s=round(raw["wall_s"], 1))
 
@@ -487,8 +494,11 @@ def record_one(name, case, wind, instance):
 def stub_one(case, rec):
     st = dict(rec["start"])
     st["t"] = 0.0
-    res = fly_stub(case, rec["wind"], st, rec["home"])
-    return summarize(rec["name"], case, res["track"], 0.0, res["reached"]), res
+    items = rec.get("items")
+    if items is None:  # recorded before items were stored: rebuilt as they were made then (WGS84)
+        items = case_items(geo.Origin(*rec["home"]), case["wps"])
+    res = fly_stub(case, items, rec["wind"], st, rec["home"])
+    return summarize(rec["name"], case, items, rec["home"], res["track"], 0.0, res["reached"]), res
 
 
 def selected(pattern, wind_only=False, calm_only=False):
