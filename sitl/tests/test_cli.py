@@ -48,14 +48,34 @@ def test_scenario_reader_ignores_other_keys():
     assert mf.uav("alpha").acceptance_radius_m == 4.0
 
 
-def test_guidance_flag_defaults_to_3d():
+def test_guidance_flag_defaults_to_ap():
     from rendezvous_sitl.vehicle import Config
 
-    assert Config().guidance == "3d"
+    assert Config().guidance == "ap"
     c = cfg("--position", "1", "2", "3")
-    assert c.guidance == "3d"
+    assert c.guidance == "ap"
     assert (c.limits.lookahead3d_r, c.limits.lookahead3d_s) == (0.3, 0.2)
-    c = cfg("--guidance", "2d", "--lookahead3d-r", "0.5", "--lookahead3d-s", "0.1")
-    assert c.guidance == "2d" and (c.limits.lookahead3d_r, c.limits.lookahead3d_s) == (0.5, 0.1)
+    c = cfg("--guidance", "paper3d", "--lookahead3d-r", "0.5", "--lookahead3d-s", "0.1")
+    assert c.guidance == "paper3d" and (c.limits.lookahead3d_r, c.limits.lookahead3d_s) == (0.5, 0.1)
     with pytest.raises(SystemExit):
-        cfg("--guidance", "4d")
+        cfg("--guidance", "2d")  # superseded by "ap"
+
+
+def test_ap_parameters_from_plane_parm_file_and_flags():
+    c = cfg("--position", "1", "2", "3")
+    ap = c.ap  # ArduPilot SITL's plane.parm
+    assert (ap.AIRSPEED_CRUISE, ap.AIRSPEED_MIN, ap.AIRSPEED_MAX, ap.ROLL_LIMIT_DEG) == (20.0, 10.0, 30.0, 65.0)
+    assert (ap.TECS_CLMB_MAX, ap.TECS_SINK_MAX, ap.NAVL1_PERIOD, ap.NAVL1_DAMPING) == (5.0, 5.0, 15.0, 0.75)
+    assert (ap.WP_RADIUS, ap.WP_LOITER_RAD) == (50.0, 80.0)
+    # the mission file's airspeed limits and cruise; flags; --param by ArduPlane name
+    m = cfg("--mission", DATA, "--uav", "bravo", "--max-climb", "3", "--loiter-radius", "120",
+            "--param", "NAVL1_PERIOD", "12", "--param", "roll_limit_deg", "45")
+    assert m.ap.AIRSPEED_CRUISE == 20.0 and m.ap.TECS_CLMB_MAX == 3.0 and m.ap.WP_LOITER_RAD == 120.0
+    assert m.ap.NAVL1_PERIOD == 12.0 and m.ap.ROLL_LIMIT_DEG == 45.0
+    assert m.ap.WP_RADIUS == 50.0  # the file's acceptance radius goes into param2, not WP_RADIUS
+    with pytest.raises(SystemExit, match="NAVL1_PERIO"):
+        cfg("--param", "NAVL1_PERIO", "12")
+    with pytest.raises(SystemExit, match="not a number"):
+        cfg("--param", "WP_RADIUS", "x")
+    g = cfg("--gust-std", "1.5", "--gust-tau", "3", "--seed", "4")
+    assert (g.gust_std, g.gust_tau) == (1.5, 3.0) and g.wind_seed is not None

@@ -1,4 +1,4 @@
-"""The 3d guidance (the default for AUTO waypoint legs): 3-D pure pursuit of a carrot on the
+"""The paper3d guidance (`--guidance paper3d`): 3-D pure pursuit of a carrot on the
 waypoint polyline, the velocity vector turning at most at the inclined-plane bound
 omega_max(theta) = V / r(theta), r(theta) = V^2 / (g (sqrt(eta^2 + sin^2 theta - 1) - sin theta)).
 
@@ -33,7 +33,7 @@ def dist_to_polyline(p, pts):
     return best
 
 
-def fly_path(wps, start, heading_deg, seconds=None, guidance="3d", eta=ETA, radius=3.0):
+def fly_path(wps, start, heading_deg, seconds=None, guidance="paper3d", eta=ETA, radius=3.0):
     cfg = Config(sysid=1, start=start, heading_deg=heading_deg, airspeed=V, gps_delay_s=0.0, guidance=guidance)
     cfg.limits.load_factor = eta
     veh, w = Vehicle(cfg), Wire()
@@ -216,12 +216,12 @@ def test_dense_3d_path_timing_within_0_3_percent():
     assert all(abs(e) < 0.003 for e in errors.values()), errors
 
 
-def test_2d_guidance_cannot_fly_a_vertical_loop_on_time():
-    """Why the 3d mode exists: horizontal pursuit + altitude hold turns the loop's back-and-
-    forth projection into horizontal turns and climb-limited altitude changes."""
+def test_arduplane_guidance_cannot_fly_a_vertical_loop_on_time():
+    """Why the paper3d mode exists: ArduPlane (and "ap") turns the loop's back-and-forth
+    horizontal projection into flat turns and climb-limited altitude changes."""
     r, loop = vertical_loop(10.0)
     wps = [(0.0, 0.0, 100.0)] + loop + [(0.0, 150.0, 100.0)]
     planned = polyline_length([(0.0, -150.0, 100.0)] + wps) / V
-    veh, t0, ev, s, ca = fly_path(wps, (0.0, -150.0, 100.0), 0.0, guidance="2d", seconds=planned + 60)
+    veh, t0, ev, s, ca = fly_path(wps, (0.0, -150.0, 100.0), 0.0, guidance="ap", seconds=planned + 60)
     flown = ca[len(wps)]["at_sim_time_s"] - t0 if len(wps) in ca else math.inf
     assert flown - planned > 3.0

@@ -112,7 +112,8 @@ def test_launcher_starts_one_stub_per_uav_and_stops_them(tmp_path):
         # one simulated clock for both (the launcher's start is their epoch): no start skew
         assert abs(offset[11] - offset[12]) < 400, offset
         assert gcs.peers[11] != gcs.peers[12]  # each its own source port
-        o = geo.Origin(-35.363262, 149.165237, 584.0)
+        # the ("ap") stub lives in ArduPilot SITL's flat world: its lat/lon <-> metres
+        o = geo.ArduPilotOrigin(-35.363262, 149.165237, 584.0)
         e, n, u = o.geodetic_to_enu(pos[11].lat / 1e7, pos[11].lon / 1e7, pos[11].alt / 1000)
         # alpha starts at (-500, 0, 100) heading 45 deg at 22 m/s
         assert abs(math.degrees(math.atan2(e + 500, n)) - 45.0) < 1.0 and abs(u - 100.0) < 0.1

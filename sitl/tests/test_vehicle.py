@@ -135,16 +135,19 @@ def test_change_speed_command_and_modes():
     veh, w = make()
     collect(veh, w, 1.2)
     assert command(veh, w, SPEED, 0, 24.0, -1) == 0
-    collect(veh, w, 10)
-    assert abs(veh.ac.state.airspeed - 24.0) < 1e-9
+    collect(veh, w, 20)
+    assert abs(veh.ac.eas() - 24.0) < 0.3  # reached at TECS's rate (the sensor's EAS)
     command(veh, w, ARM, 1)
     assert command(veh, w, SET_MODE, 1, GUIDED) == 0
     collect(veh, w, 60)
     cx, cy = veh.circle[0], veh.circle[1]
-    assert abs(math.hypot(veh.ac.state.x - cx, veh.ac.state.y - cy) - veh.circle[3]) < 3.0
+    # ArduPlane loiters at the radius x EAS2TAS^2 plus a radial error of several metres
+    r = veh.circle[3] * veh.ac.ap_e2t() ** 2
+    assert r - 1.0 < math.hypot(veh.ac.state.x - cx, veh.ac.state.y - cy) < r + 16.0
     assert command(veh, w, SET_MODE, 1, RTL) == 0
     collect(veh, w, 120)
-    assert math.hypot(veh.ac.state.x - veh.home_enu[0], veh.ac.state.y - veh.home_enu[1]) < veh.circle[3] + 3.0
+    r = veh.circle[3] * veh.ac.ap_e2t() ** 2
+    assert math.hypot(veh.ac.state.x - veh.home_enu[0], veh.ac.state.y - veh.home_enu[1]) < r + 16.0
     assert command(veh, w, 31000, 0) == C.MAV_RESULT_UNSUPPORTED
 
 
@@ -174,7 +177,7 @@ def test_params():
     veh, w = make()
     veh.handle(w.up(C.MAVLink_param_request_read_message(1, 1, b"ROLL_LIMIT_DEG", -1)), 0)
     (pv,) = w.down(veh.drain())
-    assert abs(pv.param_value - math.degrees(math.acos(1 / 1.414))) < 1e-3
+    assert pv.param_value == 65.0  # ArduPilot SITL's plane.parm (the "ap" model's bank limit)
     veh.handle(w.up(C.MAVLink_param_request_list_message(1, 1)), 0)
     assert len(w.down(veh.drain())) == pv.param_count
 
@@ -214,5 +217,6 @@ def test_do_reposition_guided_loiter():
     assert reposition(1) == C.MAV_RESULT_ACCEPTED and veh.mode == GUIDED
     collect(veh, w, 150)
     s = veh.ac.state
-    assert abs(math.hypot(s.x - 800.0, s.y - 300.0) - 70.0) < 2.0
+    r = 70.0 * veh.ac.ap_e2t() ** 2  # ArduPlane's loiter: EAS2TAS^2-scaled, a radial error outside
+    assert r - 1.0 < math.hypot(s.x - 800.0, s.y - 300.0) < r + 16.0
     assert abs(veh.pos_geodetic()[2] - (veh.home[2] + 150.0)) < 1.0
