@@ -264,7 +264,8 @@ class Tecs:
 
     def update(self, dt: float, hgt_dem_raw: float, eas_dem: float, h: float, climb: float, tas: float,
                vdot: float, e2t: float, bank: float, cos_phi_sq_for_ff: float) -> tuple[float, float]:
-        """One 50 Hz step; returns (throttle 0..1, pitch demand rad)."""
+        """One 50 Hz step; returns (throttle 0..1, pitch demand rad). `bank`: the demanded
+        bank (its load factor raises the minimum airspeed, with stall prevention)."""
         p = self.p
         tc = max(p.TECS_TIME_CONST, 0.1)
         thr_max, thr_min = p.THR_MAX / 100.0, p.THR_MIN / 100.0
@@ -916,7 +917,7 @@ class ApAircraft:
         hgt_dem = self.alt_target
         climb = s.tas * math.sin(s.gamma) + self.wind.velocity()[2]
         thr, pitch_dem = self.tecs.update(dt, hgt_dem, self.airspeed_cmd, s.h, climb, tas_meas, self._vdot, e2t,
-                                          s.bank, math.cos(s.bank) ** 2)
+                                          self.nav_roll, math.cos(s.bank) ** 2)
         s.throttle += (thr - s.throttle) * min(dt / max(af.throttle_lag, 1e-3), 1.0)
         # pitch: body rate demand from the attitude error plus the turn coordination rate
         # (g / V tan(bank) sin(bank), what a level turn needs), reached with a lag; it moves the
@@ -958,3 +959,53 @@ class ApAircraft:
         s.theta = s.pitch
         self._sync()
         return done
+
+
+def simulate(waypoints, radii, params: ApParams | None = None, start=(0.0, 0.0, 100.0, 0.0, 22.0),
+             wind=(0.0, 0.0, 0.0), dt: float = 0.02, origin_alt: float = 584.0, max_time: float | None = None,
+             airframe: Airframe | None = None, sample_every: int = 1):
+    """Fly a waypoint polyline as ArduPlane does in AUTO, without the vehicle around it: the
+    reference that the planner's Rust copy (src/plan/autopilot_model.rs) is tested against.
+
+    `waypoints`: [(x, y, z)] ENU metres, z the height above the origin (flat world, like
+    SITL); `radii`: the acceptance radius (param2) of each, 0 = ArduPlane's turn distance
+    (one value for all, or one per waypoint); `start`: (x, y, z, heading deg, EAS m/s) in
+    steady level flight; the first leg starts from there (as after AUTO starts), the others
+    from the previous waypoint. Returns dict(events=[(index, t, x, y, z, how, dist)],
+    samples=[(t, x, y, z, eas, bank)], length_m (3-D ground track), duration_s)."""
+    n = len(waypoints)
+    if len(radii) not in (1, n):
+        raise ValueError(f"{len(radii)} acceptance radii for {n} waypoints")
+    p = params or ApParams()
+    x, y, z, hdg, eas = start
+    ac = ApAircraft(x, y, z, math.radians(hdg), eas, p, airframe, Wind(wind[0], wind[1], up=wind[2]), origin_alt,
+                    curved=False)
+    ac.reset_crosstrack()
+    length = sum(math.dist(a, b) for a, b in zip([(x, y, z)] + list(waypoints), waypoints))
+    limit = max_time if max_time is not None else 600.0 + 10.0 * length / max(eas, 1.0)
+
+    def begin(i):
+        r = radii[i] if len(radii) == n else radii[0]
+        ac.begin_waypoint(tuple(waypoints[i]), accept=r, following=tuple(waypoints[i + 1][:2]) if i + 1 < n else None)
+
+    events, samples = [], [(0.0, x, y, z, ac.eas(), 0.0)]
+    flown, t, i, k = 0.0, 0.0, 0, 0
+    if n:
+        begin(0)
+    while i < n:
+        if t > limit:
+            raise RuntimeError(f"waypoint {i} not reached in {limit:.0f} s")
+        s = ac.state
+        p0 = (s.x, s.y, s.z)
+        done = ac.step(dt)
+        k += 1
+        t = k * dt
+        flown += math.dist(p0, (s.x, s.y, s.z))
+        if k % sample_every == 0:
+            samples.append((t, s.x, s.y, s.z, ac.eas(), s.bank))
+        if done is not None:
+            events.append((i, t, s.x, s.y, s.z, done[0], done[1]))
+            i += 1
+            if i < n:
+                begin(i)
+    return dict(events=events, samples=samples, length_m=flown, duration_s=t)

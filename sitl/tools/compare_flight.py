@@ -409,12 +409,16 @@ def metrics(track, pts, t0=0.0, reached=None, first_seq=2):
     cr = crossing_times(tr, pts)
     t_end = cr[-1]
     length, xt, xt_max, n = 0.0, 0.0, 0.0, 0
-    zerr = []
+    segs = list(zip(pts, pts[1:]))
+    t_next = -math.inf
     for a, b in zip(tr, tr[1:]):
         if t_end is not None and b[0] > t_end:
             break
         length += math.hypot(b[1] - a[1], b[2] - a[2])
-        d = min(seg_dist(b[1], b[2], p, q) for p, q in zip(pts, pts[1:]))
+        if b[0] < t_next:  # cross-track error (to the nearest leg) at 10 Hz
+            continue
+        t_next = b[0] + 0.1 - 1e-6
+        d = min(seg_dist(b[1], b[2], p, q) for p, q in segs)
         xt += d * d
         xt_max = max(xt_max, d)
         n += 1

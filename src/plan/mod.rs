@@ -2,6 +2,7 @@
 //!
 //! Pure: no I/O, no async. The only clock read is the timing of each stage for reports.
 
+pub mod autopilot_model;
 pub mod graph;
 pub mod kbest;
 pub mod rendezvous;
