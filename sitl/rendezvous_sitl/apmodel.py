@@ -173,6 +173,7 @@ class Airframe:
     roll_lag: float = 0.08  # s: roll rate reaching its demand
     pitch_rate_lag: float = 0.1  # s: body pitch rate reaching its demand
     throttle_lag: float = 0.05  # s
+    sideslip_lag: float = 0.5  # s: the sideslip (the turn_efficiency loss) building up after a roll-in
 
     @property
     def aspect(self) -> float:
@@ -588,6 +589,7 @@ class ApAircraft:
         self._vdot = 0.0
         self.alpha = 0.0
         self.q = 0.0  # body pitch rate
+        self.side = 0.0  # lateral acceleration lost to sideslip
         self.nav_roll = 0.0
         self._trim()
         self._sync()
@@ -946,7 +948,10 @@ class ApAircraft:
         self._vdot = vdot
         # horizontal: the lift's horizontal part turns the path, less the airframe's sideslip loss
         vh = s.tas * math.cos(s.gamma)
-        s.turn_rate = af.turn_efficiency * lift * math.sin(s.bank) / max(vh, 1.0)
+        lat = lift * math.sin(s.bank)
+        loss = (1.0 - af.turn_efficiency) * lat
+        self.side = loss if af.sideslip_lag <= 0 else self.side + (loss - self.side) * min(dt / af.sideslip_lag, 1.0)
+        s.turn_rate = (lat - self.side) / max(vh, 1.0)
         hmid = s.heading + 0.5 * s.turn_rate * dt
         tas_mid = s.tas + 0.5 * vdot * dt
         we, wn, wu = self.wind.velocity()

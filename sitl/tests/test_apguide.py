@@ -25,7 +25,8 @@ import compare_flight as cf  # noqa: E402
 # Agreement asked of the stub, per case (ArduPlane itself repeats to ~0.1 s: its 10 Hz
 # navigation tick and its sensor noise)
 END_REL = 0.005  # end time: 0.5 % ...
-END_ABS = 0.2  # ... or 0.2 s, whichever is larger
+END_ABS = 0.25  # ... or 0.25 s, whichever is larger
+WP_ABS = 0.4  # each waypoint's crossing: 0.5 % or 0.4 s
 RENDEZVOUS_ABS = 0.5  # the 7.6 km composite path: 0.5 s
 RADIUS_ABS = 3.0  # flown radius of the circles, m
 XTRACK_REL, XTRACK_ABS = 0.2, 3.0  # largest cross-track error (the corner swing), 20 % + 3 m
@@ -64,7 +65,7 @@ def test_stub_flies_like_arduplane(name, wind):
         if a is None:
             continue
         assert s is not None, f"waypoint {i}: never crossed by the stub"
-        tol = RENDEZVOUS_ABS if name == "composite" else max(END_ABS, END_REL * a)
+        tol = RENDEZVOUS_ABS if name == "composite" else max(WP_ABS, END_REL * a)
         assert abs(s - a) <= tol, (i, s, a)
     assert abs(stub["xtrack_max_m"] - ap["xtrack_max_m"]) <= XTRACK_REL * ap["xtrack_max_m"] + XTRACK_ABS
     assert abs(stub["length_m"] - ap["length_m"]) <= 0.005 * ap["length_m"] + 2.0

@@ -139,6 +139,8 @@ pub struct Airframe {
     /// Body pitch rate reaching its demand, s.
     pub pitch_rate_lag_s: f64,
     pub throttle_lag_s: f64,
+    /// The sideslip (the turn-efficiency loss) building up after a roll-in, s.
+    pub sideslip_lag_s: f64,
     /// The autopilot's calibration temperature, deg C (its own EAS2TAS).
     pub ground_temp_c: f64,
 }
@@ -158,6 +160,7 @@ impl Default for Airframe {
             roll_lag_s: 0.08,
             pitch_rate_lag_s: 0.1,
             throttle_lag_s: 0.05,
+            sideslip_lag_s: 0.5,
             ground_temp_c: 28.7,
         }
     }
@@ -621,6 +624,8 @@ struct Aircraft {
     alpha: f64,
     q: f64,
     vdot: f64,
+    /// Lateral acceleration lost to sideslip.
+    side: f64,
     nav_roll: f64,
     nav_clock: f64,
     alt_target: f64,
@@ -649,6 +654,7 @@ impl Aircraft {
             alpha: 0.0,
             q: 0.0,
             vdot: 0.0,
+            side: 0.0,
             nav_roll: 0.0,
             nav_clock: 0.0,
             alt_target: h,
@@ -728,8 +734,7 @@ impl Aircraft {
             leg.prev = here;
         }
         let off = leg.target.z - leg.prev.z;
-        leg.offset =
-            if self.p.glide_slope_min <= 0.0 || off.abs() < self.p.glide_slope_min { 0.0 } else { off };
+        leg.offset = if self.p.glide_slope_min <= 0.0 || off.abs() < self.p.glide_slope_min { 0.0 } else { off };
         if let Some(f) = following {
             let c1 = (target.x - leg.prev.x).atan2(target.y - leg.prev.y);
             let c2 = (f.x - target.x).atan2(f.y - target.y);
@@ -851,8 +856,8 @@ impl Aircraft {
         let mut q_dem = clamp((pitch_dem - self.pitch) / p.ptch2srv_tconst.max(0.05), -dn_max, up_max);
         if self.pitch.abs() < 70f64.to_radians() {
             let b = clamp(self.bank, -80f64.to_radians(), 80f64.to_radians());
-            q_dem += self.pitch.cos() * G / tas_meas.max(p.airspeed_min * e2t).max(1.0) * b.tan() * b.sin()
-                * p.ptch2srv_rll;
+            q_dem +=
+                self.pitch.cos() * G / tas_meas.max(p.airspeed_min * e2t).max(1.0) * b.tan() * b.sin() * p.ptch2srv_rll;
         }
         self.q += (q_dem - self.q) * (dt / af.pitch_rate_lag_s.max(1e-3)).min(1.0);
         let q_m = 0.5 * RHO0 * v * v * af.wing_area_m2 / af.mass_kg;
@@ -868,7 +873,14 @@ impl Aircraft {
         let vdot = thrust - drag - G * self.gamma.sin();
         self.vdot = vdot;
         let vh = self.tas * self.gamma.cos();
-        let turn_rate = af.turn_efficiency * lift * self.bank.sin() / vh.max(1.0);
+        let lat = lift * self.bank.sin();
+        let loss = (1.0 - af.turn_efficiency) * lat;
+        self.side = if af.sideslip_lag_s <= 0.0 {
+            loss
+        } else {
+            self.side + (loss - self.side) * (dt / af.sideslip_lag_s).min(1.0)
+        };
+        let turn_rate = (lat - self.side) / vh.max(1.0);
         let hmid = self.heading + 0.5 * turn_rate * dt;
         let tas_mid = self.tas + 0.5 * vdot * dt;
         let vhm = tas_mid * self.gamma.cos();
@@ -931,7 +943,8 @@ pub fn simulate(
     if waypoints.iter().any(|w| !w.is_finite()) || acceptance_radius_m.iter().any(|r| !r.is_finite()) {
         return Err(ModelError::NonFinite { what: "a waypoint or acceptance radius" });
     }
-    let radius = |i: usize| if acceptance_radius_m.len() == n { acceptance_radius_m[i] } else { acceptance_radius_m[0] };
+    let radius =
+        |i: usize| if acceptance_radius_m.len() == n { acceptance_radius_m[i] } else { acceptance_radius_m[0] };
     let mut path = 0.0;
     let mut last = start.position;
     for w in waypoints {
@@ -1025,8 +1038,7 @@ mod tests {
     #[test]
     fn flies_true_airspeed_on_a_straight_leg() {
         let p = AutopilotParams::default();
-        let t = simulate(&[Vec3::new(0.0, 2000.0, 100.0)], &[2.0], &p, straight_start(22.0), Vec3::ZERO, 0.02)
-            .unwrap();
+        let t = simulate(&[Vec3::new(0.0, 2000.0, 100.0)], &[2.0], &p, straight_start(22.0), Vec3::ZERO, 0.02).unwrap();
         let tas = 22.0 * eas2tas(684.0);
         assert_eq!(t.waypoints.len(), 1);
         assert_eq!(t.waypoints[0].how, Completion::Reached);
@@ -1177,7 +1189,9 @@ mod tests {
                 assert_eq!(got.how, how, "{name} wp {}", got.index);
             }
             let (wl, wd) = (num(&m["length_m"]), num(&m["duration_s"]));
-            eprintln!("{name}: waypoint times within {dt_max:.3} s, positions within {dp_max:.4} m of the Python model");
+            eprintln!(
+                "{name}: waypoint times within {dt_max:.3} s, positions within {dp_max:.4} m of the Python model"
+            );
             assert!((t.length_m - wl).abs() < 0.01, "{name}: length {} vs {wl}", t.length_m);
             assert!((t.duration_s - wd).abs() <= 1e-6, "{name}: duration {} vs {wd}", t.duration_s);
         }
