@@ -41,8 +41,10 @@ if [ -z "$port" ]; then
   echo "demo: the GCS did not start" >&2
   exit 1
 fi
+# The stubs fly the paper's point mass (their default, ArduPlane's own guidance, cannot fly the
+# planner's inclined turns and loops yet): STUB_GUIDANCE=ap to see what ArduPlane would do.
 sitl/.venv/bin/python sitl/launch.py "$mission" --gcs "udp:127.0.0.1:$port" --speedup "$speedup" \
-  --log "$out/sitl.jsonl" >"$out/sitl.log" 2>&1 &
+  --log "$out/sitl.jsonl" -- --guidance "${STUB_GUIDANCE:-paper3d}" >"$out/sitl.log" 2>&1 &
 sitl_pid=$!
 tail -n +1 -f --pid="$fly_pid" "$out/fly.log" &
 status=0

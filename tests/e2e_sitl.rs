@@ -167,11 +167,16 @@ fn check(f: &Flight, max_spread_s: f64) {
     );
 }
 
+/// The planner's plans of the paper mission still use the paper's inclined turns and loops,
+/// which ArduPlane (and the stubs' default "ap" guidance) cannot fly: the stubs fly them with
+/// the paper's point mass until plans an autopilot can follow exist (issue 10, part 5).
+const PAPER_GUIDANCE: [&str; 3] = ["--", "--guidance", "paper3d"];
+
 #[test]
 fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
-    let clean = fly(&[]);
+    let clean = fly(&PAPER_GUIDANCE);
     check(&clean, 1.0);
-    let lossy = fly(&["--drop", "0.2", "--seed", "7"]);
+    let lossy = fly(&["--drop", "0.2", "--seed", "7", PAPER_GUIDANCE[0], PAPER_GUIDANCE[1], PAPER_GUIDANCE[2]]);
     check(&lossy, 1.0);
     let retries: u64 = lossy.report["uavs"]
         .as_array()
