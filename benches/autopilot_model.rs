@@ -2,7 +2,9 @@
 //! path at 22 m/s: straights, discretised arcs of 150-250 m (20-30 m chords), a 60 deg
 //! corner, a climb and a descent (~330 s of flight, 16 500 steps of 0.02 s).
 //!
-//! `cargo bench --bench autopilot_model`. Target: under ~5 ms per simulated mission.
+//! `cargo bench --bench autopilot_model`. Target: under ~5 ms per simulated mission (at the
+//! autopilot's 0.02 s control step ~8 ms; at 0.05 s, which changes no completion by more than
+//! one 0.1 s navigation tick, ~3 ms).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rendezvous::geometry::Vec3;
@@ -67,6 +69,17 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("autopilot_model");
     g.bench_function("simulate_7km_22mps", |b| {
         b.iter(|| black_box(simulate(black_box(&wps), &[0.0], &p, start, Vec3::ZERO, 0.02)))
+    });
+    // the model is insensitive to the step up to the 0.1 s navigation period: at 0.05 s every
+    // waypoint completes within one navigation tick of the 0.02 s run
+    let coarse = simulate(&wps, &[0.0], &p, start, Vec3::ZERO, 0.05).expect("flies");
+    let worst = t.waypoints.iter().zip(&coarse.waypoints).map(|(a, b)| (a.t - b.t).abs()).fold(0.0, f64::max);
+    println!(
+        "dt 0.05 s: duration {:.2} s (0.02 s: {:.2} s), waypoints within {worst:.2} s",
+        coarse.duration_s, t.duration_s
+    );
+    g.bench_function("simulate_7km_22mps_dt0.05", |b| {
+        b.iter(|| black_box(simulate(black_box(&wps), &[0.0], &p, start, Vec3::ZERO, 0.05)))
     });
     g.bench_function("steady_circle_radius_150m_20m", |b| {
         b.iter(|| black_box(steady_circle_radius(150.0, 20.0, 22.0, 0.0, &p)))

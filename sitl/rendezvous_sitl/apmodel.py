@@ -579,6 +579,7 @@ class ApAircraft:
         h = z + self._drop(x, y)
         e2t = eas2tas(origin_alt + h)
         self.state = ApState(x, y, h, heading % (2 * math.pi), eas * e2t)
+        self._update_atmosphere()
         self.new_airspeed: float | None = None  # DO_CHANGE_SPEED (EAS); None: AIRSPEED_CRUISE
         self.l1 = L1(self.p)
         self.tecs = Tecs(self.p)
@@ -610,12 +611,21 @@ class ApAircraft:
     def _drop(self, x: float, y: float) -> float:
         return (x * x + y * y) / (2.0 * EARTH_R) if self.curved else 0.0
 
+    def _update_atmosphere(self):
+        """EAS2TAS of the sensor and of the autopilot at the current height (once per step:
+        the height only changes in the physics update)."""
+        alt = self.origin_alt + self.state.h
+        p = isa_pressure(alt)
+        self._e2t = math.sqrt(RHO0 * GAS_R * (298.15 - LAPSE * alt) / p)
+        t = self.af.ground_temp_c + 273.15 - LAPSE * (alt - self.origin_alt)
+        self._ap_e2t = math.sqrt(RHO0 * GAS_R * t / p)
+
     def e2t(self) -> float:
-        return eas2tas(self.origin_alt + self.state.h)
+        return self._e2t
 
     def ap_e2t(self) -> float:
         """The autopilot's EAS2TAS (see `autopilot_eas2tas`; the origin is taken as ground)."""
-        return autopilot_eas2tas(self.origin_alt + self.state.h, self.origin_alt, self.af.ground_temp_c)
+        return self._ap_e2t
 
     def air_velocity(self):
         s = self.state
@@ -962,6 +972,7 @@ class ApAircraft:
         s.heading = (s.heading + s.turn_rate * dt) % (2 * math.pi)
         s.tas = max(s.tas + vdot * dt, 3.0)
         s.theta = s.pitch
+        self._update_atmosphere()
         self._sync()
         return done
 

@@ -628,6 +628,9 @@ struct Aircraft {
     side: f64,
     nav_roll: f64,
     nav_clock: f64,
+    /// EAS2TAS of the sensor and of the autopilot at the current height (updated once per step).
+    e2t: f64,
+    ap_e2t: f64,
     alt_target: f64,
     next_wp_crosstrack: bool,
     leg: Option<Leg>,
@@ -657,22 +660,33 @@ impl Aircraft {
             side: 0.0,
             nav_roll: 0.0,
             nav_clock: 0.0,
+            e2t: 1.0,
+            ap_e2t: 1.0,
             alt_target: h,
             next_wp_crosstrack: false,
             leg: None,
             l1: L1::default(),
             tecs: Tecs::new(h, 0.0, 0.0, 0.5),
         };
+        a.update_atmosphere();
         a.trim();
         a
     }
 
+    fn update_atmosphere(&mut self) {
+        let alt = self.p.origin_alt_amsl_m + self.h;
+        let pr = isa_pressure(alt);
+        self.e2t = (RHO0 * GAS_R * (298.15 - LAPSE * alt) / pr).sqrt();
+        let t = self.p.airframe.ground_temp_c + 273.15 - LAPSE * (alt - self.p.origin_alt_amsl_m);
+        self.ap_e2t = (RHO0 * GAS_R * t / pr).sqrt();
+    }
+
     fn e2t(&self) -> f64 {
-        eas2tas(self.p.origin_alt_amsl_m + self.h)
+        self.e2t
     }
 
     fn ap_e2t(&self) -> f64 {
-        autopilot_eas2tas(self.p.origin_alt_amsl_m + self.h, self.p.origin_alt_amsl_m, self.p.airframe.ground_temp_c)
+        self.ap_e2t
     }
 
     fn ground_velocity(&self) -> Vec3 {
@@ -812,7 +826,12 @@ impl Aircraft {
         let tas_meas = eas * e2t;
         // roll: demand from the lateral acceleration, limits, rate-limited first-order response
         let lim = p.roll_limit_deg.to_radians();
-        let cp = clamp(self.pitch, -60f64.to_radians(), 60f64.to_radians()).cos();
+        let cos_pitch = self.pitch.cos();
+        let cp = if self.pitch.abs() <= 60f64.to_radians() {
+            cos_pitch
+        } else {
+            clamp(self.pitch, -60f64.to_radians(), 60f64.to_radians()).cos()
+        };
         let mut roll_dem = (self.l1.lat_acc / (G * cp)).atan();
         roll_dem = clamp(roll_dem, -lim, lim);
         if p.stall_prevention {
@@ -832,7 +851,9 @@ impl Aircraft {
         self.roll_rate += (rate_dem - self.roll_rate) * (dt / af.roll_lag_s.max(1e-3)).min(1.0);
         self.bank += self.roll_rate * dt;
         // TECS
-        let climb = self.tas * self.gamma.sin() + self.wind.z;
+        let (sg0, cg0) = self.gamma.sin_cos();
+        let (sb, cb) = self.bank.sin_cos();
+        let climb = self.tas * sg0 + self.wind.z;
         let input = TecsInput {
             dt,
             hgt_dem_raw: self.alt_target,
@@ -843,37 +864,37 @@ impl Aircraft {
             vdot: self.vdot,
             e2t,
             bank_dem: self.nav_roll,
-            cos_bank_sq: self.bank.cos().powi(2),
+            cos_bank_sq: cb * cb,
         };
         let (thr, pitch_dem) = self.tecs.update(p, &input);
         self.throttle += (thr - self.throttle) * (dt / af.throttle_lag_s.max(1e-3)).min(1.0);
         // pitch rate from the attitude error plus the turn coordination rate; it moves the
         // angle of attack, whose lift turns the flight path
         let v = self.tas.max(3.0);
-        let cb = self.bank.cos();
         let up_max = (if p.ptch2srv_rmax_up != 0.0 { p.ptch2srv_rmax_up } else { 1e3 }).to_radians();
         let dn_max = (if p.ptch2srv_rmax_dn != 0.0 { p.ptch2srv_rmax_dn } else { 1e3 }).to_radians();
         let mut q_dem = clamp((pitch_dem - self.pitch) / p.ptch2srv_tconst.max(0.05), -dn_max, up_max);
         if self.pitch.abs() < 70f64.to_radians() {
             let b = clamp(self.bank, -80f64.to_radians(), 80f64.to_radians());
-            q_dem +=
-                self.pitch.cos() * G / tas_meas.max(p.airspeed_min * e2t).max(1.0) * b.tan() * b.sin() * p.ptch2srv_rll;
+            let sin_b = if b == self.bank { sb } else { b.sin() };
+            q_dem += cos_pitch * G / tas_meas.max(p.airspeed_min * e2t).max(1.0) * b.tan() * sin_b * p.ptch2srv_rll;
         }
         self.q += (q_dem - self.q) * (dt / af.pitch_rate_lag_s.max(1e-3)).min(1.0);
         let q_m = 0.5 * RHO0 * v * v * af.wing_area_m2 / af.mass_kg;
-        let g_n = G * self.gamma.cos() * cb;
+        let g_n = G * cg0 * cb;
         let k_a = q_m * af.cl_alpha / v;
         self.alpha = (self.alpha + dt * (self.q - (q_m * af.cl0 - g_n) / v)) / (1.0 + dt * k_a);
         let cl = af.cl0 + af.cl_alpha * self.alpha;
         let lift = q_m * cl;
         let drag = q_m * (af.cd0 + cl * cl / (PI * af.oswald * af.aspect()));
-        self.gamma = clamp(self.gamma + dt * (lift * cb - G * self.gamma.cos()) / v, -1.4, 1.4);
+        self.gamma = clamp(self.gamma + dt * (lift * cb - G * cg0) / v, -1.4, 1.4);
+        let (sg, cg) = self.gamma.sin_cos();
         self.pitch = self.gamma + self.alpha * cb;
         let thrust = self.throttle * af.thrust_per_g * G;
-        let vdot = thrust - drag - G * self.gamma.sin();
+        let vdot = thrust - drag - G * sg;
         self.vdot = vdot;
-        let vh = self.tas * self.gamma.cos();
-        let lat = lift * self.bank.sin();
+        let vh = self.tas * cg;
+        let lat = lift * sb;
         let loss = (1.0 - af.turn_efficiency) * lat;
         self.side = if af.sideslip_lag_s <= 0.0 {
             loss
@@ -883,12 +904,14 @@ impl Aircraft {
         let turn_rate = (lat - self.side) / vh.max(1.0);
         let hmid = self.heading + 0.5 * turn_rate * dt;
         let tas_mid = self.tas + 0.5 * vdot * dt;
-        let vhm = tas_mid * self.gamma.cos();
-        self.x += (vhm * hmid.sin() + self.wind.x) * dt;
-        self.y += (vhm * hmid.cos() + self.wind.y) * dt;
-        self.h += (tas_mid * self.gamma.sin() + self.wind.z) * dt;
+        let vhm = tas_mid * cg;
+        let (sh, ch) = hmid.sin_cos();
+        self.x += (vhm * sh + self.wind.x) * dt;
+        self.y += (vhm * ch + self.wind.y) * dt;
+        self.h += (tas_mid * sg + self.wind.z) * dt;
         self.heading = (self.heading + turn_rate * dt).rem_euclid(2.0 * PI);
         self.tas = (self.tas + vdot * dt).max(3.0);
+        self.update_atmosphere();
         done
     }
 
