@@ -9,6 +9,7 @@ model (apmodel.simulate, = src/plan/autopilot_model.rs) gives on a wider grid.
 import json
 import math
 import os
+import re
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -20,6 +21,7 @@ from rendezvous_sitl.apmodel import ApParams, eas2tas, simulate  # noqa: E402
 
 ORIGIN_ALT = 584.0
 Z = 100.0
+ALT_TOP = 200.0  # compare_flight's climbs: 100 m up from 100 m
 
 
 def steady_radius(R, chord, eas=22.0, accept=0.0, **params):
@@ -46,9 +48,8 @@ def corner(theta, eas=22.0, accept=2.0, leg=1000.0):
     wps = [(0.0, leg, Z), (leg * math.sin(th), leg + leg * math.cos(th), Z)]
     r = simulate(wps, [accept], p, start=(0.0, -300.0, Z, 0.0, eas), origin_alt=ORIGIN_ALT)
     s = simulate([(0.0, 2 * leg, Z)], [accept], p, start=(0.0, -300.0, Z, 0.0, eas), origin_alt=ORIGIN_ALT)
-    # outside of the corner: beyond the first leg's line (y > leg), on the far side of the second leg
-    nx, ny = math.cos(th), -math.sin(th)  # normal of leg 2, pointing away from the turn centre
-    swing = max(max((x - 0.0) * nx + (y - leg) * ny, 0.0) for t, x, y, *_ in r["samples"])
+    legs = [((0.0, -300.0), (0.0, leg)), ((0.0, leg), wps[1][:2])]
+    swing = max(min(cf.seg_dist(x, y, a, b) for a, b in legs) for t, x, y, *_ in r["samples"])
     return r["duration_s"] - s["duration_s"], swing, r["length_m"] - s["length_m"]
 
 
@@ -83,14 +84,9 @@ def main():
     print("ArduPlane 4.5.6 SITL, 22 m/s EAS (23.15 true) unless noted, calm / 5 m/s wind:\n")
     print("| R m | chord m | other | ArduPlane calm | ArduPlane wind | model |")
     print("|---|---|---|---|---|---|")
-    for name, r in sorted(calm.items()):
-        if not name.startswith("circle"):
-            continue
-        R = float(name[6:].split("c")[0])
-        rest = name[6:].split("c", 1)[1]
-        chord = float("".join(ch for ch in rest if ch.isdigit() or ch == ".").split("a")[0][:2].rstrip("v").rstrip("p"))
-        chord = 10.0 if rest.startswith("10") else 20.0 if rest.startswith("20") else 40.0
-        other = rest[2:]
+    circles = [(re.fullmatch(r"circle(\d+)c(\d+)(.*)", n), r) for n, r in calm.items()]
+    for mt, r in sorted((c for c in circles if c[0]), key=lambda c: (int(c[0][1]), int(c[0][2]), c[0][3])):
+        name, R, chord, other = mt[0], float(mt[1]), float(mt[2]), mt[3]
         params, eas, acc = {}, 22.0, 0.0
         if other == "p10":
             params["NAVL1_PERIOD"] = 10.0
@@ -130,14 +126,20 @@ def main():
         print(f"| {th} | {aps} | " + " | ".join(cells) + " |")
     print("\n(model cells: extra time / swing outside the second leg / extra ground length)\n")
     print("### 3. Climbs and descents (TECS_CLMB_MAX = TECS_SINK_MAX = 5 m/s), 100 m at a gradient\n")
-    print("| gradient | EAS | ArduPlane: end s vs model | model: climb m/s | airspeed dip m/s | height short at the top WP m | extra s vs level |")
-    print("|---|---|---|---|---|---|---|")
-    cmp = {(r["name"]): r for r in doc["cases"] if not r["wind"]}
+    print("| gradient | EAS | needed m/s | ArduPlane: climb m/s, height short at the top WP m | model: climb m/s | airspeed dip m/s | height short m | extra s vs level |")
+    print("|---|---|---|---|---|---|---|---|")
     for g in (5, 10, 20, 30):
         for v in (20, 25):
             rate, dip, short, extra = climb(g / 100.0, float(v))
-            ap = cmp.get(f"climb{g}v{v}")
-            print(f"| {g} % | {v} | {ap['metrics']['end_s'] if ap else ''} | {rate:.2f} | {dip:.2f} | {short:.1f} | {extra:.2f} |")
+            ap = calm.get(f"climb{g}v{v}")
+            aps = ""
+            if ap:  # the climb leg: from the first test waypoint's crossing to the top one's
+                cr, tr = ap["metrics"]["cross_s"], ap["track"]
+                z = [(t, zz) for t, x, y, zz, *_ in tr if cr[1] <= t <= cr[2]]
+                top = min(tr, key=lambda q: abs(q[0] - cr[2]))[3]
+                aps = f"{(z[-1][1] - z[0][1]) / (z[-1][0] - z[0][0]):.2f}, {ALT_TOP - top:.1f}"
+            need = v * eas2tas(684.0) * g / 100.0
+            print(f"| {g} % | {v} | {need:.2f} | {aps} | {rate:.2f} | {dip:.2f} | {short:.1f} | {extra:.2f} |")
     print("\n### 4. DO_CHANGE_SPEED: seconds until the EAS stays within 0.5 m/s / reaches 90 % of the step\n")
     ap = calm["speed22to28to16"]["metrics"].get("speed_settle_s")
     print(f"ArduPlane: 22 -> 28: {ap[0]} s, 28 -> 16: {ap[1]} s (within 0.5 m/s).\n")
