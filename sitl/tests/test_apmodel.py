@@ -223,3 +223,20 @@ def test_model_alone_holds_trim():
         ac.step(0.02)
     assert ac.state.h == pytest.approx(100.0, abs=0.1) and ac.eas() == pytest.approx(22.0, abs=0.02)
     assert abs(ac.state.x) < 0.01 and ac.state.y == pytest.approx(60.0 * 22.0 * ac.e2t() / math.cos(ac.alpha), rel=1e-3)
+
+
+def test_simulate_flies_as_the_vehicle_does():
+    """apmodel.simulate (the Rust copy's reference) and the stub vehicle fly one model: the
+    same mission completes its waypoints at the same ticks and places (the items' 1e-7 deg
+    lat/lon rounding aside)."""
+    from rendezvous_sitl.apmodel import simulate
+
+    wps = [(0.0, 800.0, 100.0), (600.0, 1400.0, 140.0), (600.0, 2200.0, 100.0)]
+    veh, w = make()
+    start(veh, w, wp_items(veh, [(x, y, z, 2.0, 0.0) for x, y, z in wps]))
+    msgs, ev = run(veh, w, 160)
+    got = [(e["seq"], e["sim_time_s"], e["enu"]) for e in ev if e["event"] == "item_reached"]
+    ref = simulate(wps, [2.0], ApParams(AIRSPEED_CRUISE=22.0), start=(0.0, 0.0, 100.0, 0.0, 22.0), origin_alt=584.0)
+    assert [g[0] for g in got] == [1, 2, 3]
+    for (seq, t, enu), (i, rt, x, y, z, how, d) in zip(got, ref["events"]):
+        assert abs(t - rt) < 0.1 + 1e-6 and math.dist(enu, (x, y, z)) < 0.5, (seq, t, rt, enu, (x, y, z))

@@ -29,6 +29,12 @@ pub const NAV_PERIOD_S: f64 = 0.1;
 /// waypoint counts as never reached.
 const TIME_LIMIT_PER_M: f64 = 10.0;
 const TIME_LIMIT_MARGIN_S: f64 = 600.0;
+/// ArduPlane's L1 law uses these truncated values (the 45 deg capture cone and the +-90 deg
+/// limit of its angle): kept as they are, so that this model decides as it does.
+#[allow(clippy::approx_constant, reason = "ArduPlane's own truncated 1/sqrt(2)")]
+const L1_CAPTURE_SIN: f64 = 0.7071;
+#[allow(clippy::approx_constant, reason = "ArduPlane's own truncated pi/2")]
+const L1_NU_MAX: f64 = 1.5708;
 
 /// The ArduPlane 4.5 parameters the model reads (named as ArduPlane names them, in snake
 /// case), with ArduPilot SITL's `plane.parm` values (firmware defaults where it has none).
@@ -568,7 +574,7 @@ impl L1 {
         let crosstrack = an * abe - ae * abn;
         let wp_a_dist = an.hypot(ae);
         let along = an * abn + ae * abe;
-        let mut nu = if wp_a_dist > self.l1_dist && along / wp_a_dist.max(1.0) < -0.7071 {
+        let mut nu = if wp_a_dist > self.l1_dist && along / wp_a_dist.max(1.0) < -L1_CAPTURE_SIN {
             let (un, ue) = (-an / wp_a_dist, -ae / wp_a_dist);
             (vn * ue - ve * un).atan2(vn * un + ve * ue)
         } else if along > ab_len + gs * 3.0 {
@@ -578,7 +584,7 @@ impl L1 {
             (vn * ue - ve * un).atan2(vn * un + ve * ue)
         } else {
             let nu2 = (vn * abe - ve * abn).atan2(vn * abn + ve * abe);
-            let s1 = clamp(crosstrack / self.l1_dist.max(0.1), -0.7071, 0.7071);
+            let s1 = clamp(crosstrack / self.l1_dist.max(0.1), -L1_CAPTURE_SIN, L1_CAPTURE_SIN);
             let nu1 = s1.asin();
             if p.navl1_xtrack_i <= 0.0 {
                 self.xtrack_i = 0.0;
@@ -589,7 +595,7 @@ impl L1 {
         };
         nu = self.indecision(nu, yaw);
         self.last_nu = nu;
-        nu = clamp(nu, -1.5708, 1.5708);
+        nu = clamp(nu, -L1_NU_MAX, L1_NU_MAX);
         self.lat_acc = k * gs * gs / self.l1_dist.max(1e-3) * nu.sin();
     }
 }
@@ -939,7 +945,7 @@ fn check(params: &AutopilotParams, start: &StartState, wind: Vec3, dt: f64) -> R
         ("tecs_clmb_max", params.tecs_clmb_max),
         ("tecs_sink_max", params.tecs_sink_max),
     ] {
-        if !(value > 0.0) {
+        if value.is_nan() || value <= 0.0 {
             return Err(ModelError::NotPositive { what, value });
         }
     }
@@ -1019,7 +1025,7 @@ pub fn steady_circle_radius(
     params: &AutopilotParams,
 ) -> Result<f64, ModelError> {
     for (what, value) in [("radius_m", radius_m), ("chord_m", chord_m), ("eas", eas)] {
-        if !(value > 0.0) || !value.is_finite() {
+        if value.is_nan() || value <= 0.0 || !value.is_finite() {
             return Err(ModelError::NotPositive { what, value });
         }
     }
