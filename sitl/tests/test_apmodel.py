@@ -189,23 +189,24 @@ def test_parameters_by_arduplane_name_read_and_set():
 
 def test_shorter_l1_period_tracks_dense_arcs_tighter():
     """Section 8's observation: the steady offset outside a 150 m circle of 20 m-spaced
-    waypoints shrinks with NAVL1_PERIOD (15 s: ~24 m; shorter periods much less)."""
+    waypoints shrinks with NAVL1_PERIOD (15 s: ~24 m, 10 s: ~12 m)."""
     offsets = {}
     for period in (15.0, 10.0):
         veh, w = make(start=(-300.0, 150.0, 100.0), heading_deg=90.0, ap=ApParams(NAVL1_PERIOD=period))
         R, c = 150.0, 20.0
         n = int(2 * math.pi * R / c)
         ring = [(R * math.sin(2 * math.pi * k / n), R * math.cos(2 * math.pi * k / n), 100.0, 0.0, 0.0)
-                for k in range(n + 1)]
-        start(veh, w, wp_items(veh, [(-100.0, 150.0, 100.0, 0.0, 0.0)] + ring))
-        samples = []
-        for _ in range(int(60 / 0.02)):
+                for k in range(1, 2 * n + 1)]  # two turns
+        start(veh, w, wp_items(veh, [(0.0, 150.0, 100.0, 0.0, 0.0)] + ring))
+        radii = []
+        for _ in range(int(120 / 0.02)):
             veh.step(0.02)
             veh.drain()
-            samples.append((veh.ac.state.x, veh.ac.state.y))
-        tail = samples[-1000:]
-        offsets[period] = sum(math.hypot(x, y) for x, y in tail) / len(tail) - R
-    assert 20.0 < offsets[15.0] < 28.0 and offsets[10.0] < offsets[15.0] / 1.8, offsets
+            if n + 1 < veh.cur <= 2 * n and veh.mode == AUTO:  # the second turn
+                radii.append(math.hypot(veh.ac.state.x, veh.ac.state.y))
+        assert len(radii) > 1000
+        offsets[period] = sum(radii) / len(radii) - R
+    assert 21.0 < offsets[15.0] < 27.0 and 9.0 < offsets[10.0] < 15.0, offsets
 
 
 def test_vfr_hud_reports_equivalent_airspeed_and_true_ground_speed():
