@@ -7,8 +7,17 @@
 //! flies true airspeed = EAS x EAS2TAS and completes waypoints by its own rules. This module
 //! is the Rust copy of the pymavlink stubs' "ap" guidance (`sitl/rendezvous_sitl/apmodel.py`,
 //! whose module doc describes the laws); that model is checked against the ArduPlane 4.5.6
-//! SITL binary by `sitl/tools/compare_flight.py` (timing within 0.4 % on every case, 0.03 s
-//! on a 7.6 km path) and this copy against it by the golden test below.
+//! SITL binary by `sitl/tools/compare_flight.py` (the time at the last waypoint within 0.38 %
+//! on each of 62 flights, 0.14 s on a 7.6 km path) and this copy against it by the golden
+//! test below (the same navigation ticks, positions within 0.1 mm).
+//!
+//! Positions are ENU metres of the frame the aircraft flies in: for ArduPilot SITL that is
+//! its own flat lat/lon <-> metres (111318.8 m per degree of latitude), not WGS84; north-south
+//! legs planned in WGS84 metres are 0.33 % longer there (see `sitl/README.md`).
+//!
+//! The step `dt` may be up to the 0.1 s navigation period: at 0.05 s every waypoint
+//! completes within one navigation tick of the 0.02 s (control-rate) result, in ~40 % of
+//! the time (`cargo bench --bench autopilot_model`).
 //!
 //! Pure: no I/O, no async, no randomness (steady wind only).
 
