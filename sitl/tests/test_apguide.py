@@ -14,6 +14,7 @@ binary is found (ARDUPLANE_BIN or ../shared/arduplane), else that part is skippe
 import json
 import os
 import sys
+import warnings
 
 import pytest
 
@@ -44,7 +45,9 @@ def rerecord(request):
         return
     from ap_sitl import find_binary
     if find_binary() is None:
-        pytest.skip("--rerecord-ap: no ArduPlane SITL binary (set ARDUPLANE_BIN); comparing the committed data")
+        warnings.warn("--rerecord-ap: no ArduPlane SITL binary found (set ARDUPLANE_BIN): not re-recorded, "
+                      "comparing with the committed data")
+        return
     rc = cf.main(["record", "--jobs", "3", "--out", cf.GOLDEN])
     assert rc == 0, "re-recording failed (see stderr)"
 

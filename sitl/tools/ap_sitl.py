@@ -21,6 +21,7 @@ import signal
 import socket
 import subprocess
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -30,19 +31,21 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as apm  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+LIVE: set = set()  # the instances running now (stop_all on a signal)
+_LIVE_LOCK = threading.Lock()
 DEFAULT_HOME = (-35.363261, 149.165230, 584.0, 90.0)
 PR_SET_PDEATHSIG = 1
 AUTO_MODE = 10
 
 
 def find_binary() -> str | None:
-    """`ARDUPLANE_BIN`, else the shared build next to the repository's parent."""
+    """`ARDUPLANE_BIN`, else `../shared/arduplane/arduplane` from the repository (or from the
+    directory above it, for a git worktree one level deeper)."""
     env = os.environ.get("ARDUPLANE_BIN")
     if env:
         return env if os.access(env, os.X_OK) else None
     for cand in (os.path.join(REPO, "..", "shared", "arduplane", "arduplane"),
-                 os.path.join(REPO, "..", "..", "shared", "arduplane", "arduplane"),
-                 "/work/shared/arduplane/arduplane"):
+                 os.path.join(REPO, "..", "..", "shared", "arduplane", "arduplane")):
         if os.access(cand, os.X_OK):
             return os.path.abspath(cand)
     return None
@@ -130,6 +133,8 @@ class ArduPlane:
         self.log = open(os.path.join(self.dir, "arduplane.log"), "wb")
         self.proc = subprocess.Popen(cmd, cwd=self.dir, stdout=self.log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, preexec_fn=_pdeathsig)
+        with _LIVE_LOCK:
+            LIVE.add(self)
         port = 5760 + 10 * self.instance
         end = time.monotonic() + 20
         while True:
@@ -168,6 +173,17 @@ class ArduPlane:
         if self.dir and not self.keep_dir:
             shutil.rmtree(self.dir, ignore_errors=True)
             self.dir = None
+        with _LIVE_LOCK:
+            LIVE.discard(self)
+
+    def kill(self):
+        """From a signal handler: end the process at once and remove its directory."""
+        proc, d = self.proc, self.dir
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait(3)
+        if d and not self.keep_dir:
+            shutil.rmtree(d, ignore_errors=True)
 
     # -- link -------------------------------------------------------------------------------
     def _handle(self, m):
@@ -301,3 +317,11 @@ class ArduPlane:
         r = self.command(apm.MAV_CMD_DO_SET_MODE, apm.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO_MODE)
         if r != 0:
             raise RuntimeError(f"AUTO refused ({r})")
+
+
+def stop_all():
+    """Kill every instance this process started (each by its own pid) and remove their dirs."""
+    with _LIVE_LOCK:
+        live = list(LIVE)
+    for ap in live:
+        ap.kill()

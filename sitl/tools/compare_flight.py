@@ -28,7 +28,9 @@ import fnmatch
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -517,8 +519,18 @@ def selected(pattern, wind_only=False, calm_only=False):
     return out
 
 
+def _on_signal(signum, _frame):
+    from ap_sitl import stop_all
+    stop_all()
+    print(f"compare_flight: stopped by signal {signum}; every ArduPlane instance killed", file=sys.stderr)
+    os._exit(128 + signum)
+
+
 def cmd_record(a):
     todo = selected(a.cases, a.wind_only, a.calm_only)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _on_signal)
+        signal.signal(signal.SIGINT, _on_signal)
     old = {}
     if os.path.exists(a.out):
         for r in json.load(open(a.out))["cases"]:
