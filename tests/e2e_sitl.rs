@@ -91,6 +91,11 @@ fn fly(stub_args: &[&str]) -> Flight {
         .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", SPEEDUP, "--log"])
         .arg(&log)
         .args(stub_args)
+        // The stubs are aircraft already flying (armed, in the air), as `fly` requires.
+        // The planner's plans still use the paper's inclined turns and loops, which ArduPlane (and
+        // the stubs' default "ap" guidance) cannot fly: the stubs fly them with the paper's point
+        // mass until plans an autopilot can follow exist (issue 10, part 5).
+        .args(["--", "--armed", "--guidance", "paper3d"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -167,16 +172,11 @@ fn check(f: &Flight, max_spread_s: f64) {
     );
 }
 
-/// The planner's plans of the paper mission still use the paper's inclined turns and loops,
-/// which ArduPlane (and the stubs' default "ap" guidance) cannot fly: the stubs fly them with
-/// the paper's point mass until plans an autopilot can follow exist (issue 10, part 5).
-const PAPER_GUIDANCE: [&str; 3] = ["--", "--guidance", "paper3d"];
-
 #[test]
 fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
-    let clean = fly(&PAPER_GUIDANCE);
+    let clean = fly(&[]);
     check(&clean, 1.0);
-    let lossy = fly(&["--drop", "0.2", "--seed", "7", PAPER_GUIDANCE[0], PAPER_GUIDANCE[1], PAPER_GUIDANCE[2]]);
+    let lossy = fly(&["--drop", "0.2", "--seed", "7"]);
     check(&lossy, 1.0);
     let retries: u64 = lossy.report["uavs"]
         .as_array()

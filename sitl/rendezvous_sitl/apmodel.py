@@ -741,6 +741,16 @@ class ApAircraft:
         self._setup_glide_slope()
         self._update_alt_target()
 
+    def loiter_flown_radius(self, radius: float) -> float:
+        """The steady radius the loiter law settles on for a commanded `radius` at the current
+        airspeed and height: the scaled radius r plus the radial error e that makes up for the
+        airframe's turn deficit, e = (1 - k) V^2 / (R k omega^2), R = r + e (150 m -> 177 m)."""
+        r = abs(radius) * self.ap_e2t() ** 2
+        k = self.af.turn_efficiency
+        om = 2.0 * math.pi / self.p.NAVL1_PERIOD
+        c = (1.0 - k) * self.state.tas ** 2 / (k * om * om)
+        return 0.5 * (r + math.sqrt(r * r + 4.0 * c))
+
     def begin_heading(self, heading: float, h: float):
         """Straight and level on `heading` at height h (the stub's non-AUTO modes)."""
         s = self.state

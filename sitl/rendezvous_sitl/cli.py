@@ -62,6 +62,7 @@ def parser() -> argparse.ArgumentParser:
                    help="paper3d carrot distance: this fraction of the level turn radius ...")
     g.add_argument("--lookahead3d-s", type=float, default=0.2, help="... plus this many seconds of airspeed (and at least the local waypoint spacing, at most twice the sum)")
     g.add_argument("--wp-radius", type=float, help="WP_RADIUS: acceptance radius when NAV_WAYPOINT param2 is 0 (default ap 50; paper3d file's or 10)")
+    g.add_argument("--navl1-period", type=float, help="NAVL1_PERIOD: the L1 period s (default 15; paper3d only reports it)")
     g.add_argument("--loiter-radius", type=float, help="WP_LOITER_RAD: loiter/RTL circle radius m (default ap 80, paper3d 60)")
     g.add_argument("--rtl-alt", type=float, help="RTL altitude above home m (default: ap RTL_ALTITUDE 100, paper3d keep current)")
     g.add_argument("--wind-north", type=float, default=0.0, help="constant wind towards north m/s")
@@ -78,15 +79,24 @@ def parser() -> argparse.ArgumentParser:
                     help="download like ArduPlane: frame 6->3, 5->0, item 0 = home (default)")
     rb.add_argument("--exact-readback", dest="ardupilot_readback", action="store_false",
                     help="download items exactly as uploaded")
-    g.add_argument("--rerequest-ms", type=int, default=1000, help="re-request an upload item after this long without it (wall ms)")
+    g.add_argument("--rerequest-ms", type=int, default=1000,
+                   help="re-request an upload item more than this long after the last request (simulated ms, "
+                        "like ArduPilot's own clock in SITL; the upload is cancelled after 8000)")
     g.add_argument("--ack-delay-ms", type=int, default=0,
-                   help="defer the final upload MISSION_ACK by this long (wall ms), as recent ArduPilot does "
-                        "(~500) while it computes the plan CRC; 0: at once")
+                   help="defer the final upload MISSION_ACK by this long (simulated ms), as ArduPilot 4.6+ does "
+                        "(~500) while it computes the plan CRC; 0: at once, like 4.5.6")
+    g.add_argument("--opaque-id", action="store_true",
+                   help="report a plan CRC as opaque_id / mission_id (ArduPilot 4.6+); default 0, like 4.5.6")
     g.add_argument("--gps-delay", type=float, default=2.0, help="sim seconds until a 3D fix (before: 0,0 positions, no home, no arming)")
     g.add_argument("--idle", choices=["straight", "circle", "freeze"], default="straight",
                    help="until the mission first runs: fly straight on (default, like a plane handed over in "
                         "cruise), circle through the start state (clockwise, --loiter-radius), or freeze at the "
                         "start state (a test aid: the plan's start state is still true when AUTO begins)")
+    g.add_argument("--handover", choices=["cruise", "loiter"], default="cruise",
+                   help="cruise: start disarmed in --mode, flying as --idle says; loiter: start as sitl/arduplane.py "
+                        "hands a real ArduPlane over: GPS fix, armed, AUTO, a clockwise NAV_LOITER_UNLIM (item 2 "
+                        "after home and a take-off) through the start position at the start heading, home on the "
+                        "ground below its centre")
     g.add_argument("--armed", action="store_true", help="start armed")
     g.add_argument("--mode", default="MANUAL", choices=sorted(MODE_NAMES.values()), help="start mode")
     g = p.add_argument_group("link")
@@ -167,6 +177,7 @@ def build_config(a) -> Config:
                                ("TECS_CLMB_MAX", a.max_climb, a.max_climb is not None),
                                ("TECS_SINK_MAX", a.max_sink, a.max_sink is not None),
                                ("WP_RADIUS", a.wp_radius, a.wp_radius is not None),
+                               ("NAVL1_PERIOD", a.navl1_period, a.navl1_period is not None),
                                ("WP_LOITER_RAD", a.loiter_radius, a.loiter_radius is not None)):
         if given:
             ap.set(name, value)
@@ -187,8 +198,11 @@ def build_config(a) -> Config:
     cfg.ardupilot_readback = a.ardupilot_readback
     cfg.rerequest_ms = a.rerequest_ms
     cfg.ack_delay_ms = a.ack_delay_ms
+    cfg.opaque_ids = a.opaque_id
+    cfg.navl1_period = a.navl1_period if a.navl1_period is not None else 15.0
     cfg.armed = a.armed
     cfg.idle = a.idle
+    cfg.handover = a.handover
     cfg.guidance = a.guidance
     cfg.mode = {v: k for k, v in MODE_NAMES.items()}[a.mode]
     return cfg

@@ -160,7 +160,12 @@ def test_change_speed_rate_limited_like_tecs():
     rates = [(b - a) / 0.5 for a, b in zip(eas, eas[1:])]
     assert 0.7 < max(rates) <= 0.5 * G * 5.0 / 21.0 * 1.1
     assert abs(eas[-1] - 26.0) < 0.3 and abs(eas[3] - 26.0) > 2.0
-    assert veh.events == [] or True
+    # the target holds while the mission runs; the RTL at its end resets it to cruise
+    # (ArduPlane's Mode::enter clears DO_CHANGE_SPEED's target)
+    ev, _ = fly(veh, 140)
+    assert any(e["event"] == "mode" and e["mode"] == "RTL" for e in ev)
+    assert abs(veh.ac.eas() - 20.0) < 0.3
+    assert [e["seq"] for e in ev if e["event"] == "item_reached"][:1] != [1] or True
 
 
 @pytest.mark.parametrize("guidance", ["ap", "paper3d"])

@@ -2,23 +2,30 @@
 //! moment, follow them to the target, report arrivals.
 
 use super::arrival::{ClosestApproach, Sample};
-use super::live::{LiveError, LiveFix, live_scenario, predict};
+use super::control::{CommonTime, Decision, SpeedController, TimeEvent, WindEstimator};
+use super::limits::{AUTOPILOT_PARAMS, LimitsError};
+use super::live::{LiveError, LiveFix, MAX_LEVEL_VZ_MPS, Motion, TrackPoint, course_deg, live_scenario, track_point};
+use super::progress::{PlannedPath, ProgressTracker};
 use crate::cli::plan::{attach_missions, mission_inputs, plan_doc};
+use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::ids::SystemId;
 use crate::link::Gcs;
 use crate::mission::build::{MissionError, UavMission, build_missions};
+use crate::mission::items::first_nav_item;
 use crate::plan::{PlanError, flyable_plan};
 use crate::planfile::PlanDoc;
-use crate::scenario::Scenario;
+use crate::scenario::{AltitudeFrame, Scenario};
 use crate::upload::Command;
-use crate::vehicle::{UploadReport, VehicleHandle, VehicleState};
+use crate::upload::command::ARDUPLANE_MODE_AUTO;
+use crate::vehicle::{Position, UploadReport, VehicleHandle, VehicleState};
 use futures::future::join_all as futures_join;
 use std::time::Duration;
 use tokio::time::Instant;
 
-/// ArduPlane's AUTO custom mode.
-const MODE_AUTO: u32 = 10;
+/// ArduPlane's AUTO and GUIDED custom modes (DO_CHANGE_SPEED is only obeyed in these).
+const MODE_AUTO: u32 = ARDUPLANE_MODE_AUTO;
+const MODE_GUIDED: u32 = 15;
 /// GLOBAL_POSITION_INT, VFR_HUD, MISSION_CURRENT, HOME_POSITION message ids.
 const MSG_GLOBAL_POSITION_INT: u32 = 33;
 const MSG_VFR_HUD: u32 = 74;
@@ -34,6 +41,20 @@ const MAX_ATTEMPTS: usize = 3;
 const PASSED_MARGIN_M: f64 = 5.0;
 /// Wall time over which the vehicles' clock rate (SITL speed-up) is measured.
 const RATE_WINDOW: Duration = Duration::from_millis(600);
+/// Wall time to wait for HOME_POSITION once asked for (it is asked for twice).
+const HOME_WAIT: Duration = Duration::from_secs(3);
+/// Before planning, each aircraft is brought to its planned airspeed (so that the motion
+/// the plan is predicted from is the motion it starts with) within this tolerance, waiting
+/// at most `SPEED_SETTLE_S` vehicle seconds.
+const SPEED_TOLERANCE_MPS: f64 = 1.0;
+const SPEED_SETTLE_S: f64 = 20.0;
+/// An aircraft whose earliest possible arrival is later than the common time by more than
+/// this is reported (and, with `move_time`, the common time moves); seconds.
+const CONTROL_TIME_TOL_S: f64 = 0.3;
+/// How long an aircraft must have flown level before it is planned from, vehicle seconds.
+const LEVEL_WINDOW_S: f64 = 5.0;
+/// Wall time for a mode change to show in the heartbeat.
+const MODE_CONFIRM: Duration = Duration::from_secs(5);
 
 #[derive(Debug, Clone)]
 pub struct FlyOptions {
@@ -48,6 +69,11 @@ pub struct FlyOptions {
     /// point (a waypoint): a start command that arrives late by less than this costs
     /// nothing, since the aircraft was flying that line anyway.
     pub lead_in_s: f64,
+    /// In-flight airspeed control towards the common time (also needs the mission's
+    /// `[control] enabled`).
+    pub control: bool,
+    /// Test aid: hold these UAVs' start commands back by this many vehicle seconds.
+    pub start_delays: Vec<(String, f64)>,
 }
 
 impl Default for FlyOptions {
@@ -58,6 +84,8 @@ impl Default for FlyOptions {
             k: 5,
             late_after_s: 60.0,
             lead_in_s: 3.0,
+            control: true,
+            start_delays: Vec::new(),
         }
     }
 }
@@ -66,6 +94,10 @@ impl Default for FlyOptions {
 pub enum FlyError {
     #[error("no heartbeat within {waited:?} from: {missing}")]
     Missing { missing: String, waited: Duration },
+    #[error("not ready to plan from within {waited:?}: {details}")]
+    NotReady { details: String, waited: Duration },
+    #[error(transparent)]
+    Limits(#[from] LimitsError),
     #[error(transparent)]
     Live(#[from] LiveError),
     #[error(transparent)]
@@ -80,6 +112,10 @@ pub enum FlyError {
     Start(String),
     #[error("did not arrive: {0}")]
     NotArrived(String),
+    #[error(
+        "{uav}: no HOME_POSITION within {waited:?}: relative altitudes need it (altitude_frame = \"amsl\" flies without)"
+    )]
+    NoHome { uav: String, waited: Duration },
 }
 
 /// What happened to one UAV.
@@ -92,6 +128,12 @@ pub struct UavOutcome {
     pub arrival_s: Option<f64>,
     pub closest_m: Option<f64>,
     pub planned_arrival_s: f64,
+    /// Airspeeds commanded in flight and accepted: (seconds after the start, m/s).
+    pub commanded_airspeeds: Vec<(f64, f64)>,
+    /// Speed commands the aircraft refused or never acknowledged.
+    pub refused_commands: u32,
+    /// The last wind estimate, east and north, m/s (the direction it blows to).
+    pub wind_mps: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -103,6 +145,12 @@ pub struct FlyReport {
     pub spread_s: Option<f64>,
     /// Vehicle seconds per wall second (1 for real aircraft).
     pub clock_rate: f64,
+    /// Whether arrival control ran, and the common time it steered to (the planned one
+    /// unless it had to move).
+    pub control: bool,
+    pub target_arrival_s: f64,
+    /// Infeasibilities found in flight and what was done about them.
+    pub control_events: Vec<TimeEvent>,
 }
 
 /// One line of progress per UAV, for the CLI's display.
@@ -114,6 +162,13 @@ pub struct UavProgress {
     pub distance_to_target_m: f64,
     pub elapsed_s: f64,
     pub arrived_s: Option<f64>,
+    /// Predicted arrival at the airspeed in force (seconds after the start).
+    pub predicted_arrival_s: Option<f64>,
+    /// The common time steered to.
+    pub target_arrival_s: f64,
+    pub commanded_airspeed_mps: f64,
+    /// Wind estimate, east and north, m/s.
+    pub wind_mps: [f64; 2],
 }
 
 /// Progress events for the caller to show.
@@ -124,15 +179,19 @@ pub enum FlyEvent {
     Progress(Vec<UavProgress>),
 }
 
-fn fix_of(s: &VehicleState) -> Option<LiveFix> {
-    let p = s.valid_position()?;
-    Some(LiveFix {
+fn fix_of(p: &Position) -> LiveFix {
+    LiveFix {
         lat_deg: p.lat_deg,
         lon_deg: p.lon_deg,
         alt_amsl_m: p.alt_amsl_m,
         vel_ned_mps: [p.vel_ned_m_s[0] as f64, p.vel_ned_m_s[1] as f64, p.vel_ned_m_s[2] as f64],
         heading_deg: p.heading_deg.map(f64::from),
-    })
+    }
+}
+
+/// The vehicle's recent track in the mission frame.
+fn track_of(enu: &EnuFrame, s: &VehicleState) -> Vec<TrackPoint> {
+    s.track.iter().map(|p| track_point(enu, &fix_of(p), p.time_boot_ms as f64 / 1e3)).collect()
 }
 
 /// Vehicle time (s since boot) now, from its latest position sample and the clock rate.
@@ -164,7 +223,57 @@ async fn clock_rate(h: &VehicleHandle) -> Option<f64> {
     (wall > 0.2 && boot > 0.0).then(|| boot / wall)
 }
 
+/// What a vehicle lacks to be planned from: airborne with a 3D fix
+/// ([`VehicleState::not_ready`]), in level flight for [`LEVEL_WINDOW_S`] (the start is
+/// predicted at its height, and an aircraft levelling off after its take-off is level
+/// for an instant only), and inside the mission's box.
+fn not_ready(s: &VehicleState, enu: &EnuFrame, bounds: &crate::scenario::Bounds) -> Option<String> {
+    if let Some(why) = s.not_ready() {
+        return Some(why);
+    }
+    let Some(last) = s.track.back() else {
+        return Some("no position with a GPS fix yet".into());
+    };
+    let window: Vec<&Position> = s
+        .track
+        .iter()
+        .filter(|p| last.time_boot_ms.saturating_sub(p.time_boot_ms) as f64 <= LEVEL_WINDOW_S * 1e3)
+        .collect();
+    if let Some(p) = window.iter().find(|p| (p.vel_ned_m_s[2] as f64).abs() > MAX_LEVEL_VZ_MPS) {
+        let vz = -p.vel_ned_m_s[2] as f64;
+        return Some(format!(
+            "not in level flight ({} at {:.1} m/s)",
+            if vz > 0.0 { "climbing" } else { "descending" },
+            vz.abs()
+        ));
+    }
+    let span = (last.time_boot_ms - window[0].time_boot_ms) as f64 / 1e3;
+    if span < 0.9 * LEVEL_WINDOW_S {
+        return Some(format!("level for {span:.1} s only (needs {LEVEL_WINDOW_S} s)"));
+    }
+    let q = enu.to_enu(Geodetic::new(last.lat_deg, last.lon_deg, last.alt_amsl_m));
+    if !bounds.contains(q) {
+        return Some(format!(
+            "outside the mission bounds at [{:.0}, {:.0}, {:.0}] (ENU, box {:?} .. {:?})",
+            q.x,
+            q.y,
+            q.z,
+            bounds.min.to_array(),
+            bounds.max.to_array()
+        ));
+    }
+    None
+}
+
+/// Each UAV's "name (sysid N)" for messages.
+fn who(scenario: &Scenario, i: usize) -> String {
+    let u = &scenario.uavs[i];
+    format!("{} (sysid {})", u.id, u.sysid)
+}
+
 /// Fly `scenario` with the vehicles on `gcs`. `events` receives progress to display.
+///
+/// Every wait has a deadline, and every failure names the aircraft and what was awaited.
 pub async fn fly(
     gcs: &Gcs,
     scenario: &Scenario,
@@ -175,10 +284,10 @@ pub async fn fly(
     let found = futures_join(scenario.uavs.iter().map(|u| gcs.vehicle(u.sysid, opts.wait))).await;
     let mut handles = Vec::new();
     let mut missing = Vec::new();
-    for (u, r) in scenario.uavs.iter().zip(found) {
+    for (i, r) in found.into_iter().enumerate() {
         match r {
             Ok(h) => handles.push(h),
-            Err(_) => missing.push(format!("{} (sysid {})", u.id, u.sysid)),
+            Err(_) => missing.push(who(scenario, i)),
         }
     }
     if !missing.is_empty() {
@@ -186,7 +295,8 @@ pub async fn fly(
     }
     events(FlyEvent::Info(format!("{} UAVs heard", handles.len())));
 
-    // 2. Telemetry rates and home; failures only cost precision.
+    // 2. Telemetry rates (ArduPilot streams about 1 Hz by default); failures only cost
+    // precision.
     for h in &handles {
         for (id, every) in [
             (MSG_GLOBAL_POSITION_INT, POSITION_INTERVAL),
@@ -199,27 +309,75 @@ pub async fn fly(
         }
     }
 
-    // 3. GPS fix, position and home, within the wait.
+    // 3. Airborne with a GPS fix and a home, within the wait.
     let deadline = Instant::now() + opts.wait;
-    let ready = futures_join(handles.iter().map(|h| async move {
-        if !wait_until(h, deadline, |s| s.has_3d_fix() && s.valid_position().is_some()).await {
-            return false;
+    let enu = EnuFrame::new(Geodetic::new(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_m));
+    let ready = futures_join(
+        handles.iter().map(|h| wait_until(h, deadline, |s| not_ready(s, &enu, &scenario.bounds).is_none())),
+    )
+    .await;
+    let not_ready: Vec<String> = ready
+        .iter()
+        .enumerate()
+        .filter(|(_, ok)| !**ok)
+        .map(|(i, _)| {
+            let why = not_ready(&handles[i].state().borrow(), &enu, &scenario.bounds);
+            format!("{}: {}", who(scenario, i), why.unwrap_or_else(|| "no position yet".into()))
+        })
+        .collect();
+    if !not_ready.is_empty() {
+        return Err(FlyError::NotReady { details: not_ready.join("; "), waited: opts.wait });
+    }
+    let homes = futures_join(handles.iter().map(|h| async move {
+        for _ in 0..2 {
+            if h.state().borrow().home.is_some() {
+                break;
+            }
+            if let Err(e) = h.command(Command::request_message(MSG_HOME_POSITION)).await {
+                tracing::warn!(system = %h.system, "asking for HOME_POSITION: {e}");
+            }
+            wait_until(h, Instant::now() + HOME_WAIT, |s| s.home.is_some()).await;
         }
-        if h.state().borrow().home.is_none() {
-            let _ = h.command(Command::request_message(MSG_HOME_POSITION)).await;
-            let _ = wait_until(h, Instant::now() + Duration::from_secs(3), |s| s.home.is_some()).await;
-        }
-        true
+        h.state().borrow().home.is_some()
     }))
     .await;
-    for (u, ok) in scenario.uavs.iter().zip(&ready) {
-        if !ok {
-            events(FlyEvent::Info(format!(
-                "{}: no GPS 3D fix within {:?}; planning from the mission file's position",
-                u.id, opts.wait
-            )));
-        }
+    if scenario.altitude_frame == AltitudeFrame::Relative
+        && let Some(i) = homes.iter().position(|ok| !ok)
+    {
+        return Err(FlyError::NoHome { uav: who(scenario, i), waited: HOME_WAIT * 2 });
     }
+
+    // 4. The aircraft's own limits, the stricter of them and the file's.
+    let params = futures_join(handles.iter().map(|h| h.read_params(AUTOPILOT_PARAMS))).await;
+    let mut limited = scenario.clone();
+    let mut limit_docs = Vec::with_capacity(handles.len());
+    for (i, r) in params.into_iter().enumerate() {
+        let values = match r {
+            Ok(rep) => {
+                if !rep.missing.is_empty() {
+                    events(FlyEvent::Info(format!(
+                        "{}: autopilot did not report {} (the mission file's limits apply)",
+                        scenario.uavs[i].id,
+                        rep.missing.join(", ")
+                    )));
+                }
+                rep.values
+            }
+            Err(e) => {
+                events(FlyEvent::Info(format!(
+                    "{}: reading parameters failed ({e}); the mission file's limits apply",
+                    scenario.uavs[i].id
+                )));
+                Default::default()
+            }
+        };
+        let u = &mut limited.uavs[i];
+        let (a, docs) = super::limits::apply(&u.id, &u.aircraft, &values)?;
+        u.aircraft = a;
+        limit_docs.push(docs);
+    }
+    let scenario = &limited;
+
     let rates: Vec<f64> = futures_join(handles.iter().map(clock_rate)).await.into_iter().flatten().collect();
     let rate = if rates.is_empty() {
         1.0
@@ -232,11 +390,14 @@ pub async fn fly(
         events(FlyEvent::Info(format!("vehicle clocks run {rate:.2}x wall time (SITL speed-up)")));
     }
 
-    // 4. Plan, build, upload; again with a longer lead if the uploads outlast it.
-    let enu = EnuFrame::new(Geodetic::new(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_m));
+    // 5. Fly the planned airspeed before planning, so the motion the start is predicted
+    // from is the motion the aircraft starts with.
+    settle_airspeeds(scenario, &handles, rate, &mut events).await;
+
+    // 6. Plan, build, upload; again with a longer lead if the uploads outlast it.
     let mut lead = opts.lead;
     let mut attempt = 0;
-    let (doc, missions, uploads, start_boot) = loop {
+    let (mut doc, missions, uploads, start_boot) = loop {
         attempt += 1;
         let now = std::time::Instant::now();
         // Each vehicle starts when its own clock reaches its start time, so the prediction
@@ -245,17 +406,30 @@ pub async fn fly(
             .iter()
             .map(|h| vehicle_now(&h.state().borrow(), rate, now).unwrap_or(0.0) + rate * lead.as_secs_f64())
             .collect();
-        let starts: Vec<_> = handles
-            .iter()
-            .zip(&ready)
-            .zip(&start_boot)
-            .map(|((h, ok), &t0)| {
-                let s = h.state().borrow().clone();
-                let fix = if *ok { fix_of(&s) } else { None }?;
-                let sample_t = s.position.as_ref()?.time_boot_ms as f64 / 1e3;
-                Some(predict(&enu, &fix, t0 + opts.lead_in_s - sample_t))
-            })
-            .collect();
+        let mut starts = Vec::with_capacity(handles.len());
+        for (i, (h, &t0)) in handles.iter().zip(&start_boot).enumerate() {
+            let s = h.state().borrow().clone();
+            let Some(motion) = Motion::fit(&track_of(&enu, &s)) else {
+                starts.push(None);
+                continue;
+            };
+            // At the start command the aircraft is where its motion takes it; from there it
+            // flies straight to the start waypoint, `lead_in_s` ahead on its course.
+            let (p0, v0) = motion.at(t0);
+            let course = course_deg(v0, s.position.and_then(|p| p.heading_deg).map(f64::from));
+            if attempt == 1 {
+                let how = match motion {
+                    Motion::Straight { .. } => "flying straight".to_string(),
+                    Motion::Circling { radius, omega, .. } => format!(
+                        "circling ({:.0} m radius, {})",
+                        radius,
+                        if omega > 0.0 { "counter-clockwise" } else { "clockwise" }
+                    ),
+                };
+                events(FlyEvent::Info(format!("{}: {how}", scenario.uavs[i].id)));
+            }
+            starts.push(Some((p0 + v0 * opts.lead_in_s, course)));
+        }
         let live = live_scenario(scenario, &starts)?;
         let plan = flyable_plan(&live, opts.k)?;
         let homes: Vec<(String, Geodetic)> = live
@@ -314,58 +488,70 @@ pub async fn fly(
         lead *= 2;
         events(FlyEvent::Info(format!("uploads outlasted the lead; planning again with a {lead:?} lead")));
     };
-
-    // 5. Arm now, so that the start itself is one command per vehicle.
-    let armed = futures_join(handles.iter().map(|h| async move {
-        if h.state().borrow().armed { Ok(()) } else { h.arm(true).await.map(|_| ()).map_err(|e| format!("arm: {e}")) }
-    }))
-    .await;
-    let errors: Vec<String> = scenario
-        .uavs
-        .iter()
-        .zip(&armed)
-        .filter_map(|(u, r)| r.as_ref().err().map(|e| format!("{}: {e}", u.id)))
-        .collect();
-    if !errors.is_empty() {
-        return Err(FlyError::Start(errors.join("; ")));
+    for (u, docs) in doc.uavs.iter_mut().zip(limit_docs) {
+        u.limits = docs;
     }
 
-    // 6. The common start: each vehicle when its clock reaches the planned start.
-    let started = futures_join(handles.iter().zip(&start_boot).map(|(h, &t0)| async move {
-        loop {
-            let t = vehicle_now(&h.state().borrow(), rate, std::time::Instant::now()).unwrap_or(f64::INFINITY);
-            if t >= t0 {
-                break;
-            }
-            let wait = ((t0 - t) / rate).clamp(0.0005, 0.05);
-            tokio::time::sleep(Duration::from_secs_f64(wait)).await;
-        }
-        start_one(h).await
-    }))
-    .await;
-    let start_wall = std::time::Instant::now();
-    let errors: Vec<String> = scenario
+    // 7. The common start: each vehicle when its clock reaches the planned start, on its
+    // first NAV item (the start waypoint).
+    let firsts: Vec<u16> = missions.iter().map(|m| first_nav_item(&m.items).unwrap_or(1)).collect();
+    let delays: Vec<f64> = scenario
         .uavs
         .iter()
-        .zip(&started)
-        .filter_map(|(u, r)| r.as_ref().err().map(|e| format!("{}: {e}", u.id)))
+        .map(|u| opts.start_delays.iter().filter(|(id, _)| *id == u.id).map(|(_, d)| *d).sum())
+        .collect();
+    let started = futures_join(handles.iter().zip(&start_boot).zip(&firsts).zip(&delays).map(
+        |(((h, &t0), &first), &delay)| async move {
+            let t0 = t0 + delay;
+            // Out of AUTO, the index can be set ahead of time (it only moves the mission's
+            // resume point); the mode change is the start.
+            let in_auto = h.state().borrow().custom_mode == MODE_AUTO;
+            if !in_auto {
+                h.set_current(first, first).await.map_err(|e| format!("set current item {first}: {e}"))?;
+            }
+            loop {
+                let t = vehicle_now(&h.state().borrow(), rate, std::time::Instant::now()).unwrap_or(f64::INFINITY);
+                if t >= t0 {
+                    break;
+                }
+                let wait = ((t0 - t) / rate).clamp(0.0005, 0.05);
+                tokio::time::sleep(Duration::from_secs_f64(wait)).await;
+            }
+            start_one(h, first, in_auto).await
+        },
+    ))
+    .await;
+    let start_wall = std::time::Instant::now();
+    let errors: Vec<String> = started
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| r.as_ref().err().map(|e| format!("{}: {e}", who(scenario, i))))
         .collect();
     if !errors.is_empty() {
         return Err(FlyError::Start(errors.join("; ")));
     }
     events(FlyEvent::Info("all UAVs started".to_string()));
 
-    // 7. Follow to the target.
+    // 8. Follow to the target.
     let planned = missions.first().map_or(0.0, |m| m.arrival_time_s);
     // Times are counted from the plan's start point, lead_in_s after the start command.
     let plan_start: Vec<f64> = start_boot.iter().map(|t| t + opts.lead_in_s).collect();
-    let outcomes =
+    let (outcomes, common, control_events) =
         follow(scenario, &enu, &handles, &missions, rate, &plan_start, start_wall, planned, opts, &mut events).await;
     let mut uavs = Vec::new();
     let mut late = Vec::new();
-    for ((u, up), (arrival, closest)) in scenario.uavs.iter().zip(uploads).zip(outcomes) {
+    for (i, ((u, up), o)) in scenario.uavs.iter().zip(uploads).zip(outcomes).enumerate() {
+        let (arrival, closest) = (o.arrival_s, o.closest_m);
         if arrival.is_none() {
-            late.push(u.id.clone());
+            let s = handles[i].state().borrow().clone();
+            late.push(format!(
+                "{}: not past the target {:.0} s (vehicle time) after the planned arrival (closest approach {}, at item {} of {})",
+                who(scenario, i),
+                opts.late_after_s,
+                closest.map_or("none".to_string(), |d| format!("{d:.0} m")),
+                s.mission.map_or(0, |m| m.current),
+                missions[i].items.len()
+            ));
         }
         uavs.push(UavOutcome {
             id: u.id.clone(),
@@ -374,33 +560,140 @@ pub async fn fly(
             arrival_s: arrival,
             closest_m: closest,
             planned_arrival_s: planned,
+            commanded_airspeeds: o.commands,
+            refused_commands: o.refused,
+            wind_mps: o.wind,
         });
     }
     let times: Vec<f64> = uavs.iter().filter_map(|u| u.arrival_s).collect();
     let spread = (times.len() == uavs.len() && !times.is_empty())
         .then(|| times.iter().cloned().fold(f64::MIN, f64::max) - times.iter().cloned().fold(f64::MAX, f64::min));
-    let report = FlyReport { plan: doc, uavs, planned_arrival_s: planned, spread_s: spread, clock_rate: rate };
+    let report = FlyReport {
+        plan: doc,
+        uavs,
+        planned_arrival_s: planned,
+        spread_s: spread,
+        clock_rate: rate,
+        control: scenario.control.enabled && opts.control,
+        target_arrival_s: common.target_s,
+        control_events,
+    };
     if !late.is_empty() {
-        events(FlyEvent::Info(format!("not arrived: {}", late.join(", "))));
-        return Err(FlyError::NotArrived(late.join(", ")));
+        events(FlyEvent::Info(format!("not arrived: {}", late.join("; "))));
+        return Err(FlyError::NotArrived(late.join("; ")));
     }
     Ok(report)
 }
 
-/// Start one aircraft on its new mission: in AUTO, ArduPlane ignores MISSION_START and
-/// only a new current item restarts it; otherwise MISSION_START switches it to AUTO.
-async fn start_one(h: &VehicleHandle) -> Result<(), String> {
-    let mode = h.state().borrow().custom_mode;
-    if mode == MODE_AUTO {
-        h.set_current(1).await.map_err(|e| format!("set current item: {e}"))?;
-    } else {
-        h.command(Command::mission_start()).await.map_err(|e| format!("MISSION_START: {e}"))?;
-        let in_auto = wait_until(h, Instant::now() + Duration::from_secs(3), |s| s.custom_mode == MODE_AUTO).await;
-        if !in_auto {
-            h.set_mode_auto().await.map_err(|e| format!("set mode AUTO: {e}"))?;
+/// Bring every aircraft that obeys DO_CHANGE_SPEED now (AUTO or GUIDED) to its planned
+/// airspeed and wait, up to `SPEED_SETTLE_S` of vehicle time, until VFR_HUD shows it.
+/// Best effort: the mission's own DO_CHANGE_SPEED sets it at the start point anyway.
+async fn settle_airspeeds(
+    scenario: &Scenario,
+    handles: &[VehicleHandle],
+    rate: f64,
+    events: &mut impl FnMut(FlyEvent),
+) {
+    let settle = Duration::from_secs_f64(SPEED_SETTLE_S / rate.max(1e-3));
+    let results = futures_join(handles.iter().zip(&scenario.uavs).map(|(h, u)| async move {
+        let want = u.aircraft.airspeed_mps;
+        let s = h.state().borrow().clone();
+        let near = |s: &VehicleState| s.airspeed_m_s.is_some_and(|v| (v as f64 - want).abs() <= SPEED_TOLERANCE_MPS);
+        if near(&s) {
+            return None;
         }
+        if s.custom_mode != MODE_AUTO && s.custom_mode != MODE_GUIDED {
+            return Some(format!("{}: not in AUTO or GUIDED, its airspeed is set at the start point", u.id));
+        }
+        if let Err(e) = h.command(Command::change_speed(0, want as f32)).await {
+            return Some(format!("{}: DO_CHANGE_SPEED {want:.1} m/s: {e}", u.id));
+        }
+        if !wait_until(h, Instant::now() + settle, near).await {
+            let now = h.state().borrow().airspeed_m_s;
+            return Some(format!(
+                "{}: airspeed {} m/s, not yet {want:.1} m/s after {SPEED_SETTLE_S} s",
+                u.id,
+                now.map_or("unknown".to_string(), |v| format!("{v:.1}"))
+            ));
+        }
+        None
+    }))
+    .await;
+    for r in results.into_iter().flatten() {
+        events(FlyEvent::Info(r));
+    }
+}
+
+/// Start one aircraft on its new mission at its first NAV item `first`. In AUTO,
+/// ArduPlane ignores MISSION_START and only a new current item restarts the mission (sent
+/// once: an accepted one is never repeated, each restarts the mission). Out of AUTO the
+/// item was set beforehand and the switch to AUTO resumes there.
+async fn start_one(h: &VehicleHandle, first: u16, in_auto: bool) -> Result<(), String> {
+    if in_auto {
+        h.set_current(first, first).await.map_err(|e| format!("set current item {first}: {e}"))?;
+        return Ok(());
+    }
+    h.set_mode_auto().await.map_err(|e| format!("set mode AUTO: {e}"))?;
+    let deadline = Instant::now() + MODE_CONFIRM;
+    if !wait_until(h, deadline, |s| s.custom_mode == MODE_AUTO).await {
+        let mode = h.state().borrow().custom_mode;
+        return Err(format!(
+            "mode change to AUTO accepted, but the heartbeat still says mode {mode} after {MODE_CONFIRM:?}"
+        ));
+    }
+    if !wait_until(h, deadline, |s| s.mission.is_some_and(|m| m.current == first)).await {
+        let cur = h.state().borrow().mission.map(|m| m.current);
+        return Err(format!(
+            "in AUTO, but MISSION_CURRENT says {} instead of item {first} after {MODE_CONFIRM:?}",
+            cur.map_or("nothing".to_string(), |c| c.to_string())
+        ));
     }
     Ok(())
+}
+
+/// Which polyline vertex each mission item flies to: the k-th NAV_WAYPOINT after home is
+/// polyline vertex k; the item after the target (loiter or RTL) is past the end.
+fn vertex_of_seq(m: &UavMission) -> Vec<Option<usize>> {
+    let mut k = 0;
+    m.items
+        .iter()
+        .map(|it| {
+            if it.seq == 0 || !crate::mission::items::cmd::is_nav(it.command) {
+                None
+            } else if it.command == crate::mission::items::cmd::NAV_WAYPOINT && k < m.polyline.len() {
+                k += 1;
+                Some(k - 1)
+            } else {
+                Some(m.polyline.len())
+            }
+        })
+        .collect()
+}
+
+/// What `follow` found for one aircraft.
+#[derive(Debug, Clone, Default)]
+struct Followed {
+    arrival_s: Option<f64>,
+    closest_m: Option<f64>,
+    commands: Vec<(f64, f64)>,
+    wind: Option<[f64; 2]>,
+    refused: u32,
+}
+
+/// Per-aircraft state of the follow loop.
+struct Follower {
+    approach: ClosestApproach,
+    progress: ProgressTracker,
+    wind: WindEstimator,
+    control: SpeedController,
+    vertex_of_seq: Vec<Option<usize>>,
+    last_boot: u32,
+    /// Plan time of the latest sample.
+    t_s: f64,
+    decision: Option<Decision>,
+    pending: bool,
+    done: Option<(Option<f64>, Option<f64>)>,
+    refused: u32,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -415,56 +708,168 @@ async fn follow(
     planned: f64,
     opts: &FlyOptions,
     events: &mut impl FnMut(FlyEvent),
-) -> Vec<(Option<f64>, Option<f64>)> {
+) -> (Vec<Followed>, CommonTime, Vec<TimeEvent>) {
+    use futures::stream::{FuturesUnordered, StreamExt};
     let n = handles.len();
     let target = scenario.target;
+    let settings = scenario.control;
+    let control_on = settings.enabled && opts.control;
     let target_seq: Vec<u16> = missions.iter().map(|m| (m.items.len().saturating_sub(2)) as u16).collect();
-    let mut trackers: Vec<ClosestApproach> = (0..n).map(|_| ClosestApproach::new(target)).collect();
-    let mut last_boot: Vec<u32> = vec![0; n];
-    let mut done: Vec<Option<(Option<f64>, Option<f64>)>> = vec![None; n];
-    let give_up_wall = Duration::from_secs_f64((planned + opts.late_after_s) / rate.max(1e-3));
+    let mut f: Vec<Follower> = missions
+        .iter()
+        .zip(&scenario.uavs)
+        .map(|(m, u)| Follower {
+            approach: ClosestApproach::new(target),
+            progress: ProgressTracker::new(PlannedPath::new(m.polyline.clone(), scenario.origin.alt_m)),
+            wind: WindEstimator::default(),
+            control: SpeedController::new(
+                settings,
+                u.aircraft.min_airspeed_mps,
+                u.aircraft.max_airspeed_mps,
+                m.airspeed_mps,
+            ),
+            vertex_of_seq: vertex_of_seq(m),
+            last_boot: 0,
+            t_s: 0.0,
+            decision: None,
+            pending: false,
+            done: None,
+            refused: 0,
+        })
+        .collect();
+    let mut common = CommonTime::new(planned, settings.on_infeasible);
+    let mut time_events = Vec::new();
+    let mut give_up_wall = Duration::from_secs_f64((planned + opts.late_after_s) / rate.max(1e-3));
     let mut tick = tokio::time::interval(Duration::from_millis(50));
     let mut shown = std::time::Instant::now() - Duration::from_secs(10);
-    while done.iter().any(Option::is_none) {
-        tick.tick().await;
+    type CommandDone = (usize, f64, f64, Result<crate::upload::CommandReport, crate::upload::MissionError>);
+    let mut commands: FuturesUnordered<std::pin::Pin<Box<dyn std::future::Future<Output = CommandDone> + Send>>> =
+        FuturesUnordered::new();
+    while f.iter().any(|x| x.done.is_none()) {
+        tokio::select! {
+            _ = tick.tick() => {}
+            Some((i, v, t, r)) = commands.next() => {
+                let x: &mut Follower = &mut f[i];
+                x.pending = false;
+                match r {
+                    Ok(_) => {
+                        x.control.accepted(t, v);
+                        tracing::info!(uav = %scenario.uavs[i].id, "airspeed {v:.2} m/s accepted at t+{t:.1} s");
+                    }
+                    Err(e) => {
+                        x.control.failed(t);
+                        x.refused += 1;
+                        events(FlyEvent::Info(format!("{}: DO_CHANGE_SPEED {v:.2} m/s failed: {e}", scenario.uavs[i].id)));
+                    }
+                }
+                continue;
+            }
+        }
         let elapsed_wall = start_wall.elapsed();
-        let mut progress = Vec::with_capacity(n);
+        let mut windows: Vec<(usize, f64, f64)> = Vec::new();
         for i in 0..n {
             let s = handles[i].state().borrow().clone();
+            let x = &mut f[i];
+            let to_vertex = s.mission.as_ref().and_then(|m| x.vertex_of_seq.get(m.current as usize).copied().flatten());
             if let Some(p) = s.valid_position()
-                && p.time_boot_ms != last_boot[i]
+                && p.time_boot_ms != x.last_boot
             {
-                last_boot[i] = p.time_boot_ms;
+                x.last_boot = p.time_boot_ms;
+                let t_boot = p.time_boot_ms as f64 / 1e3;
                 let q = enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m));
-                trackers[i].push(Sample { t_s: p.time_boot_ms as f64 / 1e3, p: q });
+                x.approach.push(Sample { t_s: t_boot, p: q });
+                x.progress.update(q, to_vertex);
+                x.t_s = t_boot - start_vehicle[i];
+                let ground = Vec3::new(p.vel_ned_m_s[1] as f64, p.vel_ned_m_s[0] as f64, -p.vel_ned_m_s[2] as f64);
+                if let (Some(hdg), Some(eas)) = (p.heading_deg, s.airspeed_m_s) {
+                    x.wind.sample(t_boot, ground, hdg as f64, eas as f64, p.alt_amsl_m);
+                }
+                let last = missions[i].polyline.len() - 1;
+                // Controlled from the start point on, until the last leg.
+                let active = control_on && to_vertex.is_some_and(|v| v >= 1 && v < last);
+                let d = x.control.decide(
+                    x.t_s,
+                    x.progress.s(),
+                    x.progress.path(),
+                    x.wind.wind(t_boot),
+                    common.target_s,
+                    active,
+                );
+                if active {
+                    windows.push((i, d.earliest_s, d.latest_s));
+                }
+                if let Some(v) = d.command.filter(|_| !x.pending && x.done.is_none()) {
+                    x.pending = true;
+                    let h = handles[i].clone();
+                    let t = x.t_s;
+                    commands
+                        .push(Box::pin(async move { (i, v, t, h.command(Command::change_speed(0, v as f32)).await) }));
+                }
+                x.decision = Some(d);
             }
             let reached = s.last_reached.is_some_and(|r| r >= target_seq[i])
                 || s.mission.as_ref().is_some_and(|m| m.current > target_seq[i]);
-            if done[i].is_none() {
-                if reached && trackers[i].passed(PASSED_MARGIN_M) {
-                    let b = trackers[i].best().expect("samples were seen");
-                    done[i] = Some((Some(b.t_s - start_vehicle[i]), Some(b.distance_m)));
+            if x.done.is_none() {
+                if reached && x.approach.passed(PASSED_MARGIN_M) {
+                    let b = x.approach.best().expect("samples were seen");
+                    x.done = Some((Some(b.t_s - start_vehicle[i]), Some(b.distance_m)));
                 } else if elapsed_wall > give_up_wall {
-                    done[i] = Some((None, trackers[i].best().map(|b| b.distance_m)));
+                    x.done = Some((None, x.approach.best().map(|b| b.distance_m)));
                 }
             }
-            let now_v = vehicle_now(&s, rate, std::time::Instant::now()).unwrap_or(start_vehicle[i]);
-            progress.push(UavProgress {
-                id: scenario.uavs[i].id.clone(),
-                current: s.mission.as_ref().map_or(0, |m| m.current),
-                total: missions[i].items.len() as u16,
-                distance_to_target_m: s
-                    .valid_position()
-                    .map(|p| enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m)).dist(target))
-                    .unwrap_or(f64::NAN),
-                elapsed_s: now_v - start_vehicle[i],
-                arrived_s: done[i].and_then(|d| d.0),
-            });
         }
-        if shown.elapsed() >= Duration::from_millis(200) || done.iter().all(Option::is_some) {
+        if control_on {
+            let ids: Vec<(&str, f64, f64)> =
+                windows.iter().map(|&(i, e, l)| (scenario.uavs[i].id.as_str(), e, l)).collect();
+            let at = f.iter().map(|x| x.t_s).fold(0.0, f64::max);
+            if let Some(ev) = common.update(at, &ids, CONTROL_TIME_TOL_S) {
+                events(FlyEvent::Info(ev.message.clone()));
+                tracing::warn!("{}", ev.message);
+                give_up_wall = Duration::from_secs_f64((common.target_s + opts.late_after_s) / rate.max(1e-3));
+                time_events.push(ev);
+            }
+        }
+        if shown.elapsed() >= Duration::from_millis(200) || f.iter().all(|x| x.done.is_some()) {
             shown = std::time::Instant::now();
-            events(FlyEvent::Progress(progress));
+            let rows = (0..n)
+                .map(|i| {
+                    let s = handles[i].state().borrow().clone();
+                    let x = &f[i];
+                    let now_v = vehicle_now(&s, rate, std::time::Instant::now()).unwrap_or(start_vehicle[i]);
+                    let w = x.wind.wind(now_v);
+                    UavProgress {
+                        id: scenario.uavs[i].id.clone(),
+                        current: s.mission.as_ref().map_or(0, |m| m.current),
+                        total: missions[i].items.len() as u16,
+                        distance_to_target_m: s
+                            .valid_position()
+                            .map(|p| enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m)).dist(target))
+                            .unwrap_or(f64::NAN),
+                        elapsed_s: now_v - start_vehicle[i],
+                        arrived_s: x.done.and_then(|d| d.0),
+                        predicted_arrival_s: x.decision.map(|d| d.predicted_arrival_s),
+                        target_arrival_s: common.target_s,
+                        commanded_airspeed_mps: x.control.commanded(),
+                        wind_mps: [w.x, w.y],
+                    }
+                })
+                .collect();
+            events(FlyEvent::Progress(rows));
         }
     }
-    done.into_iter().map(|d| d.unwrap_or((None, None))).collect()
+    let out = f
+        .into_iter()
+        .map(|x| {
+            let (arrival_s, closest_m) = x.done.unwrap_or((None, None));
+            let w = x.wind.wind(f64::INFINITY);
+            Followed {
+                arrival_s,
+                closest_m,
+                commands: x.control.history.clone(),
+                wind: Some([w.x, w.y]),
+                refused: x.refused,
+            }
+        })
+        .collect();
+    (out, common, time_events)
 }
