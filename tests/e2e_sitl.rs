@@ -92,7 +92,10 @@ fn fly(stub_args: &[&str]) -> Flight {
         .arg(&log)
         .args(stub_args)
         // The stubs are aircraft already flying (armed, in the air), as `fly` requires.
-        .args(["--", "--armed"])
+        // The planner's plans still use the paper's inclined turns and loops, which ArduPlane (and
+        // the stubs' default "ap" guidance) cannot fly: the stubs fly them with the paper's point
+        // mass until plans an autopilot can follow exist (issue 10, part 5).
+        .args(["--", "--armed", "--guidance", "paper3d"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()

@@ -1,5 +1,6 @@
 """The stub aircraft: ArduPlane 4.5.6's modes, commands, mission execution and telemetry on
-the MAVLink side, flown by a point-mass model (model.py).
+the MAVLink side, flown by ArduPlane's own guidance and control on its SITL airframe
+(apmodel.py, guidance "ap", the default) or by the paper's point mass (model.py, "paper3d").
 
 Sans-IO: `handle(msg, wall_ms)` consumes a decoded message, `tick(wall_ms)` runs protocol
 timers, `step(dt)` advances simulated time (physics, mission, telemetry); whatever is to be
@@ -31,9 +32,10 @@ import math
 from dataclasses import dataclass, field, replace
 
 from . import geo, handover
+from .apmodel import ApAircraft, ApParams, Wind
 from .mav import MissionCurrent, mavlink
 from .mission import Item, MissionServer
-from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path, carrot_on_path3d, carrot_polyline, clamp, wrap_pi
+from .model import Aircraft, Limits, State, carrot_on_circle, carrot_on_path3d, carrot_polyline, clamp, wrap_pi
 
 MANUAL, CIRCLE, STABILIZE, FBWA, FBWB, CRUISE, AUTO, RTL, LOITER, GUIDED = 0, 1, 2, 5, 6, 7, 10, 11, 12, 15
 MODE_NAMES = {MANUAL: "MANUAL", CIRCLE: "CIRCLE", STABILIZE: "STABILIZE", FBWA: "FBWA", FBWB: "FBWB",
@@ -73,6 +75,12 @@ PARAM_TYPES = {"AIRSPEED_CRUISE": C.MAV_PARAM_TYPE_REAL32, "AIRSPEED_MIN": C.MAV
                "TECS_CLMB_MAX": C.MAV_PARAM_TYPE_REAL32, "TECS_SINK_MAX": C.MAV_PARAM_TYPE_REAL32,
                "NAVL1_PERIOD": C.MAV_PARAM_TYPE_REAL32, "WP_RADIUS": C.MAV_PARAM_TYPE_INT16,
                "WP_LOITER_RAD": C.MAV_PARAM_TYPE_INT16, "SYSID_THISMAV": C.MAV_PARAM_TYPE_INT16}
+# Guidance "ap" also answers for the other parameters its flight model reads (ArduPlane's types)
+AP_PARAM_TYPES = {**{n: C.MAV_PARAM_TYPE_REAL32 for n in ApParams.names()},
+                  **{n: C.MAV_PARAM_TYPE_INT16 for n in ("RTL_RADIUS", "GLIDE_SLOPE_MIN")},
+                  **{n: C.MAV_PARAM_TYPE_INT8 for n in ("THR_MAX", "THR_MIN", "TRIM_THROTTLE", "THR_SLEWRATE",
+                                                         "STALL_PREVENTION")},
+                  **PARAM_TYPES}
 PARAM_INDEX_NONE = 0xFFFF  # PARAM_VALUE.param_index of a read by name or a set
 FORCE_ARM, FORCE_DISARM = 2989.0, 21196.0
 # AUTOPILOT_VERSION of ArduPlane 4.5.6 SITL (version 4.5.6 official, git bbf0b066)
@@ -134,21 +142,36 @@ class Config:
     # harness hands a real aircraft over (handover.py): fix, armed, AUTO, flying a clockwise
     # NAV_LOITER_UNLIM through `start` at `heading_deg`, home on the ground below its centre
     handover: str = "cruise"
-    # waypoint legs in AUTO: "3d" (point mass turning toward a 3-D carrot within the inclined-
-    # plane bound, no climb/sink limit) or "2d" (horizontal pursuit + altitude hold, L1+TECS-like)
-    guidance: str = "3d"
+    # "ap": ArduPlane's own guidance and control (L1, TECS, its SITL airframe; apmodel.py) in
+    # every mode, in SITL's flat world (geo.ArduPilotOrigin), parameters from `ap`; "paper3d":
+    # the paper's point mass turning toward a 3-D carrot on the waypoint polyline within the
+    # inclined-plane bound (no climb/sink limit), with a horizontal pursuit law for loiter,
+    # RTL and the idle modes (model.py), parameters from the fields above
+    guidance: str = "ap"
+    ap: ApParams = field(default_factory=ApParams)  # guidance "ap": ArduPlane's parameters
+    gust_std: float = 0.0  # m/s, per axis (east, north, up)
+    gust_tau: float = 2.0  # s, correlation time of the gusts
+    wind_seed: int | None = None
 
 
 class Vehicle:
     def __init__(self, cfg: Config, t0: float = 0.0):
         """`t0`: simulated time at start (a shared epoch for several stubs; default 0 = boot)."""
         self.cfg = cfg
-        self.origin = cfg.origin
+        self.ap = cfg.guidance == "ap"
+        # "ap" lives in ArduPilot SITL's flat world (its lat/lon <-> metres), the paper model in WGS84
+        self.origin = geo.ArduPilotOrigin(cfg.origin.lat, cfg.origin.lon, cfg.origin.alt_m) if self.ap else cfg.origin
         self.home = cfg.home or (cfg.origin.lat, cfg.origin.lon, cfg.origin.alt_m)
         self.home_enu = self.origin.geodetic_to_enu(*self.home)
         sx, sy, sz = cfg.start
-        st = State(sx, sy, sz, math.radians(cfg.heading_deg) % (2 * math.pi), cfg.airspeed)
-        self.ac = Aircraft(st, cfg.limits, wind_e=cfg.wind_e, wind_n=cfg.wind_n, airspeed_cmd=cfg.airspeed)
+        if self.ap:  # cfg.airspeed: the start airspeed; the demand is AIRSPEED_CRUISE (cfg.ap)
+            wind = Wind(cfg.wind_e, cfg.wind_n, cfg.gust_std, cfg.gust_tau, cfg.wind_seed)
+            self.ac = ApAircraft(sx, sy, sz, math.radians(cfg.heading_deg), cfg.airspeed, cfg.ap, wind=wind,
+                                 origin_alt=cfg.origin.alt_m, curved=False)
+            st = self.ac.state
+        else:
+            st = State(sx, sy, sz, math.radians(cfg.heading_deg) % (2 * math.pi), cfg.airspeed)
+            self.ac = Aircraft(st, cfg.limits, wind_e=cfg.wind_e, wind_n=cfg.wind_n, airspeed_cmd=cfg.airspeed)
         self.server = MissionServer(cfg.sysid, cfg.compid, request_int=cfg.request_int,
                                     ardupilot_readback=cfg.ardupilot_readback, rerequest_ms=cfg.rerequest_ms,
                                     ack_delay_ms=cfg.ack_delay_ms, opaque_ids=cfg.opaque_ids)
@@ -170,6 +193,16 @@ class Vehicle:
                        "TECS_CLMB_MAX": float(cfg.limits.max_climb), "TECS_SINK_MAX": float(cfg.limits.max_sink),
                        "NAVL1_PERIOD": float(cfg.navl1_period), "WP_RADIUS": float(int(cfg.wp_radius)),
                        "WP_LOITER_RAD": float(int(cfg.loiter_radius)), "SYSID_THISMAV": float(cfg.sysid)}
+        self.param_types = PARAM_TYPES
+        if self.ap:  # the flight model's parameters, by their ArduPlane names and types
+            self.param_types = AP_PARAM_TYPES
+            ap = cfg.ap
+            for n in ApParams.names():
+                v = float(getattr(ap, n))
+                if AP_PARAM_TYPES[n] != C.MAV_PARAM_TYPE_REAL32:
+                    v = float(int(v))
+                    ap.set(n, v)
+                self.params[n] = v
         # flight state
         self.hold_heading = st.heading
         self.hold_h = self.origin.enu_to_geodetic(sx, sy, sz)[2]  # geodetic height to hold
@@ -196,6 +229,7 @@ class Vehicle:
         self._enu_cache: dict[int, tuple[float, float, float]] = {}
         self._view_key = None
         self._view: list = []
+        self._ap_key = None  # guidance "ap": what the autopilot was last told to fly
         self._event("boot", mode=MODE_NAMES.get(self.mode, str(self.mode)), armed=self.armed,
                     heading_deg=cfg.heading_deg, airspeed=cfg.airspeed)
         if cfg.handover == "loiter":
@@ -208,7 +242,8 @@ class Vehicle:
         """The state sitl/arduplane.py hands an ArduPlane over in (see handover.py)."""
         x, y, z = self.cfg.start
         r = self._loiter_r(handover.LOITER_CMD_M)
-        cx, cy = handover.centre((x, y), self.cfg.heading_deg, r)
+        flown = self.ac.loiter_flown_radius(r) if self.ap else r  # ArduPlane flies it wider
+        cx, cy = handover.centre((x, y), self.cfg.heading_deg, flown)
         clat, clon, _ = self.origin.enu_to_geodetic(cx, cy, 0.0)
         if self.cfg.home is None:
             self.home = (clat, clon, self.origin.alt_m)
@@ -343,7 +378,7 @@ class Vehicle:
         if mode in STRAIGHT_MODES:
             self._hold_here()
         elif mode in CIRCLE_MODES:
-            self.circle = (s.x, s.y, self.pos_geodetic()[2], self._loiter_r(self.cfg.loiter_radius), True)
+            self.circle = (s.x, s.y, self.pos_geodetic()[2], self._loiter_r(self.loiter_radius), True)
         elif mode == RTL:
             self._set_rtl_circle()
         self._event("mode", mode=MODE_NAMES[mode])
@@ -409,6 +444,8 @@ class Vehicle:
 
     def _from_here(self):
         """The next leg starts where the aircraft is (start, restart, set-current)."""
+        if self.ap:  # ArduPlane: no cross-track on the first leg after a mode change or set-current
+            self.ac.reset_crosstrack()
         s = self.ac.state
         self.prev = (s.x, s.y, s.z)
         self.prev2 = None  # the point before prev (3-D carrot polyline), if a waypoint
@@ -588,6 +625,8 @@ class Vehicle:
             self._event("nav_start", seq=seq, command=it.command, target_enu=[round(v, 3) for v in self.item_enu(seq)])
             if it.command == NAV_RTL:
                 self.set_mode(RTL)
+            elif self.ap and self.armed:
+                self._ap_begin(seq, it)  # Plane::set_next_WP and friends
         elif it.command == DO_CHANGE_SPEED:
             self.change_speed(it.param1, it.param2, it.param3)
 
@@ -684,8 +723,20 @@ class Vehicle:
 
 
     def _set_rtl_circle(self):
-        h = self.pos_geodetic()[2] if self.cfg.rtl_alt is None else self.home[2] + self.cfg.rtl_alt
-        self.circle = (self.home_enu[0], self.home_enu[1], h, self._loiter_r(self.cfg.loiter_radius), True)
+        rtl_alt = self.cfg.rtl_alt
+        radius = self.loiter_radius
+        if self.ap:  # ArduPlane: RTL_ALTITUDE above home (-1: keep), circle RTL_RADIUS or WP_LOITER_RAD
+            if rtl_alt is None and self.cfg.ap.RTL_ALTITUDE >= 0:
+                rtl_alt = self.cfg.ap.RTL_ALTITUDE
+            if abs(self.cfg.ap.RTL_RADIUS) > 1:
+                radius = self.cfg.ap.RTL_RADIUS
+        h = self.pos_geodetic()[2] if rtl_alt is None else self.home[2] + rtl_alt
+        self.circle = (self.home_enu[0], self.home_enu[1], h, self._loiter_r(radius), radius >= 0)
+
+    @property
+    def loiter_radius(self) -> float:
+        """The default loiter/RTL radius (ArduPlane: WP_LOITER_RAD, negative = counter-clockwise)."""
+        return self.cfg.ap.WP_LOITER_RAD if self.ap else self.cfg.loiter_radius
 
     def _hold_here(self):
         self.hold_heading, self.hold_h = self.ac.state.heading, self.pos_geodetic()[2]
@@ -697,13 +748,15 @@ class Vehicle:
         return self.origin.geodetic_to_enu(lat, lon, h)[2]
 
     def _loiter_r(self, r: float) -> float:
+        if self.ap:  # ArduPlane flies the radius asked for (scaled by EAS2TAS^2 in apmodel)
+            return abs(r)
         lim = self.ac.limits
         rmin = self.ac.state.airspeed ** 2 / (9.80665 * math.tan(lim.bank_max))
         return max(abs(r), 1.2 * rmin)
 
 
     def _nav_step(self):
-        ac, s = self.ac, self.ac.state
+        s = self.ac.state
         it = self.items[self.cur]
         tx, ty, tz = self.item_enu(self.cur)
         d2 = math.hypot(tx - s.x, ty - s.y)
@@ -712,25 +765,7 @@ class Vehicle:
             self.closest = (d3, self.sim_t)
         if it.command == NAV_WAYPOINT or it.command == NAV_TAKEOFF or it.command not in (
                 NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS, NAV_RTL):
-            px, py, pz = self.prev
-            if self.cfg.guidance == "3d":
-                self._nav_step3d(it, (tx, ty, tz), d3)
-                return
-            pts = [(px, py), (tx, ty)] + self._following_points(self.cur)
-            cx, cy, frac = carrot_on_path(s.x, s.y, pts, ac.lookahead(), ac.limits.blend_angle)
-            ac.pursue(cx, cy)
-            seg = math.hypot(tx - px, ty - py)
-            f = clamp(frac, 0.0, 1.0)
-            slope = (tz - pz) / seg * ac.ground_speed() if (seg > 1e-3 and frac < 1.0) else 0.0
-            ac.hold_altitude(pz + f * (tz - pz), slope)
-            radius = it.param2 if (it.command == NAV_WAYPOINT and it.param2 > 0) else self.cfg.wp_radius
-            passed = seg > 1e-3 and ((s.x - tx) * (tx - px) + (s.y - ty) * (ty - py)) >= 0.0
-            if d2 <= radius or passed:
-                self._reached(self.cur, d2, closest_m=round(self.closest[0], 3),
-                              closest_sim_time_s=round(self.closest[1], 3), by="radius" if d2 <= radius else "plane")
-                self.watch.append([self.cur, it.command, (tx, ty, tz), math.inf, self.sim_t, None, self.sim_t])
-                self.prev2, self.prev = self.prev, (tx, ty, tz)
-                self._goto(self.cur + 1)
+            self._nav_step3d(it, (tx, ty, tz), d3)
             return
         if it.command == NAV_RTL:
             if self.circle is None:
@@ -805,13 +840,136 @@ class Vehicle:
         ac.pursue(px, py)
         ac.hold_altitude(self._z_for_height(h))
 
-    # -- physics and telemetry -------------------------------------------------------------------
+    # -- ArduPlane guidance (guidance "ap") ------------------------------------------------------
+    def _next_nav_point(self, seq: int):
+        """(x, y) of the NAV item after `seq` (ArduPlane's next ground course), None if none."""
+        r = self._next_cmd(seq + 1, False)
+        j = seq + 1
+        while r is not None and not is_nav(r[1].command):
+            j = r[0] + 1
+            r = self._next_cmd(j, False)
+        if r is None or (r[1].x == 0 and r[1].y == 0):
+            return None
+        p = self.item_enu(r[0])
+        return p[0], p[1]
+
+    def _ap_target(self, seq: int):
+        """(x, y, height above the origin's altitude): ArduPlane holds altitudes, not ENU z."""
+        x, y, z = self.item_enu(seq)
+        return x, y, self.origin.enu_to_geodetic(x, y, z)[2] - self.origin.alt_m
+
+    def _ap_begin(self, seq: int, it):
+        """ArduPlane's start of a NAV item (set_next_WP and friends)."""
+        ac = self.ac
+        cmd = it.command
+        if cmd in (NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS):
+            # radii as AP_Mission stores them: whole metres, above 255 m in tens (turns)
+            r = abs(it.param3)
+            r = 0.0 if cmd == NAV_LOITER_TIME else (float(int(r)) if r <= 255 or cmd != NAV_LOITER_TURNS else 10.0 * int(r / 10))
+            goal = {NAV_LOITER_TIME: "time", NAV_LOITER_TURNS: "turns"}.get(cmd, "unlim")
+            ac.begin_loiter(self._ap_target(seq), r, -1 if it.param3 < 0 else 1, seq=seq, goal=goal,
+                            turns=max(it.param1, 0.0), time_s=max(it.param1, 0.0), xtrack_exit=it.param4 > 0,
+                            following=self._next_nav_point(seq))
+        elif cmd == NAV_TAKEOFF:
+            target = self.home[2] + it.z if it.frame in (3, 6, 10, 11) else it.z
+            ac.begin_heading(self.hold_heading, target + 1.0 - self.origin.alt_m)
+        else:
+            wp = cmd == NAV_WAYPOINT
+            ac.begin_waypoint(self._ap_target(seq), accept=it.param2 if wp else 0.0, passby=it.param3 if wp else 0.0,
+                              following=self._next_nav_point(seq), seq=seq)
+        self._ap_key = ("item", seq, id(it))
+
+    def _ap_circle(self):
+        """Loiter about self.circle (LOITER/CIRCLE/GUIDED/RTL modes, the idle circle)."""
+        if self._ap_key == ("circle", self.circle):
+            return
+        cx, cy, h, r, cw = self.circle[:5]
+        self.ac.begin_loiter((cx, cy, h - self.origin.alt_m), r, 1 if cw else -1, from_here=True)
+        self._ap_key = ("circle", self.circle)
+
+    def _ap_hold(self):
+        key = ("hold", self.hold_heading, self.hold_h)
+        if self._ap_key != key:
+            self.ac.begin_heading(self.hold_heading, self.hold_h - self.origin.alt_m)
+            self._ap_key = key
+
+    def _ap_step(self, dt: float):
+        ac, s = self.ac, self.ac.state
+        if self.mode == AUTO and self.mstate != RUNNING:
+            self.set_mode(RTL)  # ModeAuto::update without a running mission
+            self.statustext("Aircraft in auto without a running mission")
+        following = self.auto_active and self.armed and self.nav_loaded and self.cur < len(self.items)
+        if following:
+            it = self.items[self.cur]
+            if self._ap_key != ("item", self.cur, id(it)):
+                self._ap_begin(self.cur, it)
+        elif self.mode in CIRCLE_MODES or self.mode == RTL:
+            if self.circle is None:
+                self._set_rtl_circle()
+            self._ap_circle()
+        elif not self.flown and self.cfg.idle == "freeze":
+            self.sim_t += dt
+            self._after_step()
+            return
+        elif not self.flown and self.cfg.idle == "circle":
+            if self.circle is None or self.circle[5:] != ("idle",):
+                r = abs(self.loiter_radius)
+                cx, cy = s.x + r * math.cos(s.heading), s.y - r * math.sin(s.heading)
+                self.circle = (cx, cy, self.pos_geodetic()[2], r, True, "idle")
+            self._ap_circle()
+        else:
+            self._ap_hold()
+        p0, t_prev = (s.x, s.y, s.z), self.sim_t
+        done = ac.step(dt)
+        self.sim_t += dt
+        if following:
+            self._ap_mission_after(done)
+        if self.watch:
+            self._watch_step(p0, (s.x, s.y, s.z), t_prev, dt)
+        self._after_step()
+
+    def _ap_mission_after(self, done):
+        s = self.ac.state
+        it = self.items[self.cur]
+        t = self.item_enu(self.cur)
+        d3 = math.dist((s.x, s.y, s.z), t)
+        if d3 < self.closest[0]:
+            self.closest = (d3, self.sim_t)
+        if it.command == NAV_TAKEOFF:  # Plane::verify_takeoff: above its altitude
+            target = self.home[2] + it.z if it.frame in (3, 6, 10, 11) else it.z
+            if self.pos_geodetic()[2] > target:
+                self.statustext(f"Takeoff complete at {self.pos_geodetic()[2] - self.home[2]:.2f}m")
+                self._verified(self.cur, it, 0.0)
+                self._from_here()
+                self._goto(self.cur + 1)
+            return
+        leg = self.ac.leg
+        if leg is not None and leg.kind == "loiter":
+            if self.loiter_since is None and leg.started_loiter:
+                self.loiter_since = self.sim_t
+                self._event("loiter_enter", seq=self.cur, radius_m=round(leg.radius * self.ac.ap_e2t() ** 2, 3))
+            if done is not None:
+                self.prev, self.prev2 = (s.x, s.y, s.z), None
+                self.statustext("Loiter time complete" if it.command == NAV_LOITER_TIME else "Loiter orbits complete")
+                self._reached(self.cur, done[1])
+                self._goto(self.cur + 1)
+            return
+        if done is not None:
+            how, dist = done
+            self._reached(self.cur, dist, closest_m=round(self.closest[0], 3),
+                          closest_sim_time_s=round(self.closest[1], 3), by="radius" if how == "Reached" else "plane")
+            self.watch.append([self.cur, it.command, t, math.inf, self.sim_t, None, self.sim_t])
+            self.prev2, self.prev = self.prev, t
+            self._goto(self.cur + 1)
 
     # -- physics and telemetry -------------------------------------------------------------------
     def step(self, dt: float):
         if self.server.changed != self._seen_change:
             self._seen_change = self.server.changed
             self._mission_changed()
+        if self.ap:
+            self._ap_step(dt)
+            return
         ac = self.ac
         ac.mode3d = False
         if self.mode == AUTO and self.mstate != RUNNING:
@@ -833,7 +991,7 @@ class Vehicle:
         elif not self.flown and self.cfg.idle == "circle":
             if self.circle is None or self.circle[5:] != ("idle",):
                 st = ac.state
-                r = self._loiter_r(self.cfg.loiter_radius)
+                r = self._loiter_r(self.loiter_radius)
                 cx, cy = st.x + r * math.cos(st.heading), st.y - r * math.sin(st.heading)
                 self.circle = (cx, cy, self.pos_geodetic()[2], r, True, "idle")
             self._circle_step()
@@ -928,11 +1086,14 @@ class Vehicle:
                 int(round(ac.ground_speed() * 100)), int(round(cog * 100)) % 36000,
                 10 if self.gps_fix else 0)
         if mid == 30:
-            pitch = math.asin(clamp(s.vz / max(s.airspeed, 1e-3), -1.0, 1.0))
+            pitch = s.pitch if self.ap else math.asin(clamp(s.vz / max(s.airspeed, 1e-3), -1.0, 1.0))
             return C.MAVLink_attitude_message(ms, s.bank, pitch, wrap_pi(s.heading), 0.0, 0.0, s.turn_rate)
         if mid == 74:
-            thr = int(clamp(50 + 10 * (ac.airspeed_cmd - s.airspeed) + 8 * s.vz, 0, 100))
-            return C.MAVLink_vfr_hud_message(s.airspeed, ac.ground_speed(), int(round(math.degrees(s.heading))) % 360,
+            if self.ap:  # ArduPlane's VFR_HUD airspeed is the sensor's (equivalent) airspeed
+                thr, asp = int(round(100 * s.throttle)), ac.eas()
+            else:
+                thr, asp = int(clamp(50 + 10 * (ac.airspeed_cmd - s.airspeed) + 8 * s.vz, 0, 100)), s.airspeed
+            return C.MAVLink_vfr_hud_message(asp, ac.ground_speed(), int(round(math.degrees(s.heading))) % 360,
                                              thr, alt, s.vz)
         if mid == 1:
             sensors = 0x0020FC2F  # gyro, accel, mag, baro, GPS, rate/attitude/yaw/xy/z control, motors
@@ -1094,7 +1255,7 @@ class Vehicle:
         e, n, _ = self.origin.geodetic_to_enu(lat, lon, h)
         if self.mode != GUIDED:
             self.set_mode(GUIDED)
-        r = abs(m.param3) if m.param3 else self.cfg.loiter_radius
+        r = abs(m.param3) if m.param3 else self.loiter_radius
         self.circle = (e, n, h, self._loiter_r(r), not (m.param3 < 0))
         self._event("reposition", target_enu=[round(e, 3), round(n, 3)], alt=round(h, 3))
         return C.MAV_RESULT_ACCEPTED
@@ -1113,14 +1274,23 @@ class Vehicle:
 
     # -- parameters (the ArduPlane 4.5.6 names a GCS reads) ----------------------------------------
     def _param_value(self, name: str, index: int):
-        return C.MAVLink_param_value_message(name.encode(), float(self.params[name]), PARAM_TYPES[name],
+        return C.MAVLink_param_value_message(name.encode(), float(self.params[name]), self.param_types[name],
                                              len(self.params), index)
 
     def set_param(self, name: str, value: float) -> None:
         """Store a parameter as ArduPilot does (integers truncated) and apply it."""
-        if PARAM_TYPES[name] != C.MAV_PARAM_TYPE_REAL32:
+        if self.param_types[name] != C.MAV_PARAM_TYPE_REAL32:
             value = float(int(max(-32768.0, min(32767.0, value))))
         self.params[name] = value
+        if self.ap:  # the flight model reads its parameters (and these cfg copies) at once
+            self.cfg.ap.set(name, value)
+            if name == "AIRSPEED_CRUISE":
+                self.cfg.airspeed = value
+                self._apply_airspeed()
+            elif name in ("NAVL1_PERIOD", "WP_RADIUS", "WP_LOITER_RAD"):
+                setattr(self.cfg, {"NAVL1_PERIOD": "navl1_period", "WP_RADIUS": "wp_radius",
+                                   "WP_LOITER_RAD": "loiter_radius"}[name], value)
+            return
         lim = self.ac.limits
         if name == "AIRSPEED_CRUISE":
             self.cfg.airspeed = value

@@ -5,6 +5,7 @@ import math
 
 from conftest import Wire, command, item_int, upload
 
+from rendezvous_sitl.apmodel import ApParams
 from rendezvous_sitl.mav import mavlink as C
 from rendezvous_sitl.vehicle import AUTO, GUIDED, LOITER, MANUAL, RTL, Config, Vehicle
 
@@ -12,6 +13,7 @@ ARM, SET_MODE, START, SET_CURRENT, SPEED, REQ_MSG, INTERVAL = 400, 176, 300, 224
 
 
 def make(**kw):
+    kw.setdefault("ap", ApParams(AIRSPEED_CRUISE=20.0))  # cruise = the start airspeed, as stub.py does
     return Vehicle(Config(sysid=1, start=(0.0, 0.0, 100.0), airspeed=20.0, gps_delay_s=1.0, **kw)), Wire()
 
 
@@ -177,15 +179,18 @@ def test_change_speed_command_and_modes():
     assert command(veh, w, SPEED, 0, 24.0, -1) == 0
     assert command(veh, w, SPEED, 0, 61.0, -1) == C.MAV_RESULT_FAILED  # above AIRSPEED_MAX: refused
     assert command(veh, w, SPEED, 0, 4.0, -1) == C.MAV_RESULT_FAILED
-    collect(veh, w, 10)
-    assert abs(veh.ac.state.airspeed - 24.0) < 1e-9
-    collect(veh, w, 60)
+    collect(veh, w, 20)
+    assert abs(veh.ac.eas() - 24.0) < 0.3  # reached at TECS's rate (the sensor's EAS)
+    collect(veh, w, 50)
     cx, cy = veh.circle[0], veh.circle[1]
-    assert abs(math.hypot(veh.ac.state.x - cx, veh.ac.state.y - cy) - veh.circle[3]) < 3.0
+    # ArduPlane loiters at the radius x EAS2TAS^2 plus a radial error of several metres
+    r = veh.circle[3] * veh.ac.ap_e2t() ** 2
+    assert r - 1.0 < math.hypot(veh.ac.state.x - cx, veh.ac.state.y - cy) < r + 16.0
     assert command(veh, w, SET_MODE, 1, RTL) == 0
     collect(veh, w, 120)
-    assert abs(veh.ac.state.airspeed - 20.0) < 1e-9  # a mode change resets to cruise
-    assert math.hypot(veh.ac.state.x - veh.home_enu[0], veh.ac.state.y - veh.home_enu[1]) < veh.circle[3] + 3.0
+    assert abs(veh.ac.eas() - 20.0) < 0.3  # a mode change resets to cruise (AIRSPEED_CRUISE 20 here)
+    r = veh.circle[3] * veh.ac.ap_e2t() ** 2
+    assert math.hypot(veh.ac.state.x - veh.home_enu[0], veh.ac.state.y - veh.home_enu[1]) < r + 16.0
     assert command(veh, w, 31000, 0) == C.MAV_RESULT_UNSUPPORTED
 
 
@@ -218,9 +223,9 @@ def read(veh, w, name, index=-1):
 def test_params():
     veh, w = make(wp_radius=50.0)
     (pv,) = read(veh, w, "ROLL_LIMIT_DEG")
-    assert abs(pv.param_value - math.degrees(math.acos(1 / 1.414))) < 1e-3
+    assert pv.param_value == 65.0  # ArduPilot SITL's plane.parm (the "ap" model's bank limit)
     assert pv.param_type == C.MAV_PARAM_TYPE_REAL32 and pv.param_index == 65535  # read by name
-    for name, value, ptype in [("AIRSPEED_CRUISE", 20.0, 9), ("AIRSPEED_MIN", 5.0, 4), ("AIRSPEED_MAX", 60.0, 4),
+    for name, value, ptype in [("AIRSPEED_CRUISE", 20.0, 9), ("AIRSPEED_MIN", 10.0, 4), ("AIRSPEED_MAX", 30.0, 4),
                                ("TECS_CLMB_MAX", 5.0, 9), ("TECS_SINK_MAX", 5.0, 9), ("NAVL1_PERIOD", 15.0, 9),
                                ("WP_RADIUS", 50.0, 4), ("SYSID_THISMAV", 1.0, 4)]:
         (pv,) = read(veh, w, name)
@@ -278,7 +283,8 @@ def test_do_reposition_guided_loiter():
     assert reposition(1) == C.MAV_RESULT_ACCEPTED and veh.mode == GUIDED
     collect(veh, w, 150)
     s = veh.ac.state
-    assert abs(math.hypot(s.x - 800.0, s.y - 300.0) - 70.0) < 2.0
+    r = 70.0 * veh.ac.ap_e2t() ** 2  # ArduPlane's loiter: EAS2TAS^2-scaled, a radial error outside
+    assert r - 1.0 < math.hypot(s.x - 800.0, s.y - 300.0) < r + 16.0
     assert abs(veh.pos_geodetic()[2] - (veh.home[2] + 150.0)) < 1.0
 
 
@@ -293,11 +299,16 @@ def test_handover_loiter_starts_like_the_arduplane_harness():
     assert (hb.custom_mode, hb.base_mode, hb.system_status) == (AUTO, 217, C.MAV_STATE_ACTIVE)
     assert (mc.seq, mc.total, mc.mission_state, mc.mission_mode) == (2, 2, C.MISSION_STATE_ACTIVE, 1)
     assert [it.command for it in veh.server.items] == [16, 22, 17]
-    # home on the ground below the centre; the circle passes through the start at its course
+    # home on the ground below the centre; the circle ArduPlane flies (wider than commanded:
+    # EAS2TAS^2 and its radial error) passes through the start at its course
     cx, cy = veh.circle[:2]
-    assert (cx, cy) == tuple(pytest_approx(v) for v in handover.centre((300.0, -200.0), 45.0, veh.circle[3]))
+    flown = veh.ac.loiter_flown_radius(veh.circle[3])
+    assert 120.0 < flown < 130.0  # 100 m commanded
+    centre = handover.centre((300.0, -200.0), 45.0, flown)
+    assert math.hypot(cx - centre[0], cy - centre[1]) < 1.5  # (the flown radius moves with the airspeed)
     assert math.hypot(veh.home_enu[0] - cx, veh.home_enu[1] - cy) < 0.01 and veh.home[2] == veh.origin.alt_m
-    assert abs(veh.pos_geodetic()[2] - veh.origin.enu_to_geodetic(300.0, -200.0, 150.0)[2]) < 1.0
+    # (it starts wings level: the roll into the loiter costs ArduPlane a metre or two)
+    assert abs(veh.pos_geodetic()[2] - veh.origin.enu_to_geodetic(300.0, -200.0, 150.0)[2]) < 2.5
     collect(veh, w, 60.0)
     s = veh.ac.state
-    assert abs(math.hypot(s.x - cx, s.y - cy) - veh.circle[3]) < 3.0 and veh.cur == 2
+    assert abs(math.hypot(s.x - cx, s.y - cy) - flown) < 3.0 and veh.cur == 2
