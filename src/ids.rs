@@ -22,6 +22,14 @@ impl ComponentId {
 impl SystemId {
     pub const BROADCAST: SystemId = SystemId(0);
     pub const DEFAULT_GCS: SystemId = SystemId(255);
+    /// The system ids a vehicle may have: 0 is the broadcast address (never a sender's),
+    /// and 255 is by convention a ground station's (QGroundControl, Mission Planner,
+    /// MAVProxy and this program use it).
+    pub const VEHICLES: std::ops::RangeInclusive<u8> = 1..=254;
+
+    pub fn is_vehicle_id(self) -> bool {
+        Self::VEHICLES.contains(&self.0)
+    }
 }
 
 impl fmt::Display for SystemId {

@@ -34,9 +34,13 @@ fn items(n: usize) -> Vec<MissionItem> {
 }
 
 async fn gcs_udpin(opts: LinkOptions) -> (Gcs, SocketAddr) {
+    gcs_udpin_as(GcsIdentity::default(), opts).await
+}
+
+async fn gcs_udpin_as(identity: GcsIdentity, opts: LinkOptions) -> (Gcs, SocketAddr) {
     let sock = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let addr = sock.local_addr().unwrap();
-    let mut gcs = Gcs::new(GcsIdentity::default());
+    let mut gcs = Gcs::new(identity);
     gcs.open_udp_socket(sock, opts).unwrap();
     (gcs, addr)
 }
@@ -89,14 +93,23 @@ async fn many_vehicles_on_one_port_upload_concurrently_and_a_silent_one_fails_al
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_vehicle_that_comes_back_from_a_new_port_is_followed() {
-    let (gcs, addr) = gcs_udpin(LinkOptions::default()).await;
-    let a = TestPeer::spawn(SimConfig::ardupilot(5), LinkKnobs::default(), addr).await.unwrap();
+    let silence = Duration::from_millis(400);
+    let (gcs, addr) =
+        gcs_udpin_as(GcsIdentity { conflict_silence: silence, ..GcsIdentity::default() }, LinkOptions::default()).await;
+    let mut cfg = SimConfig::ardupilot(5);
+    cfg.heartbeat = Some(Duration::from_millis(100));
+    let a = TestPeer::spawn(cfg.clone(), LinkKnobs::default(), addr).await.unwrap();
     let v = gcs.vehicle(SystemId(5), WAIT).await.unwrap();
     v.upload(&items(5)).await.unwrap();
     let old_port = a.local_addr;
     a.shutdown().await;
-    let b = TestPeer::spawn(SimConfig::ardupilot(5), LinkKnobs::default(), addr).await.unwrap();
+    let b = TestPeer::spawn(cfg, LinkKnobs::default(), addr).await.unwrap();
     assert_ne!(b.local_addr, old_port);
+    // Heard within the silence period of the old address it would be a conflict; once the
+    // old address has been silent that long, the vehicle is followed to the new one.
+    let mut st = v.state();
+    let s = st.wait_for(|s| s.address == Some(b.local_addr) && s.identity_conflict.is_none()).await.unwrap().clone();
+    assert_eq!(s.address_changes, 1);
     // Same handle: the link now sends to the new address.
     v.upload(&items(7)).await.unwrap();
     assert_eq!(b.with(|s| s.mission().len()), 7);
@@ -119,7 +132,10 @@ async fn mavlink1_vehicle_and_px4_like_vehicle() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn signing_required_accepts_signed_and_rejects_unsigned_vehicles() {
     let key = SigningKey::from_bytes([42; 32]);
-    let opts = LinkOptions { signing: Some(SigningOptions { key: key.clone(), require: true, link_id: 1 }) };
+    let opts = LinkOptions {
+        signing: Some(SigningOptions { key: key.clone(), require: true, link_id: 1 }),
+        ..LinkOptions::default()
+    };
     let (gcs, addr) = gcs_udpin(opts).await;
     let signed = LinkKnobs { sign_with: Some(key), ..LinkKnobs::default() };
     let _good = TestPeer::spawn(SimConfig::ardupilot(21), signed, addr).await.unwrap();

@@ -4,6 +4,7 @@ use super::InputError;
 use crate::ids::{ComponentId, SystemId};
 use crate::link::{Gcs, GcsIdentity, LinkConfig, LinkOptions, LinkUrl};
 use std::path::PathBuf;
+use std::time::Duration;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct LinkArgs {
@@ -23,11 +24,23 @@ pub struct LinkArgs {
     /// With --signing-key: reject unsigned frames.
     #[arg(long, requires = "signing_key")]
     pub require_signing: bool,
+    /// Seconds one of two addresses claiming one system id must be silent before the
+    /// identity conflict ends (uploads and commands are refused meanwhile); a vehicle
+    /// silent this long is followed to a new address.
+    #[arg(long, default_value_t = 3.0, value_name = "SECONDS")]
+    pub conflict_silence: f64,
+    /// UDP receive buffer to ask the OS for, bytes (0: the OS default).
+    #[arg(long, default_value_t = crate::link::udp::DEFAULT_RECV_BUFFER, value_name = "BYTES")]
+    pub udp_recv_buffer: usize,
+    /// Longer UDP datagrams are dropped unparsed (at least 280, one maximum-size frame).
+    #[arg(long, default_value_t = crate::link::ingress::DEFAULT_MAX_DATAGRAM, value_name = "BYTES")]
+    pub max_datagram: usize,
 }
 
 impl LinkArgs {
-    /// Validate every link flag (bad URL or key file: [`InputError`]).
+    /// Validate every link and identity flag (bad URL, key file, sysid 0, ...: [`InputError`]).
     pub fn resolve(&self) -> Result<Vec<(LinkUrl, LinkOptions)>, InputError> {
+        self.check_identity()?;
         self.links
             .iter()
             .map(|url| {
@@ -35,19 +48,36 @@ impl LinkArgs {
                     url: url.clone(),
                     signing_key: self.signing_key.clone(),
                     require_signing: self.require_signing,
+                    udp_recv_buffer: Some(self.udp_recv_buffer),
+                    max_datagram: Some(self.max_datagram),
                 };
                 cfg.resolve().map_err(|e| InputError(format!("--link {url}: {e}")))
             })
             .collect()
     }
 
-    /// Our identity from the flags.
+    /// Our identity from the flags (call [`LinkArgs::resolve`] first: it checks them).
     pub fn identity(&self) -> GcsIdentity {
         GcsIdentity {
             system: SystemId(self.gcs_sysid),
             component: ComponentId(self.gcs_compid),
+            conflict_silence: Duration::try_from_secs_f64(self.conflict_silence)
+                .unwrap_or(crate::link::ingress::DEFAULT_CONFLICT_SILENCE),
             ..GcsIdentity::default()
         }
+    }
+
+    fn check_identity(&self) -> Result<(), InputError> {
+        if self.gcs_sysid == 0 {
+            return Err(InputError("--gcs-sysid 0: 0 is the broadcast address, not a system id".into()));
+        }
+        if !(self.conflict_silence.is_finite() && self.conflict_silence > 0.0) {
+            return Err(InputError(format!(
+                "--conflict-silence {}: not a positive number of seconds",
+                self.conflict_silence
+            )));
+        }
+        Ok(())
     }
 
     /// Validate the flags and open every link.

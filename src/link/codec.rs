@@ -263,13 +263,7 @@ fn find_stx(data: &[u8]) -> Option<usize> {
 
 /// Parse at a start byte (`data[0]` is 0xFD or 0xFE). `complete`: no more bytes will come
 /// (a datagram), so a truncated candidate is garbage rather than something to wait for.
-fn step(
-    data: &[u8],
-    complete: bool,
-    credit: &mut usize,
-    signing: Option<&Signing>,
-    stats: &mut FramerStats,
-) -> Step {
+fn step(data: &[u8], complete: bool, credit: &mut usize, signing: Option<&Signing>, stats: &mut FramerStats) -> Step {
     let v2 = data[0] == STX_V2;
     let header = if v2 { V2_HEADER } else { V1_HEADER };
     if data.len() < header {
@@ -539,7 +533,7 @@ pub fn encode_raw_v2(header: MavHeader, msgid: u32, payload: &[u8], out: &mut Ve
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::link::signing::{Signing, SigningKey};
 

@@ -28,8 +28,11 @@
 //! # let _ = (s, progress.changed(), events.recv()); Ok(()) }
 //! ```
 
+use super::codec::MAX_FRAME_LEN;
+use super::ingress::DEFAULT_MAX_DATAGRAM;
 use super::signing::{Signing, SigningKey};
 use super::task::{GcsIdentity, LinkId, LinkStatus, LinkTask, Source, VehicleTable, run_link};
+use super::udp;
 use super::url::LinkUrl;
 use crate::ids::SystemId;
 use crate::mission::MissionItem;
@@ -53,9 +56,21 @@ pub struct SigningOptions {
     pub link_id: u8,
 }
 
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct LinkOptions {
     pub signing: Option<SigningOptions>,
+    /// UDP receive buffer to ask the OS for, bytes ([`udp::DEFAULT_RECV_BUFFER`], 4 MiB;
+    /// 0 keeps the OS default). What was granted is in [`LinkStatus::recv_buffer_bytes`].
+    pub udp_recv_buffer: usize,
+    /// Longer datagrams are dropped unparsed ([`DEFAULT_MAX_DATAGRAM`]; see
+    /// [`super::ingress`] for the rule). At least [`MAX_FRAME_LEN`].
+    pub max_datagram: usize,
+}
+
+impl Default for LinkOptions {
+    fn default() -> Self {
+        LinkOptions { signing: None, udp_recv_buffer: udp::DEFAULT_RECV_BUFFER, max_datagram: DEFAULT_MAX_DATAGRAM }
+    }
 }
 
 /// One link as written in a configuration file (e.g. the daemon's TOML):
@@ -70,6 +85,12 @@ pub struct LinkConfig {
     /// Reject unsigned frames (needs `signing_key`).
     #[serde(default)]
     pub require_signing: bool,
+    /// UDP receive buffer, bytes (default 4 MiB; 0 = the OS default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub udp_recv_buffer: Option<usize>,
+    /// Largest datagram accepted, bytes (default 4480, at least 280).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_datagram: Option<usize>,
 }
 
 /// A [`LinkConfig`] that cannot be used.
@@ -81,18 +102,32 @@ pub enum LinkConfigError {
     Key(#[from] super::signing::KeyError),
     #[error("link {0}: require_signing needs a signing_key")]
     RequireWithoutKey(String),
+    #[error("link {url}: max_datagram {got} is below the largest MAVLink frame ({MAX_FRAME_LEN} bytes)")]
+    MaxDatagram { url: String, got: usize },
 }
 
 impl LinkConfig {
     /// Parse the URL and load the key.
     pub fn resolve(&self) -> Result<(LinkUrl, LinkOptions), LinkConfigError> {
         let url: LinkUrl = self.url.parse()?;
+        let defaults = LinkOptions::default();
+        let max_datagram = self.max_datagram.unwrap_or(defaults.max_datagram);
+        if max_datagram < MAX_FRAME_LEN {
+            return Err(LinkConfigError::MaxDatagram { url: self.url.clone(), got: max_datagram });
+        }
         let signing = match &self.signing_key {
             Some(p) => Some(SigningOptions { key: SigningKey::load(p)?, require: self.require_signing, link_id: 0 }),
             None if self.require_signing => return Err(LinkConfigError::RequireWithoutKey(self.url.clone())),
             None => None,
         };
-        Ok((url, LinkOptions { signing }))
+        Ok((
+            url,
+            LinkOptions {
+                signing,
+                udp_recv_buffer: self.udp_recv_buffer.unwrap_or(defaults.udp_recv_buffer),
+                max_datagram,
+            },
+        ))
     }
 }
 
@@ -143,6 +178,8 @@ impl Gcs {
             name: name.clone(),
             source,
             signing,
+            recv_buffer: opts.udp_recv_buffer,
+            max_datagram: opts.max_datagram.max(MAX_FRAME_LEN),
             gcs: self.identity.clone(),
             status: status_tx,
             vehicles: self.table_tx.clone(),
@@ -289,9 +326,23 @@ mod tests {
         let (url, opts) = cfg.resolve().unwrap();
         assert_eq!(url.to_string(), "udpin:0.0.0.0:14550");
         assert!(opts.signing.unwrap().require);
-        let bad = LinkConfig { url: "udpin:x".into(), signing_key: None, require_signing: false };
-        assert!(matches!(bad.resolve(), Err(LinkConfigError::Url(_))));
-        let nokey = LinkConfig { url: "udpout:h:1".into(), signing_key: None, require_signing: true };
+        let plain = |url: &str| LinkConfig {
+            url: url.into(),
+            signing_key: None,
+            require_signing: false,
+            udp_recv_buffer: None,
+            max_datagram: None,
+        };
+        assert!(matches!(plain("udpin:x").resolve(), Err(LinkConfigError::Url(_))));
+        let nokey = LinkConfig { require_signing: true, ..plain("udpout:h:1") };
         assert!(matches!(nokey.resolve(), Err(LinkConfigError::RequireWithoutKey(_))));
+        let small = LinkConfig { max_datagram: Some(100), ..plain("udpin:0.0.0.0:1") };
+        assert!(matches!(small.resolve(), Err(LinkConfigError::MaxDatagram { got: 100, .. })));
+        let (_, opts) = plain("udpin:0.0.0.0:1").resolve().unwrap();
+        assert_eq!((opts.udp_recv_buffer, opts.max_datagram), (udp::DEFAULT_RECV_BUFFER, 4480));
+        let cfg: LinkConfig =
+            toml::from_str("url = \"udpin:0.0.0.0:1\"\nudp_recv_buffer = 0\nmax_datagram = 280\n").unwrap();
+        let (_, opts) = cfg.resolve().unwrap();
+        assert_eq!((opts.udp_recv_buffer, opts.max_datagram), (0, 280));
     }
 }

@@ -1,9 +1,12 @@
 //! The task that owns one link: it opens (and after a failure re-opens, with backoff) the
-//! transport, decodes every frame, keeps the UDP peer table, starts a vehicle task for
-//! every autopilot it hears, sends the GCS heartbeat and everything the vehicles send.
+//! transport, feeds what it receives to the link's [`Ingress`] (framing, the UDP peer
+//! table and its identity rules), starts a vehicle task for every autopilot heard, sends
+//! the GCS heartbeat and everything the vehicles send.
 
-use super::codec::{self, Decoded, Framer, Reject};
+use super::codec;
+use super::ingress::{DEFAULT_CONFLICT_SILENCE, Identity, Ingress, IngressConfig, IngressEvent};
 use super::signing::Signing;
+use super::udp;
 use super::url::LinkUrl;
 use crate::ids::{ComponentId, SystemId};
 use crate::upload::{MissionTiming, Peer};
@@ -36,6 +39,30 @@ pub struct LinkStatus {
     pub rejected_decode: u64,
     pub rejected_unsigned: u64,
     pub rejected_bad_signature: u64,
+    /// Frames claiming system id 0 (the broadcast address is never a sender).
+    pub rejected_sysid: u64,
+    /// Bytes that belong to no frame (garbage, damaged frames), skipped.
+    pub garbage_bytes: u64,
+    /// Well-formed frames of message ids the common dialect does not know (ArduPilot's
+    /// own messages, say), skipped whole.
+    pub unknown_messages: u64,
+    /// Frames decoded with enum values the dialect does not know (kept as numbers).
+    pub lenient_decodes: u64,
+    /// Times resynchronising on garbage used up its checksum budget (the rest of the
+    /// datagram, or of the stream's burst, was skipped unchecked).
+    pub resync_budget_exhausted: u64,
+    /// Datagrams longer than the link's `max_datagram`, dropped unparsed.
+    pub oversize_datagrams: u64,
+    /// Times a system id was heard from a second address while its first was alive.
+    pub identity_conflicts: u64,
+    /// Frames claiming a known system id from an address that is not its own (dropped).
+    pub foreign_frames: u64,
+    /// UDP: datagrams the OS dropped because the receive buffer was full, over every
+    /// socket of this link (Linux: `/proc/net/udp`); `None` where the OS does not say.
+    pub kernel_drops: Option<u64>,
+    /// UDP: the receive buffer the OS granted, as it reports it (Linux: twice the size
+    /// asked for).
+    pub recv_buffer_bytes: Option<u64>,
     /// Frames for a vehicle whose queue was full (dropped, never blocking the link).
     pub dropped_overflow: u64,
     /// Frames we could not send (e.g. no address known for the target system).
@@ -53,6 +80,10 @@ pub struct GcsIdentity {
     pub timing: MissionTiming,
     /// A vehicle is stale after this long without a heartbeat (5 missed at 1 Hz).
     pub stale_after: Duration,
+    /// An identity conflict (one system id from two addresses) lasts until one of the
+    /// addresses has been silent this long; a vehicle silent this long is followed to a
+    /// new address.
+    pub conflict_silence: Duration,
 }
 
 impl Default for GcsIdentity {
@@ -63,6 +94,7 @@ impl Default for GcsIdentity {
             heartbeat_period: Duration::from_secs(1),
             timing: MissionTiming::default(),
             stale_after: Duration::from_secs(5),
+            conflict_silence: DEFAULT_CONFLICT_SILENCE,
         }
     }
 }
@@ -88,6 +120,9 @@ pub(crate) struct LinkTask {
     pub name: String,
     pub source: Source,
     pub signing: Option<Arc<Signing>>,
+    /// UDP receive buffer to ask for (0: the OS default).
+    pub recv_buffer: usize,
+    pub max_datagram: usize,
     pub gcs: GcsIdentity,
     pub status: watch::Sender<LinkStatus>,
     pub vehicles: Arc<watch::Sender<VehicleTable>>,
@@ -111,10 +146,11 @@ enum Tx {
 
 struct VehicleEntry {
     inbound: mpsc::Sender<Inbound>,
+    identity: watch::Sender<Identity>,
 }
 
 struct State {
-    peers: HashMap<SystemId, SocketAddr>,
+    ingress: Ingress,
     vehicles: HashMap<SystemId, VehicleEntry>,
     tasks: JoinSet<()>,
     out_tx: mpsc::Sender<Outbound>,
@@ -199,7 +235,13 @@ async fn open(source: &mut Source, listener: &mut Option<tokio::net::TcpListener
 pub(crate) async fn run_link(mut t: LinkTask) {
     let (out_tx, mut out_rx) = mpsc::channel::<Outbound>(1024);
     let mut st = State {
-        peers: HashMap::new(),
+        ingress: Ingress::new(IngressConfig {
+            name: t.name.clone(),
+            gcs_system: t.gcs.system,
+            gcs_component: t.gcs.component,
+            conflict_silence: t.gcs.conflict_silence,
+            max_datagram: t.max_datagram,
+        }),
         vehicles: HashMap::new(),
         tasks: JoinSet::new(),
         out_tx,
@@ -280,28 +322,51 @@ async fn serve(
     out_rx: &mut mpsc::Receiver<Outbound>,
 ) -> std::io::Result<()> {
     let mut buf = vec![0u8; 65536];
-    let mut framer = Framer::new();
     let mut enc = Vec::with_capacity(300);
+    let mut events = Vec::new();
     let mut heartbeat = tokio::time::interval(t.gcs.heartbeat_period);
     heartbeat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let is_stream = matches!(rx, Rx::Stream(_));
+    // Conflicts end a little after their silence period, whatever the heartbeat period.
+    let sweep_period = (t.gcs.conflict_silence / 4).clamp(Duration::from_millis(10), Duration::from_millis(500));
+    let mut sweep = tokio::time::interval(sweep_period);
+    sweep.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    st.ingress.reset_stream();
+    let drops_before = st.stats.kernel_drops.unwrap_or(0);
+    if let Rx::Udp(s) = rx {
+        match udp::set_recv_buffer(&**s, t.recv_buffer) {
+            Ok(got) => {
+                st.stats.recv_buffer_bytes = Some(got as u64);
+                if !udp::recv_buffer_granted(t.recv_buffer, got) {
+                    warn!(
+                        "link {}: UDP receive buffer is {got} bytes, asked for {} (raise net.core.rmem_max, or run \
+                         with CAP_NET_ADMIN): a burst may be dropped by the kernel",
+                        t.name, t.recv_buffer
+                    );
+                }
+            }
+            Err(e) => warn!("link {}: cannot set the UDP receive buffer: {e}", t.name),
+        }
+        st.stats.kernel_drops = udp::kernel_drops(&**s).map(|d| drops_before + d);
+        t.status.send_replace(st.stats.clone());
+    }
     loop {
         tokio::select! {
             _ = t.cancel.cancelled() => return Ok(()),
             r = recv(rx, &mut buf) => {
                 let (n, from) = r?;
                 let sig = t.signing.as_deref();
-                let mut decoded = Vec::new();
-                if is_stream {
-                    framer.push(&buf[..n]);
-                    while let Some(d) = framer.next(sig) {
-                        decoded.push(d);
-                    }
-                } else {
-                    framer.decode_datagram(&buf[..n], sig, |d| decoded.push(d));
+                let now = tokio::time::Instant::now().into_std();
+                let before = urgent(&st.stats);
+                match from {
+                    Some(from) => st.ingress.datagram(now, from, &buf[..n], sig, &mut st.stats, &mut events),
+                    None if n > 0 => st.ingress.stream(now, &buf[..n], sig, &mut st.stats, &mut events),
+                    None => {}
                 }
-                for d in decoded {
-                    dispatch(t, st, d, from);
+                for ev in events.drain(..) {
+                    apply(t, st, ev);
+                }
+                if urgent(&st.stats) != before {
+                    t.status.send_replace(st.stats.clone());
                 }
             }
             Some(out) = out_rx.recv() => {
@@ -309,6 +374,12 @@ async fn serve(
                 // Drain what else is queued without going back through select.
                 while let Ok(out) = out_rx.try_recv() {
                     send(t, st, tx, out.target, &out.msg, &mut enc).await?;
+                }
+            }
+            _ = sweep.tick() => {
+                st.ingress.tick(tokio::time::Instant::now().into_std(), &mut events);
+                for ev in events.drain(..) {
+                    apply(t, st, ev);
                 }
             }
             _ = heartbeat.tick() => {
@@ -321,78 +392,72 @@ async fn serve(
                     mavlink_version: 3,
                 });
                 send(t, st, tx, None, &hb, &mut enc).await?;
+                if let Rx::Udp(s) = rx {
+                    st.stats.kernel_drops = udp::kernel_drops(&**s).map(|d| drops_before + d);
+                }
                 t.status.send_replace(st.stats.clone());
             }
         }
     }
 }
 
-fn dispatch(t: &LinkTask, st: &mut State, d: Decoded, from: Option<SocketAddr>) {
-    let f = match d {
-        Decoded::Frame(f) => f,
-        Decoded::Rejected(r) => {
-            match r {
-                Reject::Crc => st.stats.rejected_crc += 1,
-                Reject::Decode => st.stats.rejected_decode += 1,
-                Reject::Unsigned => st.stats.rejected_unsigned += 1,
-                Reject::BadSignature => st.stats.rejected_bad_signature += 1,
-            }
-            if matches!(r, Reject::Unsigned | Reject::BadSignature) {
-                t.status.send_replace(st.stats.clone());
-            }
-            return;
-        }
-    };
-    st.stats.frames_in += 1;
-    let Ok(sys) = u8::try_from(f.header.system_id) else { return };
-    let sys = SystemId(sys);
-    if sys == t.gcs.system && f.header.component_id == t.gcs.component.0 {
-        return; // our own frames echoed back
-    }
-    if let MavMessage::HEARTBEAT(hb) = &f.msg {
-        if let Some(addr) = from {
-            match st.peers.insert(sys, addr) {
-                Some(old) if old != addr => info!("link {}: system {sys} moved from {old} to {addr}", t.name),
-                None => debug!("link {}: system {sys} at {addr}", t.name),
-                _ => {}
+/// Counters whose change is published at once (the others at the next heartbeat tick):
+/// what a test or an operator waits for.
+fn urgent(s: &LinkStatus) -> (u64, u64, u64, u64) {
+    (s.rejected_unsigned, s.rejected_bad_signature, s.identity_conflicts, s.oversize_datagrams)
+}
+
+fn apply(t: &LinkTask, st: &mut State, ev: IngressEvent) {
+    match ev {
+        IngressEvent::NewVehicle { system, component, mav_type, autopilot } => {
+            if !st.vehicles.contains_key(&system) {
+                start_vehicle(t, st, system, component, mav_type, autopilot);
             }
         }
-        let is_vehicle = hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID && hb.mavtype != MavType::MAV_TYPE_GCS;
-        if is_vehicle && !st.vehicles.contains_key(&sys) {
-            start_vehicle(t, st, sys, ComponentId(f.header.component_id), hb);
+        IngressEvent::Identity { system, identity } => {
+            if let Some(v) = st.vehicles.get(&system) {
+                v.identity.send_replace(identity);
+            }
         }
-    }
-    if let Some(v) = st.vehicles.get(&sys) {
-        let inb = Inbound { header: f.header, version: f.version, msg: f.msg };
-        if v.inbound.try_send(inb).is_err() {
-            st.stats.dropped_overflow += 1;
+        IngressEvent::Frame(f) => {
+            let Ok(sys) = u8::try_from(f.header.system_id) else { return };
+            if let Some(v) = st.vehicles.get(&SystemId(sys)) {
+                let inb = Inbound { header: f.header, version: f.version, msg: f.msg, unknown: f.unknown };
+                if v.inbound.try_send(inb).is_err() {
+                    st.stats.dropped_overflow += 1;
+                }
+            }
         }
     }
 }
 
-fn start_vehicle(t: &LinkTask, st: &mut State, sys: SystemId, comp: ComponentId, hb: &HEARTBEAT_DATA) {
+fn start_vehicle(t: &LinkTask, st: &mut State, sys: SystemId, comp: ComponentId, mav_type: u8, autopilot: u8) {
     info!("link {}: vehicle {sys} (component {comp}) heard", t.name);
     let (in_tx, in_rx) = mpsc::channel(VEHICLE_QUEUE);
+    let identity = st.ingress.identity(sys).unwrap_or_default();
+    let (id_tx, id_rx) = watch::channel(identity.clone());
     let peer = Peer { gcs_system: t.gcs.system, gcs_component: t.gcs.component, system: sys, component: comp };
     let now = tokio::time::Instant::now().into_std();
     let mut initial = VehicleState::new(sys, comp, t.name.clone(), now);
     // Known before the task sees the heartbeat, so the first upload's read-back check
     // already knows whether item 0 is ArduPilot's home.
-    initial.mav_type = hb.mavtype as u8;
-    initial.autopilot = hb.autopilot as u8;
+    initial.mav_type = mav_type;
+    initial.autopilot = autopilot;
+    initial.set_identity(&identity);
     let (handle, fut) = spawn_vehicle(
         VehicleTask {
             peer,
             timing: t.gcs.timing,
             stale_after: t.gcs.stale_after,
             inbound: in_rx,
+            identity: id_rx,
             outbound: st.out_tx.clone(),
             cancel: t.cancel.child_token(),
         },
         initial,
     );
     st.tasks.spawn(fut);
-    st.vehicles.insert(sys, VehicleEntry { inbound: in_tx });
+    st.vehicles.insert(sys, VehicleEntry { inbound: in_tx, identity: id_tx });
     t.vehicles.send_modify(|v| {
         v.insert((sys, t.id), handle);
     });
@@ -411,16 +476,16 @@ async fn send(
     codec::encode_v2(header, msg, t.signing.as_deref(), enc);
     match tx {
         Tx::UdpServer(s) => match target {
-            Some(sys) => match st.peers.get(&sys) {
+            Some(sys) => match st.ingress.route(sys) {
                 Some(addr) => {
-                    udp_send_to(s, enc, *addr, &t.name).await;
+                    udp_send_to(s, enc, addr, &t.name).await;
                     st.stats.frames_out += 1;
                 }
                 None => st.stats.unroutable += 1,
             },
             None => {
-                for addr in st.peers.values() {
-                    udp_send_to(s, enc, *addr, &t.name).await;
+                for addr in st.ingress.addresses() {
+                    udp_send_to(s, enc, addr, &t.name).await;
                     st.stats.frames_out += 1;
                 }
             }

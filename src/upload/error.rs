@@ -49,6 +49,12 @@ pub enum MissionError {
     Protocol { stage: Stage, message: String },
     #[error("vehicle task stopped (link closed or shut down)")]
     Closed,
+    /// Its system id is claimed from two addresses: nothing is sent until one is silent.
+    #[error(
+        "identity conflict: its system id is heard from {kept} and from {rival} (a spoofer, or two vehicles with one \
+         system id); uploads and commands are refused until one of them has been silent for {silence:?}"
+    )]
+    IdentityConflict { kept: std::net::SocketAddr, rival: std::net::SocketAddr, silence: Duration },
 }
 
 impl MissionError {

@@ -2,6 +2,8 @@
 
 use super::state::{VehicleEvent, VehicleState};
 use crate::ids::{ComponentId, SystemId};
+use crate::link::Identity;
+use crate::link::codec::UnknownEnum;
 use crate::mission::MissionItem;
 use crate::upload::{
     Clearer, Command, CommandReport, CommandSender, DownloadReport, Downloader, Item0, Machine, MissionError,
@@ -20,6 +22,8 @@ pub(crate) struct Inbound {
     pub header: MavHeader,
     pub version: MavlinkVersion,
     pub msg: MavMessage,
+    /// Enum values the dialect does not know, as sent.
+    pub unknown: Vec<UnknownEnum>,
 }
 
 /// A message for the link task to send to `target`.
@@ -37,6 +41,28 @@ enum Request {
     Clear(Reply<()>),
     Command(Command, Reply<CommandReport>),
     SetCurrent(u16, Reply<CommandReport>),
+}
+
+impl Request {
+    /// Answer without running it.
+    fn refuse(self, e: MissionError) {
+        // The caller may have gone; fine.
+        let _ = match self {
+            Request::Upload(_, _, r) => r.send(Err(e)).is_ok(),
+            Request::Download(r) => r.send(Err(e)).is_ok(),
+            Request::Clear(r) => r.send(Err(e)).is_ok(),
+            Request::Command(_, r) | Request::SetCurrent(_, r) => r.send(Err(e)).is_ok(),
+        };
+    }
+}
+
+/// The error for a vehicle whose system id is in conflict, if it is.
+fn conflict_error(s: &VehicleState) -> Option<MissionError> {
+    s.identity_conflict.as_ref().map(|c| MissionError::IdentityConflict {
+        kept: c.kept,
+        rival: c.rival,
+        silence: s.conflict_silence,
+    })
 }
 
 /// An upload that was read back and verified.
@@ -95,7 +121,13 @@ impl VehicleHandle {
         self.progress.clone()
     }
 
+    /// Every exchange (upload, download, clear, command) is refused while the vehicle's
+    /// system id is in conflict ([`MissionError::IdentityConflict`]); one running when a
+    /// conflict starts is abandoned with that error.
     async fn call<T>(&self, make: impl FnOnce(Reply<T>) -> Request) -> Result<T, MissionError> {
+        if let Some(e) = conflict_error(&self.state.borrow()) {
+            return Err(e);
+        }
         let (tx, rx) = oneshot::channel();
         self.requests.send(make(tx)).await.map_err(|_| MissionError::Closed)?;
         rx.await.map_err(|_| MissionError::Closed)?
@@ -215,6 +247,8 @@ trait Active: Send {
     /// Send the result if there is one; true when finished.
     fn try_finish(&mut self) -> bool;
     fn abandoned(&self) -> bool;
+    /// Finish with an error instead of the machine's result.
+    fn fail(&mut self, e: MissionError);
 }
 
 struct Running<M: Machine, T, F: Fn(M::Output) -> T + Send> {
@@ -259,6 +293,11 @@ impl<M: Machine, T: Send, F: Fn(M::Output) -> T + Send> Active for Running<M, T,
     fn abandoned(&self) -> bool {
         self.reply.as_ref().is_none_or(|r| r.is_closed())
     }
+    fn fail(&mut self, e: MissionError) {
+        if let Some(tx) = self.reply.take() {
+            let _ = tx.send(Err(e));
+        }
+    }
 }
 
 fn running<M: Machine + 'static, T: Send + 'static>(
@@ -274,6 +313,8 @@ pub(crate) struct VehicleTask {
     pub timing: MissionTiming,
     pub stale_after: Duration,
     pub inbound: mpsc::Receiver<Inbound>,
+    /// Where the link hears the vehicle, and whether its id is in conflict.
+    pub identity: watch::Receiver<Identity>,
     pub outbound: mpsc::Sender<Outbound>,
     pub cancel: CancellationToken,
 }
@@ -321,6 +362,10 @@ async fn run(
         // Start the next exchange when idle.
         while active.is_none() {
             let Some(req) = queue.pop_front() else { break };
+            if let Some(e) = conflict_error(&state.borrow()) {
+                req.refuse(e);
+                continue;
+            }
             let (peer, timing) = (t.peer, t.timing);
             let mut a = match req {
                 Request::Upload(items, t, r) => {
@@ -352,12 +397,24 @@ async fn run(
             inb = t.inbound.recv() => {
                 let Some(inb) = inb else { return };
                 let n = now();
-                state.send_if_modified(|s| s.update_with_events(n, &inb.header, inb.version, &inb.msg, &mut evs));
+                state.send_if_modified(|s| {
+                    s.update_with_events(n, &inb.header, inb.version, &inb.msg, &inb.unknown, &mut evs)
+                });
                 for e in evs.drain(..) {
                     let _ = events.send(e); // no subscriber is fine
                 }
                 if let Some(a) = active.as_mut() {
                     a.handle_message(n, &inb.header, &inb.msg);
+                }
+            }
+            Ok(()) = t.identity.changed() => {
+                let id = t.identity.borrow_and_update().clone();
+                state.send_modify(|s| s.set_identity(&id));
+                if let Some(e) = conflict_error(&state.borrow())
+                    && let Some(mut a) = active.take()
+                {
+                    tracing::warn!("system {}: exchange abandoned: {e}", t.peer.system);
+                    a.fail(e);
                 }
             }
             req = requests.recv(), if requests_open => {

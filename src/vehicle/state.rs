@@ -1,13 +1,53 @@
 //! What the GCS knows about one vehicle, updated from its telemetry.
+//!
+//! Enum fields are kept as the numbers the vehicle sent, also when the dialect has no
+//! name for them (see [`crate::link::codec::LENIENT`]). Telemetry outside physical range
+//! ([`limits`]) is kept but marked invalid and counted in
+//! [`VehicleState::invalid_samples`]: [`VehicleState::valid_position`], which `fly` plans
+//! from, never returns it.
 
 use crate::ids::{ComponentId, SystemId};
+use crate::link::codec::UnknownEnum;
+use crate::link::{Identity, IdentityConflict};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion};
 use serde::Serialize;
+use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-/// Position and velocity from GLOBAL_POSITION_INT. Garbage (about 0,0) before a 3D GPS fix:
-/// use [`VehicleState::valid_position`].
+/// What telemetry values a vehicle can physically report; outside these a sample is
+/// garbage (a broken sensor, a corrupt or spoofed frame).
+pub mod limits {
+    /// Fastest speed believed, m/s (over 500 km/h: far beyond the fixed-wing UAVs this
+    /// service flies, and below what the GLOBAL_POSITION_INT velocity fields can carry).
+    pub const MAX_SPEED_M_S: f64 = 150.0;
+    /// Altitude range believed, metres AMSL (the Dead Sea shore is at -430 m; 20 km is above
+    /// any such aircraft's ceiling).
+    pub const MIN_ALT_AMSL_M: f64 = -1_000.0;
+    pub const MAX_ALT_AMSL_M: f64 = 20_000.0;
+    /// Height above home believed, metres.
+    pub const MAX_ABS_REL_ALT_M: f64 = 20_000.0;
+    /// GLOBAL_POSITION_INT.hdg above this (centidegrees) is garbage; `u16::MAX` is "unknown".
+    pub const MAX_HEADING_CDEG: u16 = 36_000;
+    /// GPS fix types of a 3D fix or better that the dialect knows (3D, DGPS, RTK float,
+    /// RTK fixed, static, PPP); a newer number is not trusted as a fix.
+    pub const FIX_3D: std::ops::RangeInclusive<u8> = 3..=8;
+
+    pub fn lat_lon_ok(lat_deg: f64, lon_deg: f64) -> bool {
+        (-90.0..=90.0).contains(&lat_deg) && (-180.0..=180.0).contains(&lon_deg)
+    }
+
+    pub fn alt_amsl_ok(m: f64) -> bool {
+        (MIN_ALT_AMSL_M..=MAX_ALT_AMSL_M).contains(&m)
+    }
+
+    pub fn speed_ok(m_s: f64) -> bool {
+        (0.0..=MAX_SPEED_M_S).contains(&m_s)
+    }
+}
+
+/// Position and velocity from GLOBAL_POSITION_INT. Garbage (about 0,0) before a 3D GPS fix,
+/// and possibly out of range ([`Position::valid`]): use [`VehicleState::valid_position`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Position {
     pub lat_deg: f64,
@@ -20,6 +60,9 @@ pub struct Position {
     pub heading_deg: Option<f32>,
     /// The vehicle's own clock; never compare across vehicles.
     pub time_boot_ms: u32,
+    /// Every value within physical range ([`limits`]); an invalid sample is never planned
+    /// from.
+    pub valid: bool,
     /// When we received it (GCS clock).
     #[serde(skip)]
     pub received: Instant,
@@ -94,6 +137,18 @@ pub struct VehicleState {
     /// No heartbeat for the stale period (5 heartbeats).
     pub stale: bool,
     pub heartbeats: u64,
+    /// UDP: the address its frames are accepted from.
+    pub address: Option<SocketAddr>,
+    /// UDP: times it was followed to a new address after a silence.
+    pub address_changes: u32,
+    /// Its system id is also claimed from another address: uploads and commands are
+    /// refused while this is set (see [`crate::link::ingress`]).
+    pub identity_conflict: Option<IdentityConflict>,
+    /// How long one of the two addresses must be silent to end a conflict.
+    #[serde(skip)]
+    pub conflict_silence: Duration,
+    /// Telemetry samples outside physical range (NaN, latitude 214, heading 492, ...).
+    pub invalid_samples: u64,
 }
 
 impl VehicleState {
@@ -124,7 +179,20 @@ impl VehicleState {
             last_statustext: None,
             stale: false,
             heartbeats: 0,
+            address: None,
+            address_changes: 0,
+            identity_conflict: None,
+            conflict_silence: Duration::ZERO,
+            invalid_samples: 0,
         }
+    }
+
+    /// Take over what the link knows about where the vehicle is heard.
+    pub fn set_identity(&mut self, id: &Identity) {
+        self.address = id.address;
+        self.address_changes = id.address_changes;
+        self.identity_conflict = id.conflict.clone();
+        self.conflict_silence = id.conflict_silence;
     }
 
     pub fn is_ardupilot(&self) -> bool {
@@ -132,12 +200,13 @@ impl VehicleState {
     }
 
     pub fn has_3d_fix(&self) -> bool {
-        self.gps_fix_type.is_some_and(|f| f >= GpsFixType::GPS_FIX_TYPE_3D_FIX as u8)
+        self.gps_fix_type.is_some_and(|f| limits::FIX_3D.contains(&f))
     }
 
-    /// The position, only once the GPS has a 3D fix (before that it is about 0,0).
+    /// The position, only once the GPS has a 3D fix (before that it is about 0,0) and only
+    /// if the last sample is within physical range.
     pub fn valid_position(&self) -> Option<&Position> {
-        if self.has_3d_fix() { self.position.as_ref() } else { None }
+        if self.has_3d_fix() { self.position.as_ref().filter(|p| p.valid) } else { None }
     }
 
     /// Time since the last heartbeat.
@@ -145,40 +214,66 @@ impl VehicleState {
         now.saturating_duration_since(self.last_heartbeat)
     }
 
-    /// Apply one frame from this vehicle's system. Returns true if anything published changed.
-    pub fn update(&mut self, now: Instant, header: &MavHeader, version: MavlinkVersion, msg: &MavMessage) -> bool {
+    /// Apply one frame from this vehicle's system; `unknown` holds the enum values the
+    /// dialect did not know (the frame's [`crate::link::codec::Frame::unknown`]). Returns
+    /// true if anything published changed.
+    pub fn update(
+        &mut self,
+        now: Instant,
+        header: &MavHeader,
+        version: MavlinkVersion,
+        msg: &MavMessage,
+        unknown: &[UnknownEnum],
+    ) -> bool {
         let from_autopilot = header.component_id == self.component.0;
         self.mavlink2 = version == MavlinkVersion::V2;
         if !from_autopilot {
             return false;
         }
+        let raw = |field: &str, known: u8| unknown.iter().find(|u| u.field == field).map_or(known, |u| u.value as u8);
         match msg {
             MavMessage::HEARTBEAT(h) => {
-                self.mav_type = h.mavtype as u8;
-                self.autopilot = h.autopilot as u8;
+                self.mav_type = raw("type", h.mavtype as u8);
+                self.autopilot = raw("autopilot", h.autopilot as u8);
                 self.base_mode = h.base_mode.bits();
                 self.custom_mode = h.custom_mode;
                 self.armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
-                self.system_status = h.system_status as u8;
+                self.system_status = raw("system_status", h.system_status as u8);
                 self.last_heartbeat = now;
                 self.stale = false;
                 self.heartbeats += 1;
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
+                let (lat_deg, lon_deg) = (p.lat as f64 * 1e-7, p.lon as f64 * 1e-7);
+                let (alt_amsl_m, rel_alt_m) = (p.alt as f64 * 1e-3, p.relative_alt as f64 * 1e-3);
+                let vel = [p.vx as f64 / 100.0, p.vy as f64 / 100.0, p.vz as f64 / 100.0];
+                let valid = limits::lat_lon_ok(lat_deg, lon_deg)
+                    && limits::alt_amsl_ok(alt_amsl_m)
+                    && rel_alt_m.abs() <= limits::MAX_ABS_REL_ALT_M
+                    && limits::speed_ok(vel.iter().map(|v| v * v).sum::<f64>().sqrt())
+                    && (p.hdg == u16::MAX || p.hdg <= limits::MAX_HEADING_CDEG);
+                if !valid {
+                    self.invalid_samples += 1;
+                }
                 self.position = Some(Position {
-                    lat_deg: p.lat as f64 * 1e-7,
-                    lon_deg: p.lon as f64 * 1e-7,
-                    alt_amsl_m: p.alt as f64 * 1e-3,
-                    rel_alt_m: p.relative_alt as f64 * 1e-3,
-                    vel_ned_m_s: [p.vx as f32 / 100.0, p.vy as f32 / 100.0, p.vz as f32 / 100.0],
+                    lat_deg,
+                    lon_deg,
+                    alt_amsl_m,
+                    rel_alt_m,
+                    vel_ned_m_s: vel.map(|v| v as f32),
                     heading_deg: (p.hdg != u16::MAX).then(|| p.hdg as f32 / 100.0),
                     time_boot_ms: p.time_boot_ms,
+                    valid,
                     received: now,
                 })
             }
             MavMessage::VFR_HUD(v) => {
-                self.airspeed_m_s = Some(v.airspeed);
-                self.groundspeed_m_s = Some(v.groundspeed);
+                let ok = |x: f32| limits::speed_ok(x as f64).then_some(x);
+                self.airspeed_m_s = ok(v.airspeed);
+                self.groundspeed_m_s = ok(v.groundspeed);
+                if self.airspeed_m_s.is_none() || self.groundspeed_m_s.is_none() {
+                    self.invalid_samples += 1;
+                }
             }
             MavMessage::SYS_STATUS(s) => {
                 self.battery = Some(Battery {
@@ -188,27 +283,33 @@ impl VehicleState {
                 })
             }
             MavMessage::MISSION_CURRENT(c) => {
-                self.mission =
-                    Some(MissionStatus { current: c.seq, total: c.total, state: c.mission_state as u8, received: now })
+                let state = raw("mission_state", c.mission_state as u8);
+                self.mission = Some(MissionStatus { current: c.seq, total: c.total, state, received: now })
             }
             MavMessage::MISSION_ITEM_REACHED(r) => {
                 self.last_reached = Some(r.seq);
                 self.reached_count += 1;
             }
             MavMessage::GPS_RAW_INT(g) => {
-                self.gps_fix_type = Some(g.fix_type as u8);
+                self.gps_fix_type = Some(raw("fix_type", g.fix_type as u8));
                 self.satellites = (g.satellites_visible != u8::MAX).then_some(g.satellites_visible);
             }
             MavMessage::HOME_POSITION(h) => {
-                self.home = Some(Home {
+                let home = Home {
                     lat_deg: h.latitude as f64 * 1e-7,
                     lon_deg: h.longitude as f64 * 1e-7,
                     alt_amsl_m: h.altitude as f64 * 1e-3,
-                })
+                };
+                // Home is planned from (item 0): an out-of-range one keeps the last good one.
+                if limits::lat_lon_ok(home.lat_deg, home.lon_deg) && limits::alt_amsl_ok(home.alt_amsl_m) {
+                    self.home = Some(home);
+                } else {
+                    self.invalid_samples += 1;
+                }
             }
             MavMessage::STATUSTEXT(t) => {
                 let text = String::from_utf8_lossy(&t.text[..]).trim_end_matches('\0').to_string();
-                self.last_statustext = Some((t.severity as u8, text));
+                self.last_statustext = Some((raw("severity", t.severity as u8), text));
             }
             _ => return false,
         }
@@ -263,10 +364,11 @@ impl VehicleState {
         header: &MavHeader,
         version: MavlinkVersion,
         msg: &MavMessage,
+        unknown: &[UnknownEnum],
         events: &mut Vec<VehicleEvent>,
     ) -> bool {
         let before = (self.custom_mode, self.armed, self.mission.map(|m| m.current), self.heartbeats, self.stale);
-        let changed = self.update(now, header, version, msg);
+        let changed = self.update(now, header, version, msg, unknown);
         if !changed {
             return false;
         }
@@ -314,21 +416,21 @@ mod tests {
             hdg: u16::MAX,
             ..GLOBAL_POSITION_INT_DATA::DEFAULT
         });
-        assert!(s.update_with_events(t0, &h(1), v2, &pos, &mut ev));
+        assert!(s.update_with_events(t0, &h(1), v2, &pos, &[], &mut ev));
         assert!(s.position.is_some() && s.valid_position().is_none(), "no fix yet");
         let gps = MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
             fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
             satellites_visible: 9,
             ..GPS_RAW_INT_DATA::DEFAULT
         });
-        s.update_with_events(t0, &h(1), v2, &gps, &mut ev);
+        s.update_with_events(t0, &h(1), v2, &gps, &[], &mut ev);
         let p = s.valid_position().unwrap();
         assert!((p.lat_deg + 35.363262).abs() < 1e-9 && (p.rel_alt_m - 100.0).abs() < 1e-9);
         assert_eq!(p.vel_ned_m_s[0], 10.0);
         assert_eq!(p.heading_deg, None);
         // Another component of the same system does not overwrite the autopilot's state.
         let other = MavMessage::VFR_HUD(VFR_HUD_DATA { airspeed: 99.0, ..VFR_HUD_DATA::DEFAULT });
-        assert!(!s.update_with_events(t0, &h(154), v2, &other, &mut ev));
+        assert!(!s.update_with_events(t0, &h(154), v2, &other, &[], &mut ev));
         assert_eq!(s.airspeed_m_s, None);
         assert!(ev.is_empty());
     }
@@ -353,22 +455,22 @@ mod tests {
                 mavlink_version: 3,
             })
         };
-        s.update_with_events(t0, &h(1), v2, &hb(5, false), &mut ev);
+        s.update_with_events(t0, &h(1), v2, &hb(5, false), &[], &mut ev);
         assert!(ev.is_empty(), "the first heartbeat sets the mode: {ev:?}");
-        s.update_with_events(t0, &h(1), v2, &hb(10, true), &mut ev);
+        s.update_with_events(t0, &h(1), v2, &hb(10, true), &[], &mut ev);
         s.stale = true;
-        s.update_with_events(t0, &h(1), v2, &hb(10, true), &mut ev);
+        s.update_with_events(t0, &h(1), v2, &hb(10, true), &[], &mut ev);
         let cur = MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA { seq: 2, ..MISSION_CURRENT_DATA::DEFAULT });
-        s.update_with_events(t0, &h(1), v2, &cur, &mut ev);
-        s.update_with_events(t0, &h(1), v2, &cur, &mut ev); // unchanged: no event
+        s.update_with_events(t0, &h(1), v2, &cur, &[], &mut ev);
+        s.update_with_events(t0, &h(1), v2, &cur, &[], &mut ev); // unchanged: no event
         let reached = MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq: 1 });
-        s.update_with_events(t0, &h(1), v2, &reached, &mut ev);
+        s.update_with_events(t0, &h(1), v2, &reached, &[], &mut ev);
         let text = MavMessage::STATUSTEXT(STATUSTEXT_DATA {
             severity: MavSeverity::MAV_SEVERITY_CRITICAL,
             text: "PreArm: GPS".into(),
             ..STATUSTEXT_DATA::DEFAULT
         });
-        s.update_with_events(t0, &h(1), v2, &text, &mut ev);
+        s.update_with_events(t0, &h(1), v2, &text, &[], &mut ev);
         let kinds: Vec<String> = ev
             .iter()
             .map(|e| match e {
@@ -382,5 +484,80 @@ mod tests {
         assert_eq!(kinds, ["mode 10 true", "stale false", "current 2", "reached 1", "text 2 PreArm: GPS"]);
         assert!(s.armed && s.custom_mode == 10 && s.is_ardupilot() && !s.stale);
         assert_eq!(s.last_reached, Some(1));
+    }
+
+    #[test]
+    fn out_of_range_telemetry_is_marked_invalid_and_never_a_valid_position() {
+        let t0 = Instant::now();
+        let mut s = VehicleState::new(SystemId(3), ComponentId(1), "l".into(), t0);
+        let v2 = MavlinkVersion::V2;
+        let mut ev = Vec::new();
+        let gps = MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+            fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+            ..GPS_RAW_INT_DATA::DEFAULT
+        });
+        s.update_with_events(t0, &h(1), v2, &gps, &[], &mut ev);
+        let good = GLOBAL_POSITION_INT_DATA {
+            lat: 223_149_000,
+            lon: 873_105_000,
+            alt: 250_000,
+            relative_alt: 200_000,
+            vx: 2000,
+            hdg: 4500,
+            ..GLOBAL_POSITION_INT_DATA::DEFAULT
+        };
+        s.update_with_events(t0, &h(1), v2, &MavMessage::GLOBAL_POSITION_INT(good.clone()), &[], &mut ev);
+        assert!(s.valid_position().is_some());
+        // What the issue saw on the wire: lat 214.75, heading 492, and friends.
+        for bad in [
+            GLOBAL_POSITION_INT_DATA { lat: 2_147_483_647, ..good.clone() },
+            GLOBAL_POSITION_INT_DATA { lon: -1_800_000_001, ..good.clone() },
+            GLOBAL_POSITION_INT_DATA { hdg: 49_200, ..good.clone() },
+            GLOBAL_POSITION_INT_DATA { alt: 99_999_000, ..good.clone() },
+            GLOBAL_POSITION_INT_DATA { relative_alt: -30_000_000, ..good.clone() },
+            GLOBAL_POSITION_INT_DATA { vx: 30_000, vy: 30_000, ..good.clone() },
+        ] {
+            s.update_with_events(t0, &h(1), v2, &MavMessage::GLOBAL_POSITION_INT(bad.clone()), &[], &mut ev);
+            assert!(s.valid_position().is_none(), "{bad:?}");
+            assert!(s.position.is_some_and(|p| !p.valid));
+        }
+        assert_eq!(s.invalid_samples, 6);
+        // Unknown heading (u16::MAX) is not garbage.
+        let unknown_hdg = GLOBAL_POSITION_INT_DATA { hdg: u16::MAX, ..good.clone() };
+        s.update_with_events(t0, &h(1), v2, &MavMessage::GLOBAL_POSITION_INT(unknown_hdg), &[], &mut ev);
+        assert!(s.valid_position().is_some_and(|p| p.heading_deg.is_none()));
+        // Speeds: NaN, infinite, 1e38, negative are not speeds.
+        for v in [f32::NAN, f32::INFINITY, 1e38, -3.0] {
+            let hud = MavMessage::VFR_HUD(VFR_HUD_DATA { airspeed: v, groundspeed: 21.0, ..VFR_HUD_DATA::DEFAULT });
+            s.update_with_events(t0, &h(1), v2, &hud, &[], &mut ev);
+            assert_eq!((s.airspeed_m_s, s.groundspeed_m_s), (None, Some(21.0)), "{v}");
+        }
+        // A home at latitude 200 keeps the last good home.
+        let home = |lat| MavMessage::HOME_POSITION(HOME_POSITION_DATA { latitude: lat, ..HOME_POSITION_DATA::DEFAULT });
+        s.update_with_events(t0, &h(1), v2, &home(100_000_000), &[], &mut ev);
+        s.update_with_events(t0, &h(1), v2, &home(2_000_000_000), &[], &mut ev);
+        assert!((s.home.unwrap().lat_deg - 10.0).abs() < 1e-9);
+        assert_eq!(s.invalid_samples, 11);
+    }
+
+    #[test]
+    fn unknown_enum_values_are_kept_as_numbers_and_unknown_fixes_are_no_fix() {
+        let t0 = Instant::now();
+        let mut s = VehicleState::new(SystemId(3), ComponentId(1), "l".into(), t0);
+        let v2 = MavlinkVersion::V2;
+        let mut ev = Vec::new();
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA::DEFAULT);
+        let unknown = [UnknownEnum { field: "type", value: 99 }, UnknownEnum { field: "system_status", value: 255 }];
+        s.update_with_events(t0, &h(1), v2, &hb, &unknown, &mut ev);
+        assert_eq!((s.mav_type, s.system_status, s.heartbeats), (99, 255, 1));
+        let gps = MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA::DEFAULT);
+        s.update_with_events(t0, &h(1), v2, &gps, &[UnknownEnum { field: "fix_type", value: 12 }], &mut ev);
+        assert_eq!(s.gps_fix_type, Some(12));
+        assert!(!s.has_3d_fix(), "a fix type the dialect does not know is not trusted");
+        let text = MavMessage::STATUSTEXT(STATUSTEXT_DATA { text: "x".into(), ..STATUSTEXT_DATA::DEFAULT });
+        s.update_with_events(t0, &h(1), v2, &text, &[UnknownEnum { field: "severity", value: 9 }], &mut ev);
+        assert_eq!(s.last_statustext.as_ref().map(|t| t.0), Some(9));
+        let json = serde_json::to_value(&s).unwrap();
+        assert_eq!((json["mav_type"].as_u64(), json["system_status"].as_u64()), (Some(99), Some(255)));
     }
 }

@@ -1,0 +1,639 @@
+//! The receive side of one link, sans-IO: datagrams (or stream bytes) and clock ticks in;
+//! frames, new vehicles and identity changes out. The link task owns one and does the I/O.
+//!
+//! # Identity
+//!
+//! On a UDP port many vehicles send from their own addresses, and MAVLink has no other
+//! notion of who is who than the system id a frame claims. The peer table keeps, per
+//! system id, the address its HEARTBEATs come from (and the component that sent them).
+//! Frames claiming that system id from any other address are never delivered:
+//!
+//! * from the same component, while the known address has been heard within
+//!   `conflict_silence` (3 s by default): an **identity conflict** (a spoofer, or two
+//!   vehicles configured with one id). The first address is kept, the conflict is counted
+//!   ([`super::LinkStatus::identity_conflicts`]), logged (WARN, at most every
+//!   [`CONFLICT_WARN_INTERVAL`], naming both addresses) and published in the vehicle's
+//!   state; the vehicle refuses uploads and commands until one of the two addresses has
+//!   been silent for `conflict_silence`;
+//! * a HEARTBEAT from the same component after the known address has been silent that
+//!   long: the vehicle **moved** (it rebooted, or its radio reconnected from a new port)
+//!   and is followed there;
+//! * anything else (another component elsewhere, or a non-heartbeat frame after the
+//!   silence): dropped and counted in [`super::LinkStatus::foreign_frames`].
+//!
+//! Without signing, whoever outlasts the real vehicle's silence takes its place: that is
+//! what following a rebooted vehicle means, and UDP source addresses can be forged
+//! anyway. With a signing key only correctly signed frames reach this table when signing
+//! is required; when it is not, a system once heard signed is only accepted signed from
+//! then on (its unsigned frames count as `rejected_unsigned`).
+//!
+//! System id 0 (broadcast) is never a sender: such frames are dropped and counted in
+//! `rejected_sysid`. Vehicles are ids 1..=254 ([`SystemId::VEHICLES`]) other than ours.
+//!
+//! # Datagram size
+//!
+//! A datagram holds whole frames back to back (ArduPilot, PX4, QGroundControl and
+//! MAVProxy send one per datagram; some routers pack several). One longer than
+//! `max_datagram` ([`DEFAULT_MAX_DATAGRAM`]: 16 frames of the largest size) cannot come
+//! from a MAVLink sender we know: it is counted in `oversize_datagrams` and dropped
+//! without being parsed.
+
+use super::codec::{Decoded, Frame, Framer, MAX_FRAME_LEN, Reject};
+use super::signing::Signing;
+use super::task::LinkStatus;
+use crate::ids::{ComponentId, SystemId};
+use mavlink::dialects::common::{MavAutopilot, MavMessage, MavType};
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+use tracing::{debug, info, warn};
+
+/// How long one of two addresses claiming a system id must be silent before the conflict
+/// is over (the default of [`super::GcsIdentity::conflict_silence`]): three missed
+/// heartbeats at the usual 1 Hz.
+pub const DEFAULT_CONFLICT_SILENCE: Duration = Duration::from_secs(3);
+/// A continuing conflict is logged again at most this often.
+pub const CONFLICT_WARN_INTERVAL: Duration = Duration::from_secs(10);
+/// Default largest datagram accepted: 16 maximum-size frames (4480 bytes).
+pub const DEFAULT_MAX_DATAGRAM: usize = 16 * MAX_FRAME_LEN;
+
+/// A system id heard from two addresses at once.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct IdentityConflict {
+    /// The address heard first, still used.
+    pub kept: SocketAddr,
+    /// The other address (the latest one, if there were several).
+    pub rival: SocketAddr,
+}
+
+/// Where a vehicle is heard, as the link task publishes it to the vehicle.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Identity {
+    /// The UDP address its frames are accepted from (`None` on stream links).
+    pub address: Option<SocketAddr>,
+    /// Times it moved to a new address after a silence.
+    pub address_changes: u32,
+    pub conflict: Option<IdentityConflict>,
+    /// How long one address must be silent to end a conflict.
+    pub conflict_silence: Duration,
+}
+
+/// What the ingress found.
+// Frames are the common case; boxing them would cost an allocation per frame.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug)]
+pub enum IngressEvent {
+    /// The first HEARTBEAT of a vehicle (raw MAV_TYPE and MAV_AUTOPILOT numbers).
+    NewVehicle { system: SystemId, component: ComponentId, mav_type: u8, autopilot: u8 },
+    /// A vehicle's address or conflict changed.
+    Identity { system: SystemId, identity: Identity },
+    /// A frame from a system at its own address (or on a stream link).
+    Frame(Frame),
+}
+
+#[derive(Debug, Clone)]
+pub struct IngressConfig {
+    /// The link's name, for logs.
+    pub name: String,
+    pub gcs_system: SystemId,
+    pub gcs_component: ComponentId,
+    pub conflict_silence: Duration,
+    pub max_datagram: usize,
+}
+
+#[derive(Debug)]
+struct Rival {
+    addr: SocketAddr,
+    since: Instant,
+    last_heard: Instant,
+    frames: u64,
+    last_warn: Instant,
+}
+
+#[derive(Debug)]
+struct Peer {
+    /// `None` on a stream link (one peer, no addresses).
+    addr: Option<SocketAddr>,
+    /// The component whose HEARTBEAT gave the address.
+    component: ComponentId,
+    vehicle: bool,
+    /// Heard with a verified signature: from now on only signed frames count.
+    signed: bool,
+    last_heard: Instant,
+    moves: u32,
+    rival: Option<Rival>,
+}
+
+/// The receive side of one link (see the module doc).
+#[derive(Debug)]
+pub struct Ingress {
+    cfg: IngressConfig,
+    framer: Framer,
+    peers: HashMap<SystemId, Peer>,
+    scratch: Vec<Decoded>,
+}
+
+impl Ingress {
+    pub fn new(cfg: IngressConfig) -> Self {
+        Ingress { cfg, framer: Framer::new(), peers: HashMap::new(), scratch: Vec::new() }
+    }
+
+    /// One UDP datagram from `from`.
+    pub fn datagram(
+        &mut self,
+        now: Instant,
+        from: SocketAddr,
+        bytes: &[u8],
+        signing: Option<&Signing>,
+        stats: &mut LinkStatus,
+        out: &mut Vec<IngressEvent>,
+    ) {
+        if bytes.len() > self.cfg.max_datagram {
+            stats.oversize_datagrams += 1;
+            return;
+        }
+        let mut decoded = std::mem::take(&mut self.scratch);
+        self.framer.decode_datagram(bytes, signing, |d| decoded.push(d));
+        for d in decoded.drain(..) {
+            self.decoded(now, Some(from), signing.is_some(), d, stats, out);
+        }
+        self.scratch = decoded;
+        self.framer_stats(stats);
+    }
+
+    /// Bytes of a stream link (TCP, serial): one peer, no addresses.
+    pub fn stream(
+        &mut self,
+        now: Instant,
+        bytes: &[u8],
+        signing: Option<&Signing>,
+        stats: &mut LinkStatus,
+        out: &mut Vec<IngressEvent>,
+    ) {
+        self.framer.push(bytes);
+        while let Some(d) = self.framer.next(signing) {
+            self.decoded(now, None, signing.is_some(), d, stats, out);
+        }
+        self.framer_stats(stats);
+    }
+
+    /// A stream link was re-opened: drop a partial frame of the old connection.
+    pub fn reset_stream(&mut self) {
+        self.framer.clear();
+    }
+
+    /// End conflicts in which one side has been silent long enough.
+    pub fn tick(&mut self, now: Instant, out: &mut Vec<IngressEvent>) {
+        let silence = self.cfg.conflict_silence;
+        for (sys, p) in self.peers.iter_mut() {
+            let Some(r) = &p.rival else { continue };
+            let rival_quiet = now.saturating_duration_since(r.last_heard) >= silence;
+            let kept_quiet = now.saturating_duration_since(p.last_heard) >= silence;
+            if !(rival_quiet || kept_quiet) {
+                continue;
+            }
+            let quiet = if rival_quiet { r.addr } else { p.addr.expect("conflicts need addresses") };
+            info!(
+                "link {}: system {sys}: identity conflict over after {:.1} s ({quiet} silent for {silence:?}; {} frames \
+                 from {} dropped)",
+                self.cfg.name,
+                now.saturating_duration_since(r.since).as_secs_f64(),
+                r.frames,
+                r.addr
+            );
+            p.rival = None;
+            if p.vehicle {
+                out.push(IngressEvent::Identity { system: *sys, identity: identity(p, silence) });
+            }
+        }
+    }
+
+    /// Where to send to `system` (UDP links).
+    pub fn route(&self, system: SystemId) -> Option<SocketAddr> {
+        self.peers.get(&system).and_then(|p| p.addr)
+    }
+
+    /// Every known peer address, once each (for the GCS heartbeat).
+    pub fn addresses(&self) -> Vec<SocketAddr> {
+        let mut a: Vec<_> = self.peers.values().filter_map(|p| p.addr).collect();
+        a.sort();
+        a.dedup();
+        a
+    }
+
+    /// The current identity of `system`, if heard.
+    pub fn identity(&self, system: SystemId) -> Option<Identity> {
+        self.peers.get(&system).map(|p| identity(p, self.cfg.conflict_silence))
+    }
+
+    fn framer_stats(&self, stats: &mut LinkStatus) {
+        let f = self.framer.stats;
+        stats.garbage_bytes = f.garbage_bytes;
+        stats.unknown_messages = f.unknown_messages;
+        stats.lenient_decodes = f.lenient;
+        stats.resync_budget_exhausted = f.budget_exhausted;
+    }
+
+    fn decoded(
+        &mut self,
+        now: Instant,
+        from: Option<SocketAddr>,
+        verified: bool,
+        d: Decoded,
+        stats: &mut LinkStatus,
+        out: &mut Vec<IngressEvent>,
+    ) {
+        let f = match d {
+            Decoded::Frame(f) => f,
+            Decoded::Rejected(r) => {
+                match r {
+                    Reject::Crc => stats.rejected_crc += 1,
+                    Reject::Decode => stats.rejected_decode += 1,
+                    Reject::Unsigned => stats.rejected_unsigned += 1,
+                    Reject::BadSignature => stats.rejected_bad_signature += 1,
+                }
+                return;
+            }
+        };
+        stats.frames_in += 1;
+        let Ok(sys) = u8::try_from(f.header.system_id) else { return };
+        let (sys, comp) = (SystemId(sys), ComponentId(f.header.component_id));
+        if sys == SystemId::BROADCAST {
+            stats.rejected_sysid += 1;
+            return;
+        }
+        if sys == self.cfg.gcs_system && comp == self.cfg.gcs_component {
+            return; // our own frames echoed back
+        }
+        let signed = verified && f.signed;
+        let heartbeat = heartbeat_numbers(&f);
+        let vehicle = heartbeat.is_some_and(|(t, a)| self.is_vehicle(sys, t, a));
+        let silence = self.cfg.conflict_silence;
+        let name = &self.cfg.name;
+        let Some(p) = self.peers.get_mut(&sys) else {
+            let Some((mav_type, autopilot)) = heartbeat else { return };
+            let p = Peer { addr: from, component: comp, vehicle, signed, last_heard: now, moves: 0, rival: None };
+            debug!("link {name}: system {sys} (component {comp}) at {}", show(from));
+            if vehicle {
+                out.push(IngressEvent::NewVehicle { system: sys, component: comp, mav_type, autopilot });
+                out.push(IngressEvent::Identity { system: sys, identity: identity(&p, silence) });
+            }
+            self.peers.insert(sys, p);
+            out.push(IngressEvent::Frame(f));
+            return;
+        };
+        if p.signed && !signed {
+            stats.rejected_unsigned += 1;
+            return;
+        }
+        if from == p.addr {
+            p.last_heard = now;
+            p.signed |= signed;
+            if let Some((mav_type, autopilot)) = heartbeat
+                && vehicle
+                && !p.vehicle
+            {
+                p.vehicle = true;
+                p.component = comp;
+                out.push(IngressEvent::NewVehicle { system: sys, component: comp, mav_type, autopilot });
+                out.push(IngressEvent::Identity { system: sys, identity: identity(p, silence) });
+            }
+            out.push(IngressEvent::Frame(f));
+            return;
+        }
+        let (Some(addr), Some(kept)) = (from, p.addr) else { return };
+        if comp != p.component {
+            if let Some((mav_type, autopilot)) = heartbeat
+                && vehicle
+                && !p.vehicle
+            {
+                // The address was learned from another component (a companion, a GCS);
+                // this is the vehicle itself.
+                info!("link {name}: vehicle {sys} (component {comp}) at {addr}");
+                *p = Peer { addr: from, component: comp, vehicle, signed, last_heard: now, moves: 0, rival: None };
+                out.push(IngressEvent::NewVehicle { system: sys, component: comp, mav_type, autopilot });
+                out.push(IngressEvent::Identity { system: sys, identity: identity(p, silence) });
+                out.push(IngressEvent::Frame(f));
+            } else {
+                stats.foreign_frames += 1;
+            }
+            return;
+        }
+        let quiet = now.saturating_duration_since(p.last_heard);
+        if quiet >= silence {
+            if heartbeat.is_none() {
+                stats.foreign_frames += 1;
+                return;
+            }
+            if p.rival.take().is_some_and(|r| r.addr == addr) {
+                warn!(
+                    "link {name}: system {sys} moved from {kept} to {addr}, which it was in conflict with, after \
+                     {kept} was silent for {:.1} s",
+                    quiet.as_secs_f64()
+                );
+            } else {
+                info!(
+                    "link {name}: system {sys} moved from {kept} to {addr} after {:.1} s of silence",
+                    quiet.as_secs_f64()
+                );
+            }
+            p.addr = Some(addr);
+            p.last_heard = now;
+            p.signed |= signed;
+            p.moves += 1;
+            if p.vehicle {
+                out.push(IngressEvent::Identity { system: sys, identity: identity(p, silence) });
+            }
+            out.push(IngressEvent::Frame(f));
+            return;
+        }
+        // Conflict: the known address is alive.
+        stats.foreign_frames += 1;
+        match p.rival.as_mut() {
+            Some(r) if r.addr == addr => {
+                r.last_heard = now;
+                r.frames += 1;
+                if now.saturating_duration_since(r.last_warn) >= CONFLICT_WARN_INTERVAL {
+                    r.last_warn = now;
+                    warn!(
+                        "link {name}: system {sys}: identity conflict goes on: {addr} still claims it while {kept} is \
+                         alive ({} frames dropped in {:.0} s); uploads and commands stay refused",
+                        r.frames,
+                        now.saturating_duration_since(r.since).as_secs_f64()
+                    );
+                }
+            }
+            _ => {
+                stats.identity_conflicts += 1;
+                warn!(
+                    "link {name}: system {sys}: identity conflict: heard from {addr} while {kept} is alive; keeping \
+                     {kept}, dropping frames from {addr}, refusing uploads and commands until one is silent for \
+                     {silence:?} (a spoofer, or two vehicles with one system id)"
+                );
+                p.rival = Some(Rival { addr, since: now, last_heard: now, frames: 1, last_warn: now });
+                if p.vehicle {
+                    out.push(IngressEvent::Identity { system: sys, identity: identity(p, silence) });
+                }
+            }
+        }
+    }
+
+    fn is_vehicle(&self, sys: SystemId, mav_type: u8, autopilot: u8) -> bool {
+        sys.is_vehicle_id()
+            && sys != self.cfg.gcs_system
+            && autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID as u8
+            && mav_type != MavType::MAV_TYPE_GCS as u8
+    }
+}
+
+/// MAV_TYPE and MAV_AUTOPILOT of a HEARTBEAT, as sent (also when the dialect does not
+/// know them).
+fn heartbeat_numbers(f: &Frame) -> Option<(u8, u8)> {
+    let MavMessage::HEARTBEAT(h) = &f.msg else { return None };
+    let t = f.unknown_value("type").map_or(h.mavtype as u8, |v| v as u8);
+    let a = f.unknown_value("autopilot").map_or(h.autopilot as u8, |v| v as u8);
+    Some((t, a))
+}
+
+fn identity(p: &Peer, silence: Duration) -> Identity {
+    Identity {
+        address: p.addr,
+        address_changes: p.moves,
+        conflict: match (&p.rival, p.addr) {
+            (Some(r), Some(kept)) => Some(IdentityConflict { kept, rival: r.addr }),
+            _ => None,
+        },
+        conflict_silence: silence,
+    }
+}
+
+fn show(a: Option<SocketAddr>) -> String {
+    a.map_or_else(|| "the stream".into(), |a| a.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::codec::{encode_v1, encode_v2};
+    use crate::link::signing::SigningKey;
+    use mavlink::MavHeader;
+    use mavlink::dialects::common::*;
+
+    const SILENCE: Duration = Duration::from_secs(3);
+
+    fn ingress() -> Ingress {
+        Ingress::new(IngressConfig {
+            name: "test".into(),
+            gcs_system: SystemId(255),
+            gcs_component: ComponentId(190),
+            conflict_silence: SILENCE,
+            max_datagram: DEFAULT_MAX_DATAGRAM,
+        })
+    }
+
+    fn addr(port: u16) -> SocketAddr {
+        SocketAddr::from(([127, 0, 0, 1], port))
+    }
+
+    fn heartbeat(autopilot: MavAutopilot, mavtype: MavType) -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype,
+            autopilot,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    }
+
+    fn vehicle_hb() -> MavMessage {
+        heartbeat(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA, MavType::MAV_TYPE_FIXED_WING)
+    }
+
+    fn position(lat: i32) -> MavMessage {
+        MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA { lat, ..GLOBAL_POSITION_INT_DATA::DEFAULT })
+    }
+
+    struct Rig {
+        ing: Ingress,
+        stats: LinkStatus,
+        t0: Instant,
+        signing: Option<Signing>,
+    }
+
+    impl Rig {
+        fn new() -> Self {
+            Rig { ing: ingress(), stats: LinkStatus::default(), t0: Instant::now(), signing: None }
+        }
+        /// Feed one frame of (sys, comp) from `port` at `t` seconds; return the events.
+        fn feed(&mut self, t: f64, port: u16, sys: u8, comp: u8, msg: &MavMessage) -> Vec<IngressEvent> {
+            self.feed_with(t, port, sys, comp, msg, None)
+        }
+        fn feed_with(
+            &mut self,
+            t: f64,
+            port: u16,
+            sys: u8,
+            comp: u8,
+            msg: &MavMessage,
+            sign: Option<&Signing>,
+        ) -> Vec<IngressEvent> {
+            let mut bytes = Vec::new();
+            encode_v2(MavHeader { system_id: sys as u32, component_id: comp, sequence: 0 }, msg, sign, &mut bytes);
+            let mut out = Vec::new();
+            let now = self.t0 + Duration::from_secs_f64(t);
+            self.ing.datagram(now, addr(port), &bytes, self.signing.as_ref(), &mut self.stats, &mut out);
+            out
+        }
+        fn tick(&mut self, t: f64) -> Vec<IngressEvent> {
+            let mut out = Vec::new();
+            self.ing.tick(self.t0 + Duration::from_secs_f64(t), &mut out);
+            out
+        }
+    }
+
+    fn delivered(ev: &[IngressEvent]) -> usize {
+        ev.iter().filter(|e| matches!(e, IngressEvent::Frame(_))).count()
+    }
+
+    fn conflict_of(ev: &[IngressEvent]) -> Option<Option<IdentityConflict>> {
+        ev.iter().rev().find_map(|e| match e {
+            IngressEvent::Identity { identity, .. } => Some(identity.conflict.clone()),
+            _ => None,
+        })
+    }
+
+    #[test]
+    fn a_second_address_while_the_first_is_alive_is_a_conflict_until_one_is_silent() {
+        let mut r = Rig::new();
+        let ev = r.feed(0.0, 1000, 7, 1, &vehicle_hb());
+        assert!(matches!(ev[0], IngressEvent::NewVehicle { mav_type: 1, autopilot: 3, .. }), "{ev:?}");
+        assert_eq!(delivered(&ev), 1);
+        // The spoofer at :2000, heartbeat and position: nothing delivered, conflict published.
+        let ev = r.feed(0.5, 2000, 7, 1, &vehicle_hb());
+        assert_eq!(delivered(&ev), 0);
+        assert_eq!(conflict_of(&ev), Some(Some(IdentityConflict { kept: addr(1000), rival: addr(2000) })));
+        assert_eq!(delivered(&r.feed(0.6, 2000, 7, 1, &position(100))), 0);
+        assert_eq!((r.stats.identity_conflicts, r.stats.foreign_frames), (1, 2));
+        // The real vehicle goes on and is delivered; the mission is routed to it.
+        assert_eq!(delivered(&r.feed(1.0, 1000, 7, 1, &position(5))), 1);
+        assert_eq!(r.ing.route(SystemId(7)), Some(addr(1000)));
+        // Both alive: the conflict stays.
+        r.feed(2.9, 2000, 7, 1, &vehicle_hb());
+        r.feed(3.0, 1000, 7, 1, &vehicle_hb());
+        assert!(r.tick(3.5).is_empty());
+        // The spoofer stops: 3 s after its last frame the conflict is over.
+        r.feed(5.0, 1000, 7, 1, &vehicle_hb());
+        assert!(r.tick(5.8).is_empty());
+        assert_eq!(conflict_of(&r.tick(5.95)), Some(None));
+        assert_eq!(r.stats.identity_conflicts, 1);
+        assert_eq!(r.ing.route(SystemId(7)), Some(addr(1000)));
+    }
+
+    #[test]
+    fn a_vehicle_silent_for_the_period_is_followed_to_its_new_address() {
+        let mut r = Rig::new();
+        r.feed(0.0, 1000, 7, 1, &vehicle_hb());
+        // Not yet silent long enough: conflict, not a move.
+        assert_eq!(delivered(&r.feed(2.0, 3000, 7, 1, &vehicle_hb())), 0);
+        assert_eq!(conflict_of(&r.tick(5.1)), Some(None), "both quiet by now");
+        // A position alone from the new address does not move it; a heartbeat does.
+        assert_eq!(delivered(&r.feed(6.0, 3000, 7, 1, &position(1))), 0);
+        let ev = r.feed(6.1, 3000, 7, 1, &vehicle_hb());
+        assert_eq!(delivered(&ev), 1);
+        let IngressEvent::Identity { identity, .. } = &ev[0] else { panic!("{ev:?}") };
+        assert_eq!(
+            (identity.address, identity.address_changes, identity.conflict.clone()),
+            (Some(addr(3000)), 1, None)
+        );
+        assert_eq!(r.ing.route(SystemId(7)), Some(addr(3000)));
+        // The old address now is the foreign one.
+        assert_eq!(delivered(&r.feed(6.5, 1000, 7, 1, &position(1))), 0);
+    }
+
+    #[test]
+    fn other_components_elsewhere_are_dropped_without_a_conflict() {
+        let mut r = Rig::new();
+        r.feed(0.0, 1000, 7, 1, &vehicle_hb());
+        let companion = heartbeat(MavAutopilot::MAV_AUTOPILOT_INVALID, MavType::MAV_TYPE_ONBOARD_CONTROLLER);
+        let ev = r.feed(0.1, 4000, 7, 191, &companion);
+        assert!(ev.is_empty(), "{ev:?}");
+        assert_eq!((r.stats.identity_conflicts, r.stats.foreign_frames), (0, 1));
+        // Other components at the vehicle's own address are delivered.
+        assert_eq!(delivered(&r.feed(0.2, 1000, 7, 191, &companion)), 1);
+        // A vehicle heartbeat outranks an address learned from a companion.
+        let mut r = Rig::new();
+        r.feed(0.0, 4000, 8, 191, &companion);
+        let ev = r.feed(0.1, 1000, 8, 1, &vehicle_hb());
+        assert!(matches!(ev[0], IngressEvent::NewVehicle { .. }), "{ev:?}");
+        assert_eq!(r.ing.route(SystemId(8)), Some(addr(1000)));
+    }
+
+    #[test]
+    fn sysid_0_and_ground_station_ids_are_never_vehicles() {
+        let mut r = Rig::new();
+        let ev = r.feed(0.0, 1000, 0, 1, &vehicle_hb());
+        assert!(ev.is_empty());
+        assert_eq!(r.stats.rejected_sysid, 1);
+        let ev = r.feed(0.0, 1001, 255, 1, &vehicle_hb());
+        assert!(!ev.iter().any(|e| matches!(e, IngressEvent::NewVehicle { .. })), "{ev:?}");
+        let gcs = heartbeat(MavAutopilot::MAV_AUTOPILOT_INVALID, MavType::MAV_TYPE_GCS);
+        let ev = r.feed(0.0, 1002, 200, 190, &gcs);
+        assert!(!ev.iter().any(|e| matches!(e, IngressEvent::NewVehicle { .. })), "{ev:?}");
+        // Our own frames echoed back are ignored.
+        assert!(r.feed(0.0, 1003, 255, 190, &gcs).is_empty());
+        // GCS peers still get our heartbeat.
+        assert_eq!(r.ing.addresses(), vec![addr(1001), addr(1002)]);
+    }
+
+    #[test]
+    fn once_signed_a_system_is_only_accepted_signed() {
+        let key = SigningKey::from_bytes([3; 32]);
+        let mut r = Rig::new();
+        r.signing = Some(Signing::new(key.clone(), 1, false));
+        let vehicle = Signing::new(key, 0, false);
+        // Unsigned first is fine (signing is not required) ...
+        assert_eq!(delivered(&r.feed(0.0, 1000, 7, 1, &vehicle_hb())), 1);
+        // ... until the system was heard signed.
+        assert_eq!(delivered(&r.feed_with(0.1, 1000, 7, 1, &vehicle_hb(), Some(&vehicle))), 1);
+        assert_eq!(delivered(&r.feed(0.2, 1000, 7, 1, &position(1))), 0);
+        assert_eq!(r.stats.rejected_unsigned, 1);
+        // An unsigned spoofer from elsewhere does not even raise a conflict.
+        assert_eq!(delivered(&r.feed(0.3, 2000, 7, 1, &vehicle_hb())), 0);
+        assert_eq!((r.stats.rejected_unsigned, r.stats.identity_conflicts), (2, 0));
+    }
+
+    #[test]
+    fn oversize_datagrams_are_dropped_unparsed_and_mavlink1_is_accepted() {
+        let mut r = Rig::new();
+        let mut out = Vec::new();
+        let mut one = Vec::new();
+        encode_v2(MavHeader { system_id: 7, component_id: 1, sequence: 0 }, &vehicle_hb(), None, &mut one);
+        let big: Vec<u8> = one.iter().copied().cycle().take(DEFAULT_MAX_DATAGRAM + 1).collect();
+        r.ing.datagram(r.t0, addr(1), &big, None, &mut r.stats, &mut out);
+        assert!(out.is_empty());
+        assert_eq!((r.stats.oversize_datagrams, r.stats.frames_in), (1, 0));
+        // Several frames in one datagram up to the limit are fine.
+        let packed: Vec<u8> = one.iter().copied().cycle().take(one.len() * 10).collect();
+        r.ing.datagram(r.t0, addr(1), &packed, None, &mut r.stats, &mut out);
+        assert_eq!(delivered(&out), 10);
+        let mut v1 = Vec::new();
+        encode_v1(MavHeader { system_id: 9, component_id: 1, sequence: 0 }, &vehicle_hb(), &mut v1);
+        out.clear();
+        r.ing.datagram(r.t0, addr(2), &v1, None, &mut r.stats, &mut out);
+        assert!(matches!(out[0], IngressEvent::NewVehicle { .. }));
+    }
+
+    #[test]
+    fn unknown_enum_heartbeat_identifies_the_vehicle_with_its_numbers() {
+        let mut r = Rig::new();
+        let mut out = Vec::new();
+        let bytes = crate::link::codec::tests::HEARTBEAT_TYPE_99;
+        r.ing.datagram(r.t0, addr(1), &bytes, None, &mut r.stats, &mut out);
+        assert!(
+            matches!(out[0], IngressEvent::NewVehicle { system: SystemId(7), mav_type: 99, autopilot: 3, .. }),
+            "{out:?}"
+        );
+        assert_eq!(r.stats.lenient_decodes, 1);
+    }
+}
