@@ -9,6 +9,7 @@ pub mod cli;
 pub mod flight;
 pub mod geometry;
 pub mod ids;
+pub mod input;
 pub mod link;
 pub mod mission;
 pub mod plan;

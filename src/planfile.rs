@@ -127,8 +127,8 @@ pub struct CandidateDoc {
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanFileError {
-    #[error("{path}: cannot read: {source}")]
-    Read { path: String, source: std::io::Error },
+    #[error("{path}: {source}")]
+    Read { path: String, source: crate::input::ReadError },
     #[error("{path}:{line}:{column}: not a rendezvous plan: {message}")]
     Parse { path: String, line: usize, column: usize, message: String },
     #[error("{path}: plan schema {found} is newer than this program understands ({SCHEMA_VERSION})")]
@@ -136,10 +136,12 @@ pub enum PlanFileError {
 }
 
 impl PlanDoc {
+    /// Read a plan (`-`: standard input), at most [`crate::input::MAX_INPUT_BYTES`] of a
+    /// regular file.
     pub fn load(path: &Path) -> Result<PlanDoc, PlanFileError> {
-        let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| PlanFileError::Read { path: p.clone(), source })?;
-        let doc: PlanDoc = serde_json::from_str(&text).map_err(|e| PlanFileError::Parse {
+        let p = crate::input::display_name(path);
+        let bytes = crate::input::read_input(path).map_err(|source| PlanFileError::Read { path: p.clone(), source })?;
+        let doc: PlanDoc = serde_json::from_slice(&bytes).map_err(|e| PlanFileError::Parse {
             path: p.clone(),
             line: e.line(),
             column: e.column(),

@@ -185,11 +185,13 @@ impl Scenario {
         self.uavs.iter().find(|u| u.id == id)
     }
 
+    /// Read and validate a mission file (`-`: standard input), at most
+    /// [`crate::input::MAX_INPUT_BYTES`] of a regular file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        let file = crate::input::display_name(path);
+        let text = crate::input::read_input_text(path).map_err(|e| ScenarioError {
             file: file.clone(),
-            problems: vec![Problem { line: 0, column: 0, field: String::new(), message: format!("cannot read: {e}") }],
+            problems: vec![Problem { line: 0, column: 0, field: String::new(), message: e.to_string() }],
         })?;
         Scenario::parse(&text, &file)
     }
@@ -603,8 +605,14 @@ impl Validator {
             } else if let Some(j) = uavs.iter().position(|o| o.id == u.id) {
                 self.err(path!["uav", i, "id"], format!("duplicate id \"{}\" (also uav[{j}])", u.id));
             }
-            let sysid = if !(1..=255).contains(&u.sysid) {
-                self.err(path!["uav", i, "sysid"], format!("must be a MAVLink system id in 1..=255, got {}", u.sysid));
+            let sysid = if !(*SystemId::VEHICLES.start() as i64..=*SystemId::VEHICLES.end() as i64).contains(&u.sysid) {
+                self.err(
+                    path!["uav", i, "sysid"],
+                    format!(
+                        "must be a vehicle system id in 1..=254 (0 is broadcast, 255 a ground station's), got {}",
+                        u.sysid
+                    ),
+                );
                 SystemId(0)
             } else {
                 let s = SystemId(u.sysid as u8);

@@ -1,9 +1,12 @@
 //! `rendezvous upload PLAN.json --link URL [--vehicle ID]...`: upload each vehicle's
-//! mission, read it back, verify; exit 0 only if every mission verified.
+//! mission, read it back, verify; exit 0 only if every mission verified. The plan is
+//! checked first ([`crate::mission::check`]): a bad item or a duplicate system id is exit
+//! 2 and nothing is sent.
 
 use super::InputError;
 use super::link_args::{LinkArgs, runtime};
 use crate::ids::SystemId;
+use crate::mission::check::{UavMission, check_missions};
 use crate::planfile::PlanDoc;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -38,6 +41,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if !doc.uavs.iter().any(|u| *v == u.id || *v == u.sysid.to_string()) {
             return Err(InputError(format!("{}: no UAV `{v}` in the plan", args.plan.display())).into());
         }
+    }
+    // Every item of every mission to send, and the system ids of the whole plan, before
+    // any link is opened.
+    let missions: Vec<UavMission> = doc
+        .uavs
+        .iter()
+        .map(|u| {
+            let sent = jobs.iter().any(|(id, _, _)| *id == u.id);
+            UavMission { id: &u.id, sysid: u.sysid, items: if sent { &u.mission_items } else { &[] } }
+        })
+        .collect();
+    if let Err(e) = check_missions(&missions) {
+        let file = crate::input::display_name(&args.plan);
+        let lines: Vec<String> = e.problems.iter().map(|p| format!("{file}: {p}")).collect();
+        return Err(
+            InputError(format!("nothing sent, the plan does not pass the checks:\n{}", lines.join("\n"))).into()
+        );
     }
     if !(args.wait.is_finite() && args.wait >= 0.0) {
         return Err(InputError(format!("--wait {}: not a number of seconds", args.wait)).into());

@@ -18,8 +18,8 @@ impl fmt::Debug for SigningKey {
 
 #[derive(Debug, thiserror::Error)]
 pub enum KeyError {
-    #[error("{path}: cannot read signing key: {source}")]
-    Read { path: String, source: std::io::Error },
+    #[error("{path}: signing key: {source}")]
+    Read { path: String, source: crate::input::ReadError },
     #[error("{path}: a signing key is 32 raw bytes or 64 hex digits (found {found} bytes)")]
     Format { path: String, found: usize },
 }
@@ -49,7 +49,7 @@ impl SigningKey {
 
     pub fn load(path: &Path) -> Result<Self, KeyError> {
         let p = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| KeyError::Read { path: p.clone(), source })?;
+        let bytes = crate::input::read_input(path).map_err(|source| KeyError::Read { path: p.clone(), source })?;
         Self::parse(&bytes).ok_or(KeyError::Format { path: p, found: bytes.len() })
     }
 }

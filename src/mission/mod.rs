@@ -1,6 +1,7 @@
 //! Mission items: from planned paths to the MAVLink items an autopilot flies.
 
 pub mod build;
+pub mod check;
 pub mod discretise;
 pub mod export;
 pub mod items;

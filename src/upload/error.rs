@@ -49,6 +49,9 @@ pub enum MissionError {
     Protocol { stage: Stage, message: String },
     #[error("vehicle task stopped (link closed or shut down)")]
     Closed,
+    /// The mission does not pass [`crate::mission::check::check_items`]: nothing was sent.
+    #[error("mission not sent, it does not pass the checks: {0}")]
+    Invalid(crate::mission::check::CheckError),
     /// Its system id is claimed from two addresses: nothing is sent until one is silent.
     #[error(
         "identity conflict: its system id is heard from {kept} and from {rival} (a spoofer, or two vehicles with one \

@@ -184,12 +184,18 @@ impl VehicleHandle {
         self.upload_with(items, None).await
     }
 
-    /// Upload with other timing than the vehicle's default, without reading back.
+    /// Upload with other timing than the vehicle's default, without reading back. Every
+    /// upload is checked first ([`crate::mission::check::check_items`]): a mission with a
+    /// NaN altitude, a latitude out of range, ... is refused before anything is sent.
     pub async fn upload_with(
         &self,
         items: &[MissionItem],
         timing: Option<MissionTiming>,
     ) -> Result<UploadStats, MissionError> {
+        let problems = crate::mission::check::check_items(items);
+        if !problems.is_empty() {
+            return Err(MissionError::Invalid(crate::mission::check::CheckError { problems }));
+        }
         let items = items.to_vec();
         self.call(|r| Request::Upload(items, timing, r)).await
     }
