@@ -65,5 +65,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.link
         );
     }
+    for s in &states {
+        if let Some(c) = &s.identity_conflict {
+            println!(
+                "system {}: IDENTITY CONFLICT: heard from {} (kept) and from {}: uploads and commands are refused \
+                 until one is silent",
+                s.system, c.kept, c.rival
+            );
+        }
+        if s.invalid_samples > 0 {
+            println!("system {}: {} telemetry samples out of physical range ignored", s.system, s.invalid_samples);
+        }
+    }
     Ok(())
 }
