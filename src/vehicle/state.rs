@@ -12,8 +12,13 @@ use crate::link::{Identity, IdentityConflict};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion};
 use serde::Serialize;
+use std::collections::VecDeque;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
+
+/// Position samples kept per vehicle for motion prediction: at the 10 Hz `fly` asks for,
+/// about 13 s of flight, more than half a loiter circle.
+pub const TRACK_SAMPLES: usize = 128;
 
 /// What telemetry values a vehicle can physically report; outside these a sample is
 /// garbage (a broken sensor, a corrupt or spoofed frame).
@@ -149,6 +154,10 @@ pub struct VehicleState {
     pub conflict_silence: Duration,
     /// Telemetry samples outside physical range (NaN, latitude 214, heading 492, ...).
     pub invalid_samples: u64,
+    /// The last [`TRACK_SAMPLES`] positions with a 3D fix, oldest first, one per vehicle
+    /// time stamp: what a prediction of the aircraft's motion is fitted to.
+    #[serde(skip)]
+    pub track: VecDeque<Position>,
 }
 
 impl VehicleState {
@@ -184,6 +193,7 @@ impl VehicleState {
             identity_conflict: None,
             conflict_silence: Duration::ZERO,
             invalid_samples: 0,
+            track: VecDeque::new(),
         }
     }
 
@@ -201,6 +211,50 @@ impl VehicleState {
 
     pub fn has_3d_fix(&self) -> bool {
         self.gps_fix_type.is_some_and(|f| limits::FIX_3D.contains(&f))
+    }
+
+    /// Armed and flying: ArduPlane (and PX4) report MAV_STATE_ACTIVE only while the
+    /// aircraft is in the air (`is_flying`), STANDBY on the ground, CRITICAL in a failsafe.
+    pub fn airborne(&self) -> bool {
+        self.armed && self.system_status == MavState::MAV_STATE_ACTIVE as u8
+    }
+
+    /// What the vehicle lacks to be planned from, for error messages; `None` when ready.
+    pub fn not_ready(&self) -> Option<String> {
+        if self.heartbeats == 0 {
+            return Some("no heartbeat yet".into());
+        }
+        if !self.has_3d_fix() {
+            return Some(format!(
+                "no GPS 3D fix (fix type {})",
+                self.gps_fix_type.map_or("unknown".into(), |f| f.to_string())
+            ));
+        }
+        match &self.position {
+            None => return Some("no GLOBAL_POSITION_INT yet".into()),
+            Some(p) if !p.valid => return Some("its last position is out of physical range".into()),
+            Some(_) => {}
+        }
+        if !self.airborne() {
+            let status = match self.system_status {
+                0 => "UNINIT",
+                1 => "BOOT",
+                2 => "CALIBRATING",
+                3 => "STANDBY (on the ground)",
+                4 => "ACTIVE",
+                5 => "CRITICAL (failsafe)",
+                6 => "EMERGENCY",
+                7 => "POWEROFF",
+                8 => "FLIGHT_TERMINATION",
+                _ => "unknown",
+            };
+            return Some(format!(
+                "not airborne (armed: {}, system status {status}, mode {})",
+                if self.armed { "yes" } else { "no" },
+                self.custom_mode
+            ));
+        }
+        None
     }
 
     /// The position, only once the GPS has a 3D fix (before that it is about 0,0) and only
@@ -255,7 +309,7 @@ impl VehicleState {
                 if !valid {
                     self.invalid_samples += 1;
                 }
-                self.position = Some(Position {
+                let pos = Position {
                     lat_deg,
                     lon_deg,
                     alt_amsl_m,
@@ -265,7 +319,21 @@ impl VehicleState {
                     time_boot_ms: p.time_boot_ms,
                     valid,
                     received: now,
-                })
+                };
+                // Only samples planned from go into the track the motion is predicted from.
+                if self.has_3d_fix() && pos.valid {
+                    // A reboot (time going back) starts a new track.
+                    if self.track.back().is_some_and(|b| b.time_boot_ms > pos.time_boot_ms) {
+                        self.track.clear();
+                    }
+                    if self.track.back().is_none_or(|b| b.time_boot_ms < pos.time_boot_ms) {
+                        if self.track.len() == TRACK_SAMPLES {
+                            self.track.pop_front();
+                        }
+                        self.track.push_back(pos);
+                    }
+                }
+                self.position = Some(pos);
             }
             MavMessage::VFR_HUD(v) => {
                 let ok = |x: f32| limits::speed_ok(x as f64).then_some(x);
