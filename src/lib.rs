@@ -11,6 +11,7 @@ pub mod daemon;
 pub mod flight;
 pub mod geometry;
 pub mod ids;
+pub mod input;
 pub mod link;
 pub mod mission;
 pub mod plan;

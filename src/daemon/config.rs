@@ -137,6 +137,12 @@ struct RawLink {
     signing_key_file: Option<PathBuf>,
     #[serde(default)]
     require_signing: bool,
+    /// As the CLI's --udp-recv-buffer.
+    #[serde(default)]
+    udp_recv_buffer: Option<usize>,
+    /// As the CLI's --max-datagram.
+    #[serde(default)]
+    max_datagram: Option<usize>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -214,7 +220,13 @@ impl Config {
         for (i, l) in raw.links.iter().enumerate() {
             let key_file =
                 l.signing_key_file.clone().filter(|p| !p.as_os_str().is_empty()).map(|p| relative_to(dir, p));
-            let cfg = LinkConfig { url: l.url.clone(), signing_key: key_file, require_signing: l.require_signing };
+            let cfg = LinkConfig {
+                url: l.url.clone(),
+                signing_key: key_file,
+                require_signing: l.require_signing,
+                udp_recv_buffer: l.udp_recv_buffer,
+                max_datagram: l.max_datagram,
+            };
             match cfg.resolve() {
                 Ok((url, options)) => links.push(ResolvedLink { url, options }),
                 Err(crate::link::LinkConfigError::Url(e)) => problems.push((link_key(i, "url"), e.to_string())),
@@ -223,6 +235,9 @@ impl Config {
                 }
                 Err(e @ crate::link::LinkConfigError::RequireWithoutKey(_)) => {
                     problems.push((link_key(i, "require_signing"), e.to_string()))
+                }
+                Err(e @ crate::link::LinkConfigError::MaxDatagram { .. }) => {
+                    problems.push((link_key(i, "max_datagram"), e.to_string()))
                 }
             }
         }
@@ -297,8 +312,13 @@ impl Config {
                 .links
                 .iter()
                 .map(|url| {
-                    let cfg =
-                        LinkConfig { url: url.clone(), signing_key: o.signing_key.clone(), require_signing: false };
+                    let cfg = LinkConfig {
+                        url: url.clone(),
+                        signing_key: o.signing_key.clone(),
+                        require_signing: false,
+                        udp_recv_buffer: None,
+                        max_datagram: None,
+                    };
                     cfg.resolve()
                         .map(|(url, options)| ResolvedLink { url, options })
                         .map_err(|e| ConfigError::Value(format!("--link {url}: {e}")))
