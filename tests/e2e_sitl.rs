@@ -60,6 +60,10 @@ fn fly(stub_args: &[&str]) -> Flight {
         .arg("fly")
         .arg(&mission)
         .args(["--link", "udpin:127.0.0.1:0", "--wait", "30"])
+        // The paper3d stubs fly their commanded airspeed as true airspeed, where an
+        // autopilot (and the arrival control's prediction) adds EAS2TAS: open loop until
+        // the stubs fly ArduPlane's guidance against autopilot-mode plans.
+        .arg("--no-control")
         .arg("--json")
         .arg(&plan_path)
         .arg("--report")

@@ -33,6 +33,9 @@ pub struct CreateQuery {
     wait: Option<f64>,
     /// Wall seconds from planning to the common start (default: `[flight] lead_s`).
     lead: Option<f64>,
+    /// `false`: fly open loop, without in-flight airspeed commands towards the common
+    /// time (as `fly --no-control`; the mission's `[control] enabled` also applies).
+    control: Option<bool>,
 }
 
 /// The answer to a flight request.
@@ -81,6 +84,7 @@ async fn create(
         wait: secs("wait", q.wait, svc.config.wait)?,
         lead: secs("lead", q.lead, svc.config.lead)?,
         k,
+        control: q.control.unwrap_or(true),
         ..FlyOptions::default()
     };
     if svc.shutdown.is_cancelled() {

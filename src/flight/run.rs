@@ -41,8 +41,9 @@ const MAX_ATTEMPTS: usize = 3;
 const PASSED_MARGIN_M: f64 = 5.0;
 /// Wall time over which the vehicles' clock rate (SITL speed-up) is measured.
 const RATE_WINDOW: Duration = Duration::from_millis(600);
-/// Wall time to wait for HOME_POSITION once asked for (it is asked for twice).
-const HOME_WAIT: Duration = Duration::from_secs(3);
+/// Wall time to wait for HOME_POSITION, asking for it every `HOME_ASK_EVERY`.
+const HOME_WAIT: Duration = Duration::from_secs(15);
+const HOME_ASK_EVERY: Duration = Duration::from_millis(500);
 /// Before planning, each aircraft is brought to its planned airspeed (so that the motion
 /// the plan is predicted from is the motion it starts with) within this tolerance, waiting
 /// at most `SPEED_SETTLE_S` vehicle seconds.
@@ -351,15 +352,16 @@ pub async fn fly(
     if !not_ready.is_empty() {
         return Err(FlyError::NotReady { details: not_ready.join("; "), waited: opts.wait });
     }
+    // HOME_POSITION is sent once when home is set and on request: ask again every
+    // HOME_ASK_EVERY (the answer, or the request, may be lost) until HOME_WAIT.
+    let home_deadline = Instant::now() + HOME_WAIT;
     let homes = futures_join(handles.iter().map(|h| async move {
-        for _ in 0..2 {
-            if h.state().borrow().home.is_some() {
-                break;
-            }
+        while h.state().borrow().home.is_none() && Instant::now() < home_deadline {
             if let Err(e) = h.command(Command::request_message(MSG_HOME_POSITION)).await {
                 tracing::warn!(system = %h.system, "asking for HOME_POSITION: {e}");
             }
-            wait_until(h, Instant::now() + HOME_WAIT, |s| s.home.is_some()).await;
+            let next = (Instant::now() + HOME_ASK_EVERY).min(home_deadline);
+            wait_until(h, next, |s| s.home.is_some()).await;
         }
         h.state().borrow().home.is_some()
     }))
@@ -367,7 +369,7 @@ pub async fn fly(
     if scenario.altitude_frame == AltitudeFrame::Relative
         && let Some(i) = homes.iter().position(|ok| !ok)
     {
-        return Err(FlyError::NoHome { uav: who(scenario, i), waited: HOME_WAIT * 2 });
+        return Err(FlyError::NoHome { uav: who(scenario, i), waited: HOME_WAIT });
     }
 
     // 4. The aircraft's own limits, the stricter of them and the file's.
@@ -669,7 +671,9 @@ async fn start_one(h: &VehicleHandle, first: u16, in_auto: bool) -> Result<(), S
             "mode change to AUTO accepted, but the heartbeat still says mode {mode} after {MODE_CONFIRM:?}"
         ));
     }
-    if !wait_until(h, deadline, |s| s.mission.is_some_and(|m| m.current == first)).await {
+    // The item was confirmed as `first` before the switch; from there the mission only
+    // moves on (at speed-up, past several items before a report arrives).
+    if !wait_until(h, deadline, |s| s.mission.is_some_and(|m| m.current >= first)).await {
         let cur = h.state().borrow().mission.map(|m| m.current);
         return Err(format!(
             "in AUTO, but MISSION_CURRENT says {} instead of item {first} after {MODE_CONFIRM:?}",

@@ -326,8 +326,9 @@ impl Stubs {
             .arg(root().join("sitl/launch.py"))
             .arg(mission)
             .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", speedup])
-            // Aircraft already flying (armed, in the air), as `fly` requires.
-            .args(["--", "--armed"])
+            // Aircraft already flying (armed, in the air), as `fly` requires, with the
+            // paper's guidance until the plans are made for an autopilot's.
+            .args(["--", "--armed", "--guidance", "paper3d"])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
