@@ -88,7 +88,7 @@ impl Bounds {
     pub fn inset(&self, margin: Vec3) -> Bounds {
         let c = self.center();
         let half = self.size() * 0.5;
-        let h = (half - margin).max(Vec3::ZERO);
+        let h = (half - margin).sup(&Vec3::zeros());
         Bounds { min: c - h, max: c + h }
     }
     pub fn contains(&self, p: Vec3) -> bool {
@@ -710,7 +710,7 @@ impl Validator {
             self.check_speed_range(base.clone(), &aircraft);
             let what = format!("uav \"{}\"", u.id);
             self.placement(path!["uav", i, "position"], &what, position, &bounds, &obstacles, aircraft.clearance_m);
-            if position.dist(target) < 1e-6 {
+            if position.metric_distance(&target) < 1e-6 {
                 self.err(path!["uav", i, "position"], format!("{what} starts at the target"));
             }
             uavs.push(UavSpec { id: u.id.clone(), sysid, position, heading_deg: heading, aircraft });

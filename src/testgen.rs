@@ -70,7 +70,7 @@ pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
         } else {
             Vec3::new(rng.range(0.0, 0.05 * s), along, rng.range(150.0, 450.0))
         };
-        if uavs.iter().any(|u| u.position.dist(p) < 100.0) {
+        if uavs.iter().any(|u| u.position.metric_distance(&p) < 100.0) {
             continue;
         }
         let n = uavs.len() + 1;

@@ -5,7 +5,7 @@
 //! faces.
 
 use proptest::prelude::*;
-use rendezvous::geometry::{Arc, Obstacle, ObstacleIndex, Segment, Vec3};
+use rendezvous::geometry::{Arc, DIRECTION_MIN_NORM, Obstacle, ObstacleIndex, Segment, Unit, Vec3};
 use rendezvous::plan::graph::{
     VORONOI_MARGIN_MAX_SHARE, VORONOI_MARGIN_TURN_RADII, largest_vertical_turn_radius, voronoi_box,
 };
@@ -25,7 +25,7 @@ fn mission(name: &str) -> Scenario {
 /// A point of an arc at angle `t`, from the segment's fields alone.
 fn arc_point(center: Vec3, axis: Vec3, start: Vec3, t: f64) -> Vec3 {
     let e1 = start - center;
-    let e2 = axis.cross(e1);
+    let e2 = axis.cross(&e1);
     center + e1 * t.cos() + e2 * t.sin()
 }
 
@@ -37,7 +37,7 @@ fn dense_points(seg: &Segment) -> Vec<Vec3> {
         Segment::Line { start, end } => vec![start, end],
         Segment::Arc { center, axis, radius_m, start, sweep_rad } => {
             let n = ((radius_m * sweep_rad / 0.01).ceil() as usize).max(16);
-            (0..=n).map(|i| arc_point(center, axis, start, sweep_rad * i as f64 / n as f64)).collect()
+            (0..=n).map(|i| arc_point(center, axis.into_inner(), start, sweep_rad * i as f64 / n as f64)).collect()
         }
     }
 }
@@ -243,7 +243,7 @@ fn lengthening_keeps_inside_the_bounds() {
         Vec3::new(3000.0, 0.0, z0),
         Vec3::new(4000.0, 0.0, z0),
     ];
-    let p = smooth_path(&w, Some(Vec3::EX), &a, &none, &b).unwrap();
+    let p = smooth_path(&w, Some(Vec3::x()), &a, &none, &b).unwrap();
     let mut seen_out = false;
     for extra in [0.5, 20.0, 150.0, 400.0, 1200.0, 3000.0] {
         let (q, steps) = lengthen(&p, p.length + extra, &a, &none, &b).unwrap();
@@ -268,7 +268,7 @@ fn random_uav(i: usize, start: Vec3, heading: f64, target: Vec3, jitter: &[Vec<(
             let mut w = vec![start];
             for (s, &(a, b, c)) in j.iter().enumerate() {
                 let t = (s + 1) as f64 / (n + 1) as f64;
-                w.push(start.lerp(target, t) + Vec3::new(a, b, c));
+                w.push(start.lerp(&target, t) + Vec3::new(a, b, c));
             }
             w.push(target);
             w
@@ -314,8 +314,8 @@ proptest! {
         let mut lo = target;
         let mut hi = target;
         for w in input.iter().flat_map(|u| &u.candidates).flatten() {
-            lo = lo.min(*w);
-            hi = hi.max(*w);
+            lo = lo.inf(w);
+            hi = hi.sup(w);
         }
         let b = Bounds { min: lo - Vec3::new(slack, slack, slack), max: hi + Vec3::new(slack, slack, slack) };
         let none = ObstacleIndex::new(Vec::new());
@@ -336,7 +336,8 @@ proptest! {
 }
 
 fn unit_vec() -> impl Strategy<Value = Vec3> {
-    (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64).prop_filter_map("nonzero", |(x, y, z)| Vec3::new(x, y, z).try_unit())
+    (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
+        .prop_filter_map("nonzero", |(x, y, z)| Vec3::new(x, y, z).try_normalize(DIRECTION_MIN_NORM))
 }
 
 proptest! {
@@ -353,10 +354,10 @@ proptest! {
     ) {
         let center = Vec3::new(c.0, c.1, c.2);
         // Some arcs in exactly horizontal or vertical planes (degenerate axis components).
-        let axis = [axis, Vec3::EZ, Vec3::EX, (Vec3::EX + Vec3::EY).unit()][special];
-        let Some(e1) = (dir - axis * dir.dot(axis)).try_unit() else { return Ok(()) };
+        let axis = [axis, Vec3::z(), Vec3::x(), (Vec3::x() + Vec3::y()).normalize()][special];
+        let Some(e1) = (dir - axis * dir.dot(&axis)).try_normalize(DIRECTION_MIN_NORM) else { return Ok(()) };
         let sweep = if special == 3 { PI } else { sweep };
-        let a = Arc::new(center, axis, center + e1 * r, sweep);
+        let a = Arc::new(center, Unit::new_unchecked(axis), center + e1 * r, sweep);
         let (lo, hi) = a.bounding_box();
         let seg = Segment::from(a);
         let (slo, shi) = seg.bounding_box();
@@ -366,8 +367,8 @@ proptest! {
         let mut mx = -mn;
         for k in 0..=n {
             let p = arc_point(center, axis, a.start, sweep * k as f64 / n as f64);
-            mn = mn.min(p);
-            mx = mx.max(p);
+            mn = mn.inf(&p);
+            mx = mx.sup(&p);
         }
         // Sampling misses an extreme by at most r (1 - cos(dt / 2)).
         let miss = r * (1.0 - (0.5 * sweep / n as f64).cos()) + 1e-9 * (r + center.norm());

@@ -55,7 +55,7 @@ fn check_items(s: &Scenario, doc: &PlanDoc) {
             }
         };
         let p = enu.to_enu(Geodetic::new(e7_to_deg(last.x), e7_to_deg(last.y), alt(last)));
-        assert!(p.dist(s.target) < 0.05, "{}: last waypoint {p:?} is not the target", u.id);
+        assert!(p.metric_distance(&s.target) < 0.05, "{}: last waypoint {p:?} is not the target", u.id);
         let after = it.last().unwrap();
         match s.after_arrival {
             AfterArrival::Loiter => assert_eq!(after.command, cmd::NAV_LOITER_UNLIM),
@@ -66,7 +66,7 @@ fn check_items(s: &Scenario, doc: &PlanDoc) {
         let mut prev = u.segments[0].start();
         for x in &nav {
             let q = enu.to_enu(Geodetic::new(e7_to_deg(x.x), e7_to_deg(x.y), alt(x)));
-            let dt = q.dist(prev) / u.mission_airspeed_mps.unwrap();
+            let dt = q.metric_distance(&prev) / u.mission_airspeed_mps.unwrap();
             t += dt;
             assert!(
                 (x.planned_time_s.unwrap() - t).abs() < 0.01,
@@ -209,13 +209,18 @@ fn paper_mission_items_snapshot() {
 
 fn check_discretisation(path: &Path, opt: DiscretiseOptions) {
     let w = discretise(path, opt).unwrap();
-    assert!(w[0].dist(path.start().unwrap()) < 1e-9);
-    assert!(w.last().unwrap().dist(path.end().unwrap()) < 1e-6);
+    assert!(w[0].metric_distance(&path.start().unwrap()) < 1e-9);
+    assert!(w.last().unwrap().metric_distance(&path.end().unwrap()) < 1e-6);
     let dev = max_deviation(path, &w);
     assert!(dev <= opt.chord_tolerance_m, "deviation {dev} over {}", opt.chord_tolerance_m);
     for (i, s) in w.windows(2).enumerate() {
         if i + 2 < w.len() {
-            assert!(s[0].dist(s[1]) >= opt.min_spacing_m - 1e-6, "spacing {} < {}", s[0].dist(s[1]), opt.min_spacing_m);
+            assert!(
+                s[0].metric_distance(&s[1]) >= opt.min_spacing_m - 1e-6,
+                "spacing {} < {}",
+                s[0].metric_distance(&s[1]),
+                opt.min_spacing_m
+            );
         }
     }
 }

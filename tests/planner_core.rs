@@ -30,7 +30,7 @@ fn check_plan(s: &Scenario, plan: &WaypointPlan, k: usize) {
             assert!(seen.insert(p.nodes.clone()), "{}: duplicate path", u.id);
             assert!(p.length >= last - 1e-9, "{}: lengths must not decrease", u.id);
             last = p.length;
-            let poly: f64 = w.windows(2).map(|x| x[0].dist(x[1])).sum();
+            let poly: f64 = w.windows(2).map(|x| x[0].metric_distance(&x[1])).sum();
             assert!((poly - p.length).abs() < 1e-6 * poly.max(1.0));
             for seg in w.windows(2) {
                 for (j, o) in s.obstacles.iter().enumerate() {
@@ -99,7 +99,7 @@ fn lattice_obstacles_give_no_duplicate_nodes() {
             for dy in -1..=1 {
                 for dz in -1..=1 {
                     if let Some(list) = cells.get(&(key.0 + dx, key.1 + dy, key.2 + dz)) {
-                        assert!(list.iter().all(|q| q.dist(*p) > tol), "duplicate node near {p:?}");
+                        assert!(list.iter().all(|q| q.metric_distance(p) > tol), "duplicate node near {p:?}");
                     }
                 }
             }
@@ -145,7 +145,7 @@ fn uav_walled_in_gets_an_error_naming_it() {
                 if dx == 0.0 && dy == 0.0 && dz == 0.0 {
                     continue;
                 }
-                let dir = Vec3::new(dx, dy, dz).unit();
+                let dir = Vec3::new(dx, dy, dz).normalize();
                 s.obstacles.push(Obstacle::Sphere { center: p + dir * 45.0, radius: 25.0 });
             }
         }

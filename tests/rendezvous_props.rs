@@ -35,7 +35,7 @@ fn uav(i: usize, start: Vec3, heading: f64, jitter: &[Vec<(f64, f64, f64)>], v: 
             let n = j.len();
             for (s, &(a, b, c)) in j.iter().enumerate() {
                 let t = (s + 1) as f64 / (n + 1) as f64;
-                w.push(start.lerp(TARGET, t) + Vec3::new(a, b, c * 0.2));
+                w.push(start.lerp(&TARGET, t) + Vec3::new(a, b, c * 0.2));
             }
             w.push(TARGET);
             w
@@ -144,7 +144,7 @@ fn paper_order_gamma2_then_loops() {
         Vec3::new(500.0, 1000.0, 200.0),
     ];
     let obstacles = no_obstacles();
-    let p = smooth_path(&w, Some(Vec3::EX), &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
+    let p = smooth_path(&w, Some(Vec3::x()), &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
     let kinds: Vec<TransitionKind> = p.turns.iter().map(|t| t.kind()).collect();
     assert!(kinds.contains(&TransitionKind::Loop) && kinds.contains(&TransitionKind::Gamma2), "{kinds:?}");
     for extra in [1.0, 50.0, 400.0, 2500.0] {
@@ -175,14 +175,14 @@ fn straight_path_in_a_tube_cannot_be_lengthened() {
     let boxed = UavCandidates {
         id: "boxed".into(),
         position: Vec3::new(-3000.0, 0.0, 300.0),
-        course: Some(Vec3::EX),
+        course: Some(Vec3::x()),
         aircraft: a,
         candidates: vec![vec![Vec3::new(-3000.0, 0.0, 300.0), TARGET]],
     };
     let far = UavCandidates {
         id: "far".into(),
         position: Vec3::new(0.0, 5000.0, 300.0),
-        course: Some(-Vec3::EY),
+        course: Some(-Vec3::y()),
         aircraft: a,
         candidates: vec![vec![Vec3::new(0.0, 5000.0, 300.0), TARGET]],
     };
@@ -347,7 +347,7 @@ fn reference_is_raised_to_the_smallest_reachable_length() {
     let boxed = UavCandidates {
         id: "boxed".into(),
         position: start,
-        course: Some(Vec3::EX),
+        course: Some(Vec3::x()),
         aircraft: a,
         candidates: vec![
             vec![start, TARGET],
@@ -358,7 +358,7 @@ fn reference_is_raised_to_the_smallest_reachable_length() {
     let free = UavCandidates {
         id: "free".into(),
         position: b0,
-        course: Some(-Vec3::EY),
+        course: Some(-Vec3::y()),
         aircraft: a,
         candidates: vec![vec![b0, TARGET]],
     };

@@ -1,7 +1,7 @@
 //! Properties of the transitions and of whole smoothed paths (spec Secs. 2-6, 10).
 
 use proptest::prelude::*;
-use rendezvous::geometry::{ObstacleIndex, Segment, Vec3};
+use rendezvous::geometry::{DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3};
 use rendezvous::plan::smooth::{smooth_geometry, smooth_path};
 use rendezvous::plan::transitions::{self, Corner, CornerShape, Transition, TransitionKind};
 use rendezvous::plan::turn_radius::{min_turn_radius, plane_inclination};
@@ -14,7 +14,7 @@ fn vec3() -> impl Strategy<Value = Vec3> {
 }
 
 fn angle(a: Vec3, b: Vec3) -> f64 {
-    a.cross(b).norm().atan2(a.dot(b))
+    a.cross(&b).norm().atan2(a.dot(&b))
 }
 
 /// Chord-sum length of densely sampled arcs.
@@ -26,7 +26,7 @@ fn sampled_length(tr: &Transition) -> f64 {
             (0..n)
                 .map(|i| {
                     a.point_at_angle(a.sweep * i as f64 / n as f64)
-                        .dist(a.point_at_angle(a.sweep * (i + 1) as f64 / n as f64))
+                        .metric_distance(&a.point_at_angle(a.sweep * (i + 1) as f64 / n as f64))
                 })
                 .sum::<f64>()
         })
@@ -41,20 +41,20 @@ fn check_transition(c: &Corner, tr: &Transition, r: f64) -> Result<(), TestCaseE
     let exit = tr.exit(c);
     let first = tr.arcs.first().unwrap();
     let last = tr.arcs.last().unwrap();
-    prop_assert!(first.start.dist(entry) < tol, "entry");
+    prop_assert!(first.start.metric_distance(&entry) < tol, "entry");
     prop_assert!(angle(first.tangent_at_angle(0.0), c.q1) < 1e-8, "entry tangent");
-    prop_assert!(last.end().dist(exit) < tol, "exit {}", last.end().dist(exit));
+    prop_assert!(last.end().metric_distance(&exit) < tol, "exit {}", last.end().metric_distance(&exit));
     prop_assert!(angle(last.tangent_at_angle(last.sweep), c.q2) < 1e-8, "exit tangent");
     for w in tr.arcs.windows(2) {
-        prop_assert!(w[0].end().dist(w[1].start) < tol, "arc joint");
+        prop_assert!(w[0].end().metric_distance(&w[1].start) < tol, "arc joint");
         prop_assert!(angle(w[0].tangent_at_angle(w[0].sweep), w[1].tangent_at_angle(0.0)) < 1e-8, "arc tangent");
     }
     for a in &tr.arcs {
         prop_assert!((a.radius - r).abs() <= 1e-12 * r, "radius");
-        prop_assert!(a.axis.cross(c.u).norm() < 1e-9, "arc plane");
+        prop_assert!(a.axis.cross(&c.u).norm() < 1e-9, "arc plane");
         for i in 0..=16 {
             let p = a.point_at_angle(a.sweep * i as f64 / 16.0);
-            prop_assert!((p - c.w2).dot(c.u).abs() < tol, "point off the plane");
+            prop_assert!((p - c.w2).dot(&c.u).abs() < tol, "point off the plane");
         }
     }
     let closest = tr.arcs.iter().map(|a| distance_to_point(&Segment::from(*a), c.w2)).fold(f64::INFINITY, f64::min);
@@ -82,10 +82,10 @@ proptest! {
         va in 8.0..40.0f64, eta in 1.2..5.0f64,
         f in 0.0..1.0f64, extra in 0u32..4,
     ) {
-        let (Some(q1), Some(q2)) = ((w2 - w1).try_unit(), (w3 - w2).try_unit()) else { return Ok(()) };
+        let (Some(q1), Some(q2)) = ((w2 - w1).try_normalize(DIRECTION_MIN_NORM), (w3 - w2).try_normalize(DIRECTION_MIN_NORM)) else { return Ok(()) };
         let c = Corner::new(w2, q1, q2);
         prop_assume!(c.shape == CornerShape::Turn && c.beta > 0.03 && c.beta < PI - 0.03);
-        let theta = plane_inclination(q1.cross(q2));
+        let theta = plane_inclination(q1.cross(&q2));
         let r = min_turn_radius(va, eta, theta).unwrap();
         let ds = transitions::simple_distance(c.beta, r);
         let s = transitions::simple(&c, r);
@@ -102,7 +102,7 @@ proptest! {
         }
         let l = transitions::loop_turn(&c, r, extra);
         check_transition(&c, &l, r)?;
-        prop_assert!(l.arcs[0].start.dist(w2) < 1e-9 * r.max(w2.norm()));
+        prop_assert!(l.arcs[0].start.metric_distance(&w2) < 1e-9 * r.max(w2.norm()));
         let l0 = transitions::loop_turn(&c, r, 0);
         prop_assert!((l.length - l0.length - 2.0 * PI * r * extra as f64).abs() < 1e-9 * l.length);
         prop_assert!(transitions::delta_l_gamma(c.beta, r, 0.0) < l0.delta_l());
@@ -119,7 +119,7 @@ proptest! {
     ) {
         let mut w = vec![start * 10.0];
         for (d, len) in &steps {
-            let Some(d) = d.try_unit() else { return Ok(()) };
+            let Some(d) = d.try_normalize(DIRECTION_MIN_NORM) else { return Ok(()) };
             let last = *w.last().unwrap();
             w.push(last + d * (len * 100.0));
         }
@@ -130,7 +130,7 @@ proptest! {
         prop_assert!(v.is_empty(), "{v:?}");
         prop_assert!((p.length - p.closed_form_length()).abs() < 1e-9 * p.length.max(1.0));
         let pts = rendezvous::geometry::Path::new(p.segments.clone()).sample_chord(1e-8);
-        let sampled: f64 = pts.windows(2).map(|q| q[0].dist(q[1])).sum();
+        let sampled: f64 = pts.windows(2).map(|q| q[0].metric_distance(&q[1])).sum();
         prop_assert!((sampled - p.length).abs() <= 1e-6 * p.length.max(1.0), "{sampled} vs {}", p.length);
         for t in &p.turns {
             if t.kind() != TransitionKind::Straight {
@@ -148,7 +148,7 @@ fn level() -> Aircraft {
 /// Spec Sec. 10: the right-angle level turn, every type, against the table.
 #[test]
 fn golden_right_angle_every_type() {
-    let c = Corner::new(Vec3::new(10.0, 0.0, 0.0), Vec3::EX, Vec3::EY);
+    let c = Corner::new(Vec3::new(10.0, 0.0, 0.0), Vec3::x(), Vec3::y());
     let table = [
         (transitions::simple(&c, 1.0), 1.0, 1.0, -0.429204),
         (transitions::gamma1(&c, 1.0, 0.2), 0.663325, 2.110563, -0.025689),
@@ -165,7 +165,7 @@ fn golden_right_angle_every_type() {
 /// a simple fillet with tangent length r.
 #[test]
 fn golden_climbing_turn() {
-    let w = [Vec3::ZERO, Vec3::new(500.0, 0.0, 0.0), Vec3::new(500.0, 500.0, 500.0)];
+    let w = [Vec3::zeros(), Vec3::new(500.0, 0.0, 0.0), Vec3::new(500.0, 500.0, 500.0)];
     let p = smooth_geometry(&w, None, &level()).unwrap();
     let t = &p.turns[0];
     assert_eq!(t.kind(), TransitionKind::Simple);
@@ -181,7 +181,7 @@ fn golden_near_reversal() {
     let r0 = min_turn_radius(20.0, 2.0, 0.0).unwrap();
     for eps in [0.0f64, 1e-12, 1e-8, 1e-6, 1e-3, 0.05] {
         let w =
-            [Vec3::ZERO, Vec3::new(1000.0, 0.0, 0.0), Vec3::new(1000.0 - 900.0 * eps.cos(), 900.0 * eps.sin(), 0.0)];
+            [Vec3::zeros(), Vec3::new(1000.0, 0.0, 0.0), Vec3::new(1000.0 - 900.0 * eps.cos(), 900.0 * eps.sin(), 0.0)];
         let p = smooth_geometry(&w, None, &level()).unwrap();
         if eps <= 1e-3 {
             assert_eq!(p.turns[0].kind(), TransitionKind::Loop, "eps {eps}");
@@ -206,7 +206,7 @@ fn golden_turn_radius_table() {
 /// A fillet that cuts into an obstacle near the corner is rejected with the reason.
 #[test]
 fn smoothing_that_loses_clearance_is_rejected() {
-    let w = [Vec3::ZERO, Vec3::new(500.0, 0.0, 0.0), Vec3::new(500.0, 500.0, 0.0)];
+    let w = [Vec3::zeros(), Vec3::new(500.0, 0.0, 0.0), Vec3::new(500.0, 500.0, 0.0)];
     let a = Aircraft { clearance_m: 3.0, ..level() };
     let near_fillet = Vec3::new(494.0, 6.0, 0.0);
     let obstacles =

@@ -45,13 +45,16 @@ impl ClosestApproach {
             Some(a) if s.t_s > a.t_s => {
                 // Minimise |a.p + (s.p - a.p) u - target| over u in [0, 1].
                 let d = s.p - a.p;
-                let u =
-                    if d.norm_sq() > 0.0 { ((self.target - a.p).dot(d) / d.norm_sq()).clamp(0.0, 1.0) } else { 0.0 };
+                let u = if d.norm_squared() > 0.0 {
+                    ((self.target - a.p).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 let p = a.p + d * u;
-                Approach { t_s: a.t_s + (s.t_s - a.t_s) * u, distance_m: p.dist(self.target) }
+                Approach { t_s: a.t_s + (s.t_s - a.t_s) * u, distance_m: p.metric_distance(&self.target) }
             }
             Some(a) if s.t_s <= a.t_s => return,
-            _ => Approach { t_s: s.t_s, distance_m: s.p.dist(self.target) },
+            _ => Approach { t_s: s.t_s, distance_m: s.p.metric_distance(&self.target) },
         };
         if self.best.is_none_or(|b| candidate.distance_m < b.distance_m) {
             self.best = Some(candidate);
@@ -62,7 +65,7 @@ impl ClosestApproach {
     /// The aircraft has passed: it is now further than `margin_m` beyond its closest approach.
     pub fn passed(&self, margin_m: f64) -> bool {
         match (self.best, self.last) {
-            (Some(b), Some(l)) => l.p.dist(self.target) > b.distance_m + margin_m,
+            (Some(b), Some(l)) => l.p.metric_distance(&self.target) > b.distance_m + margin_m,
             _ => false,
         }
     }
@@ -88,9 +91,9 @@ mod tests {
 
     #[test]
     fn ignores_samples_from_the_past() {
-        let mut c = ClosestApproach::new(Vec3::ZERO);
+        let mut c = ClosestApproach::new(Vec3::zeros());
         c.push(Sample { t_s: 2.0, p: Vec3::new(10.0, 0.0, 0.0) });
-        c.push(Sample { t_s: 1.0, p: Vec3::ZERO });
+        c.push(Sample { t_s: 1.0, p: Vec3::zeros() });
         assert_eq!(c.best().unwrap().distance_m, 10.0);
     }
 }

@@ -88,7 +88,7 @@ mod tests {
             heading_deg: None,
         };
         let (p, course) = predict(&enu, &fix, 10.0);
-        assert!(p.dist(Vec3::new(200.0, 300.0, 160.0)) < 1e-3, "{p:?}");
+        assert!(p.metric_distance(&Vec3::new(200.0, 300.0, 160.0)) < 1e-3, "{p:?}");
         assert!((course.unwrap() - 45.0).abs() < 1e-9);
         let slow = LiveFix { vel_ned_mps: [0.1, 0.0, 0.0], heading_deg: Some(270.0), ..fix };
         assert_eq!(predict(&enu, &slow, 1.0).1, Some(270.0));

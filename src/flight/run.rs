@@ -455,7 +455,7 @@ async fn follow(
                 total: missions[i].items.len() as u16,
                 distance_to_target_m: s
                     .valid_position()
-                    .map(|p| enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m)).dist(target))
+                    .map(|p| enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m)).metric_distance(&target))
                     .unwrap_or(f64::NAN),
                 elapsed_s: now_v - start_vehicle[i],
                 arrived_s: done[i].and_then(|d| d.0),

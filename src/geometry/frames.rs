@@ -89,7 +89,7 @@ impl EnuFrame {
 
     pub fn to_enu(&self, g: Geodetic) -> Vec3 {
         let d = g.to_ecef() - self.origin_ecef;
-        Vec3::new(d.dot(self.east), d.dot(self.north), d.dot(self.up))
+        Vec3::new(d.dot(&self.east), d.dot(&self.north), d.dot(&self.up))
     }
 }
 
@@ -132,10 +132,10 @@ mod tests {
             ] {
                 let g = f.to_geodetic(p);
                 let back = f.to_enu(g);
-                assert!(back.dist(p) < 1e-3, "{p:?} -> {g:?} -> {back:?}");
+                assert!(back.metric_distance(&p) < 1e-3, "{p:?} -> {g:?} -> {back:?}");
                 // And through MISSION_ITEM_INT's 1e-7 degree quantisation: about 1 cm.
                 let q = Geodetic::new(e7_to_deg(deg_to_e7(g.lat)), e7_to_deg(deg_to_e7(g.lon)), g.alt);
-                assert!(f.to_enu(q).dist(p) < 0.02);
+                assert!(f.to_enu(q).metric_distance(&p) < 0.02);
             }
         }
     }

@@ -3,9 +3,9 @@
 //! Pure: no I/O, no async. Everything is in local ENU metres unless a name says otherwise.
 
 pub mod frames;
-pub mod vec3;
+pub mod vector;
 
-pub use vec3::Vec3;
+pub use vector::{DIRECTION_MIN_NORM, Rotation3, Unit, UnitVec3, Vec3, Vec3Ext, Vector3};
 
 /// Standard gravity, m/s^2 (the one value every turn-radius formula uses).
 pub const G: f64 = 9.80665;

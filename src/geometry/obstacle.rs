@@ -62,7 +62,7 @@ impl Obstacle {
     /// Distance from `p` to the solid; 0 inside.
     pub fn distance_to_point(&self, p: Vec3) -> f64 {
         match *self {
-            Obstacle::Sphere { center, radius } => (p.dist(center) - radius).max(0.0),
+            Obstacle::Sphere { center, radius } => (p.metric_distance(&center) - radius).max(0.0),
             Obstacle::Cylinder { cx, cy, radius, base_z, top_z } => {
                 let radial = ((p.x - cx).hypot(p.y - cy) - radius).max(0.0);
                 let vertical = if p.z < base_z {
@@ -81,7 +81,7 @@ impl Obstacle {
     /// UAV or target sits inside an obstacle.
     pub fn signed_distance(&self, p: Vec3) -> f64 {
         match *self {
-            Obstacle::Sphere { center, radius } => p.dist(center) - radius,
+            Obstacle::Sphere { center, radius } => p.metric_distance(&center) - radius,
             Obstacle::Cylinder { cx, cy, radius, base_z, top_z } => {
                 let d = self.distance_to_point(p);
                 if d > 0.0 {
@@ -99,7 +99,7 @@ impl Obstacle {
         match *self {
             Obstacle::Sphere { center, radius } => (point_segment_distance(center, a, b) - radius).max(0.0),
             Obstacle::Cylinder { .. } => {
-                let f = |t: f64| self.distance_to_point(a.lerp(b, t));
+                let f = |t: f64| self.distance_to_point(a.lerp(&b, t));
                 golden_min(f, 0.0, 1.0)
             }
         }
@@ -109,12 +109,12 @@ impl Obstacle {
 /// Distance from point `p` to segment `a..b`.
 pub fn point_segment_distance(p: Vec3, a: Vec3, b: Vec3) -> f64 {
     let ab = b - a;
-    let l2 = ab.norm_sq();
+    let l2 = ab.norm_squared();
     if l2 <= 0.0 {
-        return p.dist(a);
+        return p.metric_distance(&a);
     }
-    let t = ((p - a).dot(ab) / l2).clamp(0.0, 1.0);
-    p.dist(a + ab * t)
+    let t = ((p - a).dot(&ab) / l2).clamp(0.0, 1.0);
+    p.metric_distance(&(a + ab * t))
 }
 
 /// Minimum of a convex function on `[lo, hi]` (value, including both ends).
@@ -173,7 +173,7 @@ impl ObstacleIndex {
             .enumerate()
             .map(|(id, o)| {
                 let (lo, hi) = o.aabb();
-                Indexed { id, env: AABB::from_corners(lo.to_array(), hi.to_array()) }
+                Indexed { id, env: AABB::from_corners(lo.into(), hi.into()) }
             })
             .collect();
         ObstacleIndex { obstacles, tree: RTree::bulk_load(items) }
@@ -183,16 +183,19 @@ impl ObstacleIndex {
         &self.obstacles
     }
 
-    fn candidates(&self, lo: Vec3, hi: Vec3, margin: f64) -> impl Iterator<Item = usize> + '_ {
-        let m = Vec3::new(margin, margin, margin);
-        let env = AABB::from_corners((lo - m).to_array(), (hi + m).to_array());
+    /// Obstacles whose box meets the box of `a` and `b` grown by `margin`. The box is written
+    /// out per component: this runs once per clearance query, the planner's hottest path.
+    fn candidates(&self, a: Vec3, b: Vec3, margin: f64) -> impl Iterator<Item = usize> + '_ {
+        let lo = [a.x.min(b.x) - margin, a.y.min(b.y) - margin, a.z.min(b.z) - margin];
+        let hi = [a.x.max(b.x) + margin, a.y.max(b.y) + margin, a.z.max(b.z) + margin];
+        let env = AABB::from_corners(lo, hi);
         self.tree.locate_in_envelope_intersecting(&env).map(|i| i.id)
     }
 
     /// The first obstacle (by index) closer than `margin` to segment `a..b`, with that
     /// distance; `None` if the segment keeps at least `margin` from every obstacle.
     pub fn segment_violation(&self, a: Vec3, b: Vec3, margin: f64) -> Option<(usize, f64)> {
-        self.candidates(a.min(b), a.max(b), margin)
+        self.candidates(a, b, margin)
             .filter_map(|id| {
                 let d = self.obstacles[id].distance_to_segment(a, b);
                 (d < margin).then_some((id, d))
@@ -201,7 +204,7 @@ impl ObstacleIndex {
     }
 
     pub fn segment_is_clear(&self, a: Vec3, b: Vec3, margin: f64) -> bool {
-        self.candidates(a.min(b), a.max(b), margin).all(|id| self.obstacles[id].distance_to_segment(a, b) >= margin)
+        self.candidates(a, b, margin).all(|id| self.obstacles[id].distance_to_segment(a, b) >= margin)
     }
 
     /// The first obstacle closer than `margin` to point `p`, with that distance.
@@ -217,7 +220,7 @@ impl ObstacleIndex {
     /// Smallest distance from the segment to any obstacle within `search` of it
     /// (`f64::INFINITY` when none is that close).
     pub fn segment_clearance(&self, a: Vec3, b: Vec3, search: f64) -> f64 {
-        self.candidates(a.min(b), a.max(b), search)
+        self.candidates(a, b, search)
             .map(|id| self.obstacles[id].distance_to_segment(a, b))
             .fold(f64::INFINITY, f64::min)
     }
@@ -228,7 +231,7 @@ mod tests {
     use super::*;
 
     fn brute_segment(o: &Obstacle, a: Vec3, b: Vec3) -> f64 {
-        (0..=20000).map(|i| o.distance_to_point(a.lerp(b, i as f64 / 20000.0))).fold(f64::INFINITY, f64::min)
+        (0..=20000).map(|i| o.distance_to_point(a.lerp(&b, i as f64 / 20000.0))).fold(f64::INFINITY, f64::min)
     }
 
     #[test]

@@ -4,9 +4,10 @@
 //! three points because that is what the transition formulas produce directly, and it
 //! makes arc length, point and tangent at an arc length exact closed forms. The sense of
 //! rotation is the right-hand rule about `axis`, so a counter-turn is simply the negated
-//! axis; no separate sign has to be carried around.
+//! axis; no separate sign has to be carried around. Points along an arc are its start
+//! radius rotated about the axis ([`Arc::rotation`]).
 
-use super::Vec3;
+use super::{DIRECTION_MIN_NORM, Rotation3, UnitVec3, Vec3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
 
@@ -26,15 +27,15 @@ impl Line {
         Line { start, end }
     }
     pub fn length(&self) -> f64 {
-        self.start.dist(self.end)
+        self.start.metric_distance(&self.end)
     }
     /// Direction of flight; `None` for a zero-length line (it has no direction).
     pub fn direction(&self) -> Option<Vec3> {
-        (self.end - self.start).try_unit()
+        (self.end - self.start).try_normalize(DIRECTION_MIN_NORM)
     }
     pub fn point_at(&self, s: f64) -> Vec3 {
         let l = self.length();
-        if l <= 0.0 { self.start } else { self.start.lerp(self.end, (s / l).clamp(0.0, 1.0)) }
+        if l <= 0.0 { self.start } else { self.start.lerp(&self.end, (s / l).clamp(0.0, 1.0)) }
     }
 }
 
@@ -42,8 +43,8 @@ impl Line {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Arc {
     pub center: Vec3,
-    /// Unit rotation axis; the vehicle turns by the right-hand rule about it.
-    pub axis: Vec3,
+    /// Rotation axis; the vehicle turns by the right-hand rule about it.
+    pub axis: UnitVec3,
     pub radius: f64,
     pub start: Vec3,
     /// Sweep angle in radians, `>= 0`; may exceed `2*pi` (extra full turns).
@@ -52,25 +53,34 @@ pub struct Arc {
 
 impl Arc {
     /// The arc through `start` about `center`; the radius is `|start - center|`.
-    pub fn new(center: Vec3, axis: Vec3, start: Vec3, sweep: f64) -> Self {
-        Arc { center, axis: axis.unit(), radius: start.dist(center), start, sweep }
+    pub fn new(center: Vec3, axis: UnitVec3, start: Vec3, sweep: f64) -> Self {
+        Arc { center, axis, radius: start.metric_distance(&center), start, sweep }
     }
     pub fn length(&self) -> f64 {
         self.radius * self.sweep
     }
     fn frame(&self) -> (Vec3, Vec3) {
         let e1 = self.start - self.center;
-        (e1, self.axis.cross(e1))
+        (e1, self.axis.cross(&e1))
     }
-    /// Point at turn angle `t` (radians from the start).
+    /// The rotation about the arc's axis that carries its point at angle `t0` to the one at
+    /// `t0 + t`, for every `t0`.
+    pub fn rotation(&self, t: f64) -> Rotation3<f64> {
+        Rotation3::from_axis_angle(&self.axis, t)
+    }
+    /// Point at turn angle `t` (radians from the start): the start radius rotated by `t`,
+    /// written out in the arc's own frame (one sine and cosine, no rotation matrix: this is
+    /// the hot path of every clearance and length computation).
     pub fn point_at_angle(&self, t: f64) -> Vec3 {
         let (e1, e2) = self.frame();
-        self.center + e1 * t.cos() + e2 * t.sin()
+        let (s, c) = t.sin_cos();
+        self.center + e1 * c + e2 * s
     }
     /// Unit tangent (direction of flight) at turn angle `t`.
     pub fn tangent_at_angle(&self, t: f64) -> Vec3 {
         let (e1, e2) = self.frame();
-        (e2 * t.cos() - e1 * t.sin()) / self.radius
+        let (s, c) = t.sin_cos();
+        (e2 * c - e1 * s) / self.radius
     }
     pub fn point_at(&self, s: f64) -> Vec3 {
         self.point_at_angle(self.angle_of(s))
@@ -124,7 +134,18 @@ impl Arc {
     /// Points from start to end (both included) whose chords stay within `tol` of the arc.
     pub fn sample_chord(&self, tol: f64) -> Vec<Vec3> {
         let n = ((self.sweep / self.chord_step(tol)).ceil() as usize).max(1);
-        (0..=n).map(|i| self.point_at_angle(self.sweep * i as f64 / n as f64)).collect()
+        // One rotation applied n times: the rounding it accumulates is ~n ulp of the radius,
+        // far below any tolerance here; the end is set exactly.
+        let step = self.rotation(self.sweep / n as f64);
+        let mut r = self.start - self.center;
+        let mut out = Vec::with_capacity(n + 1);
+        out.push(self.start);
+        for _ in 1..n {
+            r = step * r;
+            out.push(self.center + r);
+        }
+        out.push(self.end());
+        out
     }
 }
 
@@ -133,7 +154,7 @@ impl Arc {
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Segment {
     Line { start: Vec3, end: Vec3 },
-    Arc { center: Vec3, axis: Vec3, radius_m: f64, start: Vec3, sweep_rad: f64 },
+    Arc { center: Vec3, axis: UnitVec3, radius_m: f64, start: Vec3, sweep_rad: f64 },
 }
 
 impl From<Line> for Segment {
@@ -165,7 +186,7 @@ impl Segment {
     }
     pub fn length(&self) -> f64 {
         match self {
-            Segment::Line { start, end } => start.dist(*end),
+            Segment::Line { start, end } => start.metric_distance(end),
             Segment::Arc { radius_m, sweep_rad, .. } => radius_m * sweep_rad,
         }
     }
@@ -197,7 +218,7 @@ impl Segment {
     /// ends) and for arcs ([`Arc::bounding_box`]).
     pub fn bounding_box(&self) -> (Vec3, Vec3) {
         match *self {
-            Segment::Line { start, end } => (start.min(end), start.max(end)),
+            Segment::Line { start, end } => (start.inf(&end), start.sup(&end)),
             Segment::Arc { .. } => self.as_arc().map(|a| a.bounding_box()).unwrap_or_default(),
         }
     }
@@ -262,7 +283,7 @@ impl Path {
     pub fn sample_chord(&self, tol: f64) -> Vec<Vec3> {
         let mut out: Vec<Vec3> = Vec::new();
         let push = |p: Vec3, out: &mut Vec<Vec3>| {
-            if out.last().is_none_or(|q| q.dist(p) > 0.0) {
+            if out.last().is_none_or(|q| q.metric_distance(&p) > 0.0) {
                 out.push(p);
             }
         };
@@ -284,52 +305,61 @@ mod tests {
     use super::*;
 
     fn quarter() -> Arc {
-        Arc::new(Vec3::new(9.0, 1.0, 0.0), Vec3::EZ, Vec3::new(9.0, 0.0, 0.0), PI / 2.0)
+        Arc::new(Vec3::new(9.0, 1.0, 0.0), Vec3::z_axis(), Vec3::new(9.0, 0.0, 0.0), PI / 2.0)
     }
 
     #[test]
     fn arc_point_and_tangent() {
         let a = quarter();
         assert!((a.length() - PI / 2.0).abs() < 1e-15);
-        assert!(a.end().dist(Vec3::new(10.0, 1.0, 0.0)) < 1e-12);
-        assert!(a.tangent_at(0.0).dist(Vec3::EX) < 1e-12);
-        assert!(a.tangent_at(a.length()).dist(Vec3::EY) < 1e-12);
+        assert!(a.end().metric_distance(&Vec3::new(10.0, 1.0, 0.0)) < 1e-12);
+        assert!(a.tangent_at(0.0).metric_distance(&Vec3::x()) < 1e-12);
+        assert!(a.tangent_at(a.length()).metric_distance(&Vec3::y()) < 1e-12);
     }
 
     #[test]
     fn arc_bounding_box_is_exact() {
         // Quarter circle from (9, 0) to (10, 1) about (9, 1): its ends are its extremes.
         let (lo, hi) = quarter().bounding_box();
-        assert!(lo.dist(Vec3::new(9.0, 0.0, 0.0)) < 1e-12 && hi.dist(Vec3::new(10.0, 1.0, 0.0)) < 1e-12);
+        assert!(
+            lo.metric_distance(&Vec3::new(9.0, 0.0, 0.0)) < 1e-12
+                && hi.metric_distance(&Vec3::new(10.0, 1.0, 0.0)) < 1e-12
+        );
         // Half circle in a vertical plane, starting level and going over the top.
-        let a = Arc::new(Vec3::new(0.0, 0.0, 10.0), Vec3::EY, Vec3::new(-5.0, 0.0, 10.0), PI);
+        let a = Arc::new(Vec3::new(0.0, 0.0, 10.0), Vec3::y_axis(), Vec3::new(-5.0, 0.0, 10.0), PI);
         let (lo, hi) = a.bounding_box();
-        assert!(lo.dist(Vec3::new(-5.0, 0.0, 10.0)) < 1e-12, "{lo:?}");
-        assert!(hi.dist(Vec3::new(5.0, 0.0, 15.0)) < 1e-12, "{hi:?}");
+        assert!(lo.metric_distance(&Vec3::new(-5.0, 0.0, 10.0)) < 1e-12, "{lo:?}");
+        assert!(hi.metric_distance(&Vec3::new(5.0, 0.0, 15.0)) < 1e-12, "{hi:?}");
         // Past a full turn: the whole circle.
         let a = Arc { sweep: 7.0, ..a };
         let (lo, hi) = a.bounding_box();
-        assert!(lo.dist(Vec3::new(-5.0, 0.0, 5.0)) < 1e-12 && hi.dist(Vec3::new(5.0, 0.0, 15.0)) < 1e-12);
+        assert!(
+            lo.metric_distance(&Vec3::new(-5.0, 0.0, 5.0)) < 1e-12
+                && hi.metric_distance(&Vec3::new(5.0, 0.0, 15.0)) < 1e-12
+        );
     }
 
     #[test]
     fn chord_sampling_respects_tolerance() {
-        let a = Arc::new(Vec3::ZERO, Vec3::EZ, Vec3::new(100.0, 0.0, 0.0), 3.0 * PI);
+        let a = Arc::new(Vec3::zeros(), Vec3::z_axis(), Vec3::new(100.0, 0.0, 0.0), 3.0 * PI);
         let pts = a.sample_chord(0.5);
         for w in pts.windows(2) {
             let mid = (w[0] + w[1]) * 0.5;
             assert!(100.0 - mid.norm() <= 0.5 + 1e-9);
         }
-        assert!(pts.first().unwrap().dist(a.start) < 1e-12 && pts.last().unwrap().dist(a.end()) < 1e-9);
+        assert!(
+            pts.first().unwrap().metric_distance(&a.start) < 1e-12
+                && pts.last().unwrap().metric_distance(&a.end()) < 1e-9
+        );
     }
 
     #[test]
     fn path_locates_arc_length() {
         let a = quarter();
-        let p = Path::new(vec![Line::new(Vec3::ZERO, a.start).into(), a.into()]);
+        let p = Path::new(vec![Line::new(Vec3::zeros(), a.start).into(), a.into()]);
         assert!((p.length() - (9.0 + PI / 2.0)).abs() < 1e-12);
-        assert!(p.point_at(4.5).unwrap().dist(Vec3::new(4.5, 0.0, 0.0)) < 1e-12);
-        assert!(p.point_at(1e9).unwrap().dist(Vec3::new(10.0, 1.0, 0.0)) < 1e-9);
+        assert!(p.point_at(4.5).unwrap().metric_distance(&Vec3::new(4.5, 0.0, 0.0)) < 1e-12);
+        assert!(p.point_at(1e9).unwrap().metric_distance(&Vec3::new(10.0, 1.0, 0.0)) < 1e-9);
         let s = p.sample(1.0);
         assert_eq!(s.len(), 12);
     }

@@ -149,7 +149,7 @@ fn mission_items(
     }
     let mut flown = 0.0;
     for w in poly.windows(2) {
-        flown += w[0].dist(w[1]);
+        flown += w[0].metric_distance(&w[1]);
         items.push(waypoint(w[1], flown / speed));
     }
     let arrival = flown / speed;

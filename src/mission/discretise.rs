@@ -9,7 +9,7 @@
 //! are pushed outward so that the polyline is as long as the curve (see [`discretise`]).
 
 use crate::geometry::obstacle::point_segment_distance;
-use crate::geometry::{Path, Vec3};
+use crate::geometry::{DIRECTION_MIN_NORM, Path, Vec3};
 
 /// Arc length between the dense samples against which chord deviation is measured; the
 /// sampling itself can then hide at most r(1 - cos(step / 2r)), under 0.1 mm here.
@@ -63,7 +63,7 @@ pub fn discretise(path: &Path, opt: DiscretiseOptions) -> Result<Vec<Vec3>, Disc
     let deviation = |i: usize, j: usize| -> f64 {
         pts[i + 1..j].iter().map(|&p| point_segment_distance(p, pts[i], pts[j])).fold(0.0, f64::max)
     };
-    let turn = |i: usize, j: usize| -> f64 { dense[i].t.dot(dense[j].t).clamp(-1.0, 1.0).acos() };
+    let turn = |i: usize, j: usize| -> f64 { dense[i].t.dot(&dense[j].t).clamp(-1.0, 1.0).acos() };
     let mut chosen = vec![0usize];
     let mut i = 0;
     while i < last {
@@ -73,9 +73,9 @@ pub fn discretise(path: &Path, opt: DiscretiseOptions) -> Result<Vec<Vec3>, Disc
             j += 1;
         }
         // Never closer than the minimum spacing (except that the path must end at its end).
-        if pts[i].dist(pts[j]) < opt.min_spacing_m && j < last {
+        if pts[i].metric_distance(&pts[j]) < opt.min_spacing_m && j < last {
             let mut k = j;
-            while k < last && pts[i].dist(pts[k]) < opt.min_spacing_m {
+            while k < last && pts[i].metric_distance(&pts[k]) < opt.min_spacing_m {
                 k += 1;
             }
             let dev = deviation(i, k);
@@ -91,15 +91,15 @@ pub fn discretise(path: &Path, opt: DiscretiseOptions) -> Result<Vec<Vec3>, Disc
         }
         // A last stub shorter than the spacing: end this chord at the end instead, if the
         // tolerance allows; otherwise pull this waypoint back so the stub is long enough.
-        if j < last && pts[j].dist(pts[last]) < opt.min_spacing_m {
+        if j < last && pts[j].metric_distance(&pts[last]) < opt.min_spacing_m {
             if deviation(i, last) <= tol {
                 j = last;
             } else {
                 let mut k = j;
-                while k > i + 1 && pts[k].dist(pts[last]) < opt.min_spacing_m {
+                while k > i + 1 && pts[k].metric_distance(&pts[last]) < opt.min_spacing_m {
                     k -= 1;
                 }
-                if pts[i].dist(pts[k]) >= opt.min_spacing_m || i == 0 {
+                if pts[i].metric_distance(&pts[k]) >= opt.min_spacing_m || i == 0 {
                     j = k;
                 }
             }
@@ -124,16 +124,16 @@ fn restore_lengths(out: &mut [Vec3], chosen: &[usize], dense: &[Dense], tol: f64
         for k in 1..n - 1 {
             let Some(c) = dense[chosen[k]].center else { continue };
             let on_curve = dense[chosen[k]].p;
-            let Some(dir) = (on_curve - c).try_unit() else { continue };
+            let Some(dir) = (on_curve - c).try_normalize(DIRECTION_MIN_NORM) else { continue };
             let want = dense[chosen[k + 1]].s - dense[chosen[k - 1]].s;
             let (a, b) = (out[k - 1], out[k + 1]);
-            let len = |d: f64| (on_curve + dir * d).dist(a) + b.dist(on_curve + dir * d);
+            let len = |d: f64| (on_curve + dir * d).metric_distance(&a) + b.metric_distance(&(on_curve + dir * d));
             if len(0.0) >= want {
                 out[k] = on_curve;
                 continue;
             }
             // The length grows with the push-out; bracket and bisect.
-            let mut hi = 0.05 * (a.dist(b) + 1e-3);
+            let mut hi = 0.05 * (a.metric_distance(&b) + 1e-3);
             while len(hi) < want && hi < 1e3 {
                 hi *= 2.0;
             }
@@ -174,7 +174,8 @@ fn restore_lengths(out: &mut [Vec3], chosen: &[usize], dense: &[Dense], tol: f64
     loop {
         // Out of tolerance, or pulled under the minimum spacing that it had on the curve.
         let short = |out: &[Vec3], k: usize| {
-            out[k].dist(out[k + 1]) < min_spacing && dense[chosen[k]].p.dist(dense[chosen[k + 1]].p) >= min_spacing
+            out[k].metric_distance(&out[k + 1]) < min_spacing
+                && dense[chosen[k]].p.metric_distance(&dense[chosen[k + 1]].p) >= min_spacing
         };
         let bad: Vec<usize> = (0..n - 1).filter(|&k| piece_deviation(out, k) > tol || short(out, k)).collect();
         let mut changed = false;
@@ -208,7 +209,7 @@ fn dense_samples(path: &Path) -> Vec<Dense> {
     let mut out: Vec<Dense> = Vec::new();
     let mut base = 0.0;
     let mut push = |d: Dense| {
-        if out.last().is_none_or(|q: &Dense| q.p.dist(d.p) > 1e-9) {
+        if out.last().is_none_or(|q: &Dense| q.p.metric_distance(&d.p) > 1e-9) {
             out.push(d);
         }
     };
@@ -228,10 +229,10 @@ fn dense_samples(path: &Path) -> Vec<Dense> {
             }
             None => {
                 let n = ((len / LINE_STEP_M).ceil() as usize).max(1);
-                let t = seg.start_tangent().unwrap_or(Vec3::ZERO);
+                let t = seg.start_tangent().unwrap_or(Vec3::zeros());
                 for k in 0..=n {
                     let f = k as f64 / n as f64;
-                    push(Dense { p: seg.start().lerp(seg.end(), f), s: base + len * f, t, center: None });
+                    push(Dense { p: seg.start().lerp(&seg.end(), f), s: base + len * f, t, center: None });
                 }
             }
         }
@@ -242,7 +243,7 @@ fn dense_samples(path: &Path) -> Vec<Dense> {
 
 /// Length of a polyline.
 pub fn polyline_length(points: &[Vec3]) -> f64 {
-    points.windows(2).map(|w| w[0].dist(w[1])).sum()
+    points.windows(2).map(|w| w[0].metric_distance(&w[1])).sum()
 }
 
 /// Largest distance from the dense sampling of `path` to the polyline (for checks).
@@ -261,7 +262,7 @@ mod tests {
     use std::f64::consts::PI;
 
     fn turn(r: f64, sweep: f64) -> Path {
-        let a = Arc::new(Vec3::new(100.0, r, 100.0), Vec3::EZ, Vec3::new(100.0, 0.0, 100.0), sweep);
+        let a = Arc::new(Vec3::new(100.0, r, 100.0), Vec3::z_axis(), Vec3::new(100.0, 0.0, 100.0), sweep);
         let e = a.end();
         let t = a.tangent_at_angle(sweep);
         Path::new(vec![
@@ -277,10 +278,10 @@ mod tests {
         let opt = DiscretiseOptions { chord_tolerance_m: 2.0, min_spacing_m: 15.0 };
         let w = discretise(&p, opt).unwrap();
         assert_eq!(w[0], p.start().unwrap());
-        assert!(w.last().unwrap().dist(p.end().unwrap()) < 1e-9);
+        assert!(w.last().unwrap().metric_distance(&p.end().unwrap()) < 1e-9);
         assert!(max_deviation(&p, &w) <= 2.0);
         for s in w.windows(2) {
-            assert!(s[0].dist(s[1]) >= 15.0 - 1e-9, "{s:?}");
+            assert!(s[0].metric_distance(&s[1]) >= 15.0 - 1e-9, "{s:?}");
         }
         assert!(w.len() > 4, "the arc needs interior waypoints: {w:?}");
         assert!(polyline_length(&w) <= p.length() + 1e-9);
@@ -309,10 +310,10 @@ mod tests {
 
     #[test]
     fn a_straight_path_is_its_two_ends() {
-        let p = Path::new(vec![Segment::Line { start: Vec3::ZERO, end: Vec3::new(1000.0, 0.0, 0.0) }]);
+        let p = Path::new(vec![Segment::Line { start: Vec3::zeros(), end: Vec3::new(1000.0, 0.0, 0.0) }]);
         let w = discretise(&p, DiscretiseOptions { chord_tolerance_m: 2.0, min_spacing_m: 15.0 }).unwrap();
         assert_eq!(w.len(), 2);
-        assert_eq!(w[0], Vec3::ZERO);
-        assert!(w[1].dist(Vec3::new(1000.0, 0.0, 0.0)) < 1e-9);
+        assert_eq!(w[0], Vec3::zeros());
+        assert!(w[1].metric_distance(&Vec3::new(1000.0, 0.0, 0.0)) < 1e-9);
     }
 }

@@ -88,7 +88,7 @@ impl WaypointGraph {
         let mut targets = vec![0u32; offsets[n] as usize];
         let mut weights = vec![0f64; offsets[n] as usize];
         for &(a, b) in edges {
-            let w = nodes[a as usize].dist(nodes[b as usize]);
+            let w = nodes[a as usize].metric_distance(&nodes[b as usize]);
             for (u, v) in [(a, b), (b, a)] {
                 let slot = fill[u as usize] as usize;
                 targets[slot] = v;
@@ -127,7 +127,7 @@ impl WaypointGraph {
     }
 
     pub fn path_length(&self, path: &[u32]) -> f64 {
-        path.windows(2).map(|w| self.nodes[w[0] as usize].dist(self.nodes[w[1] as usize])).sum()
+        path.windows(2).map(|w| self.nodes[w[0] as usize].metric_distance(&self.nodes[w[1] as usize])).sum()
     }
 }
 
@@ -157,7 +157,7 @@ pub fn voronoi_sites(scenario: &Scenario, vbox: &Bounds) -> (Vec<Vec3>, usize) {
         }
     }
     let first_uav = sites.len();
-    let clamp = |p: Vec3| p.max(vbox.min).min(vbox.max);
+    let clamp = |p: Vec3| p.sup(&vbox.min).inf(&vbox.max);
     sites.extend(scenario.uavs.iter().map(|u| clamp(u.position)));
     sites.push(clamp(scenario.target));
     (sites, first_uav)
@@ -268,7 +268,8 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
         // The own cell is walled off (e.g. by a large obstacle's surface sites): try the
         // nearest connected vertices instead.
         let mut by_dist: Vec<u32> = (0..n_vor).filter(|&v| degree[v as usize] > 0).collect();
-        by_dist.sort_by(|&a, &b| p.dist(nodes[a as usize]).total_cmp(&p.dist(nodes[b as usize])));
+        by_dist
+            .sort_by(|&a, &b| p.metric_distance(&nodes[a as usize]).total_cmp(&p.metric_distance(&nodes[b as usize])));
         by_dist
             .into_iter()
             .filter(|&v| obstacles.segment_is_clear(p, nodes[v as usize], margin))

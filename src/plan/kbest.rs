@@ -302,7 +302,7 @@ mod tests {
 
     #[test]
     fn unreachable_target_gives_no_path() {
-        let nodes = vec![Vec3::ZERO, Vec3::EX, Vec3::EY];
+        let nodes = vec![Vec3::zeros(), Vec3::x(), Vec3::y()];
         let g = WaypointGraph::from_edges(nodes, &[(0, 1)], vec![0], 2);
         let dtg = distance_to_go(&g, 2);
         assert!(k_shortest_paths(&g, &dtg, 0, 2, 3).is_empty());

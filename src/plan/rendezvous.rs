@@ -722,7 +722,7 @@ impl Lengthener<'_> {
         pieces.sort_by(|a, b| (b.2 - b.1).total_cmp(&(a.2 - a.1)));
         for (i, a, b) in pieces {
             let w0 = self.path.waypoints[i];
-            let q = (self.path.waypoints[i + 1] - w0).unit();
+            let q = (self.path.waypoints[i + 1] - w0).normalize();
             let u = transitions::lateral_normal(q);
             let Ok(r) = min_turn_radius(self.path.airspeed_mps, self.aircraft.max_load_factor, plane_inclination(u))
             else {
@@ -841,10 +841,10 @@ mod tests {
 
     #[test]
     fn lengthening_is_exact() {
-        let w = [Vec3::ZERO, Vec3::new(300.0, 0.0, 0.0), Vec3::new(300.0, 300.0, 20.0), Vec3::new(0.0, 400.0, 0.0)];
+        let w = [Vec3::zeros(), Vec3::new(300.0, 0.0, 0.0), Vec3::new(300.0, 300.0, 20.0), Vec3::new(0.0, 400.0, 0.0)];
         let obstacles = ObstacleIndex::new(Vec::new());
         let b = Bounds::UNBOUNDED;
-        let p = smooth_path(&w, Some(Vec3::EY), &aircraft(), &obstacles, &b).unwrap();
+        let p = smooth_path(&w, Some(Vec3::y()), &aircraft(), &obstacles, &b).unwrap();
         for extra in [0.0, 0.5, 3.0, 17.0, 123.4, 1000.0] {
             let (q, _steps) = lengthen(&p, p.length + extra, &aircraft(), &obstacles, &b).unwrap();
             assert!((q.length - p.length - extra).abs() < 1e-6, "{extra}: {}", q.length - p.length);

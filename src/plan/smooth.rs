@@ -10,7 +10,7 @@
 use super::transitions::{self, Bump, Corner, CornerShape, Transition, TransitionKind};
 use super::turn_radius::{TurnRadiusError, min_turn_radius, plane_inclination};
 use super::validate::{BOUNDS_TOL_M, BoundsExit, bounds_exit};
-use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
+use crate::geometry::{Arc, DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3, Vec3Ext};
 use crate::scenario::{Aircraft, Bounds};
 
 /// Consecutive waypoints closer than this are one waypoint (a zero-length segment has no
@@ -109,7 +109,7 @@ impl SmoothedPath {
     }
     /// Length of original segment `i` (waypoint `i` to `i + 1`).
     pub fn segment_length(&self, i: usize) -> f64 {
-        self.waypoints[i].dist(self.waypoints[i + 1])
+        self.waypoints[i].metric_distance(&self.waypoints[i + 1])
     }
     /// Room left on the segment into turn `k` after the previous turn's exit, and on the
     /// segment out of it before the next turn's entry, each including turn `k`'s own use.
@@ -154,14 +154,14 @@ pub fn clean_waypoints(waypoints: &[Vec3]) -> Result<Vec<Vec3>, SmoothError> {
     }
     let mut out: Vec<Vec3> = Vec::with_capacity(waypoints.len());
     for &w in waypoints {
-        if out.last().is_none_or(|l| l.dist(w) >= MIN_SEGMENT_M) {
+        if out.last().is_none_or(|l| l.metric_distance(&w) >= MIN_SEGMENT_M) {
             out.push(w);
         }
     }
     if let (Some(&target), Some(last)) = (waypoints.last(), out.last_mut()) {
         *last = target;
     }
-    if out.len() >= 3 && out[out.len() - 2].dist(out[out.len() - 1]) < MIN_SEGMENT_M {
+    if out.len() >= 3 && out[out.len() - 2].metric_distance(&out[out.len() - 1]) < MIN_SEGMENT_M {
         out.remove(out.len() - 2);
     }
     if out.len() < 2 {
@@ -176,12 +176,12 @@ pub fn assemble(waypoints: &[Vec3], turns: &[Turn], bumps: &[Bump]) -> Result<Ve
     let mut segs = Vec::with_capacity(turns.len() * 4 + bumps.len() * 4 + 1);
     let line = |from: Vec3, to: Vec3, seg: usize, segs: &mut Vec<Segment>| -> Result<(), SmoothError> {
         let d = to - from;
-        let len = waypoints[seg].dist(waypoints[seg + 1]);
+        let len = waypoints[seg].metric_distance(&waypoints[seg + 1]);
         // A line shorter than the slack is rounding residue of transitions that meet
         // exactly; skipping it leaves a gap far below the G1 tolerance, whereas emitting
         // it could point it backwards.
         let slack = (FIT_REL_TOL * len.max(1.0)).max(MIN_PIECE_M);
-        let along = d.dot((waypoints[seg + 1] - waypoints[seg]).unit());
+        let along = d.dot(&(waypoints[seg + 1] - waypoints[seg]).normalize());
         if along < -slack {
             return Err(SmoothError::Overlap(seg));
         }
@@ -192,7 +192,7 @@ pub fn assemble(waypoints: &[Vec3], turns: &[Turn], bumps: &[Bump]) -> Result<Ve
     };
     let push_line = |from: Vec3, to: Vec3, seg: usize, segs: &mut Vec<Segment>| -> Result<(), SmoothError> {
         let mut on: Vec<&Bump> = bumps.iter().filter(|b| b.segment == seg).collect();
-        on.sort_by(|a, b| a.start.dist(from).total_cmp(&b.start.dist(from)));
+        on.sort_by(|a, b| a.start.metric_distance(&from).total_cmp(&b.start.metric_distance(&from)));
         let mut cur = from;
         for b in on {
             line(cur, b.start, seg, segs)?;
@@ -242,16 +242,16 @@ pub fn smooth_geometry(
     aircraft: &Aircraft,
 ) -> Result<SmoothedPath, SmoothError> {
     let w = clean_waypoints(waypoints)?;
-    let course = course.and_then(Vec3::try_unit);
+    let course = course.and_then(|v| v.try_normalize(DIRECTION_MIN_NORM));
     let va = aircraft.airspeed_mps;
     let dsensor = aircraft.sensor_range_m.max(0.0);
     let mut turns = Vec::with_capacity(w.len());
     // (waypoint index, q1) of every corner: the course corner first, then interior ones.
     let first = course.map(|q| (0usize, q));
-    let interior = (1..w.len() - 1).map(|k| (k, (w[k] - w[k - 1]).unit()));
+    let interior = (1..w.len() - 1).map(|k| (k, (w[k] - w[k - 1]).normalize()));
     let mut wc = w[0];
     for (k, q1) in first.into_iter().chain(interior) {
-        let q2 = (w[k + 1] - w[k]).unit();
+        let q2 = (w[k + 1] - w[k]).normalize();
         let corner = Corner::new(w[k], q1, q2);
         if corner.shape == CornerShape::Straight {
             let tr = transitions::build(&corner, TransitionKind::Straight, 0.0, 0.0, 0);
@@ -267,14 +267,14 @@ pub fn smooth_geometry(
             continue;
         }
         let (r, theta) = corner_radius(&corner, va, aircraft, k)?;
-        let d12 = if k == 0 { 0.0 } else { w[k].dist(wc) };
-        let d23 = w[k].dist(w[k + 1]);
+        let d12 = if k == 0 { 0.0 } else { w[k].metric_distance(&wc) };
+        let d23 = w[k].metric_distance(&w[k + 1]);
         let sel = transitions::select(corner.beta, r, d12, d23, dsensor);
         let tr = transitions::build(&corner, sel.kind, r, sel.dg, 0);
         wc = tr.exit(&corner);
         turns.push(Turn { waypoint: k, corner, min_radius: r, inclination: theta, case: sel.case, transition: tr });
     }
-    let polyline_length = w.windows(2).map(|p| p[0].dist(p[1])).sum();
+    let polyline_length = w.windows(2).map(|p| p[0].metric_distance(&p[1])).sum();
     let mut path = SmoothedPath {
         waypoints: w,
         course,
@@ -364,8 +364,8 @@ mod tests {
 
     #[test]
     fn closed_form_equals_segment_sum() {
-        let w = [Vec3::ZERO, Vec3::new(200.0, 0.0, 0.0), Vec3::new(200.0, 200.0, 30.0), Vec3::new(0.0, 250.0, 0.0)];
-        let p = smooth_geometry(&w, Some(Vec3::EY), &aircraft()).unwrap();
+        let w = [Vec3::zeros(), Vec3::new(200.0, 0.0, 0.0), Vec3::new(200.0, 200.0, 30.0), Vec3::new(0.0, 250.0, 0.0)];
+        let p = smooth_geometry(&w, Some(Vec3::y()), &aircraft()).unwrap();
         assert_eq!(p.turns.len(), 3);
         assert!((p.length - p.closed_form_length()).abs() < 1e-9 * p.length);
     }
@@ -373,36 +373,36 @@ mod tests {
     #[test]
     fn duplicates_and_collinear_points_are_harmless() {
         let w = [
-            Vec3::ZERO,
-            Vec3::ZERO,
+            Vec3::zeros(),
+            Vec3::zeros(),
             Vec3::new(100.0, 0.0, 0.0),
             Vec3::new(200.0, 0.0, 0.0),
             Vec3::new(200.0, 0.0, 0.0),
         ];
-        let p = smooth_geometry(&w, Some(Vec3::EX), &aircraft()).unwrap();
+        let p = smooth_geometry(&w, Some(Vec3::x()), &aircraft()).unwrap();
         assert_eq!(p.waypoints.len(), 3);
         assert!(p.turns.iter().all(|t| t.kind() == TransitionKind::Straight));
         assert!((p.length - 200.0).abs() < 1e-12);
         assert!(matches!(
-            smooth_geometry(&[Vec3::ZERO, Vec3::ZERO], None, &aircraft()),
+            smooth_geometry(&[Vec3::zeros(), Vec3::zeros()], None, &aircraft()),
             Err(SmoothError::TooFewWaypoints(1))
         ));
     }
 
     #[test]
     fn flying_away_from_the_first_waypoint_gives_a_turn_at_the_uav() {
-        let w = [Vec3::ZERO, Vec3::new(500.0, 0.0, 0.0)];
-        let p = smooth_geometry(&w, Some(-Vec3::EX), &aircraft()).unwrap();
+        let w = [Vec3::zeros(), Vec3::new(500.0, 0.0, 0.0)];
+        let p = smooth_geometry(&w, Some(-Vec3::x()), &aircraft()).unwrap();
         assert_eq!(p.turns[0].waypoint, 0);
         assert_eq!(p.turns[0].kind(), TransitionKind::Loop);
-        let p = smooth_geometry(&w, Some(Vec3::EY), &aircraft()).unwrap();
+        let p = smooth_geometry(&w, Some(Vec3::y()), &aircraft()).unwrap();
         assert_eq!((p.turns[0].kind(), p.turns[0].transition.dg), (TransitionKind::Gamma1, 0.0));
     }
 
     #[test]
     fn bad_load_factor_is_a_typed_error() {
         let a = Aircraft { max_load_factor: 1.0, ..aircraft() };
-        let w = [Vec3::ZERO, Vec3::new(100.0, 0.0, 0.0), Vec3::new(100.0, 100.0, 0.0)];
+        let w = [Vec3::zeros(), Vec3::new(100.0, 0.0, 0.0), Vec3::new(100.0, 100.0, 0.0)];
         assert!(matches!(
             smooth_geometry(&w, None, &a),
             Err(SmoothError::TurnRadius { waypoint: 1, source: TurnRadiusError::LoadFactor(_) })

@@ -6,7 +6,7 @@
 //! here, so the rendezvous stage can build a loop on a larger circle than the minimum
 //! (its continuous length parameter once no gamma turn is left, see `rendezvous.rs`).
 
-use crate::geometry::{Arc, Vec3};
+use crate::geometry::{Arc, DIRECTION_MIN_NORM, Unit, Vec3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -70,16 +70,16 @@ pub struct Corner {
 
 /// The least-inclined plane containing `q` (spec Sec. 4.2): used when `q1, q2` span none.
 fn least_inclined_normal(q: Vec3) -> Vec3 {
-    let h = Vec3::EZ.cross(q).try_unit().unwrap_or(Vec3::EX);
-    q.cross(h).unit()
+    let h = Vec3::z().cross(&q).try_normalize(DIRECTION_MIN_NORM).unwrap_or(Vec3::x());
+    q.cross(&h).normalize()
 }
 
 impl Corner {
     /// `q1`, `q2` must be unit vectors.
     pub fn new(w2: Vec3, q1: Vec3, q2: Vec3) -> Corner {
-        let c = q1.cross(q2);
+        let c = q1.cross(&q2);
         let s = c.norm();
-        let d = q1.dot(q2);
+        let d = q1.dot(&q2);
         if s < COLLINEAR_SIN {
             let u = least_inclined_normal(q1);
             if d > 0.0 {
@@ -93,10 +93,10 @@ impl Corner {
     }
     /// In-plane normal of segment 1 towards the inside of the turn.
     pub fn n1(&self) -> Vec3 {
-        self.u.cross(self.q1)
+        self.u.cross(&self.q1)
     }
     pub fn n2(&self) -> Vec3 {
-        self.u.cross(self.q2)
+        self.u.cross(&self.q2)
     }
 }
 
@@ -183,8 +183,10 @@ impl Transition {
     }
 }
 
+/// `axis` is always a turn-plane normal (`Corner::u`, a bump's plane normal, or their
+/// negation), unit by construction.
 fn arc(center: Vec3, axis: Vec3, radius: f64, start: Vec3, sweep: f64) -> Arc {
-    Arc { center, axis, radius, start, sweep }
+    Arc { center, axis: Unit::new_unchecked(axis), radius, start, sweep }
 }
 
 fn straight() -> Transition {
@@ -268,7 +270,7 @@ pub fn loop_turn(c: &Corner, r: f64, extra_loops: u32) -> Transition {
     let o1 = c.w2 + l2 * r;
     let o2 = c.w2 + l1 * r;
     let d = (r * (c.beta / 2.0).cos()).clamp(0.0, r);
-    let l3 = match (l1 + l2).try_unit() {
+    let l3 = match (l1 + l2).try_normalize(DIRECTION_MIN_NORM) {
         Some(v) if (l1 + l2).norm() > LOOP_AXIS_EPS => v,
         _ => c.q1,
     };
@@ -339,7 +341,7 @@ impl Bump {
     }
     pub fn arcs(&self) -> [Arc; 3] {
         let r = self.radius;
-        let n = self.axis.cross(self.q);
+        let n = self.axis.cross(&self.q);
         let c1 = self.start + n * r;
         let a1 = arc(c1, self.axis, r, self.start, self.alpha);
         let p1 = a1.end();
@@ -421,7 +423,7 @@ mod tests {
     use super::*;
 
     fn right_angle() -> Corner {
-        Corner::new(Vec3::new(10.0, 0.0, 0.0), Vec3::EX, Vec3::EY)
+        Corner::new(Vec3::new(10.0, 0.0, 0.0), Vec3::x(), Vec3::y())
     }
 
     fn close(a: f64, b: f64) {
@@ -429,7 +431,7 @@ mod tests {
     }
 
     fn close_v(a: Vec3, b: [f64; 3]) {
-        assert!(a.dist(Vec3::from(b)) < 2e-6, "{a:?} vs {b:?}");
+        assert!(a.metric_distance(&Vec3::from(b)) < 2e-6, "{a:?} vs {b:?}");
     }
 
     /// Spec Sec. 10 table: the 90-degree level left turn with r = 1.
@@ -477,24 +479,26 @@ mod tests {
         close(l.arcs[0].sweep, 1.994827);
         close(l.arcs[1].sweep, 5.560451);
         close(l.arcs[2].sweep, 1.994827);
-        assert!(l.arcs[0].axis.dist(-Vec3::EZ) < 1e-12 && l.arcs[1].axis.dist(Vec3::EZ) < 1e-12);
+        assert!(
+            l.arcs[0].axis.metric_distance(&-Vec3::z()) < 1e-12 && l.arcs[1].axis.metric_distance(&Vec3::z()) < 1e-12
+        );
     }
 
     #[test]
     fn reversal_loop_is_seven_thirds_pi_r() {
-        let c = Corner::new(Vec3::ZERO, Vec3::EX, -Vec3::EX);
+        let c = Corner::new(Vec3::zeros(), Vec3::x(), -Vec3::x());
         assert_eq!(c.shape, CornerShape::Reversal);
         let l = loop_turn(&c, 2.0, 0);
         close(l.length, 7.0 * PI * 2.0 / 3.0);
         let end = l.arcs[2].end();
         assert!(end.norm() < 1e-12);
-        assert!(l.arcs[2].tangent_at_angle(l.arcs[2].sweep).dist(-Vec3::EX) < 1e-12);
+        assert!(l.arcs[2].tangent_at_angle(l.arcs[2].sweep).metric_distance(&-Vec3::x()) < 1e-12);
         assert_eq!(select(0.0, 1.0, 5.0, 5.0, 1.0).kind, TransitionKind::Loop);
     }
 
     #[test]
     fn straight_corner_loop_is_four_pi_r() {
-        let c = Corner::new(Vec3::ZERO, Vec3::EX, Vec3::EX);
+        let c = Corner::new(Vec3::zeros(), Vec3::x(), Vec3::x());
         assert_eq!(c.shape, CornerShape::Straight);
         let l = loop_turn(&c, 1.0, 0);
         close(l.length, 4.0 * PI);

@@ -43,7 +43,7 @@ pub fn min_turn_radius(airspeed_mps: f64, max_load_factor: f64, theta: f64) -> R
 /// Inclination of the plane with normal `normal` to the horizontal, in `[0, pi/2]` rad;
 /// the sign of the normal is irrelevant.
 pub fn plane_inclination(normal: Vec3) -> f64 {
-    normal.unit().z.abs().min(1.0).acos()
+    normal.normalize().z.abs().min(1.0).acos()
 }
 
 #[cfg(test)]
@@ -82,8 +82,8 @@ mod tests {
 
     #[test]
     fn inclination_of_normals() {
-        assert_eq!(plane_inclination(Vec3::EZ), 0.0);
-        assert!((plane_inclination(-Vec3::EZ)).abs() < 1e-15);
-        assert!((plane_inclination(Vec3::EX) - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        assert_eq!(plane_inclination(Vec3::z()), 0.0);
+        assert!((plane_inclination(-Vec3::z())).abs() < 1e-15);
+        assert!((plane_inclination(Vec3::x()) - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
     }
 }

@@ -5,7 +5,7 @@
 use super::smooth::segment_hit;
 use super::turn_radius::{min_turn_radius, plane_inclination};
 use crate::geometry::obstacle::point_segment_distance;
-use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
+use crate::geometry::{Arc, DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3, Vec3Ext};
 use crate::scenario::{Aircraft, Bounds};
 use std::f64::consts::TAU;
 
@@ -146,18 +146,18 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
             return v;
         }
     }
-    let d0 = first.start().dist(req.start);
+    let d0 = first.start().metric_distance(&req.start);
     if d0 > MAX_GAP_M {
         v.push(Violation::Start { distance_m: d0 });
     }
-    if let (Some(c), Some(t)) = (req.course.and_then(Vec3::try_unit), first.start_tangent()) {
+    if let (Some(c), Some(t)) = (req.course.and_then(|v| v.try_normalize(DIRECTION_MIN_NORM)), first.start_tangent()) {
         let a = angle(c, t);
         if a > MAX_KINK_RAD {
             v.push(Violation::StartCourse { angle_rad: a });
         }
     }
     for (i, w) in segments.windows(2).enumerate() {
-        let gap = w[0].end().dist(w[1].start());
+        let gap = w[0].end().metric_distance(&w[1].start());
         if gap > MAX_GAP_M {
             v.push(Violation::Gap { joint: i, gap_m: gap });
         }
@@ -171,7 +171,7 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
     let ac = req.aircraft;
     for (i, s) in segments.iter().enumerate() {
         if let Some(a) = s.as_arc() {
-            match min_turn_radius(ac.airspeed_mps, ac.max_load_factor, plane_inclination(a.axis)) {
+            match min_turn_radius(ac.airspeed_mps, ac.max_load_factor, plane_inclination(a.axis.into_inner())) {
                 Ok(bound) if a.radius < bound * (1.0 - RADIUS_REL_TOL) => {
                     v.push(Violation::RadiusBelowBound { segment: i, radius_m: a.radius, bound_m: bound })
                 }
@@ -196,7 +196,7 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
             v.push(Violation::OutOfBounds { segment: i, exit });
         }
     }
-    let d1 = last.end().dist(req.target);
+    let d1 = last.end().metric_distance(&req.target);
     if d1 > MAX_GAP_M {
         v.push(Violation::End { distance_m: d1 });
     }
@@ -204,7 +204,7 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
 }
 
 fn angle(a: Vec3, b: Vec3) -> f64 {
-    a.cross(b).norm().atan2(a.dot(b))
+    a.cross(&b).norm().atan2(a.dot(&b))
 }
 
 /// Exact distance from `p` to a segment (for arcs: to the flown part of the circle).
@@ -216,12 +216,12 @@ pub fn distance_to_point(s: &Segment, p: Vec3) -> f64 {
 }
 
 fn arc_distance(a: &Arc, p: Vec3) -> f64 {
-    let e1 = (a.start - a.center).unit();
-    let e2 = a.axis.cross(e1);
+    let e1 = (a.start - a.center).normalize();
+    let e2 = a.axis.cross(&e1);
     let d = p - a.center;
-    let (x, y, h) = (d.dot(e1), d.dot(e2), d.dot(a.axis));
+    let (x, y, h) = (d.dot(&e1), d.dot(&e2), d.dot(&a.axis));
     let t = y.atan2(x).rem_euclid(TAU);
-    let ends = p.dist(a.start).min(p.dist(a.end()));
+    let ends = p.metric_distance(&a.start).min(p.metric_distance(&a.end()));
     if t <= a.sweep || a.sweep >= TAU {
         let radial = x.hypot(y) - a.radius;
         radial.hypot(h).min(ends)

@@ -24,7 +24,7 @@
 //! The lifting is done here with one uniform scale: the `qhull` crate's own Delaunay helper
 //! scales each axis separately, which is not a similarity and changes the triangulation.
 
-use crate::geometry::Vec3;
+use crate::geometry::{Vec3, Vec3Ext};
 use crate::scenario::Bounds;
 
 /// Voronoi vertices closer than this fraction of the box diagonal are one vertex.
@@ -86,9 +86,9 @@ pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, Voron
                 if d <= on_face || d > depth {
                     continue;
                 }
-                let mut m = s.to_array();
+                let mut m = s;
                 m[axis] = 2.0 * face - m[axis];
-                points.push(Vec3::from(m));
+                points.push(m);
             }
         }
     }
@@ -99,7 +99,7 @@ pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, Voron
     let mut coords = Vec::with_capacity(points.len() * 4);
     for p in &points {
         let q = (*p - c) / scale;
-        coords.extend_from_slice(&[q.x, q.y, q.z, q.norm_sq()]);
+        coords.extend_from_slice(&[q.x, q.y, q.z, q.norm_squared()]);
     }
 
     let t0 = std::time::Instant::now();
@@ -140,7 +140,7 @@ pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, Voron
         if inside(*p) {
             out_index[i] = vertices.len() as u32;
             // Clamp onto the box so later "inside" checks need no tolerance.
-            vertices.push(p.max(bounds.min).min(bounds.max));
+            vertices.push(p.sup(&bounds.min).inf(&bounds.max));
         }
     }
     let final_of = |raw: u32| out_index[rep[raw as usize] as usize];
@@ -209,7 +209,7 @@ fn merge_points(points: &[Vec3], tol: f64) -> (Vec<u32>, Vec<Vec3>) {
                 for dz in -1..=1 {
                     if let Some(list) = grid.get(&(kx + dx, ky + dy, kz + dz)) {
                         for &j in list {
-                            if points[j as usize].dist(p) <= tol {
+                            if points[j as usize].metric_distance(&p) <= tol {
                                 let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
                                 if a != b {
                                     parent[a.max(b) as usize] = a.min(b);
@@ -228,7 +228,7 @@ fn merge_points(points: &[Vec3], tol: f64) -> (Vec<u32>, Vec<Vec3>) {
     for i in 0..points.len() {
         let r = find(&mut parent, i as u32);
         let c = *cluster_of_root.entry(r).or_insert_with(|| {
-            sums.push((Vec3::ZERO, 0.0));
+            sums.push((Vec3::zeros(), 0.0));
             (sums.len() - 1) as u32
         });
         rep[i] = c;
@@ -269,12 +269,12 @@ mod tests {
         let v = bounded_voronoi(&sites, &unit_box()).unwrap();
         for (i, a) in v.vertices.iter().enumerate() {
             for b in &v.vertices[i + 1..] {
-                assert!(a.dist(*b) > 1e-6, "duplicate vertex {a:?}");
+                assert!(a.metric_distance(b) > 1e-6, "duplicate vertex {a:?}");
             }
         }
         // Cubic lattice: Voronoi vertices at cell corners 0.5, 3.5, 6.5, 9.5 (+ the box faces).
-        assert!(v.vertices.iter().any(|p| p.dist(Vec3::new(3.5, 3.5, 3.5)) < 1e-6));
-        assert!(v.edges.iter().all(|&(a, b)| v.vertices[a as usize].dist(v.vertices[b as usize]) > 1e-6));
+        assert!(v.vertices.iter().any(|p| p.metric_distance(&Vec3::new(3.5, 3.5, 3.5)) < 1e-6));
+        assert!(v.edges.iter().all(|&(a, b)| v.vertices[a as usize].metric_distance(&v.vertices[b as usize]) > 1e-6));
     }
 
     #[test]
@@ -311,7 +311,7 @@ mod tests {
             .collect();
         let v = bounded_voronoi(&sites, &unit_box()).unwrap();
         for p in &v.vertices {
-            let mut d: Vec<f64> = sites.iter().map(|s| s.dist(*p)).collect();
+            let mut d: Vec<f64> = sites.iter().map(|s| s.metric_distance(p)).collect();
             d.sort_by(f64::total_cmp);
             // On a box face a vertex may be equidistant from fewer originals (mirrors count).
             let on_face = (0..3).any(|i| p[i] < 1e-9 || p[i] > 10.0 - 1e-9);

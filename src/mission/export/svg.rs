@@ -183,7 +183,7 @@ pub fn render(plan: &PlanDoc, uavs: &[&UavPlan]) -> String {
         let mut coords = Vec::with_capacity(pts.len());
         for (k, p) in pts.iter().enumerate() {
             if k > 0 {
-                acc += p.dist(pts[k - 1]);
+                acc += p.metric_distance(&pts[k - 1]);
             }
             coords.push(format!("{:.1},{:.1}", px(acc), pz(p.z)));
         }
