@@ -52,12 +52,12 @@ fn bench(c: &mut Criterion) {
     let wps = mission();
     let p = AutopilotParams::default();
     let start = StartState { position: Vec3::new(-600.0, 0.0, 100.0), heading_rad: PI / 2.0, eas: 22.0 };
-    let t = simulate(&wps, &[0.0], &p, start, Vec3::ZERO, 0.02).expect("flies");
+    let t = simulate(&wps, &[0.0], &p, start, Vec3::zeros(), 0.02).expect("flies");
     let planned: f64 = std::iter::once(start.position)
         .chain(wps.iter().copied())
         .collect::<Vec<_>>()
         .windows(2)
-        .map(|w| w[0].dist(w[1]))
+        .map(|w| w[0].metric_distance(&w[1]))
         .sum();
     println!(
         "mission: {} waypoints, {planned:.0} m planned, flown {:.0} m in {:.1} s ({} steps)",
@@ -68,18 +68,18 @@ fn bench(c: &mut Criterion) {
     );
     let mut g = c.benchmark_group("autopilot_model");
     g.bench_function("simulate_7km_22mps", |b| {
-        b.iter(|| black_box(simulate(black_box(&wps), &[0.0], &p, start, Vec3::ZERO, 0.02)))
+        b.iter(|| black_box(simulate(black_box(&wps), &[0.0], &p, start, Vec3::zeros(), 0.02)))
     });
     // the model is insensitive to the step up to the 0.1 s navigation period: at 0.05 s every
     // waypoint completes within one navigation tick of the 0.02 s run
-    let coarse = simulate(&wps, &[0.0], &p, start, Vec3::ZERO, 0.05).expect("flies");
+    let coarse = simulate(&wps, &[0.0], &p, start, Vec3::zeros(), 0.05).expect("flies");
     let worst = t.waypoints.iter().zip(&coarse.waypoints).map(|(a, b)| (a.t - b.t).abs()).fold(0.0, f64::max);
     println!(
         "dt 0.05 s: duration {:.2} s (0.02 s: {:.2} s), waypoints within {worst:.2} s",
         coarse.duration_s, t.duration_s
     );
     g.bench_function("simulate_7km_22mps_dt0.05", |b| {
-        b.iter(|| black_box(simulate(black_box(&wps), &[0.0], &p, start, Vec3::ZERO, 0.05)))
+        b.iter(|| black_box(simulate(black_box(&wps), &[0.0], &p, start, Vec3::zeros(), 0.05)))
     });
     g.bench_function("steady_circle_radius_150m_20m", |b| {
         b.iter(|| black_box(steady_circle_radius(150.0, 20.0, 22.0, 0.0, &p)))

@@ -278,7 +278,7 @@ mod tests {
         let a = 0.3 + omega * (t - 100.0);
         let truth = Vec3::new(c.x + r * a.cos(), c.y + r * a.sin(), 200.0);
         let (p, v) = m.at(t);
-        assert!(p.dist(truth) < 3.0, "{p:?} vs {truth:?}");
+        assert!(p.metric_distance(&truth) < 3.0, "{p:?} vs {truth:?}");
         assert!((v.norm() - 22.0).abs() < 0.2, "{v:?}");
         // Straight flight stays straight.
         let line: Vec<TrackPoint> = (0..50)
@@ -290,7 +290,7 @@ mod tests {
             .collect();
         let m = Motion::fit(&line).unwrap();
         assert!(matches!(m, Motion::Straight { .. }), "{m:?}");
-        assert!(m.at(20.0).0.dist(Vec3::new(200.0, 5.0, 100.0)) < 1e-9);
+        assert!(m.at(20.0).0.metric_distance(&Vec3::new(200.0, 5.0, 100.0)) < 1e-9);
         // A short arc (less than a radian) is not trusted as a circle.
         let short = circle_track(c, r, omega, 30, 0.1, 0.0);
         assert!(matches!(Motion::fit(&short).unwrap(), Motion::Straight { .. }));
@@ -309,7 +309,7 @@ mod tests {
         };
         let tp = track_point(&enu, &fix, 5.0);
         let (p, v) = Motion::Straight { last: tp }.at(15.0);
-        assert!(p.dist(Vec3::new(200.0, 300.0, 150.0)) < 1e-3, "{p:?}");
+        assert!(p.metric_distance(&Vec3::new(200.0, 300.0, 150.0)) < 1e-3, "{p:?}");
         assert!((course_deg(v, None).unwrap() - 45.0).abs() < 1e-9);
         assert_eq!(course_deg(Vec3::new(0.0, 0.1, 0.0), Some(270.0)), Some(270.0));
     }

@@ -281,8 +281,8 @@ fn not_ready(s: &VehicleState, enu: &EnuFrame, bounds: &crate::scenario::Bounds)
             q.x,
             q.y,
             q.z,
-            bounds.min.to_array(),
-            bounds.max.to_array()
+            <[f64; 3]>::from(bounds.min),
+            <[f64; 3]>::from(bounds.max)
         ));
     }
     None
@@ -875,7 +875,9 @@ async fn follow(
                         total: missions[i].items.len() as u16,
                         distance_to_target_m: s
                             .valid_position()
-                            .map(|p| enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m)).dist(target))
+                            .map(|p| {
+                                enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m)).metric_distance(&target)
+                            })
                             .unwrap_or(f64::NAN),
                         elapsed_s: now_v - start_vehicle[i],
                         arrived_s: x.done.and_then(|d| d.0),

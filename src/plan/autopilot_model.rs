@@ -21,7 +21,7 @@
 //!
 //! Pure: no I/O, no async, no randomness (steady wind only).
 
-use crate::geometry::Vec3;
+use crate::geometry::{Vec3, Vec3Ext};
 use std::f64::consts::PI;
 
 /// Standard gravity, m/s^2.
@@ -986,7 +986,7 @@ pub fn simulate(
     let mut path = 0.0;
     let mut last = start.position;
     for w in waypoints {
-        path += last.dist(*w);
+        path += last.metric_distance(w);
         last = *w;
     }
     let limit = TIME_LIMIT_MARGIN_S + TIME_LIMIT_PER_M * path / start.eas.max(1.0);
@@ -1008,7 +1008,7 @@ pub fn simulate(
         k += 1;
         t = k as f64 * dt;
         let p1 = ac.position();
-        flown += p0.dist(p1);
+        flown += p0.metric_distance(&p1);
         samples.push(Sample { t, position: p1, eas: ac.eas(), bank_rad: ac.bank });
         if let Some((how, distance_m)) = done {
             done_wps.push(WaypointCompletion { index: i, t, position: p1, how, distance_m });
@@ -1054,7 +1054,7 @@ pub fn steady_circle_radius(
     let start = StartState { position: Vec3::new(-300.0, 0.0, z), heading_rad: PI / 2.0, eas };
     let mut lead = vec![Vec3::new(0.0, 0.0, z)];
     lead.extend(wps);
-    let track = simulate(&lead, &[acceptance_radius_m], &p, start, Vec3::ZERO, 0.02)?;
+    let track = simulate(&lead, &[acceptance_radius_m], &p, start, Vec3::zeros(), 0.02)?;
     let t0 = track.waypoints[1 + per_turn].t;
     let centre = Vec3::new(0.0, radius_m, z);
     let (sum, count) = track
@@ -1076,7 +1076,8 @@ mod tests {
     #[test]
     fn flies_true_airspeed_on_a_straight_leg() {
         let p = AutopilotParams::default();
-        let t = simulate(&[Vec3::new(0.0, 2000.0, 100.0)], &[2.0], &p, straight_start(22.0), Vec3::ZERO, 0.02).unwrap();
+        let t =
+            simulate(&[Vec3::new(0.0, 2000.0, 100.0)], &[2.0], &p, straight_start(22.0), Vec3::zeros(), 0.02).unwrap();
         let tas = 22.0 * eas2tas(684.0);
         assert_eq!(t.waypoints.len(), 1);
         assert_eq!(t.waypoints[0].how, Completion::Reached);
@@ -1096,7 +1097,7 @@ mod tests {
     fn corner_overshoots_and_costs_time() {
         let p = AutopilotParams::default();
         let wps = [Vec3::new(0.0, 1000.0, 100.0), Vec3::new(1000.0, 1000.0, 100.0)];
-        let t = simulate(&wps, &[2.0], &p, straight_start(22.0), Vec3::ZERO, 0.02).unwrap();
+        let t = simulate(&wps, &[2.0], &p, straight_start(22.0), Vec3::zeros(), 0.02).unwrap();
         let swing = t.samples.iter().map(|s| s.position.y - 1000.0).fold(f64::MIN, f64::max);
         assert!(swing > 40.0 && swing < 90.0, "swing {swing}");
         let straight = 2000.0 / (22.0 * eas2tas(684.0));
@@ -1110,7 +1111,7 @@ mod tests {
         let p = AutopilotParams::default();
         // 200 m up over 800 m: far steeper than 5 m/s at 23 m/s
         let wps = [Vec3::new(0.0, 800.0, 300.0), Vec3::new(0.0, 3000.0, 300.0)];
-        let t = simulate(&wps, &[2.0], &p, straight_start(22.0), Vec3::ZERO, 0.02).unwrap();
+        let t = simulate(&wps, &[2.0], &p, straight_start(22.0), Vec3::zeros(), 0.02).unwrap();
         let max_rate = t
             .samples
             .windows(2)
@@ -1125,7 +1126,7 @@ mod tests {
     fn headwind_makes_it_late() {
         let p = AutopilotParams::default();
         let wps = [Vec3::new(0.0, 3000.0, 100.0)];
-        let calm = simulate(&wps, &[2.0], &p, straight_start(22.0), Vec3::ZERO, 0.02).unwrap();
+        let calm = simulate(&wps, &[2.0], &p, straight_start(22.0), Vec3::zeros(), 0.02).unwrap();
         let head = simulate(&wps, &[2.0], &p, straight_start(22.0), Vec3::new(0.0, -5.0, 0.0), 0.02).unwrap();
         let tas = 22.0 * eas2tas(684.0);
         let ratio = head.duration_s / calm.duration_s;
@@ -1150,7 +1151,7 @@ mod tests {
     fn turn_distance_from_wp_radius_without_param2() {
         let p = AutopilotParams::default();
         let wps = [Vec3::new(0.0, 800.0, 100.0), Vec3::new(800.0, 800.0, 100.0)];
-        let t = simulate(&wps, &[0.0], &p, straight_start(22.0), Vec3::ZERO, 0.02).unwrap();
+        let t = simulate(&wps, &[0.0], &p, straight_start(22.0), Vec3::zeros(), 0.02).unwrap();
         let d = t.waypoints[0].distance_m;
         let expect = 50.0 * autopilot_eas2tas(684.0, 584.0, 28.7).powi(2);
         assert!(d <= expect && d > expect - 2.6, "{d} vs {expect}");
@@ -1162,19 +1163,19 @@ mod tests {
         let p = AutopilotParams::default();
         let wps = [Vec3::new(0.0, 100.0, 100.0), Vec3::new(0.0, 200.0, 100.0)];
         let s = straight_start(22.0);
-        let e = simulate(&wps, &[1.0, 2.0, 3.0], &p, s, Vec3::ZERO, 0.02).unwrap_err();
+        let e = simulate(&wps, &[1.0, 2.0, 3.0], &p, s, Vec3::zeros(), 0.02).unwrap_err();
         assert_eq!(e, ModelError::RadiiCount { waypoints: 2, radii: 3 });
         assert!(e.to_string().contains("3 acceptance radii for 2 waypoints"));
-        assert_eq!(simulate(&wps, &[1.0], &p, s, Vec3::ZERO, 0.0).unwrap_err(), ModelError::BadTimeStep(0.0));
+        assert_eq!(simulate(&wps, &[1.0], &p, s, Vec3::zeros(), 0.0).unwrap_err(), ModelError::BadTimeStep(0.0));
         assert!(matches!(
-            simulate(&wps, &[1.0], &p, StartState { eas: 0.0, ..s }, Vec3::ZERO, 0.02),
+            simulate(&wps, &[1.0], &p, StartState { eas: 0.0, ..s }, Vec3::zeros(), 0.02),
             Err(ModelError::NotPositive { what: "start EAS", .. })
         ));
         assert!(matches!(
-            simulate(&[Vec3::new(f64::NAN, 0.0, 0.0)], &[1.0], &p, s, Vec3::ZERO, 0.02),
+            simulate(&[Vec3::new(f64::NAN, 0.0, 0.0)], &[1.0], &p, s, Vec3::zeros(), 0.02),
             Err(ModelError::NonFinite { .. })
         ));
-        assert!(simulate(&[], &[0.0], &p, s, Vec3::ZERO, 0.02).is_ok());
+        assert!(simulate(&[], &[0.0], &p, s, Vec3::zeros(), 0.02).is_ok());
         // a headwind faster than the aircraft: never arrives, said so instead of looping
         let e = simulate(&wps, &[1.0], &p, s, Vec3::new(0.0, -40.0, 0.0), 0.02).unwrap_err();
         assert!(matches!(e, ModelError::NotReached { index: 0, .. }), "{e}");
@@ -1219,10 +1220,15 @@ mod tests {
             for (got, w) in t.waypoints.iter().zip(want) {
                 let (wt, wp) = (num(&w[1]), Vec3::new(num(&w[2]), num(&w[3]), num(&w[4])));
                 dt_max = dt_max.max((got.t - wt).abs());
-                dp_max = dp_max.max(got.position.dist(wp));
+                dp_max = dp_max.max(got.position.metric_distance(&wp));
                 // the same navigation tick and (to rounding) the same place: one model in two languages
                 assert!((got.t - wt).abs() <= 1e-6, "{name} wp {}: t {} vs {wt}", got.index, got.t);
-                assert!(got.position.dist(wp) < 0.01, "{name} wp {}: {:?} vs {wp:?}", got.index, got.position);
+                assert!(
+                    got.position.metric_distance(&wp) < 0.01,
+                    "{name} wp {}: {:?} vs {wp:?}",
+                    got.index,
+                    got.position
+                );
                 let how = if w[5] == "Reached" { Completion::Reached } else { Completion::Passed };
                 assert_eq!(got.how, how, "{name} wp {}", got.index);
             }
