@@ -80,11 +80,10 @@ if [ "$arduplane" = 1 ]; then
   sitl_pid=$!
   sitl_log="$out/arduplane.log (events $out/arduplane.jsonl)"
 else
-  # The stubs are aircraft already in the air (armed), as `fly` requires. They fly the paper's
-  # point mass: their default guidance (ArduPlane's own) cannot fly the planner's inclined turns
-  # and loops yet; STUB_GUIDANCE=ap shows what ArduPlane would do with the plan.
+  # The stubs are aircraft already in the air (armed), as `fly` requires, flying ArduPlane's
+  # guidance (L1, TECS, EAS2TAS); STUB_GUIDANCE=paper3d flies the paper's point mass instead.
   "$py" sitl/launch.py "$mission" --gcs "udp:127.0.0.1:$port" --speedup "$speedup" \
-    --log "$out/sitl.jsonl" -- --armed --guidance "${STUB_GUIDANCE:-paper3d}" >"$out/sitl.log" 2>&1 &
+    --log "$out/sitl.jsonl" -- --armed --guidance "${STUB_GUIDANCE:-ap}" >"$out/sitl.log" 2>&1 &
   sitl_pid=$!
   sitl_log="$out/sitl.jsonl"
 fi

@@ -166,6 +166,16 @@ pub struct Aircraft {
     pub l1_period_s: f64,
     /// Damping of the L1 law (ArduPlane `NAVL1_DAMPING`).
     pub l1_damping: f64,
+    /// True airspeed per equivalent airspeed the plan's turns and gradients are sized for.
+    /// ArduPlane holds its airspeed as EAS, so it flies faster (and turns wider) up high;
+    /// [`crate::plan::flyable_plan`] sets it from the mission's origin and ceiling for
+    /// autopilot guidance. 1 (sea level) otherwise.
+    #[serde(default = "unit_tas_factor")]
+    pub tas_factor: f64,
+}
+
+fn unit_tas_factor() -> f64 {
+    1.0
 }
 
 /// ArduPlane 4.5's defaults of the envelope parameters (`TECS_CLMB_MAX`, `TECS_SINK_MAX`,
@@ -193,6 +203,7 @@ impl Default for Aircraft {
             max_bank_deg: DEFAULT_MAX_BANK_DEG,
             l1_period_s: DEFAULT_L1_PERIOD_S,
             l1_damping: DEFAULT_L1_DAMPING,
+            tas_factor: 1.0,
         }
     }
 }

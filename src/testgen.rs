@@ -6,7 +6,7 @@
 use crate::geometry::{Obstacle, Vec3};
 use crate::ids::SystemId;
 use crate::scenario::{
-    AfterArrival, Aircraft, AltitudeFrame, Bounds, Discretise, Origin, RendezvousMode, Scenario, UavSpec,
+    AfterArrival, Aircraft, AltitudeFrame, Bounds, Discretise, Guidance, Origin, RendezvousMode, Scenario, UavSpec,
 };
 
 /// SplitMix64: tiny, fast, good enough for test fields.
@@ -57,7 +57,9 @@ pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
     let mut rng = Rng::new(seed);
     let s = spec.size_m;
     let bounds = Bounds { min: Vec3::new(-0.1 * s, -0.1 * s, 60.0), max: Vec3::new(1.1 * s, 1.1 * s, 600.0) };
-    let aircraft = Aircraft::default();
+    // The paper's model: the Voronoi graph's links from a UAV climb steeply, which only the
+    // inclined-plane turns fly (an autopilot's plan needs the climb-limited graph).
+    let aircraft = Aircraft { guidance: Guidance::Paper, ..Aircraft::default() };
     let keep_out = aircraft.clearance_m + 5.0;
     let target = Vec3::new(s * rng.range(0.85, 1.0), s * rng.range(0.85, 1.0), rng.range(200.0, 400.0));
     let mut uavs: Vec<UavSpec> = Vec::new();

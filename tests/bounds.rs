@@ -13,7 +13,7 @@ use rendezvous::plan::rendezvous::{UavCandidates, lengthen, match_lengths};
 use rendezvous::plan::smooth::{SmoothError, smooth_geometry, smooth_path};
 use rendezvous::plan::validate::{BOUNDS_TOL_M, Violation, validate_path};
 use rendezvous::plan::{FlyablePlan, flyable_plan};
-use rendezvous::scenario::{Aircraft, Bounds, RendezvousMode, Scenario};
+use rendezvous::scenario::{Aircraft, Bounds, Guidance, RendezvousMode, Scenario};
 use rendezvous::testgen::{FieldSpec, random_scenario};
 use std::f64::consts::{PI, TAU};
 use std::path::Path;
@@ -184,7 +184,7 @@ fn planned_paths_stay_inside_the_bounds() {
 /// the segment and the excess, and without a floor the same path is fine.
 #[test]
 fn candidate_leaving_the_bounds_is_rejected_with_reason() {
-    let a = Aircraft { sensor_range_m: 40.0, ..Aircraft::default() };
+    let a = Aircraft { sensor_range_m: 40.0, guidance: Guidance::Paper, ..Aircraft::default() };
     let w = [Vec3::new(0.0, 0.0, 100.0), Vec3::new(20.0, 0.0, 0.0), Vec3::new(40.0, 0.0, 100.0)];
     let b = Bounds { min: Vec3::new(-1000.0, -1000.0, 0.0), max: Vec3::new(1000.0, 1000.0, 500.0) };
     let none = ObstacleIndex::new(Vec::new());
@@ -232,7 +232,7 @@ fn candidate_leaving_the_bounds_is_rejected_with_reason() {
 /// result is exact and valid.
 #[test]
 fn lengthening_keeps_inside_the_bounds() {
-    let a = Aircraft { sensor_range_m: 0.05, ..Aircraft::default() };
+    let a = Aircraft { sensor_range_m: 0.05, guidance: Guidance::Paper, ..Aircraft::default() };
     let none = ObstacleIndex::new(Vec::new());
     let z0 = 61.0;
     let b = Bounds { min: Vec3::new(-500.0, -2000.0, 60.0), max: Vec3::new(5000.0, 2000.0, 600.0) };

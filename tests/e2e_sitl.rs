@@ -60,10 +60,6 @@ fn fly(stub_args: &[&str]) -> Flight {
         .arg("fly")
         .arg(&mission)
         .args(["--link", "udpin:127.0.0.1:0", "--wait", "30"])
-        // The paper3d stubs fly their commanded airspeed as true airspeed, where an
-        // autopilot (and the arrival control's prediction) adds EAS2TAS: open loop until
-        // the stubs fly ArduPlane's guidance against autopilot-mode plans.
-        .arg("--no-control")
         .arg("--json")
         .arg(&plan_path)
         .arg("--report")
@@ -95,11 +91,9 @@ fn fly(stub_args: &[&str]) -> Flight {
         .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", SPEEDUP, "--log"])
         .arg(&log)
         .args(stub_args)
-        // The stubs are aircraft already flying (armed, in the air), as `fly` requires.
-        // The planner's plans still use the paper's inclined turns and loops, which ArduPlane (and
-        // the stubs' default "ap" guidance) cannot fly: the stubs fly them with the paper's point
-        // mass until plans an autopilot can follow exist (issue 10, part 5).
-        .args(["--", "--armed", "--guidance", "paper3d"])
+        // The stubs are aircraft already flying (armed, in the air), as `fly` requires, with
+        // their default guidance: ArduPlane's (L1, TECS, EAS2TAS).
+        .args(["--", "--armed"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()

@@ -312,7 +312,11 @@ async fn floods_are_counted_and_the_receive_buffer_is_raised() {
                 || got > 200_000,
             "{s:?}"
         );
-        assert!(s.kernel_drops.is_some(), "{s:?}");
+        // Where the kernel lists its UDP sockets (not in gVisor sandboxes), drops are read.
+        let listed = std::fs::read_to_string("/proc/net/udp").map(|t| t.lines().count() > 1).unwrap_or(false);
+        if listed {
+            assert!(s.kernel_drops.is_some(), "{s:?}");
+        }
     }
     // With the size guard off, the same datagram is parsed as garbage, in linear time.
     let opts = LinkOptions { max_datagram: 65_536, ..LinkOptions::default() };

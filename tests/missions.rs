@@ -11,7 +11,7 @@ use rendezvous::mission::export::{Format, render, wpl};
 use rendezvous::mission::items::{cmd, frame};
 use rendezvous::plan::flyable_plan;
 use rendezvous::planfile::PlanDoc;
-use rendezvous::scenario::{AfterArrival, AltitudeFrame, Scenario};
+use rendezvous::scenario::{AfterArrival, AltitudeFrame, Guidance, Scenario};
 use rendezvous::testgen::{FieldSpec, random_scenario};
 
 fn mission(name: &str) -> Scenario {
@@ -61,22 +61,32 @@ fn check_items(s: &Scenario, doc: &PlanDoc) {
             AfterArrival::Loiter => assert_eq!(after.command, cmd::NAV_LOITER_UNLIM),
             AfterArrival::Rtl => assert_eq!(after.command, cmd::NAV_RETURN_TO_LAUNCH),
         }
-        // Planned times grow along the mission and match distance / speed.
+        // Planned times grow along the mission. The paper's aircraft fly the chords at the
+        // mission airspeed; an autopilot's times are the flight model's, which flies at
+        // true airspeed (a few percent above the equivalent one commanded).
+        let paper = s.uav(&u.id).unwrap().aircraft.guidance == Guidance::Paper;
+        let v = u.mission_airspeed_mps.unwrap();
         let mut t = 0.0;
         let mut prev = u.segments[0].start();
+        let mut last_t = 0.0;
         for x in &nav {
             let q = enu.to_enu(Geodetic::new(e7_to_deg(x.x), e7_to_deg(x.y), alt(x)));
-            let dt = q.metric_distance(&prev) / u.mission_airspeed_mps.unwrap();
-            t += dt;
-            assert!(
-                (x.planned_time_s.unwrap() - t).abs() < 0.01,
-                "{}: item {} planned {} vs {}",
-                u.id,
-                x.seq,
-                x.planned_time_s.unwrap(),
-                t
-            );
+            let chord = q.metric_distance(&prev);
+            let planned = x.planned_time_s.unwrap();
+            if paper {
+                t += chord / v;
+                assert!((planned - t).abs() < 0.01, "{}: item {} planned {planned} vs {t}", u.id, x.seq);
+            } else {
+                let tas = v * rendezvous::plan::autopilot_model::eas2tas(s.origin.alt_m + q.z);
+                assert!(planned > last_t, "{}: item {} planned {planned} after {last_t}", u.id, x.seq);
+                t += chord / tas;
+            }
+            last_t = planned;
             prev = q;
+        }
+        if !paper {
+            // ArduPlane completes a waypoint a turn distance early, and flies corners wider.
+            assert!((last_t - t).abs() < 0.1 * t, "{}: model arrival {last_t} vs chords at TAS {t}", u.id);
         }
         arrivals.push(last.planned_time_s.unwrap());
     }

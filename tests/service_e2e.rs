@@ -147,8 +147,7 @@ fn a_flight_through_the_api_then_a_kill_during_the_next() {
     let mut s = start(ServerOpts::new(dir.path()));
     let events = subscribe(s.addr);
     let stubs = Stubs::launch(&paper, s.udp_port.unwrap(), SPEEDUP);
-    // Open loop: the paper3d stubs fly their airspeed as true airspeed (see e2e_sitl.rs).
-    let r = s.post_mission("/v1/flights?wait=30&control=false", &paper);
+    let r = s.post_mission("/v1/flights?wait=30", &paper);
     assert_eq!(r.status, 202, "{}", r.text());
     let id = r.json()["id"].as_i64().unwrap();
     let seen = wait_event(&events, "flight", FLIGHT_TIMEOUT, |v| {

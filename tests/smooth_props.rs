@@ -6,7 +6,7 @@ use rendezvous::plan::smooth::{smooth_geometry, smooth_path};
 use rendezvous::plan::transitions::{self, Corner, CornerShape, Transition, TransitionKind};
 use rendezvous::plan::turn_radius::{min_turn_radius, plane_inclination};
 use rendezvous::plan::validate::{distance_to_point, validate_path};
-use rendezvous::scenario::{Aircraft, Bounds};
+use rendezvous::scenario::{Aircraft, Bounds, Guidance};
 use std::f64::consts::PI;
 
 fn vec3() -> impl Strategy<Value = Vec3> {
@@ -123,7 +123,7 @@ proptest! {
             let last = *w.last().unwrap();
             w.push(last + d * (len * 100.0));
         }
-        let aircraft = Aircraft { airspeed_mps: va, max_load_factor: eta, sensor_range_m: sensor, ..Aircraft::default() };
+        let aircraft = Aircraft { airspeed_mps: va, max_load_factor: eta, sensor_range_m: sensor, guidance: Guidance::Paper, ..Aircraft::default() };
         let obstacles = ObstacleIndex::new(Vec::new());
         let p = smooth_path(&w, course, &aircraft, &obstacles, &Bounds::UNBOUNDED).unwrap();
         let v = validate_path(&p, w[0], *w.last().unwrap(), &aircraft, &obstacles, &Bounds::UNBOUNDED);
@@ -142,7 +142,13 @@ proptest! {
 }
 
 fn level() -> Aircraft {
-    Aircraft { airspeed_mps: 20.0, max_load_factor: 2.0, sensor_range_m: 1000.0, ..Aircraft::default() }
+    Aircraft {
+        airspeed_mps: 20.0,
+        max_load_factor: 2.0,
+        sensor_range_m: 1000.0,
+        guidance: Guidance::Paper,
+        ..Aircraft::default()
+    }
 }
 
 /// Spec Sec. 10: the right-angle level turn, every type, against the table.
@@ -230,7 +236,7 @@ proptest! {
     ) {
         let w: Vec<Vec3> = pts.iter().map(|&(x, y, z)| Vec3::new(x as f64, y as f64, z as f64) * spacing).collect();
         let course = course.map(|(x, y)| Vec3::new(x as f64, y as f64, 0.0));
-        let aircraft = Aircraft { airspeed_mps: 20.0, max_load_factor: 2.5, sensor_range_m: sensor, ..Aircraft::default() };
+        let aircraft = Aircraft { airspeed_mps: 20.0, max_load_factor: 2.5, sensor_range_m: sensor, guidance: Guidance::Paper, ..Aircraft::default() };
         let obstacles = ObstacleIndex::new(Vec::new());
         match smooth_path(&w, course, &aircraft, &obstacles, &Bounds::UNBOUNDED) {
             Err(rendezvous::plan::smooth::SmoothError::TooFewWaypoints(_)) => {}

@@ -98,6 +98,7 @@ pub fn mission_inputs<'a>(
             acceptance_radius_m: u.aircraft.acceptance_radius_m,
             home: homes.iter().find(|(id, _)| *id == u.id).map(|(_, h)| *h),
             start_waypoint: false,
+            aircraft: u.aircraft,
         })
         .collect()
 }

@@ -242,8 +242,14 @@ mod tests {
         ControlSettings::default()
     }
 
+    /// True per equivalent airspeed at sea level (the tests' height).
+    fn k() -> f64 {
+        eas2tas(0.0)
+    }
+
+    /// A line that takes `len / v` seconds at equivalent airspeed `v`.
     fn line(len: f64) -> PlannedPath {
-        PlannedPath::new(vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(len, 0.0, 0.0)], 0.0)
+        PlannedPath::new(vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(len * k(), 0.0, 0.0)], 0.0)
     }
 
     #[test]
@@ -251,13 +257,13 @@ mod tests {
         let mut w = WindEstimator::default();
         // Heading east at 20 m/s air, wind 4 m/s towards the north: ground (20, 4).
         for i in 0..200 {
-            w.sample(i as f64 * 0.5, Vec3::new(20.0, 4.0, 0.0), 90.0, 20.0, 0.0);
+            w.sample(i as f64 * 0.5, Vec3::new(20.0, 4.0, 0.0), 90.0, 20.0 / k(), 0.0);
         }
         let e = w.wind(100.0);
         assert!((e - Vec3::new(0.0, 4.0, 0.0)).norm() < 1e-6, "{e:?}");
         // Climbing at 12 m/s with 20 m/s of true airspeed, only 16 m/s is horizontal.
         let mut climb = WindEstimator::default();
-        climb.sample(0.0, Vec3::new(16.0, 4.0, 12.0), 90.0, 20.0, 0.0);
+        climb.sample(0.0, Vec3::new(16.0, 4.0, 12.0), 90.0, 20.0 / k(), 0.0);
         assert!((climb.wind(0.0) - Vec3::new(0.0, 4.0, 0.0)).norm() < 1e-9);
         // A reported wind wins while fresh.
         w.reported(100.0, Vec3::new(-3.0, 0.0, 0.0));
@@ -277,7 +283,7 @@ mod tests {
         assert!((v - 2000.0 / 96.0).abs() < 1e-6, "{v}");
         c.accepted(4.0, v);
         // Flying at the new speed, the prediction is on time: no further command.
-        let d = c.decide(28.0, v * 24.0, &p, calm, 100.0, true);
+        let d = c.decide(28.0, v * k() * 24.0, &p, calm, 100.0, true);
         assert!((d.predicted_arrival_s - 100.0).abs() < 1e-6 && d.command.is_none(), "{d:?}");
         // Inactive (last leg): prediction only.
         let d = c.decide(40.0, 0.0, &p, calm, 100.0, false);
@@ -294,7 +300,7 @@ mod tests {
         assert!(c.decide(2.0, 0.0, &p, calm, 100.0, true).command.is_none());
         let later = settings().min_interval_s + 1.0;
         // Within the dead band: nothing.
-        let tiny = c.decide(later, 20.0 * later - 1.0, &p, calm, 100.0, true);
+        let tiny = c.decide(later, 20.0 * k() * later - 1.0, &p, calm, 100.0, true);
         assert!(tiny.command.is_none(), "{tiny:?}");
         // Beyond the speed range: clamped to it.
         let d = c.decide(later + 14.0, 0.0, &p, calm, 100.0, true);

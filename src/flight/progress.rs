@@ -22,16 +22,11 @@ fn dot(a: Vec3, b: Vec3) -> f64 {
     a.x * b.x + a.y * b.y + a.z * b.z
 }
 
-/// ISA ratio of true to equivalent airspeed at `h` metres above mean sea level: what
-/// ArduPilot applies to every airspeed it is commanded (they are equivalent airspeeds).
-pub fn eas2tas(h_amsl_m: f64) -> f64 {
-    // Troposphere: density ratio sigma = (1 - L h / T0)^(g M / (R L) - 1).
-    let h = h_amsl_m.clamp(-500.0, 11_000.0);
-    let sigma = (1.0 - 2.255_77e-5 * h).powf(4.255_88);
-    1.0 / sigma.sqrt()
-}
+pub use crate::plan::autopilot_model::eas2tas;
 
-/// The planned path of one aircraft: polyline vertices and their cumulative lengths.
+/// The planned path of one aircraft: polyline vertices and the cumulative length flown
+/// to each (by default the chords; for an autopilot, what its flight model flew on each
+/// leg, which is longer where it swings wide at corners).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannedPath {
     points: Vec<Vec3>,
@@ -41,14 +36,22 @@ pub struct PlannedPath {
 }
 
 impl PlannedPath {
-    /// `points` from the start point to the target (at least two).
+    /// `points` from the start point to the target (at least two), flown along the chords.
     pub fn new(points: Vec<Vec3>, origin_amsl_m: f64) -> PlannedPath {
+        let legs: Vec<f64> = points.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
+        PlannedPath::with_legs(points, &legs, origin_amsl_m)
+    }
+
+    /// `points` with the length flown on each leg (one per consecutive pair; a missing or
+    /// non-positive one is the chord).
+    pub fn with_legs(points: Vec<Vec3>, leg_flown_m: &[f64], origin_amsl_m: f64) -> PlannedPath {
         assert!(points.len() >= 2, "a planned path has a start and an end");
         let mut cum = Vec::with_capacity(points.len());
         let mut s = 0.0;
         cum.push(0.0);
-        for w in points.windows(2) {
-            s += (w[1] - w[0]).norm();
+        for (i, w) in points.windows(2).enumerate() {
+            let chord = (w[1] - w[0]).norm();
+            s += leg_flown_m.get(i).copied().filter(|l| *l > 0.0 && l.is_finite()).unwrap_or(chord);
             cum.push(s);
         }
         PlannedPath { points, cum, origin_amsl_m }
@@ -108,7 +111,11 @@ impl PlannedPath {
             if rest <= 0.0 || len <= 0.0 {
                 continue;
             }
-            let d = (b - a) * (1.0 / len);
+            let chord = (b - a).norm();
+            if chord <= 0.0 {
+                continue;
+            }
+            let d = (b - a) * (1.0 / chord);
             let tas = eas_mps * eas2tas(self.origin_amsl_m + 0.5 * (a.z + b.z));
             // Ground speed g along the leg: |g d - wind| = tas, the larger root.
             let w = Vec3::new(wind.x, wind.y, 0.0);
@@ -206,11 +213,11 @@ mod tests {
     }
 
     #[test]
-    fn tas_ratio_follows_the_standard_atmosphere() {
-        assert!((eas2tas(0.0) - 1.0).abs() < 1e-12);
-        // ISA: density ratio 0.9529 at 500 m, 0.7422 at 3000 m.
-        assert!((eas2tas(500.0) - 1.0 / 0.9529f64.sqrt()).abs() < 2e-4, "{}", eas2tas(500.0));
-        assert!((eas2tas(3000.0) - 1.0 / 0.7422f64.sqrt()).abs() < 2e-4, "{}", eas2tas(3000.0));
+    fn flown_leg_lengths_stretch_the_path() {
+        let p = PlannedPath::with_legs(square().points.clone(), &[1000.0, 1100.0], 0.0);
+        assert_eq!(p.length(), 2100.0);
+        // Half way along the second chord is half way along what is flown there.
+        assert_eq!(p.project_on_leg(1, Vec3::new(1000.0, 500.0, 0.0)), 1550.0);
     }
 
     #[test]
@@ -232,11 +239,13 @@ mod tests {
     #[test]
     fn time_to_go_in_wind_and_the_airspeed_that_makes_a_time() {
         let p = square();
-        // No wind, at sea level: length over airspeed.
-        assert!((p.time_to_go(0.0, 20.0, Vec3::new(0.0, 0.0, 0.0)) - 100.0).abs() < 1e-9);
-        // 5 m/s from the west (blowing east): leg 1 at 25 m/s, leg 2 crabbing at sqrt(400-25).
+        // No wind: length over true airspeed.
+        let k = eas2tas(0.0);
+        assert!((p.time_to_go(0.0, 20.0, Vec3::new(0.0, 0.0, 0.0)) - 100.0 / k).abs() < 1e-9);
+        // 5 m/s from the west (blowing east): leg 1 at tas + 5, leg 2 crabbing at sqrt(tas^2-25).
         let w = Vec3::new(5.0, 0.0, 0.0);
-        let want = 1000.0 / 25.0 + 1000.0 / 375f64.sqrt();
+        let tas = 20.0 * k;
+        let want = 1000.0 / (tas + 5.0) + 1000.0 / (tas * tas - 25.0).sqrt();
         assert!((p.time_to_go(0.0, 20.0, w) - want).abs() < 1e-9);
         // The airspeed for a time, and the bounds when it cannot be made.
         let v = p.airspeed_for(500.0, 70.0, w, 15.0, 25.0);

@@ -752,7 +752,11 @@ async fn follow(
         .zip(&scenario.uavs)
         .map(|(m, u)| Follower {
             approach: ClosestApproach::new(target),
-            progress: ProgressTracker::new(PlannedPath::new(m.polyline.clone(), scenario.origin.alt_m)),
+            progress: ProgressTracker::new(PlannedPath::with_legs(
+                m.polyline.clone(),
+                &m.leg_flown_m,
+                scenario.origin.alt_m,
+            )),
             wind: WindEstimator::default(),
             control: SpeedController::new(
                 settings,

@@ -6,16 +6,22 @@
 //! the start waypoint at item 1 and DO_CHANGE_SPEED after it: `fly` starts it with a
 //! set-current to its first NAV item, which would skip a DO item before it, and ArduPlane
 //! runs the DO items that follow a NAV item when that item completes, i.e. at the start
-//! point, where the planned times begin. The aircraft flies the waypoint polyline, whose chords are
-//! shorter than the arcs they replace, so the arrival time is recomputed from the polyline
-//! lengths: every UAV's commanded airspeed is trimmed (only ever down, so turn radii stay
-//! within their bounds) until all polylines take the same time.
+//! point, where the planned times begin.
+//!
+//! With the paper's point-mass model (`guidance = "paper"`) the aircraft flies the waypoint
+//! polyline, whose chords are shorter than the arcs they replace, so the arrival time is
+//! recomputed from the polyline lengths: every UAV's commanded airspeed is trimmed (only
+//! ever down, so turn radii stay within their bounds) until all polylines take the same
+//! time. An autopilot's mission (`guidance = "autopilot"`, see [`super::autopilot`]) is
+//! timed by flying it with the model of ArduPlane's guidance instead, and trimmed the same
+//! way. Airspeeds here are equivalent airspeeds, what ArduPlane holds.
 
+use super::autopilot::{self, AutopilotMissionError};
 use super::discretise::{DiscretiseError, DiscretiseOptions, discretise, polyline_length};
 use super::items::{MissionItem, cmd, frame};
 use crate::geometry::frames::{EnuFrame, Geodetic, deg_to_e7};
 use crate::geometry::{G, Path, Vec3};
-use crate::scenario::{AfterArrival, AltitudeFrame, Scenario};
+use crate::scenario::{AfterArrival, Aircraft, AltitudeFrame, Guidance, Scenario};
 
 /// Largest share by which the arrival-time correction may slow an aircraft below its
 /// planned airspeed (polyline chords are shorter than arcs by far less than this).
@@ -28,7 +34,8 @@ const LOITER_TURN_RADII: f64 = 2.0;
 pub struct MissionInput<'a> {
     pub id: &'a str,
     pub path: Path,
-    /// Planned airspeed along the path.
+    /// Planned airspeed along the path (equivalent airspeed, what the autopilot holds; the
+    /// plan sized its turns for the true airspeed, see `plan::envelope`).
     pub airspeed_mps: f64,
     /// Lowest airspeed the aircraft may be commanded.
     pub min_airspeed_mps: f64,
@@ -39,6 +46,9 @@ pub struct MissionInput<'a> {
     /// Begin with a waypoint at the path's start (planned time 0): for an aircraft that is
     /// still flying towards its start point when the mission begins (see `flight`).
     pub start_waypoint: bool,
+    /// The aircraft as the mission file (and the autopilot's limits) give it: its guidance
+    /// model and, for an autopilot, what the flight model needs.
+    pub aircraft: Aircraft,
 }
 
 /// One UAV's mission.
@@ -48,9 +58,13 @@ pub struct UavMission {
     /// ENU waypoints from the start (not an item) to the target.
     pub polyline: Vec<Vec3>,
     pub polyline_length_m: f64,
-    /// Commanded airspeed after the arrival-time correction.
+    /// Commanded airspeed after the arrival-time correction (equivalent airspeed for an
+    /// autopilot).
     pub airspeed_mps: f64,
     pub arrival_time_s: f64,
+    /// Ground distance the aircraft is expected to fly on each polyline leg (the chord for
+    /// the paper's model; what the flight model flew for an autopilot, corners included).
+    pub leg_flown_m: Vec<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -63,48 +77,155 @@ pub enum MissionError {
     TooSlow { uav: String, needed: f64, min: f64 },
     #[error("uav \"{uav}\": {count} mission items exceed MAVLink's 65535")]
     TooManyItems { uav: String, count: usize },
+    #[error("uav \"{uav}\": {error}")]
+    Autopilot { uav: String, error: AutopilotMissionError },
+    #[error(
+        "uav \"{uav}\": the flight model arrives at {arrival_s:.2} s at {airspeed_mps:.2} m/s, not at the common {common_s:.2} s, after every airspeed trim (its time does not follow its airspeed smoothly)"
+    )]
+    Unmatched { uav: String, arrival_s: f64, common_s: f64, airspeed_mps: f64 },
 }
 
 /// Build the missions of all UAVs so that their planned arrival times agree.
 pub fn build_missions(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Vec<UavMission>, MissionError> {
     let enu = EnuFrame::new(Geodetic::new(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_m));
+    let origin_alt = scenario.origin.alt_m;
+    let ap = |inp: &MissionInput| inp.aircraft.guidance == Guidance::Autopilot;
+    // Nominal commanded airspeed and the lowest it may be trimmed to.
+    let nominal: Vec<f64> = inputs.iter().map(|i| i.airspeed_mps).collect();
+    let floors: Vec<f64> = inputs
+        .iter()
+        .zip(&nominal)
+        .map(|(i, &v)| i.aircraft.min_airspeed_mps.min(v * (1.0 - MAX_SPEED_TRIM)))
+        .collect();
     let mut polylines = Vec::with_capacity(inputs.len());
-    for inp in inputs {
-        let opt = DiscretiseOptions {
-            chord_tolerance_m: scenario.discretise.chord_tolerance_m,
-            min_spacing_m: scenario.discretise.min_spacing_factor * inp.acceptance_radius_m,
+    for (inp, &v) in inputs.iter().zip(&nominal) {
+        let uav = || inp.id.to_string();
+        let poly = if ap(inp) {
+            let a = &inp.aircraft;
+            autopilot::discretise_for_autopilot(&inp.path, a.l1_period_s, a.l1_damping, v, origin_alt)
+                .map_err(|error| MissionError::Autopilot { uav: uav(), error })?
+        } else {
+            let opt = DiscretiseOptions {
+                chord_tolerance_m: scenario.discretise.chord_tolerance_m,
+                min_spacing_m: scenario.discretise.min_spacing_factor * inp.acceptance_radius_m,
+            };
+            discretise(&inp.path, opt).map_err(|error| MissionError::Discretise { uav: uav(), error })?
         };
-        let poly =
-            discretise(&inp.path, opt).map_err(|error| MissionError::Discretise { uav: inp.id.to_string(), error })?;
         polylines.push(poly);
     }
-    let lengths: Vec<f64> = polylines.iter().map(|p| polyline_length(p)).collect();
-    let arrival = lengths.iter().zip(inputs).map(|(l, i)| l / i.airspeed_mps).fold(0.0, f64::max);
-    let mut out = Vec::with_capacity(inputs.len());
-    for ((inp, poly), len) in inputs.iter().zip(polylines).zip(lengths) {
-        let speed = if arrival > 0.0 { len / arrival } else { inp.airspeed_mps };
-        let floor = inp.min_airspeed_mps.min(inp.airspeed_mps * (1.0 - MAX_SPEED_TRIM));
-        if speed < floor - 1e-9 {
-            return Err(MissionError::TooSlow { uav: inp.id.to_string(), needed: speed, min: floor });
+    let params: Vec<_> = inputs.iter().map(|i| autopilot::model_params(&i.aircraft, origin_alt)).collect();
+    let course = |i: usize| inputs[i].path.segments.first().and_then(|s| s.start_tangent()).unwrap_or_else(Vec3::x);
+    // No waypoint the autopilot would miss and circle back for, at the nominal airspeed and
+    // at the trim floor (a slower aircraft turns tighter, so between them it flies alike).
+    for i in 0..inputs.len() {
+        if ap(&inputs[i]) {
+            for v in [nominal[i], floors[i]] {
+                autopilot::prune_missed(&mut polylines[i], course(i), v, inputs[i].acceptance_radius_m, &params[i])
+                    .map_err(|error| MissionError::Autopilot { uav: inputs[i].id.to_string(), error })?;
+            }
         }
-        let items = mission_items(scenario, &enu, inp, &poly, speed)?;
+    }
+    // The paper's aircraft fly the chords; an autopilot is flown by the model, starting
+    // along the path's course.
+    let lengths: Vec<f64> = polylines.iter().map(|p| polyline_length(p)).collect();
+    let mut flown: Vec<Option<autopilot::Flown>> = vec![None; inputs.len()];
+    let model_err = |i: usize| move |error| MissionError::Autopilot { uav: inputs[i].id.to_string(), error };
+    let fly = |i: usize, poly: &[Vec3], v: f64| -> Result<autopilot::Flown, MissionError> {
+        autopilot::fly_model(poly, course(i), v, inputs[i].acceptance_radius_m, &params[i]).map_err(model_err(i))
+    };
+    let mut arrival: f64 = 0.0;
+    for i in 0..inputs.len() {
+        if ap(&inputs[i]) {
+            let f = fly(i, &polylines[i], nominal[i])?;
+            arrival = arrival.max(f.arrival_s());
+            flown[i] = Some(f);
+        } else {
+            arrival = arrival.max(lengths[i] / nominal[i]);
+        }
+    }
+    let mut speeds = nominal.clone();
+    for i in 0..inputs.len() {
+        let too_slow = |needed: f64| MissionError::TooSlow { uav: inputs[i].id.to_string(), needed, min: floors[i] };
+        match flown[i].take() {
+            None => {
+                let v = if arrival > 0.0 { lengths[i] / arrival } else { nominal[i] };
+                if v < floors[i] - 1e-9 {
+                    return Err(too_slow(v));
+                }
+                speeds[i] = v;
+            }
+            Some(mut f) => {
+                // Time is nearly inversely proportional to the airspeed on a fixed track.
+                // A waypoint missed at the trimmed speed is removed and the trim goes on.
+                for _ in 0..TRIM_ITERATIONS {
+                    if (f.arrival_s() - arrival).abs() <= autopilot::TIME_MATCH_TOL_S {
+                        break;
+                    }
+                    let v = (f.eas_mps * f.arrival_s() / arrival).min(nominal[i]);
+                    if v < floors[i] - 1e-9 {
+                        return Err(too_slow(v));
+                    }
+                    let poly = &mut polylines[i];
+                    autopilot::prune_missed(poly, course(i), v, inputs[i].acceptance_radius_m, &params[i])
+                        .map_err(model_err(i))?;
+                    f = fly(i, poly, v)?;
+                }
+                if (f.arrival_s() - arrival).abs() > autopilot::TIME_MATCH_TOL_S {
+                    return Err(MissionError::Unmatched {
+                        uav: inputs[i].id.to_string(),
+                        arrival_s: f.arrival_s(),
+                        common_s: arrival,
+                        airspeed_mps: f.eas_mps,
+                    });
+                }
+                speeds[i] = f.eas_mps;
+                flown[i] = Some(f);
+            }
+        }
+    }
+    let mut out = Vec::with_capacity(inputs.len());
+    for (i, (inp, poly)) in inputs.iter().zip(polylines).enumerate() {
+        let (times, leg_flown_m) = match &flown[i] {
+            // The target's time is the common one (the model's is within a navigation tick).
+            Some(f) => {
+                let mut t = f.times_s.clone();
+                *t.last_mut().expect("a start and an end") = arrival;
+                (t, f.leg_flown_m.clone())
+            }
+            None => {
+                let legs: Vec<f64> = poly.windows(2).map(|w| w[0].metric_distance(&w[1])).collect();
+                let mut t = vec![0.0];
+                for l in &legs {
+                    t.push(t.last().expect("one") + l / speeds[i]);
+                }
+                (t, legs)
+            }
+        };
+        let items = mission_items(scenario, &enu, inp, &poly, speeds[i], &times)?;
         out.push(UavMission {
             items,
+            polyline_length_m: polyline_length(&poly),
             polyline: poly,
-            polyline_length_m: len,
-            airspeed_mps: speed,
-            arrival_time_s: arrival,
+            airspeed_mps: speeds[i],
+            arrival_time_s: *times.last().expect("a start and an end"),
+            leg_flown_m,
         });
     }
     Ok(out)
 }
 
+/// Iterations of the model-based airspeed trim (each re-flies one mission; two are nearly
+/// always enough).
+const TRIM_ITERATIONS: usize = 5;
+
+/// The items of one mission; `times[k]` is the planned time of polyline vertex `k`.
 fn mission_items(
     scenario: &Scenario,
     enu: &EnuFrame,
     inp: &MissionInput,
     poly: &[Vec3],
     speed: f64,
+    times: &[f64],
 ) -> Result<Vec<MissionItem>, MissionError> {
     let home = inp.home.unwrap_or_else(|| enu.origin());
     let (nav_frame, alt_of) = match scenario.altitude_frame {
@@ -152,16 +273,21 @@ fn mission_items(
         items.push(waypoint(poly[0], 0.0));
     }
     items.push(change_speed);
-    let mut flown = 0.0;
-    for w in poly.windows(2) {
-        flown += w[0].metric_distance(&w[1]);
-        items.push(waypoint(w[1], flown / speed));
+    for (k, p) in poly.iter().enumerate().skip(1) {
+        items.push(waypoint(*p, times[k]));
     }
-    let arrival = flown / speed;
+    let arrival = *times.last().expect("a start and an end");
     let (x, y, z) = at(*poly.last().expect("a polyline has an end"));
     match scenario.after_arrival {
         AfterArrival::Loiter => {
-            let level_radius = speed * speed / (G * (inp.max_load_factor * inp.max_load_factor - 1.0).sqrt());
+            let level_radius = match inp.aircraft.guidance {
+                Guidance::Paper => speed * speed / (G * (inp.max_load_factor * inp.max_load_factor - 1.0).sqrt()),
+                // As tight as the L1 law holds a circle (it widens a loiter itself).
+                Guidance::Autopilot => {
+                    let tas = speed * crate::plan::autopilot_model::eas2tas(scenario.origin.alt_m + z as f64);
+                    autopilot::L1_CIRCLE_OFFSET_PER_PV * inp.aircraft.l1_period_s * tas
+                }
+            };
             items.push(MissionItem {
                 frame: nav_frame,
                 command: cmd::NAV_LOITER_UNLIM,

@@ -276,6 +276,13 @@ pub fn eas2tas(alt_amsl_m: f64) -> f64 {
     (RHO0 * GAS_R * (298.15 - LAPSE * alt_amsl_m) / isa_pressure(alt_amsl_m)).sqrt()
 }
 
+/// True / equivalent airspeed at the top of a mission's box (`ceiling_z` metres above an
+/// origin at `origin_alt_amsl_m`): the factor by which autopilot plans are made at true
+/// airspeed (the fastest the aircraft flies in the box, so the widest turns).
+pub fn planning_tas_factor(origin_alt_amsl_m: f64, ceiling_z: f64) -> f64 {
+    eas2tas(origin_alt_amsl_m + ceiling_z)
+}
+
 /// ArduPlane's own estimate of it (from the ground temperature it calibrated with): what
 /// scales its loiter radius and WP_RADIUS.
 pub fn autopilot_eas2tas(alt_amsl_m: f64, ground_alt_m: f64, ground_temp_c: f64) -> f64 {

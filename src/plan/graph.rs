@@ -44,6 +44,10 @@ pub enum GraphError {
     TargetIsolated,
     #[error("uav \"{0}\" has no obstacle-free path to the target through the waypoint graph")]
     NoPath(String),
+    #[error(
+        "uav \"{uav}\" has no obstacle-free path to the target whose every leg climbs or descends at most {gradient:.3} (its autopilot's climb and sink limits at its airspeed, with room left for level turns): raise max_climb_mps / max_sink_mps, lower the airspeed, or move the UAV or the target"
+    )]
+    NoPathWithinClimb { uav: String, gradient: f64 },
 }
 
 /// Counters a user can read to understand the graph.
@@ -124,6 +128,22 @@ impl WaypointGraph {
     pub fn neighbors(&self, u: u32) -> impl Iterator<Item = (u32, f64)> + '_ {
         let (a, b) = (self.offsets[u as usize] as usize, self.offsets[u as usize + 1] as usize);
         self.targets[a..b].iter().copied().zip(self.weights[a..b].iter().copied())
+    }
+
+    /// The same graph without the edges `keep` refuses (called with the two ends).
+    pub fn filtered(&self, keep: impl Fn(Vec3, Vec3) -> bool) -> WaypointGraph {
+        let mut edges = Vec::with_capacity(self.edge_count());
+        for u in 0..self.nodes.len() as u32 {
+            for (v, _) in self.neighbors(u) {
+                if u < v && keep(self.nodes[u as usize], self.nodes[v as usize]) {
+                    edges.push((u, v));
+                }
+            }
+        }
+        let mut g = WaypointGraph::from_edges(self.nodes.clone(), &edges, self.uav_nodes.clone(), self.target_node);
+        g.stats = self.stats.clone();
+        g.qhull_ms = self.qhull_ms;
+        g
     }
 
     pub fn path_length(&self, path: &[u32]) -> f64 {

@@ -3,6 +3,7 @@
 //! Pure: no I/O, no async. The only clock read is the timing of each stage for reports.
 
 pub mod autopilot_model;
+pub mod envelope;
 pub mod graph;
 pub mod kbest;
 pub mod rendezvous;
@@ -65,12 +66,37 @@ pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, Plan
     let graph = graph?;
     let (uavs, kbest_ms) = timed(|| -> Result<Vec<UavPaths>, PlanError> {
         let dtg = distance_to_go(&graph, graph.target_node);
+        // Autopilot UAVs search the graph without the edges too steep for them; UAVs with
+        // the same limit share one such graph.
+        let mut limited: Vec<(f64, WaypointGraph, kbest::DistanceToGo)> = Vec::new();
         scenario
             .uavs
             .iter()
             .zip(&graph.uav_nodes)
             .map(|(u, &node)| {
-                let candidates = k_shortest_paths(&graph, &dtg, node, graph.target_node, k);
+                let candidates = match edge_gradient_limit(&u.aircraft) {
+                    None => k_shortest_paths(&graph, &dtg, node, graph.target_node, k),
+                    Some(lim) => {
+                        let i = match limited.iter().position(|l| l.0 == lim) {
+                            Some(i) => i,
+                            None => {
+                                let g = graph.filtered(|a, b| {
+                                    let d = b - a;
+                                    d.z.abs() <= lim * d.xy().norm()
+                                });
+                                let dtg = distance_to_go(&g, g.target_node);
+                                limited.push((lim, g, dtg));
+                                limited.len() - 1
+                            }
+                        };
+                        let (_, g, dtg) = &limited[i];
+                        let c = k_shortest_paths(g, dtg, node, g.target_node, k);
+                        if c.is_empty() {
+                            return Err(GraphError::NoPathWithinClimb { uav: u.id.clone(), gradient: lim }.into());
+                        }
+                        c
+                    }
+                };
                 if candidates.is_empty() {
                     return Err(GraphError::NoPath(u.id.clone()).into());
                 }
@@ -83,18 +109,42 @@ pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, Plan
     Ok(WaypointPlan { graph, obstacles, uavs, times })
 }
 
+/// Share of the steepest gradient a line may have ([`envelope::SlopeLimits`]) that a graph
+/// edge may have: the rest of its run is left to the turns at its ends, which are level.
+pub const EDGE_GRADIENT_SHARE: f64 = 0.7;
+
+/// The steepest gradient (either way: edges are undirected) a graph edge may have for an
+/// autopilot UAV, `None` for the paper's model.
+pub fn edge_gradient_limit(a: &crate::scenario::Aircraft) -> Option<f64> {
+    envelope::is_flat(a).then(|| {
+        let s = envelope::SlopeLimits::of(a);
+        EDGE_GRADIENT_SHARE * s.climb.min(s.sink)
+    })
+}
+
 /// Share of each aircraft's load-factor excess over 1 g that the plan's turns use. A turn
 /// flown exactly at the bound leaves the autopilot no authority to correct a tracking error
 /// (it drifts outward and arrives late); this margin keeps about a tenth of the turn rate
 /// in hand. Every turn radius is then above the bound of the aircraft's real load factor.
 pub const PLANNING_LOAD_FACTOR_SHARE: f64 = 0.9;
 
-/// `scenario` with every UAV's load factor derated by [`PLANNING_LOAD_FACTOR_SHARE`].
+/// `scenario` with every UAV's load factor derated by [`PLANNING_LOAD_FACTOR_SHARE`], and
+/// for autopilot guidance its turns and gradients sized for the true airspeed at the
+/// mission's ceiling (the highest, so the widest turns; the autopilot holds EAS).
 pub fn derate_turns(scenario: &Scenario) -> Scenario {
     let mut s = scenario.clone();
+    let ceiling = if s.bounds.max.z.is_finite() {
+        s.bounds.max.z
+    } else {
+        s.uavs.iter().map(|u| u.position.z).fold(s.target.z, f64::max)
+    };
+    let tas = autopilot_model::planning_tas_factor(s.origin.alt_m, ceiling);
     for u in &mut s.uavs {
         let eta = u.aircraft.max_load_factor;
         u.aircraft.max_load_factor = 1.0 + PLANNING_LOAD_FACTOR_SHARE * (eta - 1.0);
+        if envelope::is_flat(&u.aircraft) {
+            u.aircraft.tas_factor = tas;
+        }
     }
     s
 }

@@ -41,7 +41,9 @@
 //! largest airspeed whose smoothed path is not too long for `T`, found by bisection on
 //! the airspeed) and the remaining length, if any, is closed as above.
 
-use super::smooth::{SmoothError, SmoothedPath, Turn, check_bounds, check_clearance, corner_radius, smooth_path};
+use super::smooth::{
+    SmoothError, SmoothedPath, Turn, check_bounds, check_clearance, check_line_gradients, corner_radius, smooth_path,
+};
 use super::transitions::{self, Bump, CornerShape, Transition, TransitionKind};
 use super::turn_radius::{min_turn_radius, plane_inclination};
 use super::validate::validate_path;
@@ -462,8 +464,19 @@ fn slow_down(
     lengthen(&chosen, want, &flown, field.obstacles, field.bounds).map(|(p, s)| (chosen.length, p, s))
 }
 
+/// Newton steps on the ground-track target of a flat path (each one re-runs the
+/// lengthening); the climbs' share of the length moves by a few percent of the change, so
+/// three or four are enough.
+const FLAT_MATCH_ITERATIONS: usize = 30;
+
 /// Lengthen `path` to exactly `target_length` (see the module doc for the order), every
 /// change keeping clearance from `obstacles` and staying inside `bounds`.
+///
+/// A flat path's closed forms are exact on its ground track, and its lines' climbs add
+/// `sqrt(run^2 + rise^2) - run` each, which grows as the turns take run from the lines. So
+/// the lengthening is solved on the ground track, for the ground length whose 3-D length
+/// is `target_length` (Newton on that target: the 3-D length moves with it at a slope
+/// within a few percent of 1).
 pub fn lengthen(
     path: &SmoothedPath,
     target_length: f64,
@@ -471,13 +484,50 @@ pub fn lengthen(
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
 ) -> Result<(SmoothedPath, Vec<Step>), String> {
+    if !path.flat {
+        return lengthen_to(path, target_length, target_length, aircraft, obstacles, bounds);
+    }
+    if path.length > target_length + MATCH_TOL_M {
+        return Err(format!("path of {:.3} m is longer than the target {target_length:.3} m", path.length));
+    }
+    let mut ground = path.ground_length() + (target_length - path.length);
+    let mut last_err = f64::INFINITY;
+    for _ in 0..FLAT_MATCH_ITERATIONS {
+        let (p, steps) = lengthen_to(path, ground, target_length, aircraft, obstacles, bounds)?;
+        let err = target_length - p.length;
+        if err.abs() <= MATCH_TOL_M {
+            return Ok((p, steps));
+        }
+        if err.abs() >= last_err.abs() && err.abs() > 1e3 * MATCH_TOL_M {
+            break;
+        }
+        last_err = err;
+        ground += err;
+    }
+    Err(format!(
+        "cannot lengthen {:.3} m to {target_length:.3} m: the climbs' share of the length does not settle ({last_err:.3e} m left)",
+        path.length
+    ))
+}
+
+/// The lengthening proper: `closed_target` on [`SmoothedPath::closed_form_length`] (the
+/// ground track when flat), `target_length` for messages.
+fn lengthen_to(
+    path: &SmoothedPath,
+    closed_target: f64,
+    target_length: f64,
+    aircraft: &Aircraft,
+    obstacles: &ObstacleIndex,
+    bounds: &Bounds,
+) -> Result<(SmoothedPath, Vec<Step>), String> {
     let mut l =
-        Lengthener { path: path.clone(), target: target_length, aircraft, obstacles, bounds, steps: Vec::new() };
+        Lengthener { path: path.clone(), target: closed_target, aircraft, obstacles, bounds, steps: Vec::new() };
     if l.remaining() < -MATCH_TOL_M {
         return Err(format!("path of {:.3} m is longer than the target {target_length:.3} m", path.length));
     }
     l.run();
-    let err = target_length - l.path.length;
+    let reached = if l.path.flat { l.path.ground_length() } else { l.path.length };
+    let err = closed_target - reached;
     if err.abs() > MATCH_TOL_M {
         return Err(format!(
             "cannot lengthen {:.3} m to {target_length:.3} m: {err:.4} m left with no turn able to absorb it",
@@ -506,6 +556,7 @@ impl Lengthener<'_> {
     /// Reassemble the path and check it against the field: clearance, and inside the box.
     fn reassembled_and_fits(&mut self) -> bool {
         self.path.reassemble().is_ok()
+            && check_line_gradients(&self.path).is_ok()
             && check_clearance(&self.path, self.obstacles, self.aircraft.clearance_m).is_ok()
             && check_bounds(&self.path, self.bounds).is_ok()
     }
@@ -723,9 +774,26 @@ impl Lengthener<'_> {
         for (i, a, b) in pieces {
             let w0 = self.path.waypoints[i];
             let q = (self.path.waypoints[i + 1] - w0).normalize();
-            let u = transitions::lateral_normal(q);
-            let Ok(r) = min_turn_radius(self.path.airspeed_mps, self.aircraft.max_load_factor, plane_inclination(u))
-            else {
+            // Flat: a bump is a level manoeuvre on the envelope's turn radius, at the
+            // altitude the segment's line has there; the line keeps one gradient on both
+            // sides of it, so it needs its climb's run besides the bump's span.
+            let flat = self.path.flat;
+            let (q, climb) = if flat {
+                let h = Vec3::new(q.x, q.y, 0.0);
+                let Some(h) = h.try_normalize(crate::geometry::DIRECTION_MIN_NORM) else {
+                    continue;
+                };
+                (h, self.path.climb_run(i))
+            } else {
+                (q, 0.0)
+            };
+            let u = if flat { Vec3::z() } else { transitions::lateral_normal(q) };
+            let radius = if self.path.flat {
+                super::envelope::flat_turn_radius(self.aircraft, self.path.airspeed_mps)
+            } else {
+                min_turn_radius(self.path.airspeed_mps, self.aircraft.max_load_factor, plane_inclination(u))
+            };
+            let Ok(r) = radius else {
                 continue;
             };
             let rem = self.remaining();
@@ -743,10 +811,18 @@ impl Lengthener<'_> {
                 }
                 let alpha = 0.5 * (lo + hi);
                 let span = 4.0 * r * alpha.sin();
-                if span > b - a {
+                if span > b - a - climb {
                     continue;
                 }
-                let start = w0 + q * (0.5 * (a + b) - 0.5 * span);
+                let along = 0.5 * (a + b) - 0.5 * span;
+                let start = if flat {
+                    let dz = self.path.waypoints[i + 1].z - w0.z;
+                    let share = if b - a > span { (along - a) / (b - a - span) } else { 0.5 };
+                    let p = w0 + q * along;
+                    Vec3::new(p.x, p.y, w0.z + dz * share)
+                } else {
+                    w0 + q * along
+                };
                 for axis in [u, -u] {
                     let bump = Bump { segment: i, start, q, axis, radius: r, alpha, extra_loops: m };
                     self.path.bumps.push(bump);
@@ -850,5 +926,134 @@ mod tests {
             assert!((q.length - p.length - extra).abs() < 1e-6, "{extra}: {}", q.length - p.length);
             assert!(validate_path(&q, w[0], w[3], &aircraft(), &obstacles, &b).is_empty());
         }
+    }
+}
+
+#[cfg(test)]
+mod flat_tests {
+    use super::*;
+    use crate::geometry::Segment;
+    use crate::plan::envelope::{SlopeLimits, flat_turn_radius};
+    use crate::plan::validate::Violation;
+    use crate::plan::validate::validate;
+
+    fn autopilot() -> Aircraft {
+        Aircraft {
+            airspeed_mps: 20.0,
+            min_airspeed_mps: 16.0,
+            max_airspeed_mps: 24.0,
+            sensor_range_m: 200.0,
+            clearance_m: 10.0,
+            tas_factor: 1.04,
+            ..Aircraft::default()
+        }
+    }
+
+    /// A climbing, turning path: long legs so that the L1-sized turns fit.
+    fn climbing() -> [Vec3; 5] {
+        [
+            Vec3::new(0.0, 0.0, 100.0),
+            Vec3::new(1500.0, 0.0, 160.0),
+            Vec3::new(1800.0, 1400.0, 240.0),
+            Vec3::new(400.0, 2200.0, 200.0),
+            Vec3::new(600.0, 3600.0, 300.0),
+        ]
+    }
+
+    #[test]
+    fn flat_turns_are_level_on_the_envelope_radius_and_lines_within_the_gradients() {
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let w = climbing();
+        let p = smooth_path(&w, Some(Vec3::x()), &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
+        assert!(p.flat);
+        let r = flat_turn_radius(&a, 20.0).unwrap();
+        let lim = SlopeLimits::of(&a);
+        let mut arcs = 0;
+        for s in &p.segments {
+            match s {
+                Segment::Arc { axis, radius_m, .. } => {
+                    arcs += 1;
+                    assert!((axis.z.abs() - 1.0).abs() < 1e-12, "inclined arc {s:?}");
+                    assert!((radius_m - r).abs() < 1e-9, "{radius_m} vs {r}");
+                }
+                Segment::Line { start, end } => {
+                    assert!(lim.allows((end - start).xy().norm(), end.z - start.z), "{start:?} {end:?}")
+                }
+            }
+        }
+        assert!(arcs >= 3);
+        // Every turn sits at its waypoint's altitude.
+        for t in &p.turns {
+            for arc in &t.transition.arcs {
+                assert!((arc.center.z - t.corner.w2.z).abs() < 1e-9);
+            }
+        }
+        assert!(validate_path(&p, w[0], w[4], &a, &obstacles, &Bounds::UNBOUNDED).is_empty());
+        // Ground track: the closed form is exact on it; the climbs make the path longer.
+        assert!((p.closed_form_length() - p.ground_length()).abs() < 1e-6);
+        assert!(p.length > p.ground_length());
+    }
+
+    #[test]
+    fn flat_lengthening_is_exact_in_three_dimensions() {
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let w = climbing();
+        let b = Bounds::UNBOUNDED;
+        let p = smooth_path(&w, Some(Vec3::x()), &a, &obstacles, &b).unwrap();
+        for extra in [0.0, 0.3, 7.0, 55.5, 400.0, 2500.0] {
+            let (q, steps) = lengthen(&p, p.length + extra, &a, &obstacles, &b).unwrap();
+            assert!((q.length - p.length - extra).abs() < MATCH_TOL_M, "{extra}: {}", q.length - p.length - extra);
+            let v = validate_path(&q, w[0], w[4], &a, &obstacles, &b);
+            assert!(v.is_empty(), "{extra}: {v:?} after {steps:?}");
+        }
+    }
+
+    #[test]
+    fn a_climb_steeper_than_the_autopilot_flies_is_refused_with_its_numbers() {
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let w = [Vec3::new(0.0, 0.0, 100.0), Vec3::new(500.0, 0.0, 300.0), Vec3::new(3000.0, 0.0, 300.0)];
+        match smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED) {
+            Err(SmoothError::TooSteep { segment: 0, rise_m, run_m, limit, .. }) => {
+                assert!((rise_m - 200.0).abs() < 1e-9 && (run_m - 500.0).abs() < 1e-9);
+                assert!(limit < 0.4 && limit > 0.1, "{limit}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn validate_checks_the_autopilot_envelope() {
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let b = Bounds::UNBOUNDED;
+        let w = climbing();
+        let mut p = smooth_path(&w, Some(Vec3::x()), &a, &obstacles, &b).unwrap();
+        // The same corners smoothed in inclined planes: not level, and too tight.
+        let paper = Aircraft { guidance: crate::scenario::Guidance::Paper, ..a };
+        let inclined = smooth_path(&w, Some(Vec3::x()), &paper, &obstacles, &b).unwrap();
+        let v = validate(
+            &inclined.segments,
+            &crate::plan::validate::Requirements {
+                start: w[0],
+                target: w[4],
+                course: Some(Vec3::x()),
+                aircraft: &a,
+                obstacles: &obstacles,
+                bounds: &b,
+                sensor_waypoints: &[],
+            },
+        );
+        assert!(v.iter().any(|x| matches!(x, Violation::NotLevel { .. })), "{v:?}");
+        assert!(v.iter().any(|x| matches!(x, Violation::RadiusBelowBound { .. })), "{v:?}");
+        // A line made steeper than the limit.
+        let i = p.segments.iter().position(|s| matches!(s, Segment::Line { .. })).unwrap();
+        if let Segment::Line { end, .. } = &mut p.segments[i] {
+            end.z += 500.0;
+        }
+        let v = validate_path(&p, w[0], w[4], &a, &obstacles, &b);
+        assert!(v.iter().any(|x| matches!(x, Violation::TooSteep { .. })), "{v:?}");
     }
 }

@@ -7,6 +7,7 @@
 //! otherwise, so an aircraft flying away from its first waypoint turns round on a flyable
 //! curve instead of reversing on the spot.
 
+use super::envelope::{self, SlopeLimits};
 use super::transitions::{self, Bump, Corner, CornerShape, Transition, TransitionKind};
 use super::turn_radius::{TurnRadiusError, min_turn_radius, plane_inclination};
 use super::validate::{BOUNDS_TOL_M, BoundsExit, bounds_exit};
@@ -46,6 +47,19 @@ pub enum SmoothError {
     OutOfBounds { segment: usize, piece: &'static str, exit: BoundsExit, length_m: f64 },
     #[error("smoothed path fails validation: {0}")]
     Invalid(String),
+    #[error(
+        "segment {segment} ({from:?} to {to:?}) climbs {rise_m:.1} m over {run_m:.1} m: gradient {gradient:.3} beyond the autopilot's limit {limit:.3} at {airspeed_mps:.1} m/s"
+    )]
+    TooSteep {
+        segment: usize,
+        from: [f64; 3],
+        to: [f64; 3],
+        rise_m: f64,
+        run_m: f64,
+        gradient: f64,
+        limit: f64,
+        airspeed_mps: f64,
+    },
 }
 
 /// One corner of a smoothed path with the transition flown there.
@@ -91,6 +105,12 @@ pub struct SmoothedPath {
     pub waypoints: Vec<Vec3>,
     pub course: Option<Vec3>,
     pub airspeed_mps: f64,
+    /// Autopilot guidance: every turn is a level arc at its waypoint's altitude, lines
+    /// carry all altitude changes, and the turn geometry lives in the horizontal plane
+    /// (distances along segments, `e`, `x`, room, are horizontal).
+    pub flat: bool,
+    /// The gradients lines may have (flat paths; unlimited otherwise).
+    pub slope: SlopeLimits,
     pub turns: Vec<Turn>,
     /// Lateral detours added by the rendezvous stage (none after smoothing).
     pub bumps: Vec<Bump>,
@@ -101,18 +121,45 @@ pub struct SmoothedPath {
 }
 
 impl SmoothedPath {
-    /// `polyline + sum DeltaL` (spec Sec. 5); equals `length` up to rounding.
+    /// `polyline + sum DeltaL` (spec Sec. 5); equals `length` up to rounding. For a flat
+    /// path it is the same sum on the horizontal projection, which equals
+    /// [`SmoothedPath::ground_length`]: the lines' climbs make `length` longer.
     pub fn closed_form_length(&self) -> f64 {
-        self.polyline_length
+        let polyline = if self.flat {
+            (0..self.waypoints.len() - 1).map(|i| self.segment_length(i)).sum()
+        } else {
+            self.polyline_length
+        };
+        polyline
             + self.turns.iter().map(|t| t.transition.delta_l()).sum::<f64>()
             + self.bumps.iter().map(Bump::excess).sum::<f64>()
     }
-    /// Length of original segment `i` (waypoint `i` to `i + 1`).
+    /// Length of the horizontal projection of the flown path.
+    pub fn ground_length(&self) -> f64 {
+        self.segments
+            .iter()
+            .map(|s| match s {
+                Segment::Line { start, end } => (end - start).xy().norm(),
+                Segment::Arc { .. } => s.length() * s.as_arc().map_or(1.0, |a| a.axis.z.abs()),
+            })
+            .sum()
+    }
+    /// Length of original segment `i` (waypoint `i` to `i + 1`); horizontal when flat.
     pub fn segment_length(&self, i: usize) -> f64 {
-        self.waypoints[i].metric_distance(&self.waypoints[i + 1])
+        let d = self.waypoints[i + 1] - self.waypoints[i];
+        if self.flat { d.xy().norm() } else { d.norm() }
+    }
+    /// Horizontal run segment `i`'s line needs for its climb within [`SmoothedPath::slope`]
+    /// (0 unless flat): turns must leave it free.
+    pub fn climb_run(&self, i: usize) -> f64 {
+        if !self.flat {
+            return 0.0;
+        }
+        climb_run(&self.slope, self.waypoints[i + 1].z - self.waypoints[i].z)
     }
     /// Room left on the segment into turn `k` after the previous turn's exit, and on the
-    /// segment out of it before the next turn's entry, each including turn `k`'s own use.
+    /// segment out of it before the next turn's entry, each including turn `k`'s own use
+    /// (and, flat, after the run the segment's climb needs).
     pub fn room(&self, k: usize) -> (f64, f64) {
         let t = &self.turns[k];
         let w = t.waypoint;
@@ -121,14 +168,14 @@ impl SmoothedPath {
         } else {
             let prev_x =
                 if k > 0 && self.turns[k - 1].waypoint + 1 == w { self.turns[k - 1].transition.x } else { 0.0 };
-            self.segment_length(w - 1) - prev_x
+            self.segment_length(w - 1) - prev_x - self.climb_run(w - 1)
         };
         let next_e = self.turns.get(k + 1).filter(|n| n.waypoint == w + 1).map_or(0.0, |n| n.transition.e);
-        (before, self.segment_length(w) - next_e)
+        (before, self.segment_length(w) - next_e - self.climb_run(w))
     }
     /// Rebuild `segments` and `length` after turns were changed.
     pub fn reassemble(&mut self) -> Result<(), SmoothError> {
-        self.segments = assemble(&self.waypoints, &self.turns, &self.bumps)?;
+        self.segments = assemble(&self.waypoints, &self.turns, &self.bumps, self.flat)?;
         self.length = self.segments.iter().map(Segment::length).sum();
         Ok(())
     }
@@ -145,6 +192,12 @@ impl SmoothedPath {
     pub fn end(&self) -> Vec3 {
         *self.waypoints.last().expect("a smoothed path has at least two waypoints")
     }
+}
+
+/// Horizontal run a climb of `dz` needs at the steepest gradient `slope` allows.
+pub fn climb_run(slope: &SlopeLimits, dz: f64) -> f64 {
+    let lim = slope.limit_for(dz);
+    if lim.is_finite() && lim > 0.0 { dz.abs() / lim } else { 0.0 }
 }
 
 /// Drop consecutive duplicates; the first point (UAV) and last (target) are kept exact.
@@ -171,21 +224,24 @@ pub fn clean_waypoints(waypoints: &[Vec3]) -> Result<Vec<Vec3>, SmoothError> {
 }
 
 /// The segments of a path: line, transition arcs, line, ..., line to the target, with
-/// any bumps spliced into the line of their segment.
-pub fn assemble(waypoints: &[Vec3], turns: &[Turn], bumps: &[Bump]) -> Result<Vec<Segment>, SmoothError> {
+/// any bumps spliced into the line of their segment. `flat`: turns are level, so lines
+/// are measured along the segments' horizontal projections.
+pub fn assemble(waypoints: &[Vec3], turns: &[Turn], bumps: &[Bump], flat: bool) -> Result<Vec<Segment>, SmoothError> {
     let mut segs = Vec::with_capacity(turns.len() * 4 + bumps.len() * 4 + 1);
+    let proj = |v: Vec3| if flat { Vec3::new(v.x, v.y, 0.0) } else { v };
     let line = |from: Vec3, to: Vec3, seg: usize, segs: &mut Vec<Segment>| -> Result<(), SmoothError> {
-        let d = to - from;
-        let len = waypoints[seg].metric_distance(&waypoints[seg + 1]);
+        let d = proj(to - from);
+        let dir = proj(waypoints[seg + 1] - waypoints[seg]);
+        let len = dir.norm();
         // A line shorter than the slack is rounding residue of transitions that meet
         // exactly; skipping it leaves a gap far below the G1 tolerance, whereas emitting
         // it could point it backwards.
         let slack = (FIT_REL_TOL * len.max(1.0)).max(MIN_PIECE_M);
-        let along = d.dot(&(waypoints[seg + 1] - waypoints[seg]).normalize());
+        let along = if len > 0.0 { d.dot(&(dir / len)) } else { 0.0 };
         if along < -slack {
             return Err(SmoothError::Overlap(seg));
         }
-        if along > slack {
+        if along > slack || (flat && (to - from).z.abs() > slack) {
             segs.push(Segment::Line { start: from, end: to });
         }
         Ok(())
@@ -222,13 +278,19 @@ pub fn assemble(waypoints: &[Vec3], turns: &[Turn], bumps: &[Bump]) -> Result<Ve
     Ok(segs)
 }
 
-/// The minimum radius and inclination of a corner's plane at `airspeed`.
+/// The minimum radius and inclination of a corner's plane at `airspeed` (for autopilot
+/// guidance, where every corner is level, the envelope's flat radius).
 pub fn corner_radius(
     c: &Corner,
     airspeed: f64,
     aircraft: &Aircraft,
     waypoint: usize,
 ) -> Result<(f64, f64), SmoothError> {
+    if envelope::is_flat(aircraft) {
+        return envelope::flat_turn_radius(aircraft, airspeed)
+            .map(|r| (r, 0.0))
+            .map_err(|source| SmoothError::TurnRadius { waypoint, source });
+    }
     let theta = plane_inclination(c.u);
     min_turn_radius(airspeed, aircraft.max_load_factor, theta)
         .map(|r| (r, theta))
@@ -242,16 +304,24 @@ pub fn smooth_geometry(
     aircraft: &Aircraft,
 ) -> Result<SmoothedPath, SmoothError> {
     let w = clean_waypoints(waypoints)?;
-    let course = course.and_then(|v| v.try_normalize(DIRECTION_MIN_NORM));
+    let flat = envelope::is_flat(aircraft);
+    let slope = if flat { SlopeLimits::of(aircraft) } else { SlopeLimits::UNLIMITED };
+    let run = |i: usize| if flat { climb_run(&slope, w[i + 1].z - w[i].z) } else { 0.0 };
     let va = aircraft.airspeed_mps;
+    // Flat: every corner is taken in the horizontal plane at its waypoint's altitude.
+    let proj = |v: Vec3| if flat { Vec3::new(v.x, v.y, 0.0) } else { v };
+    let course = course.and_then(|v| proj(v).try_normalize(DIRECTION_MIN_NORM));
+    if flat {
+        check_gradients(&w, aircraft)?;
+    }
     let dsensor = aircraft.sensor_range_m.max(0.0);
     let mut turns = Vec::with_capacity(w.len());
     // (waypoint index, q1) of every corner: the course corner first, then interior ones.
     let first = course.map(|q| (0usize, q));
-    let interior = (1..w.len() - 1).map(|k| (k, (w[k] - w[k - 1]).normalize()));
+    let interior = (1..w.len() - 1).map(|k| (k, proj(w[k] - w[k - 1]).normalize()));
     let mut wc = w[0];
     for (k, q1) in first.into_iter().chain(interior) {
-        let q2 = (w[k + 1] - w[k]).normalize();
+        let q2 = proj(w[k + 1] - w[k]).normalize();
         let corner = Corner::new(w[k], q1, q2);
         if corner.shape == CornerShape::Straight {
             let tr = transitions::build(&corner, TransitionKind::Straight, 0.0, 0.0, 0);
@@ -267,8 +337,9 @@ pub fn smooth_geometry(
             continue;
         }
         let (r, theta) = corner_radius(&corner, va, aircraft, k)?;
-        let d12 = if k == 0 { 0.0 } else { w[k].metric_distance(&wc) };
-        let d23 = w[k].metric_distance(&w[k + 1]);
+        // Flat: what the segments' climbs need is not available to the turns.
+        let d12 = if k == 0 { 0.0 } else { (proj(w[k] - wc).norm() - run(k - 1)).max(0.0) };
+        let d23 = (proj(w[k + 1] - w[k]).norm() - run(k)).max(0.0);
         let sel = transitions::select(corner.beta, r, d12, d23, dsensor);
         let tr = transitions::build(&corner, sel.kind, r, sel.dg, 0);
         wc = tr.exit(&corner);
@@ -279,6 +350,8 @@ pub fn smooth_geometry(
         waypoints: w,
         course,
         airspeed_mps: va,
+        flat,
+        slope,
         turns,
         bumps: Vec::new(),
         segments: Vec::new(),
@@ -287,6 +360,56 @@ pub fn smooth_geometry(
     };
     path.reassemble()?;
     Ok(path)
+}
+
+/// Every segment of a flat path within the autopilot's climb and sink gradients (a
+/// vertical segment has none).
+pub fn check_gradients(w: &[Vec3], aircraft: &Aircraft) -> Result<(), SmoothError> {
+    let lim = SlopeLimits::of(aircraft);
+    for (i, p) in w.windows(2).enumerate() {
+        let run = (p[1] - p[0]).xy().norm();
+        let rise = p[1].z - p[0].z;
+        if !lim.allows(run, rise) {
+            return Err(SmoothError::TooSteep {
+                segment: i,
+                from: p[0].into(),
+                to: p[1].into(),
+                rise_m: rise,
+                run_m: run,
+                gradient: if run > 0.0 { rise.abs() / run } else { f64::INFINITY },
+                limit: lim.limit_for(rise),
+                airspeed_mps: aircraft.airspeed_mps,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Every line of a flat path within its gradients (the turns consume horizontal run, so
+/// a line can be steeper than its waypoint segment).
+pub fn check_line_gradients(path: &SmoothedPath) -> Result<(), SmoothError> {
+    if !path.flat {
+        return Ok(());
+    }
+    for (i, seg) in path.segments.iter().enumerate() {
+        if let Segment::Line { start, end } = seg {
+            let run = (end - start).xy().norm();
+            let rise = end.z - start.z;
+            if !path.slope.allows(run, rise) {
+                return Err(SmoothError::TooSteep {
+                    segment: i,
+                    from: (*start).into(),
+                    to: (*end).into(),
+                    rise_m: rise,
+                    run_m: run,
+                    gradient: if run > 0.0 { rise.abs() / run } else { f64::INFINITY },
+                    limit: path.slope.limit_for(rise),
+                    airspeed_mps: path.airspeed_mps,
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Smooth a waypoint path (UAV position first, target last) and check its clearance and
@@ -299,6 +422,7 @@ pub fn smooth_path(
     bounds: &Bounds,
 ) -> Result<SmoothedPath, SmoothError> {
     let path = smooth_geometry(waypoints, course, aircraft)?;
+    check_line_gradients(&path)?;
     check_clearance(&path, obstacles, aircraft.clearance_m)?;
     check_bounds(&path, bounds)?;
     Ok(path)
@@ -359,7 +483,13 @@ mod tests {
     use super::*;
 
     fn aircraft() -> Aircraft {
-        Aircraft { airspeed_mps: 20.0, max_load_factor: 2.0, sensor_range_m: 100.0, ..Aircraft::default() }
+        Aircraft {
+            airspeed_mps: 20.0,
+            max_load_factor: 2.0,
+            sensor_range_m: 100.0,
+            guidance: crate::scenario::Guidance::Paper,
+            ..Aircraft::default()
+        }
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! the smoothing, the rendezvous lengthening, or a test. It recomputes everything from
 //! the segments alone (no trust in the stage's bookkeeping) and lists every violation.
 
+use super::envelope::{self, SlopeLimits};
 use super::smooth::segment_hit;
 use super::turn_radius::{min_turn_radius, plane_inclination};
 use crate::geometry::obstacle::point_segment_distance;
@@ -101,6 +102,12 @@ pub enum Violation {
     Clearance { segment: usize, obstacle: usize, distance_m: f64, margin_m: f64 },
     #[error("segment {segment} leaves the flyable box: {exit}")]
     OutOfBounds { segment: usize, exit: BoundsExit },
+    #[error("arc {segment} is not level (its plane is inclined {inclination_deg:.3} deg): the autopilot turns flat")]
+    NotLevel { segment: usize, inclination_deg: f64 },
+    #[error(
+        "line {segment} climbs {rise_m:.2} m over {run_m:.2} m, gradient {gradient:.4} beyond the autopilot's limit {limit:.4}"
+    )]
+    TooSteep { segment: usize, rise_m: f64, run_m: f64, gradient: f64, limit: f64 },
     #[error("the path starts {distance_m:.3e} m from the UAV")]
     Start { distance_m: f64 },
     #[error("the path ends {distance_m:.3e} m from the target")]
@@ -146,11 +153,19 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
             return v;
         }
     }
+    let ac = req.aircraft;
+    // Autopilot guidance: turns are level and altitude changes on lines, so the path is
+    // G1 in its horizontal projection (the autopilot's pitch takes the gradient changes).
+    let flat = envelope::is_flat(ac);
+    let tangent = |t: Option<Vec3>| -> Option<Vec3> {
+        let t = t?;
+        if flat { Vec3::new(t.x, t.y, 0.0).try_normalize(DIRECTION_MIN_NORM) } else { Some(t) }
+    };
     let d0 = first.start().metric_distance(&req.start);
     if d0 > MAX_GAP_M {
         v.push(Violation::Start { distance_m: d0 });
     }
-    if let (Some(c), Some(t)) = (req.course.and_then(|v| v.try_normalize(DIRECTION_MIN_NORM)), first.start_tangent()) {
+    if let (Some(c), Some(t)) = (tangent(req.course), tangent(first.start_tangent())) {
         let a = angle(c, t);
         if a > MAX_KINK_RAD {
             v.push(Violation::StartCourse { angle_rad: a });
@@ -161,15 +176,46 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
         if gap > MAX_GAP_M {
             v.push(Violation::Gap { joint: i, gap_m: gap });
         }
-        if let (Some(a), Some(b)) = (w[0].end_tangent(), w[1].start_tangent()) {
+        if let (Some(a), Some(b)) = (tangent(w[0].end_tangent()), tangent(w[1].start_tangent())) {
             let k = angle(a, b);
             if k > MAX_KINK_RAD {
                 v.push(Violation::Kink { joint: i, angle_rad: k });
             }
         }
     }
-    let ac = req.aircraft;
     for (i, s) in segments.iter().enumerate() {
+        if flat {
+            match s {
+                Segment::Arc { axis, radius_m, .. } => {
+                    let inclination = axis.z.abs().min(1.0).acos();
+                    if inclination > MAX_KINK_RAD {
+                        v.push(Violation::NotLevel { segment: i, inclination_deg: inclination.to_degrees() });
+                    }
+                    match envelope::flat_turn_radius(ac, ac.airspeed_mps) {
+                        Ok(bound) if *radius_m < bound * (1.0 - RADIUS_REL_TOL) => {
+                            v.push(Violation::RadiusBelowBound { segment: i, radius_m: *radius_m, bound_m: bound })
+                        }
+                        Ok(_) => {}
+                        Err(e) => v.push(Violation::NoTurnPossible { segment: i, reason: e.to_string() }),
+                    }
+                }
+                Segment::Line { start, end } => {
+                    let lim = SlopeLimits::of(ac);
+                    let (run, rise) = ((end - start).xy().norm(), end.z - start.z);
+                    if !lim.allows(run, rise) {
+                        let gradient = if run > 0.0 { rise.abs() / run } else { f64::INFINITY };
+                        v.push(Violation::TooSteep {
+                            segment: i,
+                            rise_m: rise,
+                            run_m: run,
+                            gradient,
+                            limit: lim.limit_for(rise),
+                        });
+                    }
+                }
+            }
+            continue;
+        }
         if let Some(a) = s.as_arc() {
             match min_turn_radius(ac.airspeed_mps, ac.max_load_factor, plane_inclination(a.axis.into_inner())) {
                 Ok(bound) if a.radius < bound * (1.0 - RADIUS_REL_TOL) => {

@@ -326,9 +326,9 @@ impl Stubs {
             .arg(root().join("sitl/launch.py"))
             .arg(mission)
             .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", speedup])
-            // Aircraft already flying (armed, in the air), as `fly` requires, with the
-            // paper's guidance until the plans are made for an autopilot's.
-            .args(["--", "--armed", "--guidance", "paper3d"])
+            // Aircraft already flying (armed, in the air), as `fly` requires, with their
+            // default guidance: ArduPlane's.
+            .args(["--", "--armed"])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
