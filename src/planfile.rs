@@ -44,6 +44,10 @@ pub struct PlanDoc {
     /// Wall time of each planning stage, milliseconds.
     #[serde(default)]
     pub timings_ms: BTreeMap<String, f64>,
+    /// Size of the waypoint graph: Voronoi sites (and how many are surface sites), nodes,
+    /// edges, Qhull's input points.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub graph: Option<crate::plan::graph::GraphStats>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -118,3 +118,109 @@ pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
         control: crate::scenario::ControlSettings::default(),
     }
 }
+
+/// Options for [`dense_scenario`]: the fields of issue 13 (a 5 km x 5 km x 1.5 km box,
+/// spherical obstacles of 18-130 m radius, clearance 10 m).
+#[derive(Debug, Clone, Copy)]
+pub struct DenseSpec {
+    pub uavs: usize,
+    pub obstacles: usize,
+    /// Side of the square field, metres (the issue's fields: 5000).
+    pub size_m: f64,
+    /// Height of the box, metres (the issue's fields: 1500).
+    pub height_m: f64,
+    pub min_radius_m: f64,
+    pub max_radius_m: f64,
+    pub clearance_m: f64,
+    pub k: usize,
+}
+
+impl Default for DenseSpec {
+    fn default() -> Self {
+        DenseSpec {
+            uavs: 10,
+            obstacles: 200,
+            size_m: 5000.0,
+            height_m: 1500.0,
+            min_radius_m: 18.0,
+            max_radius_m: 130.0,
+            clearance_m: 10.0,
+            k: 5,
+        }
+    }
+}
+
+impl DenseSpec {
+    /// The issue's field with `uavs` UAVs and `obstacles` spheres.
+    pub fn issue(uavs: usize, obstacles: usize) -> Self {
+        DenseSpec { uavs, obstacles, ..DenseSpec::default() }
+    }
+}
+
+/// Free space kept around every UAV and the target beyond the clearance, metres: room for
+/// the first turn (a loop of the default aircraft reaches about 100 m from its start) so
+/// that a UAV placed in free space can always leave its position.
+pub const DENSE_FREE_SPACE_M: f64 = 120.0;
+
+/// A random field of the issue-13 kind: spheres of `min_radius_m..max_radius_m` anywhere in
+/// the box (they may overlap, as random fields do), UAVs along the south and west edges
+/// and the target in the north-east corner, each at least `clearance_m +`
+/// [`DENSE_FREE_SPACE_M`] from every obstacle. Deterministic from `seed`.
+pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
+    let mut rng = Rng::new(seed ^ 0xD5E5_F1E1_D500_0013);
+    let s = spec.size_m;
+    let h = spec.height_m;
+    let bounds = Bounds { min: Vec3::new(0.0, 0.0, 0.0), max: Vec3::new(s, s, h) };
+    let aircraft = Aircraft { clearance_m: spec.clearance_m, ..Aircraft::default() };
+    let free = spec.clearance_m + DENSE_FREE_SPACE_M;
+    let zr = (0.25 * h, 0.75 * h);
+    let target = Vec3::new(s * rng.range(0.85, 0.95), s * rng.range(0.85, 0.95), rng.range(zr.0, zr.1));
+    let mut uavs: Vec<UavSpec> = Vec::new();
+    let mut tries = 0;
+    while uavs.len() < spec.uavs && tries < 100_000 {
+        tries += 1;
+        let along = rng.range(0.05 * s, 0.7 * s);
+        let across = rng.range(0.04 * s, 0.08 * s);
+        let p = if rng.unit() < 0.5 {
+            Vec3::new(along, across, rng.range(zr.0, zr.1))
+        } else {
+            Vec3::new(across, along, rng.range(zr.0, zr.1))
+        };
+        if uavs.iter().any(|u| u.position.metric_distance(&p) < 150.0) {
+            continue;
+        }
+        let n = uavs.len() + 1;
+        uavs.push(UavSpec {
+            id: format!("uav{n}"),
+            sysid: SystemId(n.min(254) as u8),
+            position: p,
+            heading_deg: rng.range(0.0, 360.0),
+            aircraft,
+        });
+    }
+    let mut obstacles: Vec<Obstacle> = Vec::with_capacity(spec.obstacles);
+    tries = 0;
+    while obstacles.len() < spec.obstacles && tries < 10_000_000 {
+        tries += 1;
+        let c = Vec3::new(rng.range(0.0, s), rng.range(0.0, s), rng.range(0.0, h));
+        let o = Obstacle::Sphere { center: c, radius: rng.range(spec.min_radius_m, spec.max_radius_m) };
+        let clear = |p: Vec3| o.distance_to_point(p) > free;
+        if clear(target) && uavs.iter().all(|u| clear(u.position)) {
+            obstacles.push(o);
+        }
+    }
+    Scenario {
+        name: format!("dense-{}-{}-{seed}", spec.uavs, spec.obstacles),
+        k: spec.k,
+        origin: Origin { lat: 22.3149, lon: 87.3105, alt_m: 50.0 },
+        bounds,
+        target,
+        obstacles,
+        uavs,
+        rendezvous: RendezvousMode::EqualLength,
+        after_arrival: AfterArrival::Loiter,
+        altitude_frame: AltitudeFrame::Relative,
+        discretise: Discretise::default(),
+        control: crate::scenario::ControlSettings::default(),
+    }
+}

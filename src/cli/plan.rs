@@ -148,10 +148,12 @@ pub fn report(scenario: &Scenario, plan: &WaypointPlan) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "mission {}: {} UAVs, {} obstacles; waypoint graph {} nodes, {} edges ({} Voronoi edges blocked by obstacles)",
+        "mission {}: {} UAVs, {} obstacles; {} Voronoi sites ({} on obstacle surfaces); waypoint graph {} nodes, {} edges ({} Voronoi edges blocked by obstacles)",
         scenario.name,
         scenario.uavs.len(),
         scenario.obstacles.len(),
+        g.stats.sites,
+        g.stats.surface_sites,
         g.len(),
         g.edge_count(),
         g.stats.edges_blocked
@@ -253,6 +255,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
         ]
         .into_iter()
         .collect(),
+        graph: Some(plan.graph.stats.clone()),
     }
 }
 

@@ -7,11 +7,28 @@ use crate::geometry::{Obstacle, ObstacleIndex, Vec3};
 use crate::scenario::{Bounds, Scenario};
 use std::time::Instant;
 
-/// A sphere larger than this many clearances also contributes surface points as sites, so
-/// that Voronoi edges run between obstacles rather than through them.
+/// A sphere larger than this many clearances may contribute surface points as sites (see
+/// [`gap_sites`]); smaller ones are represented by their centre alone, which puts every
+/// Voronoi face between two of them far enough from both.
 pub const LARGE_OBSTACLE_CLEARANCES: f64 = 3.0;
-/// Surface sample spacing for large obstacles, in clearances (and never below this share of
-/// the radius, which bounds the sample count of huge obstacles).
+/// The bisector of two sphere centres lies `|r_a - r_b| / 2` off the middle of their gap, so
+/// it runs through the clearance zone of the larger sphere when the gap is below
+/// `|r_a - r_b| + 2 c` (its edges are then blocked and the gap is lost to the graph). Such a
+/// pair gets a surface site on each large sphere, facing the other, when the gap is also
+/// passable (at least `2 c`). This is the slack above `2 c` in clearances: the face is moved
+/// also when the bisector keeps less than half a clearance of room to spare. Wider gaps
+/// already have their face in free space, and a surface site would only add nodes.
+pub const GAP_SITE_SLACK_CLEARANCES: f64 = 1.0;
+/// At most this many gap sites per sphere, toward the neighbours whose centre bisector is
+/// deepest in the clearance zone: in a dense field (a third of the volume filled) nearly
+/// every large sphere has several such neighbours, and sites for all of them would triple
+/// the Qhull input for passages few paths use.
+pub const MAX_GAP_SITES_PER_SPHERE: usize = 1;
+/// A gap narrower than this many clearances cannot be flown through (every point in it is
+/// closer than the clearance to one of the two spheres), so it gets no sites.
+pub const PASSABLE_GAP_CLEARANCES: f64 = 2.0;
+/// Surface sample spacing for cylinders, in clearances (and never below this share of the
+/// radius, which bounds the sample count of huge obstacles).
 const SAMPLE_SPACING_CLEARANCES: f64 = 4.0;
 const SAMPLE_SPACING_MIN_RADIUS_SHARE: f64 = 1.0;
 /// The Voronoi diagram is built in the flyable box inset by this many turn radii on every
@@ -47,9 +64,16 @@ pub enum GraphError {
 }
 
 /// Counters a user can read to understand the graph.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GraphStats {
+    /// Voronoi sites: obstacle centres, surface sites, UAVs and the target.
     pub sites: usize,
+    /// Surface sites among them (gap sites of spheres, samples of cylinders).
+    pub surface_sites: usize,
+    /// Nodes of the waypoint graph (Voronoi vertices, UAVs, target).
+    pub nodes: usize,
+    /// Undirected edges of the waypoint graph.
+    pub edges: usize,
     pub qhull_points: usize,
     pub voronoi_vertices: usize,
     pub voronoi_edges: usize,
@@ -150,12 +174,11 @@ pub fn voronoi_sites(scenario: &Scenario, vbox: &Bounds) -> (Vec<Vec3>, usize) {
         if inside(c) {
             sites.push(c);
         }
-        for s in surface_samples(o, clearance) {
-            if inside(s) {
-                sites.push(s);
-            }
+        if matches!(o, Obstacle::Cylinder { .. }) {
+            sites.extend(surface_samples(o, clearance).into_iter().filter(|&s| inside(s)));
         }
     }
+    sites.extend(gap_sites(&scenario.obstacles, clearance).into_iter().filter(|&s| inside(s)));
     let first_uav = sites.len();
     let clamp = |p: Vec3| p.sup(&vbox.min).inf(&vbox.max);
     sites.extend(scenario.uavs.iter().map(|u| clamp(u.position)));
@@ -163,7 +186,61 @@ pub fn voronoi_sites(scenario: &Scenario, vbox: &Bounds) -> (Vec<Vec3>, usize) {
     (sites, first_uav)
 }
 
-/// Points on the surface of a large obstacle (none for a small sphere).
+/// Surface sites of large spheres where a gap needs them: for every pair of spheres whose
+/// gap is passable but narrower than `|r_a - r_b| + (2 + GAP_SITE_SLACK_CLEARANCES) c`, the point of
+/// each large sphere (radius above [`LARGE_OBSTACLE_CLEARANCES`] clearances) facing the
+/// other. The two facing points put the Voronoi face between the spheres in the middle of
+/// their gap, as a power diagram of the spheres would, at one site per narrow gap instead of
+/// a fixed surface density (issue 13: 13,183 nodes on a 200-sphere field before).
+pub fn gap_sites(obstacles: &[Obstacle], clearance: f64) -> Vec<Vec3> {
+    use rstar::primitives::GeomWithData;
+    let spheres: Vec<(Vec3, f64)> = obstacles
+        .iter()
+        .filter_map(|o| match *o {
+            Obstacle::Sphere { center, radius } => Some((center, radius)),
+            Obstacle::Cylinder { .. } => None,
+        })
+        .collect();
+    let large = LARGE_OBSTACLE_CLEARANCES * clearance;
+    let max_r = spheres.iter().map(|s| s.1).fold(0.0, f64::max);
+    if max_r <= large {
+        return Vec::new();
+    }
+    let tree = rstar::RTree::bulk_load(
+        spheres.iter().enumerate().map(|(i, s)| GeomWithData::new([s.0.x, s.0.y, s.0.z], i)).collect(),
+    );
+    let passable = PASSABLE_GAP_CLEARANCES * clearance;
+    let narrow = passable + GAP_SITE_SLACK_CLEARANCES * clearance;
+    let mut out = Vec::new();
+    for (i, &(ca, ra)) in spheres.iter().enumerate() {
+        if ra <= large {
+            continue;
+        }
+        // A partner qualifies when gap < |ra - rb| + narrow; with rb <= max_r the centre
+        // distance is below ra + rb + |ra - rb| + narrow <= 2 max(ra, max_r) + narrow.
+        let reach = 2.0 * ra.max(max_r) + narrow;
+        let mut best: Vec<(f64, Vec3)> = Vec::new();
+        for n in tree.locate_within_distance([ca.x, ca.y, ca.z], reach * reach) {
+            let j = n.data;
+            if j == i {
+                continue;
+            }
+            let (cb, rb) = spheres[j];
+            let d = ca.metric_distance(&cb);
+            let gap = d - ra - rb;
+            let blocked_by = (ra - rb).abs() + narrow - gap;
+            if gap >= passable && blocked_by > 0.0 {
+                best.push((blocked_by, ca + (cb - ca) * (ra / d)));
+            }
+        }
+        best.sort_by(|a, b| b.0.total_cmp(&a.0));
+        out.extend(best.into_iter().take(MAX_GAP_SITES_PER_SPHERE).map(|b| b.1));
+    }
+    out
+}
+
+/// Points on the surface of a large obstacle (none for a small sphere): a fixed density,
+/// used for cylinders (buildings), whose axis-long faces a centre site cannot represent.
 pub fn surface_samples(o: &Obstacle, clearance: f64) -> Vec<Vec3> {
     let r = o.radius();
     let spacing = (SAMPLE_SPACING_CLEARANCES * clearance).max(SAMPLE_SPACING_MIN_RADIUS_SHARE * r).max(1e-6);
@@ -301,6 +378,9 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
     let mut g = WaypointGraph::from_edges(nodes, &edges, uav_nodes, target_node);
     g.stats = GraphStats {
         sites: sites.len(),
+        surface_sites: first_uav - scenario.obstacles.iter().filter(|o| inside_box(&vbox, o.center())).count(),
+        nodes: g.len(),
+        edges: g.edge_count(),
         qhull_points: vor.qhull_points,
         voronoi_vertices: vor.vertices.len(),
         voronoi_edges: vor.edges.len(),
@@ -309,6 +389,10 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
     };
     g.qhull_ms = vor.qhull_ms;
     Ok(g)
+}
+
+fn inside_box(b: &Bounds, p: Vec3) -> bool {
+    (0..3).all(|i| p[i] > b.min[i] && p[i] < b.max[i])
 }
 
 /// Wall time of a closure in milliseconds, with its result.
