@@ -132,10 +132,18 @@ pub struct BumpDoc {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CandidateDoc {
     pub rank: usize,
+    /// The waypoints smoothing flies: the shortcut path (`shortcut_waypoints`).
     pub waypoints: Vec<Vec3>,
-    /// Indices of the waypoint-graph nodes (the paper's node sequences).
+    /// Indices of the waypoint-graph nodes of the graph path (the paper's node sequences).
     pub nodes: Vec<usize>,
+    /// Length of the graph path through `nodes`.
     pub polyline_length_m: f64,
+    /// The graph path with every waypoint dropped whose neighbours see each other (line of
+    /// sight with clearance, within the climb limits).
+    #[serde(default)]
+    pub shortcut_waypoints: Vec<Vec3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shortcut_length_m: Option<f64>,
     /// Length after smoothing at the nominal airspeed (absent when rejected).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub smoothed_length_m: Option<f64>,

@@ -170,8 +170,8 @@ pub fn report(scenario: &Scenario, plan: &WaypointPlan) -> String {
     let t = plan.times;
     let _ = writeln!(
         out,
-        "\ntimings: graph {:.2} ms (Qhull {:.2} ms), k-best {:.2} ms",
-        t.graph_ms, t.qhull_ms, t.kbest_ms
+        "\ntimings: graph {:.2} ms (Qhull {:.2} ms), k-best {:.2} ms, shortcut {:.2} ms",
+        t.graph_ms, t.qhull_ms, t.kbest_ms, t.shortcut_ms
     );
     out
 }
@@ -194,11 +194,14 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
                 .map(|(i, p)| {
                     let smoothed = r.smoothed.get(i);
                     let ok = smoothed.and_then(|s| s.as_ref().ok());
+                    let short = paths.shortcuts.get(i).unwrap_or(p);
                     CandidateDoc {
                         rank: i + 1,
-                        waypoints: plan.waypoints(p),
+                        waypoints: plan.waypoints(short),
                         nodes: p.nodes.iter().map(|&n| n as usize).collect(),
                         polyline_length_m: p.length,
+                        shortcut_waypoints: plan.waypoints(short),
+                        shortcut_length_m: Some(short.length),
                         smoothed_length_m: ok.map(|s| s.length),
                         rejected: smoothed.and_then(|s| s.as_ref().err()).map(|e| e.to_string()),
                         transitions: ok.map(transition_docs).unwrap_or_default(),
@@ -251,6 +254,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
             ("graph".to_string(), t.graph_ms),
             ("qhull".to_string(), t.qhull_ms),
             ("kbest".to_string(), t.kbest_ms),
+            ("shortcut".to_string(), t.shortcut_ms),
             ("smooth_rendezvous".to_string(), full.rendezvous_ms),
         ]
         .into_iter()

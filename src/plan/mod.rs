@@ -3,9 +3,11 @@
 //! Pure: no I/O, no async. The only clock read is the timing of each stage for reports.
 
 pub mod autopilot_model;
+pub mod envelope;
 pub mod graph;
 pub mod kbest;
 pub mod rendezvous;
+pub mod shortcut;
 pub mod smooth;
 pub mod transitions;
 pub mod turn_radius;
@@ -31,7 +33,11 @@ pub enum PlanError {
 #[derive(Debug, Clone)]
 pub struct UavPaths {
     pub id: String,
+    /// The graph paths, in rank order.
     pub candidates: Vec<GraphPath>,
+    /// Per candidate, its line-of-sight shortcut ([`shortcut::shortcut`]): the graph nodes
+    /// kept, with the shortcut's polyline length. Smoothing and the rendezvous fly these.
+    pub shortcuts: Vec<GraphPath>,
 }
 
 /// Wall time of each stage, milliseconds.
@@ -41,6 +47,8 @@ pub struct StageTimes {
     pub qhull_ms: f64,
     pub graph_ms: f64,
     pub kbest_ms: f64,
+    /// Line-of-sight shortcutting of every candidate.
+    pub shortcut_ms: f64,
 }
 
 /// The waypoint stage of a plan: graph and candidate paths.
@@ -56,6 +64,20 @@ impl WaypointPlan {
     pub fn waypoints(&self, path: &GraphPath) -> Vec<Vec3> {
         path.nodes.iter().map(|&n| self.graph.nodes[n as usize]).collect()
     }
+}
+
+/// The line-of-sight shortcut of graph path `p` for aircraft `a`.
+pub fn shortcut_path(
+    graph: &WaypointGraph,
+    obstacles: &ObstacleIndex,
+    bounds: &crate::scenario::Bounds,
+    a: &crate::scenario::Aircraft,
+    p: &GraphPath,
+) -> GraphPath {
+    let w: Vec<Vec3> = p.nodes.iter().map(|&n| graph.nodes[n as usize]).collect();
+    let keep = shortcut::shortcut(&w, obstacles, a.clearance_m, bounds, &envelope::SlopeLimits::of(a));
+    let nodes: Vec<u32> = keep.iter().map(|&i| p.nodes[i]).collect();
+    GraphPath { length: graph.path_length(&nodes), nodes }
 }
 
 /// Graph construction and k-best paths for every UAV of `scenario`, with `k` paths each.
@@ -74,12 +96,21 @@ pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, Plan
                 if candidates.is_empty() {
                     return Err(GraphError::NoPath(u.id.clone()).into());
                 }
-                Ok(UavPaths { id: u.id.clone(), candidates })
+                Ok(UavPaths { id: u.id.clone(), candidates, shortcuts: Vec::new() })
             })
             .collect()
     });
-    let uavs = uavs?;
-    let times = StageTimes { qhull_ms: graph.qhull_ms, graph_ms, kbest_ms };
+    let mut uavs = uavs?;
+    let ((), shortcut_ms) = timed(|| {
+        for (u, paths) in scenario.uavs.iter().zip(&mut uavs) {
+            paths.shortcuts = paths
+                .candidates
+                .iter()
+                .map(|p| shortcut_path(&graph, &obstacles, &scenario.bounds, &u.aircraft, p))
+                .collect();
+        }
+    });
+    let times = StageTimes { qhull_ms: graph.qhull_ms, graph_ms, kbest_ms, shortcut_ms };
     Ok(WaypointPlan { graph, obstacles, uavs, times })
 }
 
@@ -119,7 +150,7 @@ pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezv
             position: u.position,
             course: Some(u.course()),
             aircraft: u.aircraft,
-            candidates: paths.candidates.iter().map(|p| plan.waypoints(p)).collect(),
+            candidates: paths.shortcuts.iter().map(|p| plan.waypoints(p)).collect(),
         })
         .collect()
 }
