@@ -166,3 +166,39 @@ proptest! {
         }
     }
 }
+
+/// Issue 10 item 5: with autopilot guidance no candidate uses an edge steeper than the
+/// aircraft's climb/sink gradient, even when the direct way to the target is steeper; if the
+/// graph has no such path, the error names the UAV and the limit.
+#[test]
+fn candidates_keep_the_climb_limit() {
+    use rendezvous::plan::envelope::SlopeLimits;
+    let mut s = random_scenario(4, FieldSpec { uavs: 2, obstacles: 26, ..FieldSpec::default() });
+    s.target = Vec3::new(4000.0, 4000.0, 580.0);
+    s.obstacles.retain(|o| o.distance_to_point(s.target) > 100.0);
+    // uav1 starts 900 m from the target, 500 m below it: a gradient of 0.56 (limit 0.2).
+    s.uavs[0].position = Vec3::new(3300.0, 3450.0, 80.0);
+    s.obstacles.retain(|o| o.distance_to_point(s.uavs[0].position) > 100.0);
+    let slopes = SlopeLimits::of(&s.uavs[0].aircraft);
+    assert!(slopes.climb < 0.25, "{slopes}");
+    match waypoint_plan(&s, 3) {
+        Ok(plan) => {
+            check_plan(&s, &plan, 3);
+            for (u, paths) in s.uavs.iter().zip(&plan.uavs) {
+                let lim = SlopeLimits::of(&u.aircraft);
+                for p in paths.candidates.iter().chain(&paths.shortcuts) {
+                    let w = plan.waypoints(p);
+                    for leg in w.windows(2) {
+                        assert!(lim.allows(leg[0], leg[1]), "{}: leg {leg:?} steeper than {lim}", u.id);
+                    }
+                }
+            }
+            let direct = s.uavs[0].position.metric_distance(&s.target);
+            assert!(plan.uavs[0].candidates[0].length > 2.0 * direct, "the path climbs on a detour");
+        }
+        Err(e) => {
+            let e = e.to_string();
+            assert!(e.contains("uav1") && e.contains("climb gradient"), "{e}");
+        }
+    }
+}

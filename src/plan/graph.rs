@@ -1,6 +1,7 @@
 //! The waypoint graph: obstacle-free Voronoi edges, plus each UAV and the target joined to
 //! the vertices of its own Voronoi cell (paper Sec. II.A).
 
+use super::envelope::SlopeLimits;
 use super::turn_radius::min_turn_radius;
 use super::voronoi::{Voronoi, VoronoiError, bounded_voronoi};
 use crate::geometry::{Obstacle, ObstacleIndex, Vec3};
@@ -43,9 +44,14 @@ pub const VORONOI_MARGIN_TURN_RADII: f64 = 5.0;
 /// The inset never takes more than this share of the box's extent from each face of an
 /// axis, so a thin box (a low ceiling) keeps half its extent for the diagram.
 pub const VORONOI_MARGIN_MAX_SHARE: f64 = 0.25;
-/// When none of a UAV's own cell vertices can be reached in a straight line, it is joined
-/// to this many of the nearest reachable graph vertices instead.
+/// When none of a UAV's own cell vertices can be reached in a straight line (or none within
+/// its climb limits), it is joined to this many of the nearest reachable graph vertices too.
 const FALLBACK_CONNECTIONS: usize = 8;
+/// Height bands of the Voronoi box in which a UAV or the target with climb limits gets a
+/// link within its limits (see `build_graph`).
+const LINK_BANDS: usize = 8;
+/// Nearest vertices examined for such extra links.
+const MAX_LINK_CHECKS: usize = 400;
 
 #[derive(Debug, thiserror::Error)]
 pub enum GraphError {
@@ -333,31 +339,76 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
         degree[a as usize] += 1;
         degree[b as usize] += 1;
     }
-    let connect = |p: Vec3, cell: &[u32], nodes: &[Vec3]| -> Vec<u32> {
-        let direct: Vec<u32> = cell
+    // `outward`: the link is flown from `p` to the vertex (a UAV) rather than into `p` (the
+    // target); `slopes` are the climb limits it must keep for someone to use it.
+    let vertex_tree = rstar::RTree::bulk_load(
+        nodes
+            .iter()
+            .enumerate()
+            .map(|(i, q)| rstar::primitives::GeomWithData::new([q.x, q.y, q.z], i as u32))
+            .collect(),
+    );
+    let connect = |p: Vec3, cell: &[u32], nodes: &[Vec3], slopes: &SlopeLimits, outward: bool| -> Vec<u32> {
+        let gentle = |v: u32| {
+            let q = nodes[v as usize];
+            if outward { slopes.allows(p, q) } else { slopes.allows(q, p) }
+        };
+        let mut direct: Vec<u32> = cell
             .iter()
             .copied()
             .filter(|&v| degree[v as usize] > 0 && obstacles.segment_is_clear(p, nodes[v as usize], margin))
             .collect();
-        if !direct.is_empty() {
-            return direct;
+        if direct.is_empty() {
+            // The own cell is walled off (e.g. by a large obstacle's surface sites): try the
+            // nearest connected vertices instead.
+            direct.extend(
+                vertex_tree
+                    .nearest_neighbor_iter(&[p.x, p.y, p.z])
+                    .map(|n| n.data)
+                    .filter(|&v| degree[v as usize] > 0)
+                    .take(MAX_LINK_CHECKS)
+                    .filter(|&v| obstacles.segment_is_clear(p, nodes[v as usize], margin))
+                    .take(FALLBACK_CONNECTIONS),
+            );
         }
-        // The own cell is walled off (e.g. by a large obstacle's surface sites): try the
-        // nearest connected vertices instead.
-        let mut by_dist: Vec<u32> = (0..n_vor).filter(|&v| degree[v as usize] > 0).collect();
-        by_dist
-            .sort_by(|&a, &b| p.metric_distance(&nodes[a as usize]).total_cmp(&p.metric_distance(&nodes[b as usize])));
-        by_dist
-            .into_iter()
-            .filter(|&v| obstacles.segment_is_clear(p, nodes[v as usize], margin))
-            .take(FALLBACK_CONNECTIONS)
-            .collect()
+        if slopes.is_limited() {
+            // Within climb limits the own cell may lead nowhere (a sparse field's diagram has
+            // vertices on the top and bottom faces of the box joined only by vertical edges):
+            // add, per height band of the box, the nearest vertex reachable within the limits.
+            let (z0, z1) = (vbox.min.z, vbox.max.z);
+            let band = |z: f64| {
+                (((z - z0) / (z1 - z0).max(1e-9)) * LINK_BANDS as f64).clamp(0.0, LINK_BANDS as f64 - 1.0) as usize
+            };
+            let mut filled = [false; LINK_BANDS];
+            for &v in &direct {
+                if gentle(v) {
+                    filled[band(nodes[v as usize].z)] = true;
+                }
+            }
+            let mut add = Vec::new();
+            for v in vertex_tree.nearest_neighbor_iter(&[p.x, p.y, p.z]).map(|n| n.data).take(MAX_LINK_CHECKS) {
+                let b = band(nodes[v as usize].z);
+                if filled[b] || degree[v as usize] == 0 || direct.contains(&v) || !gentle(v) {
+                    continue;
+                }
+                if obstacles.segment_is_clear(p, nodes[v as usize], margin) {
+                    filled[b] = true;
+                    add.push(v);
+                    if filled.iter().all(|&f| f) {
+                        break;
+                    }
+                }
+            }
+            direct.extend(add);
+        }
+        direct
     };
 
     let mut uav_nodes = Vec::with_capacity(scenario.uavs.len());
     let mut extra: Vec<(u32, u32)> = Vec::new();
     for (i, u) in scenario.uavs.iter().enumerate() {
-        let links = connect(u.position, &vor.site_cells[first_uav + i], &nodes);
+        let slopes = SlopeLimits::of(&u.aircraft);
+        let links = connect(u.position, &vor.site_cells[first_uav + i], &nodes, &slopes, true);
         if links.is_empty() {
             return Err(GraphError::UavIsolated(u.id.clone()));
         }
@@ -366,7 +417,14 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
         extra.extend(links.into_iter().map(|v| (v, id)));
         uav_nodes.push(id);
     }
-    let target_links = connect(scenario.target, &vor.site_cells[sites.len() - 1], &nodes[..n_vor as usize]);
+    // The target's links serve every UAV: keep the strictest limits of any.
+    let strictest = scenario
+        .uavs
+        .iter()
+        .map(|u| SlopeLimits::of(&u.aircraft))
+        .fold(SlopeLimits::UNLIMITED, |a, b| SlopeLimits { climb: a.climb.min(b.climb), sink: a.sink.min(b.sink) });
+    let target_links =
+        connect(scenario.target, &vor.site_cells[sites.len() - 1], &nodes[..n_vor as usize], &strictest, false);
     if target_links.is_empty() {
         return Err(GraphError::TargetIsolated);
     }

@@ -99,6 +99,7 @@ impl Search {
         from: u32,
         to: u32,
         banned_edges: &[(u32, u32)],
+        allowed: &dyn Fn(u32, u32) -> bool,
     ) -> Option<GraphPath> {
         let gen_ = self.generation;
         self.heap.clear();
@@ -126,7 +127,7 @@ impl Search {
                 if self.banned[v as usize] == gen_ || self.closed[v as usize] == gen_ || !h[v as usize].is_finite() {
                     continue;
                 }
-                if banned_edges.iter().any(|&(a, b)| a == node && b == v) {
+                if banned_edges.iter().any(|&(a, b)| a == node && b == v) || !allowed(node, v) {
                     continue;
                 }
                 let nv = gu + w;
@@ -175,18 +176,42 @@ impl PartialOrd for Candidate {
 /// Up to `k` shortest loopless paths from `source` to the target of `dtg`, by
 /// non-decreasing length. Empty if the target is unreachable.
 pub fn k_shortest_paths(g: &WaypointGraph, dtg: &DistanceToGo, source: u32, target: u32, k: usize) -> Vec<GraphPath> {
+    k_shortest_paths_with(g, dtg, source, target, k, &|_, _| true)
+}
+
+/// [`k_shortest_paths`] using only the directed edges `u -> v` (flown from `u` to `v`) for
+/// which `allowed(u, v)` holds: the per-UAV filter of edges shared by UAVs with different
+/// limits (e.g. the climb gradient of [`super::envelope::SlopeLimits`]). `dtg` is computed
+/// on the whole graph; removing edges only lengthens distances, so it stays an admissible
+/// and consistent A* heuristic.
+pub fn k_shortest_paths_with(
+    g: &WaypointGraph,
+    dtg: &DistanceToGo,
+    source: u32,
+    target: u32,
+    k: usize,
+    allowed: &dyn Fn(u32, u32) -> bool,
+) -> Vec<GraphPath> {
     let mut found: Vec<GraphPath> = Vec::with_capacity(k);
     if k == 0 || !dtg.dist[source as usize].is_finite() {
         return found;
     }
-    // First path: straight down the shortest-path tree.
+    let mut search = Search::new(g.len());
+    // First path: straight down the shortest-path tree, unless an edge of it is not allowed.
     let mut first = vec![source];
     while *first.last().unwrap() != target {
         first.push(dtg.next[*first.last().unwrap() as usize]);
     }
-    found.push(GraphPath { length: g.path_length(&first), nodes: first });
+    if first.windows(2).all(|w| allowed(w[0], w[1])) {
+        found.push(GraphPath { length: g.path_length(&first), nodes: first });
+    } else {
+        search.next_generation();
+        match search.astar(g, &dtg.dist, source, target, &[], allowed) {
+            Some(p) => found.push(p),
+            None => return found,
+        }
+    }
 
-    let mut search = Search::new(g.len());
     let mut heap: BinaryHeap<Candidate> = BinaryHeap::new();
     let mut queued: HashSet<Vec<u32>> = HashSet::new();
     queued.insert(found[0].nodes.clone());
@@ -213,7 +238,7 @@ pub fn k_shortest_paths(g: &WaypointGraph, dtg: &DistanceToGo, source: u32, targ
             for &r in &root[..i] {
                 search.banned[r as usize] = generation;
             }
-            let Some(tail) = search.astar(g, &dtg.dist, spur, target, &banned_edges) else { continue };
+            let Some(tail) = search.astar(g, &dtg.dist, spur, target, &banned_edges, allowed) else { continue };
             let mut nodes = root[..i].to_vec();
             nodes.extend_from_slice(&tail.nodes);
             if queued.insert(nodes.clone()) {

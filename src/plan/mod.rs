@@ -17,7 +17,7 @@ pub mod voronoi;
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::scenario::Scenario;
 use graph::{GraphError, WaypointGraph, build_graph, timed};
-use kbest::{GraphPath, distance_to_go, k_shortest_paths};
+use kbest::{GraphPath, distance_to_go, k_shortest_paths_with};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -27,6 +27,11 @@ pub enum PlanError {
     Rendezvous(#[from] rendezvous::RendezvousError),
     #[error("UAV {uav}: planned path fails validation: {violations}")]
     Invalid { uav: String, violations: String },
+    #[error(
+        "UAV {uav}: no path through the waypoint graph within its {limits} (guidance = \"autopilot\": {share} x max_climb_mps / airspeed_mps up, {share} x max_sink_mps / airspeed_mps down)",
+        share = envelope::CLIMB_LIMIT_SHARE
+    )]
+    ClimbLimit { uav: String, limits: envelope::SlopeLimits },
 }
 
 /// The k-best waypoint paths of one UAV.
@@ -92,8 +97,14 @@ pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, Plan
             .iter()
             .zip(&graph.uav_nodes)
             .map(|(u, &node)| {
-                let candidates = k_shortest_paths(&graph, &dtg, node, graph.target_node, k);
+                let slopes = envelope::SlopeLimits::of(&u.aircraft);
+                let nodes = &graph.nodes;
+                let allowed = |a: u32, b: u32| slopes.allows(nodes[a as usize], nodes[b as usize]);
+                let candidates = k_shortest_paths_with(&graph, &dtg, node, graph.target_node, k, &allowed);
                 if candidates.is_empty() {
+                    if slopes.is_limited() && dtg.dist[node as usize].is_finite() {
+                        return Err(PlanError::ClimbLimit { uav: u.id.clone(), limits: slopes });
+                    }
                     return Err(GraphError::NoPath(u.id.clone()).into());
                 }
                 Ok(UavPaths { id: u.id.clone(), candidates, shortcuts: Vec::new() })
