@@ -144,6 +144,10 @@ pub struct CandidateDoc {
     pub shortcut_waypoints: Vec<Vec3>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shortcut_length_m: Option<f64>,
+    /// Largest overlap with a better-ranked candidate of the same UAV: shared graph-edge
+    /// length over the shorter path's length (at most the mission's `[planner] max_overlap`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overlap: Option<f64>,
     /// Length after smoothing at the nominal airspeed (absent when rejected).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub smoothed_length_m: Option<f64>,

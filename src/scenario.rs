@@ -97,6 +97,24 @@ impl Default for ControlSettings {
     }
 }
 
+/// Default of `[planner] max_overlap`.
+pub const DEFAULT_MAX_OVERLAP: f64 = 0.5;
+
+/// `[planner]`: how candidate paths are chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlannerSettings {
+    /// Largest share of a candidate's length (of the shorter of two candidates) it may share
+    /// with a better candidate of the same UAV, in `[0, 1]`: candidates that are almost the
+    /// same path give the rendezvous nothing to choose from.
+    pub max_overlap: f64,
+}
+
+impl Default for PlannerSettings {
+    fn default() -> Self {
+        PlannerSettings { max_overlap: DEFAULT_MAX_OVERLAP }
+    }
+}
+
 /// Geodetic origin of the local ENU frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Origin {
@@ -251,6 +269,7 @@ pub struct Scenario {
     pub altitude_frame: AltitudeFrame,
     pub discretise: Discretise,
     pub control: ControlSettings,
+    pub planner: PlannerSettings,
 }
 
 impl Scenario {
@@ -376,6 +395,14 @@ struct RawScenario {
     discretise: RawDiscretise,
     #[serde(default)]
     control: RawControl,
+    #[serde(default)]
+    planner: RawPlanner,
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawPlanner {
+    max_overlap: Option<f64>,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -750,6 +777,21 @@ impl Validator {
                 .map_or(d.stop_before_s, |x| self.non_negative(path!["control", "stop_before_s"], x, "stop time")),
         };
 
+        let max_overlap = match raw.planner.max_overlap {
+            Some(x) => {
+                let x = self.finite(path!["planner", "max_overlap"], x);
+                if !(0.0..=1.0).contains(&x) {
+                    self.err(
+                        path!["planner", "max_overlap"],
+                        format!("must be within [0, 1] (a share of length), got {x}"),
+                    );
+                }
+                x
+            }
+            None => DEFAULT_MAX_OVERLAP,
+        };
+        let planner = PlannerSettings { max_overlap };
+
         let mut obstacles = Vec::with_capacity(raw.obstacles.len());
         for (i, o) in raw.obstacles.iter().enumerate() {
             if let Some(ob) = self.obstacle(i, o) {
@@ -814,6 +856,7 @@ impl Validator {
             altitude_frame: raw.altitude_frame,
             discretise: Discretise { chord_tolerance_m, min_spacing_factor },
             control,
+            planner,
         }
     }
 
@@ -1052,6 +1095,20 @@ airspeed_mps = 25.0
         let err = Scenario::parse(&text, "m.toml").unwrap_err();
         assert_eq!(err.problems[0].line, 4, "{err}");
         assert!(err.to_string().contains("speed"), "{err}");
+    }
+
+    #[test]
+    fn planner_max_overlap_is_parsed_and_checked() {
+        assert_eq!(Scenario::parse(EXAMPLE, "m.toml").unwrap().planner.max_overlap, DEFAULT_MAX_OVERLAP);
+        let text = format!("{EXAMPLE}\n[planner]\nmax_overlap = 0.3\n");
+        assert_eq!(Scenario::parse(&text, "m.toml").unwrap().planner.max_overlap, 0.3);
+        let text = format!("{EXAMPLE}\n[planner]\nmax_overlap = 1.5\n");
+        let err = Scenario::parse(&text, "m.toml").unwrap_err();
+        assert_eq!(err.problems[0].field, "planner.max_overlap", "{err}");
+        assert!(err.problems[0].line > 0, "{err}");
+        let text = format!("{EXAMPLE}\n[planner]\nmax_overlap = 0.3\ndiversity = 2\n");
+        let err = Scenario::parse(&text, "m.toml").unwrap_err();
+        assert!(err.to_string().contains("diversity"), "{err}");
     }
 
     #[test]

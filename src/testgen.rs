@@ -6,7 +6,7 @@
 use crate::geometry::{Obstacle, Vec3};
 use crate::ids::SystemId;
 use crate::scenario::{
-    AfterArrival, Aircraft, AltitudeFrame, Bounds, Discretise, Origin, RendezvousMode, Scenario, UavSpec,
+    AfterArrival, Aircraft, AltitudeFrame, Bounds, Discretise, Guidance, Origin, RendezvousMode, Scenario, UavSpec,
 };
 
 /// SplitMix64: tiny, fast, good enough for test fields.
@@ -116,6 +116,7 @@ pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
         altitude_frame: AltitudeFrame::Relative,
         discretise: Discretise::default(),
         control: crate::scenario::ControlSettings::default(),
+        planner: crate::scenario::PlannerSettings::default(),
     }
 }
 
@@ -171,7 +172,10 @@ pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
     let s = spec.size_m;
     let h = spec.height_m;
     let bounds = Bounds { min: Vec3::new(0.0, 0.0, 0.0), max: Vec3::new(s, s, h) };
-    let aircraft = Aircraft { clearance_m: spec.clearance_m, ..Aircraft::default() };
+    // The paper's point-mass model (the fields are the kind the paper's method is
+    // meant for): with autopilot climb limits, only about a fifth of a 3D Voronoi graph's
+    // edges are within a 0.2 gradient, and the filtered graph falls apart in these fields.
+    let aircraft = Aircraft { clearance_m: spec.clearance_m, guidance: Guidance::Paper, ..Aircraft::default() };
     let free = spec.clearance_m + DENSE_FREE_SPACE_M;
     let zr = (0.25 * h, 0.75 * h);
     let target = Vec3::new(s * rng.range(0.85, 0.95), s * rng.range(0.85, 0.95), rng.range(zr.0, zr.1));
@@ -222,5 +226,6 @@ pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
         altitude_frame: AltitudeFrame::Relative,
         discretise: Discretise::default(),
         control: crate::scenario::ControlSettings::default(),
+        planner: crate::scenario::PlannerSettings::default(),
     }
 }

@@ -202,6 +202,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
                         polyline_length_m: p.length,
                         shortcut_waypoints: plan.waypoints(short),
                         shortcut_length_m: Some(short.length),
+                        overlap: paths.overlaps.get(i).copied(),
                         smoothed_length_m: ok.map(|s| s.length),
                         rejected: smoothed.and_then(|s| s.as_ref().err()).map(|e| e.to_string()),
                         transitions: ok.map(transition_docs).unwrap_or_default(),

@@ -9,7 +9,26 @@
 
 use super::graph::WaypointGraph;
 use std::cmp::Ordering;
-use std::collections::{BinaryHeap, HashSet};
+use std::collections::{BinaryHeap, HashMap, HashSet};
+
+/// A forbidden corner: the node sequence `a -> b -> c` (a pair of edges through `b`). `a` is
+/// [`NO_NODE`] for the first edge of a path from its source `b`.
+pub type Corner3 = [u32; 3];
+/// Stands for "no previous node" in a [`Corner3`].
+pub const NO_NODE: u32 = u32::MAX;
+
+/// What a search may use, per UAV: directed edges passing `allowed`, no forbidden corner,
+/// and edge weights multiplied by `penalty` (1 where absent; the diversity search's).
+#[derive(Clone, Copy)]
+pub struct Rules<'a> {
+    pub allowed: &'a dyn Fn(u32, u32) -> bool,
+    pub forbidden: &'a HashSet<Corner3>,
+    pub penalty: Option<&'a HashMap<(u32, u32), f64>>,
+}
+
+fn edge_key(a: u32, b: u32) -> (u32, u32) {
+    (a.min(b), a.max(b))
+}
 
 /// A path through the waypoint graph.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,14 +111,16 @@ impl Search {
 
     /// Shortest path `from -> to` avoiding nodes banned in this generation and the given
     /// directed edges; `h` is the distance-to-go heuristic.
+    #[allow(clippy::too_many_arguments)]
     fn astar(
         &mut self,
         g: &WaypointGraph,
         h: &[f64],
         from: u32,
         to: u32,
+        from_parent: u32,
         banned_edges: &[(u32, u32)],
-        allowed: &dyn Fn(u32, u32) -> bool,
+        rules: &Rules,
     ) -> Option<GraphPath> {
         let gen_ = self.generation;
         self.heap.clear();
@@ -123,13 +144,25 @@ impl Search {
                 return Some(GraphPath { length: self.g_score[to as usize], nodes });
             }
             let gu = self.g_score[node as usize];
+            // Forbidden corners are checked against the node's parent in the search tree: a
+            // node-labelled search, so a corner forbidden after one parent can hide a path
+            // through another (the repair then searches again with the next corner).
+            let pred = if node == from { from_parent } else { self.parent[node as usize] };
+            let pred = if pred == u32::MAX { NO_NODE } else { pred };
             for (v, w) in g.neighbors(node) {
                 if self.banned[v as usize] == gen_ || self.closed[v as usize] == gen_ || !h[v as usize].is_finite() {
                     continue;
                 }
-                if banned_edges.iter().any(|&(a, b)| a == node && b == v) || !allowed(node, v) {
+                if banned_edges.iter().any(|&(a, b)| a == node && b == v) || !(rules.allowed)(node, v) {
                     continue;
                 }
+                if !rules.forbidden.is_empty() && rules.forbidden.contains(&[pred, node, v]) {
+                    continue;
+                }
+                let w = match rules.penalty {
+                    Some(p) => w * p.get(&edge_key(node, v)).copied().unwrap_or(1.0),
+                    None => w,
+                };
                 let nv = gu + w;
                 if self.seen[v as usize] != gen_ || nv < self.g_score[v as usize] {
                     self.seen[v as usize] = gen_;
@@ -192,6 +225,33 @@ pub fn k_shortest_paths_with(
     k: usize,
     allowed: &dyn Fn(u32, u32) -> bool,
 ) -> Vec<GraphPath> {
+    let none = HashSet::new();
+    k_shortest_paths_rules(g, dtg, source, target, k, &Rules { allowed, forbidden: &none, penalty: None })
+}
+
+/// Whether `nodes` keeps `rules` (allowed edges, no forbidden corner).
+pub fn keeps_rules(nodes: &[u32], rules: &Rules) -> bool {
+    nodes.windows(2).all(|w| (rules.allowed)(w[0], w[1]))
+        && (rules.forbidden.is_empty()
+            || (0..nodes.len().saturating_sub(1)).all(|i| {
+                let a = if i == 0 { NO_NODE } else { nodes[i - 1] };
+                !rules.forbidden.contains(&[a, nodes[i], nodes[i + 1]])
+            }))
+}
+
+/// [`k_shortest_paths_with`] under full [`Rules`] (penalties are ignored: Yen ranks by
+/// true length). Paths are checked against the forbidden corners as a whole, since the
+/// spur searches check them only along their own search tree.
+pub fn k_shortest_paths_rules(
+    g: &WaypointGraph,
+    dtg: &DistanceToGo,
+    source: u32,
+    target: u32,
+    k: usize,
+    rules: &Rules,
+) -> Vec<GraphPath> {
+    let rules = &Rules { penalty: None, ..*rules };
+    let allowed = rules.allowed;
     let mut found: Vec<GraphPath> = Vec::with_capacity(k);
     if k == 0 || !dtg.dist[source as usize].is_finite() {
         return found;
@@ -202,11 +262,11 @@ pub fn k_shortest_paths_with(
     while *first.last().unwrap() != target {
         first.push(dtg.next[*first.last().unwrap() as usize]);
     }
-    if first.windows(2).all(|w| allowed(w[0], w[1])) {
+    if first.windows(2).all(|w| allowed(w[0], w[1])) && keeps_rules(&first, rules) {
         found.push(GraphPath { length: g.path_length(&first), nodes: first });
     } else {
         search.next_generation();
-        match search.astar(g, &dtg.dist, source, target, &[], allowed) {
+        match search.astar(g, &dtg.dist, source, target, NO_NODE, &[], rules) {
             Some(p) => found.push(p),
             None => return found,
         }
@@ -238,10 +298,13 @@ pub fn k_shortest_paths_with(
             for &r in &root[..i] {
                 search.banned[r as usize] = generation;
             }
-            let Some(tail) = search.astar(g, &dtg.dist, spur, target, &banned_edges, allowed) else { continue };
+            let spur_parent = if i == 0 { NO_NODE } else { root[i - 1] };
+            let Some(tail) = search.astar(g, &dtg.dist, spur, target, spur_parent, &banned_edges, rules) else {
+                continue;
+            };
             let mut nodes = root[..i].to_vec();
             nodes.extend_from_slice(&tail.nodes);
-            if queued.insert(nodes.clone()) {
+            if keeps_rules(&nodes, rules) && queued.insert(nodes.clone()) {
                 let length = g.path_length(&nodes);
                 heap_dev.insert(nodes.clone(), i);
                 heap.push(Candidate(GraphPath { nodes, length }));
@@ -256,6 +319,113 @@ pub fn k_shortest_paths_with(
         }
     }
     found
+}
+
+/// Yen paths examined per wanted candidate before the diversity search takes over: in a
+/// dense graph the next thousands of Yen paths are the first one with a detour round one
+/// Voronoi cell, so the cap keeps Yen for the sparse graphs where it finds real alternatives.
+pub const YEN_PATHS_PER_CANDIDATE: usize = 4;
+/// Each time a path is found, the weights of its edges are multiplied by this factor, so the
+/// next search prefers other edges wherever a detour costs less than the factor.
+pub const OVERLAP_PENALTY_FACTOR: f64 = 2.0;
+/// Penalised searches per wanted candidate before giving up (the graph has no more distinct
+/// paths, or they are all much longer).
+pub const PENALTY_ROUNDS_PER_CANDIDATE: usize = 6;
+
+/// Shared length of the undirected edges of `a` and `b` over the length of the shorter one,
+/// in `[0, 1]`.
+pub fn overlap(g: &WaypointGraph, a: &GraphPath, b: &GraphPath) -> f64 {
+    let edges: HashSet<(u32, u32)> = a.nodes.windows(2).map(|w| edge_key(w[0], w[1])).collect();
+    let shared: f64 = b
+        .nodes
+        .windows(2)
+        .filter(|w| edges.contains(&edge_key(w[0], w[1])))
+        .map(|w| g.nodes[w[0] as usize].metric_distance(&g.nodes[w[1] as usize]))
+        .sum();
+    let shorter = a.length.min(b.length);
+    if shorter > 0.0 { (shared / shorter).clamp(0.0, 1.0) } else { 1.0 }
+}
+
+/// A candidate of [`distinct_paths`] with its largest overlap with a better (shorter) one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DistinctPath {
+    pub path: GraphPath,
+    pub overlap: f64,
+}
+
+/// Up to `k` paths `source -> target` under `rules`, no two of which overlap by more than
+/// `max_overlap` ([`overlap`]), by non-decreasing length, the shortest path first.
+///
+/// First the Yen paths (up to [`YEN_PATHS_PER_CANDIDATE`] per candidate) are taken in order
+/// whenever they overlap no accepted one by more than `max_overlap`; if that leaves fewer
+/// than `k`, penalised searches follow: every path found multiplies the weights of its edges
+/// by [`OVERLAP_PENALTY_FACTOR`], the next shortest path under those weights is accepted if
+/// it is distinct enough (judged on true lengths), and so on, for at most
+/// [`PENALTY_ROUNDS_PER_CANDIDATE`] searches per candidate.
+pub fn distinct_paths(
+    g: &WaypointGraph,
+    dtg: &DistanceToGo,
+    source: u32,
+    target: u32,
+    k: usize,
+    max_overlap: f64,
+    rules: &Rules,
+) -> Vec<DistinctPath> {
+    let mut accepted: Vec<GraphPath> = Vec::with_capacity(k);
+    if k == 0 {
+        return Vec::new();
+    }
+    let yen = k_shortest_paths_rules(g, dtg, source, target, k * YEN_PATHS_PER_CANDIDATE, rules);
+    let mut penalty: HashMap<(u32, u32), f64> = HashMap::new();
+    let mut seen: HashSet<Vec<u32>> = HashSet::new();
+    let mut consider = |p: GraphPath, accepted: &mut Vec<GraphPath>, penalty: &mut HashMap<(u32, u32), f64>| {
+        for w in p.nodes.windows(2) {
+            *penalty.entry(edge_key(w[0], w[1])).or_insert(1.0) *= OVERLAP_PENALTY_FACTOR;
+        }
+        if accepted.len() < k
+            && seen.insert(p.nodes.clone())
+            && accepted.iter().all(|a| overlap(g, a, &p) <= max_overlap)
+        {
+            accepted.push(p);
+        }
+    };
+    for p in yen {
+        if accepted.len() >= k {
+            break;
+        }
+        consider(p, &mut accepted, &mut penalty);
+    }
+    if accepted.len() < k && !accepted.is_empty() {
+        let mut search = Search::new(g.len());
+        for _ in 0..k * PENALTY_ROUNDS_PER_CANDIDATE {
+            if accepted.len() >= k {
+                break;
+            }
+            search.next_generation();
+            let found = {
+                let weighted = Rules { penalty: Some(&penalty), ..*rules };
+                search.astar(g, &dtg.dist, source, target, NO_NODE, &[], &weighted)
+            };
+            let Some(p) = found else { break };
+            if !keeps_rules(&p.nodes, rules) {
+                // A corner forbidden after another parent: penalise and look again.
+                let nodes = p.nodes;
+                for w in nodes.windows(2) {
+                    *penalty.entry(edge_key(w[0], w[1])).or_insert(1.0) *= OVERLAP_PENALTY_FACTOR;
+                }
+                continue;
+            }
+            let p = GraphPath { length: g.path_length(&p.nodes), nodes: p.nodes };
+            consider(p, &mut accepted, &mut penalty);
+        }
+    }
+    accepted.sort_by(|a, b| a.length.total_cmp(&b.length).then_with(|| a.nodes.cmp(&b.nodes)));
+    (0..accepted.len())
+        .map(|i| DistinctPath {
+            overlap: accepted[..i].iter().map(|b| overlap(g, b, &accepted[i])).fold(0.0, f64::max),
+            path: accepted[i].clone(),
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -17,7 +17,8 @@ pub mod voronoi;
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::scenario::Scenario;
 use graph::{GraphError, WaypointGraph, build_graph, timed};
-use kbest::{GraphPath, distance_to_go, k_shortest_paths_with};
+use kbest::{GraphPath, Rules, distance_to_go, distinct_paths};
+use std::collections::HashSet;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -43,6 +44,9 @@ pub struct UavPaths {
     /// Per candidate, its line-of-sight shortcut ([`shortcut::shortcut`]): the graph nodes
     /// kept, with the shortcut's polyline length. Smoothing and the rendezvous fly these.
     pub shortcuts: Vec<GraphPath>,
+    /// Per candidate, its largest overlap with a better one ([`kbest::overlap`]); at most
+    /// the scenario's `[planner] max_overlap`.
+    pub overlaps: Vec<f64>,
 }
 
 /// Wall time of each stage, milliseconds.
@@ -100,14 +104,19 @@ pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, Plan
                 let slopes = envelope::SlopeLimits::of(&u.aircraft);
                 let nodes = &graph.nodes;
                 let allowed = |a: u32, b: u32| slopes.allows(nodes[a as usize], nodes[b as usize]);
-                let candidates = k_shortest_paths_with(&graph, &dtg, node, graph.target_node, k, &allowed);
+                let none = HashSet::new();
+                let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
+                let max_overlap = scenario.planner.max_overlap;
+                let found = distinct_paths(&graph, &dtg, node, graph.target_node, k, max_overlap, &rules);
+                let overlaps = found.iter().map(|d| d.overlap).collect();
+                let candidates: Vec<GraphPath> = found.into_iter().map(|d| d.path).collect();
                 if candidates.is_empty() {
                     if slopes.is_limited() && dtg.dist[node as usize].is_finite() {
                         return Err(PlanError::ClimbLimit { uav: u.id.clone(), limits: slopes });
                     }
                     return Err(GraphError::NoPath(u.id.clone()).into());
                 }
-                Ok(UavPaths { id: u.id.clone(), candidates, shortcuts: Vec::new() })
+                Ok(UavPaths { id: u.id.clone(), candidates, shortcuts: Vec::new(), overlaps })
             })
             .collect()
     });
