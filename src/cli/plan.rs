@@ -149,10 +149,12 @@ pub fn report(scenario: &Scenario, plan: &WaypointPlan) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "mission {}: {} UAVs, {} obstacles; waypoint graph {} nodes, {} edges ({} Voronoi edges blocked by obstacles)",
+        "mission {}: {} UAVs, {} obstacles; {} Voronoi sites ({} on obstacle surfaces); waypoint graph {} nodes, {} edges ({} Voronoi edges blocked by obstacles)",
         scenario.name,
         scenario.uavs.len(),
         scenario.obstacles.len(),
+        g.stats.sites,
+        g.stats.surface_sites,
         g.len(),
         g.edge_count(),
         g.stats.edges_blocked
@@ -169,8 +171,8 @@ pub fn report(scenario: &Scenario, plan: &WaypointPlan) -> String {
     let t = plan.times;
     let _ = writeln!(
         out,
-        "\ntimings: graph {:.2} ms (Qhull {:.2} ms), k-best {:.2} ms",
-        t.graph_ms, t.qhull_ms, t.kbest_ms
+        "\ntimings: graph {:.2} ms (Qhull {:.2} ms), k-best {:.2} ms, shortcut {:.2} ms",
+        t.graph_ms, t.qhull_ms, t.kbest_ms, t.shortcut_ms
     );
     out
 }
@@ -193,11 +195,15 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
                 .map(|(i, p)| {
                     let smoothed = r.smoothed.get(i);
                     let ok = smoothed.and_then(|s| s.as_ref().ok());
+                    let short = paths.shortcuts.get(i).unwrap_or(p);
                     CandidateDoc {
                         rank: i + 1,
-                        waypoints: plan.waypoints(p),
+                        waypoints: plan.waypoints(short),
                         nodes: p.nodes.iter().map(|&n| n as usize).collect(),
                         polyline_length_m: p.length,
+                        shortcut_waypoints: plan.waypoints(short),
+                        shortcut_length_m: Some(short.length),
+                        overlap: paths.overlaps.get(i).copied(),
                         smoothed_length_m: ok.map(|s| s.length),
                         rejected: smoothed.and_then(|s| s.as_ref().err()).map(|e| e.to_string()),
                         transitions: ok.map(transition_docs).unwrap_or_default(),
@@ -250,10 +256,12 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
             ("graph".to_string(), t.graph_ms),
             ("qhull".to_string(), t.qhull_ms),
             ("kbest".to_string(), t.kbest_ms),
+            ("shortcut".to_string(), t.shortcut_ms),
             ("smooth_rendezvous".to_string(), full.rendezvous_ms),
         ]
         .into_iter()
         .collect(),
+        graph: Some(plan.graph.stats.clone()),
     }
 }
 

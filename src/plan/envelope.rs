@@ -1,19 +1,16 @@
-//! The flight envelope of `guidance = "autopilot"`: what ArduPlane in AUTO tracks.
+//! The climb and sink limits of an aircraft as path gradients, in one place for every stage
+//! that must respect them (graph search, shortcutting, smoothing, validation).
 //!
-//! ArduPlane flies a waypoint polyline with its L1 law (turns in the horizontal plane,
-//! bank-limited) and TECS (climb and sink rates limited by `TECS_CLMB_MAX`,
-//! `TECS_SINK_MAX`). A plan for it therefore turns only on level arcs, on a radius the L1
-//! law can hold, and changes altitude only on straight lines whose gradient TECS flies
-//! with margin. These are the one place those limits are computed: the graph search,
-//! the smoothing, the lengthening and [`super::validate`] all use them.
+//! An autopilot in AUTO (ArduPlane's TECS) climbs at most `TECS_CLMB_MAX` and sinks at most
+//! `TECS_SINK_MAX` m/s; a leg steeper than that is flown below its line and the aircraft
+//! reaches the next waypoint late and low. The plan keeps a share of the limit in hand
+//! ([`CLIMB_LIMIT_SHARE`]) for the energy controller's own corrections (wind, speed changes).
 
 use super::turn_radius::{TurnRadiusError, min_turn_radius};
-use crate::geometry::G;
+use crate::geometry::{G, Vec3};
 use crate::scenario::{Aircraft, Guidance};
 
-/// Share of `TECS_CLMB_MAX` / `TECS_SINK_MAX` a planned gradient uses: TECS reaches its
-/// limit only after the pitch loop settles, and a climb flown at the limit lags its
-/// schedule (sitl/README.md, "planner's facts"), so a fifth is kept in hand.
+/// Share of the aircraft's climb and sink rates a planned leg may ask for.
 pub const CLIMB_LIMIT_SHARE: f64 = 0.8;
 /// Share of `ROLL_LIMIT_DEG` a planned turn uses: the L1 law needs bank in hand to
 /// correct the track on a curve.
@@ -25,12 +22,14 @@ pub const BANK_LIMIT_SHARE: f64 = 0.8;
 /// (measured on the 4.5.6 SITL binary, sitl/README.md).
 pub const L1_MIN_RADIUS_PER_PV: f64 = 0.38;
 
-/// Whether the plan's turns are level (autopilot guidance) rather than in inclined planes.
+/// Whether the plan's turns are level (autopilot guidance) rather than in inclined planes:
+/// ArduPlane's L1 law turns in the horizontal plane, and TECS changes height on the legs.
 pub fn is_flat(a: &Aircraft) -> bool {
     a.guidance == Guidance::Autopilot
 }
 
-/// True airspeed a plan flown at equivalent airspeed `eas_mps` is sized for.
+/// True airspeed a plan flown at equivalent airspeed `eas_mps` is sized for (ArduPlane holds
+/// EAS, so it flies faster, turns wider and climbs shallower up high).
 pub fn planning_tas(a: &Aircraft, eas_mps: f64) -> f64 {
     eas_mps * a.tas_factor
 }
@@ -47,50 +46,97 @@ pub fn flat_turn_radius(a: &Aircraft, eas_mps: f64) -> Result<f64, TurnRadiusErr
     Ok(load.max(by_bank).max(by_l1))
 }
 
-/// The steepest gradients (rise over horizontal run) a planned line may have.
+/// Slack on a gradient test, so a leg exactly at the limit (up to rounding) passes.
+const GRADIENT_TOL: f64 = 1e-9;
+
+/// Largest gradients (rise over horizontal run) a leg may have, up and down.
+///
+/// `climb = CLIMB_LIMIT_SHARE * max_climb_mps / airspeed_mps`, `sink` likewise with
+/// `max_sink_mps`. The vertical speed over airspeed is the sine of the flight-path angle,
+/// and rise over run its tangent, which is larger: a leg within the gradient climbs at most
+/// `CLIMB_LIMIT_SHARE * max_climb_mps` at the nominal airspeed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SlopeLimits {
-    /// Up, positive.
     pub climb: f64,
-    /// Down, positive.
     pub sink: f64,
 }
 
 impl SlopeLimits {
-    /// No limit (the paper's model climbs on any inclined plane).
+    /// No limit: the paper's point-mass model climbs at any angle.
     pub const UNLIMITED: SlopeLimits = SlopeLimits { climb: f64::INFINITY, sink: f64::INFINITY };
-    /// At the aircraft's planned airspeed (`airspeed_mps`, true airspeed via `tas_factor`):
-    /// a climb rate `c` at speed `V` is a flight-path angle `asin(c / V)`.
+
+    /// The limits of `a` at its nominal airspeed; unlimited for `guidance = "paper"`.
     pub fn of(a: &Aircraft) -> SlopeLimits {
-        Self::at(a, a.airspeed_mps)
+        Self::at_airspeed(a, a.airspeed_mps)
     }
-    /// As [`SlopeLimits::of`] at equivalent airspeed `eas_mps`.
-    pub fn at(a: &Aircraft, eas_mps: f64) -> SlopeLimits {
-        let v = planning_tas(a, eas_mps).max(f64::MIN_POSITIVE);
-        let grad = |rate: f64| {
-            let s = (CLIMB_LIMIT_SHARE * rate.max(0.0) / v).min(1.0);
-            if s >= 1.0 { f64::INFINITY } else { s / (1.0 - s * s).sqrt() }
-        };
-        SlopeLimits { climb: grad(a.max_climb_mps), sink: grad(a.max_sink_mps) }
+
+    /// The limits of `a` flown at `airspeed_mps` (faster flight turns the same climb rate
+    /// into a shallower gradient).
+    pub fn at_airspeed(a: &Aircraft, airspeed_mps: f64) -> SlopeLimits {
+        match a.guidance {
+            Guidance::Paper => Self::UNLIMITED,
+            Guidance::Autopilot => {
+                let v = planning_tas(a, airspeed_mps).max(f64::MIN_POSITIVE);
+                SlopeLimits {
+                    climb: (CLIMB_LIMIT_SHARE * a.max_climb_mps / v).max(0.0),
+                    sink: (CLIMB_LIMIT_SHARE * a.max_sink_mps / v).max(0.0),
+                }
+            }
+        }
     }
-    /// Whether a rise `dz` over horizontal run `run` is within the limits.
-    pub fn allows(&self, run: f64, dz: f64) -> bool {
-        let lim = if dz >= 0.0 { self.climb } else { self.sink };
-        dz.abs() <= lim * run.max(0.0) * (1.0 + GRADIENT_REL_TOL) + GRADIENT_ABS_TOL_M
+
+    /// Both gradients times `share` (a stricter limit, for legs that must leave run free).
+    pub fn scaled(&self, share: f64) -> SlopeLimits {
+        SlopeLimits { climb: self.climb * share, sink: self.sink * share }
     }
-    /// The limit in the direction of `dz`.
+
+    /// The limit in the direction of a rise `dz`.
     pub fn limit_for(&self, dz: f64) -> f64 {
         if dz >= 0.0 { self.climb } else { self.sink }
     }
+
+    /// Whether a rise `dz` over horizontal run `run` is within the limits.
+    pub fn allows_rise(&self, run: f64, dz: f64) -> bool {
+        let limit = self.limit_for(dz);
+        !limit.is_finite() || dz.abs() <= limit * run.max(0.0) + GRADIENT_TOL * run.max(1.0)
+    }
+
+    pub fn is_limited(&self) -> bool {
+        self.climb.is_finite() || self.sink.is_finite()
+    }
+
+    /// Whether the straight leg `from -> to` (flown in that direction) is within the limits:
+    /// its rise is at most `climb` times its horizontal length, its drop at most `sink` times.
+    pub fn allows(&self, from: Vec3, to: Vec3) -> bool {
+        self.allows_rise((to.x - from.x).hypot(to.y - from.y), to.z - from.z)
+    }
 }
 
-/// Slack on a gradient check: rounding of the line ends, relative and metres.
-pub const GRADIENT_REL_TOL: f64 = 1e-9;
-pub const GRADIENT_ABS_TOL_M: f64 = 1e-6;
+impl std::fmt::Display for SlopeLimits {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "climb gradient {:.3}, sink gradient {:.3}", self.climb, self.sink)
+    }
+}
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn autopilot_limits_and_paper_none() {
+        let a = Aircraft { airspeed_mps: 20.0, max_climb_mps: 5.0, max_sink_mps: 2.5, ..Aircraft::default() };
+        let s = SlopeLimits::of(&a);
+        assert!((s.climb - 0.2).abs() < 1e-12 && (s.sink - 0.1).abs() < 1e-12);
+        assert!(s.allows(Vec3::zeros(), Vec3::new(100.0, 0.0, 20.0)));
+        assert!(!s.allows(Vec3::zeros(), Vec3::new(100.0, 0.0, 21.0)));
+        assert!(!s.allows(Vec3::zeros(), Vec3::new(100.0, 0.0, -11.0)));
+        assert!(!s.allows(Vec3::zeros(), Vec3::new(0.0, 0.0, 1.0)), "a vertical leg");
+        let p = SlopeLimits::of(&Aircraft { guidance: Guidance::Paper, ..a });
+        assert!(!p.is_limited() && p.allows(Vec3::zeros(), Vec3::new(0.0, 0.0, 100.0)));
+        // Up high the same climb rate is a shallower gradient at the higher true airspeed.
+        let high = SlopeLimits::of(&Aircraft { tas_factor: 1.25, ..a });
+        assert!((high.climb - 0.16).abs() < 1e-12 && high.allows_rise(100.0, 16.0) && !high.allows_rise(100.0, 16.1));
+    }
 
     #[test]
     fn the_l1_bound_dominates_at_default_settings() {
@@ -101,16 +147,5 @@ mod tests {
         let b = Aircraft { l1_period_s: 5.0, max_bank_deg: 20.0, ..a };
         let v: f64 = 20.6;
         assert!((flat_turn_radius(&b, 20.0).unwrap() - v * v / (G * 16f64.to_radians().tan())).abs() < 1e-9);
-    }
-
-    #[test]
-    fn gradients_follow_the_climb_rate_at_true_airspeed() {
-        let a = Aircraft { max_climb_mps: 5.0, max_sink_mps: 2.5, tas_factor: 1.0, ..Aircraft::default() };
-        let s = SlopeLimits::at(&a, 20.0);
-        let up = (0.8f64 * 5.0 / 20.0).asin().tan();
-        assert!((s.climb - up).abs() < 1e-12 && s.sink < s.climb);
-        assert!(s.allows(100.0, 100.0 * up) && !s.allows(100.0, 100.0 * up + 0.01));
-        assert!(s.allows(100.0, -100.0 * s.sink) && !s.allows(100.0, -100.0 * s.sink - 0.01));
-        assert!(!s.allows(0.0, 1.0));
     }
 }

@@ -1,17 +1,35 @@
 //! The waypoint graph: obstacle-free Voronoi edges, plus each UAV and the target joined to
 //! the vertices of its own Voronoi cell (paper Sec. II.A).
 
+use super::envelope::SlopeLimits;
 use super::turn_radius::min_turn_radius;
 use super::voronoi::{Voronoi, VoronoiError, bounded_voronoi};
 use crate::geometry::{Obstacle, ObstacleIndex, Vec3};
 use crate::scenario::{Bounds, Scenario};
 use std::time::Instant;
 
-/// A sphere larger than this many clearances also contributes surface points as sites, so
-/// that Voronoi edges run between obstacles rather than through them.
+/// A sphere larger than this many clearances may contribute surface points as sites (see
+/// [`gap_sites`]); smaller ones are represented by their centre alone, which puts every
+/// Voronoi face between two of them far enough from both.
 pub const LARGE_OBSTACLE_CLEARANCES: f64 = 3.0;
-/// Surface sample spacing for large obstacles, in clearances (and never below this share of
-/// the radius, which bounds the sample count of huge obstacles).
+/// The bisector of two sphere centres lies `|r_a - r_b| / 2` off the middle of their gap, so
+/// it runs through the clearance zone of the larger sphere when the gap is below
+/// `|r_a - r_b| + 2 c` (its edges are then blocked and the gap is lost to the graph). Such a
+/// pair gets a surface site on each large sphere, facing the other, when the gap is also
+/// passable (at least `2 c`). This is the slack above `2 c` in clearances: the face is moved
+/// also when the bisector keeps less than half a clearance of room to spare. Wider gaps
+/// already have their face in free space, and a surface site would only add nodes.
+pub const GAP_SITE_SLACK_CLEARANCES: f64 = 1.0;
+/// At most this many gap sites per sphere, toward the neighbours whose centre bisector is
+/// deepest in the clearance zone: in a dense field (a third of the volume filled) nearly
+/// every large sphere has several such neighbours, and sites for all of them would triple
+/// the Qhull input for passages few paths use.
+pub const MAX_GAP_SITES_PER_SPHERE: usize = 1;
+/// A gap narrower than this many clearances cannot be flown through (every point in it is
+/// closer than the clearance to one of the two spheres), so it gets no sites.
+pub const PASSABLE_GAP_CLEARANCES: f64 = 2.0;
+/// Surface sample spacing for cylinders, in clearances (and never below this share of the
+/// radius, which bounds the sample count of huge obstacles).
 const SAMPLE_SPACING_CLEARANCES: f64 = 4.0;
 const SAMPLE_SPACING_MIN_RADIUS_SHARE: f64 = 1.0;
 /// The Voronoi diagram is built in the flyable box inset by this many turn radii on every
@@ -26,9 +44,14 @@ pub const VORONOI_MARGIN_TURN_RADII: f64 = 5.0;
 /// The inset never takes more than this share of the box's extent from each face of an
 /// axis, so a thin box (a low ceiling) keeps half its extent for the diagram.
 pub const VORONOI_MARGIN_MAX_SHARE: f64 = 0.25;
-/// When none of a UAV's own cell vertices can be reached in a straight line, it is joined
-/// to this many of the nearest reachable graph vertices instead.
+/// When none of a UAV's own cell vertices can be reached in a straight line (or none within
+/// its climb limits), it is joined to this many of the nearest reachable graph vertices too.
 const FALLBACK_CONNECTIONS: usize = 8;
+/// Height bands of the Voronoi box in which a UAV or the target with climb limits gets a
+/// link within its limits (see `build_graph`).
+const LINK_BANDS: usize = 8;
+/// Nearest vertices examined for such extra links.
+const MAX_LINK_CHECKS: usize = 400;
 
 #[derive(Debug, thiserror::Error)]
 pub enum GraphError {
@@ -44,16 +67,19 @@ pub enum GraphError {
     TargetIsolated,
     #[error("uav \"{0}\" has no obstacle-free path to the target through the waypoint graph")]
     NoPath(String),
-    #[error(
-        "uav \"{uav}\" has no obstacle-free path to the target whose every leg climbs or descends at most {gradient:.3} (its autopilot's climb and sink limits at its airspeed, with room left for level turns): raise max_climb_mps / max_sink_mps, lower the airspeed, or move the UAV or the target"
-    )]
-    NoPathWithinClimb { uav: String, gradient: f64 },
 }
 
 /// Counters a user can read to understand the graph.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GraphStats {
+    /// Voronoi sites: obstacle centres, surface sites, UAVs and the target.
     pub sites: usize,
+    /// Surface sites among them (gap sites of spheres, samples of cylinders).
+    pub surface_sites: usize,
+    /// Nodes of the waypoint graph (Voronoi vertices, UAVs, target).
+    pub nodes: usize,
+    /// Undirected edges of the waypoint graph.
+    pub edges: usize,
     pub qhull_points: usize,
     pub voronoi_vertices: usize,
     pub voronoi_edges: usize,
@@ -130,22 +156,6 @@ impl WaypointGraph {
         self.targets[a..b].iter().copied().zip(self.weights[a..b].iter().copied())
     }
 
-    /// The same graph without the edges `keep` refuses (called with the two ends).
-    pub fn filtered(&self, keep: impl Fn(Vec3, Vec3) -> bool) -> WaypointGraph {
-        let mut edges = Vec::with_capacity(self.edge_count());
-        for u in 0..self.nodes.len() as u32 {
-            for (v, _) in self.neighbors(u) {
-                if u < v && keep(self.nodes[u as usize], self.nodes[v as usize]) {
-                    edges.push((u, v));
-                }
-            }
-        }
-        let mut g = WaypointGraph::from_edges(self.nodes.clone(), &edges, self.uav_nodes.clone(), self.target_node);
-        g.stats = self.stats.clone();
-        g.qhull_ms = self.qhull_ms;
-        g
-    }
-
     pub fn path_length(&self, path: &[u32]) -> f64 {
         path.windows(2).map(|w| self.nodes[w[0] as usize].metric_distance(&self.nodes[w[1] as usize])).sum()
     }
@@ -170,12 +180,11 @@ pub fn voronoi_sites(scenario: &Scenario, vbox: &Bounds) -> (Vec<Vec3>, usize) {
         if inside(c) {
             sites.push(c);
         }
-        for s in surface_samples(o, clearance) {
-            if inside(s) {
-                sites.push(s);
-            }
+        if matches!(o, Obstacle::Cylinder { .. }) {
+            sites.extend(surface_samples(o, clearance).into_iter().filter(|&s| inside(s)));
         }
     }
+    sites.extend(gap_sites(&scenario.obstacles, clearance).into_iter().filter(|&s| inside(s)));
     let first_uav = sites.len();
     let clamp = |p: Vec3| p.sup(&vbox.min).inf(&vbox.max);
     sites.extend(scenario.uavs.iter().map(|u| clamp(u.position)));
@@ -183,7 +192,61 @@ pub fn voronoi_sites(scenario: &Scenario, vbox: &Bounds) -> (Vec<Vec3>, usize) {
     (sites, first_uav)
 }
 
-/// Points on the surface of a large obstacle (none for a small sphere).
+/// Surface sites of large spheres where a gap needs them: for every pair of spheres whose
+/// gap is passable but narrower than `|r_a - r_b| + (2 + GAP_SITE_SLACK_CLEARANCES) c`, the point of
+/// each large sphere (radius above [`LARGE_OBSTACLE_CLEARANCES`] clearances) facing the
+/// other. The two facing points put the Voronoi face between the spheres in the middle of
+/// their gap, as a power diagram of the spheres would, at one site per narrow gap instead of
+/// a fixed surface density (issue 13: 13,183 nodes on a 200-sphere field before).
+pub fn gap_sites(obstacles: &[Obstacle], clearance: f64) -> Vec<Vec3> {
+    use rstar::primitives::GeomWithData;
+    let spheres: Vec<(Vec3, f64)> = obstacles
+        .iter()
+        .filter_map(|o| match *o {
+            Obstacle::Sphere { center, radius } => Some((center, radius)),
+            Obstacle::Cylinder { .. } => None,
+        })
+        .collect();
+    let large = LARGE_OBSTACLE_CLEARANCES * clearance;
+    let max_r = spheres.iter().map(|s| s.1).fold(0.0, f64::max);
+    if max_r <= large {
+        return Vec::new();
+    }
+    let tree = rstar::RTree::bulk_load(
+        spheres.iter().enumerate().map(|(i, s)| GeomWithData::new([s.0.x, s.0.y, s.0.z], i)).collect(),
+    );
+    let passable = PASSABLE_GAP_CLEARANCES * clearance;
+    let narrow = passable + GAP_SITE_SLACK_CLEARANCES * clearance;
+    let mut out = Vec::new();
+    for (i, &(ca, ra)) in spheres.iter().enumerate() {
+        if ra <= large {
+            continue;
+        }
+        // A partner qualifies when gap < |ra - rb| + narrow; with rb <= max_r the centre
+        // distance is below ra + rb + |ra - rb| + narrow <= 2 max(ra, max_r) + narrow.
+        let reach = 2.0 * ra.max(max_r) + narrow;
+        let mut best: Vec<(f64, Vec3)> = Vec::new();
+        for n in tree.locate_within_distance([ca.x, ca.y, ca.z], reach * reach) {
+            let j = n.data;
+            if j == i {
+                continue;
+            }
+            let (cb, rb) = spheres[j];
+            let d = ca.metric_distance(&cb);
+            let gap = d - ra - rb;
+            let blocked_by = (ra - rb).abs() + narrow - gap;
+            if gap >= passable && blocked_by > 0.0 {
+                best.push((blocked_by, ca + (cb - ca) * (ra / d)));
+            }
+        }
+        best.sort_by(|a, b| b.0.total_cmp(&a.0));
+        out.extend(best.into_iter().take(MAX_GAP_SITES_PER_SPHERE).map(|b| b.1));
+    }
+    out
+}
+
+/// Points on the surface of a large obstacle (none for a small sphere): a fixed density,
+/// used for cylinders (buildings), whose axis-long faces a centre site cannot represent.
 pub fn surface_samples(o: &Obstacle, clearance: f64) -> Vec<Vec3> {
     let r = o.radius();
     let spacing = (SAMPLE_SPACING_CLEARANCES * clearance).max(SAMPLE_SPACING_MIN_RADIUS_SHARE * r).max(1e-6);
@@ -276,31 +339,76 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
         degree[a as usize] += 1;
         degree[b as usize] += 1;
     }
-    let connect = |p: Vec3, cell: &[u32], nodes: &[Vec3]| -> Vec<u32> {
-        let direct: Vec<u32> = cell
+    // `outward`: the link is flown from `p` to the vertex (a UAV) rather than into `p` (the
+    // target); `slopes` are the climb limits it must keep for someone to use it.
+    let vertex_tree = rstar::RTree::bulk_load(
+        nodes
+            .iter()
+            .enumerate()
+            .map(|(i, q)| rstar::primitives::GeomWithData::new([q.x, q.y, q.z], i as u32))
+            .collect(),
+    );
+    let connect = |p: Vec3, cell: &[u32], nodes: &[Vec3], slopes: &SlopeLimits, outward: bool| -> Vec<u32> {
+        let gentle = |v: u32| {
+            let q = nodes[v as usize];
+            if outward { slopes.allows(p, q) } else { slopes.allows(q, p) }
+        };
+        let mut direct: Vec<u32> = cell
             .iter()
             .copied()
             .filter(|&v| degree[v as usize] > 0 && obstacles.segment_is_clear(p, nodes[v as usize], margin))
             .collect();
-        if !direct.is_empty() {
-            return direct;
+        if direct.is_empty() {
+            // The own cell is walled off (e.g. by a large obstacle's surface sites): try the
+            // nearest connected vertices instead.
+            direct.extend(
+                vertex_tree
+                    .nearest_neighbor_iter(&[p.x, p.y, p.z])
+                    .map(|n| n.data)
+                    .filter(|&v| degree[v as usize] > 0)
+                    .take(MAX_LINK_CHECKS)
+                    .filter(|&v| obstacles.segment_is_clear(p, nodes[v as usize], margin))
+                    .take(FALLBACK_CONNECTIONS),
+            );
         }
-        // The own cell is walled off (e.g. by a large obstacle's surface sites): try the
-        // nearest connected vertices instead.
-        let mut by_dist: Vec<u32> = (0..n_vor).filter(|&v| degree[v as usize] > 0).collect();
-        by_dist
-            .sort_by(|&a, &b| p.metric_distance(&nodes[a as usize]).total_cmp(&p.metric_distance(&nodes[b as usize])));
-        by_dist
-            .into_iter()
-            .filter(|&v| obstacles.segment_is_clear(p, nodes[v as usize], margin))
-            .take(FALLBACK_CONNECTIONS)
-            .collect()
+        if slopes.is_limited() {
+            // Within climb limits the own cell may lead nowhere (a sparse field's diagram has
+            // vertices on the top and bottom faces of the box joined only by vertical edges):
+            // add, per height band of the box, the nearest vertex reachable within the limits.
+            let (z0, z1) = (vbox.min.z, vbox.max.z);
+            let band = |z: f64| {
+                (((z - z0) / (z1 - z0).max(1e-9)) * LINK_BANDS as f64).clamp(0.0, LINK_BANDS as f64 - 1.0) as usize
+            };
+            let mut filled = [false; LINK_BANDS];
+            for &v in &direct {
+                if gentle(v) {
+                    filled[band(nodes[v as usize].z)] = true;
+                }
+            }
+            let mut add = Vec::new();
+            for v in vertex_tree.nearest_neighbor_iter(&[p.x, p.y, p.z]).map(|n| n.data).take(MAX_LINK_CHECKS) {
+                let b = band(nodes[v as usize].z);
+                if filled[b] || degree[v as usize] == 0 || direct.contains(&v) || !gentle(v) {
+                    continue;
+                }
+                if obstacles.segment_is_clear(p, nodes[v as usize], margin) {
+                    filled[b] = true;
+                    add.push(v);
+                    if filled.iter().all(|&f| f) {
+                        break;
+                    }
+                }
+            }
+            direct.extend(add);
+        }
+        direct
     };
 
     let mut uav_nodes = Vec::with_capacity(scenario.uavs.len());
     let mut extra: Vec<(u32, u32)> = Vec::new();
     for (i, u) in scenario.uavs.iter().enumerate() {
-        let links = connect(u.position, &vor.site_cells[first_uav + i], &nodes);
+        let slopes = SlopeLimits::of(&u.aircraft);
+        let links = connect(u.position, &vor.site_cells[first_uav + i], &nodes, &slopes, true);
         if links.is_empty() {
             return Err(GraphError::UavIsolated(u.id.clone()));
         }
@@ -309,7 +417,14 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
         extra.extend(links.into_iter().map(|v| (v, id)));
         uav_nodes.push(id);
     }
-    let target_links = connect(scenario.target, &vor.site_cells[sites.len() - 1], &nodes[..n_vor as usize]);
+    // The target's links serve every UAV: keep the strictest limits of any.
+    let strictest = scenario
+        .uavs
+        .iter()
+        .map(|u| SlopeLimits::of(&u.aircraft))
+        .fold(SlopeLimits::UNLIMITED, |a, b| SlopeLimits { climb: a.climb.min(b.climb), sink: a.sink.min(b.sink) });
+    let target_links =
+        connect(scenario.target, &vor.site_cells[sites.len() - 1], &nodes[..n_vor as usize], &strictest, false);
     if target_links.is_empty() {
         return Err(GraphError::TargetIsolated);
     }
@@ -321,6 +436,9 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
     let mut g = WaypointGraph::from_edges(nodes, &edges, uav_nodes, target_node);
     g.stats = GraphStats {
         sites: sites.len(),
+        surface_sites: first_uav - scenario.obstacles.iter().filter(|o| inside_box(&vbox, o.center())).count(),
+        nodes: g.len(),
+        edges: g.edge_count(),
         qhull_points: vor.qhull_points,
         voronoi_vertices: vor.vertices.len(),
         voronoi_edges: vor.edges.len(),
@@ -329,6 +447,10 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
     };
     g.qhull_ms = vor.qhull_ms;
     Ok(g)
+}
+
+fn inside_box(b: &Bounds, p: Vec3) -> bool {
+    (0..3).all(|i| p[i] > b.min[i] && p[i] < b.max[i])
 }
 
 /// Wall time of a closure in milliseconds, with its result.

@@ -7,6 +7,7 @@ pub mod envelope;
 pub mod graph;
 pub mod kbest;
 pub mod rendezvous;
+pub mod shortcut;
 pub mod smooth;
 pub mod transitions;
 pub mod turn_radius;
@@ -16,7 +17,8 @@ pub mod voronoi;
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::scenario::Scenario;
 use graph::{GraphError, WaypointGraph, build_graph, timed};
-use kbest::{GraphPath, distance_to_go, k_shortest_paths};
+use kbest::{GraphPath, Rules, distance_to_go, distinct_paths};
+use std::collections::HashSet;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -26,13 +28,25 @@ pub enum PlanError {
     Rendezvous(#[from] rendezvous::RendezvousError),
     #[error("UAV {uav}: planned path fails validation: {violations}")]
     Invalid { uav: String, violations: String },
+    #[error(
+        "UAV {uav}: no path through the waypoint graph within its {limits} (guidance = \"autopilot\": {share} x max_climb_mps / airspeed_mps up, {share} x max_sink_mps / airspeed_mps down)",
+        share = envelope::CLIMB_LIMIT_SHARE
+    )]
+    ClimbLimit { uav: String, limits: envelope::SlopeLimits },
 }
 
 /// The k-best waypoint paths of one UAV.
 #[derive(Debug, Clone)]
 pub struct UavPaths {
     pub id: String,
+    /// The graph paths, in rank order.
     pub candidates: Vec<GraphPath>,
+    /// Per candidate, its line-of-sight shortcut ([`shortcut::shortcut`]): the graph nodes
+    /// kept, with the shortcut's polyline length. Smoothing and the rendezvous fly these.
+    pub shortcuts: Vec<GraphPath>,
+    /// Per candidate, its largest overlap with a better one ([`kbest::overlap`]); at most
+    /// the scenario's `[planner] max_overlap`.
+    pub overlaps: Vec<f64>,
 }
 
 /// Wall time of each stage, milliseconds.
@@ -42,6 +56,8 @@ pub struct StageTimes {
     pub qhull_ms: f64,
     pub graph_ms: f64,
     pub kbest_ms: f64,
+    /// Line-of-sight shortcutting of every candidate.
+    pub shortcut_ms: f64,
 }
 
 /// The waypoint stage of a plan: graph and candidate paths.
@@ -59,6 +75,20 @@ impl WaypointPlan {
     }
 }
 
+/// The line-of-sight shortcut of graph path `p` for aircraft `a`.
+pub fn shortcut_path(
+    graph: &WaypointGraph,
+    obstacles: &ObstacleIndex,
+    bounds: &crate::scenario::Bounds,
+    a: &crate::scenario::Aircraft,
+    p: &GraphPath,
+) -> GraphPath {
+    let w: Vec<Vec3> = p.nodes.iter().map(|&n| graph.nodes[n as usize]).collect();
+    let keep = shortcut::shortcut(&w, obstacles, a.clearance_m, bounds, &envelope::SlopeLimits::of(a));
+    let nodes: Vec<u32> = keep.iter().map(|&i| p.nodes[i]).collect();
+    GraphPath { length: graph.path_length(&nodes), nodes }
+}
+
 /// Graph construction and k-best paths for every UAV of `scenario`, with `k` paths each.
 pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, PlanError> {
     let obstacles = ObstacleIndex::new(scenario.obstacles.clone());
@@ -66,61 +96,48 @@ pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, Plan
     let graph = graph?;
     let (uavs, kbest_ms) = timed(|| -> Result<Vec<UavPaths>, PlanError> {
         let dtg = distance_to_go(&graph, graph.target_node);
-        // Autopilot UAVs search the graph without the edges too steep for them; UAVs with
-        // the same limit share one such graph.
-        let mut limited: Vec<(f64, WaypointGraph, kbest::DistanceToGo)> = Vec::new();
         scenario
             .uavs
             .iter()
             .zip(&graph.uav_nodes)
             .map(|(u, &node)| {
-                let candidates = match edge_gradient_limit(&u.aircraft) {
-                    None => k_shortest_paths(&graph, &dtg, node, graph.target_node, k),
-                    Some(lim) => {
-                        let i = match limited.iter().position(|l| l.0 == lim) {
-                            Some(i) => i,
-                            None => {
-                                let g = graph.filtered(|a, b| {
-                                    let d = b - a;
-                                    d.z.abs() <= lim * d.xy().norm()
-                                });
-                                let dtg = distance_to_go(&g, g.target_node);
-                                limited.push((lim, g, dtg));
-                                limited.len() - 1
-                            }
-                        };
-                        let (_, g, dtg) = &limited[i];
-                        let c = k_shortest_paths(g, dtg, node, g.target_node, k);
-                        if c.is_empty() {
-                            return Err(GraphError::NoPathWithinClimb { uav: u.id.clone(), gradient: lim }.into());
-                        }
-                        c
-                    }
-                };
+                // Edges leave part of their run to the level turns at their ends.
+                let slopes = envelope::SlopeLimits::of(&u.aircraft).scaled(EDGE_GRADIENT_SHARE);
+                let nodes = &graph.nodes;
+                let allowed = |a: u32, b: u32| slopes.allows(nodes[a as usize], nodes[b as usize]);
+                let none = HashSet::new();
+                let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
+                let max_overlap = scenario.planner.max_overlap;
+                let found = distinct_paths(&graph, &dtg, node, graph.target_node, k, max_overlap, &rules);
+                let overlaps = found.iter().map(|d| d.overlap).collect();
+                let candidates: Vec<GraphPath> = found.into_iter().map(|d| d.path).collect();
                 if candidates.is_empty() {
+                    if slopes.is_limited() && dtg.dist[node as usize].is_finite() {
+                        return Err(PlanError::ClimbLimit { uav: u.id.clone(), limits: slopes });
+                    }
                     return Err(GraphError::NoPath(u.id.clone()).into());
                 }
-                Ok(UavPaths { id: u.id.clone(), candidates })
+                Ok(UavPaths { id: u.id.clone(), candidates, shortcuts: Vec::new(), overlaps })
             })
             .collect()
     });
-    let uavs = uavs?;
-    let times = StageTimes { qhull_ms: graph.qhull_ms, graph_ms, kbest_ms };
+    let mut uavs = uavs?;
+    let ((), shortcut_ms) = timed(|| {
+        for (u, paths) in scenario.uavs.iter().zip(&mut uavs) {
+            paths.shortcuts = paths
+                .candidates
+                .iter()
+                .map(|p| shortcut_path(&graph, &obstacles, &scenario.bounds, &u.aircraft, p))
+                .collect();
+        }
+    });
+    let times = StageTimes { qhull_ms: graph.qhull_ms, graph_ms, kbest_ms, shortcut_ms };
     Ok(WaypointPlan { graph, obstacles, uavs, times })
 }
 
 /// Share of the steepest gradient a line may have ([`envelope::SlopeLimits`]) that a graph
-/// edge may have: the rest of its run is left to the turns at its ends, which are level.
+/// edge the search uses may have: the rest of its run is left to the level turns at its ends.
 pub const EDGE_GRADIENT_SHARE: f64 = 0.7;
-
-/// The steepest gradient (either way: edges are undirected) a graph edge may have for an
-/// autopilot UAV, `None` for the paper's model.
-pub fn edge_gradient_limit(a: &crate::scenario::Aircraft) -> Option<f64> {
-    envelope::is_flat(a).then(|| {
-        let s = envelope::SlopeLimits::of(a);
-        EDGE_GRADIENT_SHARE * s.climb.min(s.sink)
-    })
-}
 
 /// Share of each aircraft's load-factor excess over 1 g that the plan's turns use. A turn
 /// flown exactly at the bound leaves the autopilot no authority to correct a tracking error
@@ -169,7 +186,7 @@ pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezv
             position: u.position,
             course: Some(u.course()),
             aircraft: u.aircraft,
-            candidates: paths.candidates.iter().map(|p| plan.waypoints(p)).collect(),
+            candidates: paths.shortcuts.iter().map(|p| plan.waypoints(p)).collect(),
         })
         .collect()
 }

@@ -464,9 +464,8 @@ fn slow_down(
     lengthen(&chosen, want, &flown, field.obstacles, field.bounds).map(|(p, s)| (chosen.length, p, s))
 }
 
-/// Newton steps on the ground-track target of a flat path (each one re-runs the
-/// lengthening); the climbs' share of the length moves by a few percent of the change, so
-/// three or four are enough.
+/// Steps on the ground-track target of a flat path (each one re-runs the lengthening); the
+/// climbs' share of the length moves by a few percent of the change, so a handful are enough.
 const FLAT_MATCH_ITERATIONS: usize = 30;
 
 /// Lengthen `path` to exactly `target_length` (see the module doc for the order), every
@@ -490,19 +489,40 @@ pub fn lengthen(
     if path.length > target_length + MATCH_TOL_M {
         return Err(format!("path of {:.3} m is longer than the target {target_length:.3} m", path.length));
     }
-    let mut ground = path.ground_length() + (target_length - path.length);
-    let mut last_err = f64::INFINITY;
+    // F(ground) = 3-D length is increasing; F(closed form of `path`) = its length <= target.
+    // Newton steps (slope ~1) until the root is bracketed, then regula falsi (Illinois).
+    let mut lo = (path.closed_form_length(), path.length - target_length);
+    if lo.1.abs() <= MATCH_TOL_M {
+        return Ok((path.clone(), Vec::new()));
+    }
+    let mut hi: Option<(f64, f64)> = None;
+    let mut ground = lo.0 - lo.1;
+    let mut last_err = lo.1;
+    let mut side = 0i8;
     for _ in 0..FLAT_MATCH_ITERATIONS {
         let (p, steps) = lengthen_to(path, ground, target_length, aircraft, obstacles, bounds)?;
-        let err = target_length - p.length;
-        if err.abs() <= MATCH_TOL_M {
+        let f = p.length - target_length;
+        if f.abs() <= MATCH_TOL_M {
             return Ok((p, steps));
         }
-        if err.abs() >= last_err.abs() && err.abs() > 1e3 * MATCH_TOL_M {
-            break;
+        last_err = -f;
+        if f > 0.0 {
+            hi = Some((ground, f));
+            if side == 1 {
+                lo.1 *= 0.5;
+            }
+            side = 1;
+        } else {
+            lo = (ground, f);
+            if let (-1, Some(h)) = (side, hi.as_mut()) {
+                h.1 *= 0.5;
+            }
+            side = -1;
         }
-        last_err = err;
-        ground += err;
+        ground = match hi {
+            Some((gh, fh)) => lo.0 - lo.1 * (gh - lo.0) / (fh - lo.1),
+            None => ground - f,
+        };
     }
     Err(format!(
         "cannot lengthen {:.3} m to {target_length:.3} m: the climbs' share of the length does not settle ({last_err:.3e} m left)",
@@ -526,7 +546,7 @@ fn lengthen_to(
         return Err(format!("path of {:.3} m is longer than the target {target_length:.3} m", path.length));
     }
     l.run();
-    let reached = if l.path.flat { l.path.ground_length() } else { l.path.length };
+    let reached = if l.path.flat { l.path.closed_form_length() } else { l.path.length };
     let err = closed_target - reached;
     if err.abs() > MATCH_TOL_M {
         return Err(format!(
@@ -978,7 +998,7 @@ mod flat_tests {
                     assert!((radius_m - r).abs() < 1e-9, "{radius_m} vs {r}");
                 }
                 Segment::Line { start, end } => {
-                    assert!(lim.allows((end - start).xy().norm(), end.z - start.z), "{start:?} {end:?}")
+                    assert!(lim.allows_rise((end - start).xy().norm(), end.z - start.z), "{start:?} {end:?}")
                 }
             }
         }

@@ -369,7 +369,7 @@ pub fn check_gradients(w: &[Vec3], aircraft: &Aircraft) -> Result<(), SmoothErro
     for (i, p) in w.windows(2).enumerate() {
         let run = (p[1] - p[0]).xy().norm();
         let rise = p[1].z - p[0].z;
-        if !lim.allows(run, rise) {
+        if !lim.allows_rise(run, rise) {
             return Err(SmoothError::TooSteep {
                 segment: i,
                 from: p[0].into(),
@@ -395,7 +395,7 @@ pub fn check_line_gradients(path: &SmoothedPath) -> Result<(), SmoothError> {
         if let Segment::Line { start, end } = seg {
             let run = (end - start).xy().norm();
             let rise = end.z - start.z;
-            if !path.slope.allows(run, rise) {
+            if !path.slope.allows_rise(run, rise) {
                 return Err(SmoothError::TooSteep {
                     segment: i,
                     from: (*start).into(),

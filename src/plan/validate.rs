@@ -202,7 +202,7 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
                 Segment::Line { start, end } => {
                     let lim = SlopeLimits::of(ac);
                     let (run, rise) = ((end - start).xy().norm(), end.z - start.z);
-                    if !lim.allows(run, rise) {
+                    if !lim.allows_rise(run, rise) {
                         let gradient = if run > 0.0 { rise.abs() / run } else { f64::INFINITY };
                         v.push(Violation::TooSteep {
                             segment: i,
