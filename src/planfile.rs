@@ -88,6 +88,26 @@ pub struct UavPlan {
     /// autopilot parameter).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub limits: Vec<LimitDoc>,
+    /// The flight envelope the path was planned in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub envelope: Option<EnvelopeDoc>,
+}
+
+/// The flight envelope of one UAV's plan (`plan::envelope`): what its turns and lines keep to.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvelopeDoc {
+    /// `autopilot` (level turns, climb-limited lines) or `paper` (inclined planes).
+    pub guidance: crate::scenario::Guidance,
+    /// Radius of every level turn (autopilot), metres.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub turn_radius_m: Option<f64>,
+    /// Steepest climb and descent of a line, rise over run (autopilot).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub climb_gradient: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sink_gradient: Option<f64>,
+    /// True airspeed per equivalent airspeed the envelope was sized for.
+    pub tas_factor: f64,
 }
 
 /// One aircraft limit as the plan used it.

@@ -30,6 +30,18 @@ fn plan_writes_json_with_candidates() {
         assert_eq!(c[0]["rank"], 1);
         assert!(c[0]["polyline_length_m"].as_f64().unwrap() > 1000.0);
         assert_eq!(c[0]["waypoints"][0].as_array().unwrap().len(), 3);
+        // The autopilot envelope it was planned in, and its arcs keep to it: level, on its radius.
+        let e = &u["envelope"];
+        assert_eq!(e["guidance"], "autopilot");
+        let r = e["turn_radius_m"].as_f64().unwrap();
+        assert!(r > 100.0 && e["climb_gradient"].as_f64().unwrap() > 0.0 && e["tas_factor"].as_f64().unwrap() > 1.0);
+        let arcs: Vec<&serde_json::Value> =
+            u["segments"].as_array().unwrap().iter().filter(|s| s["type"] == "arc").collect();
+        assert!(!arcs.is_empty());
+        for a in arcs {
+            assert!((a["axis"][2].as_f64().unwrap().abs() - 1.0).abs() < 1e-9, "level: {a}");
+            assert!(a["radius_m"].as_f64().unwrap() >= r * (1.0 - 1e-9), "on the envelope radius: {a}");
+        }
     }
     for stage in ["graph", "kbest", "qhull"] {
         assert!(v["timings_ms"][stage].is_number(), "timings_ms.{stage}");

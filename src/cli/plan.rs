@@ -177,7 +177,23 @@ pub fn report(scenario: &Scenario, plan: &WaypointPlan) -> String {
     out
 }
 
+/// The envelope UAV `id` was planned in (the planning scenario's, with its true airspeed).
+fn envelope_doc(planning: &Scenario, id: &str, airspeed_mps: f64) -> crate::planfile::EnvelopeDoc {
+    use crate::plan::envelope::{SlopeLimits, flat_turn_radius, is_flat};
+    let a = planning.uav(id).map(|u| u.aircraft).unwrap_or_default();
+    let flat = is_flat(&a);
+    let slopes = SlopeLimits::at_airspeed(&a, airspeed_mps);
+    crate::planfile::EnvelopeDoc {
+        guidance: a.guidance,
+        turn_radius_m: if flat { flat_turn_radius(&a, airspeed_mps).ok() } else { None },
+        climb_gradient: flat.then_some(slopes.climb),
+        sink_gradient: flat.then_some(slopes.sink),
+        tas_factor: a.tas_factor,
+    }
+}
+
 pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
+    let derated = crate::plan::derate_turns(scenario);
     let plan = &full.waypoints;
     let rv = &full.rendezvous;
     let uavs = scenario
@@ -232,6 +248,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
             mission_airspeed_mps: None,
             mission_length_m: None,
             limits: crate::flight::limits::from_file(&u.aircraft),
+            envelope: Some(envelope_doc(&derated, &u.id, r.airspeed_mps)),
         })
         .collect();
     let t = plan.times;

@@ -205,10 +205,19 @@ pub fn render(plan: &PlanDoc, uavs: &[&UavPlan]) -> String {
             lx + 24.0,
             colour(i)
         );
-        let label = match (u.chosen_rank, u.final_length_m) {
+        let mut label = match (u.chosen_rank, u.final_length_m) {
             (Some(r), Some(l)) => format!("{} (path {r}, {l:.0} m)", u.id),
             _ => u.id.clone(),
         };
+        // The envelope it was planned in: level turns and climb limits for an autopilot.
+        if let Some(e) = &u.envelope {
+            match (e.turn_radius_m, e.climb_gradient, e.sink_gradient) {
+                (Some(r), Some(c), Some(d)) => {
+                    let _ = write!(label, ", level turns {r:.0} m, climb {:.1}% / sink {:.1}%", 100.0 * c, 100.0 * d);
+                }
+                _ => label.push_str(", inclined-plane turns"),
+            }
+        }
         let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}">{}</text>"#, lx + 30.0, y + 4.0, esc(&label));
     }
     let y = MARGIN + 40.0 + 20.0 * uavs.len() as f64;
