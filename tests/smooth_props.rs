@@ -203,17 +203,24 @@ fn golden_turn_radius_table() {
     }
 }
 
-/// A fillet that cuts into an obstacle near the corner is rejected with the reason.
+/// A fillet that cuts into an obstacle near the corner loses clearance (the plain smoothing
+/// says why); `smooth_path` repairs the corner with a tighter turn that keeps it (issue 13).
 #[test]
-fn smoothing_that_loses_clearance_is_rejected() {
+fn smoothing_that_loses_clearance_is_rejected_or_repaired() {
     let w = [Vec3::zeros(), Vec3::new(500.0, 0.0, 0.0), Vec3::new(500.0, 500.0, 0.0)];
     let a = Aircraft { clearance_m: 3.0, ..level() };
     let near_fillet = Vec3::new(494.0, 6.0, 0.0);
     let obstacles =
         ObstacleIndex::new(vec![rendezvous::geometry::Obstacle::Sphere { center: near_fillet, radius: 1.0 }]);
     assert!(obstacles.segment_is_clear(w[0], w[1], 3.0) && obstacles.segment_is_clear(w[1], w[2], 3.0));
-    let err = smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED).unwrap_err();
+    let plain = rendezvous::plan::smooth::smooth_geometry(&w, None, &a).unwrap();
+    let err = rendezvous::plan::smooth::check_clearance(&plain, &obstacles, a.clearance_m).unwrap_err();
     assert!(err.to_string().contains("loses clearance"), "{err}");
+    let p = smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
+    assert_eq!(p.turns[0].case, "repair");
+    assert!(p.turns[0].transition.dg < plain.turns[0].transition.dg, "a tighter turn");
+    let v = rendezvous::plan::validate::validate_path(&p, w[0], w[2], &a, &obstacles, &Bounds::UNBOUNDED);
+    assert!(v.is_empty(), "{v:?}");
 }
 
 proptest! {

@@ -7,6 +7,7 @@ pub mod envelope;
 pub mod graph;
 pub mod kbest;
 pub mod rendezvous;
+pub mod repair;
 pub mod shortcut;
 pub mod smooth;
 pub mod transitions;
@@ -33,6 +34,10 @@ pub enum PlanError {
         share = envelope::CLIMB_LIMIT_SHARE
     )]
     ClimbLimit { uav: String, limits: envelope::SlopeLimits },
+    #[error(
+        "UAV {uav}: the waypoint graph has no flyable path: every path's smoothing loses clearance or leaves the box at a corner (blocking obstacles {obstacles:?})"
+    )]
+    NoFlyablePath { uav: String, obstacles: Vec<usize> },
 }
 
 /// The k-best waypoint paths of one UAV.
@@ -56,7 +61,8 @@ pub struct StageTimes {
     pub qhull_ms: f64,
     pub graph_ms: f64,
     pub kbest_ms: f64,
-    /// Line-of-sight shortcutting of every candidate.
+    /// Line-of-sight shortcutting of every candidate (part of `kbest_ms`, which includes the
+    /// flyability checks and searches of the repair).
     pub shortcut_ms: f64,
 }
 
@@ -89,11 +95,20 @@ pub fn shortcut_path(
     GraphPath { length: graph.path_length(&nodes), nodes }
 }
 
-/// Graph construction and k-best paths for every UAV of `scenario`, with `k` paths each.
+/// Graph construction and k-best paths for every UAV of `scenario`, with `k` paths each:
+/// distinct ([`kbest::distinct_paths`]), within each UAV's climb limits, shortcut
+/// ([`shortcut`]) and flyable ([`repair::flyable_candidates`], with turns derated as
+/// [`flyable_plan`] derates them).
 pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, PlanError> {
+    waypoint_plan_derated(&derate_turns(scenario), k)
+}
+
+/// [`waypoint_plan`] for a scenario whose turns are already derated ([`derate_turns`]).
+fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, PlanError> {
     let obstacles = ObstacleIndex::new(scenario.obstacles.clone());
     let (graph, graph_ms) = timed(|| build_graph(scenario, &obstacles));
     let graph = graph?;
+    let shortcut_total = std::cell::Cell::new(0.0);
     let (uavs, kbest_ms) = timed(|| -> Result<Vec<UavPaths>, PlanError> {
         let dtg = distance_to_go(&graph, graph.target_node);
         scenario
@@ -101,36 +116,59 @@ pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, Plan
             .iter()
             .zip(&graph.uav_nodes)
             .map(|(u, &node)| {
-                let slopes = envelope::SlopeLimits::of(&u.aircraft);
+                let a = &u.aircraft;
+                let slopes = envelope::SlopeLimits::of(a);
                 let nodes = &graph.nodes;
-                let allowed = |a: u32, b: u32| slopes.allows(nodes[a as usize], nodes[b as usize]);
-                let none = HashSet::new();
-                let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
-                let max_overlap = scenario.planner.max_overlap;
-                let found = distinct_paths(&graph, &dtg, node, graph.target_node, k, max_overlap, &rules);
-                let overlaps = found.iter().map(|d| d.overlap).collect();
-                let candidates: Vec<GraphPath> = found.into_iter().map(|d| d.path).collect();
-                if candidates.is_empty() {
+                let allowed = |p: u32, q: u32| slopes.allows(nodes[p as usize], nodes[q as usize]);
+                let short = |p: &GraphPath| {
+                    let (s, ms) = timed(|| shortcut_path(&graph, &obstacles, &scenario.bounds, a, p));
+                    shortcut_total.set(shortcut_total.get() + ms);
+                    s
+                };
+                let mut speeds = vec![a.airspeed_mps];
+                if scenario.rendezvous == crate::scenario::RendezvousMode::CommonTime
+                    && a.max_airspeed_mps != a.airspeed_mps
+                {
+                    speeds.push(a.max_airspeed_mps);
+                }
+                let f = repair::flyable_candidates(
+                    &graph,
+                    &dtg,
+                    node,
+                    k,
+                    scenario.planner.max_overlap,
+                    &allowed,
+                    &short,
+                    Some(u.course()),
+                    a,
+                    &speeds,
+                    &obstacles,
+                    &scenario.bounds,
+                );
+                if f.candidates.is_empty() {
+                    let none = HashSet::new();
+                    let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
+                    if !f.blocking.is_empty()
+                        || !distinct_paths(&graph, &dtg, node, graph.target_node, 1, 1.0, &rules).is_empty()
+                    {
+                        return Err(PlanError::NoFlyablePath { uav: u.id.clone(), obstacles: f.blocking });
+                    }
                     if slopes.is_limited() && dtg.dist[node as usize].is_finite() {
                         return Err(PlanError::ClimbLimit { uav: u.id.clone(), limits: slopes });
                     }
                     return Err(GraphError::NoPath(u.id.clone()).into());
                 }
-                Ok(UavPaths { id: u.id.clone(), candidates, shortcuts: Vec::new(), overlaps })
+                Ok(UavPaths {
+                    id: u.id.clone(),
+                    candidates: f.candidates,
+                    shortcuts: f.shortcuts,
+                    overlaps: f.overlaps,
+                })
             })
             .collect()
     });
-    let mut uavs = uavs?;
-    let ((), shortcut_ms) = timed(|| {
-        for (u, paths) in scenario.uavs.iter().zip(&mut uavs) {
-            paths.shortcuts = paths
-                .candidates
-                .iter()
-                .map(|p| shortcut_path(&graph, &obstacles, &scenario.bounds, &u.aircraft, p))
-                .collect();
-        }
-    });
-    let times = StageTimes { qhull_ms: graph.qhull_ms, graph_ms, kbest_ms, shortcut_ms };
+    let uavs = uavs?;
+    let times = StageTimes { qhull_ms: graph.qhull_ms, graph_ms, kbest_ms, shortcut_ms: shortcut_total.get() };
     Ok(WaypointPlan { graph, obstacles, uavs, times })
 }
 
@@ -181,7 +219,7 @@ pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezv
 pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanError> {
     let derated = derate_turns(scenario);
     let scenario = &derated;
-    let waypoints = waypoint_plan(scenario, k)?;
+    let waypoints = waypoint_plan_derated(scenario, k)?;
     let input = rendezvous_input(scenario, &waypoints);
     let (rv, rendezvous_ms) = timed(|| {
         rendezvous::match_lengths(&input, scenario.target, scenario.rendezvous, &waypoints.obstacles, &scenario.bounds)

@@ -298,7 +298,9 @@ pub fn smooth_path(
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
 ) -> Result<SmoothedPath, SmoothError> {
-    let path = smooth_geometry(waypoints, course, aircraft)?;
+    let mut path = smooth_geometry(waypoints, course, aircraft)?;
+    // A corner whose turn loses clearance or leaves the box tries other transitions first.
+    super::repair::fix_corners(&mut path, obstacles, aircraft.clearance_m, bounds);
     check_clearance(&path, obstacles, aircraft.clearance_m)?;
     check_bounds(&path, bounds)?;
     Ok(path)
