@@ -1,16 +1,22 @@
-//! Planning speed: graph construction (with Qhull's share) and k-best paths, separately, on
-//! the paper mission, 10 UAVs / 200 obstacles, and 50 UAVs / 5000 obstacles (k = 5).
+//! Planning speed: graph construction (with Qhull's share), k-best paths and the whole plan,
+//! on the paper mission, the older 10/200 and 50/5000 fields, and the dense fields of
+//! issue 13 (5 km x 5 km x 1.5 km, spheres of 18-130 m, clearance 10 m: 10/200, 20/1000,
+//! 50/5000), k = 5.
 //!
 //! `cargo bench --bench plan` (criterion). Before the criterion runs it prints one line per
-//! field with the stage times of a single plan, Qhull's own time beside the graph time.
+//! field from a single plan: graph ms (Qhull ms), k-best ms (distinct paths, no repair),
+//! whole plan ms (graph, k-best with shortcut and repair, smoothing and rendezvous), sites,
+//! nodes, median corners per path, and the median and worst smoothed / graph polyline ratio.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rendezvous::geometry::ObstacleIndex;
-use rendezvous::plan::graph::build_graph;
-use rendezvous::plan::kbest::{distance_to_go, k_shortest_paths};
-use rendezvous::plan::waypoint_plan;
+use rendezvous::plan::envelope::SlopeLimits;
+use rendezvous::plan::graph::{build_graph, timed};
+use rendezvous::plan::kbest::{Rules, distance_to_go, distinct_paths};
+use rendezvous::plan::{flyable_plan, waypoint_plan};
 use rendezvous::scenario::Scenario;
-use rendezvous::testgen::{FieldSpec, random_scenario};
+use rendezvous::testgen::{DenseSpec, FieldSpec, dense_scenario, random_scenario};
+use std::collections::HashSet;
 use std::hint::black_box;
 use std::path::Path;
 
@@ -19,39 +25,73 @@ fn fields() -> Vec<(&'static str, Scenario)> {
     let paper = Scenario::load(&root.join("missions/paper-3uav.toml")).expect("paper mission");
     let ten = random_scenario(10, FieldSpec { uavs: 10, obstacles: 200, size_m: 8000.0, ..FieldSpec::default() });
     let fifty = random_scenario(50, FieldSpec { uavs: 50, obstacles: 5000, size_m: 20000.0, ..FieldSpec::default() });
-    vec![("paper-3uav", paper), ("10uav-200obs", ten), ("50uav-5000obs", fifty)]
+    vec![
+        ("paper-3uav", paper),
+        ("10uav-200obs", ten),
+        ("50uav-5000obs", fifty),
+        ("dense-10uav-200obs", dense_scenario(1, DenseSpec::issue(10, 200))),
+        ("dense-20uav-1000obs", dense_scenario(1, DenseSpec::issue(20, 1000))),
+        ("dense-50uav-5000obs", dense_scenario(1, DenseSpec::issue(50, 5000))),
+    ]
+}
+
+/// k-best alone: distinct paths of every UAV (no shortcut, no repair).
+fn kbest(g: &rendezvous::plan::graph::WaypointGraph, s: &Scenario, k: usize) {
+    let dtg = distance_to_go(g, g.target_node);
+    let none = HashSet::new();
+    for (u, &node) in s.uavs.iter().zip(&g.uav_nodes) {
+        let slopes = SlopeLimits::of(&u.aircraft);
+        let allowed = |a: u32, b: u32| slopes.allows(g.nodes[a as usize], g.nodes[b as usize]);
+        let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
+        black_box(distinct_paths(g, &dtg, node, g.target_node, k, s.planner.max_overlap, &rules));
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 fn bench(c: &mut Criterion) {
     for (name, s) in fields() {
-        let plan = waypoint_plan(&s, 5).expect("plan");
-        let t = plan.times;
+        let obstacles = ObstacleIndex::new(s.obstacles.clone());
+        let (g, graph_ms) = timed(|| build_graph(&s, &obstacles).expect("graph"));
+        let ((), kbest_ms) = timed(|| kbest(&g, &s, 5));
+        let (plan, plan_ms) = timed(|| flyable_plan(&s, 5).expect("plan"));
+        let wp = &plan.waypoints;
+        let mut corners: Vec<f64> =
+            wp.uavs.iter().flat_map(|u| &u.shortcuts).map(|p| (p.nodes.len() - 2) as f64).collect();
+        let mut ratios: Vec<f64> = wp
+            .uavs
+            .iter()
+            .zip(&plan.rendezvous.uavs)
+            .flat_map(|(u, r)| u.candidates.iter().zip(&r.smoothed))
+            .filter_map(|(p, sm)| sm.as_ref().ok().map(|sm| sm.length / p.length))
+            .collect();
+        let worst = ratios.iter().copied().fold(0.0, f64::max);
         println!(
-            "{name}: graph {:.2} ms (Qhull {:.2} ms, {} points), k-best {:.2} ms, total {:.2} ms; {} nodes, {} edges",
-            t.graph_ms,
-            t.qhull_ms,
-            plan.graph.stats.qhull_points,
-            t.kbest_ms,
-            t.graph_ms + t.kbest_ms,
-            plan.graph.len(),
-            plan.graph.edge_count()
+            "{name}: graph {graph_ms:.2} ms (Qhull {:.2} ms, {} points), k-best {kbest_ms:.2} ms, graph + k-best {:.2} ms, \
+             whole plan {plan_ms:.2} ms; {} sites ({} surface), {} nodes, {} edges; corners per path (median) {}, \
+             smoothed / polyline median {:.3} worst {:.3}",
+            g.qhull_ms,
+            g.stats.qhull_points,
+            graph_ms + kbest_ms,
+            g.stats.sites,
+            g.stats.surface_sites,
+            g.len(),
+            g.edge_count(),
+            median(&mut corners),
+            median(&mut ratios),
+            worst
         );
         let mut group = c.benchmark_group(name);
         if s.obstacles.len() > 1000 {
             group.sample_size(10);
         }
-        let obstacles = ObstacleIndex::new(s.obstacles.clone());
         group.bench_function("graph", |b| b.iter(|| black_box(build_graph(&s, &obstacles).unwrap())));
-        let g = &plan.graph;
-        group.bench_function("kbest", |b| {
-            b.iter(|| {
-                let dtg = distance_to_go(g, g.target_node);
-                for &u in &g.uav_nodes {
-                    black_box(k_shortest_paths(g, &dtg, u, g.target_node, 5));
-                }
-            })
-        });
-        group.bench_function("all", |b| b.iter(|| black_box(waypoint_plan(&s, 5).unwrap())));
+        group.bench_function("kbest", |b| b.iter(|| kbest(&g, &s, 5)));
+        group.bench_function("waypoints", |b| b.iter(|| black_box(waypoint_plan(&s, 5).unwrap())));
+        group.bench_function("plan", |b| b.iter(|| black_box(flyable_plan(&s, 5).unwrap())));
         group.finish();
     }
 }
