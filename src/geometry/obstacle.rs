@@ -158,6 +158,9 @@ impl RTreeObject for Indexed {
     }
 }
 
+/// Segments longer than this are looked up in the obstacle index piece by piece, metres.
+pub const QUERY_PIECE_M: f64 = 200.0;
+
 /// R-tree over obstacle bounding boxes: a clearance query only looks at obstacles whose
 /// box, grown by the margin, meets the query's box, instead of at all of them.
 #[derive(Debug, Clone)]
@@ -192,10 +195,32 @@ impl ObstacleIndex {
         self.tree.locate_in_envelope_intersecting(&env).map(|i| i.id)
     }
 
+    /// Obstacles near segment `a..b` (within `margin` of the box of some piece of it), each
+    /// once. A segment longer than [`QUERY_PIECE_M`] is looked up piece by piece: the box of
+    /// a kilometres-long diagonal leg holds most of a dense field, the boxes of its pieces
+    /// only the obstacles along it.
+    fn segment_candidates(&self, a: Vec3, b: Vec3, margin: f64) -> Vec<usize> {
+        let len = a.metric_distance(&b);
+        if len <= QUERY_PIECE_M {
+            return self.candidates(a, b, margin).collect();
+        }
+        let pieces = (len / QUERY_PIECE_M).ceil() as usize;
+        let mut ids: Vec<usize> = Vec::new();
+        for i in 0..pieces {
+            let p = a.lerp(&b, i as f64 / pieces as f64);
+            let q = a.lerp(&b, (i + 1) as f64 / pieces as f64);
+            ids.extend(self.candidates(p, q, margin));
+        }
+        ids.sort_unstable();
+        ids.dedup();
+        ids
+    }
+
     /// The first obstacle (by index) closer than `margin` to segment `a..b`, with that
     /// distance; `None` if the segment keeps at least `margin` from every obstacle.
     pub fn segment_violation(&self, a: Vec3, b: Vec3, margin: f64) -> Option<(usize, f64)> {
-        self.candidates(a, b, margin)
+        self.segment_candidates(a, b, margin)
+            .into_iter()
             .filter_map(|id| {
                 let d = self.obstacles[id].distance_to_segment(a, b);
                 (d < margin).then_some((id, d))
@@ -204,7 +229,9 @@ impl ObstacleIndex {
     }
 
     pub fn segment_is_clear(&self, a: Vec3, b: Vec3, margin: f64) -> bool {
-        self.candidates(a, b, margin).all(|id| self.obstacles[id].distance_to_segment(a, b) >= margin)
+        self.segment_candidates(a, b, margin)
+            .into_iter()
+            .all(|id| self.obstacles[id].distance_to_segment(a, b) >= margin)
     }
 
     /// The first obstacle closer than `margin` to point `p`, with that distance.
@@ -220,7 +247,8 @@ impl ObstacleIndex {
     /// Smallest distance from the segment to any obstacle within `search` of it
     /// (`f64::INFINITY` when none is that close).
     pub fn segment_clearance(&self, a: Vec3, b: Vec3, search: f64) -> f64 {
-        self.candidates(a, b, search)
+        self.segment_candidates(a, b, search)
+            .into_iter()
             .map(|id| self.obstacles[id].distance_to_segment(a, b))
             .fold(f64::INFINITY, f64::min)
     }

@@ -63,6 +63,13 @@ impl PartialOrd for Entry {
 
 /// Dijkstra from `target` over the whole graph.
 pub fn distance_to_go(g: &WaypointGraph, target: u32) -> DistanceToGo {
+    distance_to_go_with(g, target, &|_, _| true)
+}
+
+/// Dijkstra from `target` over the edges `u -> v` (flown from `u` to `v`) with
+/// `allowed(u, v)`: the exact distance to go of a UAV whose edges are filtered (e.g. by its
+/// climb limits), so its A* searches walk straight down instead of flooding the graph.
+pub fn distance_to_go_with(g: &WaypointGraph, target: u32, allowed: &dyn Fn(u32, u32) -> bool) -> DistanceToGo {
     let n = g.len();
     let mut dist = vec![f64::INFINITY; n];
     let mut next = vec![u32::MAX; n];
@@ -75,7 +82,7 @@ pub fn distance_to_go(g: &WaypointGraph, target: u32) -> DistanceToGo {
         }
         for (v, w) in g.neighbors(node) {
             let nd = key + w;
-            if nd < dist[v as usize] {
+            if nd < dist[v as usize] && allowed(v, node) {
                 dist[v as usize] = nd;
                 next[v as usize] = node;
                 heap.push(Entry { key: nd, node: v });
@@ -324,13 +331,13 @@ pub fn k_shortest_paths_rules(
 /// Yen paths examined per wanted candidate before the diversity search takes over: in a
 /// dense graph the next thousands of Yen paths are the first one with a detour round one
 /// Voronoi cell, so the cap keeps Yen for the sparse graphs where it finds real alternatives.
-pub const YEN_PATHS_PER_CANDIDATE: usize = 4;
+pub const YEN_PATHS_PER_CANDIDATE: usize = 2;
 /// Each time a path is found, the weights of its edges are multiplied by this factor, so the
 /// next search prefers other edges wherever a detour costs less than the factor.
-pub const OVERLAP_PENALTY_FACTOR: f64 = 2.0;
+pub const OVERLAP_PENALTY_FACTOR: f64 = 3.0;
 /// Penalised searches per wanted candidate before giving up (the graph has no more distinct
 /// paths, or they are all much longer).
-pub const PENALTY_ROUNDS_PER_CANDIDATE: usize = 6;
+pub const PENALTY_ROUNDS_PER_CANDIDATE: usize = 3;
 
 /// Shared length of the undirected edges of `a` and `b` over the length of the shorter one,
 /// in `[0, 1]`.

@@ -110,7 +110,9 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
     let graph = graph?;
     let shortcut_total = std::cell::Cell::new(0.0);
     let (uavs, kbest_ms) = timed(|| -> Result<Vec<UavPaths>, PlanError> {
-        let dtg = distance_to_go(&graph, graph.target_node);
+        let full = distance_to_go(&graph, graph.target_node);
+        // One exact distance to go per distinct pair of climb limits (usually one for all).
+        let mut per_limits: Vec<(envelope::SlopeLimits, kbest::DistanceToGo)> = Vec::new();
         scenario
             .uavs
             .iter()
@@ -120,6 +122,15 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 let slopes = envelope::SlopeLimits::of(a);
                 let nodes = &graph.nodes;
                 let allowed = |p: u32, q: u32| slopes.allows(nodes[p as usize], nodes[q as usize]);
+                if !per_limits.iter().any(|(l, _)| *l == slopes) {
+                    let d = if slopes.is_limited() {
+                        kbest::distance_to_go_with(&graph, graph.target_node, &allowed)
+                    } else {
+                        full.clone()
+                    };
+                    per_limits.push((slopes, d));
+                }
+                let dtg = &per_limits.iter().find(|(l, _)| *l == slopes).expect("just added").1;
                 let short = |p: &GraphPath| {
                     let (s, ms) = timed(|| shortcut_path(&graph, &obstacles, &scenario.bounds, a, p));
                     shortcut_total.set(shortcut_total.get() + ms);
@@ -133,7 +144,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 }
                 let f = repair::flyable_candidates(
                     &graph,
-                    &dtg,
+                    dtg,
                     node,
                     k,
                     scenario.planner.max_overlap,
@@ -149,11 +160,11 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                     let none = HashSet::new();
                     let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
                     if !f.blocking.is_empty()
-                        || !distinct_paths(&graph, &dtg, node, graph.target_node, 1, 1.0, &rules).is_empty()
+                        || !distinct_paths(&graph, dtg, node, graph.target_node, 1, 1.0, &rules).is_empty()
                     {
                         return Err(PlanError::NoFlyablePath { uav: u.id.clone(), obstacles: f.blocking });
                     }
-                    if slopes.is_limited() && dtg.dist[node as usize].is_finite() {
+                    if slopes.is_limited() && full.dist[node as usize].is_finite() {
                         return Err(PlanError::ClimbLimit { uav: u.id.clone(), limits: slopes });
                     }
                     return Err(GraphError::NoPath(u.id.clone()).into());
