@@ -12,7 +12,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use rendezvous::geometry::ObstacleIndex;
 use rendezvous::plan::envelope::SlopeLimits;
 use rendezvous::plan::graph::{build_graph, timed};
-use rendezvous::plan::kbest::{Rules, distance_to_go, distinct_paths};
+use rendezvous::plan::kbest::{DistanceToGo, Rules, distance_to_go_with, distinct_paths};
 use rendezvous::plan::{flyable_plan, waypoint_plan};
 use rendezvous::scenario::Scenario;
 use rendezvous::testgen::{DenseSpec, FieldSpec, dense_scenario, random_scenario};
@@ -35,15 +35,20 @@ fn fields() -> Vec<(&'static str, Scenario)> {
     ]
 }
 
-/// k-best alone: distinct paths of every UAV (no shortcut, no repair).
+/// k-best alone: distinct paths of every UAV (no shortcut, no repair), with the exact
+/// distance to go under each UAV's climb filter as the planner computes it.
 fn kbest(g: &rendezvous::plan::graph::WaypointGraph, s: &Scenario, k: usize) {
-    let dtg = distance_to_go(g, g.target_node);
     let none = HashSet::new();
+    let mut cache: Vec<(SlopeLimits, DistanceToGo)> = Vec::new();
     for (u, &node) in s.uavs.iter().zip(&g.uav_nodes) {
         let slopes = SlopeLimits::of(&u.aircraft);
         let allowed = |a: u32, b: u32| slopes.allows(g.nodes[a as usize], g.nodes[b as usize]);
+        if !cache.iter().any(|(l, _)| *l == slopes) {
+            cache.push((slopes, distance_to_go_with(g, g.target_node, &allowed)));
+        }
+        let dtg = &cache.iter().find(|(l, _)| *l == slopes).unwrap().1;
         let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
-        black_box(distinct_paths(g, &dtg, node, g.target_node, k, s.planner.max_overlap, &rules));
+        black_box(distinct_paths(g, dtg, node, g.target_node, k, s.planner.max_overlap, &rules));
     }
 }
 
