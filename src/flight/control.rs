@@ -16,7 +16,8 @@
 //! prediction gets wrong (tracking, transients) shows up as a new error next time and is
 //! corrected then, on a shorter remaining path. Near the end a small time error would
 //! need a large speed change, and the autopilot needs time to reach it: control stops
-//! once the aircraft is on the last leg or within `stop_before_s` of the target.
+//! within `stop_before_s` of the target (the last leg, which may be kilometres long, is
+//! still controlled before that).
 //!
 //! Wind comes from the autopilot where it sends an estimate, otherwise from the wind
 //! triangle: ground velocity minus true airspeed along the heading, low-pass filtered.
@@ -137,7 +138,7 @@ impl SpeedController {
 
     /// Decide at plan time `t_s`, `s` metres along `path`, in `wind`, for arrival at
     /// `target_s`; `active` is false outside the controlled part of the flight (before
-    /// the start point, on the last leg), where only the prediction is made.
+    /// the start point), where only the prediction is made.
     pub fn decide(&self, t_s: f64, s: f64, path: &PlannedPath, wind: Vec3, target_s: f64, active: bool) -> Decision {
         let predicted = t_s + path.time_to_go(s, self.commanded, wind);
         let earliest_s = t_s + path.time_to_go(s, self.max_mps, wind);
@@ -285,7 +286,7 @@ mod tests {
         // Flying at the new speed, the prediction is on time: no further command.
         let d = c.decide(28.0, v * k() * 24.0, &p, calm, 100.0, true);
         assert!((d.predicted_arrival_s - 100.0).abs() < 1e-6 && d.command.is_none(), "{d:?}");
-        // Inactive (last leg): prediction only.
+        // Inactive (before the start point): prediction only.
         let d = c.decide(40.0, 0.0, &p, calm, 100.0, false);
         assert!(d.command.is_none() && d.earliest_s < d.latest_s);
     }

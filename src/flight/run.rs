@@ -821,8 +821,9 @@ async fn follow(
                     x.wind.sample(t_boot, ground, hdg as f64, eas as f64, p.alt_amsl_m);
                 }
                 let last = missions[i].polyline.len() - 1;
-                // Controlled from the start point on, until the last leg.
-                let active = control_on && to_vertex.is_some_and(|v| v >= 1 && v < last);
+                // Controlled from the start point on, the last leg included (it may be
+                // kilometres long); `decide` stops within `stop_before_s` of the target.
+                let active = control_on && to_vertex.is_some_and(|v| v >= 1 && v <= last);
                 let d = x.control.decide(
                     x.t_s,
                     x.progress.s(),
