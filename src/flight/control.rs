@@ -16,7 +16,8 @@
 //! prediction gets wrong (tracking, transients) shows up as a new error next time and is
 //! corrected then, on a shorter remaining path. Near the end a small time error would
 //! need a large speed change, and the autopilot needs time to reach it: control stops
-//! once the aircraft is on the last leg or within `stop_before_s` of the target.
+//! within `stop_before_s` of the target (it runs on the last leg until then: with few
+//! corners that leg is most of the flight).
 //!
 //! Wind comes from the autopilot where it sends an estimate, otherwise from the wind
 //! triangle: ground velocity minus true airspeed along the heading, low-pass filtered.
@@ -137,7 +138,7 @@ impl SpeedController {
 
     /// Decide at plan time `t_s`, `s` metres along `path`, in `wind`, for arrival at
     /// `target_s`; `active` is false outside the controlled part of the flight (before
-    /// the start point, on the last leg), where only the prediction is made.
+    /// the start point, past the target), where only the prediction is made.
     pub fn decide(&self, t_s: f64, s: f64, path: &PlannedPath, wind: Vec3, target_s: f64, active: bool) -> Decision {
         let predicted = t_s + path.time_to_go(s, self.commanded, wind);
         let earliest_s = t_s + path.time_to_go(s, self.max_mps, wind);
@@ -193,8 +194,10 @@ impl CommonTime {
 
     /// Given every active aircraft's feasible window `(id, earliest, latest)`, keep or
     /// move the common time. Returns what changed, with the aircraft and amounts to name.
-    /// The time only ever moves later under `move_time`, so two aircraft can never make
-    /// it oscillate; `let_late` keeps it and lets the late ones fly at their limit.
+    /// Under `move_time` it moves later when someone cannot make it at its maximum
+    /// airspeed, and earlier (to the latest time all can make) when someone cannot be that
+    /// late at its minimum; where no time suits all, only later, so two aircraft can never
+    /// make it oscillate. `let_late` keeps it and lets the late ones fly at their limit.
     pub fn update(&mut self, at_s: f64, windows: &[(&str, f64, f64)], tol_s: f64) -> Option<TimeEvent> {
         let (late_id, earliest) = windows
             .iter()
@@ -202,7 +205,28 @@ impl CommonTime {
             .map(|(id, e, _)| (*id, *e))
             .max_by(|a, b| a.1.total_cmp(&b.1))?;
         if earliest <= self.target_s + tol_s {
-            return None;
+            // Someone who cannot be as late as the common time even at its minimum airspeed
+            // (a tailwind): under move_time the time moves earlier, to the latest time all
+            // can make, but never before what the latest of them can make at its maximum.
+            let (early_id, latest) = windows
+                .iter()
+                .filter(|(_, _, l)| l.is_finite())
+                .map(|(id, _, l)| (*id, *l))
+                .min_by(|a, b| a.1.total_cmp(&b.1))?;
+            if self.policy != OnInfeasible::MoveTime || latest >= self.target_s - tol_s || latest < earliest {
+                return None;
+            }
+            let old = self.target_s;
+            self.target_s = (latest - MOVE_MARGIN_S.max(tol_s)).max(earliest);
+            return Some(TimeEvent {
+                at_s,
+                message: format!(
+                    "{early_id} cannot arrive as late as {old:.1} s even at its minimum airspeed ({:.1} s early): common time moved to {:.1} s for every UAV",
+                    old - latest,
+                    self.target_s
+                ),
+                target_s: self.target_s,
+            });
         }
         let by = earliest - self.target_s;
         match self.policy {
@@ -285,7 +309,7 @@ mod tests {
         // Flying at the new speed, the prediction is on time: no further command.
         let d = c.decide(28.0, v * k() * 24.0, &p, calm, 100.0, true);
         assert!((d.predicted_arrival_s - 100.0).abs() < 1e-6 && d.command.is_none(), "{d:?}");
-        // Inactive (last leg): prediction only.
+        // Inactive (before the start point): prediction only.
         let d = c.decide(40.0, 0.0, &p, calm, 100.0, false);
         assert!(d.command.is_none() && d.earliest_s < d.latest_s);
     }
@@ -317,6 +341,14 @@ mod tests {
         assert!((t.target_s - 105.0).abs() < 1e-9);
         // Falling a little further behind stays within the margin.
         assert!(t.update(12.0, &[("b", 104.9, 130.0)], 0.2).is_none());
+        // A tailwind: b cannot be as late as 105 s even at its minimum; the time moves
+        // earlier, to what all can make, with the margin, but not before a's earliest.
+        let e = t.update(13.0, &[("a", 95.0, 120.0), ("b", 90.0, 101.0)], 0.2).unwrap();
+        assert!(e.message.contains("b cannot arrive as late") && e.message.contains("4.0 s early"), "{}", e.message);
+        assert!((t.target_s - 100.0).abs() < 1e-9, "{}", t.target_s);
+        assert!(t.update(14.0, &[("a", 99.5, 120.0), ("b", 90.0, 100.5)], 0.2).is_none());
+        // No common time at all: the late side wins (the time only moves later then).
+        assert!(t.update(15.0, &[("a", 99.0, 120.0), ("b", 90.0, 97.0)], 0.2).is_none());
         let mut keep = CommonTime::new(100.0, OnInfeasible::LetLate);
         assert!(keep.update(11.0, &[("b", 104.0, 130.0)], 0.2).unwrap().message.contains("let_late"));
         assert!(keep.update(12.0, &[("b", 104.5, 130.0)], 0.2).is_none(), "reported once");

@@ -702,6 +702,15 @@ fn vertex_of_seq(m: &UavMission) -> Vec<Option<usize>> {
         .collect()
 }
 
+/// Whether an aircraft flying to polyline vertex `to_vertex` (of `vertices`) is under
+/// speed control: from the start point (vertex 0) on, through the last leg, until it flies
+/// past the target. The last leg is often most of the flight (a path with few corners),
+/// so it is controlled too; the controller itself stops `stop_before_s` before the common
+/// time, where a small error would need a large speed change.
+fn controlled(to_vertex: Option<usize>, vertices: usize) -> bool {
+    to_vertex.is_some_and(|v| v >= 1 && v < vertices)
+}
+
 /// What `follow` found for one aircraft.
 #[derive(Debug, Clone, Default)]
 struct Followed {
@@ -820,9 +829,7 @@ async fn follow(
                 if let (Some(hdg), Some(eas)) = (p.heading_deg, s.airspeed_m_s) {
                     x.wind.sample(t_boot, ground, hdg as f64, eas as f64, p.alt_amsl_m);
                 }
-                let last = missions[i].polyline.len() - 1;
-                // Controlled from the start point on, until the last leg.
-                let active = control_on && to_vertex.is_some_and(|v| v >= 1 && v < last);
+                let active = control_on && controlled(to_vertex, missions[i].polyline.len());
                 let d = x.control.decide(
                     x.t_s,
                     x.progress.s(),
@@ -910,4 +917,19 @@ async fn follow(
         })
         .collect();
     (out, common, time_events)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::controlled;
+
+    #[test]
+    fn control_runs_from_the_start_point_through_the_last_leg() {
+        // A polyline of 4 vertices: 0 is the start point, 3 the target.
+        assert!(!controlled(None, 4));
+        assert!(!controlled(Some(0), 4), "flying to the start point");
+        assert!(controlled(Some(1), 4));
+        assert!(controlled(Some(3), 4), "the last leg, to the target");
+        assert!(!controlled(Some(4), 4), "past the target (loiter or RTL)");
+    }
 }
