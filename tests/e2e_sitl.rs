@@ -4,44 +4,16 @@
 //! Needs the stubs' virtual environment (`sitl/.venv`, made by `deploy/bootstrap.sh`, which
 //! the README's test command runs first).
 
+mod common;
+use common::{Guard, python, root};
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 const SPEEDUP: &str = "10";
 const FLIGHT_TIMEOUT: Duration = Duration::from_secs(150);
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn python() -> PathBuf {
-    let p = root().join("sitl/.venv/bin/python");
-    assert!(p.exists(), "{} is missing: run `bash deploy/bootstrap.sh` (the README's test command does)", p.display());
-    p
-}
-
-/// Kills (process group) on drop, so a failing test leaves no stub behind.
-struct Guard(Child);
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        let pid = self.0.id() as i32;
-        // SIGTERM first: the launcher forwards it to its stubs.
-        let _ = Command::new("kill").args(["-TERM", &pid.to_string()]).status();
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 struct Flight {
     fly_status: std::process::ExitStatus,

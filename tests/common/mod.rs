@@ -343,17 +343,34 @@ impl Stubs {
 
 impl Drop for Stubs {
     fn drop(&mut self) {
-        // SIGTERM first: the launcher forwards it to its stubs.
-        let _ = Command::new("kill").args(["-TERM", &self.0.id().to_string()]).status();
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(50));
+        stop_child(&mut self.0, Duration::from_secs(5));
+    }
+}
+
+/// SIGTERM (a launcher or harness forwards it to its aircraft and cleans up), then SIGKILL
+/// after `grace`; nothing if the child has exited already.
+pub fn stop_child(child: &mut Child, grace: Duration) {
+    if let Ok(Some(_)) = child.try_wait() {
+        return;
+    }
+    let _ = Command::new("kill").args(["-TERM", &child.id().to_string()]).status();
+    let deadline = Instant::now() + grace;
+    while Instant::now() < deadline {
+        if let Ok(Some(_)) = child.try_wait() {
+            return;
         }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+/// A child process stopped by [`stop_child`] on drop, so a failing test leaves none behind.
+pub struct Guard(pub Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        stop_child(&mut self.0, Duration::from_secs(5));
     }
 }
 
