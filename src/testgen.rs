@@ -105,21 +105,7 @@ pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
             obstacles.push(o);
         }
     }
-    Scenario {
-        name: format!("random-{seed}"),
-        k: spec.k,
-        origin: Origin { lat: 22.3149, lon: 87.3105, alt_m: 50.0 },
-        bounds,
-        target,
-        obstacles,
-        uavs,
-        rendezvous: RendezvousMode::EqualLength,
-        after_arrival: AfterArrival::Loiter,
-        altitude_frame: AltitudeFrame::Relative,
-        discretise: Discretise::default(),
-        control: crate::scenario::ControlSettings::default(),
-        planner: crate::scenario::PlannerSettings::default(),
-    }
+    field(format!("random-{seed}"), spec.k, bounds, target, obstacles, uavs)
 }
 
 /// Options for [`dense_scenario`]: the fields of issue 13 (a 5 km x 5 km x 1.5 km box,
@@ -215,9 +201,21 @@ pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
             obstacles.push(o);
         }
     }
+    field(format!("dense-{}-{}-{seed}", spec.uavs, spec.obstacles), spec.k, bounds, target, obstacles, uavs)
+}
+
+/// A generated field with the mission file's defaults for everything else.
+fn field(
+    name: String,
+    k: usize,
+    bounds: Bounds,
+    target: Vec3,
+    obstacles: Vec<Obstacle>,
+    uavs: Vec<UavSpec>,
+) -> Scenario {
     Scenario {
-        name: format!("dense-{}-{}-{seed}", spec.uavs, spec.obstacles),
-        k: spec.k,
+        name,
+        k,
         origin: Origin { lat: 22.3149, lon: 87.3105, alt_m: 50.0 },
         bounds,
         target,
