@@ -240,20 +240,9 @@ fn fly_all(specs: Vec<Spec>, workers: usize) -> Vec<Flight> {
                         if q.is_empty() { None } else { Some(q.remove(0)) }
                     };
                     let Some((i, spec)) = next else { break };
-                    let mut f = fly(spec.clone());
-                    // Planning from live states can find no candidate that keeps its
-                    // clearance from where an aircraft happens to be (an obstacle just
-                    // ahead); that is the planner's, not control's: fly again.
-                    for _ in 0..2 {
-                        if f.ok || !f.output.contains("no flyable candidate path") {
-                            break;
-                        }
-                        eprintln!(
-                            "{} (control {}): no flyable plan from the live states, flying again",
-                            spec.case, spec.control
-                        );
-                        f = fly(spec.clone());
-                    }
+                    // `fly` itself plans again when nothing is flyable from where an
+                    // aircraft happens to be (beside an obstacle): no retry here.
+                    let f = fly(spec.clone());
                     eprintln!(
                         "flown: {} control {}: {} in {:.0} s wall, spread {}",
                         f.spec.case,

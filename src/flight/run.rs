@@ -37,6 +37,12 @@ const POSITION_INTERVAL: Duration = Duration::from_millis(100);
 /// is made again with a longer lead.
 const START_MARGIN: Duration = Duration::from_millis(300);
 const MAX_ATTEMPTS: usize = 3;
+/// Plans made again, each after the aircraft flew on ([`replan_wait_s`]), when none is
+/// flyable from where they will be at the start.
+const MAX_REPLANS: usize = 3;
+/// How far the aircraft fly on before a failed plan is made again, in turn diameters: a
+/// turn that could not keep its clearance has the obstacle behind it by then.
+const REPLAN_TURN_DIAMETERS: f64 = 1.0;
 /// An aircraft has passed the target once it is this much further than its closest approach.
 const PASSED_MARGIN_M: f64 = 5.0;
 /// Wall time over which the vehicles' clock rate (SITL speed-up) is measured.
@@ -105,6 +111,8 @@ pub enum FlyError {
     Plan(#[from] PlanError),
     #[error(transparent)]
     Mission(#[from] MissionError),
+    #[error("no flyable plan from the live states ({starts}), {replans} more tries as the aircraft flew on: {source}")]
+    LivePlan { starts: String, replans: usize, source: Box<FlyError> },
     #[error("upload failed: {0}")]
     Upload(String),
     #[error("uploads took longer than the lead time {MAX_ATTEMPTS} times (last lead {0:?}); use a longer --lead")]
@@ -288,6 +296,68 @@ fn not_ready(s: &VehicleState, enu: &EnuFrame, bounds: &crate::scenario::Bounds)
     None
 }
 
+/// The scenario from the aircraft's predicted starts, and its plan.
+fn plan_live(
+    scenario: &Scenario,
+    starts: &[Option<(Vec3, Option<f64>)>],
+    k: usize,
+) -> Result<(Scenario, crate::plan::FlyablePlan), FlyError> {
+    let live = live_scenario(scenario, starts)?;
+    let plan = flyable_plan(&live, k)?;
+    Ok((live, plan))
+}
+
+/// Whether a failed plan from the live states may succeed once the aircraft flew on: what
+/// depends on where they are (clearance of the first turns, reachability, a feasible common
+/// time), not on the file (its limits, Qhull).
+fn replannable(e: &FlyError) -> bool {
+    use crate::plan::rendezvous::RendezvousError as R;
+    match e {
+        FlyError::Live(LiveError::TooClose { .. }) => true,
+        FlyError::Plan(p) => match p {
+            PlanError::Graph(g) => !matches!(g, crate::plan::graph::GraphError::Voronoi(_)),
+            PlanError::Rendezvous(r) => matches!(r, R::NoFlyableCandidate { .. } | R::Infeasible { .. }),
+            PlanError::Invalid { .. } | PlanError::ClimbLimit { .. } | PlanError::NoFlyablePath { .. } => true,
+        },
+        _ => false,
+    }
+}
+
+/// Vehicle seconds the aircraft fly on before a failed plan is made again: the slowest
+/// to fly [`REPLAN_TURN_DIAMETERS`] of its flat turn (at least 5 s).
+fn replan_wait_s(scenario: &Scenario) -> f64 {
+    scenario
+        .uavs
+        .iter()
+        .filter_map(|u| {
+            let v = u.aircraft.airspeed_mps;
+            let r = crate::plan::envelope::flat_turn_radius(&u.aircraft, v).ok()?;
+            Some(REPLAN_TURN_DIAMETERS * 2.0 * r / v)
+        })
+        .fold(5.0, f64::max)
+}
+
+/// Where each aircraft was predicted to start, for messages: "uav1 at [x, y, z] course c°".
+fn describe_starts(scenario: &Scenario, starts: &[Option<(Vec3, Option<f64>)>]) -> String {
+    scenario
+        .uavs
+        .iter()
+        .zip(starts)
+        .map(|(u, s)| match s {
+            Some((p, c)) => format!(
+                "{} at [{:.1}, {:.1}, {:.1}] course {}",
+                u.id,
+                p.x,
+                p.y,
+                p.z,
+                c.map_or("unknown".to_string(), |c| format!("{c:.1}°"))
+            ),
+            None => format!("{} from the file", u.id),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Each UAV's "name (sysid N)" for messages.
 fn who(scenario: &Scenario, i: usize) -> String {
     let u = &scenario.uavs[i];
@@ -422,6 +492,7 @@ pub async fn fly(
     // 6. Plan, build, upload; again with a longer lead if the uploads outlast it.
     let mut lead = opts.lead;
     let mut attempt = 0;
+    let mut replans = 0;
     let (doc, missions, uploads, start_boot) = loop {
         attempt += 1;
         events(FlyEvent::Stage(FlyStage::Planning));
@@ -456,8 +527,30 @@ pub async fn fly(
             }
             starts.push(Some((p0 + v0 * opts.lead_in_s, course)));
         }
-        let live = live_scenario(scenario, &starts)?;
-        let plan = flyable_plan(&live, opts.k)?;
+        // Where an aircraft will be at the start decides what is flyable: heading past an
+        // obstacle, no smoothed turn may keep its clearance. That passes as it flies on, so
+        // a failed plan is made again a little later, as an operator would.
+        let (live, plan) = match plan_live(scenario, &starts, opts.k) {
+            Ok(x) => x,
+            Err(e) if replans < MAX_REPLANS && replannable(&e) => {
+                replans += 1;
+                let wait_s = replan_wait_s(scenario);
+                events(FlyEvent::Info(format!(
+                    "no flyable plan from the live states ({}): {e}; planning again {wait_s:.0} s (vehicle time) later",
+                    describe_starts(scenario, &starts)
+                )));
+                tokio::time::sleep(Duration::from_secs_f64(wait_s / rate)).await;
+                attempt -= 1;
+                continue;
+            }
+            Err(e) => {
+                return Err(FlyError::LivePlan {
+                    starts: describe_starts(scenario, &starts),
+                    replans,
+                    source: Box::new(e),
+                });
+            }
+        };
         let homes: Vec<(String, Geodetic)> = live
             .uavs
             .iter()
@@ -921,7 +1014,49 @@ async fn follow(
 
 #[cfg(test)]
 mod tests {
-    use super::controlled;
+    use super::*;
+
+    fn paper() -> Scenario {
+        Scenario::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/paper-3uav.toml")).unwrap()
+    }
+
+    /// uav2 of the paper mission as the stubs fly it in 6 m/s of wind from the north: on
+    /// its course it passes obstacle 24 at 14 m, inside its clearance.
+    fn uav2_on_course(distance_m: f64) -> Vec<Option<(Vec3, Option<f64>)>> {
+        let c = 14.2f64.to_radians();
+        let p = Vec3::new(2600.0 + distance_m * c.sin(), -200.0 + distance_m * c.cos(), 250.0);
+        vec![None, Some((p, Some(14.2))), None]
+    }
+
+    #[test]
+    fn a_plan_that_fails_where_an_aircraft_passes_an_obstacle_is_made_again_later() {
+        let s = paper();
+        let e = plan_live(&s, &uav2_on_course(850.0), s.k).err().expect("no flyable path beside obstacle 24");
+        assert!(replannable(&e), "{e}");
+        assert!(e.to_string().contains("uav2"), "{e}");
+        // One wait later (at its 14 m/s ground speed) it has flown past.
+        let flown = replan_wait_s(&s) * 14.0;
+        assert!(flown > 150.0, "waits {flown:.0} m of flight");
+        plan_live(&s, &uav2_on_course(850.0 + flown), s.k).expect("flyable once past");
+        let told = describe_starts(&s, &uav2_on_course(850.0));
+        assert!(
+            told.contains("uav2 at [2808.5, 624.0, 250.0] course 14.2°") && told.contains("uav1 from the file"),
+            "{told}"
+        );
+    }
+
+    #[test]
+    fn only_start_dependent_failures_are_planned_again() {
+        let bad = FlyError::Plan(PlanError::Graph(crate::plan::graph::GraphError::Voronoi(
+            crate::plan::voronoi::VoronoiError::TooFewSites(2),
+        )));
+        assert!(!replannable(&bad));
+        assert!(!replannable(&FlyError::Upload("x".into())));
+        let out = FlyError::Live(LiveError::OutOfBounds { uav: "u".into(), at: Vec3::new(0.0, 0.0, 0.0) });
+        assert!(!replannable(&out), "the box does not come to the aircraft");
+        let close = FlyError::Live(LiveError::TooClose { uav: "u".into(), obstacle: 3, distance_m: 4.0 });
+        assert!(replannable(&close));
+    }
 
     #[test]
     fn control_runs_from_the_start_point_through_the_last_leg() {
