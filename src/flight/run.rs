@@ -1031,7 +1031,7 @@ mod tests {
     #[test]
     fn a_plan_that_fails_where_an_aircraft_passes_an_obstacle_is_made_again_later() {
         let s = paper();
-        let e = plan_live(&s, &uav2_on_course(850.0), s.k).err().expect("no flyable path beside obstacle 24");
+        let Err(e) = plan_live(&s, &uav2_on_course(850.0), s.k) else { panic!("no flyable path beside obstacle 24") };
         assert!(replannable(&e), "{e}");
         assert!(e.to_string().contains("uav2"), "{e}");
         // One wait later (at its 14 m/s ground speed) it has flown past.
