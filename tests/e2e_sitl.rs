@@ -23,7 +23,7 @@ struct Flight {
     report: serde_json::Value,
 }
 
-fn fly(stub_args: &[&str]) -> Flight {
+fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
     let dir = tempfile::tempdir().unwrap();
     let (plan_path, report_path, log) =
         (dir.path().join("plan.json"), dir.path().join("report.json"), dir.path().join("sitl.jsonl"));
@@ -36,6 +36,7 @@ fn fly(stub_args: &[&str]) -> Flight {
         .arg(&plan_path)
         .arg("--report")
         .arg(&report_path)
+        .args(fly_args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -144,9 +145,9 @@ fn check(f: &Flight, max_spread_s: f64) {
 
 #[test]
 fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
-    let clean = fly(&[]);
+    let clean = fly(&[], &[]);
     check(&clean, 1.0);
-    let lossy = fly(&["--drop", "0.2", "--seed", "7"]);
+    let lossy = fly(&["--drop", "0.2", "--seed", "7"], &[]);
     check(&lossy, 1.0);
     let retries: u64 = lossy.report["uavs"]
         .as_array()
@@ -158,4 +159,26 @@ fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
         })
         .sum();
     assert!(retries > 0, "20% loss should have cost some retransmissions:\n{}", lossy.fly_output);
+}
+
+/// An aircraft more than `late_after` (60 s) behind the common time is given up on when its
+/// own clock says so; `fly` exits 1 naming it, and the plan and the others' arrivals are
+/// still written.
+#[test]
+fn an_aircraft_far_too_late_is_named_and_the_report_kept() {
+    let f = fly(&[], &["--no-control", "--start-delay", "uav1=75"]);
+    assert_eq!(f.fly_status.code(), Some(1), "{}", f.fly_output);
+    let err = f.fly_output.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{}", f.fly_output));
+    assert!(err.contains("uav1 (sysid 1): not past the target 60 s (vehicle time) after the common time"), "{err}");
+    assert!(!err.contains("uav2") && !err.contains("uav3"), "{err}");
+    let uavs = f.report["uavs"].as_array().expect("the report is written");
+    let get = |id: &str| uavs.iter().find(|u| u["id"] == id).unwrap();
+    assert!(get("uav1")["arrival_s"].is_null());
+    for id in ["uav2", "uav3"] {
+        assert!(get(id)["arrival_s"].is_number(), "{id} arrived: {}", f.fly_output);
+    }
+    // Held 75 s off its start (flying on, away), it was still far out when given up.
+    let closest = get("uav1")["closest_m"].as_f64().unwrap();
+    assert!(closest > 150.0, "uav1 given up {closest:.0} m from the target\n{}", f.fly_output);
+    assert!(f.plan["uavs"].as_array().is_some_and(|u| u.len() == 3), "the plan is written");
 }

@@ -8,7 +8,7 @@ use crate::cli::InputError;
 use crate::cli::link_args::{LinkArgs, runtime};
 use crate::cli::plan::resolve_k;
 use crate::cli::plan::write_file;
-use crate::flight::run::{FlyEvent, FlyOptions, FlyReport, UavProgress, fly};
+use crate::flight::run::{FlyError, FlyEvent, FlyOptions, FlyReport, UavProgress, fly};
 use crate::link::{Gcs, LinkUrl};
 use crate::mission::export::svg;
 use crate::scenario::Scenario;
@@ -118,7 +118,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s = shutdown_signal() => Err(anyhow::anyhow!("interrupted by {s}; the aircraft keep flying their missions")),
         }
     });
-    let report = report?;
+    // A flight some aircraft did not finish still has a plan and arrivals to write.
+    let (report, failure) = match report {
+        Ok(r) => (r, None),
+        Err(e) => match e.downcast::<FlyError>() {
+            Ok(FlyError::NotArrived { late, report }) => (*report, Some(late)),
+            Ok(other) => return Err(other.into()),
+            Err(e) => return Err(e),
+        },
+    };
     print_report(&report);
     if let Some(p) = &args.json {
         write_file(p, &(serde_json::to_string_pretty(&report.plan)? + "\n"))?;
@@ -136,7 +144,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         write_file(p, &(serde_json::to_string_pretty(&r)? + "\n"))?;
     }
-    Ok(())
+    match failure {
+        Some(late) => Err(anyhow::anyhow!("did not arrive: {late}")),
+        None => Ok(()),
+    }
 }
 
 async fn shutdown_signal() -> &'static str {

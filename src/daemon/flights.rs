@@ -445,11 +445,26 @@ impl Tracker {
 
     fn failed(&mut self, e: &FlyError) {
         let msg = e.to_string();
-        self.finish(vec![NewEvent::new("status", format!("failed: {msg}"))], None, |v| {
+        // Some aircraft did not arrive: the others' arrivals and the flown plan still count.
+        let report = e.report().map(|r| {
+            let mut report = serde_json::to_value(r).unwrap_or_default();
+            if let Some(o) = report.as_object_mut() {
+                o.remove("plan");
+            }
+            report.to_string()
+        });
+        self.finish(vec![NewEvent::new("status", format!("failed: {msg}"))], report, |v| {
             v.status = FlightStatus::Failed;
             v.error = Some(msg.clone());
+            if let Some(r) = e.report() {
+                v.planned_arrival_s = Some(r.planned_arrival_s);
+            }
             for u in &mut v.uavs {
-                if !matches!(u.status, UavStatus::Arrived | UavStatus::UploadFailed) {
+                let arrival = e.report().and_then(|r| r.uavs.iter().find(|o| o.id == u.id)).and_then(|o| o.arrival_s);
+                if arrival.is_some() {
+                    u.arrival_s = arrival;
+                    u.status = UavStatus::Arrived;
+                } else if !matches!(u.status, UavStatus::Arrived | UavStatus::UploadFailed) {
                     u.status = UavStatus::Failed;
                 }
             }

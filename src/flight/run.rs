@@ -43,6 +43,10 @@ const MAX_REPLANS: usize = 3;
 /// How far the aircraft fly on before a failed plan is made again, in turn diameters: a
 /// turn that could not keep its clearance has the obstacle behind it by then.
 const REPLAN_TURN_DIAMETERS: f64 = 1.0;
+/// An aircraft whose position has not come for this long (vehicle seconds at the measured
+/// clock rate, at least `SILENT_GIVE_UP_MIN_WALL_S` of wall time) is given up on.
+const SILENT_GIVE_UP_S: f64 = 60.0;
+const SILENT_GIVE_UP_MIN_WALL_S: f64 = 10.0;
 /// An aircraft has passed the target once it is this much further than its closest approach.
 const PASSED_MARGIN_M: f64 = 5.0;
 /// Wall time over which the vehicles' clock rate (SITL speed-up) is measured.
@@ -119,12 +123,23 @@ pub enum FlyError {
     TooSlow(Duration),
     #[error("start failed: {0}")]
     Start(String),
-    #[error("did not arrive: {0}")]
-    NotArrived(String),
+    /// The flight happened: the report (plan, arrivals of the others) is kept.
+    #[error("did not arrive: {late}")]
+    NotArrived { late: String, report: Box<FlyReport> },
     #[error(
         "{uav}: no HOME_POSITION within {waited:?}: relative altitudes need it (altitude_frame = \"amsl\" flies without)"
     )]
     NoHome { uav: String, waited: Duration },
+}
+
+impl FlyError {
+    /// The flight's report, where it got as far as flying (some aircraft did not arrive).
+    pub fn report(&self) -> Option<&FlyReport> {
+        match self {
+            FlyError::NotArrived { report, .. } => Some(report),
+            _ => None,
+        }
+    }
 }
 
 /// What happened to one UAV.
@@ -667,14 +682,23 @@ pub async fn fly(
         let (arrival, closest) = (o.arrival_s, o.closest_m);
         if arrival.is_none() {
             let s = handles[i].state().borrow().clone();
-            late.push(format!(
-                "{}: not past the target {:.0} s (vehicle time) after the planned arrival (closest approach {}, at item {} of {})",
-                who(scenario, i),
-                opts.late_after_s,
-                closest.map_or("none".to_string(), |d| format!("{d:.0} m")),
-                s.mission.map_or(0, |m| m.current),
-                missions[i].items.len()
-            ));
+            let closest = closest.map_or("none".to_string(), |d| format!("{d:.0} m"));
+            let item = s.mission.map_or(0, |m| m.current);
+            late.push(if o.silent {
+                format!(
+                    "{}: no position for {SILENT_GIVE_UP_S:.0} s (vehicle time) before it passed the target (closest approach {closest}, at item {item} of {})",
+                    who(scenario, i),
+                    missions[i].items.len()
+                )
+            } else {
+                format!(
+                    "{}: not past the target {:.0} s (vehicle time) after the common time {:.1} s (closest approach {closest}, at item {item} of {})",
+                    who(scenario, i),
+                    opts.late_after_s,
+                    common.target_s,
+                    missions[i].items.len()
+                )
+            });
         }
         uavs.push(UavOutcome {
             id: u.id.clone(),
@@ -703,7 +727,7 @@ pub async fn fly(
     };
     if !late.is_empty() {
         events(FlyEvent::Info(format!("not arrived: {}", late.join("; "))));
-        return Err(FlyError::NotArrived(late.join("; ")));
+        return Err(FlyError::NotArrived { late: late.join("; "), report: Box::new(report) });
     }
     Ok(report)
 }
@@ -812,6 +836,8 @@ struct Followed {
     commands: Vec<(f64, f64)>,
     wind: Option<[f64; 2]>,
     refused: u32,
+    /// Given up on because its position stopped coming, not because it was late.
+    silent: bool,
 }
 
 /// Per-aircraft state of the follow loop.
@@ -828,6 +854,9 @@ struct Follower {
     pending: bool,
     done: Option<(Option<f64>, Option<f64>)>,
     refused: u32,
+    /// When its latest position sample came (wall clock).
+    heard_wall: std::time::Instant,
+    silent: bool,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -873,11 +902,15 @@ async fn follow(
             pending: false,
             done: None,
             refused: 0,
+            heard_wall: start_wall,
+            silent: false,
         })
         .collect();
     let mut common = CommonTime::new(planned, settings.on_infeasible);
     let mut time_events = Vec::new();
-    let mut give_up_wall = Duration::from_secs_f64((planned + opts.late_after_s) / rate.max(1e-3));
+    // Lateness is judged on each vehicle's own clock: a simulator that falls behind its
+    // nominal speed-up (a loaded machine) is not late. Only silence is judged on the wall.
+    let silent_after = Duration::from_secs_f64((SILENT_GIVE_UP_S / rate.max(1e-3)).max(SILENT_GIVE_UP_MIN_WALL_S));
     let mut tick = tokio::time::interval(Duration::from_millis(50));
     let mut shown = std::time::Instant::now() - Duration::from_secs(10);
     type CommandDone = (usize, f64, f64, Result<crate::upload::CommandReport, crate::upload::MissionError>);
@@ -903,7 +936,6 @@ async fn follow(
                 continue;
             }
         }
-        let elapsed_wall = start_wall.elapsed();
         let mut windows: Vec<(usize, f64, f64)> = Vec::new();
         for i in 0..n {
             let s = handles[i].state().borrow().clone();
@@ -913,6 +945,7 @@ async fn follow(
                 && p.time_boot_ms != x.last_boot
             {
                 x.last_boot = p.time_boot_ms;
+                x.heard_wall = std::time::Instant::now();
                 let t_boot = p.time_boot_ms as f64 / 1e3;
                 let q = enu.to_enu(Geodetic::new(p.lat_deg, p.lon_deg, p.alt_amsl_m));
                 x.approach.push(Sample { t_s: t_boot, p: q });
@@ -949,7 +982,10 @@ async fn follow(
                 if reached && x.approach.passed(PASSED_MARGIN_M) {
                     let b = x.approach.best().expect("samples were seen");
                     x.done = Some((Some(b.t_s - start_vehicle[i]), Some(b.distance_m)));
-                } else if elapsed_wall > give_up_wall {
+                } else if x.t_s > common.target_s + opts.late_after_s {
+                    x.done = Some((None, x.approach.best().map(|b| b.distance_m)));
+                } else if x.heard_wall.elapsed() > silent_after {
+                    x.silent = true;
                     x.done = Some((None, x.approach.best().map(|b| b.distance_m)));
                 }
             }
@@ -961,7 +997,6 @@ async fn follow(
             if let Some(ev) = common.update(at, &ids, CONTROL_TIME_TOL_S) {
                 events(FlyEvent::Info(ev.message.clone()));
                 tracing::warn!("{}", ev.message);
-                give_up_wall = Duration::from_secs_f64((common.target_s + opts.late_after_s) / rate.max(1e-3));
                 time_events.push(ev);
             }
         }
@@ -1006,6 +1041,7 @@ async fn follow(
                 commands: x.control.history.clone(),
                 wind: Some([w.x, w.y]),
                 refused: x.refused,
+                silent: x.silent,
             }
         })
         .collect();
