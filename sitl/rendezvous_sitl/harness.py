@@ -70,6 +70,10 @@ class NoBinary(Exception):
     """The ArduPlane SITL binary or its defaults file is missing; the message says how to get it."""
 
 
+#: The largest ArduPlane SITL instance number (-I is kept in a uint8_t).
+MAX_INSTANCE = 255
+
+
 class UsageError(Exception):
     pass
 
@@ -240,6 +244,12 @@ class Harness:
                 raise UsageError(f"no [[uav]] with id {', '.join(sorted(missing))}")
         if not chosen:
             raise UsageError(f"{mission_path}: no [[uav]]")
+        # ArduPlane keeps -I in 8 bits: -I 256 would open the ports of -I 0 (another
+        # instance's, or a user's SITL).
+        last = instance_base + len(chosen) - 1
+        if instance_base < 0 or last > MAX_INSTANCE:
+            raise UsageError(f"--instance-base {instance_base}: instances {instance_base}..{last} must lie in "
+                             f"0..{MAX_INSTANCE} (ArduPlane's -I is 8 bits)")
         self.placements = [place(self.mission.origin, u, instance_base + i) for i, u in enumerate(chosen)]
         self.aircraft: list[Aircraft] = []
         self.stop = threading.Event()

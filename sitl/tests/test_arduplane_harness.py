@@ -69,9 +69,13 @@ def test_missing_binary_exits_3_and_says_how_to_get_one(tmp_path):
 def test_bad_input_exits_2(tmp_path):
     exe, _ = binary_or_skip()
     for args in (["--gcs", "tcp:127.0.0.1:5"], ["--gcs", "udp:127.0.0.1:9", "--param", "X"],
-                 ["--gcs", "udp:127.0.0.1:9", "--uav", "nobody"]):
+                 ["--gcs", "udp:127.0.0.1:9", "--uav", "nobody"],
+                 ["--gcs", "udp:127.0.0.1:9", "--instance-base", "254"],
+                 ["--gcs", "udp:127.0.0.1:9", "--instance-base", "-1"]):
         r = subprocess.run([sys.executable, SCRIPT, THREE, *args], capture_output=True, text=True, timeout=30)
         assert r.returncode == harness.EXIT_USAGE, (args, r.stderr)
+        if "--instance-base" in args:
+            assert "0..255" in r.stderr, r.stderr
     r = subprocess.run([sys.executable, SCRIPT, str(tmp_path / "missing.toml"), "--gcs", "udp:127.0.0.1:9"],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == harness.EXIT_USAGE and "missing.toml" in r.stderr
