@@ -4,7 +4,7 @@
 //! 50/5000), k = 5.
 //!
 //! `cargo bench --bench plan` (criterion). Before the criterion runs it prints one line per
-//! field from a single plan: graph ms (Qhull ms), k-best ms (distinct paths, no repair),
+//! field from a single plan: graph ms (Delaunay ms, Qhull ms: 0 unless it was the fallback), k-best ms (distinct paths, no repair),
 //! whole plan ms (graph, k-best with shortcut and repair, smoothing and rendezvous), sites,
 //! nodes, median corners per path, and the median and worst smoothed / graph polyline ratio.
 
@@ -16,7 +16,6 @@ use rendezvous::plan::kbest::{DistanceToGo, Rules, distance_to_go_with, distinct
 use rendezvous::plan::{flyable_plan, waypoint_plan};
 use rendezvous::scenario::Scenario;
 use rendezvous::testgen::{DenseSpec, FieldSpec, dense_scenario, random_scenario};
-use std::collections::HashSet;
 use std::hint::black_box;
 use std::path::Path;
 
@@ -38,7 +37,7 @@ fn fields() -> Vec<(&'static str, Scenario)> {
 /// k-best alone: distinct paths of every UAV (no shortcut, no repair), with the exact
 /// distance to go under each UAV's climb filter as the planner computes it.
 fn kbest(g: &rendezvous::plan::graph::WaypointGraph, s: &Scenario, k: usize) {
-    let none = HashSet::new();
+    let none = rendezvous::plan::fasthash::FastSet::default();
     let mut cache: Vec<(SlopeLimits, DistanceToGo)> = Vec::new();
     for (u, &node) in s.uavs.iter().zip(&g.uav_nodes) {
         let slopes = SlopeLimits::of(&u.aircraft);
@@ -75,9 +74,10 @@ fn bench(c: &mut Criterion) {
             .collect();
         let worst = ratios.iter().copied().fold(0.0, f64::max);
         println!(
-            "{name}: graph {graph_ms:.2} ms (Qhull {:.2} ms, {} points), k-best {kbest_ms:.2} ms, graph + k-best {:.2} ms, \
+            "{name}: graph {graph_ms:.2} ms (Delaunay {:.2} ms, Qhull {:.2} ms, {} points), k-best {kbest_ms:.2} ms, graph + k-best {:.2} ms, \
              whole plan {plan_ms:.2} ms; {} sites ({} surface), {} nodes, {} edges; corners per path (median) {}, \
              smoothed / polyline median {:.3} worst {:.3}",
+            g.delaunay_ms,
             g.qhull_ms,
             g.stats.qhull_points,
             graph_ms + kbest_ms,

@@ -171,8 +171,8 @@ pub fn report(scenario: &Scenario, plan: &WaypointPlan) -> String {
     let t = plan.times;
     let _ = writeln!(
         out,
-        "\ntimings: graph {:.2} ms (Qhull {:.2} ms), k-best {:.2} ms, shortcut {:.2} ms",
-        t.graph_ms, t.qhull_ms, t.kbest_ms, t.shortcut_ms
+        "\ntimings: graph {:.2} ms (Delaunay {:.2} ms, of which Qhull {:.2} ms), k-best {:.2} ms, shortcut {:.2} ms",
+        t.graph_ms, t.delaunay_ms, t.qhull_ms, t.kbest_ms, t.shortcut_ms
     );
     out
 }
@@ -271,6 +271,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
             .map(|r| format!("raised from {:.3} s to {:.3} s: {}", r.from_time_s, r.to_time_s, r.reason)),
         timings_ms: [
             ("graph".to_string(), t.graph_ms),
+            ("delaunay".to_string(), t.delaunay_ms),
             ("qhull".to_string(), t.qhull_ms),
             ("kbest".to_string(), t.kbest_ms),
             ("shortcut".to_string(), t.shortcut_ms),

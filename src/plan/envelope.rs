@@ -108,7 +108,9 @@ impl SlopeLimits {
     /// Whether the straight leg `from -> to` (flown in that direction) is within the limits:
     /// its rise is at most `climb` times its horizontal length, its drop at most `sink` times.
     pub fn allows(&self, from: Vec3, to: Vec3) -> bool {
-        self.allows_rise((to.x - from.x).hypot(to.y - from.y), to.z - from.z)
+        // sqrt, not hypot: this runs on every edge relaxation of the searches.
+        let (dx, dy) = (to.x - from.x, to.y - from.y);
+        self.allows_rise((dx * dx + dy * dy).sqrt(), to.z - from.z)
     }
 }
 

@@ -98,7 +98,10 @@ pub struct WaypointGraph {
     pub uav_nodes: Vec<u32>,
     pub target_node: u32,
     pub stats: GraphStats,
+    /// Time inside Qhull (0 unless the Delaunay insertion met a degeneracy), ms.
     pub qhull_ms: f64,
+    /// Time of the Delaunay step, ms.
+    pub delaunay_ms: f64,
 }
 
 impl WaypointGraph {
@@ -135,6 +138,7 @@ impl WaypointGraph {
             target_node,
             stats: GraphStats::default(),
             qhull_ms: 0.0,
+            delaunay_ms: 0.0,
         }
     }
 
@@ -446,6 +450,7 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
         edges_blocked: blocked,
     };
     g.qhull_ms = vor.qhull_ms;
+    g.delaunay_ms = vor.delaunay_ms;
     Ok(g)
 }
 

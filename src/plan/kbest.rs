@@ -9,7 +9,7 @@
 
 use super::graph::WaypointGraph;
 use std::cmp::Ordering;
-use std::collections::{BinaryHeap, HashMap, HashSet};
+use std::collections::{BinaryHeap, HashSet};
 
 /// A forbidden corner: the node sequence `a -> b -> c` (a pair of edges through `b`). `a` is
 /// [`NO_NODE`] for the first edge of a path from its source `b`.
@@ -22,8 +22,8 @@ pub const NO_NODE: u32 = u32::MAX;
 #[derive(Clone, Copy)]
 pub struct Rules<'a> {
     pub allowed: &'a dyn Fn(u32, u32) -> bool,
-    pub forbidden: &'a HashSet<Corner3>,
-    pub penalty: Option<&'a HashMap<(u32, u32), f64>>,
+    pub forbidden: &'a super::fasthash::FastSet<Corner3>,
+    pub penalty: Option<&'a super::fasthash::FastMap<(u32, u32), f64>>,
 }
 
 fn edge_key(a: u32, b: u32) -> (u32, u32) {
@@ -232,7 +232,7 @@ pub fn k_shortest_paths_with(
     k: usize,
     allowed: &dyn Fn(u32, u32) -> bool,
 ) -> Vec<GraphPath> {
-    let none = HashSet::new();
+    let none = super::fasthash::FastSet::default();
     k_shortest_paths_rules(g, dtg, source, target, k, &Rules { allowed, forbidden: &none, penalty: None })
 }
 
@@ -383,19 +383,20 @@ pub fn distinct_paths(
         return Vec::new();
     }
     let yen = k_shortest_paths_rules(g, dtg, source, target, k * YEN_PATHS_PER_CANDIDATE, rules);
-    let mut penalty: HashMap<(u32, u32), f64> = HashMap::new();
+    let mut penalty: super::fasthash::FastMap<(u32, u32), f64> = Default::default();
     let mut seen: HashSet<Vec<u32>> = HashSet::new();
-    let mut consider = |p: GraphPath, accepted: &mut Vec<GraphPath>, penalty: &mut HashMap<(u32, u32), f64>| {
-        for w in p.nodes.windows(2) {
-            *penalty.entry(edge_key(w[0], w[1])).or_insert(1.0) *= OVERLAP_PENALTY_FACTOR;
-        }
-        if accepted.len() < k
-            && seen.insert(p.nodes.clone())
-            && accepted.iter().all(|a| overlap(g, a, &p) <= max_overlap)
-        {
-            accepted.push(p);
-        }
-    };
+    let mut consider =
+        |p: GraphPath, accepted: &mut Vec<GraphPath>, penalty: &mut super::fasthash::FastMap<(u32, u32), f64>| {
+            for w in p.nodes.windows(2) {
+                *penalty.entry(edge_key(w[0], w[1])).or_insert(1.0) *= OVERLAP_PENALTY_FACTOR;
+            }
+            if accepted.len() < k
+                && seen.insert(p.nodes.clone())
+                && accepted.iter().all(|a| overlap(g, a, &p) <= max_overlap)
+            {
+                accepted.push(p);
+            }
+        };
     for p in yen {
         if accepted.len() >= k {
             break;

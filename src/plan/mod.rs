@@ -3,9 +3,12 @@
 //! Pure: no I/O, no async. The only clock read is the timing of each stage for reports.
 
 pub mod autopilot_model;
+pub mod delaunay;
 pub mod envelope;
+pub mod fasthash;
 pub mod graph;
 pub mod kbest;
+pub mod par;
 pub mod rendezvous;
 pub mod repair;
 pub mod shortcut;
@@ -19,7 +22,6 @@ use crate::geometry::{ObstacleIndex, Vec3};
 use crate::scenario::Scenario;
 use graph::{GraphError, WaypointGraph, build_graph, timed};
 use kbest::{GraphPath, Rules, distance_to_go, distinct_paths};
-use std::collections::HashSet;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -57,8 +59,11 @@ pub struct UavPaths {
 /// Wall time of each stage, milliseconds.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StageTimes {
-    /// Inside Qhull alone (part of `graph_ms`).
+    /// Inside Qhull alone (part of `graph_ms`; 0 unless the Delaunay insertion met a
+    /// degeneracy and Qhull was used instead).
     pub qhull_ms: f64,
+    /// The Delaunay step (part of `graph_ms`).
+    pub delaunay_ms: f64,
     pub graph_ms: f64,
     pub kbest_ms: f64,
     /// Line-of-sight shortcutting of every candidate (part of `kbest_ms`, which includes the
@@ -108,79 +113,85 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
     let obstacles = ObstacleIndex::new(scenario.obstacles.clone());
     let (graph, graph_ms) = timed(|| build_graph(scenario, &obstacles));
     let graph = graph?;
-    let shortcut_total = std::cell::Cell::new(0.0);
+    let shortcut_total = std::sync::Mutex::new(0.0);
     let (uavs, kbest_ms) = timed(|| -> Result<Vec<UavPaths>, PlanError> {
         let full = distance_to_go(&graph, graph.target_node);
+        // Edges leave part of their run to the level turns at their ends.
+        let slopes_of = |a: &crate::scenario::Aircraft| envelope::SlopeLimits::of(a).scaled(EDGE_GRADIENT_SHARE);
         // One exact distance to go per distinct pair of climb limits (usually one for all).
         let mut per_limits: Vec<(envelope::SlopeLimits, kbest::DistanceToGo)> = Vec::new();
-        scenario
-            .uavs
-            .iter()
-            .zip(&graph.uav_nodes)
-            .map(|(u, &node)| {
-                let a = &u.aircraft;
-                // Edges leave part of their run to the level turns at their ends.
-                let slopes = envelope::SlopeLimits::of(a).scaled(EDGE_GRADIENT_SHARE);
+        for u in &scenario.uavs {
+            let slopes = slopes_of(&u.aircraft);
+            if !per_limits.iter().any(|(l, _)| *l == slopes) {
                 let nodes = &graph.nodes;
                 let allowed = |p: u32, q: u32| slopes.allows(nodes[p as usize], nodes[q as usize]);
-                if !per_limits.iter().any(|(l, _)| *l == slopes) {
-                    let d = if slopes.is_limited() {
-                        kbest::distance_to_go_with(&graph, graph.target_node, &allowed)
-                    } else {
-                        full.clone()
-                    };
-                    per_limits.push((slopes, d));
-                }
-                let dtg = &per_limits.iter().find(|(l, _)| *l == slopes).expect("just added").1;
-                let short = |p: &GraphPath| {
-                    let (s, ms) = timed(|| shortcut_path(&graph, &obstacles, &scenario.bounds, a, p));
-                    shortcut_total.set(shortcut_total.get() + ms);
-                    s
+                let d = if slopes.is_limited() {
+                    kbest::distance_to_go_with(&graph, graph.target_node, &allowed)
+                } else {
+                    full.clone()
                 };
-                let mut speeds = vec![a.airspeed_mps];
-                if scenario.rendezvous == crate::scenario::RendezvousMode::CommonTime
-                    && a.max_airspeed_mps != a.airspeed_mps
+                per_limits.push((slopes, d));
+            }
+        }
+        let jobs: Vec<(&crate::scenario::UavSpec, u32)> =
+            scenario.uavs.iter().zip(graph.uav_nodes.iter().copied()).collect();
+        par::par_map(&jobs, jobs.len() * graph.len(), |&(u, node)| {
+            let a = &u.aircraft;
+            let slopes = slopes_of(a);
+            let nodes = &graph.nodes;
+            let allowed = |p: u32, q: u32| slopes.allows(nodes[p as usize], nodes[q as usize]);
+            let dtg = &per_limits.iter().find(|(l, _)| *l == slopes).expect("computed above").1;
+            let short = |p: &GraphPath| {
+                let (s, ms) = timed(|| shortcut_path(&graph, &obstacles, &scenario.bounds, a, p));
+                *shortcut_total.lock().expect("not poisoned") += ms;
+                s
+            };
+            let mut speeds = vec![a.airspeed_mps];
+            if scenario.rendezvous == crate::scenario::RendezvousMode::CommonTime
+                && a.max_airspeed_mps != a.airspeed_mps
+            {
+                speeds.push(a.max_airspeed_mps);
+            }
+            let f = repair::flyable_candidates(
+                &graph,
+                dtg,
+                node,
+                k,
+                scenario.planner.max_overlap,
+                &allowed,
+                &short,
+                Some(u.course()),
+                a,
+                &speeds,
+                &obstacles,
+                &scenario.bounds,
+            );
+            if f.candidates.is_empty() {
+                let none = fasthash::FastSet::default();
+                let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
+                if !f.blocking.is_empty()
+                    || !distinct_paths(&graph, dtg, node, graph.target_node, 1, 1.0, &rules).is_empty()
                 {
-                    speeds.push(a.max_airspeed_mps);
+                    return Err(PlanError::NoFlyablePath { uav: u.id.clone(), obstacles: f.blocking });
                 }
-                let f = repair::flyable_candidates(
-                    &graph,
-                    dtg,
-                    node,
-                    k,
-                    scenario.planner.max_overlap,
-                    &allowed,
-                    &short,
-                    Some(u.course()),
-                    a,
-                    &speeds,
-                    &obstacles,
-                    &scenario.bounds,
-                );
-                if f.candidates.is_empty() {
-                    let none = HashSet::new();
-                    let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
-                    if !f.blocking.is_empty()
-                        || !distinct_paths(&graph, dtg, node, graph.target_node, 1, 1.0, &rules).is_empty()
-                    {
-                        return Err(PlanError::NoFlyablePath { uav: u.id.clone(), obstacles: f.blocking });
-                    }
-                    if slopes.is_limited() && full.dist[node as usize].is_finite() {
-                        return Err(PlanError::ClimbLimit { uav: u.id.clone(), limits: slopes });
-                    }
-                    return Err(GraphError::NoPath(u.id.clone()).into());
+                if slopes.is_limited() && full.dist[node as usize].is_finite() {
+                    return Err(PlanError::ClimbLimit { uav: u.id.clone(), limits: slopes });
                 }
-                Ok(UavPaths {
-                    id: u.id.clone(),
-                    candidates: f.candidates,
-                    shortcuts: f.shortcuts,
-                    overlaps: f.overlaps,
-                })
-            })
-            .collect()
+                return Err(GraphError::NoPath(u.id.clone()).into());
+            }
+            Ok(UavPaths { id: u.id.clone(), candidates: f.candidates, shortcuts: f.shortcuts, overlaps: f.overlaps })
+        })
+        .into_iter()
+        .collect()
     });
     let uavs = uavs?;
-    let times = StageTimes { qhull_ms: graph.qhull_ms, graph_ms, kbest_ms, shortcut_ms: shortcut_total.get() };
+    let times = StageTimes {
+        qhull_ms: graph.qhull_ms,
+        delaunay_ms: graph.delaunay_ms,
+        graph_ms,
+        kbest_ms,
+        shortcut_ms: *shortcut_total.lock().expect("not poisoned"),
+    };
     Ok(WaypointPlan { graph, obstacles, uavs, times })
 }
 

@@ -275,10 +275,10 @@ fn match_mode(
         return Err(RendezvousError::NoUavs);
     }
     per_uav.iter().try_for_each(check_limits)?;
-    let nominal: Vec<Vec<Result<SmoothedPath, SmoothError>>> = per_uav
-        .iter()
-        .map(|u| u.candidates.iter().map(|w| smooth_checked(u, w, &u.aircraft, target, field)).collect())
-        .collect();
+    let work = per_uav.iter().map(|u| u.candidates.iter().map(|w| w.len()).sum::<usize>()).sum::<usize>() * 50;
+    let nominal: Vec<Vec<Result<SmoothedPath, SmoothError>>> = super::par::par_map(per_uav, work, |u| {
+        u.candidates.iter().map(|w| smooth_checked(u, w, &u.aircraft, target, field)).collect()
+    });
     // Candidate times at the reference speed (re-smoothed there when it differs).
     let mut times: Vec<Vec<Option<(f64, SmoothedPath)>>> = Vec::with_capacity(per_uav.len());
     for (u, nom) in per_uav.iter().zip(&nominal) {

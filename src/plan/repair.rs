@@ -161,7 +161,7 @@ pub fn flyable_candidates(
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
 ) -> Flyable {
-    let mut forbidden: HashSet<Corner3> = HashSet::new();
+    let mut forbidden: super::fasthash::FastSet<Corner3> = Default::default();
     let mut blocking: Vec<usize> = Vec::new();
     let mut rejected: HashSet<Vec<u32>> = HashSet::new();
     let mut best =

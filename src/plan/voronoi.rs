@@ -1,7 +1,9 @@
 //! The 3D Voronoi diagram of the sites (obstacles, UAVs, target), bounded by the flyable box.
 //!
-//! Computed as the dual of the Delaunay tetrahedralisation, which Qhull gives as the lower
-//! hull of the sites lifted onto a paraboloid in 4D. Three traps shape this module:
+//! Computed as the dual of the Delaunay tetrahedralisation: ours ([`super::delaunay`],
+//! Bowyer-Watson on exact predicates), or, where that meets a degeneracy it will not guess
+//! at, Qhull's lower hull of the sites lifted onto a paraboloid in 4D. Three traps shape
+//! this module:
 //!
 //! * **Bounding.** Voronoi vertices outside the box cannot simply be dropped: in a sparse
 //!   field whole cells are unbounded and the graph falls apart. The sites are mirrored
@@ -13,10 +15,10 @@
 //!   face and leaves a hole in the closed faces, so the planner, which builds the diagram
 //!   in the flyable box inset by a margin, passes none: see
 //!   [`super::graph::voronoi_sites`].)
-//! * **Co-spherical sites** (obstacles on a lattice, and the mirrors themselves). Qhull
-//!   runs with its default facet merging, so a group of co-spherical sites is one merged
-//!   Delaunay cell rather than several flat tetrahedra; its Voronoi vertex is read off the
-//!   merged facet's hyperplane (one vertex, not duplicates), and vertices that are still
+//! * **Co-spherical sites** (obstacles on a lattice, and the mirrors themselves). The
+//!   insertion jitters its input far below any tolerance here, so a group of co-spherical
+//!   sites becomes several tetrahedra with (nearly) one circumcentre; Qhull runs with its
+//!   default facet merging and gives one merged cell. Either way, vertices that are
 //!   numerically coincident are merged within [`MERGE_TOLERANCE_REL`].
 //! * **Coplanar input** (every site at one altitude): the mirrors across the top and bottom
 //!   faces lift the set out of its plane, so Qhull always sees a full-dimensional input.
@@ -59,8 +61,10 @@ pub struct Voronoi {
     pub site_cells: Vec<Vec<u32>>,
     /// Number of points given to Qhull (sites and their mirrors).
     pub qhull_points: usize,
-    /// Milliseconds spent inside Qhull.
+    /// Milliseconds spent inside Qhull (0 unless the insertion met a degeneracy).
     pub qhull_ms: f64,
+    /// Milliseconds of the whole Delaunay step (the insertion, or Qhull after it).
+    pub delaunay_ms: f64,
 }
 
 /// Compute the Voronoi diagram of `sites` restricted to `bounds`.
@@ -93,41 +97,18 @@ pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, Voron
         }
     }
 
-    // Lift with one uniform scale about the box centre.
-    let c = bounds.center();
-    let scale = 0.5 * diag * 3.0;
-    let mut coords = Vec::with_capacity(points.len() * 4);
-    for p in &points {
-        let q = (*p - c) / scale;
-        coords.extend_from_slice(&[q.x, q.y, q.z, q.norm_squared()]);
-    }
-
     let t0 = std::time::Instant::now();
-    let qh = qhull::Qh::builder()
-        .build_managed(4, coords)
-        .map_err(|e| VoronoiError::Qhull { sites: points.len(), message: qhull_message(&e) })?;
-    let qhull_ms = t0.elapsed().as_secs_f64() * 1e3;
-
-    // One Voronoi vertex per lower facet.
-    let mut facet_vertex: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
-    let mut raw_vertices: Vec<Vec3> = Vec::new();
-    let mut facets = Vec::new();
-    for f in qh.facets() {
-        let Some(n) = f.normal() else { continue };
-        if n[3] >= LOWER_FACET_NORMAL {
-            continue;
+    let (cells, qhull_ms) = match super::delaunay::tetrahedralise(&points) {
+        Ok(t) => (delaunay_cells(&t), 0.0),
+        Err(e) => {
+            tracing::debug!("{e}: Qhull instead");
+            let t1 = std::time::Instant::now();
+            let cells = qhull_cells(&points, bounds)?;
+            (cells, t1.elapsed().as_secs_f64() * 1e3)
         }
-        // Hyperplane n.(q, w) + offset = 0 meets w = |q|^2 on the sphere centred at
-        // -n[0..3] / (2 n[3]).
-        let q = Vec3::new(n[0], n[1], n[2]) / (-2.0 * n[3]);
-        let p = c + q * scale;
-        if !p.is_finite() {
-            continue;
-        }
-        facet_vertex.insert(f.id(), raw_vertices.len() as u32);
-        raw_vertices.push(p);
-        facets.push(f);
-    }
+    };
+    let delaunay_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let RawCells { vertices: raw_vertices, adjacent, incident } = cells;
 
     // Merge coincident vertices, keep those inside the box.
     let merge_tol = MERGE_TOLERANCE_REL * diag;
@@ -145,31 +126,18 @@ pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, Voron
     }
     let final_of = |raw: u32| out_index[rep[raw as usize] as usize];
 
-    let mut edges: Vec<(u32, u32)> = Vec::new();
+    let mut edges: Vec<(u32, u32)> = adjacent
+        .iter()
+        .filter_map(|&(x, y)| {
+            let (a, b) = (final_of(x), final_of(y));
+            (a != u32::MAX && b != u32::MAX && a != b).then(|| (a.min(b), a.max(b)))
+        })
+        .collect();
     let mut site_cells: Vec<Vec<u32>> = vec![Vec::new(); sites.len()];
-    for (k, f) in facets.iter().enumerate() {
-        let a = final_of(k as u32);
-        if let Some(neigh) = f.neighbors() {
-            for g in neigh.iter() {
-                if let Some(&j) = facet_vertex.get(&g.id()) {
-                    let b = final_of(j);
-                    if a != u32::MAX && b != u32::MAX && a < b {
-                        edges.push((a, b));
-                    }
-                }
-            }
-        }
-        if a == u32::MAX {
-            continue;
-        }
-        if let Some(vs) = f.vertices() {
-            for v in vs.iter() {
-                if let Some(idx) = v.index(&qh)
-                    && idx < sites.len()
-                {
-                    site_cells[idx].push(a);
-                }
-            }
+    for &(v, site) in &incident {
+        let a = final_of(v);
+        if a != u32::MAX && (site as usize) < sites.len() {
+            site_cells[site as usize].push(a);
         }
     }
     edges.sort_unstable();
@@ -178,7 +146,144 @@ pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, Voron
         cell.sort_unstable();
         cell.dedup();
     }
-    Ok(Voronoi { vertices, edges, site_cells, qhull_points: points.len(), qhull_ms })
+    Ok(Voronoi { vertices, edges, site_cells, qhull_points: points.len(), qhull_ms, delaunay_ms })
+}
+
+/// The unbounded, unmerged diagram: one vertex per Delaunay cell, the pairs of adjacent
+/// cells (a Voronoi edge each), and (vertex, point) for every point of each cell.
+struct RawCells {
+    vertices: Vec<Vec3>,
+    adjacent: Vec<(u32, u32)>,
+    incident: Vec<(u32, u32)>,
+}
+
+/// A tetrahedron this flat (six times its volume below this fraction of its longest edge
+/// cubed) is a sliver of co-circular points the jitter tilted: its circumcentre lies
+/// anywhere on the Voronoi edge of those points, so it is merged into its neighbour,
+/// as Qhull merges such a cell, rather than splitting that edge with a vertex.
+const SLIVER_REL: f64 = 1e-7;
+
+fn delaunay_cells(t: &super::delaunay::Tetrahedralisation) -> RawCells {
+    use super::delaunay::NONE;
+    let n = t.tets.len();
+    let centres: Vec<Vec3> = (0..n).map(|k| t.circumcentre(k)).collect();
+    let finite = |k: usize| centres[k].iter().all(|x| x.is_finite());
+    let sliver: Vec<bool> = t
+        .tets
+        .iter()
+        .map(|v| {
+            let [a, b, c, d] = v.map(|i| t.points[i as usize]);
+            let l = [b - a, c - a, d - a, c - b, d - b, d - c].iter().map(|e| e.norm()).fold(0.0, f64::max);
+            (b - a).dot(&(c - a).cross(&(d - a))).abs() < SLIVER_REL * l * l * l
+        })
+        .collect();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(parent: &mut [u32], mut k: u32) -> u32 {
+        while parent[k as usize] != k {
+            parent[k as usize] = parent[parent[k as usize] as usize];
+            k = parent[k as usize];
+        }
+        k
+    }
+    for k in (0..n).filter(|&k| sliver[k]) {
+        let nearest = t.neighbours[k]
+            .iter()
+            .filter(|&&m| m != NONE && finite(m as usize))
+            .min_by(|&&x, &&y| {
+                let d = |m: u32| (centres[m as usize] - centres[k]).norm();
+                (sliver[x as usize], d(x)).partial_cmp(&(sliver[y as usize], d(y))).unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .copied();
+        if let Some(m) = nearest {
+            let (a, b) = (find(&mut parent, k as u32), find(&mut parent, m));
+            parent[a as usize] = b;
+        }
+    }
+    // One vertex per class: a member that is not a sliver, if there is one.
+    let mut class_vertex = vec![u32::MAX; n];
+    let mut vertices = Vec::with_capacity(n);
+    for pass in [false, true] {
+        for k in 0..n {
+            let r = find(&mut parent, k as u32) as usize;
+            if class_vertex[r] == u32::MAX && finite(k) && (pass || !sliver[k]) {
+                class_vertex[r] = vertices.len() as u32;
+                vertices.push(centres[k]);
+            }
+        }
+    }
+    let index: Vec<u32> = (0..n).map(|k| class_vertex[find(&mut parent, k as u32) as usize]).collect();
+    let mut adjacent = Vec::with_capacity(2 * n);
+    let mut incident = Vec::with_capacity(4 * n);
+    for (k, (v, nb)) in t.tets.iter().zip(&t.neighbours).enumerate() {
+        if index[k] == u32::MAX {
+            continue;
+        }
+        for &m in nb {
+            if m != NONE && (m as usize) > k && index[m as usize] != u32::MAX && index[m as usize] != index[k] {
+                adjacent.push((index[k], index[m as usize]));
+            }
+        }
+        incident.extend(v.iter().map(|&p| (index[k], p)));
+    }
+    RawCells { vertices, adjacent, incident }
+}
+
+/// The same from Qhull: the lower hull of the points lifted onto a paraboloid in 4D.
+fn qhull_cells(points: &[Vec3], bounds: &Bounds) -> Result<RawCells, VoronoiError> {
+    // Lift with one uniform scale about the box centre.
+    let diag = bounds.size().norm();
+    let c = bounds.center();
+    let scale = 0.5 * diag * 3.0;
+    let mut coords = Vec::with_capacity(points.len() * 4);
+    for p in points {
+        let q = (*p - c) / scale;
+        coords.extend_from_slice(&[q.x, q.y, q.z, q.norm_squared()]);
+    }
+    let qh = qhull::Qh::builder()
+        .build_managed(4, coords)
+        .map_err(|e| VoronoiError::Qhull { sites: points.len(), message: qhull_message(&e) })?;
+
+    // One Voronoi vertex per lower facet.
+    let mut facet_vertex: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
+    let mut vertices: Vec<Vec3> = Vec::new();
+    let mut facets = Vec::new();
+    for f in qh.facets() {
+        let Some(n) = f.normal() else { continue };
+        if n[3] >= LOWER_FACET_NORMAL {
+            continue;
+        }
+        // Hyperplane n.(q, w) + offset = 0 meets w = |q|^2 on the sphere centred at
+        // -n[0..3] / (2 n[3]).
+        let q = Vec3::new(n[0], n[1], n[2]) / (-2.0 * n[3]);
+        let p = c + q * scale;
+        if !p.is_finite() {
+            continue;
+        }
+        facet_vertex.insert(f.id(), vertices.len() as u32);
+        vertices.push(p);
+        facets.push(f);
+    }
+    let mut adjacent = Vec::new();
+    let mut incident = Vec::new();
+    for (k, f) in facets.iter().enumerate() {
+        if let Some(neigh) = f.neighbors() {
+            for g in neigh.iter() {
+                if let Some(&j) = facet_vertex.get(&g.id())
+                    && (k as u32) < j
+                {
+                    adjacent.push((k as u32, j));
+                }
+            }
+        }
+        if let Some(vs) = f.vertices() {
+            for v in vs.iter() {
+                if let Some(idx) = v.index(&qh) {
+                    incident.push((k as u32, idx as u32));
+                }
+            }
+        }
+    }
+    Ok(RawCells { vertices, adjacent, incident })
 }
 
 fn qhull_message(e: &qhull::QhError) -> String {
@@ -191,9 +296,9 @@ fn qhull_message(e: &qhull::QhError) -> String {
 /// Cluster points closer than `tol` (transitively) on a hash grid. Returns, for each input
 /// point, the index of its cluster, and the cluster representatives (their means).
 fn merge_points(points: &[Vec3], tol: f64) -> (Vec<u32>, Vec<Vec3>) {
-    use std::collections::HashMap;
     let key = |p: Vec3| ((p.x / tol).floor() as i64, (p.y / tol).floor() as i64, (p.z / tol).floor() as i64);
-    let mut grid: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::with_capacity(points.len());
+    let mut grid: super::fasthash::FastMap<(i64, i64, i64), Vec<u32>> =
+        super::fasthash::FastMap::with_capacity_and_hasher(points.len(), Default::default());
     let mut parent: Vec<u32> = (0..points.len() as u32).collect();
     fn find(parent: &mut [u32], mut i: u32) -> u32 {
         while parent[i as usize] != i {
@@ -222,7 +327,7 @@ fn merge_points(points: &[Vec3], tol: f64) -> (Vec<u32>, Vec<Vec3>) {
         }
         grid.entry((kx, ky, kz)).or_default().push(i as u32);
     }
-    let mut cluster_of_root: HashMap<u32, u32> = HashMap::new();
+    let mut cluster_of_root: super::fasthash::FastMap<u32, u32> = Default::default();
     let mut sums: Vec<(Vec3, f64)> = Vec::new();
     let mut rep = vec![0u32; points.len()];
     for i in 0..points.len() {
