@@ -424,15 +424,6 @@ fn check_spread(f: &Flight, max_s: f64) -> Result<(), String> {
 
 #[test]
 fn paper_mission_against_arduplane_sitl() {
-    // Opt-in until the open failure (two aircraft circling 86-102 m from the target without
-    // completing it, one run in three) is understood: a test that fails by chance would
-    // hide every other result of the suite.
-    if std::env::var_os("RENDEZVOUS_ARDUPLANE_E2E").is_none() {
-        say(
-            "SKIPPED tests/arduplane_e2e.rs: opt-in (RENDEZVOUS_ARDUPLANE_E2E=1) while its open failure is investigated",
-        );
-        return;
-    }
     let bin = match find_arduplane() {
         Ok(b) => b,
         Err(why) => {
