@@ -69,6 +69,20 @@ pub struct Voronoi {
 
 /// Compute the Voronoi diagram of `sites` restricted to `bounds`.
 pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, VoronoiError> {
+    voronoi_with(sites, bounds, Engine::Insertion)
+}
+
+/// Which tetrahedralisation computes the diagram.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Engine {
+    /// [`super::delaunay`], and Qhull where it meets a degeneracy.
+    Insertion,
+    /// Qhull alone (to compare).
+    #[cfg_attr(not(test), allow(dead_code))]
+    Qhull,
+}
+
+fn voronoi_with(sites: &[Vec3], bounds: &Bounds, engine: Engine) -> Result<Voronoi, VoronoiError> {
     if sites.len() < 2 {
         return Err(VoronoiError::TooFewSites(sites.len()));
     }
@@ -98,7 +112,11 @@ pub fn bounded_voronoi(sites: &[Vec3], bounds: &Bounds) -> Result<Voronoi, Voron
     }
 
     let t0 = std::time::Instant::now();
-    let (cells, qhull_ms) = match super::delaunay::tetrahedralise(&points) {
+    let inserted = match engine {
+        Engine::Insertion => super::delaunay::tetrahedralise(&points),
+        Engine::Qhull => Err(super::delaunay::Degenerate { point: 0 }),
+    };
+    let (cells, qhull_ms) = match inserted {
         Ok(t) => (delaunay_cells(&t), 0.0),
         Err(e) => {
             tracing::debug!("{e}: Qhull instead");
@@ -346,6 +364,42 @@ fn merge_points(points: &[Vec3], tol: f64) -> (Vec<u32>, Vec<Vec3>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The same diagram from both engines: every vertex of one within 1e-6 of the box
+    /// diagonal of a vertex of the other, and as many edges.
+    fn same_diagram(sites: &[Vec3], bounds: &Bounds) {
+        let a = voronoi_with(sites, bounds, Engine::Insertion).unwrap();
+        let b = voronoi_with(sites, bounds, Engine::Qhull).unwrap();
+        let tol = 1e-6 * bounds.size().norm();
+        for (x, y, name) in [(&a, &b, "insertion"), (&b, &a, "Qhull")] {
+            for p in &x.vertices {
+                let d = y.vertices.iter().map(|q| q.metric_distance(p)).fold(f64::INFINITY, f64::min);
+                assert!(d < tol, "{name} vertex {p:?} is {d:.2e} from the other's");
+            }
+        }
+        assert_eq!(a.vertices.len(), b.vertices.len());
+        assert_eq!(a.edges.len(), b.edges.len());
+        assert!(a.qhull_ms == 0.0 && a.delaunay_ms > 0.0, "the insertion ran, not the fallback");
+    }
+
+    #[test]
+    fn insertion_and_qhull_give_the_same_diagram() {
+        let mut s = 99u64;
+        let mut r = move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let b = Bounds { min: Vec3::new(-500.0, -500.0, 60.0), max: Vec3::new(5500.0, 5500.0, 600.0) };
+        let random: Vec<Vec3> =
+            (0..150).map(|_| Vec3::new(r() * 6000.0 - 500.0, r() * 6000.0 - 500.0, 60.0 + r() * 540.0)).collect();
+        same_diagram(&random, &b);
+        // A lattice, co-spherical everywhere and coplanar with its mirrors.
+        let lattice: Vec<Vec3> = (0..4)
+            .flat_map(|i| (0..4).flat_map(move |j| (0..3).map(move |k| Vec3::new(i as f64, j as f64, k as f64))))
+            .map(|c| Vec3::new(250.0 + 1200.0 * c.x, 250.0 + 1200.0 * c.y, 150.0 + 150.0 * c.z))
+            .collect();
+        same_diagram(&lattice, &b);
+    }
 
     fn unit_box() -> Bounds {
         Bounds { min: Vec3::new(0.0, 0.0, 0.0), max: Vec3::new(10.0, 10.0, 10.0) }
