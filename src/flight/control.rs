@@ -32,6 +32,10 @@ pub const WIND_TAU_S: f64 = 10.0;
 /// earliest arrival, so that one aircraft falling further behind by a few tenths does not
 /// move it again at every decision; seconds.
 pub const MOVE_MARGIN_S: f64 = 1.0;
+/// Each further later move in a row doubles the margin, up to this: an aircraft that keeps
+/// falling behind its prediction (a lost speed command, an airspeed it cannot reach) moves
+/// the common time a few times, not at every decision; seconds.
+pub const MAX_MOVE_MARGIN_S: f64 = 8.0;
 /// A reported wind (WIND_COV) older than this is not used, vehicle seconds.
 pub const REPORTED_WIND_MAX_AGE_S: f64 = 5.0;
 
@@ -176,6 +180,8 @@ pub struct CommonTime {
     pub policy: OnInfeasible,
     /// Aircraft already reported late under `let_late` (reported once each).
     reported: Vec<String>,
+    /// Later moves since the last earlier one (the margin doubles with each).
+    later_moves: i32,
 }
 
 /// A change of the common time or an infeasibility, for the log and the report.
@@ -189,7 +195,7 @@ pub struct TimeEvent {
 
 impl CommonTime {
     pub fn new(planned_s: f64, policy: OnInfeasible) -> Self {
-        CommonTime { target_s: planned_s, planned_s, policy, reported: Vec::new() }
+        CommonTime { target_s: planned_s, planned_s, policy, reported: Vec::new(), later_moves: 0 }
     }
 
     /// Given every active aircraft's feasible window `(id, earliest, latest)`, keep or
@@ -217,6 +223,7 @@ impl CommonTime {
                 return None;
             }
             let old = self.target_s;
+            self.later_moves = 0;
             self.target_s = (latest - MOVE_MARGIN_S.max(tol_s)).max(earliest);
             return Some(TimeEvent {
                 at_s,
@@ -232,7 +239,9 @@ impl CommonTime {
         match self.policy {
             OnInfeasible::MoveTime => {
                 let old = self.target_s;
-                self.target_s = earliest + MOVE_MARGIN_S.max(tol_s);
+                let margin = (MOVE_MARGIN_S * 2f64.powi(self.later_moves)).min(MAX_MOVE_MARGIN_S);
+                self.later_moves += 1;
+                self.target_s = earliest + margin.max(tol_s);
                 Some(TimeEvent {
                     at_s,
                     message: format!(
@@ -341,6 +350,17 @@ mod tests {
         assert!((t.target_s - 105.0).abs() < 1e-9);
         // Falling a little further behind stays within the margin.
         assert!(t.update(12.0, &[("b", 104.9, 130.0)], 0.2).is_none());
+        // Falling behind again: the margin doubles (2 s), and again (4 s), up to 8 s.
+        let mut again = t.clone();
+        again.update(12.5, &[("b", 106.0, 130.0)], 0.2).unwrap();
+        assert!((again.target_s - 108.0).abs() < 1e-9, "{}", again.target_s);
+        again.update(13.0, &[("b", 108.5, 130.0)], 0.2).unwrap();
+        assert!((again.target_s - 112.5).abs() < 1e-9, "{}", again.target_s);
+        for _ in 0..5 {
+            let e = again.target_s + 0.5;
+            again.update(14.0, &[("b", e, 130.0)], 0.2).unwrap();
+            assert!((again.target_s - e).abs() <= MAX_MOVE_MARGIN_S + 1e-9);
+        }
         // A tailwind: b cannot be as late as 105 s even at its minimum; the time moves
         // earlier, to what all can make, with the margin, but not before a's earliest.
         let e = t.update(13.0, &[("a", 95.0, 120.0), ("b", 90.0, 101.0)], 0.2).unwrap();
