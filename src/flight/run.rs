@@ -994,7 +994,10 @@ async fn follow(
             let ids: Vec<(&str, f64, f64)> =
                 windows.iter().map(|&(i, e, l)| (scenario.uavs[i].id.as_str(), e, l)).collect();
             let at = f.iter().map(|x| x.t_s).fold(0.0, f64::max);
-            if let Some(ev) = common.update(at, &ids, CONTROL_TIME_TOL_S) {
+            // Within stop_before_s of the common time no command is sent any more: a move
+            // then would change nothing but the report.
+            let open = common.target_s - at > settings.stop_before_s;
+            if open && let Some(ev) = common.update(at, &ids, CONTROL_TIME_TOL_S) {
                 events(FlyEvent::Info(ev.message.clone()));
                 tracing::warn!("{}", ev.message);
                 time_events.push(ev);
