@@ -17,11 +17,10 @@
 //! Needs the stubs' virtual environment (`sitl/.venv`, made by `deploy/bootstrap.sh`).
 
 mod common;
-use common::{Guard, python, root};
-use std::io::{BufRead, BufReader};
+use common::{FlyRun, Guard, python, root};
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::sync::{Mutex, mpsc};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// As `tests/e2e_sitl.rs`: simulated seconds per wall second.
@@ -112,24 +111,8 @@ fn fly(spec: Spec) -> Flight {
     if let Some(d) = spec.late {
         cmd.arg("--start-delay").arg(format!("uav1={d}"));
     }
-    let mut gcs = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-    let stdout = gcs.stdout.take().unwrap();
-    let stderr = gcs.stderr.take().unwrap();
-    let gcs = Guard(gcs);
-    let (tx, rx) = mpsc::channel::<String>();
-    let tx2 = tx.clone();
-    std::thread::spawn(move || BufReader::new(stdout).lines().map_while(Result::ok).for_each(|l| drop(tx.send(l))));
-    std::thread::spawn(move || BufReader::new(stderr).lines().map_while(Result::ok).for_each(|l| drop(tx2.send(l))));
-    // The GCS binds port 0 and names the port it got.
-    let mut output = String::new();
-    let port = loop {
-        let line = rx.recv_timeout(Duration::from_secs(30)).expect("the GCS names its port");
-        output.push_str(&line);
-        output.push('\n');
-        if let Some(p) = line.strip_prefix("listening on udpin:127.0.0.1:") {
-            break p.trim().to_string();
-        }
-    };
+    let mut gcs = FlyRun::start(cmd, Duration::from_secs(30));
+    let port = gcs.port.clone();
     let mut stubs = Command::new(python());
     stubs
         .arg(root().join("sitl/launch.py"))
@@ -147,26 +130,10 @@ fn fly(spec: Spec) -> Flight {
         stubs.arg("--wind-east").arg(e.to_string()).arg("--wind-north").arg(n.to_string());
     }
     let stubs = Guard(stubs.stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap());
-    let mut gcs = gcs;
-    let deadline = Instant::now() + FLIGHT_TIMEOUT;
-    let status = loop {
-        while let Ok(l) = rx.try_recv() {
-            output.push_str(&l);
-            output.push('\n');
-        }
-        if let Some(s) = gcs.0.try_wait().unwrap() {
-            break Some(s);
-        }
-        if Instant::now() >= deadline {
-            output.push_str(&format!("fly did not finish in {FLIGHT_TIMEOUT:?}\n"));
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    std::thread::sleep(Duration::from_millis(200));
-    while let Ok(l) = rx.try_recv() {
-        output.push_str(&l);
-        output.push('\n');
+    let status = gcs.wait(FLIGHT_TIMEOUT);
+    let mut output = std::mem::take(&mut gcs.output);
+    if status.is_none() {
+        output.push_str(&format!("fly did not finish in {FLIGHT_TIMEOUT:?}\n"));
     }
     drop(gcs);
     let read_json =
@@ -180,8 +147,8 @@ fn fly(spec: Spec) -> Flight {
             .lines()
             .filter_map(|l| serde_json::from_str(l).ok())
             .collect();
-        // Each stub's mission as last uploaded (`fly` writes the plan only when it succeeds):
-        // the target is the item before the last.
+        // Each stub's mission as last uploaded (`fly` writes no plan when it fails before
+        // flying): the target is the item before the last.
         let ids: Vec<&str> = events.iter().filter(|e| e["event"] == "boot").filter_map(|e| e["uav"].as_str()).collect();
         let times = (!ids.is_empty())
             .then(|| {

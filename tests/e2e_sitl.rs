@@ -5,12 +5,10 @@
 //! the README's test command runs first).
 
 mod common;
-use common::{Guard, python, root};
-use std::io::{BufRead, BufReader};
+use common::{FlyRun, Guard, python, root};
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const SPEEDUP: &str = "10";
 const FLIGHT_TIMEOUT: Duration = Duration::from_secs(150);
@@ -28,36 +26,17 @@ fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
     let (plan_path, report_path, log) =
         (dir.path().join("plan.json"), dir.path().join("report.json"), dir.path().join("sitl.jsonl"));
     let mission = root().join("missions/paper-3uav.toml");
-    let mut gcs = Command::new(env!("CARGO_BIN_EXE_rendezvous"))
-        .arg("fly")
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_rendezvous"));
+    cmd.arg("fly")
         .arg(&mission)
         .args(["--link", "udpin:127.0.0.1:0", "--wait", "30"])
         .arg("--json")
         .arg(&plan_path)
         .arg("--report")
         .arg(&report_path)
-        .args(fly_args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = gcs.stdout.take().unwrap();
-    let stderr = gcs.stderr.take().unwrap();
-    let gcs = Guard(gcs);
-    let (tx, rx) = mpsc::channel::<String>();
-    let tx2 = tx.clone();
-    std::thread::spawn(move || BufReader::new(stdout).lines().map_while(Result::ok).for_each(|l| drop(tx.send(l))));
-    std::thread::spawn(move || BufReader::new(stderr).lines().map_while(Result::ok).for_each(|l| drop(tx2.send(l))));
-    // The GCS binds port 0 and names the port it got.
-    let mut output = String::new();
-    let port = loop {
-        let line = rx.recv_timeout(Duration::from_secs(20)).expect("the GCS names its port");
-        output.push_str(&line);
-        output.push('\n');
-        if let Some(p) = line.strip_prefix("listening on udpin:127.0.0.1:") {
-            break p.trim().to_string();
-        }
-    };
+        .args(fly_args);
+    let mut gcs = FlyRun::start(cmd, Duration::from_secs(20));
+    let port = gcs.port.clone();
     let stubs = Command::new(python())
         .arg(root().join("sitl/launch.py"))
         .arg(&mission)
@@ -72,24 +51,9 @@ fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
         .spawn()
         .unwrap();
     let stubs = Guard(stubs);
-    let mut gcs = gcs;
-    let deadline = Instant::now() + FLIGHT_TIMEOUT;
-    let status = loop {
-        while let Ok(l) = rx.try_recv() {
-            output.push_str(&l);
-            output.push('\n');
-        }
-        if let Some(s) = gcs.0.try_wait().unwrap() {
-            break s;
-        }
-        assert!(Instant::now() < deadline, "fly did not finish in {FLIGHT_TIMEOUT:?}:\n{output}");
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    std::thread::sleep(Duration::from_millis(200));
-    while let Ok(l) = rx.try_recv() {
-        output.push_str(&l);
-        output.push('\n');
-    }
+    let status = gcs.wait(FLIGHT_TIMEOUT);
+    let output = std::mem::take(&mut gcs.output);
+    let status = status.unwrap_or_else(|| panic!("fly did not finish in {FLIGHT_TIMEOUT:?}:\n{output}"));
     drop(stubs);
     let read_json = |p: &Path| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}\n{output}", p.display())))

@@ -121,10 +121,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // A flight some aircraft did not finish still has a plan and arrivals to write.
     let (report, failure) = match report {
         Ok(r) => (r, None),
-        Err(e) => match e.downcast::<FlyError>() {
-            Ok(FlyError::NotArrived { late, report }) => (*report, Some(late)),
-            Ok(other) => return Err(other.into()),
-            Err(e) => return Err(e),
+        Err(e) => match e.downcast_ref::<FlyError>().and_then(FlyError::report).cloned() {
+            Some(r) => (r, Some(e)),
+            None => return Err(e),
         },
     };
     print_report(&report);
@@ -144,10 +143,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         write_file(p, &(serde_json::to_string_pretty(&r)? + "\n"))?;
     }
-    match failure {
-        Some(late) => Err(anyhow::anyhow!("did not arrive: {late}")),
-        None => Ok(()),
-    }
+    failure.map_or(Ok(()), Err)
 }
 
 async fn shutdown_signal() -> &'static str {

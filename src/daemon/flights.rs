@@ -422,15 +422,11 @@ impl Tracker {
     }
 
     fn arrived(&mut self, r: &FlyReport) {
-        let mut report = serde_json::to_value(r).unwrap_or_default();
-        if let Some(o) = report.as_object_mut() {
-            o.remove("plan");
-        }
         let msg = match r.spread_s {
             Some(s) => format!("arrived: spread {s:.3} s, planned arrival {:.3} s", r.planned_arrival_s),
             None => "arrived".to_string(),
         };
-        self.finish(vec![NewEvent::new("status", msg)], Some(report.to_string()), |v| {
+        self.finish(vec![NewEvent::new("status", msg)], Some(stored_report(r)), |v| {
             v.status = FlightStatus::Arrived;
             v.spread_s = r.spread_s;
             v.planned_arrival_s = Some(r.planned_arrival_s);
@@ -446,14 +442,7 @@ impl Tracker {
     fn failed(&mut self, e: &FlyError) {
         let msg = e.to_string();
         // Some aircraft did not arrive: the others' arrivals and the flown plan still count.
-        let report = e.report().map(|r| {
-            let mut report = serde_json::to_value(r).unwrap_or_default();
-            if let Some(o) = report.as_object_mut() {
-                o.remove("plan");
-            }
-            report.to_string()
-        });
-        self.finish(vec![NewEvent::new("status", format!("failed: {msg}"))], report, |v| {
+        self.finish(vec![NewEvent::new("status", format!("failed: {msg}"))], e.report().map(stored_report), |v| {
             v.status = FlightStatus::Failed;
             v.error = Some(msg.clone());
             if let Some(r) = e.report() {
@@ -493,4 +482,13 @@ impl Tracker {
         let msg = done.error.clone().unwrap_or_default();
         self.finish(vec![NewEvent::new("status", msg)], None, |v| *v = done);
     }
+}
+
+/// A flight's report as the store keeps it: without the plan, which is stored on its own.
+fn stored_report(r: &FlyReport) -> String {
+    let mut report = serde_json::to_value(r).unwrap_or_default();
+    if let Some(o) = report.as_object_mut() {
+        o.remove("plan");
+    }
+    report.to_string()
 }

@@ -113,13 +113,15 @@ fn voronoi_with(sites: &[Vec3], bounds: &Bounds, engine: Engine) -> Result<Voron
 
     let t0 = std::time::Instant::now();
     let inserted = match engine {
-        Engine::Insertion => super::delaunay::tetrahedralise(&points),
-        Engine::Qhull => Err(super::delaunay::Degenerate { point: 0 }),
+        Engine::Insertion => Some(super::delaunay::tetrahedralise(&points)),
+        Engine::Qhull => None,
     };
     let (cells, qhull_ms) = match inserted {
-        Ok(t) => (delaunay_cells(&t), 0.0),
-        Err(e) => {
-            tracing::debug!("{e}: Qhull instead");
+        Some(Ok(t)) => (delaunay_cells(&t), 0.0),
+        failed => {
+            if let Some(Err(e)) = failed {
+                tracing::debug!("{e}: Qhull instead");
+            }
             let t1 = std::time::Instant::now();
             let cells = qhull_cells(&points, bounds)?;
             (cells, t1.elapsed().as_secs_f64() * 1e3)

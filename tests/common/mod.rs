@@ -5,7 +5,7 @@
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -389,5 +389,66 @@ pub fn poll(
         }
         assert!(Instant::now() < deadline, "GET {path} did not get there within {within:?}: {v}\n{}", server.log());
         std::thread::sleep(Duration::from_millis(250));
+    }
+}
+
+/// `rendezvous fly` running with its standard output and error collected, and the port of
+/// its `udpin:127.0.0.1:0` link (the first thing it prints); stopped on drop.
+pub struct FlyRun {
+    pub child: Guard,
+    rx: mpsc::Receiver<String>,
+    pub output: String,
+    pub port: String,
+}
+
+impl FlyRun {
+    /// Spawn `cmd` (a `fly` with one `udpin:127.0.0.1:0` link) and wait up to `within` for
+    /// it to name its port.
+    pub fn start(mut cmd: Command, within: Duration) -> FlyRun {
+        let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        let (stdout, stderr) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
+        let (tx, rx) = mpsc::channel::<String>();
+        let tx2 = tx.clone();
+        std::thread::spawn(move || BufReader::new(stdout).lines().map_while(Result::ok).for_each(|l| drop(tx.send(l))));
+        std::thread::spawn(move || {
+            BufReader::new(stderr).lines().map_while(Result::ok).for_each(|l| drop(tx2.send(l)))
+        });
+        let mut run = FlyRun { child: Guard(child), rx, output: String::new(), port: String::new() };
+        run.port = loop {
+            let line =
+                run.rx.recv_timeout(within).unwrap_or_else(|_| panic!("the GCS names its port:\n{}", run.output));
+            run.output.push_str(&line);
+            run.output.push('\n');
+            if let Some(p) = line.strip_prefix("listening on udpin:127.0.0.1:") {
+                break p.trim().to_string();
+            }
+        };
+        run
+    }
+
+    fn take_output(&mut self) {
+        while let Ok(l) = self.rx.try_recv() {
+            self.output.push_str(&l);
+            self.output.push('\n');
+        }
+    }
+
+    /// Collect the output until `fly` exits (its status) or `within` has passed (`None`).
+    pub fn wait(&mut self, within: Duration) -> Option<ExitStatus> {
+        let deadline = Instant::now() + within;
+        let status = loop {
+            self.take_output();
+            if let Some(s) = self.child.0.try_wait().unwrap() {
+                break Some(s);
+            }
+            if Instant::now() >= deadline {
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        // The readers still hold what it printed last.
+        std::thread::sleep(Duration::from_millis(200));
+        self.take_output();
+        status
     }
 }
