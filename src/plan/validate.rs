@@ -14,6 +14,11 @@ use std::f64::consts::TAU;
 pub const MAX_GAP_M: f64 = 1e-3;
 /// Largest direction change at a joint, radians.
 pub const MAX_KINK_RAD: f64 = 1e-6;
+/// A segment shorter than this is a point of the path, not a direction: its own tangent is
+/// rounding (a line of 5e-8 m left between two transitions that meet exactly points
+/// anywhere within 1e-5 rad), so the direction is measured across it, from the segment
+/// before to the one after, and a line this short has no gradient of its own.
+pub const MIN_DIRECTED_M: f64 = 1e-6;
 /// Relative slack on the radius bound (rounding in the radius formula and arc centres).
 pub const RADIUS_REL_TOL: f64 = 1e-9;
 /// Slack on the sensor-range bound, metres (rounding of the closest approach).
@@ -88,8 +93,8 @@ pub enum Violation {
     NonFinite { segment: usize },
     #[error("gap of {gap_m:.3e} m between segments {joint} and {}", joint + 1)]
     Gap { joint: usize, gap_m: f64 },
-    #[error("direction changes by {angle_rad:.3e} rad between segments {joint} and {}", joint + 1)]
-    Kink { joint: usize, angle_rad: f64 },
+    #[error("direction changes by {angle_rad:.3e} rad between segments {joint} and {next}")]
+    Kink { joint: usize, next: usize, angle_rad: f64 },
     #[error("the path starts {angle_rad:.3e} rad off the UAV's course")]
     StartCourse { angle_rad: f64 },
     #[error("arc {segment} has radius {radius_m:.6} m, below the bound {bound_m:.6} m of its plane")]
@@ -165,7 +170,10 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
     if d0 > MAX_GAP_M {
         v.push(Violation::Start { distance_m: d0 });
     }
-    if let (Some(c), Some(t)) = (tangent(req.course), tangent(first.start_tangent())) {
+    // The segments that have a direction of their own (see [`MIN_DIRECTED_M`]).
+    let directed: Vec<usize> = (0..segments.len()).filter(|&i| segments[i].length() >= MIN_DIRECTED_M).collect();
+    let start_dir = directed.first().map_or(first, |&i| &segments[i]);
+    if let (Some(c), Some(t)) = (tangent(req.course), tangent(start_dir.start_tangent())) {
         let a = angle(c, t);
         if a > MAX_KINK_RAD {
             v.push(Violation::StartCourse { angle_rad: a });
@@ -176,10 +184,13 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
         if gap > MAX_GAP_M {
             v.push(Violation::Gap { joint: i, gap_m: gap });
         }
-        if let (Some(a), Some(b)) = (tangent(w[0].end_tangent()), tangent(w[1].start_tangent())) {
+    }
+    for w in directed.windows(2) {
+        let (i, j) = (w[0], w[1]);
+        if let (Some(a), Some(b)) = (tangent(segments[i].end_tangent()), tangent(segments[j].start_tangent())) {
             let k = angle(a, b);
             if k > MAX_KINK_RAD {
-                v.push(Violation::Kink { joint: i, angle_rad: k });
+                v.push(Violation::Kink { joint: i, next: j, angle_rad: k });
             }
         }
     }
@@ -199,7 +210,7 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
                         Err(e) => v.push(Violation::NoTurnPossible { segment: i, reason: e.to_string() }),
                     }
                 }
-                Segment::Line { start, end } => {
+                Segment::Line { start, end } if start.metric_distance(end) >= MIN_DIRECTED_M => {
                     let lim = SlopeLimits::of(ac);
                     let (run, rise) = ((end - start).xy().norm(), end.z - start.z);
                     if !lim.allows_rise(run, rise) {
@@ -213,6 +224,7 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
                         });
                     }
                 }
+                Segment::Line { .. } => {}
             }
             continue;
         }
@@ -304,4 +316,49 @@ pub fn validate_path(
         sensor_waypoints: &sensor,
     };
     validate(&path.segments, &req)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(segments: &[Segment]) -> Vec<Violation> {
+        let a = Aircraft { guidance: crate::scenario::Guidance::Paper, ..Aircraft::default() };
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let end = segments.last().expect("segments").end();
+        validate(
+            segments,
+            &Requirements {
+                start: Vec3::zeros(),
+                target: end,
+                course: Some(Vec3::x()),
+                aircraft: &a,
+                obstacles: &obstacles,
+                bounds: &Bounds::UNBOUNDED,
+                sensor_waypoints: &[],
+            },
+        )
+    }
+
+    #[test]
+    fn a_line_too_short_to_have_a_direction_is_a_point_of_the_path() {
+        // 5e-8 m sideways between two collinear lines: the rounding residue of two
+        // transitions that meet exactly, not a turn.
+        let a = Vec3::new(100.0, 0.0, 0.0);
+        let b = a + Vec3::new(0.0, 5e-8, 0.0);
+        let straight = [
+            Segment::Line { start: Vec3::zeros(), end: a },
+            Segment::Line { start: a, end: b },
+            Segment::Line { start: b, end: b + Vec3::new(100.0, 0.0, 0.0) },
+        ];
+        assert!(check(&straight).is_empty(), "{:?}", check(&straight));
+        // A real corner is still one, measured across the point.
+        let corner = [straight[0], straight[1], Segment::Line { start: b, end: b + Vec3::new(0.0, 100.0, 0.0) }];
+        let v = check(&corner);
+        assert!(
+            matches!(v.as_slice(), [Violation::Kink { joint: 0, next: 2, angle_rad }] if (angle_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-9),
+            "{v:?}"
+        );
+        assert!(v[0].to_string().contains("between segments 0 and 2"), "{}", v[0]);
+    }
 }
