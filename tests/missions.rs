@@ -7,10 +7,10 @@ use rendezvous::geometry::frames::{EnuFrame, Geodetic, e7_to_deg};
 use rendezvous::mission::MissionItem;
 use rendezvous::mission::build::build_missions;
 use rendezvous::mission::discretise::{DiscretiseOptions, discretise, max_deviation};
-use rendezvous::mission::export::{Format, render, wpl};
 use rendezvous::mission::items::{cmd, frame};
 use rendezvous::plan::flyable_plan;
-use rendezvous::planfile::PlanDoc;
+use rendezvous::plandoc::doc::PlanDoc;
+use rendezvous::plandoc::export::{Format, render, wpl};
 use rendezvous::scenario::{AfterArrival, AltitudeFrame, Guidance, Scenario};
 use rendezvous::testgen::{FieldSpec, random_scenario};
 
@@ -21,9 +21,9 @@ fn mission(name: &str) -> Scenario {
 /// Plan a scenario all the way to the JSON document with mission items.
 fn plan_doc(s: &Scenario) -> PlanDoc {
     let plan = flyable_plan(s, s.k).unwrap();
-    let missions = build_missions(s, &rendezvous::cli::plan::mission_inputs(s, &plan, &[])).unwrap();
-    let mut doc = rendezvous::cli::plan::plan_doc(s, &plan);
-    rendezvous::cli::plan::attach_missions(&mut doc, &missions);
+    let missions = build_missions(s, &rendezvous::plandoc::mission_inputs(s, &plan, &[])).unwrap();
+    let mut doc = rendezvous::plandoc::plan_doc(s, &plan);
+    rendezvous::plandoc::attach_missions(&mut doc, &missions);
     doc
 }
 
@@ -120,9 +120,9 @@ fn random_fields_have_common_planned_arrival() {
         );
         let Ok(plan) = flyable_plan(&s, s.k) else { continue };
         planned += 1;
-        let missions = build_missions(&s, &rendezvous::cli::plan::mission_inputs(&s, &plan, &[])).unwrap();
-        let mut doc = rendezvous::cli::plan::plan_doc(&s, &plan);
-        rendezvous::cli::plan::attach_missions(&mut doc, &missions);
+        let missions = build_missions(&s, &rendezvous::plandoc::mission_inputs(&s, &plan, &[])).unwrap();
+        let mut doc = rendezvous::plandoc::plan_doc(&s, &plan);
+        rendezvous::plandoc::attach_missions(&mut doc, &missions);
         check_items(&s, &doc);
     }
     assert!(planned >= 6, "only {planned} of 8 random fields planned");

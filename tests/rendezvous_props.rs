@@ -322,7 +322,7 @@ fn cli_plan_reports_smoothing_and_rendezvous() {
         }
     }
     // The document reads back.
-    rendezvous::planfile::PlanDoc::load(&out).unwrap();
+    rendezvous::plandoc::doc::PlanDoc::load(&out).unwrap();
 }
 
 fn tube(x0: f64, x1: f64) -> ObstacleIndex {

@@ -120,7 +120,7 @@ fn the_library_refuses_the_same_items_before_sending() {
 #[test]
 fn planned_missions_pass_the_checks() {
     use rendezvous::mission::build::build_missions;
-    use rendezvous::mission::check::{UavMission, check_missions};
+    use rendezvous::mission::check::{MissionToCheck, check_missions};
     use rendezvous::plan::flyable_plan;
     use rendezvous::scenario::{AfterArrival, AltitudeFrame, Scenario};
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("missions");
@@ -132,11 +132,11 @@ fn planned_missions_pass_the_checks() {
         s.after_arrival = after;
         s.altitude_frame = alt;
         let plan = flyable_plan(&s, s.k).unwrap();
-        let missions = build_missions(&s, &rendezvous::cli::plan::mission_inputs(&s, &plan, &[])).unwrap();
-        let mut doc = rendezvous::cli::plan::plan_doc(&s, &plan);
-        rendezvous::cli::plan::attach_missions(&mut doc, &missions);
+        let missions = build_missions(&s, &rendezvous::plandoc::mission_inputs(&s, &plan, &[])).unwrap();
+        let mut doc = rendezvous::plandoc::plan_doc(&s, &plan);
+        rendezvous::plandoc::attach_missions(&mut doc, &missions);
         let ms: Vec<_> =
-            doc.uavs.iter().map(|u| UavMission { id: &u.id, sysid: u.sysid, items: &u.mission_items }).collect();
+            doc.uavs.iter().map(|u| MissionToCheck { id: &u.id, sysid: u.sysid, items: &u.mission_items }).collect();
         if let Err(e) = check_missions(&ms) {
             panic!("{name}: {e}");
         }

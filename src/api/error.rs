@@ -72,6 +72,25 @@ impl ApiError {
     }
 }
 
+impl From<crate::plandoc::KError> for ApiError {
+    fn from(e: crate::plandoc::KError) -> Self {
+        ApiError::BadRequest(e.to_string())
+    }
+}
+
+/// A mission file with no plan: the field's fault (422, with the planner's reason), or
+/// the planner's own (500).
+impl From<crate::plandoc::PlanDocError> for ApiError {
+    fn from(e: crate::plandoc::PlanDocError) -> Self {
+        if e.is_internal() {
+            tracing::error!("planner: {e}");
+            ApiError::Internal(format!("the planner failed: {e}; see the service's log"))
+        } else {
+            ApiError::Unprocessable(format!("no plan: {e}"))
+        }
+    }
+}
+
 impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
         tracing::error!("{e}");

@@ -79,7 +79,7 @@ async fn create(
 ) -> ApiResult<Response> {
     let Query(q) = query?;
     let (scenario, text) = mission_body(&headers, body)?;
-    let k = crate::cli::plan::resolve_k(q.k, &scenario).map_err(|e| ApiError::BadRequest(e.0.replace("--k", "k")))?;
+    let k = crate::plandoc::resolve_k(q.k, &scenario)?;
     let opts = FlyOptions {
         wait: secs("wait", q.wait, svc.config.wait)?,
         lead: secs("lead", q.lead, svc.config.lead)?,

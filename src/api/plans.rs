@@ -7,8 +7,8 @@ use crate::flight::live::{course_deg, live_scenario, track_point};
 use crate::flight::run::fix_of;
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
-use crate::mission::export::{Format, render, select};
-use crate::planfile::PlanDoc;
+use crate::plandoc::doc::PlanDoc;
+use crate::plandoc::export::{Format, render, select};
 use crate::scenario::Scenario;
 use crate::store::{NewPlan, PlanSummary};
 use axum::Json;
@@ -105,18 +105,16 @@ async fn create(
 ) -> ApiResult<Response> {
     let Query(q) = query?;
     let (scenario, text) = mission_body(&headers, body)?;
-    let k = crate::cli::plan::resolve_k(q.k, &scenario).map_err(|e| ApiError::BadRequest(e.0.replace("--k", "k")))?;
+    let k = crate::plandoc::resolve_k(q.k, &scenario)?;
     let live = q.live.unwrap_or(false);
     let scenario = if live { live_now(&svc, &scenario)? } else { scenario };
     let planned = tokio::task::spawn_blocking(move || {
         let t0 = Instant::now();
-        let plan = crate::plan::flyable_plan(&scenario, k).map_err(|e| e.to_string())?;
-        let (doc, _) = crate::cli::plan::plan_with_missions(&scenario, &plan).map_err(|e| e.to_string())?;
-        Ok::<_, String>((doc, t0.elapsed()))
+        crate::plandoc::plan_scenario(&scenario, k).map(|p| (p.doc, t0.elapsed()))
     })
     .await
     .map_err(|e| ApiError::Internal(format!("planning task: {e}")))?;
-    let (doc, took) = planned.map_err(|e| ApiError::Unprocessable(format!("no plan: {e}")))?;
+    let (doc, took) = planned?;
     svc.metrics.plan_seconds.observe(took);
     // Through the text, so that the answer is exactly the file `plan --json` writes (f32
     // fields printed as f32, not widened to f64).

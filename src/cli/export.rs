@@ -5,9 +5,9 @@
 //! the extension (`out.plan` -> `out.uav1.plan`).
 
 use crate::cli::InputError;
-use crate::cli::plan::write_file;
-use crate::mission::export::{Format, render, select};
-use crate::planfile::PlanDoc;
+use crate::cli::write_file;
+use crate::plandoc::doc::PlanDoc;
+use crate::plandoc::export::{Format, render, select};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
@@ -34,18 +34,22 @@ fn per_vehicle_path(out: &Path, id: &str) -> PathBuf {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let plan = PlanDoc::load(&args.plan)?;
-    let uavs = select(&plan, args.vehicle.as_deref()).map_err(|e| InputError(e.to_string()))?;
+    let uavs = select(&plan, args.vehicle.as_deref()).map_err(InputError::from)?;
     if uavs.is_empty() {
-        return Err(InputError(format!("{}: the plan has no vehicles", args.plan.display())).into());
+        return Err(InputError::Plan {
+            path: args.plan.display().to_string(),
+            what: "the plan has no vehicles".into(),
+        }
+        .into());
     }
     if args.format.single_vehicle() && uavs.len() > 1 {
         for u in &uavs {
             let path = per_vehicle_path(&args.out, &u.id);
-            write_file(&path, &render(&plan, args.format, &[u]).map_err(|e| InputError(e.to_string()))?)?;
+            write_file(&path, &render(&plan, args.format, &[u]).map_err(InputError::from)?)?;
             println!("{}: {}", u.id, path.display());
         }
     } else {
-        write_file(&args.out, &render(&plan, args.format, &uavs).map_err(|e| InputError(e.to_string()))?)?;
+        write_file(&args.out, &render(&plan, args.format, &uavs).map_err(InputError::from)?)?;
         println!("{}", args.out.display());
     }
     Ok(())

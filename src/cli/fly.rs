@@ -6,11 +6,11 @@
 
 use crate::cli::InputError;
 use crate::cli::link_args::{LinkArgs, runtime};
-use crate::cli::plan::resolve_k;
-use crate::cli::plan::write_file;
+use crate::cli::write_file;
 use crate::flight::run::{FlyError, FlyEvent, FlyOptions, FlyReport, UavProgress, fly};
 use crate::link::{Gcs, LinkUrl};
-use crate::mission::export::svg;
+use crate::plandoc::export::svg;
+use crate::plandoc::resolve_k;
 use crate::scenario::Scenario;
 use anyhow::Context;
 use std::io::{IsTerminal, Write};
@@ -59,29 +59,29 @@ fn start_delays(args: &[String], scenario: &Scenario) -> Result<Vec<(String, f64
         .map(|a| {
             let (id, secs) = a
                 .split_once('=')
-                .ok_or_else(|| InputError(format!("--start-delay {a:?}: expected ID=SECONDS, e.g. uav2=4")))?;
+                .ok_or_else(|| InputError::StartDelay { arg: a.clone(), reason: "expected ID=SECONDS, e.g. uav2=4" })?;
             if scenario.uav(id).is_none() {
-                return Err(InputError(format!("--start-delay {a:?}: the mission has no UAV {id:?}")));
+                return Err(InputError::StartDelayUav { arg: a.clone(), id: id.to_string() });
             }
             match secs.trim().parse::<f64>() {
                 Ok(x) if x.is_finite() && x >= 0.0 => Ok((id.to_string(), x)),
-                _ => Err(InputError(format!("--start-delay {a:?}: SECONDS must be a non-negative number"))),
+                _ => Err(InputError::StartDelay { arg: a.clone(), reason: "SECONDS must be a non-negative number" }),
             }
         })
         .collect()
 }
 
-fn secs(x: f64, what: &str) -> anyhow::Result<Duration> {
+fn secs(x: f64, what: &'static str) -> anyhow::Result<Duration> {
     if x.is_finite() && x >= 0.0 {
         Ok(Duration::from_secs_f64(x))
     } else {
-        Err(InputError(format!("--{what} must be a non-negative number of seconds, got {x}")).into())
+        Err(InputError::Seconds { flag: what, value: x }.into())
     }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.mission)?;
-    let k = resolve_k(args.k, &scenario)?;
+    let k = resolve_k(args.k, &scenario).map_err(InputError::from)?;
     let links = args.link.resolve()?;
     let opts = FlyOptions {
         wait: secs(args.wait, "wait")?,
@@ -111,7 +111,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         let _ = std::io::stdout().flush();
-        let mut display = Display::new();
+        let mut display = LiveTable::new();
         let flight = fly(&gcs, &scenario, &opts, |e| display.show(e));
         tokio::select! {
             r = flight => r.map_err(anyhow::Error::from),
@@ -205,15 +205,15 @@ fn print_report(r: &FlyReport) {
 }
 
 /// A live table on a terminal, plain log lines otherwise.
-struct Display {
+struct LiveTable {
     tty: bool,
     drawn: usize,
     last_log: Option<std::time::Instant>,
 }
 
-impl Display {
+impl LiveTable {
     fn new() -> Self {
-        Display { tty: std::io::stdout().is_terminal(), drawn: 0, last_log: None }
+        LiveTable { tty: std::io::stdout().is_terminal(), drawn: 0, last_log: None }
     }
 
     fn show(&mut self, e: FlyEvent) {

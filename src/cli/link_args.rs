@@ -51,7 +51,7 @@ impl LinkArgs {
                     udp_recv_buffer: Some(self.udp_recv_buffer),
                     max_datagram: Some(self.max_datagram),
                 };
-                cfg.resolve().map_err(|e| InputError(format!("--link {url}: {e}")))
+                cfg.resolve().map_err(|error| InputError::Link { url: url.clone(), error })
             })
             .collect()
     }
@@ -69,13 +69,16 @@ impl LinkArgs {
 
     fn check_identity(&self) -> Result<(), InputError> {
         if self.gcs_sysid == 0 {
-            return Err(InputError("--gcs-sysid 0: 0 is the broadcast address, not a system id".into()));
+            return Err(InputError::Flag {
+                flag: "--gcs-sysid",
+                reason: "0: 0 is the broadcast address, not a system id".into(),
+            });
         }
         if !(self.conflict_silence.is_finite() && self.conflict_silence > 0.0) {
-            return Err(InputError(format!(
-                "--conflict-silence {}: not a positive number of seconds",
-                self.conflict_silence
-            )));
+            return Err(InputError::Flag {
+                flag: "--conflict-silence",
+                reason: format!("{}: not a positive number of seconds", self.conflict_silence),
+            });
         }
         Ok(())
     }

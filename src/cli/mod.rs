@@ -39,15 +39,52 @@ pub enum Command {
 
 /// An error caused by what the user gave us (exit status 2).
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct InputError(pub String);
+pub enum InputError {
+    /// A flag whose value it does not take.
+    #[error("{flag} {reason}")]
+    Flag { flag: &'static str, reason: String },
+    /// A number of seconds that is negative or not a number.
+    #[error("--{flag} must be a non-negative number of seconds, got {value}")]
+    Seconds { flag: &'static str, value: f64 },
+    #[error("--link {url}: {error}")]
+    Link { url: String, error: crate::link::LinkConfigError },
+    #[error("--start-delay {arg:?}: {reason}")]
+    StartDelay { arg: String, reason: &'static str },
+    #[error("--start-delay {arg:?}: the mission has no UAV {id:?}")]
+    StartDelayUav { arg: String, id: String },
+    /// A plan file that does not hold what was asked of it.
+    #[error("{path}: {what}")]
+    Plan { path: String, what: String },
+    #[error("nothing sent, the plan does not pass the checks:\n{}", .problems.join("\n"))]
+    Checks { problems: Vec<String> },
+    #[error(transparent)]
+    Export(#[from] crate::plandoc::export::ExportError),
+    /// `--k` out of range (the message reads "--k must be within ...").
+    #[error("--{0}")]
+    K(crate::plandoc::KError),
+}
+
+impl From<crate::plandoc::KError> for InputError {
+    fn from(e: crate::plandoc::KError) -> Self {
+        InputError::K(e)
+    }
+}
+
+/// Write `text` to `path`, creating its directory.
+pub fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+    use anyhow::Context;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
 
 /// Exit status for an error: 2 for bad input anywhere in the chain, else 1.
 pub fn exit_code_for(e: &anyhow::Error) -> u8 {
     let bad_input = e.chain().any(|c| {
         c.is::<InputError>()
             || c.is::<crate::scenario::ScenarioError>()
-            || c.is::<crate::planfile::PlanFileError>()
+            || c.is::<crate::plandoc::PlanFileError>()
             || c.is::<crate::daemon::ConfigError>()
     });
     if bad_input { 2 } else { 1 }

@@ -6,8 +6,8 @@
 use super::InputError;
 use super::link_args::{LinkArgs, runtime};
 use crate::ids::SystemId;
-use crate::mission::check::{UavMission, check_missions};
-use crate::planfile::PlanDoc;
+use crate::mission::check::{MissionToCheck, check_missions};
+use crate::plandoc::doc::PlanDoc;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -32,35 +32,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let wanted = args.vehicles.is_empty() || args.vehicles.iter().any(|v| *v == u.id || *v == u.sysid.to_string());
         if wanted {
             if u.mission_items.is_empty() {
-                return Err(InputError(format!("{}: UAV {} has no mission_items", args.plan.display(), u.id)).into());
+                return Err(InputError::Plan {
+                    path: args.plan.display().to_string(),
+                    what: format!("UAV {} has no mission_items", u.id),
+                }
+                .into());
             }
             jobs.push((u.id.clone(), SystemId(u.sysid), u.mission_items.clone()));
         }
     }
     for v in &args.vehicles {
         if !doc.uavs.iter().any(|u| *v == u.id || *v == u.sysid.to_string()) {
-            return Err(InputError(format!("{}: no UAV `{v}` in the plan", args.plan.display())).into());
+            return Err(InputError::Plan {
+                path: args.plan.display().to_string(),
+                what: format!("no UAV `{v}` in the plan"),
+            }
+            .into());
         }
     }
     // Every item of every mission to send, and the system ids of the whole plan, before
     // any link is opened.
-    let missions: Vec<UavMission> = doc
+    let missions: Vec<MissionToCheck> = doc
         .uavs
         .iter()
         .map(|u| {
             let sent = jobs.iter().any(|(id, _, _)| *id == u.id);
-            UavMission { id: &u.id, sysid: u.sysid, items: if sent { &u.mission_items } else { &[] } }
+            MissionToCheck { id: &u.id, sysid: u.sysid, items: if sent { &u.mission_items } else { &[] } }
         })
         .collect();
     if let Err(e) = check_missions(&missions) {
         let file = crate::input::display_name(&args.plan);
         let lines: Vec<String> = e.problems.iter().map(|p| format!("{file}: {p}")).collect();
-        return Err(
-            InputError(format!("nothing sent, the plan does not pass the checks:\n{}", lines.join("\n"))).into()
-        );
+        return Err(InputError::Checks { problems: lines }.into());
     }
     if !(args.wait.is_finite() && args.wait >= 0.0) {
-        return Err(InputError(format!("--wait {}: not a number of seconds", args.wait)).into());
+        return Err(InputError::Seconds { flag: "wait", value: args.wait }.into());
     }
     let wait = Duration::from_secs_f64(args.wait);
     let rt = runtime()?;

@@ -27,7 +27,7 @@ pub fn states(gcs: &Gcs) -> Vec<VehicleState> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.wait.is_finite() && args.wait >= 0.0) {
-        return Err(InputError(format!("--wait {}: not a number of seconds", args.wait)).into());
+        return Err(InputError::Seconds { flag: "wait", value: args.wait }.into());
     }
     let rt = runtime()?;
     let (states, now) = rt.block_on(async {

@@ -27,6 +27,7 @@
 
 use crate::link::{LinkConfig, LinkOptions, LinkUrl};
 use crate::scenario::{KeyPath, ScenarioError, Seg, located_error, parse_toml};
+use crate::wire::modes::ArduPlaneMode;
 use serde::Deserialize;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -44,11 +45,11 @@ pub enum OnAbort {
 }
 
 impl OnAbort {
-    /// ArduPlane custom mode (RTL 11, LOITER 12).
-    pub fn arduplane_mode(self) -> u32 {
+    /// The ArduPlane mode it commands.
+    pub fn arduplane_mode(self) -> ArduPlaneMode {
         match self {
-            OnAbort::Rtl => 11,
-            OnAbort::Loiter => 12,
+            OnAbort::Rtl => ArduPlaneMode::Rtl,
+            OnAbort::Loiter => ArduPlaneMode::Loiter,
         }
     }
 

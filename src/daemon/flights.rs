@@ -224,7 +224,7 @@ async fn run_flight(
 
 /// Command every UAV of the flight to `on_abort`'s mode, concurrently; per UAV the result.
 async fn command_all(gcs: &Gcs, scenario: &Scenario, on_abort: OnAbort) -> Vec<Result<(), String>> {
-    let mode = on_abort.arduplane_mode();
+    let mode = on_abort.arduplane_mode().number();
     futures::future::join_all(scenario.uavs.iter().map(|u| async move {
         let Some(h) = gcs.vehicle_now(u.sysid) else {
             return Err(format!("{}: never heard, nothing to command", u.id));

@@ -3,7 +3,6 @@
 
 pub mod arrival;
 pub mod control;
-pub mod limits;
 pub mod live;
 pub mod progress;
 pub mod run;

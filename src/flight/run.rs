@@ -3,10 +3,8 @@
 
 use super::arrival::{ClosestApproach, Sample};
 use super::control::{CommonTime, Decision, SpeedController, TimeEvent, WindEstimator};
-use super::limits::{AUTOPILOT_PARAMS, LimitsError};
 use super::live::{LiveError, LiveFix, MAX_LEVEL_VZ_MPS, Motion, TrackPoint, course_deg, live_scenario, track_point};
 use super::progress::{PlannedPath, ProgressTracker};
-use crate::cli::plan::{attach_missions, mission_inputs, plan_doc};
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::ids::SystemId;
@@ -14,23 +12,26 @@ use crate::link::Gcs;
 use crate::mission::build::{MissionError, UavMission, build_missions};
 use crate::mission::items::first_nav_item;
 use crate::plan::{PlanError, flyable_plan};
-use crate::planfile::PlanDoc;
+use crate::plandoc::doc::PlanDoc;
+use crate::plandoc::limits::{self, AUTOPILOT_PARAMS, LimitsError};
+use crate::plandoc::{attach_missions, mission_inputs, plan_doc};
 use crate::scenario::{AltitudeFrame, Scenario};
 use crate::upload::Command;
-use crate::upload::command::ARDUPLANE_MODE_AUTO;
 use crate::vehicle::{Position, UploadReport, VehicleHandle, VehicleState};
+use crate::wire::modes::ArduPlaneMode;
 use futures::future::join_all as futures_join;
+use mavlink::MessageData as _;
+use mavlink::dialects::common::{GLOBAL_POSITION_INT_DATA, HOME_POSITION_DATA, MISSION_CURRENT_DATA, VFR_HUD_DATA};
 use std::time::Duration;
 use tokio::time::Instant;
 
-/// ArduPlane's AUTO and GUIDED custom modes (DO_CHANGE_SPEED is only obeyed in these).
-const MODE_AUTO: u32 = ARDUPLANE_MODE_AUTO;
-const MODE_GUIDED: u32 = 15;
-/// GLOBAL_POSITION_INT, VFR_HUD, MISSION_CURRENT, HOME_POSITION message ids.
-const MSG_GLOBAL_POSITION_INT: u32 = 33;
-const MSG_VFR_HUD: u32 = 74;
-const MSG_MISSION_CURRENT: u32 = 42;
-const MSG_HOME_POSITION: u32 = 242;
+/// ArduPlane's AUTO custom mode.
+const MODE_AUTO: u32 = ArduPlaneMode::Auto.number();
+/// Message ids fly asks for.
+const MSG_GLOBAL_POSITION_INT: u32 = GLOBAL_POSITION_INT_DATA::ID;
+const MSG_VFR_HUD: u32 = VFR_HUD_DATA::ID;
+const MSG_MISSION_CURRENT: u32 = MISSION_CURRENT_DATA::ID;
+const MSG_HOME_POSITION: u32 = HOME_POSITION_DATA::ID;
 /// Telemetry we ask for while following a flight (ArduPilot streams 1 Hz by default).
 const POSITION_INTERVAL: Duration = Duration::from_millis(100);
 /// The start must still be this far ahead once every upload verified; otherwise the plan
@@ -482,7 +483,7 @@ pub async fn fly(
             }
         };
         let u = &mut limited.uavs[i];
-        let (a, docs) = super::limits::apply(&u.id, &u.aircraft, &values)?;
+        let (a, docs) = limits::apply(&u.id, &u.aircraft, &values)?;
         u.aircraft = a;
         limit_docs.push(docs);
     }
@@ -749,7 +750,7 @@ async fn settle_airspeeds(
         if near(&s) {
             return None;
         }
-        if s.custom_mode != MODE_AUTO && s.custom_mode != MODE_GUIDED {
+        if !ArduPlaneMode::from_number(s.custom_mode).is_some_and(ArduPlaneMode::takes_speed_commands) {
             return Some(format!("{}: not in AUTO or GUIDED, its airspeed is set at the start point", u.id));
         }
         if let Err(e) = h.command(Command::change_speed(0, want as f32)).await {

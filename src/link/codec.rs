@@ -26,6 +26,7 @@
 //! [`FramerStats::unknown_messages`] instead of being scanned for start bytes.
 
 use super::signing::Signing;
+use crate::wire::UnknownEnum;
 use mavlink::dialects::common::*;
 use mavlink::{MAVLinkV1MessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message};
 use num_traits::FromPrimitive;
@@ -49,14 +50,6 @@ pub const RESYNC_BUDGET_FACTOR: usize = 4;
 /// A stream's unused budget is kept up to this many bytes (a long run of good frames does
 /// not buy an unbounded burst of garbage later).
 const STREAM_CREDIT_CAP: usize = RESYNC_BUDGET_FACTOR * 65_536;
-
-/// An enum value the dialect has no name for, as it was on the wire.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct UnknownEnum {
-    /// The field's name in the MAVLink XML (`type`, `autopilot`, `fix_type`, ...).
-    pub field: &'static str,
-    pub value: u32,
-}
 
 /// A decoded frame.
 #[derive(Debug, Clone)]

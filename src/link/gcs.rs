@@ -31,7 +31,8 @@
 use super::codec::MAX_FRAME_LEN;
 use super::ingress::DEFAULT_MAX_DATAGRAM;
 use super::signing::{Signing, SigningKey};
-use super::task::{GcsIdentity, LinkId, LinkStatus, LinkTask, Source, VehicleTable, run_link};
+use super::status::LinkStatus;
+use super::task::{GcsIdentity, LinkId, LinkTask, Source, VehicleTable, run_link};
 use super::udp;
 use super::url::LinkUrl;
 use crate::ids::SystemId;

@@ -40,8 +40,9 @@
 
 use super::codec::{Decoded, Frame, Framer, MAX_FRAME_LEN, Reject};
 use super::signing::Signing;
-use super::task::LinkStatus;
+use super::status::LinkStatus;
 use crate::ids::{ComponentId, SystemId};
+use crate::wire::{Identity, IdentityConflict};
 use mavlink::dialects::common::{MavAutopilot, MavMessage, MavType};
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -56,27 +57,6 @@ pub const DEFAULT_CONFLICT_SILENCE: Duration = Duration::from_secs(3);
 pub const CONFLICT_WARN_INTERVAL: Duration = Duration::from_secs(10);
 /// Default largest datagram accepted: 16 maximum-size frames (4480 bytes).
 pub const DEFAULT_MAX_DATAGRAM: usize = 16 * MAX_FRAME_LEN;
-
-/// A system id heard from two addresses at once.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
-pub struct IdentityConflict {
-    /// The address heard first, still used.
-    pub kept: SocketAddr,
-    /// The other address (the latest one, if there were several).
-    pub rival: SocketAddr,
-}
-
-/// Where a vehicle is heard, as the link task publishes it to the vehicle.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct Identity {
-    /// The UDP address its frames are accepted from (`None` on stream links).
-    pub address: Option<SocketAddr>,
-    /// Times it moved to a new address after a silence.
-    pub address_changes: u32,
-    pub conflict: Option<IdentityConflict>,
-    /// How long one address must be silent to end a conflict.
-    pub conflict_silence: Duration,
-}
 
 /// What the ingress found.
 // Frames are the common case; boxing them would cost an allocation per frame.

@@ -14,12 +14,13 @@ pub mod codec;
 mod gcs;
 pub mod ingress;
 pub mod signing;
+mod status;
 mod task;
 pub mod udp;
 pub mod url;
 
 pub use gcs::{Gcs, GcsError, LinkConfig, LinkConfigError, LinkOptions, SigningOptions};
-pub use ingress::{Identity, IdentityConflict};
 pub use signing::{KeyError, Signing, SigningKey};
-pub use task::{GcsIdentity, LinkId, LinkStatus, VehicleTable};
+pub use status::LinkStatus;
+pub use task::{GcsIdentity, LinkId, VehicleTable};
 pub use url::{LinkUrl, LinkUrlError};

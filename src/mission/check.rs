@@ -20,7 +20,7 @@ use std::fmt;
 
 /// One UAV's mission to check.
 #[derive(Debug, Clone, Copy)]
-pub struct UavMission<'a> {
+pub struct MissionToCheck<'a> {
     pub id: &'a str,
     pub sysid: u8,
     pub items: &'a [MissionItem],
@@ -186,7 +186,7 @@ pub fn check_items(items: &[MissionItem]) -> Vec<Problem> {
 }
 
 /// Check every UAV's mission and the UAVs together; `Ok` only when nothing is wrong.
-pub fn check_missions(missions: &[UavMission<'_>]) -> Result<(), CheckError> {
+pub fn check_missions(missions: &[MissionToCheck<'_>]) -> Result<(), CheckError> {
     let mut problems = Vec::new();
     for (i, m) in missions.iter().enumerate() {
         let whole = |field, message| Problem { uav: m.id.to_string(), item: None, field, message };
@@ -297,10 +297,10 @@ mod tests {
     fn uavs_need_vehicle_ids_of_their_own() {
         let m = mission();
         let ms = [
-            UavMission { id: "a", sysid: 7, items: &m },
-            UavMission { id: "b", sysid: 7, items: &m },
-            UavMission { id: "a", sysid: 255, items: &m },
-            UavMission { id: "c", sysid: 0, items: &m },
+            MissionToCheck { id: "a", sysid: 7, items: &m },
+            MissionToCheck { id: "b", sysid: 7, items: &m },
+            MissionToCheck { id: "a", sysid: 255, items: &m },
+            MissionToCheck { id: "c", sysid: 0, items: &m },
         ];
         let e = check_missions(&ms).unwrap_err();
         let got: Vec<String> = e.problems.iter().map(|p| p.to_string()).collect();

@@ -4,7 +4,6 @@ pub mod autopilot;
 pub mod build;
 pub mod check;
 pub mod discretise;
-pub mod export;
 pub mod items;
 
 pub use items::MissionItem;

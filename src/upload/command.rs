@@ -8,6 +8,7 @@ use super::error::{MissionError, Stage};
 use super::machine::Machine;
 use super::timing::{Backoff, MissionTiming, RttEstimator};
 use super::wire::{self, Peer};
+use crate::wire::modes::ArduPlaneMode;
 use mavlink::MavHeader;
 use mavlink::dialects::common::*;
 use num_traits::FromPrimitive;
@@ -20,9 +21,6 @@ pub struct Command {
     pub command: u16,
     pub params: [f32; 7],
 }
-
-/// ArduPlane's AUTO custom mode.
-pub const ARDUPLANE_MODE_AUTO: u32 = 10;
 
 impl Command {
     pub fn new(command: MavCmd, params: [f32; 7]) -> Self {
@@ -43,7 +41,7 @@ impl Command {
 
     /// ArduPlane AUTO.
     pub fn set_mode_auto() -> Self {
-        Self::set_custom_mode(ARDUPLANE_MODE_AUTO)
+        Self::set_custom_mode(ArduPlaneMode::Auto.number())
     }
 
     /// MAV_CMD_MISSION_START (first and last item 0 = whole mission; ArduPlane refuses others).

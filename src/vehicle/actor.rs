@@ -2,14 +2,13 @@
 
 use super::state::{VehicleEvent, VehicleState};
 use crate::ids::{ComponentId, SystemId};
-use crate::link::Identity;
-use crate::link::codec::UnknownEnum;
 use crate::mission::MissionItem;
 use crate::upload::{
     Clearer, Command, CommandReport, CommandSender, DownloadReport, Downloader, Item0, Machine, MissionError,
     MissionTiming, ParamReader, ParamReport, Peer, Progress, RttEstimator, Stage, Storage, UploadStats, Uploader,
     verify_stored,
 };
+use crate::wire::{Identity, UnknownEnum};
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
 use std::collections::VecDeque;

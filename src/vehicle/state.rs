@@ -7,8 +7,7 @@
 //! from, never returns it.
 
 use crate::ids::{ComponentId, SystemId};
-use crate::link::codec::UnknownEnum;
-use crate::link::{Identity, IdentityConflict};
+use crate::wire::{Identity, IdentityConflict, UnknownEnum};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion};
 use serde::Serialize;

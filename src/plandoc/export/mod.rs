@@ -9,7 +9,7 @@ pub mod svg;
 pub mod wpl;
 
 use crate::geometry::frames::{EnuFrame, Geodetic};
-use crate::planfile::{PlanDoc, UavPlan};
+use crate::plandoc::doc::{PlanDoc, UavPlan};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {

@@ -7,7 +7,7 @@
 //! is the stricter of the two, and a value the autopilot did not report (another autopilot,
 //! a lost answer) leaves the file's value in force.
 
-use crate::planfile::LimitDoc;
+use crate::plandoc::doc::LimitDoc;
 use crate::scenario::Aircraft;
 use std::collections::BTreeMap;
 

@@ -6,7 +6,7 @@
 use super::enu_frame;
 use crate::geometry::frames::e7_to_deg;
 use crate::mission::items::{cmd, frame};
-use crate::planfile::{PlanDoc, UavPlan};
+use crate::plandoc::doc::{PlanDoc, UavPlan};
 use serde_json::{Value, json};
 
 /// MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_TYPE_FIXED_WING.

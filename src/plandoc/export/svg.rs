@@ -3,7 +3,7 @@
 //! distance flown, with a legend and a scale bar.
 
 use crate::geometry::{Obstacle, Path, Vec3};
-use crate::planfile::{PlanDoc, UavPlan};
+use crate::plandoc::doc::{PlanDoc, UavPlan};
 use std::fmt::Write as _;
 
 const PANEL: f64 = 560.0;

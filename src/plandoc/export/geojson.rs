@@ -5,7 +5,7 @@ use super::enu_frame;
 use crate::geometry::frames::e7_to_deg;
 use crate::geometry::{Obstacle, Path, Vec3};
 use crate::mission::items::{cmd, frame};
-use crate::planfile::{PlanDoc, UavPlan};
+use crate::plandoc::doc::{PlanDoc, UavPlan};
 use serde_json::{Value, json};
 
 /// Chord tolerance of the drawn path, metres.

@@ -1,0 +1,226 @@
+//! Building the plan document: the plan's stages as [`PlanDoc`] (`plan_doc`), each UAV's
+//! mission attached (`attach_missions`), and the whole of it from a mission file's
+//! scenario as `rendezvous plan --json` writes it and `POST /v1/plans` serves it
+//! ([`plan_with_missions`]).
+
+use super::doc::{BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, TransitionDoc, UavPlan};
+use crate::geometry::frames::Geodetic;
+use crate::mission::build::{MissionError, MissionInput, UavMission, build_missions};
+use crate::plan::FlyablePlan;
+use crate::plan::smooth::SmoothedPath;
+use crate::plan::transitions::TransitionKind;
+use crate::scenario::{MAX_K, Scenario};
+
+/// A candidate count outside `1..=MAX_K` (the `--k` flag, the API's `?k=`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("k must be within 1..={MAX_K}, got {0}")]
+pub struct KError(pub usize);
+
+/// Why a mission file has no plan document.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanDocError {
+    #[error(transparent)]
+    Plan(#[from] crate::plan::PlanError),
+    #[error(transparent)]
+    Mission(#[from] MissionError),
+}
+
+impl PlanDocError {
+    /// Whether the failure is the planner's own fault (its Voronoi/Delaunay engine failed
+    /// on a field it accepted), not a property of the field: a server error, not a 422.
+    pub fn is_internal(&self) -> bool {
+        matches!(self, PlanDocError::Plan(crate::plan::PlanError::Graph(crate::plan::graph::GraphError::Voronoi(_))))
+    }
+}
+
+/// A mission file planned: the plan's stages, its document and every UAV's mission.
+#[derive(Debug, Clone)]
+pub struct Planned {
+    pub plan: FlyablePlan,
+    pub doc: PlanDoc,
+    pub missions: Vec<UavMission>,
+}
+
+/// Plan `scenario` with `k` candidates per UAV and build its document, as `rendezvous plan
+/// --json` writes it and `POST /v1/plans` serves it.
+pub fn plan_scenario(scenario: &Scenario, k: usize) -> Result<Planned, PlanDocError> {
+    let plan = crate::plan::flyable_plan(scenario, k)?;
+    let (doc, missions) = plan_with_missions(scenario, &plan)?;
+    Ok(Planned { plan, doc, missions })
+}
+
+/// The JSON plan of `scenario` with every UAV's mission, as `plan --json` writes it (the
+/// service's `POST /v1/plans` serves the same).
+pub fn plan_with_missions(scenario: &Scenario, plan: &FlyablePlan) -> Result<(PlanDoc, Vec<UavMission>), MissionError> {
+    let missions = build_missions(scenario, &mission_inputs(scenario, plan, &[]))?;
+    let mut doc = plan_doc(scenario, plan);
+    attach_missions(&mut doc, &missions);
+    Ok((doc, missions))
+}
+
+/// `k` if given (checked), else the mission file's `k`.
+pub fn resolve_k(k: Option<usize>, scenario: &Scenario) -> Result<usize, KError> {
+    match k {
+        Some(k) if k == 0 || k > MAX_K => Err(KError(k)),
+        Some(k) => Ok(k),
+        None => Ok(scenario.k),
+    }
+}
+
+/// What the mission builder needs of each UAV's final path; `homes` gives a live home
+/// (HOME_POSITION) per UAV id where one is known.
+pub fn mission_inputs<'a>(
+    scenario: &'a Scenario,
+    plan: &'a FlyablePlan,
+    homes: &[(String, Geodetic)],
+) -> Vec<MissionInput<'a>> {
+    scenario
+        .uavs
+        .iter()
+        .zip(&plan.rendezvous.uavs)
+        .map(|(u, r)| MissionInput {
+            id: &u.id,
+            path: crate::geometry::Path::new(r.final_path.segments.clone()),
+            airspeed_mps: r.airspeed_mps,
+            min_airspeed_mps: u.aircraft.min_airspeed_mps,
+            max_load_factor: u.aircraft.max_load_factor,
+            acceptance_radius_m: u.aircraft.acceptance_radius_m,
+            home: homes.iter().find(|(id, _)| *id == u.id).map(|(_, h)| *h),
+            start_waypoint: false,
+            aircraft: u.aircraft,
+        })
+        .collect()
+}
+
+/// Put the missions into the JSON plan.
+pub fn attach_missions(doc: &mut PlanDoc, missions: &[UavMission]) {
+    for (u, m) in doc.uavs.iter_mut().zip(missions) {
+        u.mission_items = m.items.clone();
+        u.mission_airspeed_mps = Some(m.airspeed_mps);
+        u.mission_length_m = Some(m.polyline_length_m);
+    }
+    doc.mission_arrival_time_s = missions.first().map(|m| m.arrival_time_s);
+}
+
+/// The envelope UAV `id` was planned in (the planning scenario's, with its true airspeed).
+fn envelope_doc(planning: &Scenario, id: &str, airspeed_mps: f64) -> EnvelopeDoc {
+    use crate::plan::envelope::{SlopeLimits, flat_turn_radius, is_flat};
+    let a = planning.uav(id).map(|u| u.aircraft).unwrap_or_default();
+    let flat = is_flat(&a);
+    let slopes = SlopeLimits::at_airspeed(&a, airspeed_mps);
+    EnvelopeDoc {
+        guidance: a.guidance,
+        turn_radius_m: if flat { flat_turn_radius(&a, airspeed_mps).ok() } else { None },
+        climb_gradient: flat.then_some(slopes.climb),
+        sink_gradient: flat.then_some(slopes.sink),
+        tas_factor: a.tas_factor,
+    }
+}
+
+pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
+    let derated = crate::plan::derate_turns(scenario);
+    let plan = &full.waypoints;
+    let rv = &full.rendezvous;
+    let uavs = scenario
+        .uavs
+        .iter()
+        .zip(&plan.uavs)
+        .zip(&rv.uavs)
+        .map(|((u, paths), r)| UavPlan {
+            id: u.id.clone(),
+            sysid: u.sysid.0,
+            candidates: paths
+                .candidates
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    let smoothed = r.smoothed.get(i);
+                    let ok = smoothed.and_then(|s| s.as_ref().ok());
+                    let short = paths.shortcuts.get(i).unwrap_or(p);
+                    CandidateDoc {
+                        rank: i + 1,
+                        waypoints: plan.waypoints(short),
+                        nodes: p.nodes.iter().map(|&n| n as usize).collect(),
+                        polyline_length_m: p.length,
+                        shortcut_waypoints: plan.waypoints(short),
+                        shortcut_length_m: Some(short.length),
+                        overlap: paths.overlaps.get(i).copied(),
+                        smoothed_length_m: ok.map(|s| s.length),
+                        rejected: smoothed.and_then(|s| s.as_ref().err()).map(|e| e.to_string()),
+                        transitions: ok.map(transition_docs).unwrap_or_default(),
+                        segments: ok.map(|s| s.segments.clone()).unwrap_or_default(),
+                    }
+                })
+                .collect(),
+            chosen_rank: Some(r.chosen_rank),
+            initial_length_m: Some(r.initial_length_m),
+            final_length_m: Some(r.final_length_m()),
+            airspeed_mps: Some(r.airspeed_mps),
+            segments: r.final_path.segments.clone(),
+            transitions: transition_docs(&r.final_path),
+            bumps: r
+                .final_path
+                .bumps
+                .iter()
+                .map(|b| BumpDoc {
+                    segment: b.segment,
+                    alpha_rad: b.alpha,
+                    extra_loops: b.extra_loops,
+                    radius_m: b.radius,
+                })
+                .collect(),
+            mission_items: Vec::new(),
+            mission_airspeed_mps: None,
+            mission_length_m: None,
+            limits: super::limits::from_file(&u.aircraft),
+            envelope: Some(envelope_doc(&derated, &u.id, r.airspeed_mps)),
+        })
+        .collect();
+    let t = plan.times;
+    PlanDoc {
+        schema: SCHEMA_VERSION,
+        mission: scenario.name.clone(),
+        origin: scenario.origin,
+        bounds: scenario.bounds,
+        target: scenario.target,
+        obstacles: scenario.obstacles.clone(),
+        uavs,
+        reference_length_m: Some(rv.reference_length_m),
+        arrival_time_s: Some(rv.arrival_time_s),
+        rendezvous_mode: Some(rv.mode),
+        other_mode_arrival_time_s: rv.other_mode_arrival_time_s,
+        mission_arrival_time_s: None,
+        reference_raised: rv
+            .raised
+            .as_ref()
+            .map(|r| format!("raised from {:.3} s to {:.3} s: {}", r.from_time_s, r.to_time_s, r.reason)),
+        timings_ms: [
+            ("graph".to_string(), t.graph_ms),
+            ("delaunay".to_string(), t.delaunay_ms),
+            ("qhull".to_string(), t.qhull_ms),
+            ("kbest".to_string(), t.kbest_ms),
+            ("shortcut".to_string(), t.shortcut_ms),
+            ("smooth_rendezvous".to_string(), full.rendezvous_ms),
+        ]
+        .into_iter()
+        .collect(),
+        graph: Some(plan.graph.stats.clone()),
+    }
+}
+
+/// The JSON record of every turn of `path` (collinear corners, which fly straight on,
+/// are left out).
+pub fn transition_docs(path: &SmoothedPath) -> Vec<TransitionDoc> {
+    path.turns
+        .iter()
+        .filter(|t| t.kind() != TransitionKind::Straight)
+        .map(|t| TransitionDoc {
+            kind: t.kind(),
+            waypoint: t.waypoint,
+            gamma: t.gamma(),
+            extra_loops: t.transition.extra_loops,
+            radius_m: t.transition.radius,
+            plane_inclination_deg: t.inclination.to_degrees(),
+        })
+        .collect()
+}
