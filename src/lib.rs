@@ -7,7 +7,6 @@
 
 pub mod api;
 pub mod cli;
-pub mod daemon;
 pub mod flight;
 pub mod geometry;
 pub mod ids;
@@ -17,6 +16,8 @@ pub mod mission;
 pub mod plan;
 pub mod plandoc;
 pub mod scenario;
+pub mod server;
+pub mod service;
 pub mod store;
 pub mod testgen;
 pub mod testpeer;

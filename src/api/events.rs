@@ -5,7 +5,7 @@
 //! Streams end when the service stops.
 
 use super::AppState;
-use crate::daemon::events::ServiceEvent;
+use crate::service::events::ServiceEvent;
 use axum::extract::State;
 use axum::response::sse::{Event, KeepAlive, Sse};
 use futures::Stream;

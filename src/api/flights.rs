@@ -2,8 +2,8 @@
 //! `GET /v1/flights/{id}`, `GET /v1/flights/{id}/events`, `POST /v1/flights/{id}/abort`.
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, limit, mission_body, parse_id};
-use crate::daemon::flights::{AbortError, StartError};
 use crate::flight::run::FlyOptions;
+use crate::service::flights::{AbortError, StartError};
 use crate::store::{FlightEvent, FlightStatus, FlightView};
 use axum::Json;
 use axum::body::Bytes;

@@ -17,7 +17,7 @@ mod vehicles;
 
 pub use error::{ApiError, ApiResult, ErrorBody};
 
-use crate::daemon::Service;
+use crate::service::Service;
 use axum::extract::{DefaultBodyLimit, Request, State};
 use axum::http::{HeaderMap, Method, header};
 use axum::middleware::Next;

@@ -2,7 +2,6 @@
 //! what `rendezvous plan` and `rendezvous export` do, through the same functions.
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, limit, mission_body, parse_id};
-use crate::daemon::events::ServiceEvent;
 use crate::flight::live::{course_deg, live_scenario, track_point};
 use crate::flight::run::fix_of;
 use crate::geometry::Vec3;
@@ -10,6 +9,7 @@ use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::plandoc::doc::PlanDoc;
 use crate::plandoc::export::{Format, render, select};
 use crate::scenario::Scenario;
+use crate::service::events::ServiceEvent;
 use crate::store::{NewPlan, PlanSummary};
 use axum::Json;
 use axum::body::Bytes;

@@ -17,10 +17,6 @@ use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::time::Duration;
 
-/// Floor of the command re-send timeout during `fly` (see where it is set; the daemon's
-/// flights use it too).
-pub const COMMAND_MIN_TIMEOUT: Duration = Duration::from_millis(20);
-
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Mission file (TOML).
@@ -96,7 +92,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let mut identity = args.link.identity();
         // The start is one command per vehicle and its timing is the rendezvous: re-send on
         // the measured round trip, not after a fixed execution allowance.
-        identity.timing.command_min_timeout = COMMAND_MIN_TIMEOUT;
+        identity.timing.command_min_timeout = crate::flight::COMMAND_MIN_TIMEOUT;
         let mut gcs = Gcs::new(identity);
         for (url, link_opts) in links {
             // Bind udpin sockets here, so that port 0 works and the real port is printed.
@@ -115,7 +111,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let flight = fly(&gcs, &scenario, &opts, |e| display.show(e));
         tokio::select! {
             r = flight => r.map_err(anyhow::Error::from),
-            s = shutdown_signal() => Err(anyhow::anyhow!("interrupted by {s}; the aircraft keep flying their missions")),
+            s = crate::server::shutdown_signal() => Err(anyhow::anyhow!("interrupted by {s}; the aircraft keep flying their missions")),
         }
     });
     // A flight some aircraft did not finish still has a plan and arrivals to write.
@@ -144,28 +140,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         write_file(p, &(serde_json::to_string_pretty(&r)? + "\n"))?;
     }
     failure.map_or(Ok(()), Err)
-}
-
-async fn shutdown_signal() -> &'static str {
-    #[cfg(unix)]
-    {
-        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(t) => t,
-            Err(_) => {
-                let _ = tokio::signal::ctrl_c().await;
-                return "SIGINT";
-            }
-        };
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => "SIGINT",
-            _ = term.recv() => "SIGTERM",
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
-        "Ctrl-C"
-    }
 }
 
 fn print_report(r: &FlyReport) {

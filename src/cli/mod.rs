@@ -85,7 +85,7 @@ pub fn exit_code_for(e: &anyhow::Error) -> u8 {
         c.is::<InputError>()
             || c.is::<crate::scenario::ScenarioError>()
             || c.is::<crate::plandoc::PlanFileError>()
-            || c.is::<crate::daemon::ConfigError>()
+            || c.is::<crate::service::ConfigError>()
     });
     if bad_input { 2 } else { 1 }
 }

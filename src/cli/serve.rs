@@ -2,8 +2,8 @@
 //! SIGTERM. Flags and `RENDEZVOUS_*` environment variables override the file; the first
 //! line on standard output is `listening on http://ADDR`.
 
-use crate::daemon::notify::{Notifier, watchdog_from_env};
-use crate::daemon::{Config, OnAbort, Overrides};
+use crate::server::notify::{Notifier, watchdog_from_env};
+use crate::service::{Config, OnAbort, Overrides};
 use anyhow::Context;
 use std::io::Write;
 use std::net::SocketAddr;
@@ -57,10 +57,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let rt = super::link_args::runtime().context("starting the async runtime")?;
     rt.block_on(async {
         let shutdown = async {
-            let s = crate::daemon::shutdown_signal().await;
+            let s = crate::server::shutdown_signal().await;
             tracing::info!("{s} received");
         };
-        crate::daemon::run(config, Notifier::from_env(), watchdog_from_env(), shutdown, |started| {
+        crate::server::serve(config, Notifier::from_env(), watchdog_from_env(), shutdown, |started| {
             let mut out = std::io::stdout().lock();
             let _ = writeln!(out, "listening on http://{}", started.http);
             for l in &started.links {
@@ -72,7 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     })
     .map_err(|e| match e {
         // Bad input keeps its type, for exit status 2.
-        crate::daemon::DaemonError::Config(c) => anyhow::Error::from(c),
+        crate::server::ServerError::Service(crate::service::ServiceError::Config(c)) => anyhow::Error::from(c),
         other => other.into(),
     })?;
     Ok(())

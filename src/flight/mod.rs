@@ -1,8 +1,19 @@
 //! Flying a rendezvous: plan from live telemetry, a coordinated start, following the
-//! flights to the target. Used by `rendezvous fly` and the daemon.
+//! flights to the target ([`run::fly`]), with in-flight arrival control ([`control`]), the
+//! live states the plan starts from ([`live`]) and progress along the planned path
+//! ([`progress`], [`arrival`]). Used by `rendezvous fly` and the service's flights.
+//!
+//! May import: `link`, `vehicle`, `upload`, `plandoc`, `mission`, `plan`, `scenario`,
+//! `geometry`, `wire`, `ids`.
 
 pub mod arrival;
 pub mod control;
 pub mod live;
 pub mod progress;
 pub mod run;
+
+/// Floor of the command re-send timeout while flying (`fly` and the service's flights set
+/// it on their links): the start is one command per vehicle and its timing is the
+/// rendezvous, so commands are re-sent on the measured round trip, not after a fixed
+/// execution allowance.
+pub const COMMAND_MIN_TIMEOUT: std::time::Duration = std::time::Duration::from_millis(20);
