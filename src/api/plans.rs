@@ -2,8 +2,7 @@
 //! what `rendezvous plan` and `rendezvous export` do, through the same functions.
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, limit, mission_body, parse_id};
-use crate::flight::live::{course_deg, live_scenario, track_point};
-use crate::flight::run::fix_of;
+use crate::flight::live::{course_deg, fix_of, live_scenario, track_point};
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::plandoc::doc::PlanDoc;

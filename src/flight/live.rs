@@ -7,6 +7,7 @@
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::scenario::Scenario;
+use crate::vehicle::Position;
 
 /// Below this ground speed the velocity says nothing about the course.
 pub const MIN_COURSE_SPEED_MPS: f64 = 2.0;
@@ -194,6 +195,17 @@ pub struct LiveFix {
     pub vel_ned_mps: [f64; 3],
     /// Heading from the autopilot, if it reports one.
     pub heading_deg: Option<f64>,
+}
+
+/// What a position sample says of a vehicle's position and course.
+pub fn fix_of(p: &Position) -> LiveFix {
+    LiveFix {
+        lat_deg: p.lat_deg,
+        lon_deg: p.lon_deg,
+        alt_amsl_m: p.alt_amsl_m,
+        vel_ned_mps: [p.vel_ned_m_s[0] as f64, p.vel_ned_m_s[1] as f64, p.vel_ned_m_s[2] as f64],
+        heading_deg: p.heading_deg.map(f64::from),
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -8,8 +8,11 @@
 
 pub mod arrival;
 pub mod control;
+pub mod follow;
+pub mod launch;
 pub mod live;
 pub mod progress;
+pub mod ready;
 pub mod run;
 
 /// Floor of the command re-send timeout while flying (`fly` and the service's flights set

@@ -10,11 +10,14 @@
 use super::Service;
 use super::config::OnAbort;
 use super::events::ServiceEvent;
-use crate::flight::run::{FlyError, FlyEvent, FlyOptions, FlyReport, FlyStage, fly};
+use crate::flight::run::{FlyError, FlyEvent, FlyOptions, FlyReport, FlyStage, UavProgress, fly};
 use crate::link::Gcs;
+use crate::link::GcsError;
+use crate::plandoc::doc::PlanDoc;
 use crate::scenario::Scenario;
 use crate::store::{FlightStatus, FlightView, NewEvent, NewPlan, StoreError, UavStatus, UavView, UploadView, unix_now};
-use crate::upload::Command;
+use crate::upload::{Command, MissionError};
+use crate::vehicle::UploadReport;
 use std::collections::HashMap;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
@@ -222,17 +225,28 @@ async fn run_flight(
     svc.flights.lock().remove(&id);
 }
 
+/// Why one aircraft of an aborted flight was not commanded.
+#[derive(Debug, thiserror::Error)]
+pub enum AbortFailure {
+    #[error("{uav}: never heard, nothing to command")]
+    NotHeard { uav: String },
+    #[error("{uav}: {mode} not acknowledged: {error}")]
+    Refused { uav: String, mode: &'static str, error: MissionError },
+    #[error("{uav}: {mode} not acknowledged within {waited:?}")]
+    Timeout { uav: String, mode: &'static str, waited: Duration },
+}
+
 /// Command every UAV of the flight to `on_abort`'s mode, concurrently; per UAV the result.
-async fn command_all(gcs: &Gcs, scenario: &Scenario, on_abort: OnAbort) -> Vec<Result<(), String>> {
+async fn command_all(gcs: &Gcs, scenario: &Scenario, on_abort: OnAbort) -> Vec<Result<(), AbortFailure>> {
     let mode = on_abort.arduplane_mode().number();
     futures::future::join_all(scenario.uavs.iter().map(|u| async move {
         let Some(h) = gcs.vehicle_now(u.sysid) else {
-            return Err(format!("{}: never heard, nothing to command", u.id));
+            return Err(AbortFailure::NotHeard { uav: u.id.clone() });
         };
         match tokio::time::timeout(ABORT_TIMEOUT, h.command(Command::set_custom_mode(mode))).await {
             Ok(Ok(_)) => Ok(()),
-            Ok(Err(e)) => Err(format!("{}: {} not acknowledged: {e}", u.id, on_abort.name())),
-            Err(_) => Err(format!("{}: {} not acknowledged within {ABORT_TIMEOUT:?}", u.id, on_abort.name())),
+            Ok(Err(error)) => Err(AbortFailure::Refused { uav: u.id.clone(), mode: on_abort.name(), error }),
+            Err(_) => Err(AbortFailure::Timeout { uav: u.id.clone(), mode: on_abort.name(), waited: ABORT_TIMEOUT }),
         }
     }))
     .await
@@ -268,139 +282,149 @@ impl Tracker {
     }
 
     fn apply(&mut self, e: FlyEvent) {
-        let id = self.id();
         match e {
-            FlyEvent::Stage(stage) => {
-                let (status, uav) = match stage {
-                    FlyStage::Waiting => (FlightStatus::Waiting, UavStatus::Waiting),
-                    FlyStage::Planning => (FlightStatus::Planning, UavStatus::Planning),
-                    FlyStage::Uploading => (FlightStatus::Uploading, UavStatus::Uploading),
-                    FlyStage::Starting => (FlightStatus::Starting, UavStatus::Starting),
-                    FlyStage::Flying => (FlightStatus::Flying, UavStatus::Flying),
-                };
-                if stage == FlyStage::Planning {
-                    self.planning_since = Some(Instant::now());
-                }
-                tracing::info!("flight {id}: {}", status.as_str());
-                // The flight was stored as waiting when it was requested.
-                let same = self.view.borrow().status == status;
-                let events = if same { Vec::new() } else { vec![NewEvent::new("status", status.as_str())] };
-                self.change(events, |v| {
-                    v.status = status;
-                    for u in &mut v.uavs {
-                        if u.status != UavStatus::Arrived {
-                            u.status = uav;
-                        }
-                    }
-                });
-                let _ = self.svc.events.send(flight_event(&self.view.borrow()));
-            }
-            FlyEvent::Planned(doc) => {
-                if let Some(t) = self.planning_since.take() {
-                    self.svc.metrics.plan_seconds.observe(t.elapsed());
-                }
-                let json = match serde_json::to_string(&doc) {
-                    Ok(j) => j,
-                    Err(e) => {
-                        tracing::error!("flight {id}: plan JSON: {e}");
-                        return;
-                    }
-                };
-                let stored = self.svc.store.insert_plan(&NewPlan {
-                    mission: &doc.mission,
-                    source: "flight",
-                    flight_id: Some(id),
-                    arrival_time_s: doc.mission_arrival_time_s,
-                    uavs: doc.uavs.iter().map(|u| u.id.clone()).collect(),
-                    plan_json: &json,
-                    mission_toml: "",
-                });
-                let plan_id = match stored {
-                    Ok(p) => p.id,
-                    Err(e) => {
-                        tracing::error!("flight {id}: storing its plan: {e}");
-                        return;
-                    }
-                };
-                let msg = format!(
-                    "plan {plan_id}: arrival {:.1} s after the start",
-                    doc.mission_arrival_time_s.unwrap_or(f64::NAN)
-                );
-                self.change(vec![NewEvent::new("plan", msg)], |v| {
-                    v.plan_id = Some(plan_id);
-                    v.planned_arrival_s = doc.mission_arrival_time_s;
-                    for u in &mut v.uavs {
-                        if let Some(p) = doc.uav(&u.id) {
-                            u.items = p.mission_items.len() as u16;
-                        }
-                    }
-                });
-                let _ = self.svc.events.send(ServiceEvent::Plan {
-                    id: plan_id,
-                    mission: doc.mission.clone(),
-                    source: "flight".into(),
-                    flight_id: Some(id),
-                });
-                let _ = self.svc.events.send(flight_event(&self.view.borrow()));
-            }
-            FlyEvent::Uploaded(uav, result) => {
-                let m = &self.svc.metrics;
-                let (upload, status, msg) = match &result {
-                    Ok(r) => {
-                        m.uploads_verified.fetch_add(1, Ordering::Relaxed);
-                        m.upload_retries.fetch_add(r.retries() as u64, Ordering::Relaxed);
-                        m.upload_seconds.observe(r.elapsed);
-                        let up = UploadView {
-                            items: r.items,
-                            retries: r.retries(),
-                            verified: true,
-                            elapsed_s: r.elapsed.as_secs_f64(),
-                        };
-                        let msg = format!("{uav}: {} items verified, {} retries", r.items, r.retries());
-                        (Some(up), UavStatus::Uploaded, msg)
-                    }
-                    Err(e) => {
-                        m.uploads_failed.fetch_add(1, Ordering::Relaxed);
-                        (None, UavStatus::UploadFailed, format!("{uav}: upload failed: {e}"))
-                    }
-                };
-                self.change(vec![NewEvent::new("upload", msg)], |v| {
-                    if let Some(u) = v.uavs.iter_mut().find(|u| u.id == uav) {
-                        u.status = status;
-                        u.upload = upload.or(Some(UploadView {
-                            items: u.items as usize,
-                            retries: 0,
-                            verified: false,
-                            elapsed_s: 0.0,
-                        }));
-                    }
-                });
-            }
-            FlyEvent::Info(message) => {
-                tracing::info!("flight {id}: {message}");
-                self.change(vec![NewEvent::new("info", message.clone())], |_| {});
-                let _ = self.svc.events.send(ServiceEvent::Info { flight_id: id, message });
-            }
-            FlyEvent::Progress(rows) => {
-                self.change(Vec::new(), |v| {
-                    for r in &rows {
-                        if let Some(u) = v.uavs.iter_mut().find(|u| u.id == r.id) {
-                            u.item = r.current;
-                            u.items = r.total;
-                            u.distance_to_target_m =
-                                r.distance_to_target_m.is_finite().then_some(r.distance_to_target_m);
-                            u.predicted_arrival_s = r.predicted_arrival_s;
-                            u.arrival_s = r.arrived_s;
-                            if r.arrived_s.is_some() {
-                                u.status = UavStatus::Arrived;
-                            }
-                        }
-                    }
-                });
-                let uavs = self.view.borrow().uavs.clone();
-                let _ = self.svc.events.send(ServiceEvent::Progress { flight_id: id, uavs });
-            }
+            FlyEvent::Stage(stage) => self.stage(stage),
+            FlyEvent::Planned(doc) => self.planned(&doc),
+            FlyEvent::Uploaded(uav, result) => self.uploaded(&uav, &result),
+            FlyEvent::Info(message) => self.info(message),
+            FlyEvent::Progress(rows) => self.progress(&rows),
         }
+    }
+
+    fn stage(&mut self, stage: FlyStage) {
+        let id = self.id();
+        let (status, uav) = match stage {
+            FlyStage::Waiting => (FlightStatus::Waiting, UavStatus::Waiting),
+            FlyStage::Planning => (FlightStatus::Planning, UavStatus::Planning),
+            FlyStage::Uploading => (FlightStatus::Uploading, UavStatus::Uploading),
+            FlyStage::Starting => (FlightStatus::Starting, UavStatus::Starting),
+            FlyStage::Flying => (FlightStatus::Flying, UavStatus::Flying),
+        };
+        if stage == FlyStage::Planning {
+            self.planning_since = Some(Instant::now());
+        }
+        tracing::info!("flight {id}: {}", status.as_str());
+        // The flight was stored as waiting when it was requested.
+        let same = self.view.borrow().status == status;
+        let events = if same { Vec::new() } else { vec![NewEvent::new("status", status.as_str())] };
+        self.change(events, |v| {
+            v.status = status;
+            for u in &mut v.uavs {
+                if u.status != UavStatus::Arrived {
+                    u.status = uav;
+                }
+            }
+        });
+        let _ = self.svc.events.send(flight_event(&self.view.borrow()));
+    }
+
+    fn planned(&mut self, doc: &PlanDoc) {
+        let id = self.id();
+        if let Some(t) = self.planning_since.take() {
+            self.svc.metrics.plan_seconds.observe(t.elapsed());
+        }
+        let json = match serde_json::to_string(doc) {
+            Ok(j) => j,
+            Err(e) => {
+                tracing::error!("flight {id}: plan JSON: {e}");
+                return;
+            }
+        };
+        let stored = self.svc.store.insert_plan(&NewPlan {
+            mission: &doc.mission,
+            source: "flight",
+            flight_id: Some(id),
+            arrival_time_s: doc.mission_arrival_time_s,
+            uavs: doc.uavs.iter().map(|u| u.id.clone()).collect(),
+            plan_json: &json,
+            mission_toml: "",
+        });
+        let plan_id = match stored {
+            Ok(p) => p.id,
+            Err(e) => {
+                tracing::error!("flight {id}: storing its plan: {e}");
+                return;
+            }
+        };
+        let msg =
+            format!("plan {plan_id}: arrival {:.1} s after the start", doc.mission_arrival_time_s.unwrap_or(f64::NAN));
+        self.change(vec![NewEvent::new("plan", msg)], |v| {
+            v.plan_id = Some(plan_id);
+            v.planned_arrival_s = doc.mission_arrival_time_s;
+            for u in &mut v.uavs {
+                if let Some(p) = doc.uav(&u.id) {
+                    u.items = p.mission_items.len() as u16;
+                }
+            }
+        });
+        let _ = self.svc.events.send(ServiceEvent::Plan {
+            id: plan_id,
+            mission: doc.mission.clone(),
+            source: "flight".into(),
+            flight_id: Some(id),
+        });
+        let _ = self.svc.events.send(flight_event(&self.view.borrow()));
+    }
+
+    fn uploaded(&mut self, uav: &str, result: &Result<UploadReport, Arc<GcsError>>) {
+        let m = &self.svc.metrics;
+        let (upload, status, msg) = match result {
+            Ok(r) => {
+                m.uploads_verified.fetch_add(1, Ordering::Relaxed);
+                m.upload_retries.fetch_add(r.retries() as u64, Ordering::Relaxed);
+                m.upload_seconds.observe(r.elapsed);
+                let up = UploadView {
+                    items: r.items,
+                    retries: r.retries(),
+                    verified: true,
+                    elapsed_s: r.elapsed.as_secs_f64(),
+                };
+                let msg = format!("{uav}: {} items verified, {} retries", r.items, r.retries());
+                (Some(up), UavStatus::Uploaded, msg)
+            }
+            Err(e) => {
+                m.uploads_failed.fetch_add(1, Ordering::Relaxed);
+                (None, UavStatus::UploadFailed, format!("{uav}: upload failed: {e}"))
+            }
+        };
+        self.change(vec![NewEvent::new("upload", msg)], |v| {
+            if let Some(u) = v.uavs.iter_mut().find(|u| u.id == uav) {
+                u.status = status;
+                u.upload = upload.or(Some(UploadView {
+                    items: u.items as usize,
+                    retries: 0,
+                    verified: false,
+                    elapsed_s: 0.0,
+                }));
+            }
+        });
+    }
+
+    fn info(&mut self, message: String) {
+        let id = self.id();
+        tracing::info!("flight {id}: {message}");
+        self.change(vec![NewEvent::new("info", message.clone())], |_| {});
+        let _ = self.svc.events.send(ServiceEvent::Info { flight_id: id, message });
+    }
+
+    fn progress(&mut self, rows: &[UavProgress]) {
+        let id = self.id();
+        self.change(Vec::new(), |v| {
+            for r in rows {
+                if let Some(u) = v.uavs.iter_mut().find(|u| u.id == r.id) {
+                    u.item = r.current;
+                    u.items = r.total;
+                    u.distance_to_target_m = r.distance_to_target_m.is_finite().then_some(r.distance_to_target_m);
+                    u.predicted_arrival_s = r.predicted_arrival_s;
+                    u.arrival_s = r.arrived_s;
+                    if r.arrived_s.is_some() {
+                        u.status = UavStatus::Arrived;
+                    }
+                }
+            }
+        });
+        let uavs = self.view.borrow().uavs.clone();
+        let _ = self.svc.events.send(ServiceEvent::Progress { flight_id: id, uavs });
     }
 
     fn finish(&mut self, events: Vec<NewEvent>, report: Option<String>, f: impl FnOnce(&mut FlightView)) {
@@ -460,8 +484,8 @@ impl Tracker {
         });
     }
 
-    fn aborted(&mut self, on_abort: OnAbort, results: Vec<Result<(), String>>) {
-        let failures: Vec<String> = results.iter().filter_map(|r| r.as_ref().err().cloned()).collect();
+    fn aborted(&mut self, on_abort: OnAbort, results: Vec<Result<(), AbortFailure>>) {
+        let failures: Vec<String> = results.iter().filter_map(|r| r.as_ref().err().map(|e| e.to_string())).collect();
         let msg = if failures.is_empty() {
             format!("aborted: every UAV commanded to {} (acknowledged)", on_abort.name())
         } else {
