@@ -81,7 +81,8 @@ fn every_route_with_its_errors() {
     assert!(page.text().contains("/v1/events") && !page.text().contains("http://"), "no external assets");
     let m = s.get("/metrics");
     assert_eq!(m.status, 200);
-    assert!(m.header("content-type").unwrap().starts_with("text/plain"));
+    assert!(m.header("content-type").unwrap().starts_with("application/openmetrics-text"), "OpenMetrics");
+    assert!(m.text().ends_with("# EOF\n"));
     assert!(m.text().contains("rendezvous_flights{status=\"waiting\"} 0"), "{}", m.text());
     let doc = s.get_json("/v1/openapi.json");
     assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
@@ -416,8 +417,8 @@ fn signals_stop_it_cleanly_and_systemd_hears_ready_watchdog_and_stopping() {
         }
     }
     assert!(stopping, "STOPPING=1 after SIGTERM");
-    let log = s.log();
-    assert!(log.contains("SIGTERM received") && log.contains("stopped"), "{log}");
+    let log = s.wait_log("stopped", Duration::from_secs(5)).unwrap_or_else(|log| panic!("not stopped:\n{log}"));
+    assert!(log.contains("SIGTERM received"), "{log}");
     assert!(!log.contains("\x1b["), "no colour codes without a terminal");
 
     // Restarted: the flight is interrupted; SIGINT stops it too.
@@ -452,7 +453,8 @@ fn plans_and_flights_survive_a_restart_and_a_kill() {
     let s = start(ServerOpts::new(dir.path()));
     let f = s.get_json(&format!("/v1/flights/{running}"));
     assert_eq!(f["status"], "interrupted", "{f}");
-    assert!(s.log().contains(&format!("flight {running} was running when the service stopped")));
+    let said = format!("flight {running} was running when the service stopped");
+    s.wait_log(&said, Duration::from_secs(5)).unwrap_or_else(|log| panic!("no `{said}` in the log:\n{log}"));
     assert_eq!(s.get_json(&format!("/v1/flights/{fid}")), aborted);
     assert_eq!(s.get_json(&format!("/v1/plans/{pid}"))["plan"], plan["plan"]);
     let kinds: Vec<String> = s

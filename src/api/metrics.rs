@@ -1,4 +1,4 @@
-//! `GET /metrics`: Prometheus text.
+//! `GET /metrics`: OpenMetrics text, which Prometheus scrapes.
 
 use super::AppState;
 use axum::extract::State;
@@ -15,7 +15,7 @@ pub fn router() -> OpenApiRouter<AppState> {
 /// upload durations, flights by status.
 #[utoipa::path(
     get, path = "/metrics", tag = "service",
-    responses((status = 200, description = "Prometheus text exposition 0.0.4", body = String, content_type = "text/plain"))
+    responses((status = 200, description = "OpenMetrics text exposition 1.0.0 (Prometheus scrapes it)", body = String, content_type = "application/openmetrics-text"))
 )]
 async fn metrics(State(svc): State<AppState>) -> impl IntoResponse {
     let flights = svc.store.flight_counts().unwrap_or_else(|e| {
@@ -23,5 +23,5 @@ async fn metrics(State(svc): State<AppState>) -> impl IntoResponse {
         Vec::new()
     });
     let text = svc.metrics.render(&svc.link_samples(), &flights);
-    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], text)
+    ([(header::CONTENT_TYPE, crate::service::metrics::CONTENT_TYPE)], text)
 }

@@ -114,7 +114,7 @@ async fn create(
     .await
     .map_err(|e| ApiError::Internal(format!("planning task: {e}")))?;
     let (doc, took) = planned?;
-    svc.metrics.plan_seconds.observe(took);
+    svc.metrics.planned(took);
     // Through the text, so that the answer is exactly the file `plan --json` writes (f32
     // fields printed as f32, not widened to f64).
     let plan_json = serde_json::to_string(&doc).map_err(|e| ApiError::Internal(format!("plan JSON: {e}")))?;

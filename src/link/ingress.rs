@@ -245,116 +245,39 @@ impl Ingress {
         if sys == self.cfg.gcs_system && comp == self.cfg.gcs_component {
             return; // our own frames echoed back
         }
-        let signed = verified && f.signed;
         let heartbeat = heartbeat_numbers(&f);
-        let vehicle = heartbeat.is_some_and(|(t, a)| self.is_vehicle(sys, t, a));
-        let silence = self.cfg.conflict_silence;
-        let name = &self.cfg.name;
+        let seen = Seen {
+            now,
+            from,
+            sys,
+            comp,
+            signed: verified && f.signed,
+            vehicle: heartbeat.is_some_and(|(t, a)| self.is_vehicle(sys, t, a)),
+            heartbeat,
+            silence: self.cfg.conflict_silence,
+            name: &self.cfg.name,
+        };
         let Some(p) = self.peers.get_mut(&sys) else {
-            let Some((mav_type, autopilot)) = heartbeat else { return };
-            let p = Peer { addr: from, component: comp, vehicle, signed, last_heard: now, moves: 0, rival: None };
-            debug!("link {name}: system {sys} (component {comp}) at {}", show(from));
-            if vehicle {
-                out.push(IngressEvent::NewVehicle { system: sys, component: comp, mav_type, autopilot });
-                out.push(IngressEvent::Identity { system: sys, identity: identity(&p, silence) });
+            if let Some(p) = seen.first(f, out) {
+                self.peers.insert(sys, p);
             }
-            self.peers.insert(sys, p);
-            out.push(IngressEvent::Frame(f));
             return;
         };
-        if p.signed && !signed {
+        if p.signed && !seen.signed {
             stats.rejected_unsigned += 1;
             return;
         }
         if from == p.addr {
-            p.last_heard = now;
-            p.signed |= signed;
-            if let Some((mav_type, autopilot)) = heartbeat
-                && vehicle
-                && !p.vehicle
-            {
-                p.vehicle = true;
-                p.component = comp;
-                out.push(IngressEvent::NewVehicle { system: sys, component: comp, mav_type, autopilot });
-                out.push(IngressEvent::Identity { system: sys, identity: identity(p, silence) });
-            }
-            out.push(IngressEvent::Frame(f));
+            seen.at_its_address(p, f, out);
             return;
         }
         let (Some(addr), Some(kept)) = (from, p.addr) else { return };
         if comp != p.component {
-            if let Some((mav_type, autopilot)) = heartbeat
-                && vehicle
-                && !p.vehicle
-            {
-                // The address was learned from another component (a companion, a GCS);
-                // this is the vehicle itself.
-                info!("link {name}: vehicle {sys} (component {comp}) at {addr}");
-                *p = Peer { addr: from, component: comp, vehicle, signed, last_heard: now, moves: 0, rival: None };
-                out.push(IngressEvent::NewVehicle { system: sys, component: comp, mav_type, autopilot });
-                out.push(IngressEvent::Identity { system: sys, identity: identity(p, silence) });
-                out.push(IngressEvent::Frame(f));
-            } else {
-                stats.foreign_frames += 1;
-            }
-            return;
-        }
-        let quiet = now.saturating_duration_since(p.last_heard);
-        if quiet >= silence {
-            if heartbeat.is_none() {
-                stats.foreign_frames += 1;
-                return;
-            }
-            if p.rival.take().is_some_and(|r| r.addr == addr) {
-                warn!(
-                    "link {name}: system {sys} moved from {kept} to {addr}, which it was in conflict with, after \
-                     {kept} was silent for {:.1} s",
-                    quiet.as_secs_f64()
-                );
-            } else {
-                info!(
-                    "link {name}: system {sys} moved from {kept} to {addr} after {:.1} s of silence",
-                    quiet.as_secs_f64()
-                );
-            }
-            p.addr = Some(addr);
-            p.last_heard = now;
-            p.signed |= signed;
-            p.moves += 1;
-            if p.vehicle {
-                out.push(IngressEvent::Identity { system: sys, identity: identity(p, silence) });
-            }
-            out.push(IngressEvent::Frame(f));
-            return;
-        }
-        // Conflict: the known address is alive.
-        stats.foreign_frames += 1;
-        match p.rival.as_mut() {
-            Some(r) if r.addr == addr => {
-                r.last_heard = now;
-                r.frames += 1;
-                if now.saturating_duration_since(r.last_warn) >= CONFLICT_WARN_INTERVAL {
-                    r.last_warn = now;
-                    warn!(
-                        "link {name}: system {sys}: identity conflict goes on: {addr} still claims it while {kept} is \
-                         alive ({} frames dropped in {:.0} s); uploads and commands stay refused",
-                        r.frames,
-                        now.saturating_duration_since(r.since).as_secs_f64()
-                    );
-                }
-            }
-            _ => {
-                stats.identity_conflicts += 1;
-                warn!(
-                    "link {name}: system {sys}: identity conflict: heard from {addr} while {kept} is alive; keeping \
-                     {kept}, dropping frames from {addr}, refusing uploads and commands until one is silent for \
-                     {silence:?} (a spoofer, or two vehicles with one system id)"
-                );
-                p.rival = Some(Rival { addr, since: now, last_heard: now, frames: 1, last_warn: now });
-                if p.vehicle {
-                    out.push(IngressEvent::Identity { system: sys, identity: identity(p, silence) });
-                }
-            }
+            seen.other_component(p, addr, f, stats, out);
+        } else if now.saturating_duration_since(p.last_heard) >= seen.silence {
+            seen.after_silence(p, addr, kept, f, stats, out);
+        } else {
+            seen.conflict(p, addr, kept, stats, out);
         }
     }
 
@@ -389,6 +312,168 @@ fn identity(p: &Peer, silence: Duration) -> Identity {
 
 fn show(a: Option<SocketAddr>) -> String {
     a.map_or_else(|| "the stream".into(), |a| a.to_string())
+}
+
+/// One frame of a system as the peer table sees it.
+struct Seen<'a> {
+    now: Instant,
+    from: Option<SocketAddr>,
+    sys: SystemId,
+    comp: ComponentId,
+    /// With a verified signature.
+    signed: bool,
+    /// A HEARTBEAT of a vehicle.
+    vehicle: bool,
+    /// A HEARTBEAT's raw MAV_TYPE and MAV_AUTOPILOT.
+    heartbeat: Option<(u8, u8)>,
+    silence: Duration,
+    /// The link's name, for logs.
+    name: &'a str,
+}
+
+impl Seen<'_> {
+    fn peer(&self) -> Peer {
+        Peer {
+            addr: self.from,
+            component: self.comp,
+            vehicle: self.vehicle,
+            signed: self.signed,
+            last_heard: self.now,
+            moves: 0,
+            rival: None,
+        }
+    }
+
+    fn new_vehicle(&self, p: &Peer, out: &mut Vec<IngressEvent>) {
+        if let Some((mav_type, autopilot)) = self.heartbeat {
+            out.push(IngressEvent::NewVehicle { system: self.sys, component: self.comp, mav_type, autopilot });
+        }
+        out.push(IngressEvent::Identity { system: self.sys, identity: identity(p, self.silence) });
+    }
+
+    /// A system not in the table: only a HEARTBEAT makes it a peer.
+    fn first(&self, f: Frame, out: &mut Vec<IngressEvent>) -> Option<Peer> {
+        self.heartbeat?;
+        let p = self.peer();
+        debug!("link {}: system {} (component {}) at {}", self.name, self.sys, self.comp, show(self.from));
+        if self.vehicle {
+            self.new_vehicle(&p, out);
+        }
+        out.push(IngressEvent::Frame(f));
+        Some(p)
+    }
+
+    /// From the system's own address (or on a stream link).
+    fn at_its_address(&self, p: &mut Peer, f: Frame, out: &mut Vec<IngressEvent>) {
+        p.last_heard = self.now;
+        p.signed |= self.signed;
+        if self.vehicle && !p.vehicle {
+            p.vehicle = true;
+            p.component = self.comp;
+            self.new_vehicle(p, out);
+        }
+        out.push(IngressEvent::Frame(f));
+    }
+
+    /// Another component than the one whose HEARTBEAT gave the address.
+    fn other_component(
+        &self,
+        p: &mut Peer,
+        addr: SocketAddr,
+        f: Frame,
+        stats: &mut LinkStatus,
+        out: &mut Vec<IngressEvent>,
+    ) {
+        if self.vehicle && !p.vehicle {
+            // The address was learned from another component (a companion, a GCS); this
+            // is the vehicle itself.
+            info!("link {}: vehicle {} (component {}) at {addr}", self.name, self.sys, self.comp);
+            *p = self.peer();
+            self.new_vehicle(p, out);
+            out.push(IngressEvent::Frame(f));
+        } else {
+            stats.foreign_frames += 1;
+        }
+    }
+
+    /// From a new address after the known one was silent for the conflict period: a
+    /// HEARTBEAT moves the system there.
+    fn after_silence(
+        &self,
+        p: &mut Peer,
+        addr: SocketAddr,
+        kept: SocketAddr,
+        f: Frame,
+        stats: &mut LinkStatus,
+        out: &mut Vec<IngressEvent>,
+    ) {
+        if self.heartbeat.is_none() {
+            stats.foreign_frames += 1;
+            return;
+        }
+        let (name, sys) = (self.name, self.sys);
+        let quiet = self.now.saturating_duration_since(p.last_heard);
+        if p.rival.take().is_some_and(|r| r.addr == addr) {
+            warn!(
+                "link {name}: system {sys} moved from {kept} to {addr}, which it was in conflict with, after \
+                 {kept} was silent for {:.1} s",
+                quiet.as_secs_f64()
+            );
+        } else {
+            info!(
+                "link {name}: system {sys} moved from {kept} to {addr} after {:.1} s of silence",
+                quiet.as_secs_f64()
+            );
+        }
+        p.addr = Some(addr);
+        p.last_heard = self.now;
+        p.signed |= self.signed;
+        p.moves += 1;
+        if p.vehicle {
+            out.push(IngressEvent::Identity { system: sys, identity: identity(p, self.silence) });
+        }
+        out.push(IngressEvent::Frame(f));
+    }
+
+    /// From a new address while the known one is alive: an identity conflict.
+    fn conflict(
+        &self,
+        p: &mut Peer,
+        addr: SocketAddr,
+        kept: SocketAddr,
+        stats: &mut LinkStatus,
+        out: &mut Vec<IngressEvent>,
+    ) {
+        let (name, sys, now, silence) = (self.name, self.sys, self.now, self.silence);
+        stats.foreign_frames += 1;
+        match p.rival.as_mut() {
+            Some(r) if r.addr == addr => {
+                r.last_heard = now;
+                r.frames += 1;
+                if now.saturating_duration_since(r.last_warn) >= CONFLICT_WARN_INTERVAL {
+                    r.last_warn = now;
+                    warn!(
+                        "link {name}: system {sys}: identity conflict goes on: {addr} still claims it while {kept} is \
+                         alive ({} frames dropped in {:.0} s); uploads and commands stay refused",
+                        r.frames,
+                        now.saturating_duration_since(r.since).as_secs_f64()
+                    );
+                }
+            }
+            _ => {
+                stats.identity_conflicts += 1;
+                warn!(
+                    "link {name}: system {sys}: identity conflict: heard from {addr} while {kept} is alive; keeping \
+                     {kept}, dropping frames from {addr}, refusing uploads and commands until one is silent for \
+                     {silence:?} (a spoofer, or two vehicles with one system id)"
+                );
+                p.rival = Some(Rival { addr, since: now, last_heard: now, frames: 1, last_warn: now });
+                if p.vehicle {
+                    out.push(IngressEvent::Identity { system: sys, identity: identity(p, silence) });
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -154,30 +154,15 @@ pub fn build_missions(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Ve
                 }
                 speeds[i] = v;
             }
-            Some(mut f) => {
-                // Time is nearly inversely proportional to the airspeed on a fixed track.
-                // A waypoint missed at the trimmed speed is removed and the trim goes on.
-                for _ in 0..TRIM_ITERATIONS {
-                    if (f.arrival_s() - arrival).abs() <= autopilot::TIME_MATCH_TOL_S {
-                        break;
-                    }
-                    let v = (f.eas_mps * f.arrival_s() / arrival).min(nominal[i]);
-                    if v < floors[i] - 1e-9 {
-                        return Err(too_slow(v));
-                    }
-                    let poly = &mut polylines[i];
-                    autopilot::prune_missed(poly, course(i), v, inputs[i].acceptance_radius_m, &params[i])
-                        .map_err(model_err(i))?;
-                    f = fly(i, poly, v)?;
-                }
-                if (f.arrival_s() - arrival).abs() > autopilot::TIME_MATCH_TOL_S {
-                    return Err(MissionError::Unmatched {
-                        uav: inputs[i].id.to_string(),
-                        arrival_s: f.arrival_s(),
-                        common_s: arrival,
-                        airspeed_mps: f.eas_mps,
-                    });
-                }
+            Some(f) => {
+                let trim = Trim {
+                    input: &inputs[i],
+                    course: course(i),
+                    params: &params[i],
+                    nominal: nominal[i],
+                    floor: floors[i],
+                };
+                let f = trim.to(f, &mut polylines[i], arrival)?;
                 speeds[i] = f.eas_mps;
                 flown[i] = Some(f);
             }
@@ -212,6 +197,52 @@ pub fn build_missions(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Ve
         });
     }
     Ok(out)
+}
+
+/// The model-based airspeed trim of one autopilot mission.
+struct Trim<'a> {
+    input: &'a MissionInput<'a>,
+    course: Vec3,
+    params: &'a crate::plan::autopilot_model::AutopilotParams,
+    nominal: f64,
+    floor: f64,
+}
+
+impl Trim<'_> {
+    /// Trim the airspeed until the flight model arrives at `arrival`. Time is nearly
+    /// inversely proportional to the airspeed on a fixed track; a waypoint missed at the
+    /// trimmed speed is removed and the trim goes on.
+    fn to(
+        &self,
+        mut f: autopilot::Flown,
+        poly: &mut Vec<Vec3>,
+        arrival: f64,
+    ) -> Result<autopilot::Flown, MissionError> {
+        let uav = || self.input.id.to_string();
+        let model_err = |error| MissionError::Autopilot { uav: uav(), error };
+        for _ in 0..TRIM_ITERATIONS {
+            if (f.arrival_s() - arrival).abs() <= autopilot::TIME_MATCH_TOL_S {
+                break;
+            }
+            let v = (f.eas_mps * f.arrival_s() / arrival).min(self.nominal);
+            if v < self.floor - 1e-9 {
+                return Err(MissionError::TooSlow { uav: uav(), needed: v, min: self.floor });
+            }
+            autopilot::prune_missed(poly, self.course, v, self.input.acceptance_radius_m, self.params)
+                .map_err(model_err)?;
+            f = autopilot::fly_model(poly, self.course, v, self.input.acceptance_radius_m, self.params)
+                .map_err(model_err)?;
+        }
+        if (f.arrival_s() - arrival).abs() > autopilot::TIME_MATCH_TOL_S {
+            return Err(MissionError::Unmatched {
+                uav: uav(),
+                arrival_s: f.arrival_s(),
+                common_s: arrival,
+                airspeed_mps: f.eas_mps,
+            });
+        }
+        Ok(f)
+    }
 }
 
 /// Iterations of the model-based airspeed trim (each re-flies one mission; two are nearly

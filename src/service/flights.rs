@@ -19,7 +19,6 @@ use crate::store::{FlightStatus, FlightView, NewEvent, NewPlan, StoreError, UavS
 use crate::upload::{Command, MissionError};
 use crate::vehicle::UploadReport;
 use std::collections::HashMap;
-use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
@@ -321,7 +320,7 @@ impl Tracker {
     fn planned(&mut self, doc: &PlanDoc) {
         let id = self.id();
         if let Some(t) = self.planning_since.take() {
-            self.svc.metrics.plan_seconds.observe(t.elapsed());
+            self.svc.metrics.planned(t.elapsed());
         }
         let json = match serde_json::to_string(doc) {
             Ok(j) => j,
@@ -370,9 +369,7 @@ impl Tracker {
         let m = &self.svc.metrics;
         let (upload, status, msg) = match result {
             Ok(r) => {
-                m.uploads_verified.fetch_add(1, Ordering::Relaxed);
-                m.upload_retries.fetch_add(r.retries() as u64, Ordering::Relaxed);
-                m.upload_seconds.observe(r.elapsed);
+                m.upload_verified(r.retries() as u64, r.elapsed);
                 let up = UploadView {
                     items: r.items,
                     retries: r.retries(),
@@ -383,7 +380,7 @@ impl Tracker {
                 (Some(up), UavStatus::Uploaded, msg)
             }
             Err(e) => {
-                m.uploads_failed.fetch_add(1, Ordering::Relaxed);
+                m.upload_failed();
                 (None, UavStatus::UploadFailed, format!("{uav}: upload failed: {e}"))
             }
         };

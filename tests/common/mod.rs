@@ -103,6 +103,25 @@ impl Server {
         self.stderr.try_iter().collect::<Vec<_>>().join("\n")
     }
 
+    /// Wait (at most `within`) for a log line containing `text`; the lines read meanwhile.
+    pub fn wait_log(&self, text: &str, within: Duration) -> Result<String, String> {
+        let deadline = Instant::now() + within;
+        let mut seen = Vec::new();
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.stderr.recv_timeout(left) {
+                Ok(line) => {
+                    let hit = line.contains(text);
+                    seen.push(line);
+                    if hit {
+                        return Ok(seen.join("\n"));
+                    }
+                }
+                Err(_) => return Err(seen.join("\n")),
+            }
+        }
+    }
+
     pub fn get(&self, path: &str) -> Response {
         request(self.addr, "GET", path, &[], b"")
     }

@@ -38,10 +38,6 @@ fn nice(x: f64) -> f64 {
 }
 
 pub fn render(plan: &PlanDoc, uavs: &[&UavPlan]) -> String {
-    let (lo, hi) = (plan.bounds.min, plan.bounds.max);
-    let span = (hi.x - lo.x).max(hi.y - lo.y);
-    let scale = PANEL / span;
-    let tx = |p: Vec3| (MARGIN + (p.x - lo.x) * scale, MARGIN + PANEL - (p.y - lo.y) * scale);
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -53,6 +49,25 @@ pub fn render(plan: &PlanDoc, uavs: &[&UavPlan]) -> String {
         None => plan.mission.clone(),
     };
     let _ = writeln!(s, r#"<text x="{MARGIN}" y="24" font-size="16" font-weight="bold">{}</text>"#, esc(&title));
+    top_view(&mut s, plan, uavs);
+    let x0 = 2.0 * MARGIN + PANEL;
+    profile(&mut s, plan, uavs, x0);
+    legend(&mut s, uavs, x0 + PANEL + MARGIN);
+    s.push_str("</svg>\n");
+    s
+}
+
+fn polyline(pts: &[Vec3], f: &dyn Fn(Vec3) -> (f64, f64)) -> String {
+    pts.iter().map(|&p| f(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect::<Vec<_>>().join(" ")
+}
+
+/// The top view: the box, obstacles, candidates faint, chosen paths bold, the target and
+/// a scale bar.
+fn top_view(s: &mut String, plan: &PlanDoc, uavs: &[&UavPlan]) {
+    let (lo, hi) = (plan.bounds.min, plan.bounds.max);
+    let span = (hi.x - lo.x).max(hi.y - lo.y);
+    let scale = PANEL / span;
+    let tx = |p: Vec3| (MARGIN + (p.x - lo.x) * scale, MARGIN + PANEL - (p.y - lo.y) * scale);
     // Top view frame.
     let (bx0, by0) = tx(lo);
     let (bx1, by1) = tx(hi);
@@ -75,9 +90,6 @@ pub fn render(plan: &PlanDoc, uavs: &[&UavPlan]) -> String {
             (r * scale).max(1.0)
         );
     }
-    let polyline = |pts: &[Vec3], f: &dyn Fn(Vec3) -> (f64, f64)| -> String {
-        pts.iter().map(|&p| f(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect::<Vec<_>>().join(" ")
-    };
     for (i, u) in uavs.iter().enumerate() {
         for c in &u.candidates {
             let pts = if c.segments.is_empty() {
@@ -132,9 +144,12 @@ pub fn render(plan: &PlanDoc, uavs: &[&UavPlan]) -> String {
         sx + bar * scale
     );
     let _ = writeln!(s, r#"<text x="{sx:.1}" y="{:.1}">{} m</text>"#, sy - 6.0, bar);
+}
 
+/// Altitude against distance flown, beside the top view at `x0`.
+fn profile(s: &mut String, plan: &PlanDoc, uavs: &[&UavPlan], x0: f64) {
+    let (lo, hi) = (plan.bounds.min, plan.bounds.max);
     // Altitude against distance flown.
-    let x0 = 2.0 * MARGIN + PANEL;
     let max_len = uavs.iter().map(|u| Path::new(u.segments.clone()).length()).fold(1.0, f64::max);
     let (zlo, zhi) = (lo.z, hi.z);
     let px = |d: f64| x0 + d / max_len * PANEL;
@@ -194,8 +209,11 @@ pub fn render(plan: &PlanDoc, uavs: &[&UavPlan]) -> String {
             colour(i)
         );
     }
+}
+
+/// One line per UAV (its path, length and envelope), then the symbols, at `lx`.
+fn legend(s: &mut String, uavs: &[&UavPlan], lx: f64) {
     // Legend.
-    let lx = x0 + PANEL + MARGIN;
     let _ = writeln!(s, r#"<text x="{lx:.1}" y="{:.1}" font-weight="bold">legend</text>"#, MARGIN + 10.0);
     for (i, u) in uavs.iter().enumerate() {
         let y = MARGIN + 30.0 + 20.0 * i as f64;
@@ -252,6 +270,4 @@ pub fn render(plan: &PlanDoc, uavs: &[&UavPlan]) -> String {
         lx + 30.0,
         y + 64.0
     );
-    s.push_str("</svg>\n");
-    s
 }
