@@ -1,4 +1,4 @@
-//! Speed of the ArduPlane flight model (`plan::autopilot_model`) on a 7.2 km rendezvous-like
+//! Speed of the ArduPlane flight model (`plan::apmodel`) on a 7.2 km rendezvous-like
 //! path at 22 m/s: straights, discretised arcs of 150-250 m (20-30 m chords), a 60 deg
 //! corner, a climb and a descent (~330 s of flight, 16 500 steps of 0.02 s).
 //!
@@ -8,7 +8,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rendezvous::geometry::Vec3;
-use rendezvous::plan::autopilot_model::{AutopilotParams, StartState, simulate, steady_circle_radius};
+use rendezvous::plan::apmodel::{AutopilotParams, StartState, simulate, steady_circle_radius};
 use std::f64::consts::PI;
 use std::hint::black_box;
 

@@ -77,7 +77,7 @@ fn check_items(s: &Scenario, doc: &PlanDoc) {
                 t += chord / v;
                 assert!((planned - t).abs() < 0.01, "{}: item {} planned {planned} vs {t}", u.id, x.seq);
             } else {
-                let tas = v * rendezvous::plan::autopilot_model::eas2tas(s.origin.alt_m + q.z);
+                let tas = v * rendezvous::plan::apmodel::eas2tas(s.origin.alt_m + q.z);
                 assert!(planned > last_t, "{}: item {} planned {planned} after {last_t}", u.id, x.seq);
                 t += chord / tas;
             }

@@ -22,7 +22,7 @@ fn dot(a: Vec3, b: Vec3) -> f64 {
     a.x * b.x + a.y * b.y + a.z * b.z
 }
 
-pub use crate::plan::autopilot_model::eas2tas;
+pub use crate::plan::apmodel::eas2tas;
 
 /// The planned path of one aircraft: polyline vertices and the cumulative length flown
 /// to each (by default the chords; for an autopilot, what its flight model flew on each

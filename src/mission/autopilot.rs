@@ -14,7 +14,7 @@
 //! arc and the time within 0.3 s of its length's). Lines keep their ends.
 //!
 //! The timing does not trust lengths at all: every UAV's mission is flown by the model of
-//! ArduPlane's guidance ([`crate::plan::autopilot_model`]: L1, waypoint completion, TECS,
+//! ArduPlane's guidance ([`crate::plan::apmodel`]: L1, waypoint completion, TECS,
 //! true airspeed = EAS x EAS2TAS), and each UAV's commanded (equivalent) airspeed is trimmed
 //! until all complete the target waypoint at the same simulated time. The planned time of
 //! every item is the time the model completes it, and the length the model flew on each
@@ -22,7 +22,7 @@
 
 use super::discretise::DiscretiseError;
 use crate::geometry::{Arc, Path, Segment, Vec3};
-use crate::plan::autopilot_model::{self, AutopilotParams, ModelError, StartState};
+use crate::plan::apmodel::{self, AutopilotParams, ModelError, StartState};
 use crate::scenario::Aircraft;
 
 /// Offset of the circle ArduPlane flies on a circle of waypoints, per NAVL1_PERIOD x true
@@ -99,7 +99,7 @@ pub fn discretise_for_autopilot(
             Segment::Arc { .. } => {
                 let a: Arc = s.as_arc().expect("an arc");
                 let z = a.center.z;
-                let tas = eas_mps * autopilot_model::eas2tas(origin_alt_amsl_m + z);
+                let tas = eas_mps * apmodel::eas2tas(origin_alt_amsl_m + z);
                 let r = waypoint_radius(a.radius, period_s, tas).ok_or(AutopilotMissionError::TooTight {
                     radius_m: a.radius,
                     tas_mps: tas,
@@ -167,8 +167,7 @@ pub fn fly_model(
     let start = StartState { position: poly[0], heading_rad: course.x.atan2(course.y), eas: eas_mps };
     // The mission's DO_CHANGE_SPEED sets the airspeed flown: the model's cruise.
     let params = AutopilotParams { airspeed_cruise: eas_mps, ..params.clone() };
-    let track =
-        autopilot_model::simulate(&poly[1..], &[acceptance_radius_m], &params, start, Vec3::zeros(), MODEL_DT_S)?;
+    let track = apmodel::simulate(&poly[1..], &[acceptance_radius_m], &params, start, Vec3::zeros(), MODEL_DT_S)?;
     let mut times_s = vec![0.0];
     times_s.extend(track.waypoints.iter().map(|w| w.t));
     // Ground distance between consecutive completions.
@@ -286,7 +285,7 @@ mod tests {
     fn arc_waypoints_sit_inside_so_that_the_flown_circle_is_the_planned_one() {
         let p = arc_path(150.0);
         let poly = discretise_for_autopilot(&p, 15.0, 0.75, 22.0, 50.0).unwrap();
-        let tas = 22.0 * autopilot_model::eas2tas(150.0);
+        let tas = 22.0 * apmodel::eas2tas(150.0);
         let r = waypoint_radius(150.0, 15.0, tas).unwrap();
         let c = Vec3::new(500.0, 150.0, 100.0);
         // From the arc's radius at its ends to the offset circle in its middle.
@@ -298,7 +297,7 @@ mod tests {
         // The model flies the turn close to the planned 150 m (the table's tolerance).
         let ac = Aircraft { airspeed_mps: 22.0, min_airspeed_mps: 16.0, max_airspeed_mps: 26.0, ..Aircraft::default() };
         let params = model_params(&ac, 50.0);
-        let track = autopilot_model::simulate(
+        let track = apmodel::simulate(
             &poly[1..],
             &[2.0],
             &AutopilotParams { navl1_period: 15.0, ..params },

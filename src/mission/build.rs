@@ -284,7 +284,7 @@ fn mission_items(
                 Guidance::Paper => speed * speed / (G * (inp.max_load_factor * inp.max_load_factor - 1.0).sqrt()),
                 // As tight as the L1 law holds a circle (it widens a loiter itself).
                 Guidance::Autopilot => {
-                    let tas = speed * crate::plan::autopilot_model::eas2tas(scenario.origin.alt_m + z as f64);
+                    let tas = speed * crate::plan::apmodel::eas2tas(scenario.origin.alt_m + z as f64);
                     autopilot::L1_CIRCLE_OFFSET_PER_PV * inp.aircraft.l1_period_s * tas
                 }
             };

@@ -2,7 +2,7 @@
 //!
 //! Pure: no I/O, no async. The only clock read is the timing of each stage for reports.
 
-pub mod autopilot_model;
+pub mod apmodel;
 pub mod delaunay;
 pub mod envelope;
 pub mod fasthash;
@@ -215,7 +215,7 @@ pub fn derate_turns(scenario: &Scenario) -> Scenario {
     } else {
         s.uavs.iter().map(|u| u.position.z).fold(s.target.z, f64::max)
     };
-    let tas = autopilot_model::planning_tas_factor(s.origin.alt_m, ceiling);
+    let tas = apmodel::planning_tas_factor(s.origin.alt_m, ceiling);
     for u in &mut s.uavs {
         let eta = u.aircraft.max_load_factor;
         u.aircraft.max_load_factor = 1.0 + PLANNING_LOAD_FACTOR_SHARE * (eta - 1.0);
