@@ -37,7 +37,7 @@ fn fields() -> Vec<(&'static str, Scenario)> {
 /// k-best alone: distinct paths of every UAV (no shortcut, no repair), with the exact
 /// distance to go under each UAV's climb filter as the planner computes it.
 fn kbest(g: &rendezvous::plan::graph::WaypointGraph, s: &Scenario, k: usize) {
-    let none = rendezvous::plan::fasthash::FastSet::default();
+    let none = rustc_hash::FxHashSet::default();
     let mut cache: Vec<(SlopeLimits, DistanceToGo)> = Vec::new();
     for (u, &node) in s.uavs.iter().zip(&g.uav_nodes) {
         let slopes = SlopeLimits::of(&u.aircraft);

@@ -23,6 +23,7 @@
 
 use crate::geometry::Vec3;
 use robust::{Coord3D, insphere, orient3d};
+use rustc_hash::FxHashMap;
 
 /// Jitter applied to the input, relative to the diagonal of its bounding box.
 pub const JITTER_REL: f64 = 1e-12;
@@ -68,7 +69,7 @@ pub fn circumcentre(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> Vec3 {
     a + (cd * b.norm_squared() + db * c.norm_squared() + bc * d.norm_squared()) / det
 }
 
-type EdgeMap = super::fasthash::FastMap<u64, (u32, u8)>;
+type EdgeMap = FxHashMap<u64, (u32, u8)>;
 
 fn coord(p: Vec3) -> Coord3D<f64> {
     Coord3D { x: p.x, y: p.y, z: p.z }

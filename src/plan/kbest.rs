@@ -8,6 +8,7 @@
 //! read off the shortest-path tree.
 
 use super::graph::WaypointGraph;
+use rustc_hash::{FxHashMap, FxHashSet};
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashSet};
 
@@ -22,8 +23,8 @@ pub const NO_NODE: u32 = u32::MAX;
 #[derive(Clone, Copy)]
 pub struct Rules<'a> {
     pub allowed: &'a dyn Fn(u32, u32) -> bool,
-    pub forbidden: &'a super::fasthash::FastSet<Corner3>,
-    pub penalty: Option<&'a super::fasthash::FastMap<(u32, u32), f64>>,
+    pub forbidden: &'a FxHashSet<Corner3>,
+    pub penalty: Option<&'a FxHashMap<(u32, u32), f64>>,
 }
 
 fn edge_key(a: u32, b: u32) -> (u32, u32) {
@@ -232,7 +233,7 @@ pub fn k_shortest_paths_with(
     k: usize,
     allowed: &dyn Fn(u32, u32) -> bool,
 ) -> Vec<GraphPath> {
-    let none = super::fasthash::FastSet::default();
+    let none = FxHashSet::default();
     k_shortest_paths_rules(g, dtg, source, target, k, &Rules { allowed, forbidden: &none, penalty: None })
 }
 
@@ -383,20 +384,19 @@ pub fn distinct_paths(
         return Vec::new();
     }
     let yen = k_shortest_paths_rules(g, dtg, source, target, k * YEN_PATHS_PER_CANDIDATE, rules);
-    let mut penalty: super::fasthash::FastMap<(u32, u32), f64> = Default::default();
+    let mut penalty: FxHashMap<(u32, u32), f64> = Default::default();
     let mut seen: HashSet<Vec<u32>> = HashSet::new();
-    let mut consider =
-        |p: GraphPath, accepted: &mut Vec<GraphPath>, penalty: &mut super::fasthash::FastMap<(u32, u32), f64>| {
-            for w in p.nodes.windows(2) {
-                *penalty.entry(edge_key(w[0], w[1])).or_insert(1.0) *= OVERLAP_PENALTY_FACTOR;
-            }
-            if accepted.len() < k
-                && seen.insert(p.nodes.clone())
-                && accepted.iter().all(|a| overlap(g, a, &p) <= max_overlap)
-            {
-                accepted.push(p);
-            }
-        };
+    let mut consider = |p: GraphPath, accepted: &mut Vec<GraphPath>, penalty: &mut FxHashMap<(u32, u32), f64>| {
+        for w in p.nodes.windows(2) {
+            *penalty.entry(edge_key(w[0], w[1])).or_insert(1.0) *= OVERLAP_PENALTY_FACTOR;
+        }
+        if accepted.len() < k
+            && seen.insert(p.nodes.clone())
+            && accepted.iter().all(|a| overlap(g, a, &p) <= max_overlap)
+        {
+            accepted.push(p);
+        }
+    };
     for p in yen {
         if accepted.len() >= k {
             break;

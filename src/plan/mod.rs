@@ -5,7 +5,6 @@
 pub mod apmodel;
 pub mod delaunay;
 pub mod envelope;
-pub mod fasthash;
 pub mod graph;
 pub mod kbest;
 pub mod par;
@@ -22,6 +21,7 @@ use crate::geometry::{ObstacleIndex, Vec3};
 use crate::scenario::Scenario;
 use graph::{GraphError, WaypointGraph, build_graph, timed};
 use kbest::{GraphPath, Rules, distance_to_go, distinct_paths};
+use rustc_hash::FxHashSet;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -167,7 +167,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 &scenario.bounds,
             );
             if f.candidates.is_empty() {
-                let none = fasthash::FastSet::default();
+                let none = FxHashSet::default();
                 let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
                 if !f.blocking.is_empty()
                     || !distinct_paths(&graph, dtg, node, graph.target_node, 1, 1.0, &rules).is_empty()

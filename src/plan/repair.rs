@@ -12,6 +12,7 @@ use super::transitions::{self, TransitionKind};
 use super::validate::{BOUNDS_TOL_M, bounds_exit, validate_path};
 use crate::geometry::{ObstacleIndex, Segment, Vec3};
 use crate::scenario::{Aircraft, Bounds};
+use rustc_hash::FxHashSet;
 use std::collections::HashSet;
 
 /// Shares of a gamma turn's `dg` tried, in order, when its turn loses clearance: a tighter
@@ -161,7 +162,7 @@ pub fn flyable_candidates(
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
 ) -> Flyable {
-    let mut forbidden: super::fasthash::FastSet<Corner3> = Default::default();
+    let mut forbidden: FxHashSet<Corner3> = Default::default();
     let mut blocking: Vec<usize> = Vec::new();
     let mut rejected: HashSet<Vec<u32>> = HashSet::new();
     let mut best =

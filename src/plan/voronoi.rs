@@ -28,6 +28,7 @@
 
 use crate::geometry::{Vec3, Vec3Ext};
 use crate::scenario::Bounds;
+use rustc_hash::FxHashMap;
 
 /// Voronoi vertices closer than this fraction of the box diagonal are one vertex.
 pub const MERGE_TOLERANCE_REL: f64 = 1e-7;
@@ -317,8 +318,8 @@ fn qhull_message(e: &qhull::QhError) -> String {
 /// point, the index of its cluster, and the cluster representatives (their means).
 fn merge_points(points: &[Vec3], tol: f64) -> (Vec<u32>, Vec<Vec3>) {
     let key = |p: Vec3| ((p.x / tol).floor() as i64, (p.y / tol).floor() as i64, (p.z / tol).floor() as i64);
-    let mut grid: super::fasthash::FastMap<(i64, i64, i64), Vec<u32>> =
-        super::fasthash::FastMap::with_capacity_and_hasher(points.len(), Default::default());
+    let mut grid: FxHashMap<(i64, i64, i64), Vec<u32>> =
+        FxHashMap::with_capacity_and_hasher(points.len(), Default::default());
     let mut parent: Vec<u32> = (0..points.len() as u32).collect();
     fn find(parent: &mut [u32], mut i: u32) -> u32 {
         while parent[i as usize] != i {
@@ -347,7 +348,7 @@ fn merge_points(points: &[Vec3], tol: f64) -> (Vec<u32>, Vec<Vec3>) {
         }
         grid.entry((kx, ky, kz)).or_default().push(i as u32);
     }
-    let mut cluster_of_root: super::fasthash::FastMap<u32, u32> = Default::default();
+    let mut cluster_of_root: FxHashMap<u32, u32> = Default::default();
     let mut sums: Vec<(Vec3, f64)> = Vec::new();
     let mut rep = vec![0u32; points.len()];
     for i in 0..points.len() {
