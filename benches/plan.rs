@@ -10,9 +10,9 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rendezvous::geometry::ObstacleIndex;
-use rendezvous::plan::envelope::SlopeLimits;
+use rendezvous::plan::flyable::envelope::SlopeLimits;
 use rendezvous::plan::graph::{build_graph, timed};
-use rendezvous::plan::kbest::{DistanceToGo, Rules, distance_to_go_with, distinct_paths};
+use rendezvous::plan::search::kbest::{DistanceToGo, Rules, distance_to_go_with, distinct_paths};
 use rendezvous::plan::{flyable_plan, waypoint_plan};
 use rendezvous::scenario::Scenario;
 use rendezvous::testgen::{DenseSpec, FieldSpec, dense_scenario, random_scenario};

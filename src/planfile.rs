@@ -5,7 +5,7 @@
 
 use crate::geometry::{Obstacle, Segment, Vec3};
 use crate::mission::MissionItem;
-use crate::plan::transitions::TransitionKind;
+use crate::plan::flyable::transitions::TransitionKind;
 use crate::scenario::{Bounds, Origin, RendezvousMode};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -93,7 +93,7 @@ pub struct UavPlan {
     pub envelope: Option<EnvelopeDoc>,
 }
 
-/// The flight envelope of one UAV's plan (`plan::envelope`): what its turns and lines keep to.
+/// The flight envelope of one UAV's plan (`plan::flyable::envelope`): what its turns and lines keep to.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnvelopeDoc {
     /// `autopilot` (level turns, climb-limited lines) or `paper` (inclined planes).

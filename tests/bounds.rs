@@ -6,12 +6,14 @@
 
 use proptest::prelude::*;
 use rendezvous::geometry::{Arc, DIRECTION_MIN_NORM, Obstacle, ObstacleIndex, Segment, Unit, Vec3};
+use rendezvous::plan::flyable::field::BOUNDS_TOL_M;
+use rendezvous::plan::flyable::smooth::{SmoothError, smooth_geometry, smooth_path};
+use rendezvous::plan::flyable::validate::{Violation, validate_path};
 use rendezvous::plan::graph::{
     VORONOI_MARGIN_MAX_SHARE, VORONOI_MARGIN_TURN_RADII, largest_vertical_turn_radius, voronoi_box,
 };
-use rendezvous::plan::rendezvous::{UavCandidates, lengthen, match_lengths};
-use rendezvous::plan::smooth::{SmoothError, smooth_geometry, smooth_path};
-use rendezvous::plan::validate::{BOUNDS_TOL_M, Violation, validate_path};
+use rendezvous::plan::rendezvous::lengthen::lengthen;
+use rendezvous::plan::rendezvous::{UavCandidates, match_lengths};
 use rendezvous::plan::{FlyablePlan, flyable_plan};
 use rendezvous::scenario::{Aircraft, Bounds, Guidance, RendezvousMode, Scenario};
 use rendezvous::testgen::{FieldSpec, random_scenario};
@@ -189,7 +191,7 @@ fn candidate_leaving_the_bounds_is_rejected_with_reason() {
     let b = Bounds { min: Vec3::new(-1000.0, -1000.0, 0.0), max: Vec3::new(1000.0, 1000.0, 500.0) };
     let none = ObstacleIndex::new(Vec::new());
     let geo = smooth_geometry(&w, None, &a).unwrap();
-    assert!(geo.turns.iter().any(|t| t.kind() == rendezvous::plan::transitions::TransitionKind::Loop));
+    assert!(geo.turns.iter().any(|t| t.kind() == rendezvous::plan::flyable::transitions::TransitionKind::Loop));
     let deep = sampled_excess(&geo.segments, &b);
     assert!(deep > 1.0, "the loop must dip below the floor, got {deep}");
 

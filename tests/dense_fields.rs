@@ -5,8 +5,8 @@
 //! (`cargo bench --bench plan` measures).
 
 use rendezvous::geometry::Obstacle;
-use rendezvous::plan::kbest::overlap;
-use rendezvous::plan::validate::validate_path;
+use rendezvous::plan::flyable::validate::validate_path;
+use rendezvous::plan::search::kbest::overlap;
 use rendezvous::plan::{FlyablePlan, flyable_plan};
 use rendezvous::scenario::Scenario;
 use rendezvous::testgen::{DenseSpec, dense_scenario};

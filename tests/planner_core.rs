@@ -172,7 +172,7 @@ proptest! {
 /// graph has no such path, the error names the UAV and the limit.
 #[test]
 fn candidates_keep_the_climb_limit() {
-    use rendezvous::plan::envelope::SlopeLimits;
+    use rendezvous::plan::flyable::envelope::SlopeLimits;
     let mut s = random_scenario(4, FieldSpec { uavs: 2, obstacles: 26, ..FieldSpec::default() });
     s.target = Vec3::new(4000.0, 4000.0, 580.0);
     s.obstacles.retain(|o| o.distance_to_point(s.target) > 100.0);

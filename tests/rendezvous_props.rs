@@ -3,10 +3,11 @@
 
 use proptest::prelude::*;
 use rendezvous::geometry::{Obstacle, ObstacleIndex, Vec3};
-use rendezvous::plan::rendezvous::{Phase, RendezvousError, StepAction, UavCandidates, lengthen, match_lengths};
-use rendezvous::plan::smooth::smooth_path;
-use rendezvous::plan::transitions::TransitionKind;
-use rendezvous::plan::validate::validate_path;
+use rendezvous::plan::flyable::smooth::smooth_path;
+use rendezvous::plan::flyable::transitions::TransitionKind;
+use rendezvous::plan::flyable::validate::validate_path;
+use rendezvous::plan::rendezvous::lengthen::{Phase, StepAction, lengthen};
+use rendezvous::plan::rendezvous::{RendezvousError, UavCandidates, match_lengths};
 use rendezvous::scenario::{Aircraft, Bounds, RendezvousMode};
 
 fn aircraft(v: f64) -> Aircraft {
@@ -366,7 +367,7 @@ fn reference_is_raised_to_the_smallest_reachable_length() {
         match_lengths(&[boxed, free], TARGET, RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap();
     let raised = plan.raised.as_ref().expect("reference must be raised");
     assert!((raised.from_time_s - 160.0).abs() < 1e-9, "{raised:?}");
-    let r = rendezvous::plan::turn_radius::min_turn_radius(20.0, a.max_load_factor, 0.0).unwrap();
+    let r = rendezvous::plan::flyable::turn_radius::min_turn_radius(20.0, a.max_load_factor, 0.0).unwrap();
     let want = 3100.0 + 4.0 * std::f64::consts::PI * r;
     assert!((plan.reference_length_m - want).abs() < 1e-6, "{} vs {want}", plan.reference_length_m);
     assert_eq!(plan.uavs[0].chosen_rank, 1);

@@ -2,10 +2,10 @@
 
 use proptest::prelude::*;
 use rendezvous::geometry::{DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3};
-use rendezvous::plan::smooth::{smooth_geometry, smooth_path};
-use rendezvous::plan::transitions::{self, Corner, CornerShape, Transition, TransitionKind};
-use rendezvous::plan::turn_radius::{min_turn_radius, plane_inclination};
-use rendezvous::plan::validate::{distance_to_point, validate_path};
+use rendezvous::plan::flyable::smooth::{smooth_geometry, smooth_path};
+use rendezvous::plan::flyable::transitions::{self, Corner, CornerShape, Transition, TransitionKind};
+use rendezvous::plan::flyable::turn_radius::{min_turn_radius, plane_inclination};
+use rendezvous::plan::flyable::validate::{distance_to_point, validate_path};
 use rendezvous::scenario::{Aircraft, Bounds, Guidance};
 use std::f64::consts::PI;
 
@@ -219,13 +219,13 @@ fn smoothing_that_loses_clearance_is_rejected_or_repaired() {
     let obstacles =
         ObstacleIndex::new(vec![rendezvous::geometry::Obstacle::Sphere { center: near_fillet, radius: 1.0 }]);
     assert!(obstacles.segment_is_clear(w[0], w[1], 3.0) && obstacles.segment_is_clear(w[1], w[2], 3.0));
-    let plain = rendezvous::plan::smooth::smooth_geometry(&w, None, &a).unwrap();
-    let err = rendezvous::plan::smooth::check_clearance(&plain, &obstacles, a.clearance_m).unwrap_err();
+    let plain = rendezvous::plan::flyable::smooth::smooth_geometry(&w, None, &a).unwrap();
+    let err = plain.check_field(&obstacles, a.clearance_m, &Bounds::UNBOUNDED).unwrap_err();
     assert!(err.to_string().contains("loses clearance"), "{err}");
     let p = smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
     assert_eq!(p.turns[0].case, "repair");
     assert!(p.turns[0].transition.dg < plain.turns[0].transition.dg, "a tighter turn");
-    let v = rendezvous::plan::validate::validate_path(&p, w[0], w[2], &a, &obstacles, &Bounds::UNBOUNDED);
+    let v = rendezvous::plan::flyable::validate::validate_path(&p, w[0], w[2], &a, &obstacles, &Bounds::UNBOUNDED);
     assert!(v.is_empty(), "{v:?}");
 }
 
@@ -246,7 +246,7 @@ proptest! {
         let aircraft = Aircraft { airspeed_mps: 20.0, max_load_factor: 2.5, sensor_range_m: sensor, guidance: Guidance::Paper, ..Aircraft::default() };
         let obstacles = ObstacleIndex::new(Vec::new());
         match smooth_path(&w, course, &aircraft, &obstacles, &Bounds::UNBOUNDED) {
-            Err(rendezvous::plan::smooth::SmoothError::TooFewWaypoints(_)) => {}
+            Err(rendezvous::plan::flyable::smooth::SmoothError::TooFewWaypoints(_)) => {}
             Err(e) => prop_assert!(false, "{e}"),
             Ok(p) => {
                 prop_assert!(p.length.is_finite());
@@ -256,7 +256,7 @@ proptest! {
                 let extra = 0.37 * p.length + 1.0;
                 // Tiny paths may have no device for a given deficit (an honest error);
                 // whatever is returned is exact and valid.
-                if let Ok((q, _)) = rendezvous::plan::rendezvous::lengthen(&p, p.length + extra, &aircraft, &obstacles, &Bounds::UNBOUNDED) {
+                if let Ok((q, _)) = rendezvous::plan::rendezvous::lengthen::lengthen(&p, p.length + extra, &aircraft, &obstacles, &Bounds::UNBOUNDED) {
                     prop_assert!((q.length - p.length - extra).abs() < 1e-6);
                     let v = validate_path(&q, w[0], *w.last().unwrap(), &aircraft, &obstacles, &Bounds::UNBOUNDED);
                     prop_assert!(v.is_empty(), "{v:?}");

@@ -3,9 +3,9 @@
 use crate::cli::InputError;
 use crate::geometry::frames::Geodetic;
 use crate::mission::build::{MissionInput, UavMission, build_missions};
+use crate::plan::flyable::smooth::SmoothedPath;
+use crate::plan::flyable::transitions::TransitionKind;
 use crate::plan::rendezvous::RendezvousPlan;
-use crate::plan::smooth::SmoothedPath;
-use crate::plan::transitions::TransitionKind;
 use crate::plan::{FlyablePlan, WaypointPlan, flyable_plan};
 use crate::planfile::{BumpDoc, CandidateDoc, PlanDoc, SCHEMA_VERSION, TransitionDoc, UavPlan};
 use crate::scenario::{MAX_K, RendezvousMode, Scenario};
@@ -179,7 +179,7 @@ pub fn report(scenario: &Scenario, plan: &WaypointPlan) -> String {
 
 /// The envelope UAV `id` was planned in (the planning scenario's, with its true airspeed).
 fn envelope_doc(planning: &Scenario, id: &str, airspeed_mps: f64) -> crate::planfile::EnvelopeDoc {
-    use crate::plan::envelope::{SlopeLimits, flat_turn_radius, is_flat};
+    use crate::plan::flyable::envelope::{SlopeLimits, flat_turn_radius, is_flat};
     let a = planning.uav(id).map(|u| u.aircraft).unwrap_or_default();
     let flat = is_flat(&a);
     let slopes = SlopeLimits::at_airspeed(&a, airspeed_mps);

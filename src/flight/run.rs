@@ -346,7 +346,7 @@ fn replan_wait_s(scenario: &Scenario) -> f64 {
         .iter()
         .filter_map(|u| {
             let v = u.aircraft.airspeed_mps;
-            let r = crate::plan::envelope::flat_turn_radius(&u.aircraft, v).ok()?;
+            let r = crate::plan::flyable::envelope::flat_turn_radius(&u.aircraft, v).ok()?;
             Some(REPLAN_TURN_DIAMETERS * 2.0 * r / v)
         })
         .fold(5.0, f64::max)
@@ -1087,7 +1087,7 @@ mod tests {
     #[test]
     fn only_start_dependent_failures_are_planned_again() {
         let bad = FlyError::Plan(PlanError::Graph(crate::plan::graph::GraphError::Voronoi(
-            crate::plan::voronoi::VoronoiError::TooFewSites(2),
+            crate::plan::graph::voronoi::VoronoiError::TooFewSites(2),
         )));
         assert!(!replannable(&bad));
         assert!(!replannable(&FlyError::Upload("x".into())));

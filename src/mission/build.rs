@@ -35,7 +35,7 @@ pub struct MissionInput<'a> {
     pub id: &'a str,
     pub path: Path,
     /// Planned airspeed along the path (equivalent airspeed, what the autopilot holds; the
-    /// plan sized its turns for the true airspeed, see `plan::envelope`).
+    /// plan sized its turns for the true airspeed, see `plan::flyable::envelope`).
     pub airspeed_mps: f64,
     /// Lowest airspeed the aircraft may be commanded.
     pub min_airspeed_mps: f64,

@@ -1,27 +1,32 @@
 //! Planning: waypoint graph (3D Voronoi), k-best paths, flyable smoothing, rendezvous.
 //!
 //! Pure: no I/O, no async. The only clock read is the timing of each stage for reports.
+//!
+//! One room per stage, bottom first; a room imports only the rooms below it (and
+//! `geometry`, `scenario`, `ids`), never one above:
+//!
+//! 1. `apmodel`: the ArduPlane guidance model (how the autopilot flies a polyline);
+//! 2. `flyable`: turn radius, envelope, transitions, the field's queries (obstacles and
+//!    box), smoothing with its corner repair, validation;
+//! 3. `graph`: the waypoint graph (Voronoi diagram via Delaunay);
+//! 4. `search`: k-best and distinct paths, shortcuts, the flyable candidates;
+//! 5. `rendezvous`: length and time matching (and `par`, per-UAV work on every core);
+//! 6. this file: the pipeline ([`waypoint_plan`], [`flyable_plan`], [`derate_turns`]).
 
 pub mod apmodel;
-pub mod delaunay;
-pub mod envelope;
+pub mod flyable;
 pub mod graph;
-pub mod kbest;
-pub mod par;
 pub mod rendezvous;
-pub mod repair;
-pub mod shortcut;
-pub mod smooth;
-pub mod transitions;
-pub mod turn_radius;
-pub mod validate;
-pub mod voronoi;
+pub mod search;
 
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::scenario::Scenario;
+use flyable::{envelope, validate};
 use graph::{GraphError, WaypointGraph, build_graph, timed};
-use kbest::{GraphPath, Rules, distance_to_go, distinct_paths};
+use rendezvous::par;
 use rustc_hash::FxHashSet;
+use search::kbest::{self, GraphPath, Rules, distance_to_go, distinct_paths};
+use search::{candidates, shortcut};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -102,7 +107,7 @@ pub fn shortcut_path(
 
 /// Graph construction and k-best paths for every UAV of `scenario`, with `k` paths each:
 /// distinct ([`kbest::distinct_paths`]), within each UAV's climb limits, shortcut
-/// ([`shortcut`]) and flyable ([`repair::flyable_candidates`], with turns derated as
+/// ([`shortcut`]) and flyable ([`candidates::flyable_candidates`], with turns derated as
 /// [`flyable_plan`] derates them).
 pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, PlanError> {
     waypoint_plan_derated(&derate_turns(scenario), k)
@@ -152,7 +157,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
             {
                 speeds.push(a.max_airspeed_mps);
             }
-            let f = repair::flyable_candidates(
+            let f = candidates::flyable_candidates(
                 &graph,
                 dtg,
                 node,

@@ -14,7 +14,7 @@
 //!   either: their mirror would land inside it. Such a site's cell extends through the
 //!   face and leaves a hole in the closed faces, so the planner, which builds the diagram
 //!   in the flyable box inset by a margin, passes none: see
-//!   [`super::graph::voronoi_sites`].)
+//!   [`super::voronoi_sites`].)
 //! * **Co-spherical sites** (obstacles on a lattice, and the mirrors themselves). The
 //!   insertion jitters its input far below any tolerance here, so a group of co-spherical
 //!   sites becomes several tetrahedra with (nearly) one circumcentre; Qhull runs with its

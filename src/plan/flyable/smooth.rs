@@ -8,11 +8,12 @@
 //! curve instead of reversing on the spot.
 
 use super::envelope::{self, SlopeLimits};
+use super::field::{self, BOUNDS_TOL_M, BoundsExit, arcs_clear, bounds_exit, segment_hit};
 use super::transitions::{self, Bump, Corner, CornerShape, Transition, TransitionKind};
 use super::turn_radius::{TurnRadiusError, min_turn_radius, plane_inclination};
-use super::validate::{BOUNDS_TOL_M, BoundsExit, bounds_exit};
-use crate::geometry::{Arc, DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3, Vec3Ext};
+use crate::geometry::{DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3, Vec3Ext};
 use crate::scenario::{Aircraft, Bounds};
+use std::collections::HashSet;
 
 /// Consecutive waypoints closer than this are one waypoint (a zero-length segment has no
 /// direction, spec Sec. 1.3).
@@ -22,10 +23,11 @@ pub const MIN_SEGMENT_M: f64 = 1e-6;
 pub const MIN_PIECE_M: f64 = 1e-9;
 /// Slack, relative to the segment length, allowed when transitions meet on a segment.
 pub const FIT_REL_TOL: f64 = 1e-9;
-/// Largest distance between an arc and the chords standing in for it in clearance
-/// checks; chords are checked against `clearance + ARC_SAGITTA_M`, which makes the arc
-/// check conservative (never passes an arc that is closer than the clearance).
-pub const ARC_SAGITTA_M: f64 = 0.05;
+/// Shares of a gamma turn's `dg` tried, in order, when its turn loses clearance: a tighter
+/// turn passes closer to the waypoint, away from the obstacle inside the corner.
+pub const TIGHTER_GAMMA_SHARES: [f64; 3] = [0.5, 0.25, 0.0];
+/// Slack when checking that a transition fits on its segments, metres.
+const ROOM_TOL_M: f64 = 1e-9;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SmoothError {
@@ -191,6 +193,26 @@ impl SmoothedPath {
     }
     pub fn end(&self) -> Vec3 {
         *self.waypoints.last().expect("a smoothed path has at least two waypoints")
+    }
+    /// The first segment closer than `clearance` to an obstacle ([`field::check_clearance`]),
+    /// then the first that leaves `bounds` by more than [`BOUNDS_TOL_M`]
+    /// ([`field::check_bounds`]), as an error naming the smoothed length.
+    pub fn check_field(&self, obstacles: &ObstacleIndex, clearance: f64, bounds: &Bounds) -> Result<(), SmoothError> {
+        let length_m = self.length;
+        field::check_clearance(&self.segments, obstacles, clearance).map_err(|h| SmoothError::Clearance {
+            segment: h.segment,
+            piece: h.piece,
+            obstacle: h.obstacle,
+            distance_m: h.distance_m,
+            margin_m: clearance,
+            length_m,
+        })?;
+        field::check_bounds(&self.segments, bounds).map_err(|e| SmoothError::OutOfBounds {
+            segment: e.segment,
+            piece: e.piece,
+            exit: e.exit,
+            length_m,
+        })
     }
 }
 
@@ -423,61 +445,74 @@ pub fn smooth_path(
 ) -> Result<SmoothedPath, SmoothError> {
     let mut path = smooth_geometry(waypoints, course, aircraft)?;
     // A corner whose turn loses clearance or leaves the box tries other transitions first.
-    super::repair::fix_corners(&mut path, obstacles, aircraft.clearance_m, bounds);
+    fix_corners(&mut path, obstacles, aircraft.clearance_m, bounds);
     check_line_gradients(&path)?;
-    check_clearance(&path, obstacles, aircraft.clearance_m)?;
-    check_bounds(&path, bounds)?;
+    path.check_field(obstacles, aircraft.clearance_m, bounds)?;
     Ok(path)
 }
 
-/// The first segment of `path` that leaves `bounds` by more than [`BOUNDS_TOL_M`] (the
-/// tolerance of [`super::validate::validate`]), as an error.
-pub fn check_bounds(path: &SmoothedPath, bounds: &Bounds) -> Result<(), SmoothError> {
-    for (i, seg) in path.segments.iter().enumerate() {
-        if let Some(exit) = bounds_exit(seg, bounds, BOUNDS_TOL_M) {
-            let piece = if seg.as_arc().is_some() { "arc" } else { "line" };
-            return Err(SmoothError::OutOfBounds { segment: i, piece, exit, length_m: path.length });
+/// The first turn of `path` whose arcs come closer than `clearance` to an obstacle or leave
+/// `bounds`, with the obstacle (if clearance is the reason).
+pub fn failing_turn(
+    path: &SmoothedPath,
+    obstacles: &ObstacleIndex,
+    clearance: f64,
+    bounds: &Bounds,
+) -> Option<(usize, Option<usize>)> {
+    path.turns.iter().enumerate().find_map(|(k, t)| {
+        t.transition.arcs.iter().find_map(|a| {
+            let seg = Segment::from(*a);
+            if let Some((o, _)) = segment_hit(&seg, obstacles, clearance) {
+                Some((k, Some(o)))
+            } else {
+                bounds_exit(&seg, bounds, BOUNDS_TOL_M).map(|_| (k, None))
+            }
+        })
+    })
+}
+
+/// No dead ends at a corner (issue 13): a candidate whose smoothing fails at a corner is
+/// first repaired there, before the search forbids the corner
+/// ([`crate::plan::search::candidates`]).
+///
+/// Try other transitions at every corner of `path` whose turn loses clearance or leaves the
+/// box: gamma turns (either side) with a tighter `dg` ([`TIGHTER_GAMMA_SHARES`]), then a loop
+/// through the waypoint, each only if it fits the room its neighbours leave. The first that
+/// keeps clearance and stays inside replaces the turn. Returns whether every turn is clear
+/// afterwards (a corner with no alternative stays as it was).
+pub fn fix_corners(path: &mut SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, bounds: &Bounds) -> bool {
+    let mut tried: HashSet<usize> = HashSet::new();
+    while let Some((k, _)) = failing_turn(path, obstacles, clearance, bounds) {
+        if !tried.insert(k) {
+            return false;
+        }
+        let t = path.turns[k].clone();
+        let r = t.transition.radius.max(t.min_radius);
+        if r <= 0.0 {
+            return false;
+        }
+        let ds = transitions::simple_distance(t.corner.beta, r);
+        let dg0 = if t.kind().is_gamma() { t.transition.dg } else { ds };
+        let (before, after) = path.room(k);
+        let mut options = Vec::new();
+        for share in TIGHTER_GAMMA_SHARES {
+            for kind in [TransitionKind::Gamma1, TransitionKind::Gamma2] {
+                options.push(transitions::build(&t.corner, kind, r, dg0 * share, 0));
+            }
+        }
+        options.push(transitions::build(&t.corner, TransitionKind::Loop, r, 0.0, 0));
+        let fits = |tr: &transitions::Transition| tr.e <= before + ROOM_TOL_M && tr.x <= after + ROOM_TOL_M;
+        let chosen = options.into_iter().find(|tr| fits(tr) && arcs_clear(&tr.arcs, obstacles, clearance, bounds));
+        let Some(tr) = chosen else { return false };
+        let old = std::mem::replace(&mut path.turns[k].transition, tr);
+        path.turns[k].case = "repair";
+        if path.reassemble().is_err() {
+            path.turns[k].transition = old;
+            let _ = path.reassemble();
+            return false;
         }
     }
-    Ok(())
-}
-
-/// Closest obstacle hit of one segment: `(obstacle, distance)` if nearer than `margin`.
-pub fn segment_hit(seg: &Segment, obstacles: &ObstacleIndex, margin: f64) -> Option<(usize, f64)> {
-    match seg.as_arc() {
-        None => obstacles.segment_violation(seg.start(), seg.end(), margin),
-        Some(a) => arc_hit(&a, obstacles, margin),
-    }
-}
-
-/// Every arc point lies within `radius` of the centre, so a centre that keeps
-/// `margin + radius` from every obstacle clears the whole arc; only arcs failing that
-/// bound are checked chord by chord.
-fn arc_hit(a: &Arc, obstacles: &ObstacleIndex, margin: f64) -> Option<(usize, f64)> {
-    obstacles.point_violation(a.center, margin + a.radius)?;
-    let pts = a.sample_chord(ARC_SAGITTA_M);
-    pts.windows(2)
-        .filter_map(|p| obstacles.segment_violation(p[0], p[1], margin + ARC_SAGITTA_M))
-        .map(|(id, d)| (id, (d - ARC_SAGITTA_M).max(0.0)))
-        .min_by(|x, y| x.1.total_cmp(&y.1))
-}
-
-/// The first segment of `path` closer than `margin` to an obstacle, as an error.
-pub fn check_clearance(path: &SmoothedPath, obstacles: &ObstacleIndex, margin: f64) -> Result<(), SmoothError> {
-    for (i, seg) in path.segments.iter().enumerate() {
-        if let Some((obstacle, d)) = segment_hit(seg, obstacles, margin) {
-            let piece = if seg.as_arc().is_some() { "arc" } else { "line" };
-            return Err(SmoothError::Clearance {
-                segment: i,
-                piece,
-                obstacle,
-                distance_m: d,
-                margin_m: margin,
-                length_m: path.length,
-            });
-        }
-    }
-    Ok(())
+    true
 }
 
 #[cfg(test)]

@@ -1,94 +1,21 @@
 //! No dead ends (issue 13): a candidate whose smoothing fails at a corner is first repaired
-//! at that corner ([`fix_corners`], other transitions that keep clearance); if no transition
+//! at that corner ([`fix_corners`](crate::plan::flyable::smooth::fix_corners), other transitions that keep clearance); if no transition
 //! works there, the corner (the pair of graph edges through its node) is forbidden and the
 //! search runs again ([`flyable_candidates`]), so a UAV's k candidates are k flyable paths.
 //! Only when the graph has no flyable path left is it an error, naming the UAV and the
 //! obstacles that blocked its corners.
 
-use super::graph::WaypointGraph;
 use super::kbest::{Corner3, DistanceToGo, GraphPath, NO_NODE, Rules, distinct_paths};
-use super::smooth::{SmoothedPath, segment_hit, smooth_geometry, smooth_path};
-use super::transitions::{self, TransitionKind};
-use super::validate::{BOUNDS_TOL_M, bounds_exit, validate_path};
-use crate::geometry::{ObstacleIndex, Segment, Vec3};
+use crate::geometry::{ObstacleIndex, Vec3};
+use crate::plan::flyable::smooth::{failing_turn, smooth_geometry, smooth_path};
+use crate::plan::flyable::validate::validate_path;
+use crate::plan::graph::WaypointGraph;
 use crate::scenario::{Aircraft, Bounds};
 use rustc_hash::FxHashSet;
 use std::collections::HashSet;
 
-/// Shares of a gamma turn's `dg` tried, in order, when its turn loses clearance: a tighter
-/// turn passes closer to the waypoint, away from the obstacle inside the corner.
-pub const TIGHTER_GAMMA_SHARES: [f64; 3] = [0.5, 0.25, 0.0];
 /// Searches after forbidding corners, per UAV, before the candidates found so far are taken.
 pub const MAX_REPAIR_ROUNDS: usize = 6;
-/// Slack when checking that a transition fits on its segments, metres.
-const ROOM_TOL_M: f64 = 1e-9;
-
-/// The first turn of `path` whose arcs come closer than `clearance` to an obstacle or leave
-/// `bounds`, with the obstacle (if clearance is the reason).
-pub fn failing_turn(
-    path: &SmoothedPath,
-    obstacles: &ObstacleIndex,
-    clearance: f64,
-    bounds: &Bounds,
-) -> Option<(usize, Option<usize>)> {
-    path.turns.iter().enumerate().find_map(|(k, t)| {
-        t.transition.arcs.iter().find_map(|a| {
-            let seg = Segment::from(*a);
-            if let Some((o, _)) = segment_hit(&seg, obstacles, clearance) {
-                Some((k, Some(o)))
-            } else {
-                bounds_exit(&seg, bounds, BOUNDS_TOL_M).map(|_| (k, None))
-            }
-        })
-    })
-}
-
-fn arcs_clear(arcs: &[crate::geometry::Arc], obstacles: &ObstacleIndex, clearance: f64, bounds: &Bounds) -> bool {
-    arcs.iter().all(|a| {
-        let seg = Segment::from(*a);
-        segment_hit(&seg, obstacles, clearance).is_none() && bounds_exit(&seg, bounds, BOUNDS_TOL_M).is_none()
-    })
-}
-
-/// Try other transitions at every corner of `path` whose turn loses clearance or leaves the
-/// box: gamma turns (either side) with a tighter `dg` ([`TIGHTER_GAMMA_SHARES`]), then a loop
-/// through the waypoint, each only if it fits the room its neighbours leave. The first that
-/// keeps clearance and stays inside replaces the turn. Returns whether every turn is clear
-/// afterwards (a corner with no alternative stays as it was).
-pub fn fix_corners(path: &mut SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, bounds: &Bounds) -> bool {
-    let mut tried: HashSet<usize> = HashSet::new();
-    while let Some((k, _)) = failing_turn(path, obstacles, clearance, bounds) {
-        if !tried.insert(k) {
-            return false;
-        }
-        let t = path.turns[k].clone();
-        let r = t.transition.radius.max(t.min_radius);
-        if r <= 0.0 {
-            return false;
-        }
-        let ds = transitions::simple_distance(t.corner.beta, r);
-        let dg0 = if t.kind().is_gamma() { t.transition.dg } else { ds };
-        let (before, after) = path.room(k);
-        let mut options = Vec::new();
-        for share in TIGHTER_GAMMA_SHARES {
-            for kind in [TransitionKind::Gamma1, TransitionKind::Gamma2] {
-                options.push(transitions::build(&t.corner, kind, r, dg0 * share, 0));
-            }
-        }
-        options.push(transitions::build(&t.corner, TransitionKind::Loop, r, 0.0, 0));
-        let fits = |tr: &transitions::Transition| tr.e <= before + ROOM_TOL_M && tr.x <= after + ROOM_TOL_M;
-        let chosen = options.into_iter().find(|tr| fits(tr) && arcs_clear(&tr.arcs, obstacles, clearance, bounds));
-        let Some(tr) = chosen else { return false };
-        let old = std::mem::replace(&mut path.turns[k].transition, tr);
-        path.turns[k].case = "repair";
-        if path.reassemble().is_err() {
-            path.turns[k].transition = old;
-            let _ = path.reassemble();
-            return false;
-        }
-    }
-    true
-}
 
 /// Why a candidate is not flyable, for the search-level repair.
 struct Blocked {
@@ -97,7 +24,7 @@ struct Blocked {
 }
 
 /// Whether the shortcut waypoints of `graph_path` (`short`) are flyable for `a` at each of
-/// `speeds`: smoothing ([`smooth_path`], with [`fix_corners`]) and [`validate_path`].
+/// `speeds`: smoothing ([`smooth_path`], with [`fix_corners`](crate::plan::flyable::smooth::fix_corners)) and [`validate_path`].
 #[allow(clippy::too_many_arguments)]
 fn check(
     graph: &WaypointGraph,

@@ -7,7 +7,7 @@
 //! instead of flooding the graph. The first path of each UAV needs no search at all: it is
 //! read off the shortest-path tree.
 
-use super::graph::WaypointGraph;
+use crate::plan::graph::WaypointGraph;
 use rustc_hash::{FxHashMap, FxHashSet};
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashSet};
@@ -222,7 +222,7 @@ pub fn k_shortest_paths(g: &WaypointGraph, dtg: &DistanceToGo, source: u32, targ
 
 /// [`k_shortest_paths`] using only the directed edges `u -> v` (flown from `u` to `v`) for
 /// which `allowed(u, v)` holds: the per-UAV filter of edges shared by UAVs with different
-/// limits (e.g. the climb gradient of [`super::envelope::SlopeLimits`]). `dtg` is computed
+/// limits (e.g. the climb gradient of [`crate::plan::flyable::envelope::SlopeLimits`]). `dtg` is computed
 /// on the whole graph; removing edges only lengthens distances, so it stays an admissible
 /// and consistent A* heuristic.
 pub fn k_shortest_paths_with(

@@ -8,44 +8,19 @@
 //! (plus [`SHORTCUT_EXTRA_CLEARANCES`]) from every obstacle, stays in the flyable box and is
 //! within the aircraft's climb and sink gradients.
 
-use super::envelope::SlopeLimits;
 use crate::geometry::{ObstacleIndex, Vec3};
+use crate::plan::flyable::envelope::SlopeLimits;
+use crate::plan::flyable::field::leg_is_clear;
 use crate::scenario::Bounds;
 
 /// A shortcut leg keeps this many clearances beyond the clearance itself: the turns that
 /// smoothing puts at the remaining corners cut inside them, towards the obstacles that
 /// ended the leg, and the extra room lets most of them keep the clearance.
 pub const SHORTCUT_EXTRA_CLEARANCES: f64 = 1.0;
-/// A leg is checked against the obstacles in pieces of at most this length: the obstacle
-/// index looks up the bounding box of each query, and the box of a kilometres-long leg
-/// would hold most of a dense field.
-pub const CHECK_PIECE_M: f64 = 150.0;
 /// The forward scan from a waypoint stops after this many consecutive later waypoints out of
 /// sight (the farthest visible one found so far is kept): sight lines in a dense field end
 /// within a few waypoints, and a full scan would cost O(n^2) leg checks per path.
 pub const MAX_BLOCKED_LOOKAHEAD: usize = 12;
-
-/// Whether the leg `a -> b` keeps `margin` from every obstacle, stays inside `bounds` and
-/// is within `slopes`.
-pub fn leg_is_clear(
-    a: Vec3,
-    b: Vec3,
-    obstacles: &ObstacleIndex,
-    margin: f64,
-    bounds: &Bounds,
-    slopes: &SlopeLimits,
-) -> bool {
-    if !(bounds.contains(a) && bounds.contains(b) && slopes.allows(a, b)) {
-        return false;
-    }
-    let len = a.metric_distance(&b);
-    let pieces = (len / CHECK_PIECE_M).ceil().max(1.0) as usize;
-    (0..pieces).all(|i| {
-        let p = a.lerp(&b, i as f64 / pieces as f64);
-        let q = a.lerp(&b, (i + 1) as f64 / pieces as f64);
-        obstacles.segment_is_clear(p, q, margin)
-    })
-}
 
 /// Indices of the waypoints of `waypoints` the shortcut path keeps (always the first and
 /// the last). `clearance` is the aircraft's; legs keep

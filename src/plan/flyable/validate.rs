@@ -3,7 +3,7 @@
 //! the segments alone (no trust in the stage's bookkeeping) and lists every violation.
 
 use super::envelope::{self, SlopeLimits};
-use super::smooth::segment_hit;
+use super::field::{BOUNDS_TOL_M, BoundsExit, bounds_exit, segment_hit};
 use super::turn_radius::{min_turn_radius, plane_inclination};
 use crate::geometry::obstacle::point_segment_distance;
 use crate::geometry::{Arc, DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3, Vec3Ext};
@@ -23,67 +23,6 @@ pub const MIN_DIRECTED_M: f64 = 1e-6;
 pub const RADIUS_REL_TOL: f64 = 1e-9;
 /// Slack on the sensor-range bound, metres (rounding of the closest approach).
 pub const SENSOR_TOL_M: f64 = 1e-6;
-/// How far a path may reach beyond a face of the flyable box, metres: waypoints on a face
-/// (a UAV or the target placed there) and arcs whose extreme touches it are computed
-/// with rounding error; 1 mm is far above that and far below anything that matters.
-pub const BOUNDS_TOL_M: f64 = 1e-3;
-
-/// Where a segment leaves the flyable box: the coordinate it reaches along `axis` beyond
-/// the face at `limit_m` (the worst axis and side of the segment).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BoundsExit {
-    /// 0 = x, 1 = y, 2 = z.
-    pub axis: usize,
-    pub reached_m: f64,
-    pub limit_m: f64,
-}
-
-impl BoundsExit {
-    /// How far beyond the face, metres (positive).
-    pub fn excess_m(&self) -> f64 {
-        (self.reached_m - self.limit_m).abs()
-    }
-    pub fn axis_name(&self) -> &'static str {
-        ["x", "y", "z"][self.axis.min(2)]
-    }
-    /// `"min"` when below the lower face, `"max"` when above the upper one.
-    pub fn face(&self) -> &'static str {
-        if self.reached_m < self.limit_m { "min" } else { "max" }
-    }
-}
-
-impl std::fmt::Display for BoundsExit {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{} reaches {:.3} m, beyond bounds.{} {} = {:.3} m by {:.3} m",
-            self.axis_name(),
-            self.reached_m,
-            self.face(),
-            self.axis_name(),
-            self.limit_m,
-            self.excess_m()
-        )
-    }
-}
-
-/// The worst exit of `seg` from `bounds` by more than `tol`, if any. Exact: the segment's
-/// bounding box ([`Segment::bounding_box`]) is its extent along every axis.
-pub fn bounds_exit(seg: &Segment, bounds: &Bounds, tol: f64) -> Option<BoundsExit> {
-    let (lo, hi) = seg.bounding_box();
-    let mut worst: Option<BoundsExit> = None;
-    for axis in 0..3 {
-        for (reached, limit, excess) in [
-            (lo[axis], bounds.min[axis], bounds.min[axis] - lo[axis]),
-            (hi[axis], bounds.max[axis], hi[axis] - bounds.max[axis]),
-        ] {
-            if excess > tol && worst.is_none_or(|w| excess > w.excess_m()) {
-                worst = Some(BoundsExit { axis, reached_m: reached, limit_m: limit });
-            }
-        }
-    }
-    worst
-}
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Violation {
@@ -194,6 +133,34 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
             }
         }
     }
+    envelope_violations(segments, ac, flat, &mut v);
+    for (k, &w) in req.sensor_waypoints.iter().enumerate() {
+        let d = segments.iter().map(|s| distance_to_point(s, w)).fold(f64::INFINITY, f64::min);
+        if d > ac.sensor_range_m + SENSOR_TOL_M {
+            v.push(Violation::SensorRange { waypoint: k, distance_m: d, limit_m: ac.sensor_range_m });
+        }
+    }
+    for (i, s) in segments.iter().enumerate() {
+        if let Some((obstacle, d)) = segment_hit(s, req.obstacles, ac.clearance_m) {
+            v.push(Violation::Clearance { segment: i, obstacle, distance_m: d, margin_m: ac.clearance_m });
+        }
+    }
+    for (i, s) in segments.iter().enumerate() {
+        if let Some(exit) = bounds_exit(s, req.bounds, BOUNDS_TOL_M) {
+            v.push(Violation::OutOfBounds { segment: i, exit });
+        }
+    }
+    let d1 = last.end().metric_distance(&req.target);
+    if d1 > MAX_GAP_M {
+        v.push(Violation::End { distance_m: d1 });
+    }
+    v
+}
+
+/// The violations of the aircraft's envelope by each segment, in path order: for autopilot
+/// guidance (`flat`) level arcs on at least the envelope's radius and lines within the
+/// gradients, otherwise arcs on at least the bound of their plane.
+fn envelope_violations(segments: &[Segment], ac: &Aircraft, flat: bool, v: &mut Vec<Violation>) {
     for (i, s) in segments.iter().enumerate() {
         if flat {
             match s {
@@ -238,27 +205,6 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
             }
         }
     }
-    for (k, &w) in req.sensor_waypoints.iter().enumerate() {
-        let d = segments.iter().map(|s| distance_to_point(s, w)).fold(f64::INFINITY, f64::min);
-        if d > ac.sensor_range_m + SENSOR_TOL_M {
-            v.push(Violation::SensorRange { waypoint: k, distance_m: d, limit_m: ac.sensor_range_m });
-        }
-    }
-    for (i, s) in segments.iter().enumerate() {
-        if let Some((obstacle, d)) = segment_hit(s, req.obstacles, ac.clearance_m) {
-            v.push(Violation::Clearance { segment: i, obstacle, distance_m: d, margin_m: ac.clearance_m });
-        }
-    }
-    for (i, s) in segments.iter().enumerate() {
-        if let Some(exit) = bounds_exit(s, req.bounds, BOUNDS_TOL_M) {
-            v.push(Violation::OutOfBounds { segment: i, exit });
-        }
-    }
-    let d1 = last.end().metric_distance(&req.target);
-    if d1 > MAX_GAP_M {
-        v.push(Violation::End { distance_m: d1 });
-    }
-    v
 }
 
 fn angle(a: Vec3, b: Vec3) -> f64 {

@@ -13,7 +13,7 @@ use std::f64::consts::PI;
 /// `|q1 x q2|` below which a corner counts as collinear (straight on or a reversal).
 /// Above it the turn plane normal `unit(q1 x q2)` is accurate to ~1e-9 rad; below it the
 /// kink left by treating the corner as exactly straight/reversed is under 1e-7 rad,
-/// well inside the G1 tolerance of [`crate::plan::validate`].
+/// well inside the G1 tolerance of [`crate::plan::flyable::validate`].
 pub const COLLINEAR_SIN: f64 = 1e-7;
 
 /// `|l1 + l2|` below which the loop's middle-circle direction is taken as its limit `q1`

@@ -1,12 +1,22 @@
 //! The waypoint graph: obstacle-free Voronoi edges, plus each UAV and the target joined to
 //! the vertices of its own Voronoi cell (paper Sec. II.A).
+//!
+//! The planner's graph stage: this file builds the graph from the diagram of `voronoi`,
+//! which is the dual of the tetrahedralisation of `delaunay` (Qhull where it meets a
+//! degeneracy). May import: `geometry`, `scenario` and the lower rooms of `plan`
+//! (`flyable`, for the envelope, the turn radius and the obstacle queries of its `field`);
+//! never the search, the rendezvous or the pipeline above it.
 
-use super::envelope::SlopeLimits;
-use super::turn_radius::min_turn_radius;
-use super::voronoi::{Voronoi, VoronoiError, bounded_voronoi};
+pub mod delaunay;
+pub mod voronoi;
+
 use crate::geometry::{Obstacle, ObstacleIndex, Vec3};
+use crate::plan::flyable::envelope::SlopeLimits;
+use crate::plan::flyable::field::line_is_clear;
+use crate::plan::flyable::turn_radius::min_turn_radius;
 use crate::scenario::{Bounds, Scenario};
 use std::time::Instant;
+use voronoi::{Voronoi, VoronoiError, bounded_voronoi};
 
 /// A sphere larger than this many clearances may contribute surface points as sites (see
 /// [`gap_sites`]); smaller ones are represented by their centre alone, which puts every
@@ -318,41 +328,38 @@ pub fn voronoi_box(scenario: &Scenario) -> Bounds {
     b.inset(margin)
 }
 
-/// Build the waypoint graph of a scenario.
-pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<WaypointGraph, GraphError> {
-    let vbox = voronoi_box(scenario);
-    let (sites, first_uav) = voronoi_sites(scenario, &vbox);
-    let vor: Voronoi = bounded_voronoi(&sites, &vbox)?;
-    let margin = scenario.max_clearance();
-
+/// The edges of the diagram that keep `margin` from every obstacle, and how many did not.
+fn clear_edges(vor: &Voronoi, obstacles: &ObstacleIndex, margin: f64) -> (Vec<(u32, u32)>, usize) {
     let mut edges: Vec<(u32, u32)> = Vec::with_capacity(vor.edges.len());
     let mut blocked = 0;
     for &(a, b) in &vor.edges {
-        if obstacles.segment_is_clear(vor.vertices[a as usize], vor.vertices[b as usize], margin) {
+        if line_is_clear(obstacles, vor.vertices[a as usize], vor.vertices[b as usize], margin) {
             edges.push((a, b));
         } else {
             blocked += 1;
         }
     }
-    let edges_kept = edges.len();
+    (edges, blocked)
+}
 
-    let mut nodes = vor.vertices.clone();
-    let n_vor = nodes.len() as u32;
-    let mut degree = vec![0u32; nodes.len()];
-    for &(a, b) in &edges {
-        degree[a as usize] += 1;
-        degree[b as usize] += 1;
-    }
-    // `outward`: the link is flown from `p` to the vertex (a UAV) rather than into `p` (the
-    // target); `slopes` are the climb limits it must keep for someone to use it.
-    let vertex_tree = rstar::RTree::bulk_load(
-        nodes
-            .iter()
-            .enumerate()
-            .map(|(i, q)| rstar::primitives::GeomWithData::new([q.x, q.y, q.z], i as u32))
-            .collect(),
-    );
-    let connect = |p: Vec3, cell: &[u32], nodes: &[Vec3], slopes: &SlopeLimits, outward: bool| -> Vec<u32> {
+/// How a UAV or the target is joined to the diagram's vertices: straight links that keep
+/// the clearance, to the vertices of its own cell (or the nearest ones), and within climb
+/// limits one per height band of the box.
+struct Linker<'a> {
+    obstacles: &'a ObstacleIndex,
+    margin: f64,
+    vbox: &'a Bounds,
+    /// Degree of each diagram vertex in the kept edges (0: not part of the graph).
+    degree: Vec<u32>,
+    vertex_tree: rstar::RTree<rstar::primitives::GeomWithData<[f64; 3], u32>>,
+}
+
+impl Linker<'_> {
+    /// The vertices `p` is linked to. `outward`: the link is flown from `p` to the vertex
+    /// (a UAV) rather than into `p` (the target); `slopes` are the climb limits it must keep
+    /// for someone to use it.
+    fn connect(&self, p: Vec3, cell: &[u32], nodes: &[Vec3], slopes: &SlopeLimits, outward: bool) -> Vec<u32> {
+        let (obstacles, margin, degree) = (self.obstacles, self.margin, &self.degree);
         let gentle = |v: u32| {
             let q = nodes[v as usize];
             if outward { slopes.allows(p, q) } else { slopes.allows(q, p) }
@@ -360,18 +367,18 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
         let mut direct: Vec<u32> = cell
             .iter()
             .copied()
-            .filter(|&v| degree[v as usize] > 0 && obstacles.segment_is_clear(p, nodes[v as usize], margin))
+            .filter(|&v| degree[v as usize] > 0 && line_is_clear(obstacles, p, nodes[v as usize], margin))
             .collect();
         if direct.is_empty() {
             // The own cell is walled off (e.g. by a large obstacle's surface sites): try the
             // nearest connected vertices instead.
             direct.extend(
-                vertex_tree
+                self.vertex_tree
                     .nearest_neighbor_iter(&[p.x, p.y, p.z])
                     .map(|n| n.data)
                     .filter(|&v| degree[v as usize] > 0)
                     .take(MAX_LINK_CHECKS)
-                    .filter(|&v| obstacles.segment_is_clear(p, nodes[v as usize], margin))
+                    .filter(|&v| line_is_clear(obstacles, p, nodes[v as usize], margin))
                     .take(FALLBACK_CONNECTIONS),
             );
         }
@@ -379,7 +386,7 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
             // Within climb limits the own cell may lead nowhere (a sparse field's diagram has
             // vertices on the top and bottom faces of the box joined only by vertical edges):
             // add, per height band of the box, the nearest vertex reachable within the limits.
-            let (z0, z1) = (vbox.min.z, vbox.max.z);
+            let (z0, z1) = (self.vbox.min.z, self.vbox.max.z);
             let band = |z: f64| {
                 (((z - z0) / (z1 - z0).max(1e-9)) * LINK_BANDS as f64).clamp(0.0, LINK_BANDS as f64 - 1.0) as usize
             };
@@ -390,12 +397,12 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
                 }
             }
             let mut add = Vec::new();
-            for v in vertex_tree.nearest_neighbor_iter(&[p.x, p.y, p.z]).map(|n| n.data).take(MAX_LINK_CHECKS) {
+            for v in self.vertex_tree.nearest_neighbor_iter(&[p.x, p.y, p.z]).map(|n| n.data).take(MAX_LINK_CHECKS) {
                 let b = band(nodes[v as usize].z);
                 if filled[b] || degree[v as usize] == 0 || direct.contains(&v) || !gentle(v) {
                     continue;
                 }
-                if obstacles.segment_is_clear(p, nodes[v as usize], margin) {
+                if line_is_clear(obstacles, p, nodes[v as usize], margin) {
                     filled[b] = true;
                     add.push(v);
                     if filled.iter().all(|&f| f) {
@@ -406,13 +413,40 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
             direct.extend(add);
         }
         direct
-    };
+    }
+}
+
+/// Build the waypoint graph of a scenario.
+pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<WaypointGraph, GraphError> {
+    let vbox = voronoi_box(scenario);
+    let (sites, first_uav) = voronoi_sites(scenario, &vbox);
+    let vor: Voronoi = bounded_voronoi(&sites, &vbox)?;
+    let margin = scenario.max_clearance();
+
+    let (mut edges, blocked) = clear_edges(&vor, obstacles, margin);
+    let edges_kept = edges.len();
+
+    let mut nodes = vor.vertices.clone();
+    let n_vor = nodes.len() as u32;
+    let mut degree = vec![0u32; nodes.len()];
+    for &(a, b) in &edges {
+        degree[a as usize] += 1;
+        degree[b as usize] += 1;
+    }
+    let vertex_tree = rstar::RTree::bulk_load(
+        nodes
+            .iter()
+            .enumerate()
+            .map(|(i, q)| rstar::primitives::GeomWithData::new([q.x, q.y, q.z], i as u32))
+            .collect(),
+    );
+    let linker = Linker { obstacles, margin, vbox: &vbox, degree, vertex_tree };
 
     let mut uav_nodes = Vec::with_capacity(scenario.uavs.len());
     let mut extra: Vec<(u32, u32)> = Vec::new();
     for (i, u) in scenario.uavs.iter().enumerate() {
         let slopes = SlopeLimits::of(&u.aircraft);
-        let links = connect(u.position, &vor.site_cells[first_uav + i], &nodes, &slopes, true);
+        let links = linker.connect(u.position, &vor.site_cells[first_uav + i], &nodes, &slopes, true);
         if links.is_empty() {
             return Err(GraphError::UavIsolated(u.id.clone()));
         }
@@ -428,7 +462,7 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
         .map(|u| SlopeLimits::of(&u.aircraft))
         .fold(SlopeLimits::UNLIMITED, |a, b| SlopeLimits { climb: a.climb.min(b.climb), sink: a.sink.min(b.sink) });
     let target_links =
-        connect(scenario.target, &vor.site_cells[sites.len() - 1], &nodes[..n_vor as usize], &strictest, false);
+        linker.connect(scenario.target, &vor.site_cells[sites.len() - 1], &nodes[..n_vor as usize], &strictest, false);
     if target_links.is_empty() {
         return Err(GraphError::TargetIsolated);
     }

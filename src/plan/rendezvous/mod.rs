@@ -1,0 +1,410 @@
+//! Simultaneous rendezvous (spec Sec. 7): every UAV's flyable path is made to arrive at
+//! the same time, exactly.
+//!
+//! **Reference.** At fixed airspeeds (mode `equal_length`) the common arrival time is
+//! `T = max_m min_k L_mk / va_m`; with equal airspeeds that is the paper's reference
+//! length `L_ref = max_m min_k L_mk` and every UAV gets length `L_ref`. Each UAV takes
+//! its longest candidate not above the reference (the paper's rule) and is lengthened.
+//!
+//! **Exact matching.** The paper's lengthening order is kept, but no discrete step is
+//! allowed to overshoot, and the remainder is closed on a continuous parameter:
+//!
+//! * A. lower `dg` of gamma2 turns, in path order (continuous; bisection on the last);
+//! * B. add full revolutions to existing loops, only as many as fit in the deficit;
+//! * C. if the path had no loop, convert gamma1 turns into loops (each only if its gain
+//!   fits), then B on the new loop;
+//! * D. close the rest continuously: lower `dg` of gamma1 turns, then of simple turns
+//!   (a simple turn is the gamma turn with `gamma = 1`, spec Sec. 3.3), then enlarge the
+//!   radius of a loop above its bound (a loop consumes no segment, and its length is
+//!   linear in its radius, so this closes any remainder); if the path has no loop, a
+//!   lateral S-bump on the longest free straight piece (`transitions::Bump`, an
+//!   extension: its excess `4 r (alpha - sin alpha)` plus whole revolutions covers every
+//!   deficit continuously); last, convert a turn (also a straight corner) into a loop
+//!   whose gain fits, sized with revolutions and radius to close the gap exactly.
+//!
+//! Only when all of these fail (no room, or every option hits an obstacle) does a
+//! candidate fail; then the next shorter candidate is tried, and if no candidate of a
+//! UAV can reach the reference, the reference is raised (and the plan says so, with the
+//! reason) to the next of: any UAV's candidate times, and for every failed candidate the
+//! length its cheapest loop conversion reaches (from which loop radius and revolutions
+//! reach every longer length). The levels are tried in increasing order, so the result
+//! is the smallest such level every UAV reaches; a failed candidate's reachable set
+//! between its length and that hint is not searched further.
+//!
+//! Every change is checked for room on its segments, for clearance and for staying inside
+//! the flyable box; a change that fails is undone and the next option is tried. Paths are linear in their `DeltaL`s
+//! (spec Sec. 5), so all targets are solved on closed forms.
+//!
+//! **Common time.** Each UAV may fly any airspeed in `[min, max]`. The turn radius scales
+//! with `va^2`, so a path is re-smoothed at every airspeed considered. The earliest
+//! common time is `T = max_m min_k L_mk(vmax) / vmax`; every other UAV slows down (the
+//! largest airspeed whose smoothed path is not too long for `T`, found by bisection on
+//! the airspeed) and the remaining length, if any, is closed as above.
+
+//!
+//! The planner's rendezvous stage: this file picks each UAV's candidate and the common
+//! arrival; `lengthen` makes one path exactly as long as asked (the order above); `par`
+//! runs per-UAV work on every core (also for the pipeline's searches). May import:
+//! `geometry`, `scenario` and the lower rooms of `plan` (`flyable`, `search`, `graph`);
+//! never the pipeline above it.
+
+pub mod lengthen;
+pub mod par;
+
+use crate::geometry::{ObstacleIndex, Vec3};
+use crate::plan::flyable::field::Field;
+use crate::plan::flyable::smooth::{SmoothError, SmoothedPath, corner_radius, smooth_path};
+use crate::plan::flyable::transitions;
+use crate::plan::flyable::validate::validate_path;
+use crate::scenario::{Aircraft, Bounds, RendezvousMode};
+use lengthen::{BISECTION_ITERATIONS, MATCH_TOL_M, Step, lengthen};
+
+/// Airspeed bisection stops when the bracket is this narrow (m/s).
+const AIRSPEED_TOL_MPS: f64 = 1e-9;
+/// A raised reference level must exceed the failed one by this relative margin, so a
+/// level equal up to rounding is not retried forever.
+const LEVEL_REL_EPS: f64 = 1e-12;
+
+/// The k-best waypoint paths of one UAV and what it can fly.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UavCandidates {
+    pub id: String,
+    pub position: Vec3,
+    /// Current course (unit ENU); the first turn starts from it.
+    pub course: Option<Vec3>,
+    pub aircraft: Aircraft,
+    /// Waypoint paths in rank order (rank = index + 1), UAV position first, target last.
+    pub candidates: Vec<Vec<Vec3>>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct UavRendezvous {
+    pub id: String,
+    /// Every candidate smoothed at the nominal airspeed (the paper's Table 5); rejected
+    /// ones carry the reason.
+    pub smoothed: Vec<Result<SmoothedPath, SmoothError>>,
+    /// 1-based rank of the candidate flown.
+    pub chosen_rank: usize,
+    /// Its smoothed length at the flown airspeed, before lengthening.
+    pub initial_length_m: f64,
+    pub final_path: SmoothedPath,
+    pub airspeed_mps: f64,
+    pub steps: Vec<Step>,
+}
+
+impl UavRendezvous {
+    pub fn final_length_m(&self) -> f64 {
+        self.final_path.length
+    }
+    pub fn arrival_time_s(&self) -> f64 {
+        self.final_path.length / self.airspeed_mps
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RaisedReference {
+    pub from_time_s: f64,
+    pub to_time_s: f64,
+    /// Why the original reference was not reachable.
+    pub reason: String,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RendezvousPlan {
+    pub mode: RendezvousMode,
+    /// Index of the UAV whose shortest path set the reference.
+    pub reference_uav: usize,
+    /// The reference UAV's final path length.
+    pub reference_length_m: f64,
+    pub arrival_time_s: f64,
+    /// Common arrival time of the other mode, when it is feasible (the report shows both).
+    pub other_mode_arrival_time_s: Option<f64>,
+    pub raised: Option<RaisedReference>,
+    pub uavs: Vec<UavRendezvous>,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RendezvousError {
+    #[error("no UAVs to plan")]
+    NoUavs,
+    #[error("UAV {uav}: inconsistent aircraft limits: {reason}")]
+    InconsistentLimits { uav: String, reason: String },
+    #[error("UAV {uav}: no flyable candidate path ({})", reasons.join("; "))]
+    NoFlyableCandidate { uav: String, reasons: Vec<String> },
+    #[error("no feasible rendezvous: UAV {uav} cannot arrive at {time_s:.3} s or any later candidate time ({})", reasons.join("; "))]
+    Infeasible { uav: String, time_s: f64, reasons: Vec<String> },
+}
+
+/// Plan a simultaneous arrival of all UAVs at `target`.
+pub fn match_lengths(
+    per_uav: &[UavCandidates],
+    target: Vec3,
+    mode: RendezvousMode,
+    obstacles: &ObstacleIndex,
+    bounds: &Bounds,
+) -> Result<RendezvousPlan, RendezvousError> {
+    let field = Field { obstacles, bounds };
+    let mut plan = match_mode(per_uav, target, mode, field)?;
+    let other = match mode {
+        RendezvousMode::EqualLength => RendezvousMode::CommonTime,
+        RendezvousMode::CommonTime => RendezvousMode::EqualLength,
+    };
+    plan.other_mode_arrival_time_s = match_mode(per_uav, target, other, field).ok().map(|p| p.arrival_time_s);
+    Ok(plan)
+}
+
+fn check_limits(u: &UavCandidates) -> Result<(), RendezvousError> {
+    let a = &u.aircraft;
+    let bad = |reason: String| Err(RendezvousError::InconsistentLimits { uav: u.id.clone(), reason });
+    if !(a.min_airspeed_mps.is_finite() && a.max_airspeed_mps.is_finite() && a.min_airspeed_mps > 0.0) {
+        return bad(format!(
+            "airspeed range [{}, {}] must be positive and finite",
+            a.min_airspeed_mps, a.max_airspeed_mps
+        ));
+    }
+    if a.min_airspeed_mps > a.max_airspeed_mps {
+        return bad(format!("min_airspeed_mps {} exceeds max_airspeed_mps {}", a.min_airspeed_mps, a.max_airspeed_mps));
+    }
+    if a.airspeed_mps < a.min_airspeed_mps || a.airspeed_mps > a.max_airspeed_mps {
+        return bad(format!(
+            "airspeed_mps {} is outside [{}, {}]",
+            a.airspeed_mps, a.min_airspeed_mps, a.max_airspeed_mps
+        ));
+    }
+    if a.max_load_factor.is_nan() || a.max_load_factor <= 1.0 {
+        return bad(format!("max_load_factor {} must exceed 1", a.max_load_factor));
+    }
+    Ok(())
+}
+
+/// Smooth one candidate and run [`validate_path`] on it: every path handed out is checked.
+fn smooth_checked(
+    u: &UavCandidates,
+    waypoints: &[Vec3],
+    aircraft: &Aircraft,
+    target: Vec3,
+    field: Field,
+) -> Result<SmoothedPath, SmoothError> {
+    let p = smooth_path(waypoints, u.course, aircraft, field.obstacles, field.bounds)?;
+    let v = validate_path(&p, u.position, target, aircraft, field.obstacles, field.bounds);
+    if v.is_empty() {
+        Ok(p)
+    } else {
+        Err(SmoothError::Invalid(v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ")))
+    }
+}
+
+fn at_speed(a: &Aircraft, v: f64) -> Aircraft {
+    Aircraft { airspeed_mps: v, ..*a }
+}
+
+/// The airspeed a UAV's candidate is timed at to find the reference: nominal for fixed
+/// speeds, the maximum when speeds may vary (the earliest arrival).
+fn reference_speed(a: &Aircraft, mode: RendezvousMode) -> f64 {
+    match mode {
+        RendezvousMode::EqualLength => a.airspeed_mps,
+        RendezvousMode::CommonTime => a.max_airspeed_mps,
+    }
+}
+
+fn match_mode(
+    per_uav: &[UavCandidates],
+    target: Vec3,
+    mode: RendezvousMode,
+    field: Field,
+) -> Result<RendezvousPlan, RendezvousError> {
+    if per_uav.is_empty() {
+        return Err(RendezvousError::NoUavs);
+    }
+    per_uav.iter().try_for_each(check_limits)?;
+    let work = per_uav.iter().map(|u| u.candidates.iter().map(|w| w.len()).sum::<usize>()).sum::<usize>() * 50;
+    let nominal: Vec<Vec<Result<SmoothedPath, SmoothError>>> = par::par_map(per_uav, work, |u| {
+        u.candidates.iter().map(|w| smooth_checked(u, w, &u.aircraft, target, field)).collect()
+    });
+    // Candidate times at the reference speed (re-smoothed there when it differs).
+    let mut times: Vec<Vec<Option<(f64, SmoothedPath)>>> = Vec::with_capacity(per_uav.len());
+    for (u, nom) in per_uav.iter().zip(&nominal) {
+        let v = reference_speed(&u.aircraft, mode);
+        let row: Vec<Option<(f64, SmoothedPath)>> = if v == u.aircraft.airspeed_mps {
+            nom.iter().map(|r| r.as_ref().ok().map(|p| (p.length / v, p.clone()))).collect()
+        } else {
+            u.candidates
+                .iter()
+                .map(|w| smooth_checked(u, w, &at_speed(&u.aircraft, v), target, field).ok().map(|p| (p.length / v, p)))
+                .collect()
+        };
+        if row.iter().all(Option::is_none) {
+            let mut reasons: Vec<String> = nom
+                .iter()
+                .enumerate()
+                .filter_map(|(i, r)| r.as_ref().err().map(|e| format!("rank {}: {e}", i + 1)))
+                .collect();
+            if reasons.is_empty() {
+                reasons.push("no candidates".into());
+            }
+            return Err(RendezvousError::NoFlyableCandidate { uav: u.id.clone(), reasons });
+        }
+        times.push(row);
+    }
+    let best: Vec<f64> =
+        times.iter().map(|row| row.iter().flatten().map(|c| c.0).fold(f64::INFINITY, f64::min)).collect();
+    let reference_uav = (0..best.len()).max_by(|&a, &b| best[a].total_cmp(&best[b])).unwrap_or(0);
+    let t0 = best[reference_uav];
+    // Reference times to try: the original one, then every later candidate time.
+    let mut levels: Vec<f64> = times.iter().flatten().flatten().map(|c| c.0).filter(|&t| t > t0).collect();
+    let mut first_failure: Option<(String, Vec<String>)> = None;
+    let mut next = Some(t0);
+    while let Some(t) = next {
+        let mut out = Vec::with_capacity(per_uav.len());
+        let mut failed = None;
+        for (i, u) in per_uav.iter().enumerate() {
+            match assign(u, &times[i], t, mode, target, field) {
+                Ok((rank, initial, path, steps)) => out.push(UavRendezvous {
+                    id: u.id.clone(),
+                    smoothed: nominal[i].clone(),
+                    chosen_rank: rank,
+                    initial_length_m: initial,
+                    airspeed_mps: path.airspeed_mps,
+                    final_path: path,
+                    steps,
+                }),
+                Err((reasons, hints)) => {
+                    levels.extend(hints);
+                    failed = Some((u.id.clone(), reasons));
+                    break;
+                }
+            }
+        }
+        match failed {
+            None => {
+                let raised = first_failure.map(|(uav, reasons)| RaisedReference {
+                    from_time_s: t0,
+                    to_time_s: t,
+                    reason: format!("UAV {uav} cannot arrive at {t0:.3} s: {}", reasons.join("; ")),
+                });
+                let arrival = out.iter().map(UavRendezvous::arrival_time_s).fold(0.0, f64::max);
+                return Ok(RendezvousPlan {
+                    mode,
+                    reference_uav,
+                    reference_length_m: out[reference_uav].final_length_m(),
+                    arrival_time_s: arrival,
+                    other_mode_arrival_time_s: None,
+                    raised,
+                    uavs: out,
+                });
+            }
+            Some(f) => {
+                first_failure.get_or_insert(f);
+            }
+        }
+        next = levels.iter().copied().filter(|&l| l > t * (1.0 + LEVEL_REL_EPS)).min_by(f64::total_cmp);
+    }
+    let (uav, reasons) = first_failure.unwrap_or_default();
+    Err(RendezvousError::Infeasible { uav, time_s: t0, reasons })
+}
+
+type Assignment = (usize, f64, SmoothedPath, Vec<Step>);
+
+/// Pick a candidate of one UAV and make it arrive at exactly `t`: the longest candidate
+/// not arriving later than `t` first (the paper's rule), then the next shorter ones.
+fn assign(
+    u: &UavCandidates,
+    row: &[Option<(f64, SmoothedPath)>],
+    t: f64,
+    mode: RendezvousMode,
+    target: Vec3,
+    field: Field,
+) -> Result<Assignment, (Vec<String>, Vec<f64>)> {
+    let tol = MATCH_TOL_M / reference_speed(&u.aircraft, mode);
+    let mut order: Vec<(usize, f64, &SmoothedPath)> = row
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| c.as_ref().map(|c| (i, c.0, &c.1)))
+        .filter(|c| c.1 <= t + tol)
+        .collect();
+    order.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    let mut reasons = Vec::new();
+    let mut hints = Vec::new();
+    for (i, _, path) in order {
+        if let Some(gain) = min_loop_gain(path, &u.aircraft) {
+            hints.push((path.length + gain) / path.airspeed_mps);
+        }
+        let attempt = match mode {
+            RendezvousMode::EqualLength => {
+                let want = t * u.aircraft.airspeed_mps;
+                lengthen(path, want, &u.aircraft, field.obstacles, field.bounds).map(|(p, s)| (path.length, p, s))
+            }
+            RendezvousMode::CommonTime => slow_down(u, &u.candidates[i], path, t, field),
+        };
+        match attempt {
+            Ok((initial, p, steps)) => {
+                let v = validate_path(&p, u.position, target, &u.aircraft, field.obstacles, field.bounds);
+                if v.is_empty() {
+                    return Ok((i + 1, initial, p, steps));
+                }
+                let list: Vec<String> = v.iter().map(|x| x.to_string()).collect();
+                reasons.push(format!("rank {}: final path invalid: {}", i + 1, list.join(", ")));
+            }
+            Err(e) => reasons.push(format!("rank {}: {e}", i + 1)),
+        }
+    }
+    if reasons.is_empty() {
+        reasons.push(format!("every flyable candidate arrives after {t:.3} s"));
+    }
+    Err((reasons, hints))
+}
+
+/// The smallest gain of turning one corner of `path` into a loop at its bound radius:
+/// from there on, loop radius and revolutions reach every longer length, so
+/// `length + gain` is a reference the path can reach even when smaller deficits fail
+/// (e.g. a straight path with no room for a bump). A hint for raising the reference.
+fn min_loop_gain(path: &SmoothedPath, aircraft: &Aircraft) -> Option<f64> {
+    path.turns
+        .iter()
+        .filter_map(|t| {
+            let (r, _) = corner_radius(&t.corner, path.airspeed_mps, aircraft, t.waypoint).ok()?;
+            Some(transitions::delta_l_loop(t.corner.beta, r, 0) - t.transition.delta_l())
+        })
+        .filter(|g| *g > 0.0)
+        .min_by(f64::total_cmp)
+}
+
+/// Common time: the slowest airspeed need not be taken; the UAV flies the largest
+/// slowdown that its re-smoothed path allows, `g(v) = t v - L(v) >= 0`, then closes
+/// `g(v)` by lengthening. `at_vmax` is the candidate smoothed at the maximum airspeed.
+fn slow_down(
+    u: &UavCandidates,
+    waypoints: &[Vec3],
+    at_vmax: &SmoothedPath,
+    t: f64,
+    field: Field,
+) -> Result<(f64, SmoothedPath, Vec<Step>), String> {
+    let a = &u.aircraft;
+    let smooth_at = |v: f64| smooth_path(waypoints, u.course, &at_speed(a, v), field.obstacles, field.bounds).ok();
+    let g = |p: &SmoothedPath| t * p.airspeed_mps - p.length;
+    let mut hi = (a.max_airspeed_mps, at_vmax.clone());
+    let low = smooth_at(a.min_airspeed_mps);
+    let chosen = match low {
+        Some(p) if g(&p) >= 0.0 => p,
+        _ => {
+            let mut lo = a.min_airspeed_mps;
+            for _ in 0..BISECTION_ITERATIONS {
+                if hi.0 - lo <= AIRSPEED_TOL_MPS {
+                    break;
+                }
+                let mid = 0.5 * (lo + hi.0);
+                match smooth_at(mid) {
+                    Some(p) if g(&p) >= 0.0 => hi = (mid, p),
+                    _ => lo = mid,
+                }
+            }
+            hi.1
+        }
+    };
+    let want = t * chosen.airspeed_mps;
+    let flown = at_speed(a, chosen.airspeed_mps);
+    lengthen(&chosen, want, &flown, field.obstacles, field.bounds).map(|(p, s)| (chosen.length, p, s))
+}
+
+#[cfg(test)]
+mod tests;

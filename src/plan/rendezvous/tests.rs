@@ -1,0 +1,156 @@
+use super::lengthen::{MATCH_TOL_M, lengthen};
+use super::*;
+
+fn aircraft() -> Aircraft {
+    Aircraft {
+        airspeed_mps: 20.0,
+        min_airspeed_mps: 15.0,
+        max_airspeed_mps: 25.0,
+        max_load_factor: 2.0,
+        sensor_range_m: 30.0,
+        clearance_m: 5.0,
+        acceptance_radius_m: 5.0,
+        guidance: crate::scenario::Guidance::Paper,
+        ..Aircraft::default()
+    }
+}
+
+#[test]
+fn lengthening_is_exact() {
+    let w = [Vec3::zeros(), Vec3::new(300.0, 0.0, 0.0), Vec3::new(300.0, 300.0, 20.0), Vec3::new(0.0, 400.0, 0.0)];
+    let obstacles = ObstacleIndex::new(Vec::new());
+    let b = Bounds::UNBOUNDED;
+    let p = smooth_path(&w, Some(Vec3::y()), &aircraft(), &obstacles, &b).unwrap();
+    for extra in [0.0, 0.5, 3.0, 17.0, 123.4, 1000.0] {
+        let (q, _steps) = lengthen(&p, p.length + extra, &aircraft(), &obstacles, &b).unwrap();
+        assert!((q.length - p.length - extra).abs() < 1e-6, "{extra}: {}", q.length - p.length);
+        assert!(validate_path(&q, w[0], w[3], &aircraft(), &obstacles, &b).is_empty());
+    }
+}
+
+mod flat_tests {
+    use super::*;
+    use crate::geometry::Segment;
+    use crate::plan::flyable::envelope::{SlopeLimits, flat_turn_radius};
+    use crate::plan::flyable::validate::{Violation, validate};
+
+    fn autopilot() -> Aircraft {
+        Aircraft {
+            airspeed_mps: 20.0,
+            min_airspeed_mps: 16.0,
+            max_airspeed_mps: 24.0,
+            sensor_range_m: 200.0,
+            clearance_m: 10.0,
+            tas_factor: 1.04,
+            ..Aircraft::default()
+        }
+    }
+
+    /// A climbing, turning path: long legs so that the L1-sized turns fit.
+    fn climbing() -> [Vec3; 5] {
+        [
+            Vec3::new(0.0, 0.0, 100.0),
+            Vec3::new(1500.0, 0.0, 160.0),
+            Vec3::new(1800.0, 1400.0, 240.0),
+            Vec3::new(400.0, 2200.0, 200.0),
+            Vec3::new(600.0, 3600.0, 300.0),
+        ]
+    }
+
+    #[test]
+    fn flat_turns_are_level_on_the_envelope_radius_and_lines_within_the_gradients() {
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let w = climbing();
+        let p = smooth_path(&w, Some(Vec3::x()), &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
+        assert!(p.flat);
+        let r = flat_turn_radius(&a, 20.0).unwrap();
+        let lim = SlopeLimits::of(&a);
+        let mut arcs = 0;
+        for s in &p.segments {
+            match s {
+                Segment::Arc { axis, radius_m, .. } => {
+                    arcs += 1;
+                    assert!((axis.z.abs() - 1.0).abs() < 1e-12, "inclined arc {s:?}");
+                    assert!((radius_m - r).abs() < 1e-9, "{radius_m} vs {r}");
+                }
+                Segment::Line { start, end } => {
+                    assert!(lim.allows_rise((end - start).xy().norm(), end.z - start.z), "{start:?} {end:?}")
+                }
+            }
+        }
+        assert!(arcs >= 3);
+        // Every turn sits at its waypoint's altitude.
+        for t in &p.turns {
+            for arc in &t.transition.arcs {
+                assert!((arc.center.z - t.corner.w2.z).abs() < 1e-9);
+            }
+        }
+        assert!(validate_path(&p, w[0], w[4], &a, &obstacles, &Bounds::UNBOUNDED).is_empty());
+        // Ground track: the closed form is exact on it; the climbs make the path longer.
+        assert!((p.closed_form_length() - p.ground_length()).abs() < 1e-6);
+        assert!(p.length > p.ground_length());
+    }
+
+    #[test]
+    fn flat_lengthening_is_exact_in_three_dimensions() {
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let w = climbing();
+        let b = Bounds::UNBOUNDED;
+        let p = smooth_path(&w, Some(Vec3::x()), &a, &obstacles, &b).unwrap();
+        for extra in [0.0, 0.3, 7.0, 55.5, 400.0, 2500.0] {
+            let (q, steps) = lengthen(&p, p.length + extra, &a, &obstacles, &b).unwrap();
+            assert!((q.length - p.length - extra).abs() < MATCH_TOL_M, "{extra}: {}", q.length - p.length - extra);
+            let v = validate_path(&q, w[0], w[4], &a, &obstacles, &b);
+            assert!(v.is_empty(), "{extra}: {v:?} after {steps:?}");
+        }
+    }
+
+    #[test]
+    fn a_climb_steeper_than_the_autopilot_flies_is_refused_with_its_numbers() {
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let w = [Vec3::new(0.0, 0.0, 100.0), Vec3::new(500.0, 0.0, 300.0), Vec3::new(3000.0, 0.0, 300.0)];
+        match smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED) {
+            Err(SmoothError::TooSteep { segment: 0, rise_m, run_m, limit, .. }) => {
+                assert!((rise_m - 200.0).abs() < 1e-9 && (run_m - 500.0).abs() < 1e-9);
+                assert!(limit < 0.4 && limit > 0.1, "{limit}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn validate_checks_the_autopilot_envelope() {
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let b = Bounds::UNBOUNDED;
+        let w = climbing();
+        let mut p = smooth_path(&w, Some(Vec3::x()), &a, &obstacles, &b).unwrap();
+        // The same corners smoothed in inclined planes: not level, and too tight.
+        let paper = Aircraft { guidance: crate::scenario::Guidance::Paper, ..a };
+        let inclined = smooth_path(&w, Some(Vec3::x()), &paper, &obstacles, &b).unwrap();
+        let v = validate(
+            &inclined.segments,
+            &crate::plan::flyable::validate::Requirements {
+                start: w[0],
+                target: w[4],
+                course: Some(Vec3::x()),
+                aircraft: &a,
+                obstacles: &obstacles,
+                bounds: &b,
+                sensor_waypoints: &[],
+            },
+        );
+        assert!(v.iter().any(|x| matches!(x, Violation::NotLevel { .. })), "{v:?}");
+        assert!(v.iter().any(|x| matches!(x, Violation::RadiusBelowBound { .. })), "{v:?}");
+        // A line made steeper than the limit.
+        let i = p.segments.iter().position(|s| matches!(s, Segment::Line { .. })).unwrap();
+        if let Segment::Line { end, .. } = &mut p.segments[i] {
+            end.z += 500.0;
+        }
+        let v = validate_path(&p, w[0], w[4], &a, &obstacles, &b);
+        assert!(v.iter().any(|x| matches!(x, Violation::TooSteep { .. })), "{v:?}");
+    }
+}

@@ -1,0 +1,14 @@
+//! The planner's search stage: the candidate paths of each UAV through the waypoint graph.
+//!
+//! * `kbest`: k best loopless paths (Yen) and distinct ones (overlap-limited, penalised
+//!   searches), under per-UAV rules (allowed edges, forbidden corners);
+//! * `shortcut`: line-of-sight shortcutting of a graph path;
+//! * `candidates`: the k candidates of a UAV that are flyable, forbidding failing corners
+//!   and searching again.
+//!
+//! May import: `geometry`, `scenario` and the lower rooms of `plan` (`graph`, `flyable`);
+//! never the rendezvous or the pipeline above it. Inside, `candidates` uses `kbest`.
+
+pub mod candidates;
+pub mod kbest;
+pub mod shortcut;
