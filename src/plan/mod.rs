@@ -34,8 +34,8 @@ pub enum PlanError {
     Graph(#[from] GraphError),
     #[error(transparent)]
     Rendezvous(#[from] rendezvous::RendezvousError),
-    #[error("UAV {uav}: planned path fails validation: {violations}")]
-    Invalid { uav: String, violations: String },
+    #[error("UAV {uav}: planned path fails validation: {}", joined(violations))]
+    Invalid { uav: String, violations: Vec<validate::Violation> },
     #[error(
         "UAV {uav}: no path through the waypoint graph within its {limits} (guidance = \"autopilot\": {share} x max_climb_mps / airspeed_mps up, {share} x max_sink_mps / airspeed_mps down)",
         share = envelope::CLIMB_LIMIT_SHARE
@@ -45,6 +45,11 @@ pub enum PlanError {
         "UAV {uav}: the waypoint graph has no flyable path: every path's smoothing loses clearance or leaves the box at a corner (blocking obstacles {obstacles:?})"
     )]
     NoFlyablePath { uav: String, obstacles: Vec<usize> },
+}
+
+/// Violations as one message, `"; "` between them.
+fn joined(violations: &[validate::Violation]) -> String {
+    violations.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ")
 }
 
 /// The k-best waypoint paths of one UAV.
@@ -278,8 +283,7 @@ pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanEr
             &scenario.bounds,
         );
         if !v.is_empty() {
-            let violations = v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ");
-            return Err(PlanError::Invalid { uav: u.id.clone(), violations });
+            return Err(PlanError::Invalid { uav: u.id.clone(), violations: v });
         }
     }
     Ok(FlyablePlan { waypoints, rendezvous: rv, rendezvous_ms })

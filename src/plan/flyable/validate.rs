@@ -4,7 +4,7 @@
 
 use super::envelope::{self, SlopeLimits};
 use super::field::{BOUNDS_TOL_M, BoundsExit, bounds_exit, segment_hit};
-use super::turn_radius::{min_turn_radius, plane_inclination};
+use super::turn_radius::{TurnRadiusError, min_turn_radius, plane_inclination};
 use crate::geometry::obstacle::point_segment_distance;
 use crate::geometry::{Arc, DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3, Vec3Ext};
 use crate::scenario::{Aircraft, Bounds};
@@ -39,7 +39,7 @@ pub enum Violation {
     #[error("arc {segment} has radius {radius_m:.6} m, below the bound {bound_m:.6} m of its plane")]
     RadiusBelowBound { segment: usize, radius_m: f64, bound_m: f64 },
     #[error("arc {segment}: no turn possible in its plane ({reason})")]
-    NoTurnPossible { segment: usize, reason: String },
+    NoTurnPossible { segment: usize, reason: TurnRadiusError },
     #[error("the path passes {distance_m:.3} m from waypoint {waypoint}, beyond the sensor range {limit_m:.3} m")]
     SensorRange { waypoint: usize, distance_m: f64, limit_m: f64 },
     #[error("segment {segment} passes {distance_m:.3} m from obstacle {obstacle} (clearance {margin_m:.3} m)")]
@@ -174,7 +174,7 @@ fn envelope_violations(segments: &[Segment], ac: &Aircraft, flat: bool, v: &mut 
                             v.push(Violation::RadiusBelowBound { segment: i, radius_m: *radius_m, bound_m: bound })
                         }
                         Ok(_) => {}
-                        Err(e) => v.push(Violation::NoTurnPossible { segment: i, reason: e.to_string() }),
+                        Err(reason) => v.push(Violation::NoTurnPossible { segment: i, reason }),
                     }
                 }
                 Segment::Line { start, end } if start.metric_distance(end) >= MIN_DIRECTED_M => {
@@ -201,7 +201,7 @@ fn envelope_violations(segments: &[Segment], ac: &Aircraft, flat: bool, v: &mut 
                     v.push(Violation::RadiusBelowBound { segment: i, radius_m: a.radius, bound_m: bound })
                 }
                 Ok(_) => {}
-                Err(e) => v.push(Violation::NoTurnPossible { segment: i, reason: e.to_string() }),
+                Err(reason) => v.push(Violation::NoTurnPossible { segment: i, reason }),
             }
         }
     }

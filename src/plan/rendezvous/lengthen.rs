@@ -69,6 +69,19 @@ pub struct Step {
     pub gain_m: f64,
 }
 
+/// Why a path cannot be lengthened to its target.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum LengthenError {
+    #[error("path of {length_m:.3} m is longer than the target {target_m:.3} m")]
+    TooLong { length_m: f64, target_m: f64 },
+    #[error(
+        "cannot lengthen {length_m:.3} m to {target_m:.3} m: the climbs' share of the length does not settle ({left_m:.3e} m left)"
+    )]
+    Unsettled { length_m: f64, target_m: f64, left_m: f64 },
+    #[error("cannot lengthen {length_m:.3} m to {target_m:.3} m: {left_m:.4} m left with no turn able to absorb it")]
+    NoRoom { length_m: f64, target_m: f64, left_m: f64 },
+}
+
 /// Steps on the ground-track target of a flat path (each one re-runs the lengthening); the
 /// climbs' share of the length moves by a few percent of the change, so a handful are enough.
 const FLAT_MATCH_ITERATIONS: usize = 30;
@@ -87,12 +100,12 @@ pub fn lengthen(
     aircraft: &Aircraft,
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
-) -> Result<(SmoothedPath, Vec<Step>), String> {
+) -> Result<(SmoothedPath, Vec<Step>), LengthenError> {
     if !path.flat {
         return lengthen_to(path, target_length, target_length, aircraft, obstacles, bounds);
     }
     if path.length > target_length + MATCH_TOL_M {
-        return Err(format!("path of {:.3} m is longer than the target {target_length:.3} m", path.length));
+        return Err(LengthenError::TooLong { length_m: path.length, target_m: target_length });
     }
     // F(ground) = 3-D length is increasing; F(closed form of `path`) = its length <= target.
     // Newton steps (slope ~1) until the root is bracketed, then regula falsi (Illinois).
@@ -129,10 +142,7 @@ pub fn lengthen(
             None => ground - f,
         };
     }
-    Err(format!(
-        "cannot lengthen {:.3} m to {target_length:.3} m: the climbs' share of the length does not settle ({last_err:.3e} m left)",
-        path.length
-    ))
+    Err(LengthenError::Unsettled { length_m: path.length, target_m: target_length, left_m: last_err })
 }
 
 /// The lengthening proper: `closed_target` on [`SmoothedPath::closed_form_length`] (the
@@ -144,20 +154,17 @@ fn lengthen_to(
     aircraft: &Aircraft,
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
-) -> Result<(SmoothedPath, Vec<Step>), String> {
+) -> Result<(SmoothedPath, Vec<Step>), LengthenError> {
     let mut l =
         Lengthener { path: path.clone(), target: closed_target, aircraft, obstacles, bounds, steps: Vec::new() };
     if l.remaining() < -MATCH_TOL_M {
-        return Err(format!("path of {:.3} m is longer than the target {target_length:.3} m", path.length));
+        return Err(LengthenError::TooLong { length_m: path.length, target_m: target_length });
     }
     l.run();
     let reached = if l.path.flat { l.path.closed_form_length() } else { l.path.length };
     let err = closed_target - reached;
     if err.abs() > MATCH_TOL_M {
-        return Err(format!(
-            "cannot lengthen {:.3} m to {target_length:.3} m: {err:.4} m left with no turn able to absorb it",
-            path.length
-        ));
+        return Err(LengthenError::NoRoom { length_m: path.length, target_m: target_length, left_m: err });
     }
     Ok((l.path, l.steps))
 }

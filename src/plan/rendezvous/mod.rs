@@ -57,7 +57,7 @@ use crate::plan::flyable::smooth::{SmoothError, SmoothedPath, corner_radius, smo
 use crate::plan::flyable::transitions;
 use crate::plan::flyable::validate::validate_path;
 use crate::scenario::{Aircraft, Bounds, RendezvousMode};
-use lengthen::{BISECTION_ITERATIONS, MATCH_TOL_M, Step, lengthen};
+use lengthen::{BISECTION_ITERATIONS, LengthenError, MATCH_TOL_M, Step, lengthen};
 
 /// Airspeed bisection stops when the bracket is this narrow (m/s).
 const AIRSPEED_TOL_MPS: f64 = 1e-9;
@@ -378,7 +378,7 @@ fn slow_down(
     at_vmax: &SmoothedPath,
     t: f64,
     field: Field,
-) -> Result<(f64, SmoothedPath, Vec<Step>), String> {
+) -> Result<(f64, SmoothedPath, Vec<Step>), LengthenError> {
     let a = &u.aircraft;
     let smooth_at = |v: f64| smooth_path(waypoints, u.course, &at_speed(a, v), field.obstacles, field.bounds).ok();
     let g = |p: &SmoothedPath| t * p.airspeed_mps - p.length;
