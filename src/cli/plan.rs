@@ -193,7 +193,7 @@ fn envelope_doc(planning: &Scenario, id: &str, airspeed_mps: f64) -> crate::plan
 }
 
 pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
-    let derated = crate::plan::derate_turns(scenario);
+    let derated = &full.planned;
     let plan = &full.waypoints;
     let rv = &full.rendezvous;
     let uavs = scenario
@@ -248,7 +248,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
             mission_airspeed_mps: None,
             mission_length_m: None,
             limits: crate::flight::limits::from_file(&u.aircraft),
-            envelope: Some(envelope_doc(&derated, &u.id, r.airspeed_mps)),
+            envelope: Some(envelope_doc(derated, &u.id, r.airspeed_mps)),
         })
         .collect();
     let t = plan.times;

@@ -243,6 +243,9 @@ pub struct FlyablePlan {
     pub rendezvous: rendezvous::RendezvousPlan,
     /// Smoothing plus length matching, milliseconds.
     pub rendezvous_ms: f64,
+    /// The scenario the plan was made in: the one given, with its turns derated once
+    /// ([`derate_turns`]). What the plan's envelope is read from, so nothing derates again.
+    pub planned: Scenario,
 }
 
 /// The candidates of every UAV as the rendezvous stage takes them.
@@ -263,7 +266,8 @@ pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezv
 
 /// [`waypoint_plan`], then smoothing and rendezvous in the scenario's mode. Every final
 /// path is checked by [`validate::validate_path`] (including the scenario's bounds)
-/// before it is returned.
+/// before it is returned, with the derated scenario it was planned in
+/// ([`FlyablePlan::planned`]).
 pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanError> {
     let derated = derate_turns(scenario);
     let scenario = &derated;
@@ -286,5 +290,5 @@ pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanEr
             return Err(PlanError::Invalid { uav: u.id.clone(), violations: v });
         }
     }
-    Ok(FlyablePlan { waypoints, rendezvous: rv, rendezvous_ms })
+    Ok(FlyablePlan { waypoints, rendezvous: rv, rendezvous_ms, planned: derated })
 }
