@@ -991,7 +991,7 @@ def simulate(waypoints, radii, params: ApParams | None = None, start=(0.0, 0.0, 
              wind=(0.0, 0.0, 0.0), dt: float = 0.02, origin_alt: float = 584.0, max_time: float | None = None,
              airframe: Airframe | None = None, sample_every: int = 1):
     """Fly a waypoint polyline as ArduPlane does in AUTO, without the vehicle around it: the
-    reference that the planner's Rust copy (src/plan/autopilot_model.rs) is tested against.
+    reference that the planner's Rust copy (src/plan/apmodel/) is tested against.
 
     `waypoints`: [(x, y, z)] ENU metres, z the height above the origin (flat world, like
     SITL); `radii`: the acceptance radius (param2) of each, 0 = ArduPlane's turn distance

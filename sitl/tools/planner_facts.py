@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Print the facts the planner needs about how ArduPlane flies, as markdown tables: what
 the ArduPlane 4.5.6 SITL binary flew (sitl/tests/data/ap_golden.json) and what the "ap"
-model (apmodel.simulate, = src/plan/autopilot_model.rs) gives on a wider grid.
+model (apmodel.simulate, = src/plan/apmodel/) gives on a wider grid.
 
     sitl/.venv/bin/python sitl/tools/planner_facts.py > facts.md
 """

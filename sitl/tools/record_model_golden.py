@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Write tests/data/autopilot_model_golden.json: the stub's "ap" model (apmodel.simulate) on a
-few missions, for the Rust copy's agreement test (src/plan/autopilot_model.rs).
+few missions, for the Rust copy's agreement test (src/plan/apmodel/).
 
     sitl/.venv/bin/python sitl/tools/record_model_golden.py [--out FILE]
 """
