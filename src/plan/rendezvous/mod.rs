@@ -40,7 +40,6 @@
 //! common time is `T = max_m min_k L_mk(vmax) / vmax`; every other UAV slows down (the
 //! largest airspeed whose smoothed path is not too long for `T`, found by bisection on
 //! the airspeed) and the remaining length, if any, is closed as above.
-
 //!
 //! The planner's rendezvous stage: this file picks each UAV's candidate and the common
 //! arrival; `lengthen` makes one path exactly as long as asked (the order above); `par`

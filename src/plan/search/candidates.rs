@@ -1,9 +1,11 @@
 //! No dead ends (issue 13): a candidate whose smoothing fails at a corner is first repaired
-//! at that corner ([`fix_corners`](crate::plan::flyable::smooth::fix_corners), other transitions that keep clearance); if no transition
+//! at that corner ([`fix_corners`], other transitions that keep clearance); if no transition
 //! works there, the corner (the pair of graph edges through its node) is forbidden and the
 //! search runs again ([`flyable_candidates`]), so a UAV's k candidates are k flyable paths.
 //! Only when the graph has no flyable path left is it an error, naming the UAV and the
 //! obstacles that blocked its corners.
+//!
+//! [`fix_corners`]: crate::plan::flyable::smooth::fix_corners
 
 use super::kbest::{Corner3, DistanceToGo, GraphPath, NO_NODE, Rules, distinct_paths};
 use crate::geometry::{ObstacleIndex, Vec3};
@@ -24,7 +26,9 @@ struct Blocked {
 }
 
 /// Whether the shortcut waypoints of `graph_path` (`short`) are flyable for `a` at each of
-/// `speeds`: smoothing ([`smooth_path`], with [`fix_corners`](crate::plan::flyable::smooth::fix_corners)) and [`validate_path`].
+/// `speeds`: smoothing ([`smooth_path`], with [`fix_corners`]) and [`validate_path`].
+///
+/// [`fix_corners`]: crate::plan::flyable::smooth::fix_corners
 #[allow(clippy::too_many_arguments)]
 fn check(
     graph: &WaypointGraph,
