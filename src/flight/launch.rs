@@ -94,7 +94,7 @@ pub(super) fn replan_wait_s(scenario: &Scenario) -> f64 {
         .iter()
         .filter_map(|u| {
             let v = u.aircraft.airspeed_mps;
-            let r = crate::plan::envelope::flat_turn_radius(&u.aircraft, v).ok()?;
+            let r = crate::plan::flyable::envelope::flat_turn_radius(&u.aircraft, v).ok()?;
             Some(REPLAN_TURN_DIAMETERS * 2.0 * r / v)
         })
         .fold(5.0, f64::max)

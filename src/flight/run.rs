@@ -355,7 +355,7 @@ mod tests {
     #[test]
     fn only_start_dependent_failures_are_planned_again() {
         let bad = FlyError::Plan(PlanError::Graph(crate::plan::graph::GraphError::Voronoi(
-            crate::plan::voronoi::VoronoiError::TooFewSites(2),
+            crate::plan::graph::voronoi::VoronoiError::TooFewSites(2),
         )));
         assert!(!replannable(&bad));
         assert!(!replannable(&FlyError::TooSlow(Duration::from_secs(1))));

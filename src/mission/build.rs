@@ -35,7 +35,7 @@ pub struct MissionInput<'a> {
     pub id: &'a str,
     pub path: Path,
     /// Planned airspeed along the path (equivalent airspeed, what the autopilot holds; the
-    /// plan sized its turns for the true airspeed, see `plan::envelope`).
+    /// plan sized its turns for the true airspeed, see `plan::flyable::envelope`).
     pub airspeed_mps: f64,
     /// Lowest airspeed the aircraft may be commanded.
     pub min_airspeed_mps: f64,
@@ -203,7 +203,7 @@ pub fn build_missions(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Ve
 struct Trim<'a> {
     input: &'a MissionInput<'a>,
     course: Vec3,
-    params: &'a crate::plan::autopilot_model::AutopilotParams,
+    params: &'a crate::plan::apmodel::AutopilotParams,
     nominal: f64,
     floor: f64,
 }
@@ -315,7 +315,7 @@ fn mission_items(
                 Guidance::Paper => speed * speed / (G * (inp.max_load_factor * inp.max_load_factor - 1.0).sqrt()),
                 // As tight as the L1 law holds a circle (it widens a loiter itself).
                 Guidance::Autopilot => {
-                    let tas = speed * crate::plan::autopilot_model::eas2tas(scenario.origin.alt_m + z as f64);
+                    let tas = speed * crate::plan::apmodel::eas2tas(scenario.origin.alt_m + z as f64);
                     autopilot::L1_CIRCLE_OFFSET_PER_PV * inp.aircraft.l1_period_s * tas
                 }
             };

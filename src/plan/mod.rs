@@ -1,27 +1,32 @@
 //! Planning: waypoint graph (3D Voronoi), k-best paths, flyable smoothing, rendezvous.
 //!
 //! Pure: no I/O, no async. The only clock read is the timing of each stage for reports.
+//!
+//! One room per stage, bottom first; a room imports only the rooms below it (and
+//! `geometry`, `scenario`, `ids`), never one above:
+//!
+//! 1. `apmodel`: the ArduPlane guidance model (how the autopilot flies a polyline);
+//! 2. `flyable`: turn radius, envelope, transitions, the field's queries (obstacles and
+//!    box), smoothing with its corner repair, validation;
+//! 3. `graph`: the waypoint graph (Voronoi diagram via Delaunay);
+//! 4. `search`: k-best and distinct paths, shortcuts, the flyable candidates;
+//! 5. `rendezvous`: length and time matching (and `par`, per-UAV work on every core);
+//! 6. this file: the pipeline ([`waypoint_plan`], [`flyable_plan`], [`derate_turns`]).
 
-pub mod autopilot_model;
-pub mod delaunay;
-pub mod envelope;
-pub mod fasthash;
+pub mod apmodel;
+pub mod flyable;
 pub mod graph;
-pub mod kbest;
-pub mod par;
 pub mod rendezvous;
-pub mod repair;
-pub mod shortcut;
-pub mod smooth;
-pub mod transitions;
-pub mod turn_radius;
-pub mod validate;
-pub mod voronoi;
+pub mod search;
 
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::scenario::Scenario;
+use flyable::{envelope, validate};
 use graph::{GraphError, WaypointGraph, build_graph, timed};
-use kbest::{GraphPath, Rules, distance_to_go, distinct_paths};
+use rendezvous::par;
+use rustc_hash::FxHashSet;
+use search::kbest::{self, GraphPath, Rules, distance_to_go, distinct_paths};
+use search::{candidates, shortcut};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -29,8 +34,8 @@ pub enum PlanError {
     Graph(#[from] GraphError),
     #[error(transparent)]
     Rendezvous(#[from] rendezvous::RendezvousError),
-    #[error("UAV {uav}: planned path fails validation: {violations}")]
-    Invalid { uav: String, violations: String },
+    #[error("UAV {uav}: planned path fails validation: {}", joined(violations))]
+    Invalid { uav: String, violations: Vec<validate::Violation> },
     #[error(
         "UAV {uav}: no path through the waypoint graph within its {limits} (guidance = \"autopilot\": {share} x max_climb_mps / airspeed_mps up, {share} x max_sink_mps / airspeed_mps down)",
         share = envelope::CLIMB_LIMIT_SHARE
@@ -40,6 +45,11 @@ pub enum PlanError {
         "UAV {uav}: the waypoint graph has no flyable path: every path's smoothing loses clearance or leaves the box at a corner (blocking obstacles {obstacles:?})"
     )]
     NoFlyablePath { uav: String, obstacles: Vec<usize> },
+}
+
+/// Violations as one message, `"; "` between them.
+fn joined(violations: &[validate::Violation]) -> String {
+    violations.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ")
 }
 
 /// The k-best waypoint paths of one UAV.
@@ -102,7 +112,7 @@ pub fn shortcut_path(
 
 /// Graph construction and k-best paths for every UAV of `scenario`, with `k` paths each:
 /// distinct ([`kbest::distinct_paths`]), within each UAV's climb limits, shortcut
-/// ([`shortcut`]) and flyable ([`repair::flyable_candidates`], with turns derated as
+/// ([`shortcut`]) and flyable ([`candidates::flyable_candidates`], with turns derated as
 /// [`flyable_plan`] derates them).
 pub fn waypoint_plan(scenario: &Scenario, k: usize) -> Result<WaypointPlan, PlanError> {
     waypoint_plan_derated(&derate_turns(scenario), k)
@@ -152,7 +162,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
             {
                 speeds.push(a.max_airspeed_mps);
             }
-            let f = repair::flyable_candidates(
+            let f = candidates::flyable_candidates(
                 &graph,
                 dtg,
                 node,
@@ -167,7 +177,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 &scenario.bounds,
             );
             if f.candidates.is_empty() {
-                let none = fasthash::FastSet::default();
+                let none = FxHashSet::default();
                 let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
                 if !f.blocking.is_empty()
                     || !distinct_paths(&graph, dtg, node, graph.target_node, 1, 1.0, &rules).is_empty()
@@ -215,7 +225,7 @@ pub fn derate_turns(scenario: &Scenario) -> Scenario {
     } else {
         s.uavs.iter().map(|u| u.position.z).fold(s.target.z, f64::max)
     };
-    let tas = autopilot_model::planning_tas_factor(s.origin.alt_m, ceiling);
+    let tas = apmodel::planning_tas_factor(s.origin.alt_m, ceiling);
     for u in &mut s.uavs {
         let eta = u.aircraft.max_load_factor;
         u.aircraft.max_load_factor = 1.0 + PLANNING_LOAD_FACTOR_SHARE * (eta - 1.0);
@@ -233,6 +243,9 @@ pub struct FlyablePlan {
     pub rendezvous: rendezvous::RendezvousPlan,
     /// Smoothing plus length matching, milliseconds.
     pub rendezvous_ms: f64,
+    /// The scenario the plan was made in: the one given, with its turns derated once
+    /// ([`derate_turns`]). What the plan's envelope is read from, so nothing derates again.
+    pub planned: Scenario,
 }
 
 /// The candidates of every UAV as the rendezvous stage takes them.
@@ -253,7 +266,8 @@ pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezv
 
 /// [`waypoint_plan`], then smoothing and rendezvous in the scenario's mode. Every final
 /// path is checked by [`validate::validate_path`] (including the scenario's bounds)
-/// before it is returned.
+/// before it is returned, with the derated scenario it was planned in
+/// ([`FlyablePlan::planned`]).
 pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanError> {
     let derated = derate_turns(scenario);
     let scenario = &derated;
@@ -273,9 +287,8 @@ pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanEr
             &scenario.bounds,
         );
         if !v.is_empty() {
-            let violations = v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ");
-            return Err(PlanError::Invalid { uav: u.id.clone(), violations });
+            return Err(PlanError::Invalid { uav: u.id.clone(), violations: v });
         }
     }
-    Ok(FlyablePlan { waypoints, rendezvous: rv, rendezvous_ms })
+    Ok(FlyablePlan { waypoints, rendezvous: rv, rendezvous_ms, planned: derated })
 }

@@ -7,8 +7,8 @@ use super::doc::{BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, Tr
 use crate::geometry::frames::Geodetic;
 use crate::mission::build::{MissionError, MissionInput, UavMission, build_missions};
 use crate::plan::FlyablePlan;
-use crate::plan::smooth::SmoothedPath;
-use crate::plan::transitions::TransitionKind;
+use crate::plan::flyable::smooth::SmoothedPath;
+use crate::plan::flyable::transitions::TransitionKind;
 use crate::scenario::{MAX_K, Scenario};
 
 /// A candidate count outside `1..=MAX_K` (the `--k` flag, the API's `?k=`).
@@ -104,7 +104,7 @@ pub fn attach_missions(doc: &mut PlanDoc, missions: &[UavMission]) {
 
 /// The envelope UAV `id` was planned in (the planning scenario's, with its true airspeed).
 fn envelope_doc(planning: &Scenario, id: &str, airspeed_mps: f64) -> EnvelopeDoc {
-    use crate::plan::envelope::{SlopeLimits, flat_turn_radius, is_flat};
+    use crate::plan::flyable::envelope::{SlopeLimits, flat_turn_radius, is_flat};
     let a = planning.uav(id).map(|u| u.aircraft).unwrap_or_default();
     let flat = is_flat(&a);
     let slopes = SlopeLimits::at_airspeed(&a, airspeed_mps);
@@ -118,7 +118,7 @@ fn envelope_doc(planning: &Scenario, id: &str, airspeed_mps: f64) -> EnvelopeDoc
 }
 
 pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
-    let derated = crate::plan::derate_turns(scenario);
+    let derated = &full.planned;
     let plan = &full.waypoints;
     let rv = &full.rendezvous;
     let uavs = scenario
@@ -173,7 +173,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
             mission_airspeed_mps: None,
             mission_length_m: None,
             limits: super::limits::from_file(&u.aircraft),
-            envelope: Some(envelope_doc(&derated, &u.id, r.airspeed_mps)),
+            envelope: Some(envelope_doc(derated, &u.id, r.airspeed_mps)),
         })
         .collect();
     let t = plan.times;

@@ -2,8 +2,8 @@
 //! smoothed lengths and corners (Table 5), the rendezvous (Table 6) and the missions.
 
 use crate::mission::build::UavMission;
+use crate::plan::flyable::transitions::TransitionKind;
 use crate::plan::rendezvous::RendezvousPlan;
-use crate::plan::transitions::TransitionKind;
 use crate::plan::{FlyablePlan, WaypointPlan};
 use crate::scenario::{RendezvousMode, Scenario};
 use std::fmt::Write as _;

@@ -7,7 +7,8 @@
 //! instead of flooding the graph. The first path of each UAV needs no search at all: it is
 //! read off the shortest-path tree.
 
-use super::graph::WaypointGraph;
+use crate::plan::graph::WaypointGraph;
+use rustc_hash::{FxHashMap, FxHashSet};
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashSet};
 
@@ -22,8 +23,8 @@ pub const NO_NODE: u32 = u32::MAX;
 #[derive(Clone, Copy)]
 pub struct Rules<'a> {
     pub allowed: &'a dyn Fn(u32, u32) -> bool,
-    pub forbidden: &'a super::fasthash::FastSet<Corner3>,
-    pub penalty: Option<&'a super::fasthash::FastMap<(u32, u32), f64>>,
+    pub forbidden: &'a FxHashSet<Corner3>,
+    pub penalty: Option<&'a FxHashMap<(u32, u32), f64>>,
 }
 
 fn edge_key(a: u32, b: u32) -> (u32, u32) {
@@ -221,7 +222,7 @@ pub fn k_shortest_paths(g: &WaypointGraph, dtg: &DistanceToGo, source: u32, targ
 
 /// [`k_shortest_paths`] using only the directed edges `u -> v` (flown from `u` to `v`) for
 /// which `allowed(u, v)` holds: the per-UAV filter of edges shared by UAVs with different
-/// limits (e.g. the climb gradient of [`super::envelope::SlopeLimits`]). `dtg` is computed
+/// limits (e.g. the climb gradient of [`crate::plan::flyable::envelope::SlopeLimits`]). `dtg` is computed
 /// on the whole graph; removing edges only lengthens distances, so it stays an admissible
 /// and consistent A* heuristic.
 pub fn k_shortest_paths_with(
@@ -232,7 +233,7 @@ pub fn k_shortest_paths_with(
     k: usize,
     allowed: &dyn Fn(u32, u32) -> bool,
 ) -> Vec<GraphPath> {
-    let none = super::fasthash::FastSet::default();
+    let none = FxHashSet::default();
     k_shortest_paths_rules(g, dtg, source, target, k, &Rules { allowed, forbidden: &none, penalty: None })
 }
 
@@ -383,20 +384,19 @@ pub fn distinct_paths(
         return Vec::new();
     }
     let yen = k_shortest_paths_rules(g, dtg, source, target, k * YEN_PATHS_PER_CANDIDATE, rules);
-    let mut penalty: super::fasthash::FastMap<(u32, u32), f64> = Default::default();
+    let mut penalty: FxHashMap<(u32, u32), f64> = Default::default();
     let mut seen: HashSet<Vec<u32>> = HashSet::new();
-    let mut consider =
-        |p: GraphPath, accepted: &mut Vec<GraphPath>, penalty: &mut super::fasthash::FastMap<(u32, u32), f64>| {
-            for w in p.nodes.windows(2) {
-                *penalty.entry(edge_key(w[0], w[1])).or_insert(1.0) *= OVERLAP_PENALTY_FACTOR;
-            }
-            if accepted.len() < k
-                && seen.insert(p.nodes.clone())
-                && accepted.iter().all(|a| overlap(g, a, &p) <= max_overlap)
-            {
-                accepted.push(p);
-            }
-        };
+    let mut consider = |p: GraphPath, accepted: &mut Vec<GraphPath>, penalty: &mut FxHashMap<(u32, u32), f64>| {
+        for w in p.nodes.windows(2) {
+            *penalty.entry(edge_key(w[0], w[1])).or_insert(1.0) *= OVERLAP_PENALTY_FACTOR;
+        }
+        if accepted.len() < k
+            && seen.insert(p.nodes.clone())
+            && accepted.iter().all(|a| overlap(g, a, &p) <= max_overlap)
+        {
+            accepted.push(p);
+        }
+    };
     for p in yen {
         if accepted.len() >= k {
             break;
