@@ -64,24 +64,6 @@ pub(super) struct RawBounds {
     pub(super) max: [f64; 3],
 }
 
-#[derive(Debug, Deserialize, Default, Clone)]
-#[serde(deny_unknown_fields)]
-pub(super) struct RawAircraft {
-    pub(super) airspeed_mps: Option<f64>,
-    pub(super) min_airspeed_mps: Option<f64>,
-    pub(super) max_airspeed_mps: Option<f64>,
-    pub(super) max_load_factor: Option<f64>,
-    pub(super) sensor_range_m: Option<f64>,
-    pub(super) clearance_m: Option<f64>,
-    pub(super) acceptance_radius_m: Option<f64>,
-    pub(super) guidance: Option<Guidance>,
-    pub(super) max_climb_mps: Option<f64>,
-    pub(super) max_sink_mps: Option<f64>,
-    pub(super) max_bank_deg: Option<f64>,
-    pub(super) l1_period_s: Option<f64>,
-    pub(super) l1_damping: Option<f64>,
-}
-
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawTarget {
@@ -98,46 +80,68 @@ pub(super) struct RawObstacle {
     pub(super) base_m: Option<f64>,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(super) struct RawUav {
-    pub(super) id: String,
-    pub(super) sysid: i64,
-    pub(super) position: [f64; 3],
-    pub(super) heading_deg: f64,
-    pub(super) airspeed_mps: Option<f64>,
-    pub(super) min_airspeed_mps: Option<f64>,
-    pub(super) max_airspeed_mps: Option<f64>,
-    pub(super) max_load_factor: Option<f64>,
-    pub(super) sensor_range_m: Option<f64>,
-    pub(super) clearance_m: Option<f64>,
-    pub(super) acceptance_radius_m: Option<f64>,
-    pub(super) guidance: Option<Guidance>,
-    pub(super) max_climb_mps: Option<f64>,
-    pub(super) max_sink_mps: Option<f64>,
-    pub(super) max_bank_deg: Option<f64>,
-    pub(super) l1_period_s: Option<f64>,
-    pub(super) l1_damping: Option<f64>,
+/// Declares the aircraft keys once for the two tables that take them: `[aircraft]` (the
+/// defaults of every UAV) and each `[[uav]]` (its own keys, then any aircraft key it
+/// overrides), with `limits()`, a UAV's aircraft keys as an `[aircraft]` table.
+///
+/// A macro rather than `#[serde(flatten)]`: serde cannot combine `flatten` with
+/// `deny_unknown_fields`, and an unknown key must stay an error at its own line. Each
+/// generated struct is a plain `deny_unknown_fields` struct with the keys in the order given
+/// here (serde's messages list them in that order).
+macro_rules! aircraft_keys {
+    (
+        $(#[$ac_meta:meta])*
+        struct $ac:ident { $($key:ident: $key_ty:ty),* $(,)? }
+        $(#[$uav_meta:meta])*
+        struct $uav:ident { $($own:ident: $own_ty:ty),* $(,)? }
+    ) => {
+        $(#[$ac_meta])*
+        #[derive(Debug, Deserialize, Default, Clone)]
+        #[serde(deny_unknown_fields)]
+        pub(super) struct $ac {
+            $(pub(super) $key: Option<$key_ty>,)*
+        }
+
+        $(#[$uav_meta])*
+        #[derive(Debug, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub(super) struct $uav {
+            $(pub(super) $own: $own_ty,)*
+            $(pub(super) $key: Option<$key_ty>,)*
+        }
+
+        impl $uav {
+            /// The `[aircraft]` keys this UAV overrides.
+            pub(super) fn limits(&self) -> $ac {
+                $ac { $($key: self.$key),* }
+            }
+        }
+    };
 }
 
-impl RawUav {
-    /// The `[aircraft]` keys this UAV overrides.
-    pub(super) fn limits(&self) -> RawAircraft {
-        RawAircraft {
-            airspeed_mps: self.airspeed_mps,
-            min_airspeed_mps: self.min_airspeed_mps,
-            max_airspeed_mps: self.max_airspeed_mps,
-            max_load_factor: self.max_load_factor,
-            sensor_range_m: self.sensor_range_m,
-            clearance_m: self.clearance_m,
-            acceptance_radius_m: self.acceptance_radius_m,
-            guidance: self.guidance,
-            max_climb_mps: self.max_climb_mps,
-            max_sink_mps: self.max_sink_mps,
-            max_bank_deg: self.max_bank_deg,
-            l1_period_s: self.l1_period_s,
-            l1_damping: self.l1_damping,
-        }
+aircraft_keys! {
+    /// `[aircraft]`: every key optional; what is given is the default of every UAV.
+    struct RawAircraft {
+        airspeed_mps: f64,
+        min_airspeed_mps: f64,
+        max_airspeed_mps: f64,
+        max_load_factor: f64,
+        sensor_range_m: f64,
+        clearance_m: f64,
+        acceptance_radius_m: f64,
+        guidance: Guidance,
+        max_climb_mps: f64,
+        max_sink_mps: f64,
+        max_bank_deg: f64,
+        l1_period_s: f64,
+        l1_damping: f64,
+    }
+    /// One `[[uav]]`: these keys, then the aircraft keys above (each an override).
+    struct RawUav {
+        id: String,
+        sysid: i64,
+        position: [f64; 3],
+        heading_deg: f64,
     }
 }
 
