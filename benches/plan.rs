@@ -15,7 +15,7 @@ use rendezvous::plan::graph::{build_graph, timed};
 use rendezvous::plan::kbest::{DistanceToGo, Rules, distance_to_go_with, distinct_paths};
 use rendezvous::plan::{flyable_plan, waypoint_plan};
 use rendezvous::scenario::Scenario;
-use rendezvous::testgen::{DenseSpec, FieldSpec, dense_scenario, random_scenario};
+use rendezvous::testkit::{DenseSpec, FieldSpec, dense_scenario, random_scenario};
 use std::hint::black_box;
 use std::path::Path;
 

@@ -7,7 +7,7 @@
 use rendezvous::ids::SystemId;
 use rendezvous::link::{Gcs, GcsIdentity, LinkOptions};
 use rendezvous::mission::MissionItem;
-use rendezvous::testpeer::{LinkKnobs, SimConfig, TestPeer};
+use rendezvous::testkit::{LinkKnobs, SimConfig, TestPeer};
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 

@@ -18,7 +18,7 @@ pub mod plan;
 pub mod planfile;
 pub mod scenario;
 pub mod store;
-pub mod testgen;
-pub mod testpeer;
+#[cfg(any(test, feature = "test-util"))]
+pub mod testkit;
 pub mod upload;
 pub mod vehicle;

@@ -14,7 +14,7 @@ use rendezvous::plan::smooth::{SmoothError, smooth_geometry, smooth_path};
 use rendezvous::plan::validate::{BOUNDS_TOL_M, Violation, validate_path};
 use rendezvous::plan::{FlyablePlan, flyable_plan};
 use rendezvous::scenario::{Aircraft, Bounds, Guidance, RendezvousMode, Scenario};
-use rendezvous::testgen::{FieldSpec, random_scenario};
+use rendezvous::testkit::{FieldSpec, random_scenario};
 use std::f64::consts::{PI, TAU};
 use std::path::Path;
 

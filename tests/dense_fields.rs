@@ -9,7 +9,7 @@ use rendezvous::plan::kbest::overlap;
 use rendezvous::plan::validate::validate_path;
 use rendezvous::plan::{FlyablePlan, flyable_plan};
 use rendezvous::scenario::Scenario;
-use rendezvous::testgen::{DenseSpec, dense_scenario};
+use rendezvous::testkit::{DenseSpec, dense_scenario};
 use std::fmt::Write as _;
 
 /// Figures of one field, checked by the caller.

@@ -5,7 +5,7 @@
 //! holds enum values the dialect does not know are still listed, out-of-range telemetry
 //! is never a valid position, and system ids 0 and 255 are not vehicles.
 //!
-//! The vehicles are the in-process simulated ArduPilot (`testpeer`); the spoofer is the
+//! The vehicles are the in-process simulated ArduPilot (`testkit`); the spoofer is the
 //! same simulator with the real vehicle's system id (so it answers the mission protocol,
 //! as the did), at 10,10 and 9999 m, sending 50 times a second.
 
@@ -15,7 +15,7 @@ use rendezvous::ids::SystemId;
 use rendezvous::link::codec::encode_v2;
 use rendezvous::link::{Gcs, GcsIdentity, LinkOptions, LinkStatus, Signing, SigningKey, SigningOptions};
 use rendezvous::mission::MissionItem;
-use rendezvous::testpeer::{LinkKnobs, SimConfig, TestPeer};
+use rendezvous::testkit::{LinkKnobs, SimConfig, TestPeer};
 use rendezvous::upload::MissionError;
 use std::net::SocketAddr;
 use std::time::Duration;

@@ -12,7 +12,7 @@ use rendezvous::mission::items::{cmd, frame};
 use rendezvous::plan::flyable_plan;
 use rendezvous::planfile::PlanDoc;
 use rendezvous::scenario::{AfterArrival, AltitudeFrame, Guidance, Scenario};
-use rendezvous::testgen::{FieldSpec, random_scenario};
+use rendezvous::testkit::{FieldSpec, random_scenario};
 
 fn mission(name: &str) -> Scenario {
     Scenario::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("missions").join(name)).unwrap()

@@ -5,7 +5,7 @@ use proptest::prelude::*;
 use rendezvous::geometry::{Obstacle, Vec3};
 use rendezvous::plan::{WaypointPlan, waypoint_plan};
 use rendezvous::scenario::Scenario;
-use rendezvous::testgen::{FieldSpec, random_scenario};
+use rendezvous::testkit::{FieldSpec, random_scenario};
 use std::collections::HashSet;
 use std::path::Path;
 

@@ -2,7 +2,7 @@
 //! null`), latitudes out of range, `current` on every item, two UAVs with one system id
 //! are exit 2, name the UAV, item and field, and the vehicle receives nothing.
 
-use rendezvous::testpeer::{LinkKnobs, SimConfig, TestPeer};
+use rendezvous::testkit::{LinkKnobs, SimConfig, TestPeer};
 use serde_json::{Value, json};
 use std::time::Duration;
 

@@ -1,6 +1,6 @@
 //! The `upload` and `vehicles` subcommands against the in-process simulated vehicle.
 
-use rendezvous::testpeer::{LinkKnobs, SimConfig, TestPeer};
+use rendezvous::testkit::{LinkKnobs, SimConfig, TestPeer};
 use std::process::Command;
 
 fn bin() -> Command {

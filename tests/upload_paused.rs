@@ -4,7 +4,7 @@
 use rendezvous::ids::SystemId;
 use rendezvous::link::{Gcs, GcsIdentity, LinkOptions};
 use rendezvous::mission::MissionItem;
-use rendezvous::testpeer::{LinkKnobs, SimConfig, TestPeer};
+use rendezvous::testkit::{LinkKnobs, SimConfig, TestPeer};
 use rendezvous::upload::{MissionError, Stage};
 use std::time::Duration;
 use tokio::net::UdpSocket;

@@ -4,7 +4,7 @@
 use rendezvous::ids::SystemId;
 use rendezvous::link::{Gcs, GcsIdentity, LinkOptions, SigningKey, SigningOptions};
 use rendezvous::mission::MissionItem;
-use rendezvous::testpeer::{LinkKnobs, SimConfig, TestPeer};
+use rendezvous::testkit::{LinkKnobs, SimConfig, TestPeer};
 use rendezvous::upload::{Command, MissionError, Stage};
 use rendezvous::vehicle::VehicleEvent;
 use std::net::SocketAddr;

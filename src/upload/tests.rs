@@ -4,7 +4,7 @@
 use super::*;
 use crate::ids::{ComponentId, SystemId};
 use crate::mission::MissionItem;
-use crate::testpeer::{Dir, Fate, Rng, SimConfig, SimNet, SimVehicle};
+use crate::testkit::{Dir, Fate, Rng, SimConfig, SimNet, SimVehicle};
 use mavlink::dialects::common::{MavMessage, MavMissionResult, MavResult};
 use std::time::Duration;
 
