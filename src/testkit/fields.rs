@@ -1,36 +1,18 @@
 //! Random scenarios for property tests and benchmarks.
 //!
-//! Deterministic from a seed (SplitMix64), with no dependency on a `rand` version, so a
-//! failing seed printed by a test reproduces the same field anywhere.
+//! Deterministic from a seed (`fastrand::Rng::with_seed`), so a failing seed printed by a
+//! test reproduces the same field (with the fastrand version of `Cargo.lock`).
 
 use crate::geometry::{Obstacle, Vec3};
 use crate::ids::SystemId;
 use crate::scenario::{
     AfterArrival, Aircraft, AltitudeFrame, Bounds, Discretise, Guidance, Origin, RendezvousMode, Scenario, UavSpec,
 };
+use fastrand::Rng;
 
-/// SplitMix64: tiny, fast, good enough for test fields.
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
+/// Uniform in `[lo, hi)`.
+fn range(rng: &mut Rng, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * rng.f64()
 }
 
 /// Options for [`random_scenario`].
@@ -54,23 +36,24 @@ impl Default for FieldSpec {
 /// A random, valid field: UAVs spread along the south and west edges, the target in the
 /// north-east, obstacles in between, nothing closer than the clearance to anything.
 pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
-    let mut rng = Rng::new(seed);
+    let mut rng = Rng::with_seed(seed);
     let s = spec.size_m;
     let bounds = Bounds { min: Vec3::new(-0.1 * s, -0.1 * s, 60.0), max: Vec3::new(1.1 * s, 1.1 * s, 600.0) };
     // The paper's model: the Voronoi graph's links from a UAV climb steeply, which only the
     // inclined-plane turns fly (an autopilot's plan needs the climb-limited graph).
     let aircraft = Aircraft { guidance: Guidance::Paper, ..Aircraft::default() };
     let keep_out = aircraft.clearance_m + 5.0;
-    let target = Vec3::new(s * rng.range(0.85, 1.0), s * rng.range(0.85, 1.0), rng.range(200.0, 400.0));
+    let target =
+        Vec3::new(s * range(&mut rng, 0.85, 1.0), s * range(&mut rng, 0.85, 1.0), range(&mut rng, 200.0, 400.0));
     let mut uavs: Vec<UavSpec> = Vec::new();
     let mut tries = 0;
     while uavs.len() < spec.uavs && tries < 100_000 {
         tries += 1;
-        let along = rng.range(0.0, s * 0.6);
-        let p = if rng.unit() < 0.5 {
-            Vec3::new(along, rng.range(0.0, 0.05 * s), rng.range(150.0, 450.0))
+        let along = range(&mut rng, 0.0, s * 0.6);
+        let p = if rng.f64() < 0.5 {
+            Vec3::new(along, range(&mut rng, 0.0, 0.05 * s), range(&mut rng, 150.0, 450.0))
         } else {
-            Vec3::new(rng.range(0.0, 0.05 * s), along, rng.range(150.0, 450.0))
+            Vec3::new(range(&mut rng, 0.0, 0.05 * s), along, range(&mut rng, 150.0, 450.0))
         };
         if uavs.iter().any(|u| u.position.metric_distance(&p) < 100.0) {
             continue;
@@ -80,7 +63,7 @@ pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
             id: format!("uav{n}"),
             sysid: SystemId(n as u8),
             position: p,
-            heading_deg: rng.range(0.0, 360.0),
+            heading_deg: range(&mut rng, 0.0, 360.0),
             aircraft,
         });
     }
@@ -88,17 +71,21 @@ pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
     tries = 0;
     while obstacles.len() < spec.obstacles && tries < 1_000_000 {
         tries += 1;
-        let c = Vec3::new(rng.range(0.05 * s, 0.95 * s), rng.range(0.05 * s, 0.95 * s), rng.range(80.0, 580.0));
-        let o = if rng.unit() < spec.cylinder_share {
+        let c = Vec3::new(
+            range(&mut rng, 0.05 * s, 0.95 * s),
+            range(&mut rng, 0.05 * s, 0.95 * s),
+            range(&mut rng, 80.0, 580.0),
+        );
+        let o = if rng.f64() < spec.cylinder_share {
             Obstacle::Cylinder {
                 cx: c.x,
                 cy: c.y,
-                radius: rng.range(30.0, 80.0),
+                radius: range(&mut rng, 30.0, 80.0),
                 base_z: 0.0,
-                top_z: rng.range(150.0, 500.0),
+                top_z: range(&mut rng, 150.0, 500.0),
             }
         } else {
-            Obstacle::Sphere { center: c, radius: rng.range(5.0, 40.0) }
+            Obstacle::Sphere { center: c, radius: range(&mut rng, 5.0, 40.0) }
         };
         let clear = |p: Vec3| o.distance_to_point(p) > keep_out;
         if clear(target) && uavs.iter().all(|u| clear(u.position)) {
@@ -156,7 +143,7 @@ pub const DENSE_FREE_SPACE_M: f64 = 120.0;
 /// and the target in the north-east corner, each at least `clearance_m +`
 /// [`DENSE_FREE_SPACE_M`] from every obstacle. Deterministic from `seed`.
 pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
-    let mut rng = Rng::new(seed ^ 0xD5E5_F1E1_D500_0013);
+    let mut rng = Rng::with_seed(seed ^ 0xD5E5_F1E1_D500_0013);
     let s = spec.size_m;
     let h = spec.height_m;
     let bounds = Bounds { min: Vec3::new(0.0, 0.0, 0.0), max: Vec3::new(s, s, h) };
@@ -166,17 +153,18 @@ pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
     let aircraft = Aircraft { clearance_m: spec.clearance_m, guidance: Guidance::Paper, ..Aircraft::default() };
     let free = spec.clearance_m + DENSE_FREE_SPACE_M;
     let zr = (0.25 * h, 0.75 * h);
-    let target = Vec3::new(s * rng.range(0.85, 0.95), s * rng.range(0.85, 0.95), rng.range(zr.0, zr.1));
+    let target =
+        Vec3::new(s * range(&mut rng, 0.85, 0.95), s * range(&mut rng, 0.85, 0.95), range(&mut rng, zr.0, zr.1));
     let mut uavs: Vec<UavSpec> = Vec::new();
     let mut tries = 0;
     while uavs.len() < spec.uavs && tries < 100_000 {
         tries += 1;
-        let along = rng.range(0.05 * s, 0.7 * s);
-        let across = rng.range(0.04 * s, 0.08 * s);
-        let p = if rng.unit() < 0.5 {
-            Vec3::new(along, across, rng.range(zr.0, zr.1))
+        let along = range(&mut rng, 0.05 * s, 0.7 * s);
+        let across = range(&mut rng, 0.04 * s, 0.08 * s);
+        let p = if rng.f64() < 0.5 {
+            Vec3::new(along, across, range(&mut rng, zr.0, zr.1))
         } else {
-            Vec3::new(across, along, rng.range(zr.0, zr.1))
+            Vec3::new(across, along, range(&mut rng, zr.0, zr.1))
         };
         if uavs.iter().any(|u| u.position.metric_distance(&p) < 150.0) {
             continue;
@@ -186,7 +174,7 @@ pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
             id: format!("uav{n}"),
             sysid: SystemId(n.min(254) as u8),
             position: p,
-            heading_deg: rng.range(0.0, 360.0),
+            heading_deg: range(&mut rng, 0.0, 360.0),
             aircraft,
         });
     }
@@ -194,8 +182,8 @@ pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
     tries = 0;
     while obstacles.len() < spec.obstacles && tries < 10_000_000 {
         tries += 1;
-        let c = Vec3::new(rng.range(0.0, s), rng.range(0.0, s), rng.range(0.0, h));
-        let o = Obstacle::Sphere { center: c, radius: rng.range(spec.min_radius_m, spec.max_radius_m) };
+        let c = Vec3::new(range(&mut rng, 0.0, s), range(&mut rng, 0.0, s), range(&mut rng, 0.0, h));
+        let o = Obstacle::Sphere { center: c, radius: range(&mut rng, spec.min_radius_m, spec.max_radius_m) };
         let clear = |p: Vec3| o.distance_to_point(p) > free;
         if clear(target) && uavs.iter().all(|u| clear(u.position)) {
             obstacles.push(o);

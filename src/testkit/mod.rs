@@ -23,5 +23,5 @@ mod vehicle;
 pub use config::{SimConfig, arduplane_params};
 pub use fields::{DENSE_FREE_SPACE_M, DenseSpec, FieldSpec, dense_scenario, random_scenario};
 pub use net::{Dir, Fate, SimNet};
-pub use peer::{LinkKnobs, Rng, TestPeer};
+pub use peer::{LinkKnobs, TestPeer};
 pub use vehicle::{SimStats, SimVehicle};

@@ -17,6 +17,7 @@ pub struct LinkKnobs {
     pub duplicate: f64,
     /// Extra delay of everything the peer sends.
     pub delay: Duration,
+    /// Seed of the loss and duplication draws.
     pub seed: u64,
     /// Sign what the peer sends with this key (it does not check incoming signatures).
     pub sign_with: Option<crate::link::SigningKey>,
@@ -31,26 +32,6 @@ impl Default for LinkKnobs {
 impl LinkKnobs {
     pub fn lossy(loss: f64, seed: u64) -> Self {
         LinkKnobs { loss, seed, ..Self::default() }
-    }
-}
-
-/// A small deterministic PRNG (xorshift64*), so the peer needs no `rand`.
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Rng(seed.max(1))
-    }
-
-    /// Uniform in [0, 1).
-    pub fn next_f64(&mut self) -> f64 {
-        let mut x = self.0;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.0 = x;
-        (x.wrapping_mul(0x2545F4914F6CDD1D) >> 11) as f64 / (1u64 << 53) as f64
     }
 }
 
@@ -119,7 +100,7 @@ async fn run_peer(
     knobs: LinkKnobs,
 ) {
     use tokio::time::Instant as TInstant;
-    let mut rng = Rng::new(knobs.seed);
+    let mut rng = fastrand::Rng::with_seed(knobs.seed);
     let mut framer = Framer::new();
     let mut buf = vec![0u8; 4096];
     let mut enc = Vec::with_capacity(300);
@@ -162,10 +143,10 @@ async fn run_peer(
             continue;
         };
         for bytes in outgoing {
-            if rng.next_f64() < knobs.loss {
+            if rng.f64() < knobs.loss {
                 continue;
             }
-            let copies = if rng.next_f64() < knobs.duplicate { 2 } else { 1 };
+            let copies = if rng.f64() < knobs.duplicate { 2 } else { 1 };
             for _ in 0..copies {
                 if knobs.delay.is_zero() {
                     let _ = sock.send_to(&bytes, to).await;
@@ -192,7 +173,7 @@ async fn run_peer(
             r = sock.recv_from(&mut buf) => {
                 let Ok((n, from)) = r else { continue };
                 remote = Some(from);
-                if rng.next_f64() < knobs.loss {
+                if rng.f64() < knobs.loss {
                     continue;
                 }
                 let now = TInstant::now().into_std();

@@ -4,7 +4,7 @@
 use super::*;
 use crate::ids::{ComponentId, SystemId};
 use crate::mission::MissionItem;
-use crate::testkit::{Dir, Fate, Rng, SimConfig, SimNet, SimVehicle};
+use crate::testkit::{Dir, Fate, SimConfig, SimNet, SimVehicle};
 use mavlink::dialects::common::{MavMessage, MavMissionResult, MavResult};
 use std::time::Duration;
 
@@ -197,9 +197,9 @@ fn upload_survives_duplicates_and_reordering() {
 #[test]
 fn upload_under_heavy_random_loss_beats_the_vehicle_rerequest_by_far() {
     for seed in 1..6u64 {
-        let mut rng = Rng::new(seed);
+        let mut rng = fastrand::Rng::with_seed(seed);
         let mut net =
-            SimNet::new(LAT).with_fate(move |_, _, _| if rng.next_f64() < 0.2 { Fate::Drop } else { Fate::Deliver });
+            SimNet::new(LAT).with_fate(move |_, _, _| if rng.f64() < 0.2 { Fate::Drop } else { Fate::Deliver });
         let mut v = vehicle(SimConfig::ardupilot(7), &net);
         let its = items(200);
         let st = upload(&mut net, &mut v, &its).unwrap();
@@ -437,9 +437,9 @@ fn set_current_is_never_resent_once_accepted_even_when_mission_current_is_lost()
 #[test]
 fn parameters_are_read_by_name_and_unknown_ones_are_reported_missing() {
     for loss in [0.0, 0.3] {
-        let mut rng = Rng::new(11);
+        let mut rng = fastrand::Rng::with_seed(11);
         let mut net =
-            SimNet::new(LAT).with_fate(move |_, _, _| if rng.next_f64() < loss { Fate::Drop } else { Fate::Deliver });
+            SimNet::new(LAT).with_fate(move |_, _, _| if rng.f64() < loss { Fate::Drop } else { Fate::Deliver });
         let mut v = vehicle(SimConfig::ardupilot(7), &net);
         let names = ["AIRSPEED_MIN", "ROLL_LIMIT_DEG", "NO_SUCH_PARAM", "AIRSPEED_MIN"];
         let mut r = ParamReader::new(peer(), &names, MissionTiming::default(), RttEstimator::default()).unwrap();
@@ -475,9 +475,9 @@ fn random_drops_duplicates_and_reordering_never_corrupt_or_fail_an_upload() {
     // delayed behind later ones (5 %), against ArduPilot- and PX4-like vehicles.
     for seed in 1..=150u64 {
         for cfg in [SimConfig::ardupilot(7), SimConfig::px4(7)] {
-            let mut rng = Rng::new(seed);
+            let mut rng = fastrand::Rng::with_seed(seed);
             let fate = move |_: Dir, _: u64, _: &MavMessage| {
-                let r = rng.next_f64();
+                let r = rng.f64();
                 if r < 0.10 {
                     Fate::Drop
                 } else if r < 0.15 {
