@@ -15,15 +15,8 @@ use std::time::{Duration, Instant};
 const SIZE: usize = 65_000;
 
 fn random(n: usize, seed: u64) -> Vec<u8> {
-    let mut x = seed.max(1);
-    (0..n)
-        .map(|_| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 24) as u8
-        })
-        .collect()
+    let mut rng = fastrand::Rng::with_seed(seed);
+    (0..n).map(|_| rng.u8(..)).collect()
 }
 
 fn valid_frames(n: usize) -> Vec<u8> {
