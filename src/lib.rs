@@ -19,8 +19,8 @@ pub mod scenario;
 pub mod server;
 pub mod service;
 pub mod store;
-pub mod testgen;
-pub mod testpeer;
+#[cfg(any(test, feature = "test-util"))]
+pub mod testkit;
 pub mod upload;
 pub mod vehicle;
 pub mod wire;

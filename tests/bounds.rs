@@ -16,7 +16,7 @@ use rendezvous::plan::rendezvous::lengthen::lengthen;
 use rendezvous::plan::rendezvous::{UavCandidates, match_lengths};
 use rendezvous::plan::{FlyablePlan, flyable_plan};
 use rendezvous::scenario::{Aircraft, Bounds, Guidance, RendezvousMode, Scenario};
-use rendezvous::testgen::{FieldSpec, random_scenario};
+use rendezvous::testkit::{FieldSpec, random_scenario};
 use std::f64::consts::{PI, TAU};
 use std::path::Path;
 
