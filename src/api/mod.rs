@@ -5,6 +5,9 @@
 //! Every error is an [`ApiError`] with its status code and a `{"error": ...}` body; so
 //! are unknown routes (404), wrong methods (405), oversized bodies (413) and missing
 //! tokens (401, checked before any handler runs, so a refused request changes nothing).
+//!
+//! May import: `service`, `plandoc`, `flight` (its options), `store`, `scenario`, `geometry`,
+//! `vehicle`, `link`, `ids`. Never `server` or `cli`.
 
 pub mod error;
 mod events;

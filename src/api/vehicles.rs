@@ -30,7 +30,7 @@ pub fn vehicle_json(s: &VehicleState, now: Instant) -> Value {
 )]
 async fn list(State(svc): State<AppState>) -> Json<Vec<Value>> {
     let now = Instant::now();
-    Json(crate::cli::vehicles::states(&svc.gcs).iter().map(|s| vehicle_json(s, now)).collect())
+    Json(svc.gcs.vehicle_states().iter().map(|s| vehicle_json(s, now)).collect())
 }
 
 /// One vehicle by MAVLink system id (the first link that heard it).

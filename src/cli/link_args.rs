@@ -16,7 +16,7 @@ pub struct LinkArgs {
     #[arg(long, default_value_t = 255)]
     pub gcs_sysid: u8,
     /// Our MAVLink component id.
-    #[arg(long, default_value_t = 190)]
+    #[arg(long, default_value_t = ComponentId::MISSION_PLANNER.0)]
     pub gcs_compid: u8,
     /// MAVLink 2 signing key file (32 raw bytes or 64 hex digits): sign what we send.
     #[arg(long)]

@@ -2,6 +2,8 @@
 //!
 //! Exit status: 0 success, 1 a failure while doing the job (no path, link down, upload
 //! rejected), 2 bad input (a mission or plan file that does not validate, bad flags).
+//!
+//! May import anything of the library; nothing imports it but `main.rs`.
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -2,8 +2,6 @@
 
 use super::InputError;
 use super::link_args::{LinkArgs, runtime};
-use crate::link::Gcs;
-use crate::vehicle::VehicleState;
 use std::time::Duration;
 
 #[derive(Debug, clap::Args)]
@@ -18,13 +16,6 @@ pub struct Args {
     pub json: bool,
 }
 
-/// Every vehicle heard on `gcs` (one entry per vehicle and link), in system id order: what
-/// `--json` prints, one object each, and what the daemon's `/v1/vehicles` serves.
-pub fn states(gcs: &Gcs) -> Vec<VehicleState> {
-    let table = gcs.vehicles().borrow().clone();
-    table.values().map(|v| v.state().borrow().clone()).collect()
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.wait.is_finite() && args.wait >= 0.0) {
         return Err(InputError::Seconds { flag: "wait", value: args.wait }.into());
@@ -33,7 +24,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (states, now) = rt.block_on(async {
         let gcs = args.link.open()?;
         tokio::time::sleep(Duration::from_secs_f64(args.wait)).await;
-        Ok::<_, anyhow::Error>((states(&gcs), std::time::Instant::now()))
+        Ok::<_, anyhow::Error>((gcs.vehicle_states(), std::time::Instant::now()))
     })?;
     if args.json {
         for s in &states {

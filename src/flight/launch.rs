@@ -3,9 +3,9 @@
 //! where they will be), build and upload every mission (again with a longer lead when the
 //! uploads outlast it), then start every aircraft on its own clock at the planned moment.
 
+use super::flow::{FlyError, FlyEvent, FlyOptions, FlyStage, PerUav, StartFailure, who};
 use super::live::{LiveError, Motion, course_deg, live_scenario};
 use super::ready::{track_of, vehicle_now, wait_until};
-use super::run::{FlyError, FlyEvent, FlyOptions, FlyStage, PerUav, who};
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::ids::SystemId;
@@ -16,7 +16,6 @@ use crate::plan::{FlyablePlan, PlanError, flyable_plan};
 use crate::plandoc::doc::{LimitDoc, PlanDoc};
 use crate::plandoc::{attach_missions, mission_inputs, plan_doc};
 use crate::scenario::Scenario;
-use crate::upload::MissionError;
 use crate::vehicle::{UploadReport, VehicleHandle};
 use crate::wire::modes::ArduPlaneMode;
 use futures::future::join_all;
@@ -28,7 +27,7 @@ const MODE_AUTO: u32 = ArduPlaneMode::Auto.number();
 /// The start must still be this far ahead once every upload verified; otherwise the plan
 /// is made again with a longer lead.
 const START_MARGIN: Duration = Duration::from_millis(300);
-pub(super) const MAX_ATTEMPTS: usize = 3;
+const MAX_ATTEMPTS: usize = 3;
 /// Plans made again, each after the aircraft flew on ([`replan_wait_s`]), when none is
 /// flyable from where they will be at the start.
 const MAX_REPLANS: usize = 3;
@@ -40,19 +39,6 @@ const MODE_CONFIRM: Duration = Duration::from_secs(5);
 
 /// Where each aircraft starts, if known: position and course (degrees).
 pub(super) type Starts = Vec<Option<(Vec3, Option<f64>)>>;
-
-/// Why one aircraft did not start.
-#[derive(Debug, thiserror::Error)]
-pub enum StartFailure {
-    #[error("set current item {item}: {error}")]
-    SetCurrent { item: u16, error: MissionError },
-    #[error("set mode AUTO: {0}")]
-    SetMode(MissionError),
-    #[error("mode change to AUTO accepted, but the heartbeat still says mode {mode} after {waited:?}")]
-    ModeNotShown { mode: u32, waited: Duration },
-    #[error("in AUTO, but MISSION_CURRENT says {} instead of item {item} after {waited:?}", current.map_or("nothing".to_string(), |c| c.to_string()))]
-    ItemNotShown { current: Option<u16>, item: u16, waited: Duration },
-}
 
 /// What was uploaded, and when each aircraft starts on its own clock.
 pub(super) struct Launch {
@@ -288,7 +274,7 @@ pub(super) async fn plan_and_upload(
             return Ok(Launch { doc, missions, uploads, start_boot });
         }
         if attempt >= MAX_ATTEMPTS {
-            return Err(FlyError::TooSlow(lead));
+            return Err(FlyError::TooSlow { attempts: MAX_ATTEMPTS, lead });
         }
         lead *= 2;
         events(FlyEvent::Info(format!("uploads outlasted the lead; planning again with a {lead:?} lead")));

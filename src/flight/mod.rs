@@ -8,6 +8,7 @@
 
 pub mod arrival;
 pub mod control;
+pub mod flow;
 pub mod follow;
 pub mod launch;
 pub mod live;

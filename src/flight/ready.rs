@@ -2,8 +2,8 @@
 //! level with a GPS fix inside the box, its home, its autopilot's limits, the vehicles'
 //! clock rate, and the planned airspeed flown.
 
+use super::flow::{FlyError, FlyEvent, FlyOptions, who};
 use super::live::{MAX_LEVEL_VZ_MPS, TrackPoint, fix_of, track_point};
-use super::run::{FlyError, FlyEvent, FlyOptions, who};
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::link::Gcs;
 use crate::plandoc::doc::LimitDoc;

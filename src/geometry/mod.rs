@@ -1,6 +1,8 @@
 //! Geometry: vectors, frames, and the path primitives (lines, arcs) every later stage uses.
 //!
 //! Pure: no I/O, no async. Everything is in local ENU metres unless a name says otherwise.
+//!
+//! May import: nothing of the crate (the `nalgebra` crate only).
 
 pub mod frames;
 pub mod vector;

@@ -38,7 +38,7 @@ use super::url::LinkUrl;
 use crate::ids::SystemId;
 use crate::mission::MissionItem;
 use crate::upload::MissionError;
-use crate::vehicle::{UploadReport, VehicleHandle};
+use crate::vehicle::{UploadReport, VehicleHandle, VehicleState};
 use mavlink::dialects::common::MavState;
 use std::sync::Arc;
 use std::time::Duration;
@@ -234,6 +234,12 @@ impl Gcs {
     /// Every vehicle heard, keyed by (system, link). Follow with `changed()`.
     pub fn vehicles(&self) -> watch::Receiver<VehicleTable> {
         self.table.clone()
+    }
+
+    /// The state of every vehicle heard (one entry per vehicle and link), in system id
+    /// order: what `rendezvous vehicles --json` prints and `/v1/vehicles` serves.
+    pub fn vehicle_states(&self) -> Vec<VehicleState> {
+        self.table.borrow().values().map(|v| v.state().borrow().clone()).collect()
     }
 
     /// The vehicle with this system id, if heard (on the first link that heard it).

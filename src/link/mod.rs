@@ -9,6 +9,9 @@
 //! ([`codec`]: linear time on garbage, lenient on enum values the dialect does not know)
 //! and serialised with the `mavlink` crate; MAVLink 1 and 2 are accepted, MAVLink 2 is
 //! sent.
+//!
+//! May import: `vehicle`, `upload`, `mission` (items), `wire`, `input`, `ids`. Never `flight` or
+//! above.
 
 pub mod codec;
 mod gcs;

@@ -1,4 +1,6 @@
 //! Mission items: from planned paths to the MAVLink items an autopilot flies.
+//!
+//! May import: `plan` (its flight model), `scenario`, `geometry`, `ids`. Never `plandoc` or above.
 
 pub mod autopilot;
 pub mod build;

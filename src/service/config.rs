@@ -253,7 +253,7 @@ impl Config {
             }
         };
         let gcs_sysid = id("sysid", raw.gcs.sysid, 255, 1..=255);
-        let gcs_compid = id("compid", raw.gcs.compid, 190, 0..=255);
+        let gcs_compid = id("compid", raw.gcs.compid, crate::ids::ComponentId::MISSION_PLANNER.0, 0..=255);
 
         let on_abort = match raw.flight.on_abort.as_deref() {
             None | Some("rtl") => OnAbort::Rtl,

@@ -141,7 +141,7 @@ impl Service {
     }
 
     /// Stop: event streams and flights end (running flights are marked interrupted, waiting
-    /// at most [`SHUTDOWN_GRACE`] for them), background tasks end, the links close.
+    /// at most `SHUTDOWN_GRACE` for them), background tasks end, the links close.
     pub async fn close(&self) {
         self.shutdown.cancel();
         if tokio::time::timeout(SHUTDOWN_GRACE, self.flights.wait()).await.is_err() {

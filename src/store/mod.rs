@@ -11,6 +11,8 @@
 //! Calls are synchronous and short (single rows by primary key, small transactions): the
 //! daemon makes them from async handlers directly, under one mutex, which is simpler than
 //! a thread hop and well under a millisecond.
+//!
+//! May import: nothing of the crate (`rusqlite`, `serde`).
 
 pub mod model;
 

@@ -98,7 +98,11 @@ impl SimNet {
         limit: Duration,
     ) -> Result<M::Output, MissionError> {
         let start = self.now;
-        let gcs = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+        let gcs = MavHeader {
+            system_id: crate::ids::SystemId::DEFAULT_GCS.0.into(),
+            component_id: crate::ids::ComponentId::MISSION_PLANNER.0,
+            sequence: 0,
+        };
         m.start(self.now);
         loop {
             self.flush(m, v);

@@ -62,7 +62,7 @@ impl SimVehicle {
             cfg,
             mission: Vec::new(),
             receiving: None,
-            gcs: (255, 190),
+            gcs: (SystemId::DEFAULT_GCS.0, ComponentId::MISSION_PLANNER.0),
             current: 0,
             armed: false,
             custom_mode: 0,
@@ -393,7 +393,7 @@ impl SimVehicle {
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_REQUEST_MESSAGE => {
-                if c.param1 as u32 == 242 {
+                if c.param1 as u32 == <HOME_POSITION_DATA as mavlink::MessageData>::ID {
                     self.out.push_back(self.home_position());
                 }
                 MavResult::MAV_RESULT_ACCEPTED

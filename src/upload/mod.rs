@@ -22,6 +22,9 @@
 //!   INVALID_PARAM*, UNSUPPORTED*, DENIED, OPERATION_CANCELLED) are final at once.
 //! - A stray MISSION_ACK(ACCEPTED) can end a clear early, so the vehicle handle verifies a
 //!   clear (and every upload) by reading the mission back.
+//!
+//! May import: `mission` (items), `wire`, `ids`; in tests `testkit`. Never `vehicle`, `link` or
+//! above.
 
 pub mod command;
 pub mod error;

@@ -6,6 +6,9 @@
 //!                          ^   |
 //!   VehicleHandle --mpsc---+   +--watch--> VehicleState, Progress
 //! ```
+//!
+//! May import: `upload`, `mission` (items), `wire`, `ids`. Never `link` (which spawns the vehicle
+//! tasks) or above.
 
 mod actor;
 pub mod state;

@@ -8,12 +8,8 @@
 
 pub mod modes;
 
-use crate::ids::ComponentId;
 use std::net::SocketAddr;
 use std::time::Duration;
-
-/// The component id we use as a ground station unless told otherwise (MAV_COMP_ID_MISSIONPLANNER).
-pub const GCS_COMPONENT: ComponentId = ComponentId::MISSION_PLANNER;
 
 /// An enum value the dialect has no name for, as it was on the wire.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -26,6 +26,8 @@
 //! parameters and the airframe, `atmosphere` the ISA and EAS2TAS, `l1` and `tecs` the two
 //! control laws, `aircraft` the airframe and its autopilot stepped in time, `track` what a
 //! flight returns, and `fly` the entry points ([`simulate`], [`steady_circle_radius`]).
+//!
+//! May import: `geometry` only (it is the lowest room of `plan`).
 
 mod aircraft;
 pub mod atmosphere;

@@ -308,7 +308,7 @@ pub fn build(c: &Corner, kind: TransitionKind, r: f64, dg: f64, extra_loops: u32
     }
 }
 
-/// A lateral S-shaped detour on a straight piece **[X]** (not in the paper): turn by
+/// A lateral S-shaped detour on a straight piece **(X)** (not in the paper): turn by
 /// `alpha`, counter-turn by `2 alpha` (plus `extra_loops` full revolutions), turn back by
 /// `alpha`, rejoining the same line `4 r sin(alpha)` further on. Its excess length
 /// `4 r (alpha - sin alpha) + 2 pi r m` is continuous and increasing in `alpha` on

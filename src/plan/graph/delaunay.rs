@@ -16,7 +16,7 @@
 //! that is not strictly positively oriented, or a point location that does not end, is
 //! [`Degenerate`], and the caller falls back to Qhull.
 //!
-//! The outer tetrahedron is finite (its corners [`SUPER_SCALE`] extents away), so the
+//! The outer tetrahedron is finite (its corners `SUPER_SCALE` extents away), so the
 //! tetrahedra near the convex hull of the input can differ from the true Delaunay ones;
 //! the planner's sites are surrounded by their mirrors, and such tetrahedra lie outside
 //! the flyable box, whose Voronoi vertices are dropped anyway.

@@ -2,6 +2,8 @@
 //!
 //! All exporters read the JSON plan only, so a plan can be exported on another machine
 //! long after it was made.
+//!
+//! May import: `plandoc::doc`, `mission` (items), `geometry`.
 
 pub mod geojson;
 pub mod qgc;
