@@ -8,7 +8,7 @@
 #
 # By default the aircraft are the pymavlink SITL stubs (sitl/launch.py). With --arduplane
 # they are real ArduPlane 4.5.6 SITL instances (sitl/arduplane.py: airborne and loitering
-# through each UAV's start position; needs ARDUPLANE_BIN or ../shared/arduplane/arduplane,
+# through each UAV's start position; needs ARDUPLANE_BIN or ~/.local/share/rendezvous/arduplane/arduplane,
 # see sitl/README.md), on instances ${ARDUPLANE_INSTANCE_BASE:-0}.. . SPEEDUP (default 10)
 # sets the simulation speed. Ctrl-C stops everything; no process is left behind.
 set -euo pipefail

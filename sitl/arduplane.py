@@ -11,8 +11,8 @@ removes their temporary directories (also on failure).
 
 Exit codes: 0 stopped on request; 1 an aircraft failed to get ready (or an ArduPlane
 died); 2 bad input (mission file, flags); 3 no ArduPlane binary or defaults file (the
-message says how to get one: ARDUPLANE_BIN, or build ArduPilot's tag Plane-4.5.6 with
-`./waf configure --board sitl --disable-networking && ./waf plane`).
+message says how to get one: ARDUPLANE_BIN, or ~/.local/share/rendezvous/arduplane/ holding
+an ArduPlane 4.5.6 SITL built as ArduPilot's SITL documentation says).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--instance-base", type=int, default=0, metavar="N",
                    help="aircraft i runs as -I N+i (TCP 5760+10(N+i), ...) (default 0)")
     p.add_argument("--bin", metavar="PATH", help="ArduPlane SITL binary (default $ARDUPLANE_BIN, else "
-                                                 "../shared/arduplane/arduplane next to the repository)")
+                                                 "~/.local/share/rendezvous/arduplane/arduplane)")
     p.add_argument("--defaults", metavar="PATH", help="plane.parm (default $ARDUPLANE_DEFAULTS, else next to the binary)")
     p.add_argument("--uav", action="append", metavar="ID", help="only these UAVs (repeatable; default all)")
     p.add_argument("--wind-speed", type=float, metavar="M_S", help="SIM_WIND_SPD (m/s)")

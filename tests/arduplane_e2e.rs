@@ -12,8 +12,8 @@
 //! guidance) and both spreads are printed side by side. After every flight no process it
 //! started is left and the harness's temporary directories are gone.
 //!
-//! The binary: `ARDUPLANE_BIN` (`plane.parm` next to it, or `ARDUPLANE_DEFAULTS`), else
-//! `shared/arduplane/arduplane` beside the repository or beside one of its ancestors (as
+//! The binary: `ARDUPLANE_BIN` (`plane.parm` next to it, or `ARDUPLANE_DEFAULTS`), else the
+//! per-user `~/.local/share/rendezvous/arduplane/arduplane` (as
 //! `sitl/rendezvous_sitl/harness.py` finds it). Without it the test says how to get one and
 //! passes. Instances: `ARDUPLANE_INSTANCE_BASE` if set, else a block chosen from this
 //! process's id, each flight on its own instances, so that concurrent runs do not collide.
@@ -49,9 +49,19 @@ fn say(text: &str) {
 }
 
 const HOW_TO_ENABLE: &str = "set ARDUPLANE_BIN=/path/to/arduplane (plane.parm next to it, or ARDUPLANE_DEFAULTS), \
-or put it at ../shared/arduplane/arduplane beside the repository; to build it: ArduPilot at tag Plane-4.5.6, \
-`./waf configure --board sitl --disable-networking && ./waf plane` (binary build/sitl/bin/arduplane, defaults \
-Tools/autotest/models/plane.parm), see README.md \"Real ArduPlane (SITL)\"";
+or put both in ~/.local/share/rendezvous/arduplane/; ArduPlane 4.5.6 SITL (ArduPilot tag Plane-4.5.6) is built as \
+ArduPilot's documentation says (https://ardupilot.org/dev/docs/sitl-simulator-software-in-the-loop.html); see \
+docs/testing.md";
+
+/// The per-user place of the binary, as the harness has it: `$XDG_DATA_HOME` (else
+/// `~/.local/share`) `/rendezvous/arduplane/arduplane`.
+fn user_binary() -> Option<PathBuf> {
+    let data = std::env::var_os("XDG_DATA_HOME")
+        .filter(|s| !s.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/share")))?;
+    Some(data.join("rendezvous/arduplane/arduplane"))
+}
 
 fn executable(p: &Path) -> bool {
     std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
@@ -67,15 +77,12 @@ fn find_arduplane() -> Result<PathBuf, String> {
             assert!(executable(&p), "ARDUPLANE_BIN={} is not an executable file; {HOW_TO_ENABLE}", p.display());
             p
         }
-        // <repo>/../shared/arduplane/arduplane, or the same beside a further ancestor (a git
-        // worktree under <repo>/../wt/NAME still finds the shared one), as harness.py does.
-        None => root()
-            .ancestors()
-            .skip(1)
-            .map(|d| d.join("shared/arduplane/arduplane"))
-            .find(|p| p.exists())
-            .filter(|p| executable(p))
-            .ok_or_else(|| "ARDUPLANE_BIN is not set and there is no ../shared/arduplane/arduplane".to_string())?,
+        None => user_binary().filter(|p| executable(p)).ok_or_else(|| {
+            format!(
+                "ARDUPLANE_BIN is not set and there is no {}",
+                user_binary().map_or("per-user binary (no HOME)".into(), |p| p.display().to_string())
+            )
+        })?,
     };
     let defaults = std::env::var_os("ARDUPLANE_DEFAULTS")
         .filter(|s| !s.is_empty())

@@ -59,11 +59,11 @@ ARM_RETRY_SIM_S = 2.0
 SERIAL0_POSITION_US = 200_000
 GRACE_S = 3.0
 
-BUILD_HINT = ("build it from ArduPilot's tag Plane-4.5.6 (git clone https://github.com/ArduPilot/ardupilot; "
-              "git checkout Plane-4.5.6; git submodule update --init --recursive; "
-              "./waf configure --board sitl --disable-networking && ./waf plane; the binary is build/sitl/bin/arduplane, "
-              "the defaults Tools/autotest/models/plane.parm) and set ARDUPLANE_BIN=/path/to/arduplane "
-              "(and ARDUPLANE_DEFAULTS=/path/to/plane.parm unless it lies next to the binary)")
+BUILD_HINT = ("build ArduPlane 4.5.6 SITL (ArduPilot tag Plane-4.5.6) as ArduPilot's documentation says "
+              "(https://ardupilot.org/dev/docs/sitl-simulator-software-in-the-loop.html), then set "
+              "ARDUPLANE_BIN=/path/to/arduplane (and ARDUPLANE_DEFAULTS=/path/to/plane.parm, ArduPilot's "
+              "Tools/autotest/models/plane.parm, unless it lies next to the binary), or put both in "
+              "~/.local/share/rendezvous/arduplane/")
 
 
 class NoBinary(Exception):
@@ -82,31 +82,31 @@ def repo_root() -> str:
     return os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def default_binary() -> str | None:
-    """<repo>/../shared/arduplane/arduplane, or the same below a further ancestor (a git
-    worktree under e.g. <repo>/../wt/NAME still finds the shared one)."""
-    d = repo_root()
-    while True:
-        parent = os.path.dirname(d)
-        cand = os.path.join(parent, "shared", "arduplane", "arduplane")
-        if os.path.exists(cand):
-            return cand
-        if parent == d:
-            return None
-        d = parent
+def user_binary_path(env=None) -> str:
+    """The per-user place of the binary: `$XDG_DATA_HOME/rendezvous/arduplane/arduplane`
+    (`~/.local/share/...` without XDG_DATA_HOME), outside any checkout."""
+    env = os.environ if env is None else env
+    data = env.get("XDG_DATA_HOME") or os.path.join(os.path.expanduser("~"), ".local", "share")
+    return os.path.join(data, "rendezvous", "arduplane", "arduplane")
+
+
+def default_binary(env=None) -> str | None:
+    """The per-user binary (see `user_binary_path`), if there is one."""
+    cand = user_binary_path(env)
+    return cand if os.path.exists(cand) else None
 
 
 def find_binary(bin_arg: str | None = None, defaults_arg: str | None = None, env=None) -> tuple[str, str]:
-    """(arduplane binary, plane.parm): `bin_arg`, else env ARDUPLANE_BIN, else
-    <repo>/../shared/arduplane/arduplane; the defaults from `defaults_arg`, env
-    ARDUPLANE_DEFAULTS, or plane.parm next to the binary."""
+    """(arduplane binary, plane.parm): `bin_arg`, else env ARDUPLANE_BIN, else the per-user
+    binary (`user_binary_path`); the defaults from `defaults_arg`, env ARDUPLANE_DEFAULTS,
+    or plane.parm next to the binary."""
     env = os.environ if env is None else env
     path = bin_arg or env.get("ARDUPLANE_BIN")
     if not path:
-        path = default_binary()
+        path = default_binary(env)
     if not path:
-        raise NoBinary("no ArduPlane SITL binary: ARDUPLANE_BIN is not set and there is no ../shared/arduplane/arduplane "
-                       "beside the repository; " + BUILD_HINT)
+        raise NoBinary(f"no ArduPlane SITL binary: ARDUPLANE_BIN is not set and there is no {user_binary_path(env)}; "
+                       + BUILD_HINT)
     if not (os.path.isfile(path) and os.access(path, os.X_OK)):
         raise NoBinary(f"ArduPlane SITL binary {path!r} does not exist or is not executable; " + BUILD_HINT)
     defaults = defaults_arg or env.get("ARDUPLANE_DEFAULTS") or os.path.join(os.path.dirname(path), "plane.parm")

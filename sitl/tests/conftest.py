@@ -82,4 +82,4 @@ def fly(veh, seconds, dt=0.02, every=None):
 def pytest_addoption(parser):
     parser.addoption("--rerecord-ap", action="store_true", default=False,
                      help="test_apguide.py: re-record the ArduPlane golden data with the SITL binary "
-                          "(ARDUPLANE_BIN or ../shared/arduplane; ~10 min, instances -I 10..12) before comparing")
+                          "(ARDUPLANE_BIN or ~/.local/share/rendezvous/arduplane; ~10 min, instances -I 10..12) before comparing")

@@ -8,7 +8,7 @@ calm and in a 5 m/s wind), recorded by `compare_flight.py record`. Here the stub
 case in-process from ArduPlane's recorded start state with the same mission items,
 parameters and wind, and its waypoint times, end time, flown radius and cross-track error
 must agree. No binary needed; `pytest --rerecord-ap` re-records the data first when the
-binary is found (ARDUPLANE_BIN or ../shared/arduplane), else that part is skipped.
+binary is found (ARDUPLANE_BIN or ~/.local/share/rendezvous/arduplane), else that part is skipped.
 """
 
 import json

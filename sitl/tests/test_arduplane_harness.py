@@ -1,7 +1,7 @@
 """sitl/arduplane.py: real ArduPlane SITL instances airborne for a GCS, and nothing left behind.
 
-The tests with real aircraft need the binary (ARDUPLANE_BIN, or ../shared/arduplane/ beside
-the repository) and are skipped with the reason otherwise. They use ArduPlane instances
+The tests with real aircraft need the binary (ARDUPLANE_BIN, or ~/.local/share/rendezvous/arduplane/
+outside the repository) and are skipped with the reason otherwise. They use ArduPlane instances
 ARDUPLANE_INSTANCE_BASE .. +2 (default 0..2) and take ~10 s each at speedup 10.
 """
 
@@ -62,7 +62,8 @@ def test_missing_binary_exits_3_and_says_how_to_get_one(tmp_path):
     r = subprocess.run([sys.executable, SCRIPT, THREE, "--gcs", "udp:127.0.0.1:9"], env=env,
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == harness.EXIT_NO_BINARY
-    assert "ARDUPLANE_BIN" in r.stderr and "Plane-4.5.6" in r.stderr and "./waf plane" in r.stderr
+    assert "ARDUPLANE_BIN" in r.stderr and "Plane-4.5.6" in r.stderr and "ardupilot.org/dev/docs" in r.stderr
+    assert "waf" not in r.stderr, "no build recipe: ArduPilot's documentation says how"
     assert r.stdout == ""
 
 

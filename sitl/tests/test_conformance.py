@@ -4,7 +4,7 @@ normalised replies compared (rendezvous_sitl/conformance.py says what is kept an
 The stub is always compared with the golden transcript recorded once from the real binary
 (tests/data/arduplane-4.5.6-conformance.json), so machines without the binary still check
 the stub against ArduPlane's replies. Where the binary is found (ARDUPLANE_BIN or
-../shared/arduplane/ beside the repository) it also runs live (instance
+~/.local/share/rendezvous/arduplane/) it also runs live (instance
 ARDUPLANE_INSTANCE_BASE, default 0; ~25 s) and is compared with the golden file and with the
 stub. CONFORMANCE_RECORD=1 rewrites the golden file from the live run.
 """

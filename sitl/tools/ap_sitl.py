@@ -6,8 +6,8 @@ parameter file, talk to it over SERIAL0 (TCP 5760 + 10 x instance), upload a mis
 takes off, flies a lead-in leg and then the test waypoints, and record what it flew:
 positions, attitude, airspeed, the mission items it reported reached, and STATUSTEXT.
 
-The binary is found through `ARDUPLANE_BIN`, else `../shared/arduplane/arduplane` relative
-to the repository. Every process started here is killed by its own pid on exit (normal,
+The binary is found through `ARDUPLANE_BIN`, else the per-user
+`~/.local/share/rendezvous/arduplane/arduplane`. Every process started here is killed by its own pid on exit (normal,
 exception, SIGTERM/SIGINT), and its directory removed unless `keep_dir`.
 """
 
@@ -20,6 +20,7 @@ import shutil
 import signal
 import socket
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -31,6 +32,8 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as apm  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(REPO, "sitl"))
+from rendezvous_sitl import harness  # noqa: E402
 LIVE: set = set()  # the instances running now (stop_all on a signal)
 _LIVE_LOCK = threading.Lock()
 DEFAULT_HOME = (-35.363261, 149.165230, 584.0, 90.0)
@@ -39,16 +42,13 @@ AUTO_MODE = 10
 
 
 def find_binary() -> str | None:
-    """`ARDUPLANE_BIN`, else `../shared/arduplane/arduplane` from the repository (or from the
-    directory above it, for a git worktree one level deeper)."""
+    """`ARDUPLANE_BIN`, else the per-user `~/.local/share/rendezvous/arduplane/arduplane`
+    (see `rendezvous_sitl.harness.user_binary_path`)."""
     env = os.environ.get("ARDUPLANE_BIN")
     if env:
         return env if os.access(env, os.X_OK) else None
-    for cand in (os.path.join(REPO, "..", "shared", "arduplane", "arduplane"),
-                 os.path.join(REPO, "..", "..", "shared", "arduplane", "arduplane")):
-        if os.access(cand, os.X_OK):
-            return os.path.abspath(cand)
-    return None
+    cand = harness.user_binary_path()
+    return cand if os.access(cand, os.X_OK) else None
 
 
 def _pdeathsig():

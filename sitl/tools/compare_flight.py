@@ -3,7 +3,7 @@
 compare tracks and timings.
 
     compare_flight.py record [--cases PATTERN] [--wind-only|--calm-only] [--jobs 3] [--out FILE]
-        fly every case with the ArduPlane binary (ARDUPLANE_BIN or ../shared/arduplane), in
+        fly every case with the ArduPlane binary (ARDUPLANE_BIN or ~/.local/share/rendezvous/arduplane), in
         parallel on instances -I 10.. (speedup 10), and write the recorded results (the
         golden data of sitl/tests/test_apguide.py, default sitl/tests/data/ap_golden.json)
     compare_flight.py compare [--golden FILE] [--cases PATTERN] [--json OUT]
