@@ -66,7 +66,7 @@ pub(super) fn replannable(e: &FlyError) -> bool {
         FlyError::Plan(p) => match p {
             PlanError::Graph(g) => !matches!(g, crate::plan::graph::GraphError::Voronoi(_)),
             PlanError::Rendezvous(r) => matches!(r, R::NoFlyableCandidate { .. } | R::Infeasible { .. }),
-            PlanError::Invalid { .. } | PlanError::ClimbLimit { .. } | PlanError::NoFlyablePath { .. } => true,
+            PlanError::Invalid { .. } | PlanError::Climb { .. } | PlanError::NoFlyablePath { .. } => true,
         },
         _ => false,
     }

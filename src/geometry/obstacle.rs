@@ -94,6 +94,35 @@ impl Obstacle {
         }
     }
 
+    /// The altitudes at horizontal position `(x, y)` closer than `margin` to the solid: the
+    /// vertical chord through the solid grown by `margin`, as `(low, high)`; `None` when the
+    /// vertical line there keeps `margin` from it. Exact for both kinds: a sphere's grown
+    /// solid is a sphere of radius `radius + margin`; a cylinder's is the cylinder grown by
+    /// `margin` sideways with rounded rims (within `margin` of the rim circle).
+    pub fn forbidden_span(&self, x: f64, y: f64, margin: f64) -> Option<(f64, f64)> {
+        match *self {
+            Obstacle::Sphere { center, radius } => {
+                let d2 = (x - center.x).powi(2) + (y - center.y).powi(2);
+                let r = radius + margin;
+                (d2 < r * r).then(|| {
+                    let h = (r * r - d2).sqrt();
+                    (center.z - h, center.z + h)
+                })
+            }
+            Obstacle::Cylinder { cx, cy, radius, base_z, top_z } => {
+                let d = (x - cx).hypot(y - cy);
+                if d <= radius {
+                    Some((base_z - margin, top_z + margin))
+                } else if d < radius + margin {
+                    let h = (margin * margin - (d - radius).powi(2)).max(0.0).sqrt();
+                    Some((base_z - h, top_z + h))
+                } else {
+                    None
+                }
+            }
+        }
+    }
+
     /// Minimum distance from the segment `a..b` to the solid.
     pub fn distance_to_segment(&self, a: Vec3, b: Vec3) -> f64 {
         match *self {
@@ -234,6 +263,13 @@ impl ObstacleIndex {
             .all(|id| self.obstacles[id].distance_to_segment(a, b) >= margin)
     }
 
+    /// Obstacles whose box, grown by `margin`, meets the vertical prism over the ground
+    /// rectangle `(x0, y0)..(x1, y1)` (every altitude).
+    pub fn ground_rect(&self, x0: f64, y0: f64, x1: f64, y1: f64, margin: f64) -> impl Iterator<Item = usize> + '_ {
+        let env = AABB::from_corners([x0 - margin, y0 - margin, -1e12], [x1 + margin, y1 + margin, 1e12]);
+        self.tree.locate_in_envelope_intersecting(&env).map(|i| i.id)
+    }
+
     /// The first obstacle closer than `margin` to point `p`, with that distance.
     pub fn point_violation(&self, p: Vec3, margin: f64) -> Option<(usize, f64)> {
         self.candidates(p, p, margin)
@@ -288,6 +324,28 @@ mod tests {
         assert_eq!(v.map(|x| x.0), Some(1));
         assert!(idx.segment_is_clear(Vec3::new(-50.0, 20.0, 0.0), Vec3::new(150.0, 20.0, 0.0), 10.0));
         assert!(!idx.segment_is_clear(Vec3::new(-50.0, 20.0, 0.0), Vec3::new(150.0, 20.0, 0.0), 16.0));
+    }
+
+    #[test]
+    fn forbidden_spans_are_where_points_come_within_the_margin() {
+        let obstacles = [
+            Obstacle::Sphere { center: Vec3::new(10.0, -5.0, 200.0), radius: 30.0 },
+            Obstacle::Cylinder { cx: 0.0, cy: 0.0, radius: 20.0, base_z: 0.0, top_z: 120.0 },
+        ];
+        let margin = 12.0;
+        for o in obstacles {
+            for i in 0..60 {
+                let (x, y) = (-60.0 + 2.1 * i as f64, 1.3 * i as f64 - 40.0);
+                let span = o.forbidden_span(x, y, margin);
+                for k in 0..400 {
+                    let z = -20.0 + k as f64;
+                    let near = o.distance_to_point(Vec3::new(x, y, z)) < margin;
+                    let inside = span.is_some_and(|(lo, hi)| z > lo + 1e-9 && z < hi - 1e-9);
+                    let edge = span.is_some_and(|(lo, hi)| (z - lo).abs() < 1e-6 || (z - hi).abs() < 1e-6);
+                    assert!(near == inside || edge, "{o:?} at ({x}, {y}, {z}): near {near}, span {span:?}");
+                }
+            }
+        }
     }
 
     #[test]

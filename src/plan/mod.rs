@@ -36,11 +36,8 @@ pub enum PlanError {
     Rendezvous(#[from] rendezvous::RendezvousError),
     #[error("UAV {uav}: planned path fails validation: {}", joined(violations))]
     Invalid { uav: String, violations: Vec<validate::Violation> },
-    #[error(
-        "UAV {uav}: no path through the waypoint graph within its {limits} (guidance = \"autopilot\": {share} x max_climb_mps / airspeed_mps up, {share} x max_sink_mps / airspeed_mps down)",
-        share = envelope::CLIMB_LIMIT_SHARE
-    )]
-    ClimbLimit { uav: String, limits: envelope::SlopeLimits },
+    #[error("UAV {uav}: no route's ground track has room for its height change within the climb limits: {source}")]
+    Climb { uav: String, source: envelope::ProfileError },
     #[error(
         "UAV {uav}: the waypoint graph has no flyable path: every path's smoothing loses clearance or leaves the box at a corner (blocking obstacles {obstacles:?})"
     )]
@@ -105,9 +102,15 @@ pub fn shortcut_path(
     p: &GraphPath,
 ) -> GraphPath {
     let w: Vec<Vec3> = p.nodes.iter().map(|&n| graph.nodes[n as usize]).collect();
-    let keep = shortcut::shortcut(&w, obstacles, a.clearance_m, bounds, &envelope::SlopeLimits::of(a));
+    let keep = shortcut::shortcut(&w, obstacles, a.clearance_m, bounds, &envelope::ROUTE_SLOPES);
     let nodes: Vec<u32> = keep.iter().map(|&i| p.nodes[i]).collect();
-    GraphPath { length: graph.path_length(&nodes), nodes }
+    GraphPath { length: graph.path_metres(&nodes), nodes }
+}
+
+/// The gradients a UAV's route search charges for: its climb and sink limits at its
+/// maximum airspeed (the strictest it flies), for autopilot guidance; none for the paper's.
+pub fn climb_weights(a: &crate::scenario::Aircraft) -> envelope::SlopeLimits {
+    envelope::SlopeLimits::at_airspeed(a, a.max_airspeed_mps.max(a.airspeed_mps))
 }
 
 /// Graph construction and k-best paths for every UAV of `scenario`, with `k` paths each:
@@ -125,32 +128,25 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
     let graph = graph?;
     let shortcut_total = std::sync::Mutex::new(0.0);
     let (uavs, kbest_ms) = timed(|| -> Result<Vec<UavPaths>, PlanError> {
-        let full = distance_to_go(&graph, graph.target_node);
-        // Edges leave part of their run to the level turns at their ends.
-        let slopes_of = |a: &crate::scenario::Aircraft| envelope::SlopeLimits::of(a).scaled(EDGE_GRADIENT_SHARE);
-        // One exact distance to go per distinct pair of climb limits (usually one for all).
-        let mut per_limits: Vec<(envelope::SlopeLimits, kbest::DistanceToGo)> = Vec::new();
+        // Routes are searched with the climb in the weights ([`climb_weights`]): one
+        // weighted graph and one exact distance to go per distinct pair of gradients
+        // (usually one for all).
+        let mut per_limits: Vec<(envelope::SlopeLimits, WaypointGraph, kbest::DistanceToGo)> = Vec::new();
         for u in &scenario.uavs {
-            let slopes = slopes_of(&u.aircraft);
-            if !per_limits.iter().any(|(l, _)| *l == slopes) {
-                let nodes = &graph.nodes;
-                let allowed = |p: u32, q: u32| slopes.allows(nodes[p as usize], nodes[q as usize]);
-                let d = if slopes.is_limited() {
-                    kbest::distance_to_go_with(&graph, graph.target_node, &allowed)
-                } else {
-                    full.clone()
-                };
-                per_limits.push((slopes, d));
+            let slopes = climb_weights(&u.aircraft);
+            if !per_limits.iter().any(|(l, _, _)| *l == slopes) {
+                let g = if slopes.is_limited() { graph.with_climb_cost(slopes) } else { graph.clone() };
+                let d = distance_to_go(&g, g.target_node);
+                per_limits.push((slopes, g, d));
             }
         }
         let jobs: Vec<(&crate::scenario::UavSpec, u32)> =
             scenario.uavs.iter().zip(graph.uav_nodes.iter().copied()).collect();
         par::par_map(&jobs, jobs.len() * graph.len(), |&(u, node)| {
             let a = &u.aircraft;
-            let slopes = slopes_of(a);
-            let nodes = &graph.nodes;
-            let allowed = |p: u32, q: u32| slopes.allows(nodes[p as usize], nodes[q as usize]);
-            let dtg = &per_limits.iter().find(|(l, _)| *l == slopes).expect("computed above").1;
+            let slopes = climb_weights(a);
+            let allowed = |_: u32, _: u32| true;
+            let (_, weighted, dtg) = per_limits.iter().find(|(l, _, _)| *l == slopes).expect("computed above");
             let short = |p: &GraphPath| {
                 let (s, ms) = timed(|| shortcut_path(&graph, &obstacles, &scenario.bounds, a, p));
                 *shortcut_total.lock().expect("not poisoned") += ms;
@@ -163,7 +159,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 speeds.push(a.max_airspeed_mps);
             }
             let f = candidates::flyable_candidates(
-                &graph,
+                weighted,
                 dtg,
                 node,
                 k,
@@ -177,15 +173,15 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 &scenario.bounds,
             );
             if f.candidates.is_empty() {
+                if let Some(source) = f.climb {
+                    return Err(PlanError::Climb { uav: u.id.clone(), source });
+                }
                 let none = FxHashSet::default();
                 let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };
                 if !f.blocking.is_empty()
-                    || !distinct_paths(&graph, dtg, node, graph.target_node, 1, 1.0, &rules).is_empty()
+                    || !distinct_paths(weighted, dtg, node, graph.target_node, 1, 1.0, &rules).is_empty()
                 {
                     return Err(PlanError::NoFlyablePath { uav: u.id.clone(), obstacles: f.blocking });
-                }
-                if slopes.is_limited() && full.dist[node as usize].is_finite() {
-                    return Err(PlanError::ClimbLimit { uav: u.id.clone(), limits: slopes });
                 }
                 return Err(GraphError::NoPath(u.id.clone()).into());
             }
@@ -204,10 +200,6 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
     };
     Ok(WaypointPlan { graph, obstacles, uavs, times })
 }
-
-/// Share of the steepest gradient a line may have ([`envelope::SlopeLimits`]) that a graph
-/// edge the search uses may have: the rest of its run is left to the level turns at its ends.
-pub const EDGE_GRADIENT_SHARE: f64 = 0.7;
 
 /// Share of each aircraft's load-factor excess over 1 g that the plan's turns use. A turn
 /// flown exactly at the bound leaves the autopilot no authority to correct a tracking error

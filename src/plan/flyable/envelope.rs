@@ -46,6 +46,12 @@ pub fn flat_turn_radius(a: &Aircraft, eas_mps: f64) -> Result<f64, TurnRadiusErr
     Ok(load.max(by_bank).max(by_l1))
 }
 
+/// The gradients a route may have: any. Routes and altitudes are planned apart (issue 23):
+/// in a 3-D Voronoi graph most edges are steep, so a gradient filter on them disconnects
+/// the graph; the route's ground track gets its altitudes afterwards
+/// ([`super::profile`]), within the climb and sink gradients.
+pub const ROUTE_SLOPES: SlopeLimits = SlopeLimits::UNLIMITED;
+
 /// Slack on a gradient test, so a leg exactly at the limit (up to rounding) passes.
 const GRADIENT_TOL: f64 = 1e-9;
 
@@ -105,6 +111,19 @@ impl SlopeLimits {
         self.climb.is_finite() || self.sink.is_finite()
     }
 
+    /// What flying `from -> to` costs within these gradients, metres: its length when it is
+    /// within them, else the length of the shortest flight that changes height as much
+    /// (`|dz| sqrt(1 + g^2) / g` at the limit `g`: the run a helix would have to add).
+    pub fn climb_cost(&self, from: Vec3, to: Vec3) -> f64 {
+        let d = to - from;
+        let length = d.norm();
+        let g = self.limit_for(d.z);
+        if !g.is_finite() || g <= 0.0 {
+            return length;
+        }
+        length.max(d.z.abs() * (1.0 + g * g).sqrt() / g)
+    }
+
     /// Whether the straight leg `from -> to` (flown in that direction) is within the limits:
     /// its rise is at most `climb` times its horizontal length, its drop at most `sink` times.
     pub fn allows(&self, from: Vec3, to: Vec3) -> bool {
@@ -117,6 +136,42 @@ impl SlopeLimits {
 impl std::fmt::Display for SlopeLimits {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "climb gradient {:.3}, sink gradient {:.3}", self.climb, self.sink)
+    }
+}
+
+/// Why a ground track has no altitude profile within the gradients.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ProfileError {
+    /// The target's altitude is out of reach at the end of the track.
+    #[error(
+        "{verb} {need_m:.1} m from {from_z:.1} m to the target's {to_z:.1} m needs {needed_run_m:.0} m of straight run at gradient {gradient:.3}; the route's {track_m:.0} m ground track has {run_m:.0} m of straight run (its turns are level) and reaches at most {reached_z:.1} m"
+    )]
+    Unreachable {
+        verb: &'static str,
+        need_m: f64,
+        from_z: f64,
+        to_z: f64,
+        needed_run_m: f64,
+        gradient: f64,
+        track_m: f64,
+        run_m: f64,
+        reached_z: f64,
+        /// Ground distance along the track of the last point where the bands still meet.
+        at_s: f64,
+    },
+    /// The free altitudes of the corridor narrow out of reach.
+    #[error(
+        "at {at_s:.0} m along the ground track, ({x:.1}, {y:.1}), the free altitudes are {free} and within its gradients the aircraft can only be at {reach} there"
+    )]
+    Pinched { at_s: f64, x: f64, y: f64, free: String, reach: String },
+}
+
+impl ProfileError {
+    /// Ground distance along the track where the conflict is.
+    pub fn at_s(&self) -> f64 {
+        match self {
+            ProfileError::Unreachable { at_s, .. } | ProfileError::Pinched { at_s, .. } => *at_s,
+        }
     }
 }
 

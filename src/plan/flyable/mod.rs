@@ -7,15 +7,21 @@
 //! * `transitions`: the transitions of a corner and their closed forms;
 //! * `field`: every question of a path against the obstacles and the flyable box;
 //! * `smooth`: smoothing a waypoint path, with the repair of a corner whose turn fails
-//!   (`fix_corners`);
+//!   (`fix_corners`); for autopilot guidance the ground track alone;
+//! * `profile`: the altitudes of a ground track within the climb and sink gradients and
+//!   the corridor the obstacles leave;
+//! * `fit`: a route made a checked flyable path (smoothing, repair, profile, checks);
 //! * `validate`: the check of a finished path, from its segments alone.
 //!
 //! May import: `geometry`, `scenario` and the lower rooms of `plan` (`apmodel`); never the
 //! graph, the search, the rendezvous or the pipeline above it. Inside, the files go
-//! `turn_radius`, `transitions` < `envelope` < `field` < `smooth` < `validate`.
+//! `turn_radius`, `transitions` < `envelope` < `field` < `smooth` < `profile` < `fit` <
+//! `validate`.
 
 pub mod envelope;
 pub mod field;
+pub mod fit;
+pub mod profile;
 pub mod smooth;
 pub mod transitions;
 pub mod turn_radius;

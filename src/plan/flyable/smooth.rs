@@ -18,6 +18,9 @@ use std::collections::HashSet;
 /// Consecutive waypoints closer than this are one waypoint (a zero-length segment has no
 /// direction, spec Sec. 1.3).
 pub const MIN_SEGMENT_M: f64 = 1e-6;
+/// Consecutive waypoints of a flat path closer than this on the ground are one waypoint:
+/// its lines need a ground direction (the profile gives the height).
+pub const MIN_GROUND_SEGMENT_M: f64 = 1.0;
 /// Lines and arcs shorter than this are not emitted: they are rounding residue of a
 /// transition that consumes its segment exactly (7(b)ii, 7(c)ii) or of a zero sweep.
 pub const MIN_PIECE_M: f64 = 1e-9;
@@ -49,6 +52,8 @@ pub enum SmoothError {
     OutOfBounds { segment: usize, piece: &'static str, exit: BoundsExit, length_m: f64 },
     #[error("smoothed path fails validation: {0}")]
     Invalid(String),
+    #[error("no altitude profile within the climb and sink limits: {0}")]
+    Profile(#[from] super::envelope::ProfileError),
     #[error(
         "segment {segment} ({from:?} to {to:?}) climbs {rise_m:.1} m over {run_m:.1} m: gradient {gradient:.3} beyond the autopilot's limit {limit:.3} at {airspeed_mps:.1} m/s"
     )]
@@ -245,6 +250,30 @@ pub fn clean_waypoints(waypoints: &[Vec3]) -> Result<Vec<Vec3>, SmoothError> {
     Ok(out)
 }
 
+/// Waypoints of a flat path: of consecutive waypoints closer on the ground than
+/// [`MIN_GROUND_SEGMENT_M`], the later is dropped (the target is kept, and the one before
+/// it dropped instead).
+pub fn ground_waypoints(w: &[Vec3]) -> Result<Vec<Vec3>, SmoothError> {
+    let mut out: Vec<Vec3> = Vec::with_capacity(w.len());
+    for (i, &p) in w.iter().enumerate() {
+        let near = out.last().is_some_and(|l: &Vec3| (p - l).xy().norm() < MIN_GROUND_SEGMENT_M);
+        if !near {
+            out.push(p);
+        } else if i + 1 == w.len() {
+            if out.len() > 1 {
+                out.pop();
+                out.push(p);
+            } else {
+                return Err(SmoothError::TooFewWaypoints(1));
+            }
+        }
+    }
+    if out.len() < 2 {
+        return Err(SmoothError::TooFewWaypoints(out.len()));
+    }
+    Ok(out)
+}
+
 /// The segments of a path: line, transition arcs, line, ..., line to the target, with
 /// any bumps spliced into the line of their segment. `flat`: turns are level, so lines
 /// are measured along the segments' horizontal projections.
@@ -319,23 +348,23 @@ pub fn corner_radius(
         .map_err(|source| SmoothError::TurnRadius { waypoint, source })
 }
 
-/// Smooth without the clearance check (spec Sec. 6 steps 1-9).
+/// Smooth without the clearance check (spec Sec. 6 steps 1-9). For autopilot guidance
+/// this is the ground track alone: level turns at the waypoints' altitudes, lines of any
+/// gradient ([`crate::plan::flyable::profile`] then gives it its altitudes), and waypoints
+/// closer on the ground than [`MIN_GROUND_SEGMENT_M`] to the previous one are dropped (a
+/// vertical leg has no ground direction).
 pub fn smooth_geometry(
     waypoints: &[Vec3],
     course: Option<Vec3>,
     aircraft: &Aircraft,
 ) -> Result<SmoothedPath, SmoothError> {
-    let w = clean_waypoints(waypoints)?;
     let flat = envelope::is_flat(aircraft);
-    let slope = if flat { SlopeLimits::of(aircraft) } else { SlopeLimits::UNLIMITED };
-    let run = |i: usize| if flat { climb_run(&slope, w[i + 1].z - w[i].z) } else { 0.0 };
+    let w = if flat { ground_waypoints(&clean_waypoints(waypoints)?)? } else { clean_waypoints(waypoints)? };
+    let slope = SlopeLimits::UNLIMITED;
     let va = aircraft.airspeed_mps;
     // Flat: every corner is taken in the horizontal plane at its waypoint's altitude.
     let proj = |v: Vec3| if flat { Vec3::new(v.x, v.y, 0.0) } else { v };
     let course = course.and_then(|v| proj(v).try_normalize(DIRECTION_MIN_NORM));
-    if flat {
-        check_gradients(&w, aircraft)?;
-    }
     let dsensor = aircraft.sensor_range_m.max(0.0);
     let mut turns = Vec::with_capacity(w.len());
     // (waypoint index, q1) of every corner: the course corner first, then interior ones.
@@ -360,8 +389,8 @@ pub fn smooth_geometry(
         }
         let (r, theta) = corner_radius(&corner, va, aircraft, k)?;
         // Flat: what the segments' climbs need is not available to the turns.
-        let d12 = if k == 0 { 0.0 } else { (proj(w[k] - wc).norm() - run(k - 1)).max(0.0) };
-        let d23 = (proj(w[k + 1] - w[k]).norm() - run(k)).max(0.0);
+        let d12 = if k == 0 { 0.0 } else { proj(w[k] - wc).norm() };
+        let d23 = proj(w[k + 1] - w[k]).norm();
         let sel = transitions::select(corner.beta, r, d12, d23, dsensor);
         let tr = transitions::build(&corner, sel.kind, r, sel.dg, 0);
         wc = tr.exit(&corner);
@@ -382,29 +411,6 @@ pub fn smooth_geometry(
     };
     path.reassemble()?;
     Ok(path)
-}
-
-/// Every segment of a flat path within the autopilot's climb and sink gradients (a
-/// vertical segment has none).
-pub fn check_gradients(w: &[Vec3], aircraft: &Aircraft) -> Result<(), SmoothError> {
-    let lim = SlopeLimits::of(aircraft);
-    for (i, p) in w.windows(2).enumerate() {
-        let run = (p[1] - p[0]).xy().norm();
-        let rise = p[1].z - p[0].z;
-        if !lim.allows_rise(run, rise) {
-            return Err(SmoothError::TooSteep {
-                segment: i,
-                from: p[0].into(),
-                to: p[1].into(),
-                rise_m: rise,
-                run_m: run,
-                gradient: if run > 0.0 { rise.abs() / run } else { f64::INFINITY },
-                limit: lim.limit_for(rise),
-                airspeed_mps: aircraft.airspeed_mps,
-            });
-        }
-    }
-    Ok(())
 }
 
 /// Every line of a flat path within its gradients (the turns consume horizontal run, so
@@ -432,23 +438,6 @@ pub fn check_line_gradients(path: &SmoothedPath) -> Result<(), SmoothError> {
         }
     }
     Ok(())
-}
-
-/// Smooth a waypoint path (UAV position first, target last) and check its clearance and
-/// that it stays inside `bounds`.
-pub fn smooth_path(
-    waypoints: &[Vec3],
-    course: Option<Vec3>,
-    aircraft: &Aircraft,
-    obstacles: &ObstacleIndex,
-    bounds: &Bounds,
-) -> Result<SmoothedPath, SmoothError> {
-    let mut path = smooth_geometry(waypoints, course, aircraft)?;
-    // A corner whose turn loses clearance or leaves the box tries other transitions first.
-    fix_corners(&mut path, obstacles, aircraft.clearance_m, bounds);
-    check_line_gradients(&path)?;
-    path.check_field(obstacles, aircraft.clearance_m, bounds)?;
-    Ok(path)
 }
 
 /// The first turn of `path` whose arcs come closer than `clearance` to an obstacle or leave

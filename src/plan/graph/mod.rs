@@ -103,7 +103,12 @@ pub struct WaypointGraph {
     pub nodes: Vec<Vec3>,
     offsets: Vec<u32>,
     targets: Vec<u32>,
+    /// Weight of each directed slot `u -> targets[slot]`, and of the reverse `targets[slot] -> u`.
     weights: Vec<f64>,
+    rweights: Vec<f64>,
+    /// The gradients the weights charge for ([`SlopeLimits::climb_cost`]); unlimited: the
+    /// weights are the edges' lengths.
+    pub climb: SlopeLimits,
     /// Node of each UAV, in scenario order.
     pub uav_nodes: Vec<u32>,
     pub target_node: u32,
@@ -143,7 +148,9 @@ impl WaypointGraph {
             nodes,
             offsets,
             targets,
+            rweights: weights.clone(),
             weights,
+            climb: SlopeLimits::UNLIMITED,
             uav_nodes,
             target_node,
             stats: GraphStats::default(),
@@ -164,14 +171,48 @@ impl WaypointGraph {
         self.targets.len() / 2
     }
 
-    /// Neighbours of `u` with edge weights.
+    /// Neighbours `v` of `u` with the weights of `u -> v`.
     pub fn neighbors(&self, u: u32) -> impl Iterator<Item = (u32, f64)> + '_ {
         let (a, b) = (self.offsets[u as usize] as usize, self.offsets[u as usize + 1] as usize);
         self.targets[a..b].iter().copied().zip(self.weights[a..b].iter().copied())
     }
 
+    /// Neighbours `v` of `u` with the weights of `v -> u` (for searches from the target).
+    pub fn reverse_neighbors(&self, u: u32) -> impl Iterator<Item = (u32, f64)> + '_ {
+        let (a, b) = (self.offsets[u as usize] as usize, self.offsets[u as usize + 1] as usize);
+        self.targets[a..b].iter().copied().zip(self.rweights[a..b].iter().copied())
+    }
+
+    /// Weight of flying `a -> b` (its length, or its climb cost in a graph weighted by one).
+    pub fn edge_cost(&self, a: u32, b: u32) -> f64 {
+        self.climb.climb_cost(self.nodes[a as usize], self.nodes[b as usize])
+    }
+
+    /// Sum of the weights along `path` (its length when the graph charges no climb).
     pub fn path_length(&self, path: &[u32]) -> f64 {
+        path.windows(2).map(|w| self.edge_cost(w[0], w[1])).sum()
+    }
+
+    /// Length in metres of `path`, whatever the weights.
+    pub fn path_metres(&self, path: &[u32]) -> f64 {
         path.windows(2).map(|w| self.nodes[w[0] as usize].metric_distance(&self.nodes[w[1] as usize])).sum()
+    }
+
+    /// The same graph with every edge weighted by its climb cost within `climb`
+    /// ([`SlopeLimits::climb_cost`]), per direction: routes are searched with the height
+    /// change in the weight, not filtered by it (issue 23).
+    pub fn with_climb_cost(&self, climb: SlopeLimits) -> WaypointGraph {
+        let mut g = self.clone();
+        g.climb = climb;
+        for u in 0..self.len() {
+            let (a, b) = (self.offsets[u] as usize, self.offsets[u + 1] as usize);
+            for slot in a..b {
+                let v = self.targets[slot];
+                g.weights[slot] = g.edge_cost(u as u32, v);
+                g.rweights[slot] = g.edge_cost(v, u as u32);
+            }
+        }
+        g
     }
 }
 
@@ -445,7 +486,7 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
     let mut uav_nodes = Vec::with_capacity(scenario.uavs.len());
     let mut extra: Vec<(u32, u32)> = Vec::new();
     for (i, u) in scenario.uavs.iter().enumerate() {
-        let slopes = SlopeLimits::of(&u.aircraft);
+        let slopes = crate::plan::flyable::envelope::ROUTE_SLOPES;
         let links = linker.connect(u.position, &vor.site_cells[first_uav + i], &nodes, &slopes, true);
         if links.is_empty() {
             return Err(GraphError::UavIsolated(u.id.clone()));
@@ -459,7 +500,7 @@ pub fn build_graph(scenario: &Scenario, obstacles: &ObstacleIndex) -> Result<Way
     let strictest = scenario
         .uavs
         .iter()
-        .map(|u| SlopeLimits::of(&u.aircraft))
+        .map(|_| crate::plan::flyable::envelope::ROUTE_SLOPES)
         .fold(SlopeLimits::UNLIMITED, |a, b| SlopeLimits { climb: a.climb.min(b.climb), sink: a.sink.min(b.sink) });
     let target_links =
         linker.connect(scenario.target, &vor.site_cells[sites.len() - 1], &nodes[..n_vor as usize], &strictest, false);

@@ -52,7 +52,8 @@ pub mod par;
 
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::plan::flyable::field::Field;
-use crate::plan::flyable::smooth::{SmoothError, SmoothedPath, corner_radius, smooth_path};
+use crate::plan::flyable::fit::smooth_path;
+use crate::plan::flyable::smooth::{SmoothError, SmoothedPath, corner_radius};
 use crate::plan::flyable::transitions;
 use crate::plan::flyable::validate::validate_path;
 use crate::scenario::{Aircraft, Bounds, RendezvousMode};

@@ -9,7 +9,9 @@
 
 use super::kbest::{Corner3, DistanceToGo, GraphPath, NO_NODE, Rules, distinct_paths};
 use crate::geometry::{ObstacleIndex, Vec3};
-use crate::plan::flyable::smooth::{failing_turn, smooth_geometry, smooth_path};
+use crate::plan::flyable::envelope::ProfileError;
+use crate::plan::flyable::fit::smooth_path;
+use crate::plan::flyable::smooth::{SmoothError, failing_turn, smooth_geometry};
 use crate::plan::flyable::validate::validate_path;
 use crate::plan::graph::WaypointGraph;
 use crate::scenario::{Aircraft, Bounds};
@@ -23,6 +25,8 @@ pub const MAX_REPAIR_ROUNDS: usize = 6;
 struct Blocked {
     corner: Option<Corner3>,
     obstacle: Option<usize>,
+    /// The altitude profile failed: the climb does not fit this route's run.
+    climb: Option<ProfileError>,
 }
 
 /// Whether the shortcut waypoints of `graph_path` (`short`) are flyable for `a` at each of
@@ -44,24 +48,26 @@ fn check(
     let (start, target) = (w[0], *w.last().expect("a path has two nodes"));
     for &v in speeds {
         let at = Aircraft { airspeed_mps: v, ..*a };
-        let ok = smooth_path(&w, course, &at, obstacles, bounds)
-            .map(|p| validate_path(&p, start, target, &at, obstacles, bounds).is_empty())
-            .unwrap_or(false);
+        let smoothed = smooth_path(&w, course, &at, obstacles, bounds);
+        let ok = smoothed.as_ref().is_ok_and(|p| validate_path(p, start, target, &at, obstacles, bounds).is_empty());
         if ok {
             continue;
+        }
+        if let Err(SmoothError::Profile(e)) = smoothed {
+            return Err(Blocked { corner: None, obstacle: None, climb: Some(e) });
         }
         // Which corner: the first failing turn of the plain smoothing.
         let found = smooth_geometry(&w, course, &at)
             .ok()
             .and_then(|p| failing_turn(&p, obstacles, a.clearance_m, bounds).map(|(k, o)| (p.turns[k].waypoint, o)));
-        let Some((wi, obstacle)) = found else { return Err(Blocked { corner: None, obstacle: None }) };
+        let Some((wi, obstacle)) = found else { return Err(Blocked { corner: None, obstacle: None, climb: None }) };
         let node = short.nodes[wi.min(short.nodes.len() - 1)];
         let corner = graph_path.nodes.iter().position(|&n| n == node).and_then(|pos| {
             let next = *graph_path.nodes.get(pos + 1)?;
             let prev = if pos == 0 { NO_NODE } else { graph_path.nodes[pos - 1] };
             Some([prev, node, next])
         });
-        return Err(Blocked { corner, obstacle });
+        return Err(Blocked { corner, obstacle, climb: None });
     }
     Ok(())
 }
@@ -73,6 +79,9 @@ pub struct Flyable {
     pub overlaps: Vec<f64>,
     /// Obstacles that blocked a corner of some rejected candidate.
     pub blocking: Vec<usize>,
+    /// Why the best-ranked candidate rejected for its altitude had none (the climb does
+    /// not fit its run), if any was.
+    pub climb: Option<ProfileError>,
 }
 
 /// Up to `k` distinct candidates of the UAV at graph node `source` whose shortcut paths are
@@ -96,16 +105,27 @@ pub fn flyable_candidates(
     let mut forbidden: FxHashSet<Corner3> = Default::default();
     let mut blocking: Vec<usize> = Vec::new();
     let mut rejected: HashSet<Vec<u32>> = HashSet::new();
-    let mut best =
-        Flyable { candidates: Vec::new(), shortcuts: Vec::new(), overlaps: Vec::new(), blocking: Vec::new() };
+    let mut climb: Option<ProfileError> = None;
+    let mut best = Flyable {
+        candidates: Vec::new(),
+        shortcuts: Vec::new(),
+        overlaps: Vec::new(),
+        blocking: Vec::new(),
+        climb: None,
+    };
     for _ in 0..=MAX_REPAIR_ROUNDS {
         let rules = Rules { allowed, forbidden: &forbidden, penalty: None };
         let found = distinct_paths(graph, dtg, source, graph.target_node, k, max_overlap, &rules);
         if found.is_empty() {
             break;
         }
-        let mut out =
-            Flyable { candidates: Vec::new(), shortcuts: Vec::new(), overlaps: Vec::new(), blocking: Vec::new() };
+        let mut out = Flyable {
+            candidates: Vec::new(),
+            shortcuts: Vec::new(),
+            overlaps: Vec::new(),
+            blocking: Vec::new(),
+            climb: None,
+        };
         let mut new_forbidden = Vec::new();
         for d in &found {
             let short = shortcut(&d.path);
@@ -121,6 +141,9 @@ pub fn flyable_candidates(
                 Err(b) => {
                     rejected.insert(d.path.nodes.clone());
                     blocking.extend(b.obstacle);
+                    if climb.is_none() {
+                        climb = b.climb;
+                    }
                     if let Some(c) = b.corner {
                         new_forbidden.push(c);
                     }
@@ -139,5 +162,6 @@ pub fn flyable_candidates(
     blocking.sort_unstable();
     blocking.dedup();
     best.blocking = blocking;
+    best.climb = climb;
     best
 }

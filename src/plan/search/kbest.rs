@@ -81,7 +81,7 @@ pub fn distance_to_go_with(g: &WaypointGraph, target: u32, allowed: &dyn Fn(u32,
         if key > dist[node as usize] {
             continue;
         }
-        for (v, w) in g.neighbors(node) {
+        for (v, w) in g.reverse_neighbors(node) {
             let nd = key + w;
             if nd < dist[v as usize] && allowed(v, node) {
                 dist[v as usize] = nd;
@@ -344,12 +344,8 @@ pub const PENALTY_ROUNDS_PER_CANDIDATE: usize = 3;
 /// in `[0, 1]`.
 pub fn overlap(g: &WaypointGraph, a: &GraphPath, b: &GraphPath) -> f64 {
     let edges: HashSet<(u32, u32)> = a.nodes.windows(2).map(|w| edge_key(w[0], w[1])).collect();
-    let shared: f64 = b
-        .nodes
-        .windows(2)
-        .filter(|w| edges.contains(&edge_key(w[0], w[1])))
-        .map(|w| g.nodes[w[0] as usize].metric_distance(&g.nodes[w[1] as usize]))
-        .sum();
+    let shared: f64 =
+        b.nodes.windows(2).filter(|w| edges.contains(&edge_key(w[0], w[1]))).map(|w| g.edge_cost(w[0], w[1])).sum();
     let shorter = a.length.min(b.length);
     if shorter > 0.0 { (shared / shorter).clamp(0.0, 1.0) } else { 1.0 }
 }

@@ -1,0 +1,38 @@
+//! A waypoint route made a flyable path, checked: the smoothing ([`smooth_geometry`]), the
+//! repair of corners whose turn fails ([`fix_corners`]), for autopilot guidance the
+//! altitude profile ([`fit_altitudes`]), then the gradients, the clearance and the box.
+
+use super::profile::fit_altitudes;
+use super::smooth::{SmoothError, SmoothedPath, check_line_gradients, fix_corners, smooth_geometry};
+use crate::geometry::{ObstacleIndex, Vec3};
+use crate::scenario::{Aircraft, Bounds};
+
+/// Smooth a waypoint path (UAV position first, target last) and check its clearance and
+/// that it stays inside `bounds`. For autopilot guidance the waypoints' altitudes are the
+/// route's, which the profile replaces (the UAV's and the target's stay): the route's
+/// own gradients may be anything.
+pub fn smooth_path(
+    waypoints: &[Vec3],
+    course: Option<Vec3>,
+    aircraft: &Aircraft,
+    obstacles: &ObstacleIndex,
+    bounds: &Bounds,
+) -> Result<SmoothedPath, SmoothError> {
+    let clearance = aircraft.clearance_m;
+    let mut path = smooth_geometry(waypoints, course, aircraft)?;
+    // A corner whose turn loses clearance or leaves the box tries other transitions first.
+    fix_corners(&mut path, obstacles, clearance, bounds);
+    if path.flat {
+        path = fit_altitudes(&path, aircraft, obstacles, clearance, bounds)?;
+        // The turns now fly at other heights: one more repair, and the profile again for
+        // the turns it changed.
+        if path.check_field(obstacles, clearance, bounds).is_err()
+            && fix_corners(&mut path, obstacles, clearance, bounds)
+        {
+            path = fit_altitudes(&path, aircraft, obstacles, clearance, bounds)?;
+        }
+    }
+    check_line_gradients(&path)?;
+    path.check_field(obstacles, clearance, bounds)?;
+    Ok(path)
+}

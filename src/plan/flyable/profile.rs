@@ -1,0 +1,437 @@
+//! The altitude of a flat path (autopilot guidance), apart from its route: the smoothing
+//! fixes the ground track (lines and level turns), this file gives it heights within the
+//! climb and sink gradients and the clearance (`../shared/design/altitude.md`):
+//!
+//! 1. **Corridor.** Along the ground track, sampled every [`PROFILE_STEP_M`], the free
+//!    altitudes the obstacles leave (exact vertical chords, [`Obstacle::forbidden_span`])
+//!    inside the box; of them the interval holding the route's own altitude, so the route
+//!    keeps the side (above or below) it passes each obstacle on.
+//! 2. **Bands.** Forward from the UAV's altitude, the heights reachable within the
+//!    gradients (none on a turn: turns are level); backward from the target's, the heights
+//!    from which the target is still reachable. Their intersection is empty nowhere exactly
+//!    when a profile exists on this ground track.
+//! 3. **Profile.** From the UAV's altitude, each step toward the straight ramp to the
+//!    target's, clamped into the feasible band and the gradient step; then, per line,
+//!    the fewest breakpoints within [`PROFILE_SIMPLIFY_M`] (Douglas-Peucker), which become
+//!    waypoints on the line (the ground track does not change).
+//!
+//! When the bands do not meet, the climb does not fit the run: [`ProfileError`] says where,
+//! how much height and how much run, in numbers ([`super::helix`] then adds run).
+//!
+//! [`Obstacle::forbidden_span`]: crate::geometry::Obstacle::forbidden_span
+
+use super::envelope::{ProfileError, SlopeLimits};
+use super::field::BOUNDS_TOL_M;
+use super::smooth::{SmoothedPath, Turn};
+use super::transitions::{self, Corner, CornerShape, TransitionKind};
+use crate::geometry::{ObstacleIndex, Vec3};
+use crate::scenario::{Aircraft, Bounds};
+
+/// Largest ground distance between two samples of the corridor, metres.
+pub const PROFILE_STEP_M: f64 = 5.0;
+/// Largest height difference between the simplified profile and the sampled one, metres.
+pub const PROFILE_SIMPLIFY_M: f64 = 0.5;
+/// The corridor keeps this much beyond the clearance: half a sample step (the track between
+/// two samples is at most that far from one of them), the simplification, and a metre.
+pub const PROFILE_EXTRA_MARGIN_M: f64 = PROFILE_STEP_M / 2.0 + PROFILE_SIMPLIFY_M + 1.0;
+/// Slack on band tests, metres (rounding of sums over thousands of steps).
+const BAND_TOL_M: f64 = 1e-6;
+
+/// Altitude intervals, sorted and disjoint.
+type Set = Vec<(f64, f64)>;
+
+/// One corridor sample.
+#[derive(Debug, Clone)]
+struct Sample {
+    /// Ground distance from the UAV along the track.
+    s: f64,
+    /// Segment (waypoint `seg` to `seg + 1`) and ground distance from waypoint `seg`.
+    seg: usize,
+    d: f64,
+    x: f64,
+    y: f64,
+    /// The free altitudes there.
+    free: Set,
+}
+
+/// The samples of a flat path's polyline ground track with the free altitudes at each, and
+/// per interval whether it is level (inside a turn's entry and exit).
+struct Corridor {
+    samples: Vec<Sample>,
+    level: Vec<bool>,
+}
+
+/// Turn entry (`e`) before and exit (`x`) after each waypoint, horizontal metres.
+fn turn_extents(path: &SmoothedPath) -> (Vec<f64>, Vec<f64>) {
+    let n = path.waypoints.len();
+    let (mut e, mut x) = (vec![0.0; n], vec![0.0; n]);
+    for t in &path.turns {
+        e[t.waypoint] = t.transition.e;
+        x[t.waypoint] = t.transition.x;
+    }
+    (e, x)
+}
+
+/// The free altitudes at `(x, y)` with `margin` inside `[floor, ceil]`.
+fn free_set(
+    obstacles: &ObstacleIndex,
+    near: &[usize],
+    (x, y): (f64, f64),
+    margin: f64,
+    (floor, ceil): (f64, f64),
+) -> Set {
+    let mut spans: Vec<(f64, f64)> =
+        near.iter().filter_map(|&id| obstacles.obstacles()[id].forbidden_span(x, y, margin)).collect();
+    spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out = Vec::with_capacity(spans.len() + 1);
+    let mut lo = floor;
+    for (a, b) in spans {
+        if a > lo {
+            out.push((lo, a.min(ceil)));
+        }
+        lo = lo.max(b);
+        if lo >= ceil {
+            break;
+        }
+    }
+    if lo < ceil {
+        out.push((lo, ceil));
+    }
+    out.retain(|(a, b)| a <= b);
+    out
+}
+
+fn contains(set: &Set, z: f64) -> bool {
+    set.iter().any(|&(a, b)| z >= a - BAND_TOL_M && z <= b + BAND_TOL_M)
+}
+
+/// `set` with `z` in it (as a point interval where it is not).
+fn with_point(mut set: Set, z: f64) -> Set {
+    if !contains(&set, z) {
+        set.push((z, z));
+        set.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    set
+}
+
+/// Every interval of `set` grown by `down` below and `up` above, merged.
+fn grown(set: &Set, down: f64, up: f64) -> Set {
+    let mut out: Set = Vec::with_capacity(set.len());
+    for &(a, b) in set {
+        let (a, b) = (a - down, b + up);
+        match out.last_mut() {
+            Some(l) if a <= l.1 => l.1 = l.1.max(b),
+            _ => out.push((a, b)),
+        }
+    }
+    out
+}
+
+/// The intersection of two sets.
+fn meet(p: &Set, q: &Set) -> Set {
+    let mut out = Vec::new();
+    let (mut i, mut j) = (0, 0);
+    while i < p.len() && j < q.len() {
+        let (a, b) = (p[i].0.max(q[j].0), p[i].1.min(q[j].1));
+        if a <= b {
+            out.push((a, b));
+        }
+        if p[i].1 < q[j].1 { i += 1 } else { j += 1 }
+    }
+    out
+}
+
+/// The point of `set` nearest to `z` (`set` not empty).
+fn nearest(set: &Set, z: f64) -> f64 {
+    set.iter().map(|&(a, b)| z.clamp(a, b)).min_by(|x, y| (x - z).abs().total_cmp(&(y - z).abs())).unwrap_or(z)
+}
+
+fn show(set: &Set) -> String {
+    if set.is_empty() {
+        return "none".into();
+    }
+    set.iter().map(|(a, b)| format!("{a:.1}..{b:.1} m")).collect::<Vec<_>>().join(", ")
+}
+
+fn corridor(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, bounds: &Bounds) -> Corridor {
+    let w = &path.waypoints;
+    let (e, x) = turn_extents(path);
+    let margin = clearance + PROFILE_EXTRA_MARGIN_M;
+    let floor = if bounds.min.z.is_finite() { bounds.min.z + BOUNDS_TOL_M } else { -1e9 };
+    let ceil = if bounds.max.z.is_finite() { bounds.max.z - BOUNDS_TOL_M } else { 1e9 };
+    let mut samples = Vec::new();
+    let mut level = Vec::new();
+    let mut s0 = 0.0;
+    for i in 0..w.len() - 1 {
+        let (a, b) = (w[i], w[i + 1]);
+        let len = (b - a).xy().norm();
+        let q = if len > 0.0 { (b - a).xy() / len } else { nalgebra::Vector2::zeros() };
+        let near: Vec<usize> =
+            obstacles.ground_rect(a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y), margin).collect();
+        // Pieces of the segment: level exit of the turn at `a`, the line, level entry of the
+        // turn at `b`.
+        let x0 = x[i].clamp(0.0, len);
+        let e1 = (len - e[i + 1]).clamp(x0, len);
+        let pieces = [(0.0, x0, true), (x0, e1, false), (e1, len, true)];
+        let push = |d: f64, samples: &mut Vec<Sample>| {
+            let (px, py) = (a.x + q.x * d, a.y + q.y * d);
+            // The route itself keeps the clearance: its altitude is free even where the
+            // corridor's extra margin is not.
+            let zr = if len > 0.0 { a.z + (b.z - a.z) * d / len } else { a.z };
+            let mut free = free_set(obstacles, &near, (px, py), margin, (floor, ceil));
+            if !contains(&free, zr) {
+                free = with_point(free_set(obstacles, &near, (px, py), clearance, (floor, ceil)), zr);
+            }
+            samples.push(Sample { s: s0 + d, seg: i, d, x: px, y: py, free });
+        };
+        if i == 0 {
+            push(0.0, &mut samples);
+        }
+        for (from, to, flat) in pieces {
+            if to - from <= 0.0 {
+                continue;
+            }
+            let steps = ((to - from) / PROFILE_STEP_M).ceil().max(1.0) as usize;
+            for k in 1..=steps {
+                push(from + (to - from) * k as f64 / steps as f64, &mut samples);
+                level.push(flat);
+            }
+        }
+        s0 += len;
+    }
+    Corridor { samples, level }
+}
+
+impl Corridor {
+    /// The height change allowed over interval `j` (down, up).
+    fn step(&self, j: usize, slope: &SlopeLimits) -> (f64, f64) {
+        let ds = self.samples[j + 1].s - self.samples[j].s;
+        if self.level[j] { (0.0, 0.0) } else { (slope.sink * ds, slope.climb * ds) }
+    }
+    /// Horizontal run of the lines (the turns are level).
+    fn line_run(&self) -> f64 {
+        (0..self.samples.len() - 1).filter(|&j| !self.level[j]).map(|j| self.samples[j + 1].s - self.samples[j].s).sum()
+    }
+}
+
+/// At each sample the heights a profile from `z0` to `zt` may have there.
+fn bands(c: &Corridor, slope: &SlopeLimits, z0: f64, zt: f64) -> Result<Vec<Set>, ProfileError> {
+    let n = c.samples.len();
+    let mut f: Vec<Set> = Vec::with_capacity(n);
+    f.push(vec![(z0, z0)]);
+    for j in 0..n - 1 {
+        let (down, up) = c.step(j, slope);
+        let sm = &c.samples[j + 1];
+        let free = if j + 1 == n - 1 { with_point(sm.free.clone(), zt) } else { sm.free.clone() };
+        let reach = grown(&f[j], down, up);
+        let next = meet(&reach, &free);
+        if next.is_empty() {
+            return Err(ProfileError::Pinched {
+                at_s: sm.s,
+                x: sm.x,
+                y: sm.y,
+                free: show(&sm.free),
+                reach: show(&reach),
+            });
+        }
+        f.push(next);
+    }
+    if !contains(&f[n - 1], zt) {
+        let top = f[n - 1].last().map_or(z0, |l| l.1);
+        let bottom = f[n - 1].first().map_or(z0, |l| l.0);
+        let climb = zt > top;
+        let gradient = if climb { slope.climb } else { slope.sink };
+        return Err(ProfileError::Unreachable {
+            verb: if climb { "climbing" } else { "descending" },
+            need_m: (zt - z0).abs(),
+            from_z: z0,
+            to_z: zt,
+            needed_run_m: if gradient > 0.0 { (zt - z0).abs() / gradient } else { f64::INFINITY },
+            gradient,
+            track_m: c.samples[n - 1].s,
+            run_m: c.line_run(),
+            reached_z: if climb { top } else { bottom },
+            at_s: c.samples[n - 1].s,
+        });
+    }
+    // Backward: the heights from which the target is reachable, within the forward ones.
+    let mut g = f;
+    g[n - 1] = vec![(zt, zt)];
+    for j in (0..n - 1).rev() {
+        let (down, up) = c.step(j, slope);
+        // Flown forward from z to z' within [z - down, z + up]: z is in [z' - up, z' + down].
+        let back = grown(&g[j + 1], up, down);
+        let m = meet(&back, &g[j]);
+        // Not empty by construction (every point of the forward set at j + 1 is reached
+        // from the one at j); rounding can leave none, then the nearest point is kept.
+        g[j] = if m.is_empty() {
+            let z = nearest(&g[j], nearest(&back, g[j][0].0));
+            vec![(z, z)]
+        } else {
+            m
+        };
+    }
+    Ok(g)
+}
+
+/// The profile: from `z0`, each step toward the ramp to `zt` within the band and the step.
+fn greedy(c: &Corridor, g: &[Set], slope: &SlopeLimits, z0: f64, zt: f64) -> Vec<f64> {
+    let n = c.samples.len();
+    let total = c.samples[n - 1].s.max(f64::MIN_POSITIVE);
+    let mut z = Vec::with_capacity(n);
+    z.push(z0);
+    for j in 0..n - 1 {
+        let (down, up) = c.step(j, slope);
+        let within = meet(&vec![(z[j] - down, z[j] + up)], &g[j + 1]);
+        let want = z0 + (zt - z0) * c.samples[j + 1].s / total;
+        z.push(if within.is_empty() { nearest(&g[j + 1], z[j]) } else { nearest(&within, want) });
+    }
+    z[n - 1] = zt;
+    z
+}
+
+/// Douglas-Peucker on `(s, z)` between samples `a` and `b` (kept), marking kept samples.
+fn simplify(c: &Corridor, z: &[f64], a: usize, b: usize, keep: &mut [bool]) {
+    if b <= a + 1 {
+        return;
+    }
+    let (sa, sb) = (c.samples[a].s, c.samples[b].s);
+    let chord = |j: usize| z[a] + (z[b] - z[a]) * (c.samples[j].s - sa) / (sb - sa).max(f64::MIN_POSITIVE);
+    let (worst, dev) =
+        (a + 1..b).map(|j| (j, (z[j] - chord(j)).abs())).fold((a, 0.0), |m, x| if x.1 > m.1 { x } else { m });
+    if dev > PROFILE_SIMPLIFY_M {
+        keep[worst] = true;
+        simplify(c, z, a, worst, keep);
+        simplify(c, z, worst, b, keep);
+    }
+}
+
+/// The samples the simplified profile keeps: both ends of every level piece and of every
+/// line, and Douglas-Peucker breakpoints inside the lines.
+fn breakpoints(c: &Corridor, z: &[f64]) -> Vec<bool> {
+    let n = c.samples.len();
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    for j in 1..n - 1 {
+        if c.level[j - 1] != c.level[j] || c.samples[j].seg != c.samples[j - 1].seg {
+            keep[j] = true;
+        }
+    }
+    let mut a = 0;
+    for j in 1..n {
+        if keep[j] {
+            if !c.level[a] {
+                simplify(c, z, a, j, &mut keep);
+            }
+            a = j;
+        }
+    }
+    keep
+}
+
+/// `path` without the waypoints whose corner is straight (the ground track does not turn
+/// there): a profile puts its own breakpoints on the lines.
+fn without_straight_corners(path: &SmoothedPath) -> SmoothedPath {
+    let drop: Vec<usize> = path
+        .turns
+        .iter()
+        .filter(|t| t.kind() == TransitionKind::Straight && t.waypoint > 0)
+        .map(|t| t.waypoint)
+        .collect();
+    if drop.is_empty() {
+        return path.clone();
+    }
+    let mut out = path.clone();
+    out.waypoints = path.waypoints.iter().enumerate().filter(|(i, _)| !drop.contains(i)).map(|(_, &w)| w).collect();
+    out.turns = path
+        .turns
+        .iter()
+        .filter(|t| !(t.kind() == TransitionKind::Straight && t.waypoint > 0))
+        .map(|t| Turn { waypoint: t.waypoint - drop.iter().filter(|&&d| d < t.waypoint).count(), ..t.clone() })
+        .collect();
+    out
+}
+
+/// The flat path `path` (a ground track: lines and level turns, any heights) with the
+/// altitudes of a profile within `aircraft`'s gradients at the path's airspeed and the
+/// corridor `obstacles` and `bounds` leave at `clearance`. The ground track, the turns'
+/// kinds and radii are kept; breakpoints of the profile become waypoints on the lines
+/// (straight corners). The UAV's and the target's altitudes are kept exactly.
+pub fn fit_altitudes(
+    path: &SmoothedPath,
+    aircraft: &Aircraft,
+    obstacles: &ObstacleIndex,
+    clearance: f64,
+    bounds: &Bounds,
+) -> Result<SmoothedPath, ProfileError> {
+    debug_assert!(path.flat && path.bumps.is_empty(), "a profile is fitted to a flat path before any bump");
+    let base = without_straight_corners(path);
+    let slope = SlopeLimits::at_airspeed(aircraft, path.airspeed_mps);
+    let c = corridor(&base, obstacles, clearance, bounds);
+    let (z0, zt) = (base.start().z, base.end().z);
+    let g = bands(&c, &slope, z0, zt)?;
+    let z = greedy(&c, &g, &slope, z0, zt);
+    let keep = breakpoints(&c, &z);
+    Ok(rebuild(&base, &c, &z, &keep, slope))
+}
+
+/// `base` at the profile's altitudes, with a straight corner at every kept sample inside a
+/// line.
+fn rebuild(base: &SmoothedPath, c: &Corridor, z: &[f64], keep: &[bool], slope: SlopeLimits) -> SmoothedPath {
+    let w = &base.waypoints;
+    let n = w.len();
+    // Altitude of each waypoint: the sample at its ground position (the last of its segment
+    // or the first).
+    let mut wz = vec![w[0].z; n];
+    for (j, sm) in c.samples.iter().enumerate() {
+        if sm.d >= (w[sm.seg + 1] - w[sm.seg]).xy().norm() - 1e-9 {
+            wz[sm.seg + 1] = z[j];
+        }
+    }
+    wz[0] = w[0].z;
+    wz[n - 1] = w[n - 1].z;
+    let (e, x) = turn_extents(base);
+    let mut waypoints = Vec::with_capacity(n + 8);
+    let mut index = vec![0usize; n];
+    for i in 0..n {
+        index[i] = waypoints.len();
+        waypoints.push(Vec3::new(w[i].x, w[i].y, wz[i]));
+        if i + 1 == n {
+            break;
+        }
+        let len = (w[i + 1] - w[i]).xy().norm();
+        for (j, sm) in c.samples.iter().enumerate() {
+            if sm.seg == i && keep[j] && sm.d > x[i] + 1e-6 && sm.d < len - e[i + 1] - 1e-6 {
+                waypoints.push(Vec3::new(sm.x, sm.y, z[j]));
+            }
+        }
+    }
+    let mut turns: Vec<Turn> = base
+        .turns
+        .iter()
+        .map(|t| {
+            let k = index[t.waypoint];
+            let corner = Corner { w2: waypoints[k], ..t.corner };
+            let tr =
+                transitions::build(&corner, t.kind(), t.transition.radius, t.transition.dg, t.transition.extra_loops);
+            Turn { waypoint: k, corner, transition: tr, ..t.clone() }
+        })
+        .collect();
+    for (k, p) in waypoints.iter().enumerate() {
+        if index.contains(&k) {
+            continue;
+        }
+        let q = (waypoints[k + 1] - *p).xy();
+        let q = Vec3::new(q.x, q.y, 0.0).normalize();
+        let corner = Corner::new(*p, q, q);
+        debug_assert_eq!(corner.shape, CornerShape::Straight);
+        let transition = transitions::build(&corner, TransitionKind::Straight, 0.0, 0.0, 0);
+        turns.push(Turn { waypoint: k, corner, min_radius: 0.0, inclination: 0.0, case: "profile", transition });
+    }
+    turns.sort_by_key(|t| t.waypoint);
+    let polyline_length = waypoints.windows(2).map(|p| p[0].metric_distance(&p[1])).sum();
+    let mut out = SmoothedPath { waypoints, turns, slope, polyline_length, ..base.clone() };
+    out.reassemble().expect("the ground track is unchanged, so its transitions still fit");
+    out
+}
