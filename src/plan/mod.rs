@@ -26,7 +26,7 @@ use graph::{GraphError, WaypointGraph, build_graph, timed};
 use rendezvous::par;
 use rustc_hash::FxHashSet;
 use search::kbest::{self, GraphPath, Rules, distance_to_go, distinct_paths};
-use search::{candidates, shortcut};
+use search::{bands, candidates, shortcut};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -61,6 +61,10 @@ pub struct UavPaths {
     /// Per candidate, its largest overlap with a better one ([`kbest::overlap`]); at most
     /// the scenario's `[planner] max_overlap`.
     pub overlaps: Vec<f64>,
+    /// Per candidate, the waypoints smoothing flies: its shortcut's nodes, at the nodes'
+    /// altitudes, or for a route of the band search ([`bands::band_route`]) at altitudes
+    /// within the gradients.
+    pub routes: Vec<Vec<Vec3>>,
 }
 
 /// Wall time of each stage, milliseconds.
@@ -105,6 +109,42 @@ pub fn shortcut_path(
     let keep = shortcut::shortcut(&w, obstacles, a.clearance_m, bounds, &envelope::ROUTE_SLOPES);
     let nodes: Vec<u32> = keep.iter().map(|&i| p.nodes[i]).collect();
     GraphPath { length: graph.path_metres(&nodes), nodes }
+}
+
+/// The route of the band search ([`bands::band_route`]) for UAV `u` at graph node `node`, as
+/// its one candidate, if it has one and it is flyable at every airspeed of `speeds`.
+fn band_candidate(
+    graph: &WaypointGraph,
+    obstacles: &ObstacleIndex,
+    bounds: &crate::scenario::Bounds,
+    u: &crate::scenario::UavSpec,
+    node: u32,
+    speeds: &[f64],
+) -> Option<UavPaths> {
+    let a = &u.aircraft;
+    let field = bands::BandField {
+        obstacles,
+        bounds,
+        clearance: a.clearance_m,
+        slopes: climb_weights(a).scaled(bands::BAND_GRADIENT_SHARE),
+    };
+    let route = bands::band_route(graph, &field, node, graph.target_node)?;
+    let (start, target) = (route.waypoints[0], *route.waypoints.last()?);
+    for &v in speeds {
+        let at = crate::scenario::Aircraft { airspeed_mps: v, ..*a };
+        let p = flyable::fit::smooth_path(&route.waypoints, Some(u.course()), &at, obstacles, bounds).ok()?;
+        if !validate::validate_path(&p, start, target, &at, obstacles, bounds).is_empty() {
+            return None;
+        }
+    }
+    let path = GraphPath { length: graph.path_metres(&route.nodes), nodes: route.nodes };
+    Some(UavPaths {
+        id: u.id.clone(),
+        candidates: vec![path.clone()],
+        shortcuts: vec![path],
+        overlaps: vec![0.0],
+        routes: vec![route.waypoints],
+    })
 }
 
 /// The gradients a UAV's route search charges for: its climb and sink limits at its
@@ -172,8 +212,14 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 &obstacles,
                 &scenario.bounds,
             );
+            let mut f = f;
+            if f.candidates.is_empty() && envelope::is_flat(a) {
+                if let Some(b) = band_candidate(&graph, &obstacles, &scenario.bounds, u, node, &speeds) {
+                    return Ok(b);
+                }
+            }
             if f.candidates.is_empty() {
-                if let Some(source) = f.climb {
+                if let Some(source) = f.climb.take() {
                     return Err(PlanError::Climb { uav: u.id.clone(), source });
                 }
                 let none = FxHashSet::default();
@@ -185,7 +231,10 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 }
                 return Err(GraphError::NoPath(u.id.clone()).into());
             }
-            Ok(UavPaths { id: u.id.clone(), candidates: f.candidates, shortcuts: f.shortcuts, overlaps: f.overlaps })
+            let routes = f.shortcuts.iter().map(|p| p.nodes.iter().map(|&n| graph.nodes[n as usize]).collect()).collect();
+            let candidates =
+                f.candidates.into_iter().map(|p| GraphPath { length: graph.path_metres(&p.nodes), nodes: p.nodes }).collect();
+            Ok(UavPaths { id: u.id.clone(), candidates, shortcuts: f.shortcuts, overlaps: f.overlaps, routes })
         })
         .into_iter()
         .collect()
@@ -251,7 +300,7 @@ pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezv
             position: u.position,
             course: Some(u.course()),
             aircraft: u.aircraft,
-            candidates: paths.shortcuts.iter().map(|p| plan.waypoints(p)).collect(),
+            candidates: paths.routes.clone(),
         })
         .collect()
 }

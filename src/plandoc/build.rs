@@ -142,7 +142,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
                         waypoints: plan.waypoints(short),
                         nodes: p.nodes.iter().map(|&n| n as usize).collect(),
                         polyline_length_m: p.length,
-                        shortcut_waypoints: plan.waypoints(short),
+                        shortcut_waypoints: paths.routes.get(i).cloned().unwrap_or_else(|| plan.waypoints(short)),
                         shortcut_length_m: Some(short.length),
                         overlap: paths.overlaps.get(i).copied(),
                         smoothed_length_m: ok.map(|s| s.length),

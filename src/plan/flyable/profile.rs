@@ -38,7 +38,7 @@ pub const PROFILE_EXTRA_MARGIN_M: f64 = PROFILE_STEP_M / 2.0 + PROFILE_SIMPLIFY_
 const BAND_TOL_M: f64 = 1e-6;
 
 /// Altitude intervals, sorted and disjoint.
-type Set = Vec<(f64, f64)>;
+pub type Set = Vec<(f64, f64)>;
 
 /// One corridor sample.
 #[derive(Debug, Clone)]
@@ -73,7 +73,7 @@ fn turn_extents(path: &SmoothedPath) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// The free altitudes at `(x, y)` with `margin` inside `[floor, ceil]`.
-fn free_set(
+pub fn free_set(
     obstacles: &ObstacleIndex,
     near: &[usize],
     (x, y): (f64, f64),
@@ -101,7 +101,7 @@ fn free_set(
     out
 }
 
-fn contains(set: &Set, z: f64) -> bool {
+pub fn contains(set: &Set, z: f64) -> bool {
     set.iter().any(|&(a, b)| z >= a - BAND_TOL_M && z <= b + BAND_TOL_M)
 }
 
@@ -115,7 +115,7 @@ fn with_point(mut set: Set, z: f64) -> Set {
 }
 
 /// Every interval of `set` grown by `down` below and `up` above, merged.
-fn grown(set: &Set, down: f64, up: f64) -> Set {
+pub fn grown(set: &Set, down: f64, up: f64) -> Set {
     let mut out: Set = Vec::with_capacity(set.len());
     for &(a, b) in set {
         let (a, b) = (a - down, b + up);
@@ -128,7 +128,7 @@ fn grown(set: &Set, down: f64, up: f64) -> Set {
 }
 
 /// The intersection of two sets.
-fn meet(p: &Set, q: &Set) -> Set {
+pub fn meet(p: &Set, q: &Set) -> Set {
     let mut out = Vec::new();
     let (mut i, mut j) = (0, 0);
     while i < p.len() && j < q.len() {
@@ -142,11 +142,11 @@ fn meet(p: &Set, q: &Set) -> Set {
 }
 
 /// The point of `set` nearest to `z` (`set` not empty).
-fn nearest(set: &Set, z: f64) -> f64 {
+pub fn nearest(set: &Set, z: f64) -> f64 {
     set.iter().map(|&(a, b)| z.clamp(a, b)).min_by(|x, y| (x - z).abs().total_cmp(&(y - z).abs())).unwrap_or(z)
 }
 
-fn show(set: &Set) -> String {
+pub fn show(set: &Set) -> String {
     if set.is_empty() {
         return "none".into();
     }
@@ -180,7 +180,10 @@ fn corridor(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, boun
             let zr = if len > 0.0 { a.z + (b.z - a.z) * d / len } else { a.z };
             let mut free = free_set(obstacles, &near, (px, py), margin, (floor, ceil));
             if !contains(&free, zr) {
-                free = with_point(free_set(obstacles, &near, (px, py), clearance, (floor, ceil)), zr);
+                let tight = free_set(obstacles, &near, (px, py), clearance, (floor, ceil));
+                if contains(&tight, zr) {
+                    free = tight;
+                }
             }
             samples.push(Sample { s: s0 + d, seg: i, d, x: px, y: py, free });
         };

@@ -3,12 +3,15 @@
 //! * `kbest`: k best loopless paths (Yen) and distinct ones (overlap-limited, penalised
 //!   searches), under per-UAV rules (allowed edges, forbidden corners);
 //! * `shortcut`: line-of-sight shortcutting of a graph path;
+//! * `bands`: a route search whose labels carry the altitudes an aircraft within its
+//!   gradients can be at (dense 3-D fields, autopilot guidance);
 //! * `candidates`: the k candidates of a UAV that are flyable, forbidding failing corners
 //!   and searching again.
 //!
 //! May import: `geometry`, `scenario` and the lower rooms of `plan` (`graph`, `flyable`);
 //! never the rendezvous or the pipeline above it. Inside, `candidates` uses `kbest`.
 
+pub mod bands;
 pub mod candidates;
 pub mod kbest;
 pub mod shortcut;
