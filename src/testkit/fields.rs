@@ -11,7 +11,7 @@ use crate::scenario::{
 use fastrand::Rng;
 
 /// Uniform in `[lo, hi)`.
-fn range(rng: &mut Rng, lo: f64, hi: f64) -> f64 {
+pub(super) fn range(rng: &mut Rng, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * rng.f64()
 }
 
@@ -192,8 +192,11 @@ pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
     field(format!("dense-{}-{}-{seed}", spec.uavs, spec.obstacles), spec.k, bounds, target, obstacles, uavs)
 }
 
+/// The geodetic origin of every generated field (the paper mission's).
+pub const FIELD_ORIGIN: Origin = Origin { lat: 22.3149, lon: 87.3105, alt_m: 50.0 };
+
 /// A generated field with the mission file's defaults for everything else.
-fn field(
+pub(super) fn field(
     name: String,
     k: usize,
     bounds: Bounds,
@@ -204,7 +207,7 @@ fn field(
     Scenario {
         name,
         k,
-        origin: Origin { lat: 22.3149, lon: 87.3105, alt_m: 50.0 },
+        origin: FIELD_ORIGIN,
         bounds,
         target,
         obstacles,
