@@ -182,6 +182,12 @@ struct Spec {
     buildings: (usize, usize, f64, f64, f64, f64),
 }
 
+/// Uniform in `[lo, hi)`, to a tenth (of a metre, of a degree): a field reads like a
+/// hand-written mission file, and its file holds exactly the generated numbers.
+fn tenth(rng: &mut Rng, lo: f64, hi: f64) -> f64 {
+    (range(rng, lo, hi) * 10.0).round() / 10.0
+}
+
 /// A count in `lo..=hi`.
 fn count(rng: &mut Rng, (lo, hi): (usize, usize)) -> usize {
     rng.usize(lo..=hi)
@@ -205,9 +211,9 @@ pub fn family_field(family: Family, seed: u64) -> Scenario {
         // The target in the north-east quarter of the inner box.
         let mid = 0.5 * (lo + hi);
         let t = Vec3::new(
-            range(&mut rng, mid, hi - inner),
-            range(&mut rng, mid, hi - inner),
-            range(&mut rng, spec.target_z.0, spec.target_z.1),
+            tenth(&mut rng, mid, hi - inner),
+            tenth(&mut rng, mid, hi - inner),
+            tenth(&mut rng, spec.target_z.0, spec.target_z.1),
         );
         if side_room(&bounds, t) >= inner {
             break t;
@@ -221,11 +227,12 @@ pub fn family_field(family: Family, seed: u64) -> Scenario {
         assert!(tries < 1_000_000, "{family} seed {seed}: no room for {n} UAVs");
         let d = range(&mut rng, spec.target_distance_m.0, spec.target_distance_m.1);
         let bearing = range(&mut rng, 0.0, std::f64::consts::TAU);
+        let round = |x: f64| (x * 10.0).round() / 10.0;
         let z = match spec.uav_z {
-            Altitudes::Band(zl, zh) => range(&mut rng, zl, zh),
-            Altitudes::Climb(dz) => target.z + dz + range(&mut rng, -CLIMB_BAND_M, CLIMB_BAND_M),
+            Altitudes::Band(zl, zh) => tenth(&mut rng, zl, zh),
+            Altitudes::Climb(dz) => round(target.z + dz + range(&mut rng, -CLIMB_BAND_M, CLIMB_BAND_M)),
         };
-        let p = Vec3::new(target.x + d * bearing.sin(), target.y + d * bearing.cos(), z);
+        let p = Vec3::new(round(target.x + d * bearing.sin()), round(target.y + d * bearing.cos()), z);
         if side_room(&bounds, p) < inner
             || (matches!(spec.uav_z, Altitudes::Band(..))
                 && (z - target.z).abs() > GRADIENT_SHARE * gradient.limit_for(target.z - z) * d)
@@ -234,7 +241,9 @@ pub fn family_field(family: Family, seed: u64) -> Scenario {
             continue;
         }
         let to_target = (target.x - p.x).atan2(target.y - p.y).to_degrees();
-        let heading = (to_target + range(&mut rng, -HEADING_SPREAD_DEG, HEADING_SPREAD_DEG)).rem_euclid(360.0);
+        // Within the spread after rounding to a tenth of a degree.
+        let spread = HEADING_SPREAD_DEG - 0.1;
+        let heading = round((to_target + range(&mut rng, -spread, spread)).rem_euclid(360.0)) % 360.0;
         let i = uavs.len() + 1;
         uavs.push(UavSpec {
             id: format!("uav{i}"),
@@ -294,13 +303,13 @@ fn obstacles(
     while out.len() < spheres + buildings {
         tries += 1;
         assert!(tries < 10_000_000, "{family} seed {seed}: no room for {} obstacles", spheres + buildings);
-        let (x, y) = (range(rng, 0.0, spec.size_m), range(rng, 0.0, spec.size_m));
+        let (x, y) = (tenth(rng, 0.0, spec.size_m), tenth(rng, 0.0, spec.size_m));
         let o = if out.len() < spheres {
-            let z = range(rng, bounds.min.z, bounds.max.z);
-            Obstacle::Sphere { center: Vec3::new(x, y, z), radius: range(rng, r_lo, r_hi) }
+            let z = tenth(rng, bounds.min.z, bounds.max.z);
+            Obstacle::Sphere { center: Vec3::new(x, y, z), radius: tenth(rng, r_lo, r_hi) }
         } else {
-            let top_z = range(rng, top_lo, top_hi);
-            Obstacle::Cylinder { cx: x, cy: y, radius: range(rng, br_lo, br_hi), base_z: 0.0, top_z }
+            let top_z = tenth(rng, top_lo, top_hi);
+            Obstacle::Cylinder { cx: x, cy: y, radius: tenth(rng, br_lo, br_hi), base_z: 0.0, top_z }
         };
         if clear(&o) {
             out.push(o);
