@@ -1,0 +1,597 @@
+//! Issue 23, "Done when": on generated fields of every family (`rendezvous::testkit`), the
+//! default envelope (`guidance = "autopilot"`) plans every field that `guidance = "paper"`
+//! plans, or fails with an error naming the UAV and a physical reason
+//! ([`is_named_physical_failure`]); every plan passes the planner's own `validate_path`
+//! and this file's independent check of what is flown ([`check_flown`]: gradients, level
+//! turns, ground-track continuity, clearance sampled every 2 m, the box); and per family
+//! the median `arrival_time_s / LB` is at most 1.03 and the worst at most 1.10
+//! ([`lower_bound_s`]).
+//!
+//! Both guidances plan as `rendezvous plan` does (`plandoc::plan_scenario`: `flyable_plan`,
+//! then `plan_with_missions`, called one after the other here to keep the paths when the
+//! mission stage fails). The test prints a table per family (`cargo test --release --test any_field -- --nocapture`),
+//! then asserts the contract. For debugging, `ANY_FIELD_FAMILY=city` (or `city,climb`)
+//! and `ANY_FIELD_SEEDS=0..5` (or `3` or `1,4,7`) plan only those fields; a field prints
+//! as a mission file with `cargo run --release --features test-util --example gen_field
+//! -- city 7`.
+
+use rendezvous::geometry::{Obstacle, Segment, Vec3};
+use rendezvous::plan::flyable::envelope::SlopeLimits;
+use rendezvous::plan::flyable::validate::validate_path;
+use rendezvous::plan::{FlyablePlan, flyable_plan};
+use rendezvous::plandoc::{PlanDocError, plan_with_missions};
+use rendezvous::scenario::{Bounds, Guidance, Scenario, course_vector};
+use rendezvous::testkit::{Family, family_field};
+use std::fmt::Write as _;
+use std::time::Instant;
+
+/// The fields of the contract: per family, seeds `0..n` (at least 100 fields in all; the
+/// counts keep the whole test well under 3 minutes in release on 2 cores).
+const SEEDS: [(Family, u64); 7] = [
+    (Family::Paper, 40),
+    (Family::D200, 20),
+    (Family::D1000, 8),
+    (Family::D5000, 3),
+    (Family::City, 30),
+    (Family::Climb, 15),
+    (Family::Descend, 15),
+];
+
+/// Largest median and worst `arrival_time_s / LB` of a family's default plans.
+const MEDIAN_RATIO: f64 = 1.03;
+const WORST_RATIO: f64 = 1.10;
+
+/// Spacing of the clearance and box samples along every flown segment, metres.
+const SAMPLE_M: f64 = 2.0;
+/// Joints: largest gap between a segment's end and the next one's start, metres, and
+/// largest change of (ground-track) direction, radians.
+const JOINT_GAP_M: f64 = 1e-3;
+const JOINT_ANGLE_RAD: f64 = 1e-3;
+/// Relative slack on a line's gradient.
+const GRADIENT_SLACK: f64 = 1e-6;
+/// Slack on clearance and on the box, metres.
+const DISTANCE_SLACK_M: f64 = 1e-6;
+
+/// Whether a default-guidance failure is one the contract accepts: the error names a UAV
+/// of the field and a physical reason with its numbers (issue 23: "a target that cannot be
+/// reached within the climb limit inside the box, with the numbers"). Until the planner
+/// has a typed variant for it, read from the text: it says "cannot", names a UAV id of
+/// the field (as a whole word), carries a number other than the id, and speaks of the
+/// climb or descent (climb, sink, descen-, gradient). A timing failure ("cannot arrive
+/// at ... s") is not physical: issue 23 item 2 says time matching must never fail.
+fn is_named_physical_failure(error: &str, s: &Scenario) -> bool {
+    let lower = error.to_lowercase();
+    let names_uav = s.uavs.iter().any(|u| has_word(error, &u.id));
+    let number = error
+        .split(|c: char| !(c.is_ascii_alphanumeric() || c == '.' || c == '-' || c == '_'))
+        .any(|t| t.trim_end_matches('.').parse::<f64>().is_ok_and(f64::is_finite));
+    let physical = ["climb", "sink", "descen", "gradient"].iter().any(|w| lower.contains(w));
+    names_uav && number && physical && lower.contains("cannot") && !lower.contains("cannot arrive")
+}
+
+/// Whether `word` occurs in `text` with no letter, digit or `_` on either side.
+fn has_word(text: &str, word: &str) -> bool {
+    let part = |c: Option<char>| c.is_some_and(|c| c.is_alphanumeric() || c == '_');
+    text.match_indices(word)
+        .any(|(i, _)| !part(text[..i].chars().last()) && !part(text[i + word.len()..].chars().next()))
+}
+
+/// LB, the lower bound of the common arrival time (issue 23 item 3), computed here until
+/// the plan JSON reports it: the largest over UAVs of the length of that UAV's shortest
+/// flyable candidate divided by its `max_airspeed_mps`. The candidates are
+/// `FlyablePlan.rendezvous.uavs[i].smoothed` (every k-best candidate's shortcut, smoothed
+/// at the nominal airspeed; the rejected ones are `Err` and left out), the airspeed that of
+/// the planning scenario (`FlyablePlan.planned`). The generated fields fly the default
+/// aircraft, whose nominal and maximum airspeeds are equal, so that smoothing is the one
+/// at the maximum airspeed; with a speed range it would be a slight underestimate (turns
+/// at the maximum airspeed are wider).
+fn lower_bound_s(plan: &FlyablePlan) -> f64 {
+    plan.rendezvous
+        .uavs
+        .iter()
+        .zip(&plan.planned.uavs)
+        .map(|(r, u)| {
+            let shortest =
+                r.smoothed.iter().filter_map(|c| c.as_ref().ok()).map(|p| p.length).fold(f64::INFINITY, f64::min);
+            shortest / u.aircraft.max_airspeed_mps
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Distance from `p` to an obstacle's solid (0 inside), computed here.
+fn distance(o: &Obstacle, p: Vec3) -> f64 {
+    match *o {
+        Obstacle::Sphere { center, radius } => ((p - center).norm() - radius).max(0.0),
+        Obstacle::Cylinder { cx, cy, radius, base_z, top_z } => {
+            let radial = ((p.x - cx).hypot(p.y - cy) - radius).max(0.0);
+            let vertical = (base_z - p.z).max(p.z - top_z).max(0.0);
+            radial.hypot(vertical)
+        }
+    }
+}
+
+/// The obstacles by square cell of the ground: each in every cell its footprint, grown by
+/// the clearance, touches; an obstacle closer than the clearance to a point is in the
+/// point's cell.
+struct Grid {
+    cell: f64,
+    min: (f64, f64),
+    cols: usize,
+    rows: usize,
+    cells: Vec<Vec<usize>>,
+}
+
+impl Grid {
+    fn new(obstacles: &[Obstacle], grow: f64) -> Grid {
+        let cell = 100.0;
+        let foot = |o: &Obstacle| match *o {
+            Obstacle::Sphere { center, radius } => (center.x, center.y, radius + grow),
+            Obstacle::Cylinder { cx, cy, radius, .. } => (cx, cy, radius + grow),
+        };
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for (x, y, r) in obstacles.iter().map(foot) {
+            (x0, y0, x1, y1) = (x0.min(x - r), y0.min(y - r), x1.max(x + r), y1.max(y + r));
+        }
+        if obstacles.is_empty() {
+            (x0, y0, x1, y1) = (0.0, 0.0, 0.0, 0.0);
+        }
+        let cols = ((x1 - x0) / cell).floor() as usize + 1;
+        let rows = ((y1 - y0) / cell).floor() as usize + 1;
+        let mut g = Grid { cell, min: (x0, y0), cols, rows, cells: vec![Vec::new(); cols * rows] };
+        for (j, (x, y, r)) in obstacles.iter().map(foot).enumerate() {
+            let (c0, r0) = g.index(x - r, y - r).expect("inside the grid");
+            let (c1, r1) = g.index(x + r, y + r).expect("inside the grid");
+            for row in r0..=r1 {
+                for col in c0..=c1 {
+                    g.cells[row * cols + col].push(j);
+                }
+            }
+        }
+        g
+    }
+
+    fn index(&self, x: f64, y: f64) -> Option<(usize, usize)> {
+        let c = ((x - self.min.0) / self.cell).floor();
+        let r = ((y - self.min.1) / self.cell).floor();
+        (c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows)
+            .then_some((c as usize, r as usize))
+    }
+
+    fn near(&self, p: Vec3) -> &[usize] {
+        self.index(p.x, p.y).map_or(&[], |(c, r)| &self.cells[r * self.cols + c])
+    }
+}
+
+/// Point of a segment at arc length `s`, computed here from its definition (a line from
+/// `start` to `end`; an arc from `start` turning by the right-hand rule about `axis`
+/// through `center`).
+fn point(seg: &Segment, s: f64) -> Vec3 {
+    match *seg {
+        Segment::Line { start, end } => {
+            let len = (end - start).norm();
+            if len == 0.0 { start } else { start + (end - start) * (s / len) }
+        }
+        Segment::Arc { center, axis, radius_m, start, .. } => {
+            let e1 = start - center;
+            let e2 = axis.into_inner().cross(&e1);
+            let t = s / radius_m;
+            center + e1 * t.cos() + e2 * t.sin()
+        }
+    }
+}
+
+/// Unit direction of flight at the start (`at_end` false) or end of a segment.
+fn tangent(seg: &Segment, at_end: bool) -> Option<Vec3> {
+    match *seg {
+        Segment::Line { start, end } => (end - start).try_normalize(1e-12),
+        Segment::Arc { center, axis, radius_m, start, sweep_rad } => {
+            let t = if at_end { sweep_rad } else { 0.0 };
+            let e1 = start - center;
+            let e2 = axis.into_inner().cross(&e1);
+            ((e2 * t.cos() - e1 * t.sin()) / radius_m).try_normalize(1e-12)
+        }
+    }
+}
+
+/// Angle between two directions; on the ground track (horizontal parts) when `ground`.
+fn angle(a: Vec3, b: Vec3, ground: bool) -> f64 {
+    let (a, b) = if ground { (Vec3::new(a.x, a.y, 0.0), Vec3::new(b.x, b.y, 0.0)) } else { (a, b) };
+    a.cross(&b).norm().atan2(a.dot(&b))
+}
+
+fn inside(b: &Bounds, p: Vec3) -> bool {
+    (0..3).all(|i| p[i] >= b.min[i] - DISTANCE_SLACK_M && p[i] <= b.max[i] + DISTANCE_SLACK_M)
+}
+
+/// What is wrong with the flown paths of `plan`, checked independently of the planner
+/// (only the gradient limit is read from the library, `SlopeLimits::at_airspeed` of the
+/// planning scenario's aircraft at the flown airspeed, and checked to be within the
+/// aircraft's climb and sink rates over its planning true airspeed): (a) every line of an
+/// autopilot plan within the gradient limit; (b) every arc of an autopilot plan level;
+/// (c) the path starts at the UAV along its course, ends at the target, and is continuous
+/// in position and in direction (the ground track's for autopilot plans, whose lines climb
+/// between level arcs); (d) every sample, every [`SAMPLE_M`], at least the clearance from
+/// every obstacle; (e) every sample inside the box. Then the planner's own
+/// `validate_path`.
+fn check_flown(plan: &FlyablePlan) -> Vec<String> {
+    let s = &plan.planned;
+    let grid = Grid::new(&s.obstacles, s.max_clearance() + 1.0);
+    let mut bad = Vec::new();
+    for (u, r) in s.uavs.iter().zip(&plan.rendezvous.uavs) {
+        let mut out: Vec<String> = Vec::new();
+        let a = &u.aircraft;
+        let autopilot = a.guidance == Guidance::Autopilot;
+        let segs: Vec<Segment> = r.final_path.segments.iter().copied().filter(|g| g.length() > 1e-9).collect();
+        if autopilot {
+            let v = r.airspeed_mps * a.tas_factor;
+            let limits = SlopeLimits::at_airspeed(a, r.airspeed_mps);
+            if limits.climb > a.max_climb_mps / v * (1.0 + GRADIENT_SLACK)
+                || limits.sink > a.max_sink_mps / v * (1.0 + GRADIENT_SLACK)
+            {
+                out.push(format!("the library's gradient limits {limits} exceed the rates over {v:.3} m/s"));
+            }
+            for (i, g) in segs.iter().enumerate() {
+                match *g {
+                    Segment::Line { start, end } => {
+                        let run = (end.x - start.x).hypot(end.y - start.y);
+                        let rise = end.z - start.z;
+                        let limit = if rise >= 0.0 { limits.climb } else { limits.sink };
+                        if rise.abs() > limit * run * (1.0 + GRADIENT_SLACK) {
+                            out.push(format!(
+                                "line {i}: rise {rise:.2} m over {run:.2} m, gradient {:.4} > {limit:.4}",
+                                rise.abs() / run
+                            ));
+                        }
+                    }
+                    Segment::Arc { axis, .. } => {
+                        if axis.x.hypot(axis.y) > 1e-6 {
+                            out.push(format!("arc {i} is not level: axis {:?}", axis.into_inner()));
+                        }
+                    }
+                }
+            }
+        }
+        match (segs.first(), segs.last()) {
+            (Some(first), Some(last)) => {
+                if (first.start() - u.position).norm() > JOINT_GAP_M {
+                    out.push(format!("starts {:.3e} m from the UAV", (first.start() - u.position).norm()));
+                }
+                if (last.end() - s.target).norm() > JOINT_GAP_M {
+                    out.push(format!("ends {:.3e} m from the target", (last.end() - s.target).norm()));
+                }
+                let off = tangent(first, false).map_or(f64::NAN, |t| angle(t, course_vector(u.heading_deg), true));
+                if off.is_nan() || off > JOINT_ANGLE_RAD {
+                    out.push(format!("starts {off:.3e} rad off the UAV's course"));
+                }
+            }
+            _ => out.push("no segments".into()),
+        }
+        for (i, w) in segs.windows(2).enumerate() {
+            let gap = (w[0].end() - w[1].start()).norm();
+            if gap > JOINT_GAP_M {
+                out.push(format!("gap of {gap:.3e} m after segment {i}"));
+            }
+            let turn = match (tangent(&w[0], true), tangent(&w[1], false)) {
+                (Some(t0), Some(t1)) => angle(t0, t1, autopilot),
+                _ => f64::NAN,
+            };
+            if turn.is_nan() || turn > JOINT_ANGLE_RAD {
+                out.push(format!("direction changes by {turn:.3e} rad after segment {i}"));
+            }
+        }
+        let margin = a.clearance_m - DISTANCE_SLACK_M;
+        let mut closest: Option<(f64, usize, usize)> = None;
+        let mut outside: Option<(usize, Vec3)> = None;
+        for (i, g) in segs.iter().enumerate() {
+            let n = (g.length() / SAMPLE_M).ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let p = point(g, g.length() * k as f64 / n as f64);
+                if outside.is_none() && !inside(&s.bounds, p) {
+                    outside = Some((i, p));
+                }
+                for &j in grid.near(p) {
+                    let d = distance(&s.obstacles[j], p);
+                    if d < margin && closest.is_none_or(|(c, ..)| d < c) {
+                        closest = Some((d, j, i));
+                    }
+                }
+            }
+        }
+        if let Some((d, j, i)) = closest {
+            out.push(format!("segment {i} passes {d:.3} m from obstacle {j} (clearance {} m)", a.clearance_m));
+        }
+        if let Some((i, p)) = outside {
+            out.push(format!("segment {i} leaves the box at [{:.1}, {:.1}, {:.1}]", p.x, p.y, p.z));
+        }
+        let v = validate_path(&r.final_path, u.position, s.target, a, &plan.waypoints.obstacles, &s.bounds);
+        out.extend(v.iter().map(|x| format!("validate_path: {x}")));
+        bad.extend(out.into_iter().map(|m| format!("{}: {m}", u.id)));
+    }
+    bad
+}
+
+/// One field planned with both guidances.
+struct Outcome {
+    name: String,
+    paper: Result<(), String>,
+    /// Default guidance: the error of `plan_scenario`, if any.
+    default: Result<(), String>,
+    /// Default guidance: `arrival_time_s / LB` of its paths, when it has them (also when
+    /// the mission stage then fails).
+    ratio: Option<f64>,
+    named_physical: bool,
+    /// The independent check's and `validate_path`'s findings on every plan's paths.
+    violations: Vec<String>,
+    seconds: f64,
+}
+
+/// `plan_scenario`'s two steps on `s` (`flyable_plan`, then the missions and the plan
+/// document), so that the paths are at hand also when the mission stage fails: the paths,
+/// if any, and the error, if any; a panic becomes an error.
+fn plan(s: &Scenario) -> (Option<FlyablePlan>, Result<(), String>) {
+    let run = || -> (Option<FlyablePlan>, Result<(), String>) {
+        match flyable_plan(s, s.k) {
+            Err(e) => (None, Err(PlanDocError::from(e).to_string())),
+            Ok(p) => {
+                let doc = plan_with_missions(s, &p).map(|_| ()).map_err(|e| PlanDocError::from(e).to_string());
+                (Some(p), doc)
+            }
+        }
+    };
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
+        Ok(r) => r,
+        Err(p) => {
+            let msg = p.downcast_ref::<String>().map(String::as_str).or(p.downcast_ref::<&str>().copied());
+            (None, Err(format!("the planner panicked: {}", msg.unwrap_or("?"))))
+        }
+    }
+}
+
+fn run_field(family: Family, seed: u64) -> Outcome {
+    let t0 = Instant::now();
+    let s = family_field(family, seed);
+    let mut paper_s = s.clone();
+    for u in &mut paper_s.uavs {
+        u.aircraft.guidance = Guidance::Paper;
+    }
+    let mut violations = Vec::new();
+    let (paper_plan, paper) = plan(&paper_s);
+    if let Some(p) = &paper_plan {
+        violations.extend(check_flown(p).into_iter().map(|v| format!("paper: {v}")));
+    }
+    let (default_plan, default) = plan(&s);
+    let ratio = default_plan.as_ref().map(|p| {
+        violations.extend(check_flown(p).into_iter().map(|v| format!("default: {v}")));
+        p.rendezvous.arrival_time_s / lower_bound_s(p)
+    });
+    let named_physical = default.as_ref().err().is_some_and(|e| is_named_physical_failure(e, &s));
+    Outcome { name: s.name, paper, default, ratio, named_physical, violations, seconds: t0.elapsed().as_secs_f64() }
+}
+
+/// `ANY_FIELD_FAMILY` and `ANY_FIELD_SEEDS`, or the fixed list.
+fn fields() -> Vec<(Family, Vec<u64>)> {
+    let families: Vec<Family> = match std::env::var("ANY_FIELD_FAMILY") {
+        Ok(v) => v.split(',').map(|f| f.trim().parse().unwrap_or_else(|e| panic!("ANY_FIELD_FAMILY: {e}"))).collect(),
+        Err(_) => SEEDS.iter().map(|&(f, _)| f).collect(),
+    };
+    let seeds = std::env::var("ANY_FIELD_SEEDS").ok().map(|v| parse_seeds(&v));
+    families
+        .into_iter()
+        .map(|f| {
+            let n = SEEDS.iter().find(|&&(g, _)| g == f).map_or(0, |&(_, n)| n);
+            (f, seeds.clone().unwrap_or_else(|| (0..n).collect()))
+        })
+        .collect()
+}
+
+/// `0..5`, `3` or `1,4,7`.
+fn parse_seeds(v: &str) -> Vec<u64> {
+    let num = |t: &str| {
+        t.trim().parse::<u64>().unwrap_or_else(|_| panic!("ANY_FIELD_SEEDS: \"{t}\" is not a seed (0..5, 3 or 1,4,7)"))
+    };
+    match v.split_once("..") {
+        Some((a, b)) => (num(a)..num(b)).collect(),
+        None => v.split(',').map(num).collect(),
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+}
+
+/// The family's row of the table, with the contract's breaches appended to `breaches`.
+fn row(family: Family, outcomes: &[Outcome], breaches: &mut Vec<String>) -> String {
+    let plannable: Vec<&Outcome> = outcomes.iter().filter(|o| o.paper.is_ok()).collect();
+    let ok = plannable.iter().filter(|o| o.default.is_ok()).count();
+    let named = plannable.iter().filter(|o| o.named_physical).count();
+    let routed = outcomes.iter().filter(|o| o.ratio.is_some()).count();
+    let mut ratios: Vec<f64> = outcomes.iter().filter_map(|o| o.ratio).collect();
+    let checked = outcomes.iter().filter(|o| !o.violations.is_empty()).count();
+    let rate = if plannable.is_empty() { f64::NAN } else { (ok + named) as f64 / plannable.len() as f64 };
+    let med = median(&mut ratios);
+    let worst = ratios.last().copied().unwrap_or(f64::NAN);
+    for o in &plannable {
+        if let Err(e) = &o.default
+            && !o.named_physical
+        {
+            breaches.push(format!("{}: paper plans, default fails: {e}", o.name));
+        }
+    }
+    for o in outcomes {
+        for v in &o.violations {
+            breaches.push(format!("{}: {v}", o.name));
+        }
+    }
+    if plannable.is_empty() && !outcomes.is_empty() {
+        breaches.push(format!("{family}: no field is paper-plannable, the family proves nothing"));
+    }
+    if !ratios.is_empty() && (med > MEDIAN_RATIO || worst > WORST_RATIO) {
+        breaches.push(format!(
+            "{family}: arrival_time_s / LB median {med:.3} (<= {MEDIAN_RATIO}), worst {worst:.3} (<= {WORST_RATIO})"
+        ));
+    }
+    let secs: f64 = outcomes.iter().map(|o| o.seconds).sum();
+    format!(
+        "{:<8} {:>6} {:>9} {:>7} {:>11} {:>6} {:>7.1}% {:>10} {:>8.3} {:>8.3} {:>7.1}",
+        family.name(),
+        outcomes.len(),
+        plannable.len(),
+        routed,
+        ok,
+        named,
+        100.0 * rate,
+        checked,
+        med,
+        worst,
+        secs
+    )
+}
+
+#[test]
+fn the_default_envelope_plans_what_the_paper_plans_on_time() {
+    let mut table = format!(
+        "{:<8} {:>6} {:>9} {:>7} {:>11} {:>6} {:>8} {:>10} {:>8} {:>8} {:>7}\n",
+        "family",
+        "fields",
+        "paper ok",
+        "routed",
+        "default ok",
+        "named",
+        "rate",
+        "bad plans",
+        "med T/LB",
+        "max T/LB",
+        "secs"
+    );
+    let mut details = String::new();
+    let mut breaches = Vec::new();
+    for (family, seeds) in fields() {
+        let outcomes: Vec<Outcome> = seeds.iter().map(|&seed| run_field(family, seed)).collect();
+        let _ = writeln!(table, "{}", row(family, &outcomes, &mut breaches));
+        for o in &outcomes {
+            let paper = o.paper.as_ref().err().map_or("ok".to_string(), |e| format!("FAILS: {}", clip(e)));
+            let ratio = o.ratio.map_or(String::new(), |r| format!(" (paths: T/LB {r:.3})"));
+            let default = match &o.default {
+                Ok(()) => format!("ok{ratio}"),
+                Err(e) => format!("{}{ratio}: {}", if o.named_physical { "named" } else { "FAILS" }, clip(e)),
+            };
+            let _ = writeln!(details, "{:<12} paper {paper}\n{:<12} default {default}", o.name, "");
+            for v in o.violations.iter().take(6) {
+                let _ = writeln!(details, "{:<12}   {}", "", clip(v));
+            }
+        }
+    }
+    println!("{details}\n{table}");
+    println!(
+        "(paper ok: fields guidance = \"paper\" plans; routed: fields the default guidance gives paths (flyable_plan), whatever the mission stage then says; default ok / named: of the paper ok, planned with the default guidance (plan_scenario) / failed with a named physical reason; rate: (ok + named) / paper ok; bad plans: fields with paths, of either guidance, failing the independent check or validate_path; T/LB: arrival_time_s / LB over the routed fields)"
+    );
+    assert!(
+        breaches.is_empty(),
+        "{} breaches of issue 23's contract:\n{}\n\n{table}",
+        breaches.len(),
+        breaches.join("\n")
+    );
+}
+
+/// An error message cut to one readable line.
+fn clip(s: &str) -> String {
+    let one = s.replace('\n', " / ");
+    if one.chars().count() > 240 { format!("{}...", one.chars().take(240).collect::<String>()) } else { one }
+}
+
+#[test]
+fn the_contract_covers_at_least_100_fields() {
+    assert!(SEEDS.iter().map(|&(_, n)| n).sum::<u64>() >= 100);
+    assert_eq!(SEEDS.len(), Family::ALL.len(), "every family has seeds");
+}
+
+#[test]
+fn the_physical_failure_predicate() {
+    let s = family_field(Family::Climb, 0);
+    let yes = "UAV uav2 cannot reach the target: it needs 215.0 m of climb over 800.0 m, the climb gradient is 0.19";
+    assert!(is_named_physical_failure(yes, &s));
+    for no in [
+        "UAV uav2: no path through the waypoint graph within its climb gradient 0.152, sink gradient 0.152",
+        "no feasible rendezvous: UAV uav1 cannot arrive at 122.200 s or any later candidate time (climb)",
+        "UAV uav9 cannot climb 215.0 m over 800.0 m",
+        "UAV uav2 cannot climb the ridge",
+        "uav \"uav1\": matching the arrival time needs 21.431 m/s, below its lowest allowed airspeed 21.560 m/s",
+    ] {
+        assert!(!is_named_physical_failure(no, &s), "{no}");
+    }
+    assert!(has_word("uav1: x", "uav1") && !has_word("uav10: x", "uav1") && !has_word("xuav1", "uav1"));
+    assert_eq!(parse_seeds("2..5"), vec![2, 3, 4]);
+    assert_eq!(parse_seeds("1, 4,7"), vec![1, 4, 7]);
+}
+
+/// The independent check finds each kind of fault, on an autopilot plan of the repository's
+/// paper mission spoilt one way at a time (an obstacle the planner never saw, so only this
+/// file's check can find it, among them).
+#[test]
+fn the_independent_check_finds_what_is_wrong() {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/missions/paper-3uav.toml")).expect("the mission");
+    let s = Scenario::parse(&text, "paper-3uav.toml").expect("valid");
+    let good = flyable_plan(&s, s.k).expect("the paper mission plans with the default envelope");
+    assert_eq!(check_flown(&good), Vec::<String>::new());
+    let spoilt = |f: &dyn Fn(&mut FlyablePlan), expect: &str| {
+        let mut p = good.clone();
+        f(&mut p);
+        let found = check_flown(&p);
+        assert!(found.iter().any(|m| m.contains(expect) && !m.contains("validate_path")), "{expect}: {found:?}");
+    };
+    let line = good.rendezvous.uavs[0]
+        .final_path
+        .segments
+        .iter()
+        .position(|g| matches!(g, Segment::Line { start, end } if (end - start).norm() > 100.0))
+        .expect("a long line");
+    let arc = good.rendezvous.uavs[0]
+        .final_path
+        .segments
+        .iter()
+        .position(|g| matches!(g, Segment::Arc { .. }))
+        .expect("an arc");
+    spoilt(
+        &|p| {
+            if let Segment::Line { start, end } = &mut segs(p)[line] {
+                end.z += 0.5 * (*end - *start).norm();
+            }
+        },
+        "gradient",
+    );
+    spoilt(
+        &|p| {
+            if let Segment::Arc { axis, .. } = &mut segs(p)[arc] {
+                *axis = rendezvous::geometry::UnitVec3::new_normalize(Vec3::new(0.01, 0.0, 1.0));
+            }
+        },
+        "not level",
+    );
+    spoilt(
+        &|p| {
+            if let Segment::Line { start, .. } = &mut segs(p)[line] {
+                start.x += 0.01;
+            }
+        },
+        "gap of",
+    );
+    spoilt(
+        &|p| {
+            if let Segment::Line { start, end } = segs(p)[line] {
+                let side = (end - start).cross(&Vec3::z()).normalize();
+                let center = (start + end) * 0.5 + side * (s.uavs[0].aircraft.clearance_m + 0.5);
+                p.planned.obstacles.push(Obstacle::Sphere { center, radius: 1.0 });
+            }
+        },
+        "passes",
+    );
+    spoilt(&|p| p.planned.bounds.max.x = p.planned.target.x - 1.0, "leaves the box");
+    spoilt(&|p| p.planned.uavs[0].heading_deg += 1.0, "off the UAV's course");
+}
+
+/// The first UAV's flown segments of `p`.
+fn segs(p: &mut FlyablePlan) -> &mut Vec<Segment> {
+    &mut p.rendezvous.uavs[0].final_path.segments
+}
