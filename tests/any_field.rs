@@ -17,10 +17,11 @@
 
 use rendezvous::geometry::{Obstacle, Segment, Vec3};
 use rendezvous::plan::flyable::envelope::SlopeLimits;
+use rendezvous::plan::flyable::fit::smooth_path;
 use rendezvous::plan::flyable::validate::validate_path;
 use rendezvous::plan::{FlyablePlan, flyable_plan};
 use rendezvous::plandoc::{PlanDocError, plan_with_missions};
-use rendezvous::scenario::{Bounds, Guidance, Scenario, course_vector};
+use rendezvous::scenario::{Aircraft, Bounds, Guidance, Scenario, course_vector};
 use rendezvous::testkit::{Family, family_field};
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -86,14 +87,21 @@ fn has_word(text: &str, word: &str) -> bool {
 /// at the maximum airspeed; with a speed range it would be a slight underestimate (turns
 /// at the maximum airspeed are wider).
 fn lower_bound_s(plan: &FlyablePlan) -> f64 {
-    plan.rendezvous
+    plan.waypoints
         .uavs
         .iter()
         .zip(&plan.planned.uavs)
-        .map(|(r, u)| {
-            let shortest =
-                r.smoothed.iter().filter_map(|c| c.as_ref().ok()).map(|p| p.length).fold(f64::INFINITY, f64::min);
-            shortest / u.aircraft.max_airspeed_mps
+        .map(|(paths, u)| {
+            let a = Aircraft { airspeed_mps: u.aircraft.max_airspeed_mps, ..u.aircraft };
+            let shortest = paths
+                .routes
+                .iter()
+                .filter_map(|w| {
+                    smooth_path(w, Some(u.course()), &a, &plan.waypoints.obstacles, &plan.planned.bounds).ok()
+                })
+                .map(|p| p.length)
+                .fold(f64::INFINITY, f64::min);
+            shortest / (a.airspeed_mps * a.tas_factor)
         })
         .fold(0.0, f64::max)
 }
@@ -328,12 +336,14 @@ struct Outcome {
 /// `plan_scenario`'s two steps on `s` (`flyable_plan`, then the missions and the plan
 /// document), so that the paths are at hand also when the mission stage fails: the paths,
 /// if any, and the error, if any; a panic becomes an error.
-fn plan(s: &Scenario) -> (Option<FlyablePlan>, Result<(), String>) {
-    let run = || -> (Option<FlyablePlan>, Result<(), String>) {
+fn plan(s: &Scenario) -> (Option<FlyablePlan>, Result<f64, String>) {
+    let run = || -> (Option<FlyablePlan>, Result<f64, String>) {
         match flyable_plan(s, s.k) {
             Err(e) => (None, Err(PlanDocError::from(e).to_string())),
-            Ok(p) => {
-                let doc = plan_with_missions(s, &p).map(|_| ()).map_err(|e| PlanDocError::from(e).to_string());
+            Ok(mut p) => {
+                let doc = plan_with_missions(s, &mut p)
+                    .map(|(d, _)| d.arrival_time_s.unwrap_or(f64::NAN))
+                    .map_err(|e| PlanDocError::from(e).to_string());
                 (Some(p), doc)
             }
         }
@@ -362,10 +372,22 @@ fn run_field(family: Family, seed: u64) -> Outcome {
     let (default_plan, default) = plan(&s);
     let ratio = default_plan.as_ref().map(|p| {
         violations.extend(check_flown(p).into_iter().map(|v| format!("default: {v}")));
-        p.rendezvous.arrival_time_s / lower_bound_s(p)
+        // The plan's one arrival (the missions' flight model) when the missions were made,
+        // else the paths' own time.
+        let t = default.as_ref().copied().unwrap_or(p.rendezvous.arrival_time_s);
+        t / lower_bound_s(p)
     });
+    let default = default.map(|_| ());
     let named_physical = default.as_ref().err().is_some_and(|e| is_named_physical_failure(e, &s));
-    Outcome { name: s.name, paper, default, ratio, named_physical, violations, seconds: t0.elapsed().as_secs_f64() }
+    Outcome {
+        name: s.name,
+        paper: paper.map(|_| ()),
+        default,
+        ratio,
+        named_physical,
+        violations,
+        seconds: t0.elapsed().as_secs_f64(),
+    }
 }
 
 /// `ANY_FIELD_FAMILY` and `ANY_FIELD_SEEDS`, or the fixed list.

@@ -7,7 +7,8 @@
 use proptest::prelude::*;
 use rendezvous::geometry::{Arc, DIRECTION_MIN_NORM, Obstacle, ObstacleIndex, Segment, Unit, Vec3};
 use rendezvous::plan::flyable::field::BOUNDS_TOL_M;
-use rendezvous::plan::flyable::smooth::{SmoothError, smooth_geometry, smooth_path};
+use rendezvous::plan::flyable::fit::smooth_path;
+use rendezvous::plan::flyable::smooth::{SmoothError, smooth_geometry};
 use rendezvous::plan::flyable::validate::{Violation, validate_path};
 use rendezvous::plan::graph::{
     VORONOI_MARGIN_MAX_SHARE, VORONOI_MARGIN_TURN_RADII, largest_vertical_turn_radius, voronoi_box,

@@ -3,7 +3,7 @@
 
 use proptest::prelude::*;
 use rendezvous::geometry::{Obstacle, ObstacleIndex, Vec3};
-use rendezvous::plan::flyable::smooth::smooth_path;
+use rendezvous::plan::flyable::fit::smooth_path;
 use rendezvous::plan::flyable::transitions::TransitionKind;
 use rendezvous::plan::flyable::validate::validate_path;
 use rendezvous::plan::rendezvous::lengthen::{Phase, StepAction, lengthen};

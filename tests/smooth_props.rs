@@ -2,7 +2,8 @@
 
 use proptest::prelude::*;
 use rendezvous::geometry::{DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3};
-use rendezvous::plan::flyable::smooth::{smooth_geometry, smooth_path};
+use rendezvous::plan::flyable::fit::smooth_path;
+use rendezvous::plan::flyable::smooth::smooth_geometry;
 use rendezvous::plan::flyable::transitions::{self, Corner, CornerShape, Transition, TransitionKind};
 use rendezvous::plan::flyable::turn_radius::{min_turn_radius, plane_inclination};
 use rendezvous::plan::flyable::validate::{distance_to_point, validate_path};

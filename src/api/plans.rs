@@ -124,7 +124,7 @@ async fn create(
         mission: &doc.mission,
         source,
         flight_id: None,
-        arrival_time_s: doc.mission_arrival_time_s,
+        arrival_time_s: doc.arrival_time_s,
         uavs: doc.uavs.iter().map(|u| u.id.clone()).collect(),
         plan_json: &plan_json,
         mission_toml: &text,

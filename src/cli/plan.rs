@@ -27,7 +27,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let Planned { plan, doc, missions } = plan_scenario(&scenario, k)?;
     print!("{}", report(&scenario, &plan.waypoints));
     print!("{}", rendezvous_report(&scenario, &plan));
-    print!("{}", mission_report(&scenario, &missions));
+    print!("{}", mission_report(&scenario, &missions, doc.lower_bound_s));
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&doc)? + "\n";
         write_file(path, &text)?;

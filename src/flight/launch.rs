@@ -10,11 +10,11 @@ use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::ids::SystemId;
 use crate::link::Gcs;
-use crate::mission::build::{UavMission, build_missions};
+use crate::mission::build::UavMission;
 use crate::mission::items::first_nav_item;
 use crate::plan::{FlyablePlan, PlanError, flyable_plan};
 use crate::plandoc::doc::{LimitDoc, PlanDoc};
-use crate::plandoc::{attach_missions, mission_inputs, plan_doc};
+use crate::plandoc::{attach_missions, plan_doc, timed_missions};
 use crate::scenario::Scenario;
 use crate::vehicle::{UploadReport, VehicleHandle};
 use crate::wire::modes::ArduPlaneMode;
@@ -148,7 +148,7 @@ fn predict_starts(
 /// waypoint first; and the plan document with the limits each was made with.
 fn missions_of(
     live: &Scenario,
-    plan: &FlyablePlan,
+    plan: &mut FlyablePlan,
     handles: &[VehicleHandle],
     limit_docs: &[Vec<LimitDoc>],
 ) -> Result<(PlanDoc, Vec<UavMission>), FlyError> {
@@ -164,11 +164,7 @@ fn missions_of(
                 .map(|hm| (u.id.clone(), Geodetic::new(hm.lat_deg, hm.lon_deg, hm.alt_amsl_m)))
         })
         .collect();
-    let mut inputs = mission_inputs(live, plan, &homes);
-    for i in &mut inputs {
-        i.start_waypoint = true;
-    }
-    let missions = build_missions(live, &inputs)?;
+    let missions = timed_missions(live, plan, &homes, true)?;
     let mut doc = plan_doc(live, plan);
     attach_missions(&mut doc, &missions);
     for (u, docs) in doc.uavs.iter_mut().zip(limit_docs) {
@@ -237,7 +233,7 @@ pub(super) async fn plan_and_upload(
         // Where an aircraft will be at the start decides what is flyable: heading past an
         // obstacle, no smoothed turn may keep its clearance. That passes as it flies on, so
         // a failed plan is made again a little later, as an operator would.
-        let (live, plan) = match plan_live(scenario, &starts, opts.k) {
+        let (live, mut plan) = match plan_live(scenario, &starts, opts.k) {
             Ok(x) => x,
             Err(e) if replans < MAX_REPLANS && replannable(&e) => {
                 replans += 1;
@@ -258,7 +254,7 @@ pub(super) async fn plan_and_upload(
                 });
             }
         };
-        let (doc, missions) = missions_of(&live, &plan, handles, limit_docs)?;
+        let (doc, missions) = missions_of(&live, &mut plan, handles, limit_docs)?;
         events(FlyEvent::Planned(Box::new(doc.clone())));
         events(FlyEvent::Stage(FlyStage::Uploading));
         events(FlyEvent::Info(format!(

@@ -74,7 +74,16 @@ pub enum MissionError {
     #[error(
         "uav \"{uav}\": matching the arrival time needs {needed:.3} m/s, below its lowest allowed airspeed {min:.3} m/s"
     )]
-    TooSlow { uav: String, needed: f64, min: f64 },
+    TooSlow {
+        uav: String,
+        needed: f64,
+        min: f64,
+        /// Index of the UAV in the inputs, the common arrival and the planned airspeed:
+        /// what lengthening its path needs ([`MissionError::extra_length_m`]).
+        index: usize,
+        common_s: f64,
+        planned_mps: f64,
+    },
     #[error("uav \"{uav}\": {count} mission items exceed MAVLink's 65535")]
     TooManyItems { uav: String, count: usize },
     #[error("uav \"{uav}\": {error}")]
@@ -82,11 +91,54 @@ pub enum MissionError {
     #[error(
         "uav \"{uav}\": the flight model arrives at {arrival_s:.2} s at {airspeed_mps:.2} m/s, not at the common {common_s:.2} s, after every airspeed trim (its time does not follow its airspeed smoothly)"
     )]
-    Unmatched { uav: String, arrival_s: f64, common_s: f64, airspeed_mps: f64 },
+    Unmatched { uav: String, arrival_s: f64, common_s: f64, airspeed_mps: f64, index: usize },
+}
+
+/// Length added to a path whose flight-model time jumps with the airspeed (the waypoint
+/// switching moves): a few metres move the switching points and the trim is tried again.
+pub const UNMATCHED_NUDGE_M: f64 = 5.0;
+/// Share of the missing length a path is lengthened by in one round: the flight model's
+/// time is not exactly proportional to length over speed, and a path made too long would
+/// arrive after the common time at its planned airspeed (which the trim cannot raise) and
+/// move the common time for everyone; the trim closes the rest.
+pub const LENGTHEN_SHARE: f64 = 0.8;
+
+impl MissionError {
+    /// For a UAV that arrives too early even at its lowest airspeed (or whose time does not
+    /// follow its airspeed), the UAV's index and how much longer its path must be to arrive
+    /// at the common time at its planned airspeed: time is what is matched, and length is
+    /// the continuous parameter that always closes it (issue 23).
+    pub fn extra_length_m(&self) -> Option<(usize, f64)> {
+        match *self {
+            MissionError::TooSlow { index, needed, common_s, planned_mps, .. } => {
+                Some((index, (LENGTHEN_SHARE * common_s * (planned_mps - needed)).max(UNMATCHED_NUDGE_M)))
+            }
+            MissionError::Unmatched { index, arrival_s, common_s, airspeed_mps, .. } => {
+                Some((index, ((common_s - arrival_s) * airspeed_mps).max(0.0) + UNMATCHED_NUDGE_M))
+            }
+            _ => None,
+        }
+    }
 }
 
 /// Build the missions of all UAVs so that their planned arrival times agree.
 pub fn build_missions(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Vec<UavMission>, MissionError> {
+    build_every_mission(scenario, inputs).map_err(|mut e| e.0.swap_remove(0))
+}
+
+/// The failures of [`build_every_mission`]: every UAV's timing failure, or one other.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionFailures(pub Vec<MissionError>);
+
+impl From<MissionError> for MissionFailures {
+    fn from(e: MissionError) -> Self {
+        MissionFailures(vec![e])
+    }
+}
+
+/// [`build_missions`], with every UAV's timing failure ([`MissionError::extra_length_m`])
+/// when some fail (any other failure alone).
+pub fn build_every_mission(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Vec<UavMission>, MissionFailures> {
     let enu = EnuFrame::new(Geodetic::new(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_m));
     let origin_alt = scenario.origin.alt_m;
     let ap = |inp: &MissionInput| inp.aircraft.guidance == Guidance::Autopilot;
@@ -144,29 +196,47 @@ pub fn build_missions(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Ve
         }
     }
     let mut speeds = nominal.clone();
+    let mut timing: Vec<MissionError> = Vec::new();
     for i in 0..inputs.len() {
-        let too_slow = |needed: f64| MissionError::TooSlow { uav: inputs[i].id.to_string(), needed, min: floors[i] };
+        let too_slow = |needed: f64| MissionError::TooSlow {
+            uav: inputs[i].id.to_string(),
+            needed,
+            min: floors[i],
+            index: i,
+            common_s: arrival,
+            planned_mps: nominal[i],
+        };
         match flown[i].take() {
             None => {
                 let v = if arrival > 0.0 { lengths[i] / arrival } else { nominal[i] };
                 if v < floors[i] - 1e-9 {
-                    return Err(too_slow(v));
+                    timing.push(too_slow(v));
+                    continue;
                 }
                 speeds[i] = v;
             }
             Some(f) => {
                 let trim = Trim {
+                    index: i,
                     input: &inputs[i],
                     course: course(i),
                     params: &params[i],
                     nominal: nominal[i],
                     floor: floors[i],
                 };
-                let f = trim.to(f, &mut polylines[i], arrival)?;
-                speeds[i] = f.eas_mps;
-                flown[i] = Some(f);
+                match trim.to(f, &mut polylines[i], arrival) {
+                    Ok(f) => {
+                        speeds[i] = f.eas_mps;
+                        flown[i] = Some(f);
+                    }
+                    Err(e) if e.extra_length_m().is_some() => timing.push(e),
+                    Err(e) => return Err(e.into()),
+                }
             }
         }
+    }
+    if !timing.is_empty() {
+        return Err(MissionFailures(timing));
     }
     let mut out = Vec::with_capacity(inputs.len());
     for (i, (inp, poly)) in inputs.iter().zip(polylines).enumerate() {
@@ -201,6 +271,7 @@ pub fn build_missions(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Ve
 
 /// The model-based airspeed trim of one autopilot mission.
 struct Trim<'a> {
+    index: usize,
     input: &'a MissionInput<'a>,
     course: Vec3,
     params: &'a crate::plan::apmodel::AutopilotParams,
@@ -226,7 +297,14 @@ impl Trim<'_> {
             }
             let v = (f.eas_mps * f.arrival_s() / arrival).min(self.nominal);
             if v < self.floor - 1e-9 {
-                return Err(MissionError::TooSlow { uav: uav(), needed: v, min: self.floor });
+                return Err(MissionError::TooSlow {
+                    uav: uav(),
+                    needed: v,
+                    min: self.floor,
+                    index: self.index,
+                    common_s: arrival,
+                    planned_mps: self.nominal,
+                });
             }
             autopilot::prune_missed(poly, self.course, v, self.input.acceptance_radius_m, self.params)
                 .map_err(model_err)?;
@@ -239,6 +317,7 @@ impl Trim<'_> {
                 arrival_s: f.arrival_s(),
                 common_s: arrival,
                 airspeed_mps: f.eas_mps,
+                index: self.index,
             });
         }
         Ok(f)

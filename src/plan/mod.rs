@@ -231,9 +231,13 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 }
                 return Err(GraphError::NoPath(u.id.clone()).into());
             }
-            let routes = f.shortcuts.iter().map(|p| p.nodes.iter().map(|&n| graph.nodes[n as usize]).collect()).collect();
-            let candidates =
-                f.candidates.into_iter().map(|p| GraphPath { length: graph.path_metres(&p.nodes), nodes: p.nodes }).collect();
+            let routes =
+                f.shortcuts.iter().map(|p| p.nodes.iter().map(|&n| graph.nodes[n as usize]).collect()).collect();
+            let candidates = f
+                .candidates
+                .into_iter()
+                .map(|p| GraphPath { length: graph.path_metres(&p.nodes), nodes: p.nodes })
+                .collect();
             Ok(UavPaths { id: u.id.clone(), candidates, shortcuts: f.shortcuts, overlaps: f.overlaps, routes })
         })
         .into_iter()

@@ -5,7 +5,7 @@
 
 use super::doc::{BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, TransitionDoc, UavPlan};
 use crate::geometry::frames::Geodetic;
-use crate::mission::build::{MissionError, MissionInput, UavMission, build_missions};
+use crate::mission::build::{MissionError, MissionInput, UavMission, build_every_mission};
 use crate::plan::FlyablePlan;
 use crate::plan::flyable::smooth::SmoothedPath;
 use crate::plan::flyable::transitions::TransitionKind;
@@ -44,18 +44,93 @@ pub struct Planned {
 /// Plan `scenario` with `k` candidates per UAV and build its document, as `rendezvous plan
 /// --json` writes it and `POST /v1/plans` serves it.
 pub fn plan_scenario(scenario: &Scenario, k: usize) -> Result<Planned, PlanDocError> {
-    let plan = crate::plan::flyable_plan(scenario, k)?;
-    let (doc, missions) = plan_with_missions(scenario, &plan)?;
+    let mut plan = crate::plan::flyable_plan(scenario, k)?;
+    let (doc, missions) = plan_with_missions(scenario, &mut plan)?;
     Ok(Planned { plan, doc, missions })
 }
 
 /// The JSON plan of `scenario` with every UAV's mission, as `plan --json` writes it (the
-/// service's `POST /v1/plans` serves the same).
-pub fn plan_with_missions(scenario: &Scenario, plan: &FlyablePlan) -> Result<(PlanDoc, Vec<UavMission>), MissionError> {
-    let missions = build_missions(scenario, &mission_inputs(scenario, plan, &[]))?;
+/// service's `POST /v1/plans` serves the same). A path whose mission the flight model
+/// cannot time to the common arrival is lengthened first ([`timed_missions`]).
+pub fn plan_with_missions(
+    scenario: &Scenario,
+    plan: &mut FlyablePlan,
+) -> Result<(PlanDoc, Vec<UavMission>), MissionError> {
+    let missions = timed_missions(scenario, plan, &[], false)?;
     let mut doc = plan_doc(scenario, plan);
     attach_missions(&mut doc, &missions);
     Ok((doc, missions))
+}
+
+/// Rounds of lengthening a path whose mission the flight model cannot time.
+pub const TIME_MATCH_ROUNDS: usize = 8;
+
+/// The missions of `plan` with one common arrival on the flight model. Where a UAV's
+/// mission arrives early even at its lowest airspeed, or its time jumps with the airspeed
+/// (waypoint switching), its path is lengthened by what is missing
+/// ([`MissionError::extra_length_m`], on the rendezvous' continuous lengthening) and the
+/// missions are built again: time is matched, never refused for a speed range.
+pub fn timed_missions(
+    scenario: &Scenario,
+    plan: &mut FlyablePlan,
+    homes: &[(String, Geodetic)],
+    start_waypoint: bool,
+) -> Result<Vec<UavMission>, MissionError> {
+    let mut round = 0;
+    loop {
+        let built = {
+            let mut inputs = mission_inputs(scenario, plan, homes);
+            for i in &mut inputs {
+                i.start_waypoint = start_waypoint;
+            }
+            build_every_mission(scenario, &inputs)
+        };
+        let mut errors = match built {
+            Ok(m) => return Ok(m),
+            Err(e) => e.0,
+        };
+        let fixes: Vec<(usize, f64)> = errors.iter().filter_map(MissionError::extra_length_m).collect();
+        if round == TIME_MATCH_ROUNDS || fixes.len() < errors.len() {
+            return Err(errors.swap_remove(0));
+        }
+        // Every UAV that needs it, each by what it misses; one that cannot be lengthened
+        // keeps its error.
+        for (k, &(i, extra)) in fixes.iter().enumerate() {
+            if !lengthen_for_time(plan, i, extra) {
+                return Err(errors.swap_remove(k));
+            }
+        }
+        round += 1;
+    }
+}
+
+/// Lengthen UAV `i`'s final path by `extra` metres (checked); false if it cannot be. The
+/// lengthening starts again from the chosen route smoothed at the flown airspeed (one
+/// lengthening of the whole deficit, not one stacked on another).
+fn lengthen_for_time(plan: &mut FlyablePlan, i: usize, extra: f64) -> bool {
+    use crate::plan::rendezvous::lengthen::lengthen;
+    let (Some(r), Some(spec)) = (plan.rendezvous.uavs.get(i), plan.planned.uavs.get(i)) else { return false };
+    let a = crate::scenario::Aircraft { airspeed_mps: r.airspeed_mps, ..spec.aircraft };
+    let obstacles = &plan.waypoints.obstacles;
+    let bounds = &plan.planned.bounds;
+    let want = r.final_path.length + extra;
+    let route = plan.waypoints.uavs.get(i).and_then(|u| u.routes.get(r.chosen_rank.saturating_sub(1)));
+    let fresh = route.and_then(|w| {
+        let p = crate::plan::flyable::fit::smooth_path(w, r.final_path.course, &a, obstacles, bounds).ok()?;
+        lengthen(&p, want, &a, obstacles, bounds).ok()
+    });
+    let Some((p, steps)) = fresh.or_else(|| lengthen(&r.final_path, want, &a, obstacles, bounds).ok()) else {
+        return false;
+    };
+    let v =
+        crate::plan::flyable::validate::validate_path(&p, spec.position, plan.planned.target, &a, obstacles, bounds);
+    if !v.is_empty() {
+        return false;
+    }
+    let r = &mut plan.rendezvous.uavs[i];
+    r.final_path = p;
+    r.steps = steps;
+    true
 }
 
 /// `k` if given (checked), else the mission file's `k`.
@@ -99,7 +174,10 @@ pub fn attach_missions(doc: &mut PlanDoc, missions: &[UavMission]) {
         u.mission_airspeed_mps = Some(m.airspeed_mps);
         u.mission_length_m = Some(m.polyline_length_m);
     }
-    doc.mission_arrival_time_s = missions.first().map(|m| m.arrival_time_s);
+    if let Some(m) = missions.first() {
+        doc.arrival_time_s = Some(m.arrival_time_s);
+        doc.arrival_over_lower_bound = doc.lower_bound_s.filter(|lb| *lb > 0.0).map(|lb| m.arrival_time_s / lb);
+    }
 }
 
 /// The envelope UAV `id` was planned in (the planning scenario's, with its true airspeed).
@@ -189,7 +267,8 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
         arrival_time_s: Some(rv.arrival_time_s),
         rendezvous_mode: Some(rv.mode),
         other_mode_arrival_time_s: rv.other_mode_arrival_time_s,
-        mission_arrival_time_s: None,
+        lower_bound_s: rv.lower_bound_s,
+        arrival_over_lower_bound: rv.lower_bound_s.filter(|lb| *lb > 0.0).map(|lb| rv.arrival_time_s / lb),
         reference_raised: rv
             .raised
             .as_ref()

@@ -26,9 +26,17 @@ pub struct PlanDoc {
     /// Length of the reference UAV's final path (the paper's `L_ref`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_length_m: Option<f64>,
-    /// Common arrival time after start, seconds.
+    /// The plan's one common arrival time after the start, seconds: when every mission
+    /// arrives on the flight model (the paper's model: along the waypoint polylines).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arrival_time_s: Option<f64>,
+    /// The earliest any common arrival can be: over the UAVs, the largest of each one's
+    /// shortest flyable candidate at its maximum airspeed, seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lower_bound_s: Option<f64>,
+    /// `arrival_time_s / lower_bound_s` (1 is time-optimal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arrival_over_lower_bound: Option<f64>,
     /// `equal_length` or `common_time`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rendezvous_mode: Option<RendezvousMode>,
@@ -38,9 +46,6 @@ pub struct PlanDoc {
     /// Set when the reference had to be raised: why, and to what.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_raised: Option<String>,
-    /// Common arrival time of the missions as flown along their waypoint polylines.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mission_arrival_time_s: Option<f64>,
     /// Wall time of each planning stage, milliseconds.
     #[serde(default)]
     pub timings_ms: BTreeMap<String, f64>,

@@ -14,6 +14,6 @@ pub mod report;
 
 pub use build::{
     KError, PlanDocError, Planned, attach_missions, mission_inputs, plan_doc, plan_scenario, plan_with_missions,
-    resolve_k, transition_docs,
+    resolve_k, timed_missions, transition_docs,
 };
 pub use doc::{PlanDoc, PlanFileError, UavPlan};

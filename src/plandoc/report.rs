@@ -8,8 +8,9 @@ use crate::plan::{FlyablePlan, WaypointPlan};
 use crate::scenario::{RendezvousMode, Scenario};
 use std::fmt::Write as _;
 
-/// Per UAV: items, polyline length, commanded speed and planned arrival.
-pub fn mission_report(scenario: &Scenario, missions: &[UavMission]) -> String {
+/// Per UAV: items, polyline length, commanded speed and planned arrival; then the plan's one
+/// common arrival with its lower bound (`lower_bound_s`, from the rendezvous).
+pub fn mission_report(scenario: &Scenario, missions: &[UavMission], lower_bound_s: Option<f64>) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "\nmissions (waypoint polylines as the autopilots fly them)");
     let _ =
@@ -24,6 +25,17 @@ pub fn mission_report(scenario: &Scenario, missions: &[UavMission]) -> String {
             m.airspeed_mps,
             m.arrival_time_s
         );
+    }
+    if let Some(m) = missions.first() {
+        let _ = match lower_bound_s.filter(|lb| *lb > 0.0) {
+            Some(lb) => writeln!(
+                out,
+                "common arrival after start: {:.3} s (lower bound {lb:.3} s: every UAV's shortest flyable path at its maximum airspeed; ratio {:.4})",
+                m.arrival_time_s,
+                m.arrival_time_s / lb
+            ),
+            None => writeln!(out, "common arrival after start: {:.3} s", m.arrival_time_s),
+        };
     }
     out
 }
@@ -143,7 +155,7 @@ pub fn rendezvous_report(scenario: &Scenario, plan: &FlyablePlan) -> String {
     let _ = writeln!(
         out,
         "  {:<10} {:>6} {:>10} {:>12} {:>12} {:>11} {:>9} {:>10}",
-        "UAV", "path", "speed m/s", "initial (m)", "final (m)", "error (m)", "error %", "arrive (s)"
+        "UAV", "path", "speed m/s", "initial (m)", "final (m)", "error (m)", "error %", "path (s)"
     );
     let reference = rv.reference_length_m;
     for u in &rv.uavs {
@@ -170,8 +182,11 @@ pub fn rendezvous_report(scenario: &Scenario, plan: &FlyablePlan) -> String {
         RendezvousMode::EqualLength => (format!("{:.3} s", rv.arrival_time_s), other),
         RendezvousMode::CommonTime => (other, format!("{:.3} s", rv.arrival_time_s)),
     };
-    let _ =
-        writeln!(out, "common arrival after start: {:.3} s (equal_length {eq}, common_time {ct})", rv.arrival_time_s);
+    let _ = writeln!(
+        out,
+        "path length over airspeed: {:.3} s (equal_length {eq}, common_time {ct}); the missions' flight model sets the arrival",
+        rv.arrival_time_s
+    );
     if let Some(r) = &rv.raised {
         let _ = writeln!(out, "reference raised from {:.3} s to {:.3} s: {}", r.from_time_s, r.to_time_s, r.reason);
     }

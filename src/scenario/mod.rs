@@ -31,13 +31,20 @@ pub const DEFAULT_K: usize = 5;
 /// Largest accepted `k`: Yen's algorithm is O(k * n * Dijkstra); beyond this it is a typo.
 pub const MAX_K: usize = 100;
 
+/// Share of the cruise airspeed above and below it that an aircraft may fly when its mission
+/// file writes no `min_airspeed_mps`/`max_airspeed_mps` (ArduPlane's own range,
+/// AIRSPEED_MIN..AIRSPEED_MAX, is far wider; `fly` uses the autopilot's where it has one).
+pub const DEFAULT_SPEED_BAND: f64 = 0.2;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum RendezvousMode {
     /// The paper's method: every path is lengthened to the reference length.
-    #[default]
     EqualLength,
-    /// Speeds within each aircraft's airspeed range absorb length differences first.
+    /// Time-optimal (the default): the UAV whose shortest flyable path takes longest flies
+    /// it at its maximum airspeed; the others match that time, slowing down within their
+    /// airspeed ranges and lengthening their paths for the rest.
+    #[default]
     CommonTime,
 }
 
@@ -222,8 +229,8 @@ impl Default for Aircraft {
     fn default() -> Self {
         Aircraft {
             airspeed_mps: 20.0,
-            min_airspeed_mps: 20.0,
-            max_airspeed_mps: 20.0,
+            min_airspeed_mps: 20.0 * (1.0 - DEFAULT_SPEED_BAND),
+            max_airspeed_mps: 20.0 * (1.0 + DEFAULT_SPEED_BAND),
             max_load_factor: 2.5,
             sensor_range_m: 40.0,
             clearance_m: 15.0,

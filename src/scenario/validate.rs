@@ -1,6 +1,7 @@
 //! Validation of the raw shape: every problem of a mission file, each with its key path,
 //! so that all of them are reported at once.
 
+use super::DEFAULT_SPEED_BAND;
 use super::locate::{KeyPath, Seg};
 use super::raw::{
     RawAircraft, RawBounds, RawControl, RawDiscretise, RawObstacle, RawOrigin, RawPlanner, RawScenario, RawUav,
@@ -63,6 +64,8 @@ impl Validator {
         x
     }
 
+    /// The aircraft of `raw` on `defaults`; `given_speed_range`: the file writes a speed
+    /// range for it (else the range is [`DEFAULT_SPEED_BAND`] about its cruise speed).
     fn aircraft(&mut self, base: KeyPath, defaults: Aircraft, raw: &RawAircraft, given_speed_range: bool) -> Aircraft {
         let RawAircraft {
             airspeed_mps: airspeed,
@@ -87,11 +90,12 @@ impl Validator {
         let mut a = defaults;
         if let Some(x) = airspeed {
             a.airspeed_mps = self.positive(at("airspeed_mps"), x, "airspeed");
-            if !given_speed_range {
-                // A speed range not written anywhere follows the cruise speed.
-                a.min_airspeed_mps = a.airspeed_mps;
-                a.max_airspeed_mps = a.airspeed_mps;
-            }
+        }
+        if !given_speed_range {
+            // A speed range not written anywhere is the default band about the cruise speed
+            // (`fly` narrows or widens it to the autopilot's AIRSPEED_MIN..MAX).
+            a.min_airspeed_mps = a.airspeed_mps * (1.0 - DEFAULT_SPEED_BAND);
+            a.max_airspeed_mps = a.airspeed_mps * (1.0 + DEFAULT_SPEED_BAND);
         }
         if let Some(x) = min_as {
             a.min_airspeed_mps = self.positive(at("min_airspeed_mps"), x, "minimum airspeed");

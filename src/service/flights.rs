@@ -333,7 +333,7 @@ impl Tracker {
             mission: &doc.mission,
             source: "flight",
             flight_id: Some(id),
-            arrival_time_s: doc.mission_arrival_time_s,
+            arrival_time_s: doc.arrival_time_s,
             uavs: doc.uavs.iter().map(|u| u.id.clone()).collect(),
             plan_json: &json,
             mission_toml: "",
@@ -345,11 +345,10 @@ impl Tracker {
                 return;
             }
         };
-        let msg =
-            format!("plan {plan_id}: arrival {:.1} s after the start", doc.mission_arrival_time_s.unwrap_or(f64::NAN));
+        let msg = format!("plan {plan_id}: arrival {:.1} s after the start", doc.arrival_time_s.unwrap_or(f64::NAN));
         self.change(vec![NewEvent::new("plan", msg)], |v| {
             v.plan_id = Some(plan_id);
-            v.planned_arrival_s = doc.mission_arrival_time_s;
+            v.planned_arrival_s = doc.arrival_time_s;
             for u in &mut v.uavs {
                 if let Some(p) = doc.uav(&u.id) {
                     u.items = p.mission_items.len() as u16;

@@ -212,7 +212,7 @@ pub(super) fn field(
         target,
         obstacles,
         uavs,
-        rendezvous: RendezvousMode::EqualLength,
+        rendezvous: RendezvousMode::default(),
         after_arrival: AfterArrival::Loiter,
         altitude_frame: AltitudeFrame::Relative,
         discretise: Discretise::default(),

@@ -403,74 +403,94 @@ impl Lengthener<'_> {
             .collect();
         pieces.sort_by(|a, b| (b.2 - b.1).total_cmp(&(a.2 - a.1)));
         for (i, a, b) in pieces {
-            let w0 = self.path.waypoints[i];
-            let q = (self.path.waypoints[i + 1] - w0).normalize();
-            // Flat: a bump is a level manoeuvre on the envelope's turn radius, at the
-            // altitude the segment's line has there; the line keeps one gradient on both
-            // sides of it, so it needs its climb's run besides the bump's span.
-            let flat = self.path.flat;
-            let (q, climb) = if flat {
-                let h = Vec3::new(q.x, q.y, 0.0);
-                let Some(h) = h.try_normalize(crate::geometry::DIRECTION_MIN_NORM) else {
-                    continue;
-                };
-                (h, self.path.climb_run(i))
-            } else {
-                (q, 0.0)
+            // A piece with a bump already (an earlier lengthening): that bump grows, one
+            // bump per piece.
+            let old = self.path.bumps.iter().position(|x| x.segment == i);
+            let want = self.remaining() + old.map_or(0.0, |j| self.path.bumps[j].excess());
+            let removed = old.map(|j| self.path.bumps.remove(j));
+            if removed.is_some() {
+                self.path.reassemble().expect("the path was valid with the bump");
+            }
+            if self.place_bump(i, a, b, want) {
+                return true;
+            }
+            if let Some(x) = removed {
+                self.path.bumps.push(x);
+                self.path.reassemble().expect("the path was valid with the bump");
+            }
+        }
+        false
+    }
+
+    /// A bump of excess `want` in the middle of the free piece `a..b` of segment `i` (no
+    /// other bump on it), if one fits and keeps the clearance and the box.
+    fn place_bump(&mut self, i: usize, a: f64, b: f64, want_total: f64) -> bool {
+        let w0 = self.path.waypoints[i];
+        let q = (self.path.waypoints[i + 1] - w0).normalize();
+        // Flat: a bump is a level manoeuvre on the envelope's turn radius, at the
+        // altitude the segment's line has there; the line keeps one gradient on both
+        // sides of it, so it needs its climb's run besides the bump's span.
+        let flat = self.path.flat;
+        let (q, climb) = if flat {
+            let h = Vec3::new(q.x, q.y, 0.0);
+            let Some(h) = h.try_normalize(crate::geometry::DIRECTION_MIN_NORM) else {
+                return false;
             };
-            let u = if flat { Vec3::z() } else { transitions::lateral_normal(q) };
-            let radius = if self.path.flat {
-                crate::plan::flyable::envelope::flat_turn_radius(self.aircraft, self.path.airspeed_mps)
-            } else {
-                min_turn_radius(self.path.airspeed_mps, self.aircraft.max_load_factor, plane_inclination(u))
-            };
-            let Ok(r) = radius else {
+            (h, self.path.climb_run(i))
+        } else {
+            (q, 0.0)
+        };
+        let u = if flat { Vec3::z() } else { transitions::lateral_normal(q) };
+        let radius = if self.path.flat {
+            crate::plan::flyable::envelope::flat_turn_radius(self.aircraft, self.path.airspeed_mps)
+        } else {
+            min_turn_radius(self.path.airspeed_mps, self.aircraft.max_load_factor, plane_inclination(u))
+        };
+        let Ok(r) = radius else {
+            return false;
+        };
+        let per_rev = TAU * r;
+        let m_max = (want_total / per_rev).floor().max(0.0) as u32;
+        for m in [m_max, m_max.saturating_sub(1)] {
+            let want = want_total - per_rev * m as f64;
+            if want < 0.0 || want > transitions::bump_excess(r, std::f64::consts::PI) {
                 continue;
+            }
+            let (mut lo, mut hi) = (0.0, std::f64::consts::PI);
+            for _ in 0..BISECTION_ITERATIONS {
+                let mid = 0.5 * (lo + hi);
+                if transitions::bump_excess(r, mid) < want { lo = mid } else { hi = mid }
+            }
+            let alpha = 0.5 * (lo + hi);
+            let span = 4.0 * r * alpha.sin();
+            if span > b - a - climb {
+                continue;
+            }
+            let along = 0.5 * (a + b) - 0.5 * span;
+            let start = if flat {
+                let dz = self.path.waypoints[i + 1].z - w0.z;
+                let share = if b - a > span { (along - a) / (b - a - span) } else { 0.5 };
+                let p = w0 + q * along;
+                Vec3::new(p.x, p.y, w0.z + dz * share)
+            } else {
+                w0 + q * along
             };
-            let rem = self.remaining();
-            let per_rev = TAU * r;
-            let m_max = (rem / per_rev).floor().max(0.0) as u32;
-            for m in [m_max, m_max.saturating_sub(1)] {
-                let want = rem - per_rev * m as f64;
-                if want < 0.0 || want > transitions::bump_excess(r, std::f64::consts::PI) {
-                    continue;
+            for axis in [u, -u] {
+                let bump = Bump { segment: i, start, q, axis, radius: r, alpha, extra_loops: m };
+                self.path.bumps.push(bump);
+                if self.reassembled_and_fits() {
+                    self.steps.push(Step {
+                        phase: Phase::Close,
+                        turn: usize::MAX,
+                        waypoint: i,
+                        kind: TransitionKind::Straight,
+                        action: StepAction::Bump { segment: i, alpha, extra_loops: m },
+                        gain_m: bump.excess(),
+                    });
+                    return true;
                 }
-                let (mut lo, mut hi) = (0.0, std::f64::consts::PI);
-                for _ in 0..BISECTION_ITERATIONS {
-                    let mid = 0.5 * (lo + hi);
-                    if transitions::bump_excess(r, mid) < want { lo = mid } else { hi = mid }
-                }
-                let alpha = 0.5 * (lo + hi);
-                let span = 4.0 * r * alpha.sin();
-                if span > b - a - climb {
-                    continue;
-                }
-                let along = 0.5 * (a + b) - 0.5 * span;
-                let start = if flat {
-                    let dz = self.path.waypoints[i + 1].z - w0.z;
-                    let share = if b - a > span { (along - a) / (b - a - span) } else { 0.5 };
-                    let p = w0 + q * along;
-                    Vec3::new(p.x, p.y, w0.z + dz * share)
-                } else {
-                    w0 + q * along
-                };
-                for axis in [u, -u] {
-                    let bump = Bump { segment: i, start, q, axis, radius: r, alpha, extra_loops: m };
-                    self.path.bumps.push(bump);
-                    if self.reassembled_and_fits() {
-                        self.steps.push(Step {
-                            phase: Phase::Close,
-                            turn: usize::MAX,
-                            waypoint: i,
-                            kind: TransitionKind::Straight,
-                            action: StepAction::Bump { segment: i, alpha, extra_loops: m },
-                            gain_m: bump.excess(),
-                        });
-                        return true;
-                    }
-                    self.path.bumps.pop();
-                    self.path.reassemble().expect("the path was valid before the bump");
-                }
+                self.path.bumps.pop();
+                self.path.reassemble().expect("the path was valid before the bump");
             }
         }
         false

@@ -59,6 +59,9 @@ use crate::plan::flyable::validate::validate_path;
 use crate::scenario::{Aircraft, Bounds, RendezvousMode};
 use lengthen::{BISECTION_ITERATIONS, LengthenError, MATCH_TOL_M, Step, lengthen};
 
+/// Share above its minimum airspeed an autopilot's slowest planned airspeed keeps, so that
+/// the missions' timing on the flight model has room to trim down (`mission::build`).
+pub const TIMING_SPEED_RESERVE: f64 = 0.04;
 /// Airspeed bisection stops when the bracket is this narrow (m/s).
 const AIRSPEED_TOL_MPS: f64 = 1e-9;
 /// A raised reference level must exceed the failed one by this relative margin, so a
@@ -119,6 +122,10 @@ pub struct RendezvousPlan {
     pub arrival_time_s: f64,
     /// Common arrival time of the other mode, when it is feasible (the report shows both).
     pub other_mode_arrival_time_s: Option<f64>,
+    /// The earliest any common arrival can be: over the UAVs, the largest of each one's
+    /// shortest flyable candidate's time at its maximum airspeed, over the ground (at the
+    /// true airspeed the plan is sized for, `tas_factor` times the equivalent one).
+    pub lower_bound_s: Option<f64>,
     pub raised: Option<RaisedReference>,
     pub uavs: Vec<UavRendezvous>,
 }
@@ -149,7 +156,11 @@ pub fn match_lengths(
         RendezvousMode::EqualLength => RendezvousMode::CommonTime,
         RendezvousMode::CommonTime => RendezvousMode::EqualLength,
     };
-    plan.other_mode_arrival_time_s = match_mode(per_uav, target, other, field).ok().map(|p| p.arrival_time_s);
+    let other_plan = match_mode(per_uav, target, other, field).ok();
+    plan.other_mode_arrival_time_s = other_plan.as_ref().map(|p| p.arrival_time_s);
+    if plan.lower_bound_s.is_none() {
+        plan.lower_bound_s = other_plan.and_then(|p| p.lower_bound_s);
+    }
     Ok(plan)
 }
 
@@ -250,6 +261,11 @@ fn match_mode(
         times.iter().map(|row| row.iter().flatten().map(|c| c.0).fold(f64::INFINITY, f64::min)).collect();
     let reference_uav = (0..best.len()).max_by(|&a, &b| best[a].total_cmp(&best[b])).unwrap_or(0);
     let t0 = best[reference_uav];
+    // The same over ground speed: an autopilot holds equivalent airspeed and flies faster
+    // over the ground up high (`tas_factor`), as the flight model that times the missions.
+    let lower_bound = (mode == RendezvousMode::CommonTime).then(|| {
+        best.iter().zip(per_uav).map(|(t, u)| t / u.aircraft.tas_factor.max(f64::MIN_POSITIVE)).fold(0.0, f64::max)
+    });
     // Reference times to try: the original one, then every later candidate time.
     let mut levels: Vec<f64> = times.iter().flatten().flatten().map(|c| c.0).filter(|&t| t > t0).collect();
     let mut first_failure: Option<(String, Vec<String>)> = None;
@@ -289,6 +305,7 @@ fn match_mode(
                     reference_length_m: out[reference_uav].final_length_m(),
                     arrival_time_s: arrival,
                     other_mode_arrival_time_s: None,
+                    lower_bound_s: lower_bound,
                     raised,
                     uavs: out,
                 });
@@ -383,11 +400,15 @@ fn slow_down(
     let smooth_at = |v: f64| smooth_path(waypoints, u.course, &at_speed(a, v), field.obstacles, field.bounds).ok();
     let g = |p: &SmoothedPath| t * p.airspeed_mps - p.length;
     let mut hi = (a.max_airspeed_mps, at_vmax.clone());
-    let low = smooth_at(a.min_airspeed_mps);
+    // Autopilot guidance keeps a share of the range above its minimum for the missions'
+    // timing on the flight model (which trims the speed down a little, never up).
+    let reserve = if crate::plan::flyable::envelope::is_flat(a) { TIMING_SPEED_RESERVE } else { 0.0 };
+    let vmin = (a.min_airspeed_mps * (1.0 + reserve)).min(a.max_airspeed_mps);
+    let low = smooth_at(vmin);
     let chosen = match low {
         Some(p) if g(&p) >= 0.0 => p,
         _ => {
-            let mut lo = a.min_airspeed_mps;
+            let mut lo = vmin;
             for _ in 0..BISECTION_ITERATIONS {
                 if hi.0 - lo <= AIRSPEED_TOL_MPS {
                     break;

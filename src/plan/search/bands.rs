@@ -61,10 +61,8 @@ impl BandField<'_> {
         if len < 1e-9 {
             return Vec::new();
         }
-        let near: Vec<usize> = self
-            .obstacles
-            .ground_rect(a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y), margin)
-            .collect();
+        let near: Vec<usize> =
+            self.obstacles.ground_rect(a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y), margin).collect();
         let steps = (len / BAND_STEP_M).ceil().max(1.0) as usize;
         let ds = len / steps as f64;
         (1..=steps)
