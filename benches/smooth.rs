@@ -5,7 +5,7 @@
 //! and (2) the whole rendezvous (smoothing, then exact length matching, in both modes).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use rendezvous::plan::flyable::smooth::smooth_path;
+use rendezvous::plan::flyable::fit::smooth_path;
 use rendezvous::plan::rendezvous::match_lengths;
 use rendezvous::plan::{rendezvous_input, waypoint_plan};
 use rendezvous::scenario::{RendezvousMode, Scenario};

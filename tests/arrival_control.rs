@@ -96,7 +96,18 @@ fn fly(spec: Spec) -> Flight {
     let dir = tempfile::tempdir().unwrap();
     let (plan_path, report_path, log) =
         (dir.path().join("plan.json"), dir.path().join("report.json"), dir.path().join("sitl.jsonl"));
-    let mission = root().join("missions/paper-3uav.toml");
+    let mut mission = root().join("missions/paper-3uav.toml");
+    if spec.case.starts_with("d:") {
+        // Case d needs a critical aircraft with speed in hand: the default time-optimal plan
+        // flies the critical UAV at its maximum airspeed, so when it starts late only the
+        // others can wait for it, down to their minimum airspeed, which cannot absorb a
+        // 20 s delay. The paper's equal lengths (every UAV at cruise) keep the headroom
+        // this case is about (moving the common time).
+        let text = std::fs::read_to_string(&mission).unwrap();
+        let variant = dir.path().join("paper-3uav-equal-length.toml");
+        std::fs::write(&variant, format!("rendezvous = \"equal_length\"\n{text}")).unwrap();
+        mission = variant;
+    }
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_rendezvous"));
     cmd.arg("fly")
         .arg(&mission)

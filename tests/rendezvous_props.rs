@@ -297,14 +297,18 @@ fn cli_plan_reports_smoothing_and_rendezvous() {
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let stdout = String::from_utf8_lossy(&st.stdout);
-    for want in ["smoothed path lengths", "rendezvous (equal_length)", "common arrival after start", "plane"] {
+    for want in ["smoothed path lengths", "rendezvous (common_time)", "common arrival after start", "plane"] {
         assert!(stdout.contains(want), "{want}: {stdout}");
     }
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
-    let l_ref = v["reference_length_m"].as_f64().unwrap();
-    assert!(v["arrival_time_s"].as_f64().unwrap() > 0.0);
+    // One arrival time (the missions'), its lower bound and their ratio (time-optimal: near 1).
+    let t = v["arrival_time_s"].as_f64().unwrap();
+    let lb = v["lower_bound_s"].as_f64().unwrap();
+    assert!(v.get("mission_arrival_time_s").is_none());
+    assert!((v["arrival_over_lower_bound"].as_f64().unwrap() - t / lb).abs() < 1e-9 && t / lb < 1.05, "{t} {lb}");
     for u in v["uavs"].as_array().unwrap() {
-        assert!((u["final_length_m"].as_f64().unwrap() - l_ref).abs() < 1e-3);
+        let items = u["mission_items"].as_array().unwrap();
+        assert!((items.last().unwrap()["planned_time_s"].as_f64().unwrap_or(t) - t).abs() < 1.0);
         assert!(u["chosen_rank"].as_u64().unwrap() >= 1 && u["airspeed_mps"].is_number());
         let segs = u["segments"].as_array().unwrap();
         assert!(segs.iter().all(|s| s["type"] == "line" || s["type"] == "arc"));

@@ -28,6 +28,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     print!("{}", report(&scenario, &plan.waypoints));
     print!("{}", rendezvous_report(&scenario, &plan));
     print!("{}", mission_report(&scenario, &missions, doc.lower_bound_s));
+    for w in &doc.warnings {
+        eprintln!("warning: {w}");
+    }
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&doc)? + "\n";
         write_file(path, &text)?;

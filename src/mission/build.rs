@@ -151,19 +151,7 @@ pub fn build_every_mission(scenario: &Scenario, inputs: &[MissionInput]) -> Resu
         .collect();
     let mut polylines = Vec::with_capacity(inputs.len());
     for (inp, &v) in inputs.iter().zip(&nominal) {
-        let uav = || inp.id.to_string();
-        let poly = if ap(inp) {
-            let a = &inp.aircraft;
-            autopilot::discretise_for_autopilot(&inp.path, a.l1_period_s, a.l1_damping, v, origin_alt)
-                .map_err(|error| MissionError::Autopilot { uav: uav(), error })?
-        } else {
-            let opt = DiscretiseOptions {
-                chord_tolerance_m: scenario.discretise.chord_tolerance_m,
-                min_spacing_m: scenario.discretise.min_spacing_factor * inp.acceptance_radius_m,
-            };
-            discretise(&inp.path, opt).map_err(|error| MissionError::Discretise { uav: uav(), error })?
-        };
-        polylines.push(poly);
+        polylines.push(polyline_of(scenario, inp, v)?);
     }
     let params: Vec<_> = inputs.iter().map(|i| autopilot::model_params(&i.aircraft, origin_alt)).collect();
     let course = |i: usize| inputs[i].path.segments.first().and_then(|s| s.start_tangent()).unwrap_or_else(Vec3::x);
@@ -267,6 +255,23 @@ pub fn build_every_mission(scenario: &Scenario, inputs: &[MissionInput]) -> Resu
         });
     }
     Ok(out)
+}
+
+/// The waypoint polyline of one UAV's path at commanded airspeed `v`: the autopilot's
+/// offset circles, or the chords of the paper's model.
+fn polyline_of(scenario: &Scenario, inp: &MissionInput, v: f64) -> Result<Vec<Vec3>, MissionError> {
+    let uav = || inp.id.to_string();
+    if inp.aircraft.guidance == Guidance::Autopilot {
+        let a = &inp.aircraft;
+        autopilot::discretise_for_autopilot(&inp.path, a.l1_period_s, a.l1_damping, v, scenario.origin.alt_m)
+            .map_err(|error| MissionError::Autopilot { uav: uav(), error })
+    } else {
+        let opt = DiscretiseOptions {
+            chord_tolerance_m: scenario.discretise.chord_tolerance_m,
+            min_spacing_m: scenario.discretise.min_spacing_factor * inp.acceptance_radius_m,
+        };
+        discretise(&inp.path, opt).map_err(|error| MissionError::Discretise { uav: uav(), error })
+    }
 }
 
 /// The model-based airspeed trim of one autopilot mission.

@@ -213,10 +213,11 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 &scenario.bounds,
             );
             let mut f = f;
-            if f.candidates.is_empty() && envelope::is_flat(a) {
-                if let Some(b) = band_candidate(&graph, &obstacles, &scenario.bounds, u, node, &speeds) {
-                    return Ok(b);
-                }
+            if f.candidates.is_empty()
+                && envelope::is_flat(a)
+                && let Some(b) = band_candidate(&graph, &obstacles, &scenario.bounds, u, node, &speeds)
+            {
+                return Ok(b);
             }
             if f.candidates.is_empty() {
                 if let Some(source) = f.climb.take() {

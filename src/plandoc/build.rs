@@ -284,6 +284,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
         .into_iter()
         .collect(),
         graph: Some(plan.graph.stats.clone()),
+        warnings: super::steep::steep_paper_paths(full),
     }
 }
 

@@ -53,6 +53,10 @@ pub struct PlanDoc {
     /// edges, Qhull's input points.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub graph: Option<crate::plan::graph::GraphStats>,
+    /// What the plan does that a user should know: e.g. a `paper` path steeper than the
+    /// aircraft's climb or sink rate.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -51,10 +51,12 @@ fn example_parses_with_overrides() {
     assert_eq!(s.obstacles.len(), 2);
     assert!(matches!(s.obstacles[1], Obstacle::Cylinder { top_z, .. } if top_z == 420.0));
     assert_eq!(s.uavs[1].aircraft.airspeed_mps, 25.0);
-    assert_eq!(s.uavs[1].aircraft.max_airspeed_mps, 25.0);
+    // No range written: the default band about its own cruise speed.
+    assert!((s.uavs[1].aircraft.max_airspeed_mps - 25.0 * (1.0 + crate::scenario::DEFAULT_SPEED_BAND)).abs() < 1e-9);
+    assert!((s.uavs[1].aircraft.min_airspeed_mps - 25.0 * (1.0 - crate::scenario::DEFAULT_SPEED_BAND)).abs() < 1e-9);
     assert_eq!(s.uavs[1].heading_deg, 45.0);
     assert_eq!(s.uavs[0].aircraft.airspeed_mps, 20.0);
-    assert_eq!(s.rendezvous, RendezvousMode::EqualLength);
+    assert_eq!(s.rendezvous, RendezvousMode::CommonTime);
 }
 
 #[test]

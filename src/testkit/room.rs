@@ -111,7 +111,7 @@ mod tests {
 
     #[test]
     fn the_default_aircraft_turns_on_about_130_m() {
-        let a = Aircraft::default();
+        let a = Aircraft { max_airspeed_mps: 20.0, ..Aircraft::default() };
         let r = turn_radius_m(&a, 50.0, 600.0);
         assert!((130.0..150.0).contains(&r), "{r}");
         let fast = turn_radius_m(&Aircraft { max_airspeed_mps: 24.0, ..a }, 50.0, 600.0);

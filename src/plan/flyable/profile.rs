@@ -21,7 +21,6 @@
 //! [`Obstacle::forbidden_span`]: crate::geometry::Obstacle::forbidden_span
 
 use super::envelope::{ProfileError, SlopeLimits};
-use super::field::BOUNDS_TOL_M;
 use super::smooth::{SmoothedPath, Turn};
 use super::transitions::{self, Corner, CornerShape, TransitionKind};
 use crate::geometry::{ObstacleIndex, Vec3};
@@ -157,8 +156,8 @@ fn corridor(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, boun
     let w = &path.waypoints;
     let (e, x) = turn_extents(path);
     let margin = clearance + PROFILE_EXTRA_MARGIN_M;
-    let floor = if bounds.min.z.is_finite() { bounds.min.z + BOUNDS_TOL_M } else { -1e9 };
-    let ceil = if bounds.max.z.is_finite() { bounds.max.z - BOUNDS_TOL_M } else { 1e9 };
+    let floor = if bounds.min.z.is_finite() { bounds.min.z } else { -1e9 };
+    let ceil = if bounds.max.z.is_finite() { bounds.max.z } else { 1e9 };
     let mut samples = Vec::new();
     let mut level = Vec::new();
     let mut s0 = 0.0;
@@ -316,9 +315,9 @@ fn breakpoints(c: &Corridor, z: &[f64]) -> Vec<bool> {
     let mut keep = vec![false; n];
     keep[0] = true;
     keep[n - 1] = true;
-    for j in 1..n - 1 {
+    for (j, k) in keep.iter_mut().enumerate().take(n - 1).skip(1) {
         if c.level[j - 1] != c.level[j] || c.samples[j].seg != c.samples[j - 1].seg {
-            keep[j] = true;
+            *k = true;
         }
     }
     let mut a = 0;

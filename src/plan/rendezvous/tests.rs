@@ -31,7 +31,8 @@ fn lengthening_is_exact() {
 mod flat_tests {
     use super::*;
     use crate::geometry::Segment;
-    use crate::plan::flyable::envelope::{SlopeLimits, flat_turn_radius};
+    use crate::plan::flyable::envelope::{ProfileError, SlopeLimits, flat_turn_radius};
+    use crate::plan::flyable::smooth::check_line_gradients;
     use crate::plan::flyable::validate::{Violation, validate};
 
     fn autopilot() -> Aircraft {
@@ -108,14 +109,19 @@ mod flat_tests {
     }
 
     #[test]
-    fn a_climb_steeper_than_the_autopilot_flies_is_refused_with_its_numbers() {
+    fn a_steep_route_gets_a_profile_and_a_climb_beyond_the_run_is_refused_with_its_numbers() {
         let a = autopilot();
         let obstacles = ObstacleIndex::new(Vec::new());
+        // The route climbs 200 m over its first 500 m; the profile spreads it over the run.
         let w = [Vec3::new(0.0, 0.0, 100.0), Vec3::new(500.0, 0.0, 300.0), Vec3::new(3000.0, 0.0, 300.0)];
+        let p = smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
+        assert!(check_line_gradients(&p).is_ok() && (p.end().z - 300.0).abs() < 1e-9);
+        // 600 m up over 1000 m of ground: no profile on this track, and the error says why.
+        let w = [Vec3::new(0.0, 0.0, 100.0), Vec3::new(1000.0, 0.0, 700.0)];
         match smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED) {
-            Err(SmoothError::TooSteep { segment: 0, rise_m, run_m, limit, .. }) => {
-                assert!((rise_m - 200.0).abs() < 1e-9 && (run_m - 500.0).abs() < 1e-9);
-                assert!(limit < 0.4 && limit > 0.1, "{limit}");
+            Err(SmoothError::Profile(ProfileError::Unreachable { need_m, needed_run_m, run_m, gradient, .. })) => {
+                assert!((need_m - 600.0).abs() < 1e-9 && run_m <= 1000.0 + 1e-9, "{need_m} {run_m}");
+                assert!((needed_run_m - 600.0 / gradient).abs() < 1e-6 && gradient < 0.4 && gradient > 0.1);
             }
             other => panic!("{other:?}"),
         }

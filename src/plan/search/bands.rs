@@ -14,7 +14,6 @@
 
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::plan::flyable::envelope::SlopeLimits;
-use crate::plan::flyable::field::BOUNDS_TOL_M;
 use crate::plan::flyable::profile::{self, PROFILE_EXTRA_MARGIN_M, Set};
 use crate::plan::graph::WaypointGraph;
 use crate::plan::search::shortcut::{MAX_BLOCKED_LOOKAHEAD, SHORTCUT_EXTRA_CLEARANCES};
@@ -50,8 +49,8 @@ pub struct BandField<'a> {
 
 impl BandField<'_> {
     fn floor_ceil(&self) -> (f64, f64) {
-        let f = if self.bounds.min.z.is_finite() { self.bounds.min.z + BOUNDS_TOL_M } else { -1e9 };
-        let c = if self.bounds.max.z.is_finite() { self.bounds.max.z - BOUNDS_TOL_M } else { 1e9 };
+        let f = if self.bounds.min.z.is_finite() { self.bounds.min.z } else { -1e9 };
+        let c = if self.bounds.max.z.is_finite() { self.bounds.max.z } else { 1e9 };
         (f, c)
     }
 

@@ -26,7 +26,7 @@ struct Blocked {
     corner: Option<Corner3>,
     obstacle: Option<usize>,
     /// The altitude profile failed: the climb does not fit this route's run.
-    climb: Option<ProfileError>,
+    climb: Option<Box<ProfileError>>,
 }
 
 /// Whether the shortcut waypoints of `graph_path` (`short`) are flyable for `a` at each of
@@ -54,7 +54,7 @@ fn check(
             continue;
         }
         if let Err(SmoothError::Profile(e)) = smoothed {
-            return Err(Blocked { corner: None, obstacle: None, climb: Some(e) });
+            return Err(Blocked { corner: None, obstacle: None, climb: Some(Box::new(e)) });
         }
         // Which corner: the first failing turn of the plain smoothing.
         let found = smooth_geometry(&w, course, &at)
@@ -142,7 +142,7 @@ pub fn flyable_candidates(
                     rejected.insert(d.path.nodes.clone());
                     blocking.extend(b.obstacle);
                     if climb.is_none() {
-                        climb = b.climb;
+                        climb = b.climb.map(|e| *e);
                     }
                     if let Some(c) = b.corner {
                         new_forbidden.push(c);
