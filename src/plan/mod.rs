@@ -171,12 +171,13 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
         // Routes are searched with the climb in the weights ([`climb_weights`]): one
         // weighted graph and one exact distance to go per distinct pair of gradients
         // (usually one for all).
-        let mut per_limits: Vec<(envelope::SlopeLimits, WaypointGraph, kbest::DistanceToGo)> = Vec::new();
+        // (A paper aircraft's class searches the graph itself: no weighted copy.)
+        let mut per_limits: Vec<(envelope::SlopeLimits, Option<WaypointGraph>, kbest::DistanceToGo)> = Vec::new();
         for u in &scenario.uavs {
             let slopes = climb_weights(&u.aircraft);
             if !per_limits.iter().any(|(l, _, _)| *l == slopes) {
-                let g = if slopes.is_limited() { graph.with_climb_cost(slopes) } else { graph.clone() };
-                let d = distance_to_go(&g, g.target_node);
+                let g = slopes.is_limited().then(|| graph.with_climb_cost(slopes));
+                let d = distance_to_go(g.as_ref().unwrap_or(&graph), graph.target_node);
                 per_limits.push((slopes, g, d));
             }
         }
@@ -187,6 +188,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
             let slopes = climb_weights(a);
             let allowed = |_: u32, _: u32| true;
             let (_, weighted, dtg) = per_limits.iter().find(|(l, _, _)| *l == slopes).expect("computed above");
+            let weighted = weighted.as_ref().unwrap_or(&graph);
             let short = |p: &GraphPath| {
                 let (s, ms) = timed(|| shortcut_path(&graph, &obstacles, &scenario.bounds, a, p));
                 *shortcut_total.lock().expect("not poisoned") += ms;

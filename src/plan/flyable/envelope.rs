@@ -166,15 +166,6 @@ pub enum ProfileError {
     Pinched { at_s: f64, x: f64, y: f64, free: String, reach: String },
 }
 
-impl ProfileError {
-    /// Ground distance along the track where the conflict is.
-    pub fn at_s(&self) -> f64 {
-        match self {
-            ProfileError::Unreachable { at_s, .. } | ProfileError::Pinched { at_s, .. } => *at_s,
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
