@@ -16,4 +16,4 @@ pub mod state;
 pub use crate::upload::DownloadReport;
 pub(crate) use actor::{Inbound, Outbound, VehicleTask, spawn_vehicle};
 pub use actor::{UploadReport, VehicleHandle};
-pub use state::{Battery, Home, MissionStatus, Position, VehicleEvent, VehicleState};
+pub use state::{Battery, Home, MissionStatus, NavTarget, Position, VehicleEvent, VehicleState};

@@ -88,6 +88,35 @@ pub struct Home {
     pub alt_amsl_m: f64,
 }
 
+/// Where the autopilot is navigating to, from POSITION_TARGET_GLOBAL_INT: ArduPlane's
+/// `next_WP_loc` (in LOITER the loiter point, set where the mode was entered; in AUTO the
+/// current waypoint). ArduPlane sends none in MANUAL.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct NavTarget {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    /// As sent (MAV_FRAME_GLOBAL: AMSL).
+    pub alt_m: f64,
+    /// The vehicle's own clock.
+    pub time_boot_ms: u32,
+    #[serde(skip)]
+    pub received: Instant,
+}
+
+impl NavTarget {
+    /// The target of a POSITION_TARGET_GLOBAL_INT, `None` when out of physical range.
+    fn of(t: &POSITION_TARGET_GLOBAL_INT_DATA, now: Instant) -> Option<NavTarget> {
+        let (lat_deg, lon_deg, alt_m) = (t.lat_int as f64 * 1e-7, t.lon_int as f64 * 1e-7, t.alt as f64);
+        (limits::lat_lon_ok(lat_deg, lon_deg) && limits::alt_amsl_ok(alt_m)).then_some(NavTarget {
+            lat_deg,
+            lon_deg,
+            alt_m,
+            time_boot_ms: t.time_boot_ms,
+            received: now,
+        })
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MissionStatus {
     /// MISSION_CURRENT.seq.
@@ -131,6 +160,7 @@ pub struct VehicleState {
     pub gps_fix_type: Option<u8>,
     pub satellites: Option<u8>,
     pub home: Option<Home>,
+    pub nav_target: Option<NavTarget>,
     #[serde(skip)]
     pub last_heartbeat: Instant,
     /// Last frame of any kind (updated on every published change).
@@ -182,6 +212,7 @@ impl VehicleState {
             gps_fix_type: None,
             satellites: None,
             home: None,
+            nav_target: None,
             last_heartbeat: now,
             last_seen: now,
             last_statustext: None,
@@ -374,6 +405,10 @@ impl VehicleState {
                     self.invalid_samples += 1;
                 }
             }
+            MavMessage::POSITION_TARGET_GLOBAL_INT(t) => match NavTarget::of(t, now) {
+                Some(t) => self.nav_target = Some(t),
+                None => self.invalid_samples += 1,
+            },
             MavMessage::STATUSTEXT(t) => {
                 let text = String::from_utf8_lossy(&t.text[..]).trim_end_matches('\0').to_string();
                 self.last_statustext = Some((raw("severity", t.severity as u8), text));
@@ -605,6 +640,28 @@ mod tests {
         s.update_with_events(t0, &h(1), v2, &home(2_000_000_000), &[], &mut ev);
         assert!((s.home.unwrap().lat_deg - 10.0).abs() < 1e-9);
         assert_eq!(s.invalid_samples, 11);
+    }
+
+    #[test]
+    fn the_navigation_target_is_kept_and_garbage_counted() {
+        let t0 = Instant::now();
+        let mut s = VehicleState::new(SystemId(3), ComponentId(1), "l".into(), t0);
+        let mut ev = Vec::new();
+        // ArduPlane in LOITER: its loiter point, MAV_FRAME_GLOBAL, altitude AMSL.
+        let target = |lat: i32| {
+            MavMessage::POSITION_TARGET_GLOBAL_INT(POSITION_TARGET_GLOBAL_INT_DATA {
+                time_boot_ms: 70_844,
+                lat_int: lat,
+                lon_int: 1_491_700_000,
+                alt: 683.9,
+                ..POSITION_TARGET_GLOBAL_INT_DATA::DEFAULT
+            })
+        };
+        assert!(s.update_with_events(t0, &h(1), MavlinkVersion::V2, &target(-353_600_000), &[], &mut ev));
+        let t = s.nav_target.unwrap();
+        assert!((t.lat_deg + 35.36).abs() < 1e-9 && (t.alt_m - 683.9).abs() < 1e-3 && t.time_boot_ms == 70_844);
+        s.update_with_events(t0, &h(1), MavlinkVersion::V2, &target(2_000_000_000), &[], &mut ev);
+        assert_eq!((s.nav_target, s.invalid_samples), (Some(t), 1), "latitude 200 keeps the last good target");
     }
 
     #[test]
