@@ -1,8 +1,9 @@
 //! The mission as it stands in the air: each UAV's state predicted to the common start.
 //!
 //! The aircraft keep flying while the plan is made and uploaded, so the plan starts where
-//! each one *will be* at the start moment: its last position advanced along its velocity
-//! for the lead time (on its own clock, which runs faster than the wall clock in SITL).
+//! each one *will be* at the start moment: its motion fitted to its recent track (a loiter
+//! circle flown at its airspeed in the wind, or straight on) carried on for the lead time
+//! (on its own clock, which runs faster than the wall clock in SITL).
 
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
@@ -36,20 +37,35 @@ pub struct TrackPoint {
 }
 
 /// How an aircraft is moving, fitted to its recent track, for predicting where it will be
-/// at the start: an aircraft waiting for a plan is usually loitering, and a straight-line
-/// prediction of a loiter is off by a circle's diameter within seconds. Heights are held:
-/// `fly` only plans from level flight ([`MAX_LEVEL_VZ_MPS`]), and an autopilot waiting
-/// for a plan holds its altitude, where extrapolating a small climb rate over the lead
-/// time would invent one.
+/// at the start: an aircraft waiting for a plan is loitering (`fly` holds it in LOITER),
+/// and a straight-line prediction of a loiter is off by a circle's diameter within seconds.
+/// Heights are held: `fly` only plans from level flight ([`MAX_LEVEL_VZ_MPS`]), and an
+/// autopilot waiting for a plan holds its altitude, where extrapolating a small climb rate
+/// over the lead time would invent one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Motion {
     /// Straight on at the last sample's horizontal velocity, at its height.
     Straight { last: TrackPoint },
-    /// On a horizontal circle about `center` (its z is ignored) at angular rate `omega`
-    /// (rad/s, positive = counter-clockwise seen from above, ENU), phase `phase` at `t_s`,
-    /// at height `z`.
-    Circling { center: Vec3, radius: f64, omega: f64, phase: f64, t_s: f64, z: f64 },
+    /// On a horizontal circle about `center` (its z is ignored), phase `phase` at `t_s`, at
+    /// height `z`. The autopilot holds its airspeed round the circle, so in wind the ground
+    /// speed, and with it the angular rate, changes with the phase: the aircraft flies
+    /// `airspeed` (m/s, horizontal) through the air moving at `wind` (east, north, m/s; the
+    /// direction it blows to). `omega` is the mean angular rate over the fit (rad/s,
+    /// positive = counter-clockwise seen from above, ENU): its sign is the direction.
+    Circling { center: Vec3, radius: f64, omega: f64, phase: f64, t_s: f64, z: f64, airspeed: f64, wind: [f64; 2] },
 }
+
+/// Largest step of the phase integration of a circling motion, seconds.
+const PHASE_STEP_S: f64 = 0.1;
+/// The phase a circling motion is anchored at: the mean over the samples of this last
+/// stretch of the track, each carried to the last sample's time (vehicle seconds).
+const PHASE_ANCHOR_S: f64 = 1.0;
+/// A wind fitted from the velocities (the ground velocities of a constant airspeed lie on a
+/// circle about the wind) is trusted when they fit that circle this well (RMS, m/s) and
+/// the wind is below this share of the airspeed; otherwise the circle is flown at the mean
+/// ground speed.
+const WIND_FIT_TOL_MPS: f64 = 1.0;
+const MAX_WIND_SHARE: f64 = 0.8;
 
 impl Motion {
     /// Fit the samples of the last [`FIT_WINDOW_S`] (oldest first). `None` without samples.
@@ -67,13 +83,55 @@ impl Motion {
                 let v = Vec3::new(last.v.x, last.v.y, 0.0);
                 (last.p + v * (t_s - last.t_s), v)
             }
-            Motion::Circling { center, radius, omega, phase, t_s: t0, z } => {
-                let a = phase + omega * (t_s - t0);
+            Motion::Circling { center, radius, z, .. } => {
+                let a = self.phase_at(t_s);
                 let p = Vec3::new(center.x + radius * a.cos(), center.y + radius * a.sin(), z);
-                let v = Vec3::new(-a.sin() * radius * omega, a.cos() * radius * omega, 0.0);
-                (p, v)
+                let (tx, ty) = self.tangent(a);
+                let vg = self.ground_speed(a);
+                (p, Vec3::new(tx * vg, ty * vg, 0.0))
             }
         }
+    }
+
+    /// The unit tangent in the direction of flight at phase `a` (circling only).
+    fn tangent(&self, a: f64) -> (f64, f64) {
+        let dir = match *self {
+            Motion::Circling { omega, .. } => omega.signum(),
+            Motion::Straight { .. } => 1.0,
+        };
+        (-a.sin() * dir, a.cos() * dir)
+    }
+
+    /// Ground speed at phase `a` of a circle flown at constant airspeed in the wind: the
+    /// ground velocity is along the tangent, airspeed x heading + wind, so
+    /// `vg = w_t + sqrt(va^2 - w_n^2)` (w_t, w_n: the wind along the tangent and across it).
+    fn ground_speed(&self, a: f64) -> f64 {
+        let Motion::Circling { airspeed, wind, .. } = *self else { return 0.0 };
+        let (tx, ty) = self.tangent(a);
+        let wt = wind[0] * tx + wind[1] * ty;
+        let wn = wind[0] * a.cos() + wind[1] * a.sin();
+        let across = (airspeed * airspeed - wn * wn).max(0.0).sqrt();
+        (wt + across).max(0.1 * airspeed)
+    }
+
+    /// The phase at vehicle time `t_s` (circling only): the angular rate is the ground speed
+    /// over the radius, integrated (RK4) from the fit's time.
+    fn phase_at(&self, t_s: f64) -> f64 {
+        let Motion::Circling { radius, omega, phase, t_s: t0, .. } = *self else { return 0.0 };
+        let dir = omega.signum();
+        let rate = |a: f64| dir * self.ground_speed(a) / radius;
+        let span = t_s - t0;
+        let steps = (span.abs() / PHASE_STEP_S).ceil().max(1.0);
+        let h = span / steps;
+        let mut a = phase;
+        for _ in 0..steps as usize {
+            let k1 = rate(a);
+            let k2 = rate(a + 0.5 * h * k1);
+            let k3 = rate(a + 0.5 * h * k2);
+            let k4 = rate(a + h * k3);
+            a += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        }
+        a
     }
 }
 
@@ -83,30 +141,13 @@ fn circle_fit(w: &[TrackPoint]) -> Option<Motion> {
     if w.len() < 6 {
         return None;
     }
-    // Centred coordinates keep the normal equations well conditioned far from the origin.
     let n = w.len() as f64;
-    let (mx, my) = (w.iter().map(|s| s.p.x).sum::<f64>() / n, w.iter().map(|s| s.p.y).sum::<f64>() / n);
-    // Minimise sum (x^2 + y^2 + D x + E y + F)^2 over D, E, F (Kasa).
-    let mut m = [[0.0f64; 3]; 3];
-    let mut r = [0.0f64; 3];
-    for s in w {
-        let (x, y) = (s.p.x - mx, s.p.y - my);
-        let row = [x, y, 1.0];
-        let b = -(x * x + y * y);
-        for i in 0..3 {
-            for j in 0..3 {
-                m[i][j] += row[i] * row[j];
-            }
-            r[i] += row[i] * b;
-        }
-    }
-    let [d, e, f] = solve3(m, r)?;
-    let (cx, cy) = (-d / 2.0, -e / 2.0);
-    let radius = (cx * cx + cy * cy - f).sqrt();
+    let pts: Vec<(f64, f64)> = w.iter().map(|s| (s.p.x, s.p.y)).collect();
+    let (cx, cy, radius) = kasa(&pts)?;
     if !radius.is_finite() || radius < CIRCLE_RADIUS_RANGE_M.0 || radius > CIRCLE_RADIUS_RANGE_M.1 {
         return None;
     }
-    let center = Vec3::new(cx + mx, cy + my, 0.0);
+    let center = Vec3::new(cx, cy, 0.0);
     let misfit =
         (w.iter().map(|s| ((s.p.x - center.x).hypot(s.p.y - center.y) - radius).powi(2)).sum::<f64>() / n).sqrt();
     if misfit > CIRCLE_FIT_TOL_M.max(CIRCLE_FIT_TOL_SHARE * radius) {
@@ -152,8 +193,58 @@ fn circle_fit(w: &[TrackPoint]) -> Option<Motion> {
         return None;
     }
     let omega = num / den;
-    let phase = sp - omega * st;
-    Some(Motion::Circling { center, radius, omega, phase, t_s: t0, z: w.last()?.p.z })
+    let (airspeed, wind) = wind_fit(w);
+    let z = w.last()?.p.z;
+    let from = |phase: f64, t_s: f64| Motion::Circling { center, radius, omega, phase, t_s, z, airspeed, wind };
+    // The phase at t0: the mean of the last stretch's phases, each carried to t0.
+    let carried: Vec<f64> = w
+        .iter()
+        .zip(&phases)
+        .filter(|(s, _)| s.t_s >= t0 - PHASE_ANCHOR_S)
+        .map(|(s, &a)| from(a, s.t_s).phase_at(t0))
+        .collect();
+    Some(from(carried.iter().sum::<f64>() / carried.len() as f64, t0))
+}
+
+/// The airspeed and the wind of a circling track: its horizontal ground velocities, at a
+/// constant airspeed, lie on a circle about the wind whose radius is the airspeed (a fit
+/// like the track's). Without a good fit: the mean ground speed in still air.
+fn wind_fit(w: &[TrackPoint]) -> (f64, [f64; 2]) {
+    let n = w.len() as f64;
+    let mean_speed = w.iter().map(|s| s.v.x.hypot(s.v.y)).sum::<f64>() / n;
+    let still = (mean_speed, [0.0, 0.0]);
+    let pts: Vec<(f64, f64)> = w.iter().map(|s| (s.v.x, s.v.y)).collect();
+    let Some((cx, cy, va)) = kasa(&pts) else { return still };
+    let misfit = (pts.iter().map(|(x, y)| ((x - cx).hypot(y - cy) - va).powi(2)).sum::<f64>() / n).sqrt();
+    if !va.is_finite() || misfit > WIND_FIT_TOL_MPS || cx.hypot(cy) > MAX_WIND_SHARE * va {
+        return still;
+    }
+    (va, [cx, cy])
+}
+
+/// A circle through points (algebraic least squares, Kasa): centre and radius.
+fn kasa(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
+    let n = pts.len() as f64;
+    // Centred coordinates keep the normal equations well conditioned far from the origin.
+    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    // Minimise sum (x^2 + y^2 + D x + E y + F)^2 over D, E, F.
+    let mut m = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for &(x, y) in pts {
+        let (x, y) = (x - mx, y - my);
+        let row = [x, y, 1.0];
+        let b = -(x * x + y * y);
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] += row[i] * row[j];
+            }
+            r[i] += row[i] * b;
+        }
+    }
+    let [d, e, f] = solve3(m, r)?;
+    let (cx, cy) = (-d / 2.0, -e / 2.0);
+    let radius = (cx * cx + cy * cy - f).sqrt();
+    radius.is_finite().then_some((cx + mx, cy + my, radius))
 }
 
 /// Solve a 3x3 linear system by Cramer's rule; `None` if singular.
@@ -306,6 +397,69 @@ mod tests {
         // A short arc (less than a radian) is not trusted as a circle.
         let short = circle_track(c, r, omega, 30, 0.1, 0.0);
         assert!(matches!(Motion::fit(&short).unwrap(), Motion::Straight { .. }));
+    }
+
+    /// A loiter flown at constant airspeed in a steady wind, sampled at 10 Hz: the ground
+    /// track is the circle, the ground speed `w_t + sqrt(va^2 - w_n^2)` (integrated here in
+    /// fine steps, independently of the model).
+    fn windy_loiter(c: Vec3, r: f64, va: f64, wind: [f64; 2], cw: bool, seconds: f64) -> Vec<(f64, f64, Vec3, Vec3)> {
+        let dir = if cw { -1.0 } else { 1.0 };
+        let (mut a, mut t, dt) = (0.7f64, 0.0, 0.001);
+        let mut out = Vec::new();
+        let mut next = 0.0;
+        while t <= seconds + 1e-9 {
+            let (tx, ty) = (-a.sin() * dir, a.cos() * dir);
+            let wt = wind[0] * tx + wind[1] * ty;
+            let wn = wind[0] * a.cos() + wind[1] * a.sin();
+            let vg = wt + (va * va - wn * wn).sqrt();
+            if t >= next - 1e-9 {
+                let p = Vec3::new(c.x + r * a.cos(), c.y + r * a.sin(), 150.0);
+                out.push((t, a, p, Vec3::new(tx * vg, ty * vg, 0.0)));
+                next += 0.1;
+            }
+            a += dir * vg / r * dt;
+            t += dt;
+        }
+        out
+    }
+
+    #[test]
+    fn a_loiter_in_wind_is_predicted_with_its_ground_speed_round_the_circle() {
+        // What ArduPlane SITL flew in 6 m/s of wind from the north: WP_LOITER_RAD 80 flown
+        // at about 103 m, 23 m/s, ground speed 17..30 m/s round the circle.
+        let (c, r, va, wind) = (Vec3::new(450.0, 320.0, 0.0), 103.0, 23.1, [0.3, -6.4]);
+        let truth = windy_loiter(c, r, va, wind, true, 60.0);
+        let mut rng = 99u64;
+        let mut jitter = |amp: f64| {
+            rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * amp
+        };
+        // Fit on every 12.8 s window of the first 20 s, predict 40 s ahead (a 4 s lead at
+        // 10x): within a few metres, where a constant angular rate is off by tens of metres.
+        for end in [128usize, 150, 170, 200] {
+            let track: Vec<TrackPoint> = truth[end - 128..end]
+                .iter()
+                .map(|&(t, _, p, v)| TrackPoint {
+                    t_s: t,
+                    p: p + Vec3::new(jitter(0.3), jitter(0.3), 0.0),
+                    v: v + Vec3::new(jitter(0.1), jitter(0.1), 0.0),
+                })
+                .collect();
+            let m = Motion::fit(&track).unwrap();
+            let Motion::Circling { center, radius, omega, airspeed, wind: w, .. } = m else { panic!("{m:?}") };
+            assert!(omega < 0.0, "clockwise: {omega}");
+            assert!(center.metric_distance(&c) < 1.0 && (radius - r).abs() < 1.0, "{center:?} {radius}");
+            assert!((airspeed - va).abs() < 0.3 && (w[0] - wind[0]).hypot(w[1] - wind[1]) < 0.3, "{airspeed} {w:?}");
+            let last = track.last().unwrap();
+            let (t_truth, _, p_truth, v_truth) = truth[end - 1 + 400];
+            let (p, v) = m.at(t_truth);
+            let err = p.metric_distance(&p_truth);
+            assert!(err < 5.0, "window ending {:.1} s: {err:.1} m off", last.t_s);
+            assert!((v - v_truth).norm() < 0.5, "{v:?} vs {v_truth:?}");
+            let a_last = (last.p.y - center.y).atan2(last.p.x - center.x) + omega * (t_truth - last.t_s);
+            let constant_rate = Vec3::new(center.x + radius * a_last.cos(), center.y + radius * a_last.sin(), 150.0);
+            assert!(constant_rate.metric_distance(&p_truth) > 20.0, "the wind matters here");
+        }
     }
 
     #[test]
