@@ -53,6 +53,11 @@ pub struct SimConfig {
     /// MISSION_CURRENT only names NAV items: a set-current to a DO item makes the next NAV
     /// item current (ArduPlane). Otherwise the item set is reported as it is.
     pub current_is_nav_only: bool,
+    /// Refuse a change to this custom mode with MAV_RESULT_FAILED, after this STATUSTEXT
+    /// (as ArduPlane does for a mode it does not have: "No such mode 9").
+    pub refuse_mode: Option<(u32, String)>,
+    /// Acknowledge mode changes as ACCEPTED but keep the mode (the heartbeat never shows it).
+    pub ignore_mode_changes: bool,
 }
 
 /// ArduPlane 4.5's values of the parameters `fly` reads, as in its SITL `plane.parm`.
@@ -98,6 +103,8 @@ impl SimConfig {
             home: (-353632620, 1491652370, 584.0),
             params: arduplane_params(),
             current_is_nav_only: true,
+            refuse_mode: None,
+            ignore_mode_changes: false,
         }
     }
 

@@ -71,6 +71,23 @@ impl TestPeer {
         Ok(TestPeer { sim, task, local_addr })
     }
 
+    /// A GCS with one link on a UDP socket bound to 127.0.0.1:0 and a peer talking to it,
+    /// with the peer's vehicle handle once it was heard (within `wait`).
+    pub async fn with_gcs(
+        cfg: SimConfig,
+        knobs: LinkKnobs,
+        wait: Duration,
+    ) -> Result<(crate::link::Gcs, TestPeer, crate::vehicle::VehicleHandle), Box<dyn std::error::Error>> {
+        let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
+        let addr = sock.local_addr()?;
+        let mut gcs = crate::link::Gcs::new(crate::link::GcsIdentity::default());
+        gcs.open_udp_socket(sock, crate::link::LinkOptions::default())?;
+        let system = cfg.system;
+        let peer = TestPeer::spawn(cfg, knobs, addr).await?;
+        let h = gcs.vehicle(system, wait).await?;
+        Ok((gcs, peer, h))
+    }
+
     /// Inspect or change the simulated vehicle.
     pub fn with<R>(&self, f: impl FnOnce(&mut SimVehicle) -> R) -> R {
         f(&mut self.sim.lock().expect("sim lock"))

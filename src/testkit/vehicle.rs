@@ -385,10 +385,19 @@ impl SimVehicle {
                 self.armed = c.param1 == 1.0;
                 MavResult::MAV_RESULT_ACCEPTED
             }
-            MavCmd::MAV_CMD_DO_SET_MODE => {
-                self.custom_mode = c.param2 as u32;
-                MavResult::MAV_RESULT_ACCEPTED
-            }
+            MavCmd::MAV_CMD_DO_SET_MODE => match &self.cfg.refuse_mode {
+                Some((mode, text)) if *mode == c.param2 as u32 => {
+                    let text = text.clone();
+                    self.status_text(&text);
+                    MavResult::MAV_RESULT_FAILED
+                }
+                _ => {
+                    if !self.cfg.ignore_mode_changes {
+                        self.custom_mode = c.param2 as u32;
+                    }
+                    MavResult::MAV_RESULT_ACCEPTED
+                }
+            },
             MavCmd::MAV_CMD_MISSION_START | MavCmd::MAV_CMD_DO_CHANGE_SPEED | MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 MavResult::MAV_RESULT_ACCEPTED
             }
