@@ -22,8 +22,10 @@ the mission switches to RTL.
 
 Flight outside the mission (or before AUTO, or disarmed): it flies straight on, holding the
 heading and altitude it had when it entered that state, at cruise airspeed, like an aircraft
-handed over in cruise. LOITER/CIRCLE/GUIDED circle the position where the mode was entered;
-RTL circles home.
+handed over in cruise. LOITER/CIRCLE/GUIDED circle the position where the mode was entered, at the height it had
+then, clockwise unless WP_LOITER_RAD is negative (CIRCLE: always clockwise); RTL circles home.
+POSITION_TARGET_GLOBAL_INT reports where it navigates to (ArduPlane's next_WP_loc): the
+loiter point, the current mission item; the last one in the straight modes; none in MANUAL.
 """
 
 from __future__ import annotations
@@ -58,7 +60,9 @@ DO_JUMP = C.MAV_CMD_DO_JUMP
 # Telemetry streams: message id -> default interval (ms of simulated time). ArduPlane 4.5.6
 # streams every group at 1 Hz on a SERIAL1 link (SR1_* defaults); HOME_POSITION is sent when
 # home is set and on request, EXTENDED_SYS_STATE only on request (0 = not streamed).
-DEFAULT_INTERVALS = {0: 1000, 1: 1000, 24: 1000, 30: 1000, 33: 1000, 42: 1000, 74: 1000, 242: 0, 245: 0}
+DEFAULT_INTERVALS = {0: 1000, 1: 1000, 24: 1000, 30: 1000, 33: 1000, 42: 1000, 74: 1000, 87: 1000, 242: 0, 245: 0}
+# POSITION_TARGET_GLOBAL_INT as ArduPlane 4.5.6 sends it (its next_WP_loc; none in MANUAL)
+POSITION_TARGET_TYPE_MASK = 0xFDF8
 # Message ids ArduPlane 4.5.6 knows for SET_MESSAGE_INTERVAL / REQUEST_MESSAGE
 # (GCS_MAVLINK::mavlink_id_to_ap_message_id); the stub produces DEFAULT_INTERVALS' and 148.
 KNOWN_MESSAGE_IDS = {
@@ -207,6 +211,7 @@ class Vehicle:
         self.hold_heading = st.heading
         self.hold_h = self.origin.enu_to_geodetic(sx, sy, sz)[2]  # geodetic height to hold
         self.circle: tuple[float, float, float, float, bool] | None = None  # cx, cy, height, r, cw
+        self.nav_target = self.home  # POSITION_TARGET_GLOBAL_INT's (lat, lon, alt AMSL)
         # mission execution (AP_Mission): state, current NAV (cached) and DO command
         self.mstate = STOPPED
         self.nav_idx: int | None = None
@@ -378,7 +383,10 @@ class Vehicle:
         if mode in STRAIGHT_MODES:
             self._hold_here()
         elif mode in CIRCLE_MODES:
-            self.circle = (s.x, s.y, self.pos_geodetic()[2], self._loiter_r(self.loiter_radius), True)
+            # ArduPlane's update_loiter: the sign of WP_LOITER_RAD is the direction (CIRCLE
+            # mode banks right whatever it is)
+            cw = mode == CIRCLE or self.loiter_radius >= 0
+            self.circle = (s.x, s.y, self.pos_geodetic()[2], self._loiter_r(self.loiter_radius), cw)
         elif mode == RTL:
             self._set_rtl_circle()
         self._event("mode", mode=MODE_NAMES[mode])
@@ -1065,6 +1073,13 @@ class Vehicle:
             return self.home_position() if self.gps_fix else None
         if mid == 148:
             return self.autopilot_version()
+        if mid == 87:
+            if self.mode == MANUAL:
+                return None
+            lat, lon, alt = self._nav_target()
+            return C.MAVLink_position_target_global_int_message(
+                ms, C.MAV_FRAME_GLOBAL, POSITION_TARGET_TYPE_MASK, int(round(lat * 1e7)), int(round(lon * 1e7)), alt,
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         ve, vn, vz = ac.ground_velocity()
         cog = math.degrees(ac.course()) % 360.0
         lat, lon, alt = self.pos_geodetic()
@@ -1100,6 +1115,20 @@ class Vehicle:
             return C.MAVLink_sys_status_message(sensors, sensors, sensors, 150, 12600, 1000, 95,
                                                 0, 0, 0, 0, 0, 0)
         return None
+
+    def _nav_target(self) -> tuple[float, float, float]:
+        """ArduPlane's next_WP_loc (lat, lon, alt AMSL): the current NAV item in AUTO, the
+        circle's centre in the loiter modes and RTL; otherwise the last one."""
+        if self.auto_active and self.nav_loaded and self.cur < len(self.items):
+            it = self.items[self.cur]
+            if it.x != 0 or it.y != 0:
+                x, y, z = self.item_enu(self.cur)
+                self.nav_target = self.origin.enu_to_geodetic(x, y, z)
+        elif (self.mode in CIRCLE_MODES or self.mode == RTL) and self.circle is not None:
+            cx, cy, h = self.circle[:3]
+            lat, lon, _ = self.origin.enu_to_geodetic(cx, cy, 0.0)
+            self.nav_target = (lat, lon, h)
+        return self.nav_target
 
     def autopilot_version(self):
         return C.MAVLink_autopilot_version_message(AP_CAPABILITIES, AP_VERSION, 0, 0, 0, AP_GIT_HASH, [0] * 8, [0] * 8,
@@ -1256,7 +1285,8 @@ class Vehicle:
         if self.mode != GUIDED:
             self.set_mode(GUIDED)
         r = abs(m.param3) if m.param3 else self.loiter_radius
-        self.circle = (e, n, h, self._loiter_r(r), not (m.param3 < 0))
+        cw = m.param3 > 0 or (m.param3 == 0 and self.loiter_radius >= 0)  # 0: WP_LOITER_RAD's sign
+        self.circle = (e, n, h, self._loiter_r(r), cw)
         self._event("reposition", target_enu=[round(e, 3), round(n, 3)], alt=round(h, 3))
         return C.MAV_RESULT_ACCEPTED
 

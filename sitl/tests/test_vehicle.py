@@ -312,3 +312,60 @@ def test_handover_loiter_starts_like_the_arduplane_harness():
     collect(veh, w, 60.0)
     s = veh.ac.state
     assert abs(math.hypot(s.x - cx, s.y - cy) - flown) < 3.0 and veh.cur == 2
+
+
+def _loiter_after_cruise(radius: float, mode=None):
+    """Cruise straight (FBWA, 22 m/s, 100 m above the 584 m origin) for 30 s, then LOITER:
+    the vehicle, its wire, the entry position and the track (t since entry, x, y, z)."""
+    veh = Vehicle(Config(sysid=1, start=(0.0, 0.0, 100.0), heading_deg=20.0, airspeed=22.0, armed=True,
+                         mode=mode if mode is not None else 5, ap=ApParams(AIRSPEED_CRUISE=22.0)))
+    w = Wire()
+    veh.set_param("WP_LOITER_RAD", radius)
+    collect(veh, w, 30.0)
+    s = veh.ac.state
+    entry = (s.x, s.y, s.z)
+    assert command(veh, w, SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, LOITER) == C.MAV_RESULT_ACCEPTED
+    track = []
+    for i in range(int(80 / 0.02)):
+        veh.step(0.02)
+        w.down(veh.drain())
+        if i % 5 == 0:
+            track.append((i * 0.02, veh.ac.state.x, veh.ac.state.y, veh.ac.state.z))
+    return veh, w, entry, track
+
+
+def test_loiter_circles_where_it_was_entered_as_arduplane_does():
+    # ArduPlane 4.5.6 SITL, WP_LOITER_RAD 80, 22 m/s, 684 m AMSL, LOITER from straight flight:
+    # out to 133 m from the entry point within 10 s, then 102.4-103.2 m from it, clockwise,
+    # at the entry altitude (within 3 m while settling).
+    veh, _, (ex, ey, ez), track = _loiter_after_cruise(80.0)
+    dist = [(t, math.hypot(x - ex, y - ey), z) for t, x, y, z in track]
+    assert 126.0 < max(d for t, d, _ in dist if t < 15.0) < 138.0
+    steady = [d for t, d, _ in dist if t > 30.0]
+    assert 101.0 < min(steady) and max(steady) < 104.0
+    assert all(abs(z - ez) < 3.5 for _, _, z in dist)
+    (t0, x0, y0, _), (t1, x1, y1, _) = track[-20], track[-1]
+    cross = (x0 - ex) * (y1 - y0) - (y0 - ey) * (x1 - x0)
+    assert cross < 0  # clockwise seen from above
+    # WP_LOITER_RAD's sign is the direction: negative, counter-clockwise (ArduPlane's update_loiter)
+    _, _, (ex, ey, _), track = _loiter_after_cruise(-80.0)
+    (t0, x0, y0, _), (t1, x1, y1, _) = track[-20], track[-1]
+    assert (x0 - ex) * (y1 - y0) - (y0 - ey) * (x1 - x0) > 0
+    assert 101.0 < math.hypot(x1 - ex, y1 - ey) < 104.0
+
+
+def test_position_target_reports_the_loiter_point_and_nothing_in_manual():
+    veh, w = make(armed=True, mode=MANUAL)
+    msgs = collect(veh, w, 5.0)
+    assert not [m for m in msgs if m.get_type() == "POSITION_TARGET_GLOBAL_INT"]  # ArduPlane: none in MANUAL
+    s = veh.ac.state
+    entry = veh.origin.enu_to_geodetic(s.x, s.y, s.z)
+    assert command(veh, w, SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, LOITER) == C.MAV_RESULT_ACCEPTED
+    msgs = collect(veh, w, 10.0)
+    pt = [m for m in msgs if m.get_type() == "POSITION_TARGET_GLOBAL_INT"]
+    assert 9 <= len(pt) <= 11  # 1 Hz by default, as ArduPlane's extended status
+    m = pt[-1]
+    assert (m.coordinate_frame, m.type_mask) == (C.MAV_FRAME_GLOBAL, 0xFDF8)
+    e, n, _ = veh.origin.geodetic_to_enu(m.lat_int / 1e7, m.lon_int / 1e7, 0.0)
+    ee, en, _ = veh.origin.geodetic_to_enu(entry[0], entry[1], 0.0)
+    assert math.hypot(e - ee, n - en) < 1.0 and abs(m.alt - entry[2]) < 0.5

@@ -127,7 +127,7 @@ def test_everything_the_vehicle_sends_passes_a_strict_parser():
         assert (sysid, compid) == (7, 1)
         seen.add(msgid)
     # every kind the stub emits was exercised
-    assert {0, 1, 22, 24, 30, 33, 39, 40, 42, 44, 46, 47, 73, 74, 77, 148, 242, 244, 245, 253} <= seen, seen
+    assert {0, 1, 22, 24, 30, 33, 39, 40, 42, 44, 46, 47, 73, 74, 77, 87, 148, 242, 244, 245, 253} <= seen, seen
 
 
 # Frames written by the Rust `mavlink` 0.21.0 crate (dialect common, write_v2_msg, from
