@@ -5,8 +5,8 @@
 //! * (a) 6 m/s steady wind from the north, from the east and from the south-west;
 //! * (b) uav1 started 4 s late (`--start-delay uav1=4`);
 //! * (c) wind from the north and uav1 4 s late, with 20% packet loss on every stub;
-//! * (d) uav1 started 20 s late, so that it cannot make the common time at its maximum airspeed:
-//!   with the default `on_infeasible = "move_time"` it is reported (by name and by how
+//! * (d) uav1 started 65 s late (loitering meanwhile), so that it cannot make the common
+//!   time at its maximum airspeed: with the default `on_infeasible = "move_time"` it is reported (by name and by how
 //!   much) within the first quarter of the flight, the common time moves later, and all
 //!   still arrive together.
 //!
@@ -39,10 +39,13 @@ const FROM_SOUTH_WEST: (f64, f64) = (4.242_640_687, 4.242_640_687);
 /// Stub fault seed (stub i gets SEED + i), the same with and without control.
 const SEED: &str = "11";
 /// Case (d): uav1's start command this late (vehicle seconds).
-/// Flying on meanwhile, it has to turn back to its start point: some 70 s late, more than
-/// its maximum airspeed makes up on this mission (about 45 s), less than the others can
-/// wait at their minimum (about 70 s).
-const INFEASIBLE_DELAY_S: f64 = 20.0;
+/// Held in LOITER meanwhile (`fly` holds every aircraft while it plans), it leaves its circle
+/// from another point of it and reaches its start point over 65 s late: more than its
+/// maximum airspeed makes up on this mission (55 s late was 3.5 s beyond it), so the common
+/// time moves by some 15 s, far less than the others can wait at their minimum (about 70 s).
+/// (Before the hold it flew on, away from its start point: 20 s of delay made it some 70 s
+/// late.)
+const INFEASIBLE_DELAY_S: f64 = 65.0;
 
 /// One flight to make.
 #[derive(Debug, Clone)]
@@ -245,7 +248,7 @@ fn arrival_control_brings_every_case_under_a_second() {
     let spec = |case, control, wind, late, drop| Spec { case, control, wind, late, drop };
     let mut specs = Vec::new();
     // The longest flight first, so the others fill in beside it.
-    specs.push(spec("d: uav1 20 s late (move_time)", true, None, Some(INFEASIBLE_DELAY_S), false));
+    specs.push(spec("d: uav1 65 s late (move_time)", true, None, Some(INFEASIBLE_DELAY_S), false));
     for (case, wind, late, drop) in [
         ("a: wind 6 m/s from N", Some(FROM_NORTH), None, false),
         ("a: wind 6 m/s from E", Some(FROM_EAST), None, false),

@@ -1,5 +1,6 @@
 //! End to end: `rendezvous fly` against the three pymavlink SITL stubs of the paper
-//! mission, in simulated time, without and with 20% packet loss on every stub.
+//! mission, in simulated time, without and with 20% packet loss on every stub, and with a
+//! first plan that fails, made again with the aircraft held in LOITER.
 //!
 //! Needs the stubs' virtual environment (`sitl/.venv`, made by `deploy/bootstrap.sh`, which
 //! the README's test command runs first).
@@ -141,8 +142,71 @@ fn an_aircraft_far_too_late_is_named_and_the_report_kept() {
     for id in ["uav2", "uav3"] {
         assert!(get(id)["arrival_s"].is_number(), "{id} arrived: {}", f.fly_output);
     }
-    // Held 75 s off its start (flying on, away), it was still far out when given up.
+    // Started 75 s late (loitering meanwhile), it was still far out when given up.
     let closest = get("uav1")["closest_m"].as_f64().unwrap();
     assert!(closest > 150.0, "uav1 given up {closest:.0} m from the target\n{}", f.fly_output);
     assert!(f.plan["uavs"].as_array().is_some_and(|u| u.len() == 3), "the plan is written");
+}
+
+/// The numbers in `[x, y, z]` after `prefix` in `line`.
+fn point_after(line: &str, prefix: &str) -> Option<[f64; 3]> {
+    let rest = &line[line.find(prefix)? + prefix.len()..];
+    let inner = rest.strip_prefix('[')?.split(']').next()?;
+    let v: Vec<f64> = inner.split(',').map(|x| x.trim().parse().ok()).collect::<Option<_>>()?;
+    v.try_into().ok()
+}
+
+/// `fly` holds every aircraft in LOITER before it plans. The first plan fails (the test aid
+/// counts it as failed); the second, a third of a loiter turn later, is made from where the
+/// aircraft really are on their circles, and they fly it to a common arrival. The stubs'
+/// own log shows them in LOITER from before the first plan until the start, entered well
+/// inside the mission bounds (with room for the circle), and each reaching its start
+/// waypoint where the second try predicted it.
+#[test]
+fn a_failed_first_plan_is_made_again_with_the_aircraft_loitering_inside_the_bounds() {
+    let f = fly(&[], &["--fail-first-plans", "1"]);
+    check(&f, 1.0);
+    let out = &f.fly_output;
+    let line =
+        |prefix: &str| out.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no {prefix:?}:\n{out}"));
+    assert!(line("try 1 of 3 failed: test aid --fail-first-plans").contains("the aircraft keep loitering; try 2 in"));
+    let try2 = line("try 2 of 3: planning from ");
+    assert!(!out.contains("try 3 of 3"), "{out}");
+    let bounds = rendezvous::scenario::Scenario::load(&root().join("missions/paper-3uav.toml")).unwrap().bounds;
+    for u in f.plan["uavs"].as_array().unwrap() {
+        let id = u["id"].as_str().unwrap();
+        let modes: Vec<(&str, f64, [f64; 3])> = f
+            .events
+            .iter()
+            .filter(|e| e["event"] == "mode" && e["uav"] == id)
+            .map(|e| {
+                let p: Vec<f64> = e["enu"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+                (e["mode"].as_str().unwrap(), e["sim_time_s"].as_f64().unwrap(), [p[0], p[1], p[2]])
+            })
+            .collect();
+        let names: Vec<&str> = modes.iter().map(|m| m.0).collect();
+        assert_eq!(names, ["LOITER", "AUTO"], "{id}: held in LOITER until the start\n{out}");
+        // Entered with room for its circle (WP_LOITER_RAD 80 m flown at about 104 m, and the
+        // overshoot of the entry: 140 m) inside the box.
+        let entry = modes[0].2;
+        for (i, k) in [(0, 'x'), (1, 'y')] {
+            assert!(
+                entry[i] - 140.0 >= bounds.min[i] && entry[i] + 140.0 <= bounds.max[i],
+                "{id}: LOITER entered at {k} = {:.0}, too close to the box\n{out}",
+                entry[i]
+            );
+        }
+        // Where the second try said it would start: its first NAV item, the start waypoint.
+        let predicted = point_after(try2, &format!("{id} at ")).unwrap_or_else(|| panic!("{id} in {try2:?}"));
+        let first_nav = u["mission_items"].as_array().unwrap().iter().skip(1).find(|it| it["command"] == 16).unwrap();
+        let seq = first_nav["seq"].as_u64().unwrap();
+        let reached = f
+            .events
+            .iter()
+            .find(|e| e["event"] == "item_reached" && e["uav"] == id && e["seq"].as_u64() == Some(seq))
+            .unwrap_or_else(|| panic!("{id}: start waypoint {seq} not reached\n{out}"));
+        let at: Vec<f64> = reached["enu"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        let off = (at[0] - predicted[0]).hypot(at[1] - predicted[1]);
+        assert!(off < 40.0, "{id}: reached its start waypoint {off:.0} m from where try 2 predicted it\n{out}");
+    }
 }

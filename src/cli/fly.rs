@@ -1,8 +1,9 @@
 //! `rendezvous fly MISSION.toml --link URL...`: the whole mission as one command.
 //!
-//! Waits for the mission's UAVs on the links, plans from their live states, uploads and
-//! verifies every mission, starts them at one moment, follows them (a live table on a
-//! terminal, log lines otherwise) and reports each UAV's arrival, the spread and the plan.
+//! Waits for the mission's UAVs on the links, holds them in LOITER, plans from where each
+//! will be on its loiter circle, uploads and verifies every mission, starts them at one
+//! moment, follows them (a live table on a terminal, log lines otherwise) and reports each
+//! UAV's arrival, the spread and the plan.
 
 use crate::cli::InputError;
 use crate::cli::link_args::{LinkArgs, runtime};
@@ -26,7 +27,7 @@ pub struct Args {
     /// Seconds to wait for every UAV's heartbeat and GPS fix.
     #[arg(long, default_value_t = 60.0)]
     pub wait: f64,
-    /// Wall seconds from planning to the common start (the aircraft fly on meanwhile).
+    /// Wall seconds from planning to the common start (the aircraft loiter meanwhile).
     #[arg(long, default_value_t = 4.0)]
     pub lead: f64,
     /// Candidate paths per UAV (overrides the file's `k`).
@@ -48,6 +49,10 @@ pub struct Args {
     /// to see arrival control absorb a late start. Repeatable.
     #[arg(long, value_name = "ID=SECONDS")]
     pub start_delay: Vec<String>,
+    /// Test aid: count the plans of the first N tries as failed, to see `fly` plan again
+    /// with the aircraft loitering.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub fail_first_plans: usize,
 }
 
 fn start_delays(args: &[String], scenario: &Scenario) -> Result<Vec<(String, f64)>, InputError> {
@@ -85,6 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         k,
         control: !args.no_control,
         start_delays: start_delays(&args.start_delay, &scenario)?,
+        fail_first_plans: args.fail_first_plans,
         ..FlyOptions::default()
     };
     let rt = runtime().context("starting the async runtime")?;

@@ -2,6 +2,7 @@
 //! errors (each failure names the aircraft), and the report of a flight.
 
 use super::control::TimeEvent;
+use super::hold::HoldError;
 use super::live::LiveError;
 use crate::link::GcsError;
 use crate::mission::build::MissionError;
@@ -32,6 +33,9 @@ pub struct FlyOptions {
     pub control: bool,
     /// Test aid: hold these UAVs' start commands back by this many vehicle seconds.
     pub start_delays: Vec<(String, f64)>,
+    /// Test aid: count the plans of the first this many tries as failed (as if nothing were
+    /// flyable from the live states), to fly the re-plan.
+    pub fail_first_plans: usize,
 }
 
 impl Default for FlyOptions {
@@ -44,6 +48,7 @@ impl Default for FlyOptions {
             lead_in_s: 3.0,
             control: true,
             start_delays: Vec::new(),
+            fail_first_plans: 0,
         }
     }
 }
@@ -62,11 +67,18 @@ pub enum FlyError {
     Plan(#[from] PlanError),
     #[error(transparent)]
     Mission(#[from] MissionError),
-    #[error("no flyable plan from the live states ({starts}), {replans} more tries as the aircraft flew on: {source}")]
-    LivePlan { starts: String, replans: usize, source: Box<FlyError> },
+    #[error("holding the aircraft in LOITER before planning failed: {0}")]
+    Hold(PerUav<HoldError>),
+    #[error(
+        "no flyable plan from the live states in {tries} of at most {} tries, the aircraft loitering (the last from {starts}): {source}",
+        super::launch::PLAN_TRIES
+    )]
+    LivePlan { starts: String, tries: usize, source: Box<FlyError> },
+    #[error("test aid --fail-first-plans: the plan of try {0} counted as failed")]
+    FailedByRequest(usize),
     #[error("upload failed: {0}")]
     Upload(PerUav<Arc<GcsError>>),
-    #[error("uploads took longer than the lead time {attempts} times (last lead {lead:?}); use a longer --lead")]
+    #[error("uploads took longer than the lead time in {attempts} tries (last lead {lead:?}); use a longer --lead")]
     TooSlow { attempts: usize, lead: Duration },
     #[error("start failed: {0}")]
     Start(PerUav<StartFailure>),

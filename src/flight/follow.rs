@@ -5,8 +5,8 @@
 use super::arrival::{ClosestApproach, Sample};
 use super::control::{CommonTime, Decision, SpeedController, TimeEvent, WindEstimator};
 use super::flow::{FlyEvent, FlyOptions, UavProgress};
+use super::live::vehicle_now;
 use super::progress::{PlannedPath, ProgressTracker};
-use super::ready::vehicle_now;
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::mission::build::UavMission;

@@ -1,11 +1,14 @@
-//! The stages of `fly` from the plan to the start: predict where each aircraft will be at
-//! the common start, plan from there (again a little later when nothing is flyable from
-//! where they will be), build and upload every mission (again with a longer lead when the
-//! uploads outlast it), then start every aircraft on its own clock at the planned moment.
+//! The stages of `fly` from the plan to the start: predict where each aircraft, held in its
+//! loiter ([`super::hold`]), will be on its circle at the common start, plan from there,
+//! build and upload every mission; in at most [`PLAN_TRIES`] tries, again a third of a
+//! loiter turn later when nothing is flyable from where they will be, again with a longer
+//! lead when the uploads outlast it. Then start every aircraft on its own clock at the
+//! planned moment.
 
 use super::flow::{FlyError, FlyEvent, FlyOptions, FlyStage, PerUav, StartFailure, who};
-use super::live::{LiveError, Motion, course_deg, live_scenario};
-use super::ready::{track_of, vehicle_now, wait_until};
+use super::hold::{Hold, start_on_loiter};
+use super::live::{LiveError, Motion, live_scenario};
+use super::live::{track_of, vehicle_now, wait_until};
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::ids::SystemId;
@@ -27,13 +30,13 @@ const MODE_AUTO: u32 = ArduPlaneMode::Auto.number();
 /// The start must still be this far ahead once every upload verified; otherwise the plan
 /// is made again with a longer lead.
 const START_MARGIN: Duration = Duration::from_millis(300);
-const MAX_ATTEMPTS: usize = 3;
-/// Plans made again, each after the aircraft flew on ([`replan_wait_s`]), when none is
-/// flyable from where they will be at the start.
-const MAX_REPLANS: usize = 3;
-/// How far the aircraft fly on before a failed plan is made again, in turn diameters: a
-/// turn that could not keep its clearance has the obstacle behind it by then.
-const REPLAN_TURN_DIAMETERS: f64 = 1.0;
+/// Tries at most of planning and uploading from the live states: again when no plan is
+/// flyable from where the aircraft will be at the start (a third of a loiter turn later,
+/// [`replan_wait_s`]), or when the uploads outlast the lead (with a doubled lead).
+pub const PLAN_TRIES: usize = 3;
+/// How far round their loiter circles the aircraft fly before a failed plan is made again,
+/// in turns: each starts on another course then.
+const REPLAN_TURNS: f64 = 1.0 / 3.0;
 /// Wall time for a mode change to show in the heartbeat.
 const MODE_CONFIRM: Duration = Duration::from_secs(5);
 
@@ -56,13 +59,14 @@ pub(super) fn plan_live(scenario: &Scenario, starts: &Starts, k: usize) -> Resul
     Ok((live, plan))
 }
 
-/// Whether a failed plan from the live states may succeed once the aircraft flew on: what
+/// Whether a failed plan from the live states may succeed once the aircraft flew on round
+/// their loiters: what
 /// depends on where they are (clearance of the first turns, reachability, a feasible common
 /// time), not on the file (its limits, Qhull).
 pub(super) fn replannable(e: &FlyError) -> bool {
     use crate::plan::rendezvous::RendezvousError as R;
     match e {
-        FlyError::Live(LiveError::TooClose { .. }) => true,
+        FlyError::Live(LiveError::TooClose { .. }) | FlyError::FailedByRequest(_) => true,
         FlyError::Plan(p) => match p {
             PlanError::Graph(g) => !matches!(g, crate::plan::graph::GraphError::Voronoi(_)),
             PlanError::Rendezvous(r) => matches!(r, R::NoFlyableCandidate { .. } | R::Infeasible { .. }),
@@ -72,18 +76,18 @@ pub(super) fn replannable(e: &FlyError) -> bool {
     }
 }
 
-/// Vehicle seconds the aircraft fly on before a failed plan is made again: the slowest
-/// to fly [`REPLAN_TURN_DIAMETERS`] of its flat turn (at least 5 s).
-pub(super) fn replan_wait_s(scenario: &Scenario) -> f64 {
-    scenario
-        .uavs
+/// Vehicle seconds the aircraft fly round their loiters before a failed plan is made again:
+/// [`REPLAN_TURNS`] of the slowest circle (at least 2 s).
+pub(super) fn replan_wait_s(holds: &[Hold]) -> f64 {
+    holds
         .iter()
-        .filter_map(|u| {
-            let v = u.aircraft.airspeed_mps;
-            let r = crate::plan::flyable::envelope::flat_turn_radius(&u.aircraft, v).ok()?;
-            Some(REPLAN_TURN_DIAMETERS * 2.0 * r / v)
+        .filter_map(|h| match h.motion? {
+            Motion::Circling { radius, airspeed, .. } => {
+                Some(REPLAN_TURNS * std::f64::consts::TAU * radius / airspeed.max(1.0))
+            }
+            Motion::Straight { .. } => None,
         })
-        .fold(5.0, f64::max)
+        .fold(2.0, f64::max)
 }
 
 /// Where each aircraft was predicted to start, for messages: "uav1 at [x, y, z] course c°".
@@ -107,41 +111,22 @@ pub(super) fn describe_starts(scenario: &Scenario, starts: &Starts) -> String {
         .join(", ")
 }
 
-/// Where each aircraft will be when its clock reaches `start_boot` (its start command)
-/// and `lead_in_s` later: at the start command it is where its motion takes it; from
-/// there it flies straight to the start waypoint, `lead_in_s` ahead on its course. `tell`
-/// says how each one flies (on the first attempt).
+/// Where each held aircraft will be when its clock reaches `start_boot` (its start command)
+/// and `lead_in_s` later: on its loiter circle at the start command, then straight on along
+/// the tangent to the start waypoint.
 fn predict_starts(
-    scenario: &Scenario,
+    holds: &mut [Hold],
     handles: &[VehicleHandle],
     enu: &EnuFrame,
     start_boot: &[f64],
     lead_in_s: f64,
-    mut tell: Option<&mut dyn FnMut(FlyEvent)>,
 ) -> Starts {
-    let mut starts = Vec::with_capacity(handles.len());
-    for (i, (h, &t0)) in handles.iter().zip(start_boot).enumerate() {
-        let s = h.state().borrow().clone();
-        let Some(motion) = Motion::fit(&track_of(enu, &s)) else {
-            starts.push(None);
-            continue;
-        };
-        let (p0, v0) = motion.at(t0);
-        let course = course_deg(v0, s.position.and_then(|p| p.heading_deg).map(f64::from));
-        if let Some(tell) = tell.as_deref_mut() {
-            let how = match motion {
-                Motion::Straight { .. } => "flying straight".to_string(),
-                Motion::Circling { radius, omega, .. } => format!(
-                    "circling ({:.0} m radius, {})",
-                    radius,
-                    if omega > 0.0 { "counter-clockwise" } else { "clockwise" }
-                ),
-            };
-            tell(FlyEvent::Info(format!("{}: {how}", scenario.uavs[i].id)));
-        }
-        starts.push(Some((p0 + v0 * lead_in_s, course)));
-    }
-    starts
+    holds
+        .iter_mut()
+        .zip(handles)
+        .zip(start_boot)
+        .map(|((hold, h), &t0)| start_on_loiter(hold, &track_of(enu, &h.state().borrow()), t0, lead_in_s))
+        .collect()
 }
 
 /// The missions of `plan` (made in `live`) as `fly` uploads them: live homes, a start
@@ -206,57 +191,55 @@ async fn upload_every(
     if failed.is_empty() { Ok(uploads) } else { Err(FlyError::Upload(PerUav(failed))) }
 }
 
-/// Stage 6: plan, build, upload; again with a longer lead if the uploads outlast it, and again a
-/// little later (up to [`MAX_REPLANS`] times) when nothing is flyable from where the
-/// aircraft will be. Each vehicle starts when its own clock reaches its start time, so
-/// the prediction (made on that clock) holds however the wall-to-vehicle rate drifts.
+/// Stage 6: plan, build, upload, in at most [`PLAN_TRIES`] tries, each named with every
+/// predicted start: again a little later (the aircraft loitering) when nothing is flyable
+/// from where they will be, again with a doubled lead when the uploads outlast it. Each
+/// vehicle starts when its own clock reaches its start time, so the prediction (made on that
+/// clock) holds however the wall-to-vehicle rate drifts.
 #[allow(clippy::too_many_arguments)]
 pub(super) async fn plan_and_upload(
     gcs: &Gcs,
     scenario: &Scenario,
     handles: &[VehicleHandle],
     enu: &EnuFrame,
+    holds: &mut [Hold],
     limit_docs: &[Vec<LimitDoc>],
     rate: f64,
     opts: &FlyOptions,
     events: &mut impl FnMut(FlyEvent),
 ) -> Result<Launch, FlyError> {
     let mut lead = opts.lead;
-    let mut attempt = 0;
-    let mut replans = 0;
-    loop {
-        attempt += 1;
+    for try_no in 1..=PLAN_TRIES {
         events(FlyEvent::Stage(FlyStage::Planning));
         let now = std::time::Instant::now();
         let start_boot: Vec<f64> = handles
             .iter()
             .map(|h| vehicle_now(&h.state().borrow(), rate, now).unwrap_or(0.0) + rate * lead.as_secs_f64())
             .collect();
-        let tell: Option<&mut dyn FnMut(FlyEvent)> = if attempt == 1 { Some(&mut *events) } else { None };
-        let starts = predict_starts(scenario, handles, enu, &start_boot, opts.lead_in_s, tell);
+        let starts = predict_starts(holds, handles, enu, &start_boot, opts.lead_in_s);
+        let told = describe_starts(scenario, &starts);
+        events(FlyEvent::Info(format!("try {try_no} of {PLAN_TRIES}: planning from {told}")));
+        let planned = if try_no <= opts.fail_first_plans {
+            Err(FlyError::FailedByRequest(try_no))
+        } else {
+            plan_live(scenario, &starts, opts.k)
+        };
         // Where an aircraft will be at the start decides what is flyable: heading past an
-        // obstacle, no smoothed turn may keep its clearance. That passes as it flies on, so
-        // a failed plan is made again a little later, as an operator would.
-        let (live, plan) = match plan_live(scenario, &starts, opts.k) {
+        // obstacle, no smoothed turn may keep its clearance. The aircraft keep circling, so
+        // a little later each starts on another course, from where it really is.
+        let (live, plan) = match planned {
             Ok(x) => x,
-            Err(e) if replans < MAX_REPLANS && replannable(&e) => {
-                replans += 1;
-                let wait_s = replan_wait_s(scenario);
+            Err(e) if try_no < PLAN_TRIES && replannable(&e) => {
+                let wait_s = replan_wait_s(holds);
                 events(FlyEvent::Info(format!(
-                    "no flyable plan from the live states ({}): {e}; planning again {wait_s:.0} s (vehicle time) later",
-                    describe_starts(scenario, &starts)
+                    "try {try_no} of {PLAN_TRIES} failed: {e}; the aircraft keep loitering; try {} in {wait_s:.0} s \
+                     (vehicle time)",
+                    try_no + 1
                 )));
                 tokio::time::sleep(Duration::from_secs_f64(wait_s / rate)).await;
-                attempt -= 1;
                 continue;
             }
-            Err(e) => {
-                return Err(FlyError::LivePlan {
-                    starts: describe_starts(scenario, &starts),
-                    replans,
-                    source: Box::new(e),
-                });
-            }
+            Err(e) => return Err(FlyError::LivePlan { starts: told, tries: try_no, source: Box::new(e) }),
         };
         let (doc, missions) = missions_of(&live, &plan, handles, limit_docs)?;
         events(FlyEvent::Planned(Box::new(doc.clone())));
@@ -273,12 +256,16 @@ pub(super) async fn plan_and_upload(
         if in_time {
             return Ok(Launch { doc, missions, uploads, start_boot });
         }
-        if attempt >= MAX_ATTEMPTS {
-            return Err(FlyError::TooSlow { attempts: MAX_ATTEMPTS, lead });
+        if try_no == PLAN_TRIES {
+            return Err(FlyError::TooSlow { attempts: PLAN_TRIES, lead });
         }
         lead *= 2;
-        events(FlyEvent::Info(format!("uploads outlasted the lead; planning again with a {lead:?} lead")));
+        events(FlyEvent::Info(format!(
+            "try {try_no} of {PLAN_TRIES}: the uploads outlasted the lead; try {} with a {lead:?} lead",
+            try_no + 1
+        )));
     }
+    unreachable!("every try returns or continues, the last one returns")
 }
 
 /// Stage 7: the common start: each vehicle when its clock reaches the planned start (plus its

@@ -4,11 +4,13 @@
 //! each one *will be* at the start moment: its motion fitted to its recent track (a loiter
 //! circle flown at its airspeed in the wind, or straight on) carried on for the lead time
 //! (on its own clock, which runs faster than the wall clock in SITL).
+//! Also what the stages read of a vehicle's state: its track, its clock, a wait for a state.
 
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::scenario::Scenario;
-use crate::vehicle::Position;
+use crate::vehicle::{Position, VehicleHandle, VehicleState};
+use tokio::time::Instant;
 
 /// Below this ground speed the velocity says nothing about the course.
 pub const MIN_COURSE_SPEED_MPS: f64 = 2.0;
@@ -267,6 +269,31 @@ fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
         *o = det(a) / d;
     }
     Some(out)
+}
+
+/// The vehicle's recent track in the mission frame.
+pub fn track_of(enu: &EnuFrame, s: &VehicleState) -> Vec<TrackPoint> {
+    s.track.iter().map(|p| track_point(enu, &fix_of(p), p.time_boot_ms as f64 / 1e3)).collect()
+}
+
+/// Vehicle time (s since boot) now, from its latest position sample and the clock rate.
+pub fn vehicle_now(s: &VehicleState, rate: f64, at: std::time::Instant) -> Option<f64> {
+    let p = s.position.as_ref()?;
+    Some(p.time_boot_ms as f64 / 1e3 + rate * at.saturating_duration_since(p.received).as_secs_f64())
+}
+
+/// Wait until `ok` holds of the vehicle's state, or `deadline`; whether it held.
+pub async fn wait_until(h: &VehicleHandle, deadline: Instant, ok: impl Fn(&VehicleState) -> bool) -> bool {
+    let mut rx = h.state();
+    loop {
+        if ok(&rx.borrow_and_update()) {
+            return true;
+        }
+        match tokio::time::timeout_at(deadline, rx.changed()).await {
+            Ok(Ok(())) => continue,
+            _ => return ok(&rx.borrow()),
+        }
+    }
 }
 
 /// The ENU track point of a position sample.

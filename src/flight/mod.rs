@@ -1,7 +1,8 @@
-//! Flying a rendezvous: plan from live telemetry, a coordinated start, following the
-//! flights to the target ([`run::fly`]), with in-flight arrival control ([`control`]), the
-//! live states the plan starts from ([`live`]) and progress along the planned path
-//! ([`progress`], [`arrival`]). Used by `rendezvous fly` and the service's flights.
+//! Flying a rendezvous: the aircraft held in LOITER while it plans ([`hold`]), a plan from
+//! where they will be on their circles, a coordinated start, following the flights to the
+//! target ([`run::fly`]), with in-flight arrival control ([`control`]), the live states the
+//! plan starts from ([`live`]) and progress along the planned path ([`progress`],
+//! [`arrival`]). Used by `rendezvous fly` and the service's flights.
 //!
 //! May import: `link`, `vehicle`, `upload`, `plandoc`, `mission`, `plan`, `scenario`,
 //! `geometry`, `wire`, `ids`.
@@ -10,6 +11,7 @@ pub mod arrival;
 pub mod control;
 pub mod flow;
 pub mod follow;
+pub mod hold;
 pub mod launch;
 pub mod live;
 pub mod progress;

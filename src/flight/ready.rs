@@ -1,9 +1,15 @@
 //! The stages of `fly` before planning: every UAV heard, its telemetry rates, airborne and
 //! level with a GPS fix inside the box, its home, its autopilot's limits, the vehicles'
-//! clock rate, and the planned airspeed flown.
+//! clock rate, every aircraft held in LOITER ([`super::hold`]), the planned airspeed flown,
+//! and every loiter flown steadily inside the bounds.
 
-use super::flow::{FlyError, FlyEvent, FlyOptions, who};
-use super::live::{MAX_LEVEL_VZ_MPS, TrackPoint, fix_of, track_point};
+use super::flow::{FlyError, FlyEvent, FlyOptions, PerUav, who};
+use super::hold::{
+    DEFAULT_LOITER_RAD_M, Hold, HoldError, LOITER_RAD_PARAM, LOITER_SETTLE_S, auto_loiter, check_reach, command_loiter,
+    entry_reach_m, holds_position, mode_name, position_now, reported_point, settled,
+};
+use super::live::{MAX_LEVEL_VZ_MPS, Motion, track_of, vehicle_now, wait_until};
+use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::link::Gcs;
 use crate::plandoc::doc::LimitDoc;
@@ -14,15 +20,19 @@ use crate::vehicle::{Position, VehicleHandle, VehicleState};
 use crate::wire::modes::ArduPlaneMode;
 use futures::future::join_all;
 use mavlink::MessageData as _;
-use mavlink::dialects::common::{GLOBAL_POSITION_INT_DATA, HOME_POSITION_DATA, MISSION_CURRENT_DATA, VFR_HUD_DATA};
+use mavlink::dialects::common::{
+    GLOBAL_POSITION_INT_DATA, HOME_POSITION_DATA, MISSION_CURRENT_DATA, POSITION_TARGET_GLOBAL_INT_DATA, VFR_HUD_DATA,
+};
 use std::time::Duration;
 use tokio::time::Instant;
 
-/// Telemetry we ask for while following a flight (ArduPilot streams 1 Hz by default).
-const STREAMS: [(u32, Duration); 3] = [
+/// Telemetry we ask for while following a flight (ArduPilot streams 1 Hz by default), and
+/// the autopilot's navigation target (its loiter point while `fly` holds it).
+const STREAMS: [(u32, Duration); 4] = [
     (GLOBAL_POSITION_INT_DATA::ID, Duration::from_millis(100)),
     (VFR_HUD_DATA::ID, Duration::from_millis(250)),
     (MISSION_CURRENT_DATA::ID, Duration::from_millis(500)),
+    (POSITION_TARGET_GLOBAL_INT_DATA::ID, Duration::from_millis(500)),
 ];
 /// Wall time over which the vehicles' clock rate (SITL speed-up) is measured.
 const RATE_WINDOW: Duration = Duration::from_millis(600);
@@ -36,31 +46,6 @@ const SPEED_TOLERANCE_MPS: f64 = 1.0;
 const SPEED_SETTLE_S: f64 = 20.0;
 /// How long an aircraft must have flown level before it is planned from, vehicle seconds.
 const LEVEL_WINDOW_S: f64 = 5.0;
-
-/// The vehicle's recent track in the mission frame.
-pub(super) fn track_of(enu: &EnuFrame, s: &VehicleState) -> Vec<TrackPoint> {
-    s.track.iter().map(|p| track_point(enu, &fix_of(p), p.time_boot_ms as f64 / 1e3)).collect()
-}
-
-/// Vehicle time (s since boot) now, from its latest position sample and the clock rate.
-pub(super) fn vehicle_now(s: &VehicleState, rate: f64, at: std::time::Instant) -> Option<f64> {
-    let p = s.position.as_ref()?;
-    Some(p.time_boot_ms as f64 / 1e3 + rate * at.saturating_duration_since(p.received).as_secs_f64())
-}
-
-/// Wait until `ok` holds of the vehicle's state, or `deadline`; whether it held.
-pub(super) async fn wait_until(h: &VehicleHandle, deadline: Instant, ok: impl Fn(&VehicleState) -> bool) -> bool {
-    let mut rx = h.state();
-    loop {
-        if ok(&rx.borrow_and_update()) {
-            return true;
-        }
-        match tokio::time::timeout_at(deadline, rx.changed()).await {
-            Ok(Ok(())) => continue,
-            _ => return ok(&rx.borrow()),
-        }
-    }
-}
 
 /// Stage 1: every UAV's heartbeat, within the wait.
 pub(super) async fn find_vehicles(
@@ -283,5 +268,179 @@ pub(super) async fn settle_airspeeds(
     .await;
     for r in results.into_iter().flatten() {
         events(FlyEvent::Info(r));
+    }
+}
+
+/// Each aircraft's `WP_LOITER_RAD`, or ArduPlane's default where it is not reported.
+async fn loiter_radii(scenario: &Scenario, handles: &[VehicleHandle], events: &mut impl FnMut(FlyEvent)) -> Vec<f64> {
+    let read = join_all(handles.iter().map(|h| h.read_params(&[LOITER_RAD_PARAM]))).await;
+    let mut radii = Vec::with_capacity(read.len());
+    for (u, r) in scenario.uavs.iter().zip(read) {
+        let v = r.ok().and_then(|r| r.values.get(LOITER_RAD_PARAM).copied()).map(f64::from);
+        if v.is_none_or(|v| v.abs() <= 1.0) {
+            events(FlyEvent::Info(format!(
+                "{}: {LOITER_RAD_PARAM} not reported (or 0); assuming ArduPlane's default {DEFAULT_LOITER_RAD_M} m",
+                u.id
+            )));
+        }
+        radii.push(v.filter(|v| v.abs() > 1.0).unwrap_or(DEFAULT_LOITER_RAD_M));
+    }
+    radii
+}
+
+/// Put every aircraft that is not already holding position in LOITER. First, for each one
+/// to be commanded, the circle it would fly here (with the overshoot of its entry) is
+/// checked against the mission bounds: an aircraft too close to an edge is named and no
+/// mode is changed. The loiters are then flown; [`settle_all`] waits for them.
+pub(super) async fn hold_all(
+    scenario: &Scenario,
+    handles: &[VehicleHandle],
+    enu: &EnuFrame,
+    rate: f64,
+    events: &mut impl FnMut(FlyEvent),
+) -> Result<Vec<Hold>, FlyError> {
+    let radii = loiter_radii(scenario, handles, events).await;
+    let in_auto = join_all(handles.iter().zip(&radii).map(|(h, &r)| auto_loiter(h, enu, r))).await;
+    let mut holds = Vec::with_capacity(handles.len());
+    let mut errors = Vec::new();
+    for (i, ((h, &r), auto)) in handles.iter().zip(&radii).zip(in_auto).enumerate() {
+        let s = h.state().borrow().clone();
+        let mode = s.custom_mode;
+        if holds_position(mode) || auto.is_some() {
+            let point = reported_point(enu, &s, None).or(auto.map(|a| a.0));
+            let loiter_rad_m = auto.map_or(r, |a| a.1);
+            holds.push(Hold { point, loiter_rad_m, commanded_from: None, entered_s: None, motion: None });
+            continue;
+        }
+        let here = vehicle_now(&s, rate, std::time::Instant::now()).and_then(|t| position_now(enu, &s, t));
+        let Some(here) = here else {
+            errors.push((who(scenario, i), HoldError::NoPosition));
+            continue;
+        };
+        let what = format!("a loiter entered here ({LOITER_RAD_PARAM} {r:.0} m, with the overshoot of its entry)");
+        if let Err(e) = check_reach(&scenario.bounds, what, here, entry_reach_m(r)) {
+            errors.push((who(scenario, i), e));
+        }
+        holds.push(Hold { point: None, loiter_rad_m: r, commanded_from: Some(mode), entered_s: None, motion: None });
+    }
+    if !errors.is_empty() {
+        return Err(FlyError::Hold(PerUav(errors)));
+    }
+    let commanded = join_all(handles.iter().zip(&holds).map(|(h, hold)| async move {
+        match hold.commanded_from {
+            Some(_) => Some(command_loiter(h, enu, rate).await),
+            None => None,
+        }
+    }))
+    .await;
+    for (i, (hold, r)) in holds.iter_mut().zip(commanded).enumerate() {
+        let id = &scenario.uavs[i].id;
+        match (r, hold.commanded_from) {
+            (Some(Ok((at, t))), Some(from)) => {
+                (hold.point, hold.entered_s) = (Some(at), Some(t));
+                events(FlyEvent::Info(format!(
+                    "{id}: LOITER (was {}) at [{:.0}, {:.0}, {:.0}]: holding there while planning",
+                    mode_name(from),
+                    at.x,
+                    at.y,
+                    at.z
+                )));
+            }
+            (Some(Err(e)), _) => errors.push((who(scenario, i), e)),
+            _ => events(FlyEvent::Info(format!(
+                "{id}: already holding in {}; kept",
+                mode_name(handles[i].state().borrow().custom_mode)
+            ))),
+        }
+    }
+    if errors.is_empty() { Ok(holds) } else { Err(FlyError::Hold(PerUav(errors))) }
+}
+
+/// Wait until every held aircraft circles steadily (at most [`LOITER_SETTLE_S`] of vehicle
+/// time), then check that its circle, and the straight lead-in of `lead_in_s` from any point
+/// of it, stay inside the mission bounds.
+pub(super) async fn settle_all(
+    scenario: &Scenario,
+    handles: &[VehicleHandle],
+    enu: &EnuFrame,
+    rate: f64,
+    holds: &mut [Hold],
+    lead_in_s: f64,
+    events: &mut impl FnMut(FlyEvent),
+) -> Result<(), FlyError> {
+    let deadline = Instant::now() + Duration::from_secs_f64(LOITER_SETTLE_S / rate.max(1e-3));
+    let settled_all = join_all(handles.iter().zip(holds.iter()).map(|(h, hold)| async move {
+        let check = |s: &VehicleState| {
+            let now_s = vehicle_now(s, rate, std::time::Instant::now()).unwrap_or(0.0);
+            let mut hold = hold.clone();
+            hold.point = hold.point.or_else(|| reported_point(enu, s, hold.entered_s));
+            settled(&hold, &track_of(enu, s), now_s)
+        };
+        wait_until(h, deadline, |s| check(s).is_ok()).await;
+        let s = h.state().borrow().clone();
+        (check(&s), reported_point(enu, &s, hold.entered_s))
+    }))
+    .await;
+    let mut errors = Vec::new();
+    for (i, ((r, reported), hold)) in settled_all.into_iter().zip(holds.iter_mut()).enumerate() {
+        let m = match r {
+            Ok(m) => m,
+            Err(why) => {
+                errors.push((who(scenario, i), HoldError::NotSettled { waited_s: LOITER_SETTLE_S, why }));
+                continue;
+            }
+        };
+        let Motion::Circling { center, radius, omega, airspeed, wind, z, .. } = m else { unreachable!() };
+        hold.point = reported.or(hold.point).or(Some(Vec3::new(center.x, center.y, z)));
+        hold.motion = Some(m);
+        let centre = Vec3::new(center.x, center.y, z);
+        let reach = radius.hypot(airspeed * lead_in_s);
+        let what = format!("its loiter circle ({radius:.0} m) with the {lead_in_s:.0} s lead-in from it");
+        if let Err(e) = check_reach(&scenario.bounds, what, centre, reach) {
+            errors.push((who(scenario, i), e));
+            continue;
+        }
+        let p = hold.point.unwrap_or(centre);
+        events(FlyEvent::Info(format!(
+            "{}: circling its loiter point [{:.0}, {:.0}, {:.0}] at {radius:.0} m ({:.0} m asked for), {}, \
+             {airspeed:.1} m/s through a wind of {:+.1}/{:+.1} m/s (east/north)",
+            scenario.uavs[i].id,
+            p.x,
+            p.y,
+            p.z,
+            hold.loiter_rad_m,
+            if omega < 0.0 { "clockwise" } else { "counter-clockwise" },
+            wind[0],
+            wind[1]
+        )));
+    }
+    if errors.is_empty() { Ok(()) } else { Err(FlyError::Hold(PerUav(errors))) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::hold::tests::vehicle;
+    use super::*;
+    use crate::testkit::SimConfig;
+
+    #[tokio::test(start_paused = true)]
+    async fn a_loiter_too_close_to_the_edge_is_named_before_any_mode_changes() {
+        let mut s =
+            Scenario::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/paper-3uav.toml")).unwrap();
+        s.uavs.truncate(1);
+        let enu = EnuFrame::new(Geodetic::new(s.origin.lat, s.origin.lon, s.origin.alt_m));
+        // 60 m inside the west edge (x = -500): a loiter of 80 m flown at 104 m, with the
+        // overshoot of its entry, reaches 140 m.
+        let g = enu.to_geodetic(Vec3::new(-440.0, 300.0, 150.0));
+        let mut cfg = SimConfig::ardupilot(s.uavs[0].sysid.0);
+        cfg.home = ((g.lat * 1e7) as i32, (g.lon * 1e7) as i32, g.alt as f32);
+        cfg.params.push((LOITER_RAD_PARAM.to_string(), 80.0));
+        let (_gcs, peer, h) = vehicle(cfg).await;
+        let mut told = Vec::new();
+        let e = hold_all(&s, &[h], &enu, 1.0, &mut |e| told.push(e)).await.unwrap_err();
+        let text = e.to_string();
+        assert!(text.starts_with("holding the aircraft in LOITER before planning failed: uav1 (sysid 1): a loiter entered here (WP_LOITER_RAD 80 m"), "{text}");
+        assert!(text.contains("reaches 140 m from it: 80 m beyond the mission bounds' west edge (x = -500)"), "{text}");
+        assert_eq!(peer.with(|v| (v.stats.commands, v.custom_mode())), (0, 0), "no mode was changed");
     }
 }

@@ -1,7 +1,8 @@
-//! `fly`: wait for the UAVs, plan from live telemetry, upload and verify, start them at one
-//! moment, follow them to the target, report arrivals. The stages are in [`super::ready`]
-//! (up to planning), [`super::launch`] (plan, upload, start) and [`super::follow`]; this
-//! file holds the flow's types and runs the stages in order.
+//! `fly`: wait for the UAVs, hold them in LOITER, plan from where they will be on their
+//! loiter circles, upload and verify, start them at one moment, follow them to the target,
+//! report arrivals. The stages are in [`super::ready`] (up to planning), [`super::hold`]
+//! (the loiters), [`super::launch`] (plan, upload, start) and [`super::follow`]; this file
+//! runs the stages in order.
 
 use super::control::TimeEvent;
 use super::flow::who;
@@ -10,7 +11,9 @@ pub use super::flow::{
 };
 use super::follow::{Followed, SILENT_GIVE_UP_S, follow};
 use super::launch::{Launch, plan_and_upload, start_all};
-use super::ready::{find_vehicles, measure_clock_rate, read_limits, request_streams, settle_airspeeds, wait_ready};
+use super::ready::{
+    find_vehicles, hold_all, measure_clock_rate, read_limits, request_streams, settle_airspeeds, settle_all, wait_ready,
+};
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::link::Gcs;
 use crate::scenario::Scenario;
@@ -34,8 +37,13 @@ pub async fn fly(
     let (limited, limit_docs) = read_limits(&handles, scenario, &mut events).await?;
     let scenario = &limited;
     let rate = measure_clock_rate(&handles, &mut events).await;
+    // Held in LOITER from here until the start: every plan starts where they really are.
+    events(FlyEvent::Stage(FlyStage::Planning));
+    let mut holds = hold_all(scenario, &handles, &enu, rate, &mut events).await?;
     settle_airspeeds(scenario, &handles, rate, &mut events).await;
-    let launch = plan_and_upload(gcs, scenario, &handles, &enu, &limit_docs, rate, opts, &mut events).await?;
+    settle_all(scenario, &handles, &enu, rate, &mut holds, opts.lead_in_s, &mut events).await?;
+    let launch =
+        plan_and_upload(gcs, scenario, &handles, &enu, &mut holds, &limit_docs, rate, opts, &mut events).await?;
 
     events(FlyEvent::Stage(FlyStage::Starting));
     start_all(scenario, &handles, &launch, rate, opts).await?;
@@ -139,7 +147,8 @@ mod tests {
     use super::super::follow::controlled;
     use super::super::launch::{describe_starts, plan_live, replan_wait_s, replannable};
     use super::*;
-    use crate::flight::live::LiveError;
+    use crate::flight::hold::Hold;
+    use crate::flight::live::{LiveError, Motion};
     use crate::geometry::Vec3;
     use crate::plan::PlanError;
     use std::time::Duration;
@@ -162,15 +171,36 @@ mod tests {
         let Err(e) = plan_live(&s, &uav2_on_course(850.0), s.k) else { panic!("no flyable path beside obstacle 24") };
         assert!(replannable(&e), "{e}");
         assert!(e.to_string().contains("uav2"), "{e}");
-        // One wait later (at its 14 m/s ground speed) it has flown past.
-        let flown = replan_wait_s(&s) * 14.0;
-        assert!(flown > 150.0, "waits {flown:.0} m of flight");
-        plan_live(&s, &uav2_on_course(850.0 + flown), s.k).expect("flyable once past");
+        // Started elsewhere, on another course (a third of a loiter turn on), it plans.
+        plan_live(&s, &uav2_on_course(1050.0), s.k).expect("flyable once past");
         let told = describe_starts(&s, &uav2_on_course(850.0));
         assert!(
             told.contains("uav2 at [2808.5, 624.0, 250.0] course 14.2°") && told.contains("uav1 from the file"),
             "{told}"
         );
+    }
+
+    #[test]
+    fn a_failed_plan_is_made_again_a_third_of_the_slowest_loiter_turn_later() {
+        let hold = |radius: f64, airspeed: f64| Hold {
+            point: None,
+            loiter_rad_m: 80.0,
+            commanded_from: Some(5),
+            entered_s: Some(0.0),
+            motion: Some(Motion::Circling {
+                center: Vec3::new(0.0, 0.0, 0.0),
+                radius,
+                omega: -airspeed / radius,
+                phase: 0.0,
+                t_s: 0.0,
+                z: 100.0,
+                airspeed,
+                wind: [0.0, 0.0],
+            }),
+        };
+        let third = std::f64::consts::TAU * 103.0 / 23.0 / 3.0;
+        assert!((replan_wait_s(&[hold(60.0, 22.0), hold(103.0, 23.0)]) - third).abs() < 1e-9);
+        assert_eq!(replan_wait_s(&[]), 2.0, "at least 2 s");
     }
 
     #[test]
@@ -184,6 +214,9 @@ mod tests {
         assert!(!replannable(&out), "the box does not come to the aircraft");
         let close = FlyError::Live(LiveError::TooClose { uav: "u".into(), obstacle: 3, distance_m: 4.0 });
         assert!(replannable(&close));
+        assert!(replannable(&FlyError::FailedByRequest(1)));
+        let held = FlyError::Hold(PerUav(vec![("u".into(), crate::flight::hold::HoldError::NoPosition)]));
+        assert!(!replannable(&held), "a hold that failed is not planned from");
     }
 
     #[test]
