@@ -172,18 +172,18 @@ impl Grid {
 
 /// Point of a segment at arc length `s`, computed here from its definition (a line from
 /// `start` to `end`; an arc from `start` turning by the right-hand rule about `axis`
-/// through `center`).
+/// through `center`, rising `rise_m` linearly with its angle: a helix when not 0).
 fn point(seg: &Segment, s: f64) -> Vec3 {
     match *seg {
         Segment::Line { start, end } => {
             let len = (end - start).norm();
             if len == 0.0 { start } else { start + (end - start) * (s / len) }
         }
-        Segment::Arc { center, axis, radius_m, start, .. } => {
+        Segment::Arc { center, axis, radius_m, start, sweep_rad, rise_m } => {
             let e1 = start - center;
             let e2 = axis.into_inner().cross(&e1);
-            let t = s / radius_m;
-            center + e1 * t.cos() + e2 * t.sin()
+            let t = s / (radius_m * sweep_rad).hypot(rise_m) * sweep_rad;
+            center + e1 * t.cos() + e2 * t.sin() + Vec3::new(0.0, 0.0, rise_m * t / sweep_rad)
         }
     }
 }
@@ -192,11 +192,11 @@ fn point(seg: &Segment, s: f64) -> Vec3 {
 fn tangent(seg: &Segment, at_end: bool) -> Option<Vec3> {
     match *seg {
         Segment::Line { start, end } => (end - start).try_normalize(1e-12),
-        Segment::Arc { center, axis, radius_m, start, sweep_rad } => {
+        Segment::Arc { center, axis, start, sweep_rad, rise_m, .. } => {
             let t = if at_end { sweep_rad } else { 0.0 };
             let e1 = start - center;
             let e2 = axis.into_inner().cross(&e1);
-            ((e2 * t.cos() - e1 * t.sin()) / radius_m).try_normalize(1e-12)
+            (e2 * t.cos() - e1 * t.sin() + Vec3::new(0.0, 0.0, rise_m / sweep_rad)).try_normalize(1e-12)
         }
     }
 }
@@ -251,9 +251,18 @@ fn check_flown(plan: &FlyablePlan) -> Vec<String> {
                             ));
                         }
                     }
-                    Segment::Arc { axis, .. } => {
+                    Segment::Arc { axis, radius_m, sweep_rad, rise_m, .. } => {
                         if axis.x.hypot(axis.y) > 1e-6 {
                             out.push(format!("arc {i} is not level: axis {:?}", axis.into_inner()));
+                        }
+                        // A helix: its rise over its turn's run.
+                        let run = radius_m * sweep_rad;
+                        let limit = if rise_m >= 0.0 { limits.climb } else { limits.sink };
+                        if rise_m.abs() > limit * run * (1.0 + GRADIENT_SLACK) {
+                            out.push(format!(
+                                "helix {i}: rise {rise_m:.2} m over {run:.2} m, gradient {:.4} > {limit:.4}",
+                                rise_m.abs() / run
+                            ));
                         }
                     }
                 }
@@ -425,10 +434,11 @@ fn median(v: &mut [f64]) -> f64 {
 /// The family's row of the table, with the contract's breaches appended to `breaches`.
 /// Families on which issue 23's planning contract (every paper-plannable field plans, or
 /// fails for a named physical reason) is asserted. The others are measured and printed: the
-/// issue is open on them (no helix yet for `climb`/`descend`, the band search does not yet
-/// route every `d1000`/`d5000` UAV), and asserting them would stop the suite. The
-/// independent geometry check is asserted on every family.
-const PLANNING_ASSERTED: &[Family] = &[Family::Paper, Family::D200, Family::City];
+/// issue is open on them (the band search does not yet route the `d5000` UAVs), and
+/// asserting them would stop the suite. The independent geometry check is asserted on
+/// every family.
+const PLANNING_ASSERTED: &[Family] =
+    &[Family::Paper, Family::D200, Family::D1000, Family::City, Family::Climb, Family::Descend];
 /// Families whose `arrival_time_s / LB` bounds are asserted (the others are printed).
 const RATIO_ASSERTED: &[Family] = &[Family::Paper];
 

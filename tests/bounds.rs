@@ -38,9 +38,14 @@ fn arc_point(center: Vec3, axis: Vec3, start: Vec3, t: f64) -> Vec3 {
 fn dense_points(seg: &Segment) -> Vec<Vec3> {
     match *seg {
         Segment::Line { start, end } => vec![start, end],
-        Segment::Arc { center, axis, radius_m, start, sweep_rad } => {
+        Segment::Arc { center, axis, radius_m, start, sweep_rad, rise_m } => {
             let n = ((radius_m * sweep_rad / 0.01).ceil() as usize).max(16);
-            (0..=n).map(|i| arc_point(center, axis.into_inner(), start, sweep_rad * i as f64 / n as f64)).collect()
+            (0..=n)
+                .map(|i| {
+                    let f = i as f64 / n as f64;
+                    arc_point(center, axis.into_inner(), start, sweep_rad * f) + Vec3::new(0.0, 0.0, rise_m * f)
+                })
+                .collect()
         }
     }
 }

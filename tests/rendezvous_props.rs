@@ -218,6 +218,7 @@ fn every_lengthening_device_occurs() {
                     StepAction::ConvertToLoop { from } => format!("{:?}/{} to loop", s.phase, from.name()),
                     StepAction::EnlargeLoop { .. } => format!("{:?}/enlarge loop", s.phase),
                     StepAction::Bump { .. } => format!("{:?}/bump", s.phase),
+                    StepAction::Circles { .. } => format!("{:?}/circles", s.phase),
                 };
                 *seen.entry(name).or_insert(0) += 1;
             }

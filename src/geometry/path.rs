@@ -6,6 +6,10 @@
 //! rotation is the right-hand rule about `axis`, so a counter-turn is simply the negated
 //! axis; no separate sign has to be carried around. Points along an arc are its start
 //! radius rotated about the axis ([`Arc::rotation`]).
+//!
+//! An arc about a vertical axis may also `rise` (or sink, negative) linearly with its turn
+//! angle: a helix, the climbing or descending circle a fixed-wing flies where its route
+//! is too short for the height it must change. `rise` is 0 for every other arc.
 
 use super::{DIRECTION_MIN_NORM, Rotation3, UnitVec3, Vec3};
 use serde::{Deserialize, Serialize};
@@ -49,15 +53,48 @@ pub struct Arc {
     pub start: Vec3,
     /// Sweep angle in radians, `>= 0`; may exceed `2*pi` (extra full turns).
     pub sweep: f64,
+    /// Height gained over the whole sweep, metres (negative: lost), linear in the turn
+    /// angle; only for an arc about a vertical axis (a helix), 0 for every other.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rise: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Arc {
     /// The arc through `start` about `center`; the radius is `|start - center|`.
     pub fn new(center: Vec3, axis: UnitVec3, start: Vec3, sweep: f64) -> Self {
-        Arc { center, axis, radius: start.metric_distance(&center), start, sweep }
+        Arc { center, axis, radius: start.metric_distance(&center), start, sweep, rise: 0.0 }
+    }
+    /// The helix through `start` about the vertical through `center` (`ccw`: turning left,
+    /// counter-clockwise seen from above), `sweep` radians, gaining `rise` metres.
+    pub fn helix(center: Vec3, ccw: bool, start: Vec3, sweep: f64, rise: f64) -> Self {
+        let axis = if ccw { Vec3::z_axis() } else { -Vec3::z_axis() };
+        let center = Vec3::new(center.x, center.y, start.z);
+        Arc { center, axis, radius: start.metric_distance(&center), start, sweep, rise }
+    }
+    /// Length of the horizontal projection of a helix's turn, `radius * sweep` (the arc's
+    /// length when it does not rise).
+    pub fn turn_length(&self) -> f64 {
+        self.radius * self.sweep
     }
     pub fn length(&self) -> f64 {
-        self.radius * self.sweep
+        if self.rise == 0.0 { self.radius * self.sweep } else { (self.radius * self.sweep).hypot(self.rise) }
+    }
+    /// Rise over turn length (0 for a level arc).
+    pub fn gradient(&self) -> f64 {
+        let run = self.turn_length();
+        if self.rise == 0.0 || run <= 0.0 { 0.0 } else { self.rise / run }
+    }
+    /// Height gained at turn angle `t`.
+    fn rise_at(&self, t: f64) -> Vec3 {
+        if self.rise == 0.0 || self.sweep <= 0.0 {
+            Vec3::zeros()
+        } else {
+            Vec3::new(0.0, 0.0, self.rise * t / self.sweep)
+        }
     }
     fn frame(&self) -> (Vec3, Vec3) {
         let e1 = self.start - self.center;
@@ -74,13 +111,20 @@ impl Arc {
     pub fn point_at_angle(&self, t: f64) -> Vec3 {
         let (e1, e2) = self.frame();
         let (s, c) = t.sin_cos();
-        self.center + e1 * c + e2 * s
+        let p = self.center + e1 * c + e2 * s;
+        if self.rise == 0.0 { p } else { p + self.rise_at(t) }
     }
     /// Unit tangent (direction of flight) at turn angle `t`.
     pub fn tangent_at_angle(&self, t: f64) -> Vec3 {
         let (e1, e2) = self.frame();
         let (s, c) = t.sin_cos();
-        (e2 * c - e1 * s) / self.radius
+        if self.rise == 0.0 {
+            (e2 * c - e1 * s) / self.radius
+        } else {
+            // d/dt of the point: the turn's r (e2 cos t - e1 sin t) / r and rise / sweep up.
+            let v = (e2 * c - e1 * s) + Vec3::new(0.0, 0.0, self.rise / self.sweep.max(f64::MIN_POSITIVE));
+            v.normalize()
+        }
     }
     pub fn point_at(&self, s: f64) -> Vec3 {
         self.point_at_angle(self.angle_of(s))
@@ -89,7 +133,13 @@ impl Arc {
         self.tangent_at_angle(self.angle_of(s))
     }
     fn angle_of(&self, s: f64) -> f64 {
-        if self.radius <= 0.0 { 0.0 } else { (s / self.radius).clamp(0.0, self.sweep) }
+        if self.radius <= 0.0 {
+            0.0
+        } else if self.rise == 0.0 {
+            (s / self.radius).clamp(0.0, self.sweep)
+        } else {
+            (s / self.length() * self.sweep).clamp(0.0, self.sweep)
+        }
     }
     pub fn end(&self) -> Vec3 {
         self.point_at_angle(self.sweep)
@@ -107,6 +157,11 @@ impl Arc {
     /// its extremes are at `t = phi` and `t = phi + pi` when those lie in `[0, sweep]`,
     /// and at the arc's ends otherwise.
     pub fn axis_range(&self, i: usize) -> (f64, f64) {
+        if self.rise != 0.0 && i == 2 {
+            // A helix (vertical axis): its height is linear in the angle.
+            let z0 = self.start.z;
+            return (z0.min(z0 + self.rise), z0.max(z0 + self.rise));
+        }
         let (e1, e2) = self.frame();
         let (a, b) = (e1[i], e2[i]);
         let c = self.center[i];
@@ -131,7 +186,14 @@ impl Arc {
         let [x, y, z] = [0, 1, 2].map(|i| self.axis_range(i));
         (Vec3::new(x.0, y.0, z.0), Vec3::new(x.1, y.1, z.1))
     }
-    /// Points from start to end (both included) whose chords stay within `tol` of the arc.
+    /// A sphere holding every point of the arc: about the centre (at mid-height for a
+    /// helix), `(centre, radius)`.
+    pub fn bounding_sphere(&self) -> (Vec3, f64) {
+        let half = 0.5 * self.rise;
+        (self.center + Vec3::new(0.0, 0.0, half), self.radius.hypot(half))
+    }
+    /// Points from start to end (both included) whose chords stay within `tol` of the arc
+    /// (a helix's chords deviate from it only horizontally, by the same sagitta).
     pub fn sample_chord(&self, tol: f64) -> Vec<Vec3> {
         let n = ((self.sweep / self.chord_step(tol)).ceil() as usize).max(1);
         // One rotation applied n times: the rounding it accumulates is ~n ulp of the radius,
@@ -140,9 +202,10 @@ impl Arc {
         let mut r = self.start - self.center;
         let mut out = Vec::with_capacity(n + 1);
         out.push(self.start);
-        for _ in 1..n {
+        for k in 1..n {
             r = step * r;
-            out.push(self.center + r);
+            let p = self.center + r;
+            out.push(if self.rise == 0.0 { p } else { p + self.rise_at(self.sweep * k as f64 / n as f64) });
         }
         out.push(self.end());
         out
@@ -153,8 +216,20 @@ impl Arc {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Segment {
-    Line { start: Vec3, end: Vec3 },
-    Arc { center: Vec3, axis: UnitVec3, radius_m: f64, start: Vec3, sweep_rad: f64 },
+    Line {
+        start: Vec3,
+        end: Vec3,
+    },
+    Arc {
+        center: Vec3,
+        axis: UnitVec3,
+        radius_m: f64,
+        start: Vec3,
+        sweep_rad: f64,
+        /// [`Arc::rise`]: 0 (and not written) except for a helix.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rise_m: f64,
+    },
 }
 
 impl From<Line> for Segment {
@@ -165,15 +240,22 @@ impl From<Line> for Segment {
 
 impl From<Arc> for Segment {
     fn from(a: Arc) -> Self {
-        Segment::Arc { center: a.center, axis: a.axis, radius_m: a.radius, start: a.start, sweep_rad: a.sweep }
+        Segment::Arc {
+            center: a.center,
+            axis: a.axis,
+            radius_m: a.radius,
+            start: a.start,
+            sweep_rad: a.sweep,
+            rise_m: a.rise,
+        }
     }
 }
 
 impl Segment {
     pub fn as_arc(&self) -> Option<Arc> {
         match *self {
-            Segment::Arc { center, axis, radius_m, start, sweep_rad } => {
-                Some(Arc { center, axis, radius: radius_m, start, sweep: sweep_rad })
+            Segment::Arc { center, axis, radius_m, start, sweep_rad, rise_m } => {
+                Some(Arc { center, axis, radius: radius_m, start, sweep: sweep_rad, rise: rise_m })
             }
             Segment::Line { .. } => None,
         }
@@ -187,7 +269,7 @@ impl Segment {
     pub fn length(&self) -> f64 {
         match self {
             Segment::Line { start, end } => start.metric_distance(end),
-            Segment::Arc { radius_m, sweep_rad, .. } => radius_m * sweep_rad,
+            Segment::Arc { .. } => self.as_arc().map_or(0.0, |a| a.length()),
         }
     }
     pub fn start(&self) -> Vec3 {

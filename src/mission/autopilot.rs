@@ -25,9 +25,7 @@ use crate::geometry::{Arc, Path, Segment, Vec3};
 use crate::plan::apmodel::{self, AutopilotParams, ModelError, StartState};
 use crate::scenario::Aircraft;
 
-/// Offset of the circle ArduPlane flies on a circle of waypoints, per NAVL1_PERIOD x true
-/// airspeed (flown radius `sqrt(R^2 + (k P V)^2)`, within 3 % for `R > P V / 4`).
-pub const L1_CIRCLE_OFFSET_PER_PV: f64 = 0.26;
+pub use crate::plan::flyable::envelope::L1_CIRCLE_OFFSET_PER_PV;
 /// Length over which arc waypoints move from the planned arc to the offset circle, in L1
 /// distances (`NAVL1_DAMPING x NAVL1_PERIOD x V / pi`).
 pub const ARC_BLEND_PER_L1: f64 = 1.3;
@@ -58,9 +56,7 @@ pub enum AutopilotMissionError {
 /// The radius to put waypoints on for ArduPlane to fly a circle of radius `flown_m`, or
 /// `None` if no circle of waypoints is flown that tight.
 pub fn waypoint_radius(flown_m: f64, period_s: f64, tas_mps: f64) -> Option<f64> {
-    let off = L1_CIRCLE_OFFSET_PER_PV * period_s * tas_mps;
-    let r2 = flown_m * flown_m - off * off;
-    (r2 > 0.0).then(|| r2.sqrt())
+    crate::plan::flyable::envelope::waypoint_circle_radius(flown_m, period_s, tas_mps)
 }
 
 /// The model's parameters for an aircraft with the plan's limits (ArduPilot SITL's

@@ -224,7 +224,9 @@ fn dense_samples(path: &Path) -> Vec<Dense> {
                     let p = if k == 0 { a.start } else { a.point_at_angle(t) };
                     // Arc ends are joints with the next piece: they are not pushed out.
                     let center = (k > 0 && k < n).then_some(a.center);
-                    push(Dense { p, s: base + a.radius * t, t: a.tangent_at_angle(t), center });
+                    let along =
+                        if a.rise == 0.0 { a.radius * t } else { a.length() * t / a.sweep.max(f64::MIN_POSITIVE) };
+                    push(Dense { p, s: base + along, t: a.tangent_at_angle(t), center });
                 }
             }
             None => {

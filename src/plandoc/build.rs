@@ -247,6 +247,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
                     radius_m: b.radius,
                 })
                 .collect(),
+            helices: helix_docs(&r.final_path),
             mission_items: Vec::new(),
             mission_airspeed_mps: None,
             mission_length_m: None,
@@ -303,4 +304,18 @@ pub fn transition_docs(path: &SmoothedPath) -> Vec<TransitionDoc> {
             plane_inclination_deg: t.inclination.to_degrees(),
         })
         .collect()
+}
+
+/// The helices of a flown path, for the plan document.
+fn helix_docs(path: &crate::plan::flyable::smooth::SmoothedPath) -> Vec<super::doc::HelixDoc> {
+    let doc = |at: &str, h: &crate::geometry::Arc| super::doc::HelixDoc {
+        at: at.to_string(),
+        center: h.center,
+        radius_m: h.radius,
+        turns: h.sweep / std::f64::consts::TAU,
+        direction: if h.axis.z > 0.0 { "left" } else { "right" }.to_string(),
+        rise_m: h.rise,
+        gradient: h.gradient(),
+    };
+    path.lead_helix.iter().map(|h| doc("start", h)).chain(path.last_helix.iter().map(|h| doc("target", h))).collect()
 }

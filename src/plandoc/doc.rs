@@ -82,6 +82,11 @@ pub struct UavPlan {
     /// Lateral detours added to match the length (rarely needed).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub bumps: Vec<BumpDoc>,
+    /// Climbing or descending circles (and level loiter circles) at the start or at the
+    /// target, where the route is too short for its height change or its turns cannot
+    /// absorb the time it must lose.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub helices: Vec<HelixDoc>,
     /// The MAVLink mission exactly as it is sent (item 0 home, x/y in 1e-7 degrees), each
     /// item with its planned time after the common start.
     #[serde(default)]
@@ -147,6 +152,23 @@ pub struct TransitionDoc {
     pub extra_loops: u32,
     pub radius_m: f64,
     pub plane_inclination_deg: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HelixDoc {
+    /// `start` (flown from the UAV's position) or `target` (ending at the target).
+    pub at: String,
+    /// Centre of its circle, at the height it starts at.
+    pub center: Vec3,
+    pub radius_m: f64,
+    /// Full turns.
+    pub turns: f64,
+    /// `left` (counter-clockwise seen from above) or `right`.
+    pub direction: String,
+    /// Height gained (negative: lost) over the turns, metres.
+    pub rise_m: f64,
+    /// Rise over the turns' ground run.
+    pub gradient: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -33,6 +33,8 @@ fn steepest(segments: &[Segment]) -> (f64, f64) {
                     let g = if h > 1e-12 { (1.0 - h * h).sqrt() / h } else { f64::INFINITY };
                     up = up.max(g);
                     down = down.max(g);
+                    // A helix climbs or sinks along its turn.
+                    if a.rise > 0.0 { up = up.max(a.gradient()) } else { down = down.max(-a.gradient()) }
                 }
             }
         }

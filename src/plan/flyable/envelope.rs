@@ -21,6 +21,18 @@ pub const BANK_LIMIT_SHARE: f64 = 0.8;
 /// `0.38 P V` the waypoints go on `0.28 P V`, where the offset model holds within 3 %
 /// (measured on the 4.5.6 SITL binary, sitl/README.md).
 pub const L1_MIN_RADIUS_PER_PV: f64 = 0.38;
+/// Offset of the circle ArduPlane flies on a circle of waypoints, per NAVL1_PERIOD x true
+/// airspeed (flown radius `sqrt(R^2 + (k P V)^2)`, within 3 % for `R > P V / 4`; the
+/// mission puts an arc's waypoints inside it, [`crate::mission`]).
+pub const L1_CIRCLE_OFFSET_PER_PV: f64 = 0.26;
+
+/// The radius the waypoints of a flown circle of `flown_m` go on at true airspeed
+/// `tas_mps` with NAVL1_PERIOD `period_s` (`None`: tighter than ArduPlane flies).
+pub fn waypoint_circle_radius(flown_m: f64, period_s: f64, tas_mps: f64) -> Option<f64> {
+    let off = L1_CIRCLE_OFFSET_PER_PV * period_s * tas_mps;
+    let r2 = flown_m * flown_m - off * off;
+    (r2 > 0.0).then(|| r2.sqrt())
+}
 
 /// Whether the plan's turns are level (autopilot guidance) rather than in inclined planes:
 /// ArduPlane's L1 law turns in the horizontal plane, and TECS changes height on the legs.
@@ -164,6 +176,12 @@ pub enum ProfileError {
         "at {at_s:.0} m along the ground track, ({x:.1}, {y:.1}), the free altitudes are {free} and within its gradients the aircraft can only be at {reach} there"
     )]
     Pinched { at_s: f64, x: f64, y: f64, free: String, reach: String },
+    /// Neither profile nor helix: no helix of up to `max_turns` turns keeps the clearance
+    /// and the box at the UAV's start or at the target.
+    #[error(
+        "{source}; and no helix of up to {max_turns} turns of radius {radius_m:.0} m has room (clearance and box) at the UAV's start or at the target"
+    )]
+    NoHelix { source: Box<ProfileError>, max_turns: u32, radius_m: f64 },
 }
 
 #[cfg(test)]

@@ -94,11 +94,12 @@ pub fn segment_hit(seg: &Segment, obstacles: &ObstacleIndex, margin: f64) -> Opt
     }
 }
 
-/// Every arc point lies within `radius` of the centre, so a centre that keeps
+/// Every arc point lies within its [`Arc::bounding_sphere`], so a sphere centre that keeps
 /// `margin + radius` from every obstacle clears the whole arc; only arcs failing that
 /// bound are checked chord by chord.
 fn arc_hit(a: &Arc, obstacles: &ObstacleIndex, margin: f64) -> Option<(usize, f64)> {
-    obstacles.point_violation(a.center, margin + a.radius)?;
+    let (centre, radius) = a.bounding_sphere();
+    obstacles.point_violation(centre, margin + radius)?;
     let pts = a.sample_chord(ARC_SAGITTA_M);
     pts.windows(2)
         .filter_map(|p| obstacles.segment_violation(p[0], p[1], margin + ARC_SAGITTA_M))
@@ -143,9 +144,13 @@ pub fn leg_is_clear(
     })
 }
 
-/// `"arc"` or `"line"`: what a segment is, for messages.
+/// `"arc"`, `"helix"` or `"line"`: what a segment is, for messages.
 pub fn piece_name(seg: &Segment) -> &'static str {
-    if seg.as_arc().is_some() { "arc" } else { "line" }
+    match seg.as_arc() {
+        Some(a) if a.rise != 0.0 => "helix",
+        Some(_) => "arc",
+        None => "line",
+    }
 }
 
 /// The first segment of a path closer than its margin to an obstacle.

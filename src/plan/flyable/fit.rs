@@ -1,7 +1,9 @@
 //! A waypoint route made a flyable path, checked: the smoothing ([`smooth_geometry`]), the
 //! repair of corners whose turn fails ([`fix_corners`]), for autopilot guidance the
-//! altitude profile ([`fit_altitudes`]), then the gradients, the clearance and the box.
+//! altitude profile ([`fit_altitudes`]) with a helix where the track is too short for it
+//! ([`with_helix`]), then the gradients, the clearance and the box.
 
+use super::helix::with_helix;
 use super::profile::fit_altitudes;
 use super::smooth::{SmoothError, SmoothedPath, check_line_gradients, fix_corners, smooth_geometry};
 use crate::geometry::{ObstacleIndex, Vec3};
@@ -23,7 +25,11 @@ pub fn smooth_path(
     // A corner whose turn loses clearance or leaves the box tries other transitions first.
     fix_corners(&mut path, obstacles, clearance, bounds);
     if path.flat {
-        path = fit_altitudes(&path, aircraft, obstacles, clearance, bounds)?;
+        // Where the ground track is too short for the height change, a helix adds run.
+        path = match fit_altitudes(&path, aircraft, obstacles, clearance, bounds) {
+            Ok(p) => p,
+            Err(why) => with_helix(&path, aircraft, obstacles, clearance, bounds, why)?,
+        };
         // The turns now fly at other heights: one more repair, and the profile again for
         // the turns it changed.
         if path.check_field(obstacles, clearance, bounds).is_err()

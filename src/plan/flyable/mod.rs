@@ -10,17 +10,20 @@
 //!   (`fix_corners`); for autopilot guidance the ground track alone;
 //! * `profile`: the altitudes of a ground track within the climb and sink gradients and
 //!   the corridor the obstacles leave;
+//! * `helix`: a climbing or descending helix at the start or at the target where the
+//!   ground track is too short for the height change;
 //! * `fit`: a route made a checked flyable path (smoothing, repair, profile, checks);
 //! * `validate`: the check of a finished path, from its segments alone.
 //!
 //! May import: `geometry`, `scenario` and the lower rooms of `plan` (`apmodel`); never the
 //! graph, the search, the rendezvous or the pipeline above it. Inside, the files go
-//! `turn_radius`, `transitions` < `envelope` < `field` < `smooth` < `profile` < `fit` <
-//! `validate`.
+//! `turn_radius`, `transitions` < `envelope` < `field` < `smooth` < `profile` < `helix` <
+//! `fit` < `validate`.
 
 pub mod envelope;
 pub mod field;
 pub mod fit;
+pub mod helix;
 pub mod profile;
 pub mod smooth;
 pub mod transitions;

@@ -371,7 +371,8 @@ pub fn fit_altitudes(
     let base = without_straight_corners(path);
     let slope = SlopeLimits::at_airspeed(aircraft, path.airspeed_mps);
     let c = corridor(&base, obstacles, clearance, bounds);
-    let (z0, zt) = (base.start().z, base.end().z);
+    // The altitudes of the first and last waypoints (after a lead helix, before a last).
+    let (z0, zt) = (base.waypoints[0].z, base.waypoints[base.waypoints.len() - 1].z);
     let g = bands(&c, &slope, z0, zt)?;
     let z = greedy(&c, &g, &slope, z0, zt);
     let keep = breakpoints(&c, &z);

@@ -11,7 +11,7 @@ use super::envelope::{self, SlopeLimits};
 use super::field::{self, BOUNDS_TOL_M, BoundsExit, arcs_clear, bounds_exit, segment_hit};
 use super::transitions::{self, Bump, Corner, CornerShape, Transition, TransitionKind};
 use super::turn_radius::{TurnRadiusError, min_turn_radius, plane_inclination};
-use crate::geometry::{DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3, Vec3Ext};
+use crate::geometry::{Arc, DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3, Vec3Ext};
 use crate::scenario::{Aircraft, Bounds};
 use std::collections::HashSet;
 
@@ -121,6 +121,13 @@ pub struct SmoothedPath {
     pub turns: Vec<Turn>,
     /// Lateral detours added by the rendezvous stage (none after smoothing).
     pub bumps: Vec<Bump>,
+    /// A helix flown from the UAV's position up or down to waypoint 0 (same ground point
+    /// and course), where the route is too short for the height it must change
+    /// ([`super::helix`]); autopilot guidance only.
+    pub lead_helix: Option<Arc>,
+    /// A helix flown from the last waypoint (above or below the target) down or up to the
+    /// target, arriving on the same course.
+    pub last_helix: Option<Arc>,
     pub segments: Vec<Segment>,
     /// Sum of the segment lengths (what is flown).
     pub length: f64,
@@ -140,6 +147,11 @@ impl SmoothedPath {
         polyline
             + self.turns.iter().map(|t| t.transition.delta_l()).sum::<f64>()
             + self.bumps.iter().map(Bump::excess).sum::<f64>()
+            + self.helices().map(|h| h.turn_length()).sum::<f64>()
+    }
+    /// The helices, in flight order.
+    pub fn helices(&self) -> impl Iterator<Item = &Arc> {
+        self.lead_helix.iter().chain(self.last_helix.iter())
     }
     /// Length of the horizontal projection of the flown path.
     pub fn ground_length(&self) -> f64 {
@@ -147,7 +159,10 @@ impl SmoothedPath {
             .iter()
             .map(|s| match s {
                 Segment::Line { start, end } => (end - start).xy().norm(),
-                Segment::Arc { .. } => s.length() * s.as_arc().map_or(1.0, |a| a.axis.z.abs()),
+                Segment::Arc { .. } => match s.as_arc() {
+                    Some(a) if a.rise != 0.0 => a.turn_length(),
+                    a => s.length() * a.map_or(1.0, |a| a.axis.z.abs()),
+                },
             })
             .sum()
     }
@@ -183,6 +198,12 @@ impl SmoothedPath {
     /// Rebuild `segments` and `length` after turns were changed.
     pub fn reassemble(&mut self) -> Result<(), SmoothError> {
         self.segments = assemble(&self.waypoints, &self.turns, &self.bumps, self.flat)?;
+        if let Some(h) = self.lead_helix {
+            self.segments.insert(0, h.into());
+        }
+        if let Some(h) = self.last_helix {
+            self.segments.push(h.into());
+        }
         self.length = self.segments.iter().map(Segment::length).sum();
         Ok(())
     }
@@ -193,11 +214,14 @@ impl SmoothedPath {
         let e = self.turns.iter().find(|t| t.waypoint == i + 1).map_or(0.0, |t| t.transition.e);
         (x, self.segment_length(i) - e)
     }
+    /// The UAV's position: where the path starts (the lead helix's start, or waypoint 0).
     pub fn start(&self) -> Vec3 {
-        self.waypoints[0]
+        self.lead_helix.map_or(self.waypoints[0], |h| h.start)
     }
+    /// The target: where the path ends (the last helix's end, or the last waypoint).
     pub fn end(&self) -> Vec3 {
-        *self.waypoints.last().expect("a smoothed path has at least two waypoints")
+        self.last_helix
+            .map_or_else(|| *self.waypoints.last().expect("a smoothed path has at least two waypoints"), |h| h.end())
     }
     /// The first segment closer than `clearance` to an obstacle ([`field::check_clearance`]),
     /// then the first that leaves `bounds` by more than [`BOUNDS_TOL_M`]
@@ -405,6 +429,8 @@ pub fn smooth_geometry(
         slope,
         turns,
         bumps: Vec::new(),
+        lead_helix: None,
+        last_helix: None,
         segments: Vec::new(),
         length: 0.0,
         polyline_length,

@@ -186,7 +186,7 @@ impl Transition {
 /// `axis` is always a turn-plane normal (`Corner::u`, a bump's plane normal, or their
 /// negation), unit by construction.
 fn arc(center: Vec3, axis: Vec3, radius: f64, start: Vec3, sweep: f64) -> Arc {
-    Arc { center, axis: Unit::new_unchecked(axis), radius, start, sweep }
+    Arc { center, axis: Unit::new_unchecked(axis), radius, start, sweep, rise: 0.0 }
 }
 
 fn straight() -> Transition {

@@ -49,7 +49,7 @@ pub enum Violation {
     #[error("arc {segment} is not level (its plane is inclined {inclination_deg:.3} deg): the autopilot turns flat")]
     NotLevel { segment: usize, inclination_deg: f64 },
     #[error(
-        "line {segment} climbs {rise_m:.2} m over {run_m:.2} m, gradient {gradient:.4} beyond the autopilot's limit {limit:.4}"
+        "segment {segment} climbs {rise_m:.2} m over {run_m:.2} m, gradient {gradient:.4} beyond the autopilot's limit {limit:.4}"
     )]
     TooSteep { segment: usize, rise_m: f64, run_m: f64, gradient: f64, limit: f64 },
     #[error("the path starts {distance_m:.3e} m from the UAV")]
@@ -84,12 +84,13 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
     for (i, s) in segments.iter().enumerate() {
         let finite = match s {
             Segment::Line { start, end } => start.is_finite() && end.is_finite(),
-            Segment::Arc { center, axis, radius_m, start, sweep_rad } => {
+            Segment::Arc { center, axis, radius_m, start, sweep_rad, rise_m } => {
                 center.is_finite()
                     && axis.is_finite()
                     && start.is_finite()
                     && radius_m.is_finite()
                     && sweep_rad.is_finite()
+                    && rise_m.is_finite()
             }
         };
         if !finite {
@@ -164,10 +165,22 @@ fn envelope_violations(segments: &[Segment], ac: &Aircraft, flat: bool, v: &mut 
     for (i, s) in segments.iter().enumerate() {
         if flat {
             match s {
-                Segment::Arc { axis, radius_m, .. } => {
+                Segment::Arc { axis, radius_m, rise_m, .. } => {
                     let inclination = axis.z.abs().min(1.0).acos();
                     if inclination > MAX_KINK_RAD {
                         v.push(Violation::NotLevel { segment: i, inclination_deg: inclination.to_degrees() });
+                    }
+                    // A helix climbs along its turn: within the gradients like a line.
+                    let run = s.as_arc().map_or(0.0, |a| a.turn_length());
+                    let lim = SlopeLimits::of(ac);
+                    if *rise_m != 0.0 && !lim.allows_rise(run, *rise_m) {
+                        v.push(Violation::TooSteep {
+                            segment: i,
+                            rise_m: *rise_m,
+                            run_m: run,
+                            gradient: rise_m.abs() / run.max(f64::MIN_POSITIVE),
+                            limit: lim.limit_for(*rise_m),
+                        });
                     }
                     match envelope::flat_turn_radius(ac, ac.airspeed_mps) {
                         Ok(bound) if *radius_m < bound * (1.0 - RADIUS_REL_TOL) => {
@@ -220,6 +233,11 @@ pub fn distance_to_point(s: &Segment, p: Vec3) -> f64 {
 }
 
 fn arc_distance(a: &Arc, p: Vec3) -> f64 {
+    if a.rise != 0.0 {
+        // A helix: by its chords (within their sagitta of it).
+        let pts = a.sample_chord(super::field::ARC_SAGITTA_M);
+        return pts.windows(2).map(|q| point_segment_distance(p, q[0], q[1])).fold(f64::INFINITY, f64::min);
+    }
     let e1 = (a.start - a.center).normalize();
     let e2 = a.axis.cross(&e1);
     let d = p - a.center;

@@ -4,6 +4,7 @@
 //! bump, a turn converted into a loop). Every change keeps to the field.
 
 use crate::geometry::{ObstacleIndex, Vec3};
+use crate::plan::flyable::helix::{circle_radius, with_circles};
 use crate::plan::flyable::smooth::{SmoothedPath, Turn, check_line_gradients, corner_radius};
 use crate::plan::flyable::transitions::{self, Bump, CornerShape, Transition, TransitionKind};
 use crate::plan::flyable::turn_radius::{min_turn_radius, plane_inclination};
@@ -31,6 +32,9 @@ pub enum Phase {
     ConvertGamma1,
     /// D: continuous close of the remainder.
     Close,
+    /// Full circles at the start or the target (autopilot guidance), where the turns
+    /// cannot absorb what is left.
+    Circles,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,6 +52,11 @@ pub enum StepAction {
     EnlargeLoop {
         from_radius: f64,
         to_radius: f64,
+    },
+    /// Full circles added to the lead or last helix, or a level one at the start or the
+    /// target (`turn` is `usize::MAX`).
+    Circles {
+        count: u32,
     },
     /// A lateral detour on original segment `segment` (`turn` is `usize::MAX`).
     Bump {
@@ -163,10 +172,41 @@ fn lengthen_to(
     l.run();
     let reached = if l.path.flat { l.path.closed_form_length() } else { l.path.length };
     let err = closed_target - reached;
-    if err.abs() > MATCH_TOL_M {
-        return Err(LengthenError::NoRoom { length_m: path.length, target_m: target_length, left_m: err });
+    if err.abs() <= MATCH_TOL_M {
+        return Ok((l.path, l.steps));
     }
-    Ok((l.path, l.steps))
+    // More than the turns absorb (autopilot guidance): full circles at the start or the
+    // target ([`with_circles`]), as few as leave the rest to the turns.
+    // `m` circles of radius `r >= r0` give `2 pi m r`: at least `err` (what the turns left)
+    // and at most all that is missing; the most circles that fit, on the smallest radius
+    // that gives `err`, leave the turns the least to do.
+    let missing = closed_target - path.closed_form_length();
+    if let Some(r0) = circle_radius(path, aircraft).filter(|&r| path.flat && err > 0.0 && r > 0.0) {
+        let turns = (missing / (TAU * r0)).floor().max(1.0) as u32;
+        let radius = r0.max(err / (TAU * turns as f64));
+        let per = TAU * radius;
+        if let Some(circled) = with_circles(path, turns, radius, obstacles, aircraft.clearance_m, bounds) {
+            let mut c =
+                Lengthener { path: circled, target: closed_target, aircraft, obstacles, bounds, steps: Vec::new() };
+            if c.remaining() >= -MATCH_TOL_M {
+                let gain = turns as f64 * per;
+                c.steps.push(Step {
+                    phase: Phase::Circles,
+                    turn: usize::MAX,
+                    waypoint: 0,
+                    kind: TransitionKind::Loop,
+                    action: StepAction::Circles { count: turns },
+                    gain_m: gain,
+                });
+                c.run();
+                let left = closed_target - c.path.closed_form_length();
+                if left.abs() <= MATCH_TOL_M {
+                    return Ok((c.path, c.steps));
+                }
+            }
+        }
+    }
+    Err(LengthenError::NoRoom { length_m: path.length, target_m: target_length, left_m: err })
 }
 
 struct Lengthener<'a> {

@@ -53,11 +53,13 @@ pub mod par;
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::plan::flyable::field::Field;
 use crate::plan::flyable::fit::smooth_path;
+use crate::plan::flyable::helix::circle_radius;
 use crate::plan::flyable::smooth::{SmoothError, SmoothedPath, corner_radius};
 use crate::plan::flyable::transitions;
 use crate::plan::flyable::validate::validate_path;
 use crate::scenario::{Aircraft, Bounds, RendezvousMode};
 use lengthen::{BISECTION_ITERATIONS, LengthenError, MATCH_TOL_M, Step, lengthen};
+use std::f64::consts::TAU;
 
 /// Share above its minimum airspeed an autopilot's slowest planned airspeed keeps, so that
 /// the missions' timing on the flight model has room to trim down (`mission::build`).
@@ -346,6 +348,11 @@ fn assign(
         if let Some(gain) = min_loop_gain(path, &u.aircraft) {
             hints.push((path.length + gain) / path.airspeed_mps);
         }
+        // One full circle at the start or the target, from where its radius and the turns
+        // reach every longer length (autopilot guidance).
+        if let Some(r) = circle_radius(path, &u.aircraft).filter(|_| path.flat) {
+            hints.push((path.length + TAU * r) / path.airspeed_mps);
+        }
         let attempt = match mode {
             RendezvousMode::EqualLength => {
                 let want = t * u.aircraft.airspeed_mps;
@@ -422,10 +429,29 @@ fn slow_down(
             hi.1
         }
     };
-    let want = t * chosen.airspeed_mps;
-    let flown = at_speed(a, chosen.airspeed_mps);
-    lengthen(&chosen, want, &flown, field.obstacles, field.bounds).map(|(p, s)| (chosen.length, p, s))
+    let at = |p: &SmoothedPath| {
+        let flown = at_speed(a, p.airspeed_mps);
+        lengthen(p, t * p.airspeed_mps, &flown, field.obstacles, field.bounds).map(|(q, s)| (p.length, q, s))
+    };
+    let first = at(&chosen);
+    if first.is_ok() || !crate::plan::flyable::envelope::is_flat(a) {
+        return first;
+    }
+    // The turns absorb up to some length and a circle at least its own, `2 pi R`: a gap
+    // between them at this speed. Faster, the same time is more length to lose, past the
+    // gap: the slowest of a few speeds up to the maximum that then matches.
+    let v0 = chosen.airspeed_mps;
+    let faster = (1..=FASTER_TRIES)
+        .map(|k| v0 + (a.max_airspeed_mps - v0) * k as f64 / FASTER_TRIES as f64)
+        .filter_map(smooth_at)
+        .filter(|p| g(p) >= 0.0)
+        .find_map(|p| at(&p).ok());
+    faster.map_or(first, Ok)
 }
+
+/// Speeds tried above the slowest when a path cannot be lengthened at it (see
+/// [`slow_down`]).
+const FASTER_TRIES: usize = 8;
 
 #[cfg(test)]
 mod tests;

@@ -109,19 +109,32 @@ mod flat_tests {
     }
 
     #[test]
-    fn a_steep_route_gets_a_profile_and_a_climb_beyond_the_run_is_refused_with_its_numbers() {
+    fn a_steep_route_gets_a_profile_a_climb_beyond_the_run_a_helix_and_no_room_an_error_with_its_numbers() {
         let a = autopilot();
         let obstacles = ObstacleIndex::new(Vec::new());
         // The route climbs 200 m over its first 500 m; the profile spreads it over the run.
         let w = [Vec3::new(0.0, 0.0, 100.0), Vec3::new(500.0, 0.0, 300.0), Vec3::new(3000.0, 0.0, 300.0)];
         let p = smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
         assert!(check_line_gradients(&p).is_ok() && (p.end().z - 300.0).abs() < 1e-9);
-        // 600 m up over 1000 m of ground: no profile on this track, and the error says why.
+        // 600 m up over 1000 m of ground: no profile on this track alone, so a helix climbs
+        // at the start, and the path is valid (level turns, every piece within the gradients).
         let w = [Vec3::new(0.0, 0.0, 100.0), Vec3::new(1000.0, 0.0, 700.0)];
-        match smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED) {
-            Err(SmoothError::Profile(ProfileError::Unreachable { need_m, needed_run_m, run_m, gradient, .. })) => {
+        let q = smooth_path(&w, None, &a, &obstacles, &Bounds::UNBOUNDED).unwrap();
+        let h = q.lead_helix.or(q.last_helix).expect("a helix");
+        assert!(h.rise.abs() > 0.0 && h.gradient().abs() <= q.slope.climb + 1e-12, "{h:?}");
+        assert!(q.start().metric_distance(&w[0]) < 1e-9 && q.end().metric_distance(&w[1]) < 1e-9);
+        let v = validate_path(&q, w[0], w[1], &a, &obstacles, &Bounds::UNBOUNDED);
+        assert!(v.is_empty(), "{v:?}");
+        // In a box 100 m wide no circle fits: the error says why, with the numbers.
+        let narrow = Bounds { min: Vec3::new(-50.0, -50.0, 0.0), max: Vec3::new(1050.0, 50.0, 1000.0) };
+        match smooth_path(&w, None, &a, &obstacles, &narrow) {
+            Err(SmoothError::Profile(ProfileError::NoHelix { source, max_turns, radius_m })) => {
+                let ProfileError::Unreachable { need_m, needed_run_m, run_m, gradient, .. } = *source else {
+                    panic!("{source:?}")
+                };
                 assert!((need_m - 600.0).abs() < 1e-9 && run_m <= 1000.0 + 1e-9, "{need_m} {run_m}");
                 assert!((needed_run_m - 600.0 / gradient).abs() < 1e-6 && gradient < 0.4 && gradient > 0.1);
+                assert!(max_turns > 0 && radius_m > 50.0, "{max_turns} {radius_m}");
             }
             other => panic!("{other:?}"),
         }
