@@ -10,5 +10,5 @@ cargo test --release --all-targets
 # The systemd unit, where systemd-analyze exists (a note otherwise).
 bash deploy/verify-unit.sh
 if [ -d sitl/tests ] && [ -x sitl/.venv/bin/python ]; then
-  sitl/.venv/bin/python -m pytest -q sitl/tests
+  sitl/.venv/bin/python -m pytest -q -rs sitl/tests
 fi

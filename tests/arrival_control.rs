@@ -10,8 +10,9 @@
 //!   much) within the first quarter of the flight, the common time moves later, and all
 //!   still arrive together.
 //!
-//! With control every spread is under 1 s; the spread without control is printed beside
-//! it (not asserted), with the speed commands sent, in a final table. Flights of different
+//! With control every spread is under 1 s; without control `fly` still exits 0 (every
+//! aircraft arrives) and the spread is larger than the controlled one of the same case (control
+//! made the difference); both are printed, with the speed commands sent, in a final table. Flights of different
 //! cases run concurrently (each `fly` binds its own port, the stubs use ephemeral ports).
 //!
 //! Needs the stubs' virtual environment (`sitl/.venv`, made by `deploy/bootstrap.sh`).
@@ -36,6 +37,10 @@ const MAX_SPREAD_S: f64 = 1.0;
 const FROM_NORTH: (f64, f64) = (0.0, -6.0);
 const FROM_EAST: (f64, f64) = (-6.0, 0.0);
 const FROM_SOUTH_WEST: (f64, f64) = (4.242_640_687, 4.242_640_687);
+/// Open loop in 6 m/s of wind an aircraft arrives up to a minute or more after the common
+/// time (49 s of spread with the wind from the east): `fly` waits this long for it (vehicle
+/// seconds past the common time; its default is 60).
+const OPEN_LOOP_LATE_AFTER_S: &str = "300";
 /// Stub fault seed (stub i gets SEED + i), the same with and without control.
 const SEED: &str = "11";
 /// Case (d): uav1's start command this late (vehicle seconds).
@@ -120,7 +125,7 @@ fn fly(spec: Spec) -> Flight {
         .arg("--report")
         .arg(&report_path);
     if !spec.control {
-        cmd.arg("--no-control");
+        cmd.args(["--no-control", "--late-after", OPEN_LOOP_LATE_AFTER_S]);
     }
     if let Some(d) = spec.late {
         cmd.arg("--start-delay").arg(format!("uav1={d}"));
@@ -152,9 +157,8 @@ fn fly(spec: Spec) -> Flight {
     drop(gcs);
     let read_json =
         |p: &Path| -> Option<serde_json::Value> { serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok() };
-    // Without control in wind an aircraft can be later than `fly` waits (60 s past the
-    // planned arrival): the stubs fly their missions on, and report the target when they
-    // get there.
+    // Where `fly` gave up on an aircraft (it failed) the stubs fly their missions on, and
+    // report the target when they get there.
     let arrivals = || -> (Vec<serde_json::Value>, Option<Vec<f64>>) {
         let events: Vec<serde_json::Value> = std::fs::read_to_string(&log)
             .unwrap_or_default()
@@ -349,6 +353,21 @@ fn arrival_control_brings_every_case_under_a_second() {
                 println!("  {what}: t+{:.1} s: {msg}", e["at_s"].as_f64().unwrap());
             }
         }
+    }
+    // Open loop: every aircraft still arrives, and control is what brought the spread down.
+    for f in flights.iter().filter(|f| !f.spec.control) {
+        let what = format!("{} without control", f.spec.case);
+        assert!(f.ok, "{what}: fly failed:\n{}", f.output);
+        let r = f.report.as_ref().unwrap_or_else(|| panic!("{what}: no report\n{}", f.output));
+        assert!(r["control"].as_bool() == Some(false), "{what}: control was on");
+        assert_eq!(f.commands().0, 0, "{what}: airspeed commands sent\n{}", f.output);
+        let open = f.shown_spread().unwrap_or_else(|| panic!("{what}: no spread\n{}", f.output));
+        let with = flights.iter().find(|c| c.spec.case == f.spec.case && c.spec.control).unwrap();
+        let closed = with.shown_spread().unwrap();
+        assert!(
+            open > closed,
+            "{what}: spread {open:.3} s, not larger than with control ({closed:.3} s): control made no difference"
+        );
     }
     println!("  test wall time {:.0} s", t0.elapsed().as_secs_f64());
 }

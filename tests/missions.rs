@@ -6,7 +6,7 @@ use rendezvous::geometry::Path;
 use rendezvous::geometry::frames::{EnuFrame, Geodetic, e7_to_deg};
 use rendezvous::mission::MissionItem;
 use rendezvous::mission::build::build_missions;
-use rendezvous::mission::discretise::{DiscretiseOptions, discretise, max_deviation};
+use rendezvous::mission::discretise::{DiscretiseError, DiscretiseOptions, discretise, max_deviation};
 use rendezvous::mission::items::{cmd, frame};
 use rendezvous::plan::flyable_plan;
 use rendezvous::plandoc::doc::PlanDoc;
@@ -192,8 +192,10 @@ fn geojson_and_svg_describe_the_plan() {
     assert!(svg.contains("legend") && svg.contains(" m</text>"), "legend and scale");
 }
 
-/// Snapshot of the paper mission's items (floats compared to their wire precision).
-/// `UPDATE_SNAPSHOTS=1 cargo test --test missions` rewrites it after an intended change.
+/// Snapshot of the paper mission's items (floats compared to their wire precision), kept in
+/// the repository. `RENDEZVOUS_UPDATE_FIXTURES=1 cargo test --release --test missions`
+/// rewrites it after an intended change (as the plan fixtures); a missing snapshot is a
+/// failure, never written silently.
 #[test]
 fn paper_mission_items_snapshot() {
     let s = mission("paper-3uav.toml");
@@ -201,10 +203,16 @@ fn paper_mission_items_snapshot() {
     let got: Vec<(String, Vec<MissionItem>)> =
         doc.uavs.iter().map(|u| (u.id.clone(), u.mission_items.clone())).collect();
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots/paper-3uav.items.json");
-    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() || !path.exists() {
+    if std::env::var_os("RENDEZVOUS_UPDATE_FIXTURES").is_some() {
         std::fs::write(&path, serde_json::to_string_pretty(&got).unwrap() + "\n").unwrap();
     }
-    let want: Vec<(String, Vec<MissionItem>)> = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}; the snapshot is part of the repository (RENDEZVOUS_UPDATE_FIXTURES=1 writes it)",
+            path.display()
+        )
+    });
+    let want: Vec<(String, Vec<MissionItem>)> = serde_json::from_str(&text).unwrap();
     assert_eq!(want.len(), got.len());
     for ((wid, w), (gid, g)) in want.iter().zip(&got) {
         assert_eq!(wid, gid);
@@ -241,13 +249,19 @@ proptest! {
     #[test]
     fn discretisation_respects_tolerance_and_spacing(seed in 0u64..100_000, tol in 1.0f64..4.0, spacing in 3.0f64..12.0) {
         let s = random_scenario(seed, FieldSpec { uavs: 3, obstacles: 25, size_m: 3000.0, ..FieldSpec::default() });
-        if let Ok(plan) = flyable_plan(&s, 3) {
-            for u in &plan.rendezvous.uavs {
-                let path = Path::new(u.final_path.segments.clone());
-                let opt = DiscretiseOptions { chord_tolerance_m: tol, min_spacing_m: spacing };
-                if discretise(&path, opt).is_ok() {
-                    check_discretisation(&path, opt);
+        let plan = flyable_plan(&s, 3).unwrap_or_else(|e| panic!("seed {seed}: planning failed: {e}"));
+        for (i, u) in plan.rendezvous.uavs.iter().enumerate() {
+            let path = Path::new(u.final_path.segments.clone());
+            let opt = DiscretiseOptions { chord_tolerance_m: tol, min_spacing_m: spacing };
+            match discretise(&path, opt) {
+                Ok(_) => check_discretisation(&path, opt),
+                // Options that cannot both hold on this path's tightest turn: the error is
+                // only right where they really cannot (a chord of the spacing deviates more).
+                Err(DiscretiseError::SpacingConflict { spacing_m, deviation_m, tolerance_m, .. }) => {
+                    prop_assert!(spacing_m == spacing && tolerance_m == tol);
+                    prop_assert!(deviation_m > tol, "seed {seed}: conflict reported at deviation {deviation_m} <= {tol}");
                 }
+                Err(e) => panic!("seed {seed}, UAV {i}: {e}"),
             }
         }
     }

@@ -6,7 +6,7 @@
 //!
 //! Needs the stubs' virtual environment (`deploy/bootstrap.sh`, which the README's test
 //! command runs first). The page check needs Debian's `chromium` (bootstrap installs it as
-//! root); without it that part is skipped with a message saying so.
+//! root); without it that part is skipped with a message on the terminal, and fails under `CI=true`.
 
 mod common;
 
@@ -105,8 +105,10 @@ fn page_text(dir: &Path, url: &str) -> String {
 
 fn check_page(dir: &Path, server: &Server, flight: i64) {
     if !Path::new(CHROMIUM).exists() {
-        eprintln!(
-            "SKIPPED the status page check: {CHROMIUM} is missing (deploy/bootstrap.sh installs Debian's chromium when run as root)"
+        skip(
+            "the status page check (tests/service_e2e.rs)",
+            &format!("{CHROMIUM} is missing (deploy/bootstrap.sh installs Debian's chromium when run as root)"),
+            true,
         );
         return;
     }

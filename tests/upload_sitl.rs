@@ -1,12 +1,15 @@
 //! Upload and verify against the pymavlink ArduPlane stubs in `sitl/` (launched here, when
 //! `sitl/.venv` and `sitl/stub.py` exist) or against any external vehicle / SITL named by
-//! `RENDEZVOUS_SITL_LINK` (then `RENDEZVOUS_SITL_SYSIDS`, default `1`). Skipped otherwise.
+//! `RENDEZVOUS_SITL_LINK` (then `RENDEZVOUS_SITL_SYSIDS`, default `1`). Each skips otherwise, saying
+//! so on the terminal; the stubs' one fails instead under `CI=true` (the bootstrap makes them).
 //! `RENDEZVOUS_SITL_DIR` points at another `sitl/` directory.
 //!
 //! ```sh
 //! RENDEZVOUS_SITL_LINK=udpin:127.0.0.1:14550 RENDEZVOUS_SITL_SYSIDS=1,2,3 \
 //!     cargo test --release --test upload_sitl -- --nocapture
 //! ```
+
+mod common;
 
 use rendezvous::ids::SystemId;
 use rendezvous::link::{Gcs, GcsIdentity, LinkOptions, LinkUrl};
@@ -39,7 +42,11 @@ async fn upload_to(gcs: &Gcs, sysids: &[u8], n: usize) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn upload_and_verify_against_an_external_vehicle() {
     let Ok(link) = std::env::var("RENDEZVOUS_SITL_LINK") else {
-        eprintln!("RENDEZVOUS_SITL_LINK not set: skipped");
+        common::skip(
+            "upload_and_verify_against_an_external_vehicle (tests/upload_sitl.rs)",
+            "RENDEZVOUS_SITL_LINK is not set (e.g. udpin:127.0.0.1:14550 for a vehicle or SITL sending there)",
+            false,
+        );
         return;
     };
     let sysids: Vec<u8> = std::env::var("RENDEZVOUS_SITL_SYSIDS")
@@ -61,7 +68,11 @@ async fn upload_and_verify_against_lossy_pymavlink_stubs_with_deferred_acks() {
     let python = dir.join(".venv/bin/python");
     let stub = dir.join("stub.py");
     if !python.exists() || !stub.exists() {
-        eprintln!("sitl/.venv or sitl/stub.py missing (deploy/bootstrap.sh makes them): skipped");
+        common::skip(
+            "upload_and_verify_against_lossy_pymavlink_stubs_with_deferred_acks (tests/upload_sitl.rs)",
+            &format!("{} or {} is missing (deploy/bootstrap.sh makes them)", python.display(), stub.display()),
+            true,
+        );
         return;
     }
     let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();

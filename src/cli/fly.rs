@@ -45,6 +45,10 @@ pub struct Args {
     /// Fly open loop: no in-flight airspeed commands towards the common time (to compare).
     #[arg(long)]
     pub no_control: bool,
+    /// Give up on an aircraft that has not passed the target this many seconds (vehicle
+    /// time) after the common time; `fly` then exits 1 naming it.
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    pub late_after: f64,
     /// Test aid: send UAV ID's start command SECONDS (vehicle time) late, e.g. `uav2=4`,
     /// to see arrival control absorb a late start. Repeatable.
     #[arg(long, value_name = "ID=SECONDS")]
@@ -89,6 +93,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         lead: secs(args.lead, "lead")?,
         k,
         control: !args.no_control,
+        late_after_s: secs(args.late_after, "late-after")?.as_secs_f64(),
         start_delays: start_delays(&args.start_delay, &scenario)?,
         fail_first_plans: args.fail_first_plans,
         ..FlyOptions::default()

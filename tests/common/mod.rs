@@ -15,6 +15,17 @@ pub fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// Says that a part of a test did not run, and why, where a passing run shows it: straight to
+/// the process's stderr (libtest captures only `print!`/`eprint!`, not `std::io::stderr()`).
+/// In CI (`CI=true`, as `deploy/test.sh` is run there) a part whose tool CI has (`required`:
+/// the bootstrap installs it) fails instead of skipping.
+pub fn skip(what: &str, why: &str, required: bool) {
+    if required && std::env::var("CI").is_ok_and(|v| v == "true" || v == "1") {
+        panic!("{what}: {why}; CI=true and CI has it (deploy/bootstrap.sh), so this is a failure, not a skip");
+    }
+    let _ = writeln!(std::io::stderr().lock(), "SKIPPED {what}: {why}");
+}
+
 pub fn mission(name: &str) -> PathBuf {
     root().join("missions").join(name)
 }
