@@ -2,6 +2,7 @@
 //! `{"error": "what is wrong and what to do"}` (a bad mission file adds `problems`).
 
 use crate::scenario::ScenarioError;
+use crate::service::http_limits::BodyTimeout;
 use crate::store::StoreError;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -44,6 +45,8 @@ pub enum ApiError {
     #[error("{0}")]
     Conflict(String),
     #[error("{0}")]
+    RequestTimeout(String),
+    #[error("{0}")]
     PayloadTooLarge(String),
     #[error("{0}")]
     UnsupportedMediaType(String),
@@ -63,6 +66,7 @@ impl ApiError {
             ApiError::NotFound(_) => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed(_) => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Conflict(_) => StatusCode::CONFLICT,
+            ApiError::RequestTimeout(_) => StatusCode::REQUEST_TIMEOUT,
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::Unprocessable(_) => StatusCode::UNPROCESSABLE_ENTITY,
@@ -101,7 +105,9 @@ impl From<StoreError> for ApiError {
 /// A body extractor's rejection (too large, unreadable) as our error.
 impl From<axum::extract::rejection::BytesRejection> for ApiError {
     fn from(r: axum::extract::rejection::BytesRejection) -> Self {
-        if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        if let Some(t) = body_timeout(&r) {
+            ApiError::RequestTimeout(format!("{t}: send the body at once, or raise it"))
+        } else if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::PayloadTooLarge(format!(
                 "request body over {} bytes (1 MiB): send a smaller mission file",
                 super::MAX_BODY_BYTES
@@ -110,6 +116,18 @@ impl From<axum::extract::rejection::BytesRejection> for ApiError {
             ApiError::BadRequest(format!("cannot read the request body: {}", r.body_text()))
         }
     }
+}
+
+/// The server's [`BodyTimeout`] under a body rejection (its source chain).
+fn body_timeout(r: &axum::extract::rejection::BytesRejection) -> Option<BodyTimeout> {
+    let mut e: Option<&(dyn std::error::Error + 'static)> = Some(r);
+    while let Some(x) = e {
+        if let Some(t) = x.downcast_ref::<BodyTimeout>() {
+            return Some(*t);
+        }
+        e = x.source();
+    }
+    None
 }
 
 impl From<axum::extract::rejection::QueryRejection> for ApiError {
@@ -139,6 +157,10 @@ impl IntoResponse for ApiError {
         let mut resp = (status, axum::Json(body)).into_response();
         if status == StatusCode::UNAUTHORIZED {
             resp.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+        }
+        if status == StatusCode::REQUEST_TIMEOUT {
+            // The rest of the body may still come: the connection cannot carry another request.
+            resp.headers_mut().insert(header::CONNECTION, HeaderValue::from_static("close"));
         }
         resp
     }

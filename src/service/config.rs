@@ -10,6 +10,11 @@
 //! bind = "127.0.0.1:8080"              # "127.0.0.1:0" picks a port
 //! token_file = "/etc/rendezvous/token" # bearer token for every POST/PUT/DELETE
 //! read_requires_token = false          # true: GETs need it too (health and the page excepted)
+//! max_connections = 1024               # connections held at once (under the fd limit)
+//! header_read_timeout_s = 10.0         # a request head must arrive within this
+//! body_read_timeout_s = 30.0           # a request body within this after its head (else 408)
+//! idle_timeout_s = 60.0                # a kept-alive connection without a request is closed
+//! shutdown_grace_s = 5.0               # on SIGTERM, connections still open after this are closed
 //! [[link]]
 //! url = "udpin:0.0.0.0:14550"
 //! signing_key_file = ""                # optional
@@ -25,6 +30,7 @@
 //! lead_s = 4.0                         # as `fly --lead`
 //! ```
 
+use super::http_limits::{HttpLimits, RawHttpLimits};
 use crate::link::{LinkConfig, LinkOptions, LinkUrl};
 use crate::scenario::{KeyPath, ScenarioError, Seg, located_error, parse_toml};
 use crate::wire::modes::ArduPlaneMode;
@@ -74,6 +80,8 @@ pub struct Config {
     pub bind: SocketAddr,
     pub token_file: PathBuf,
     pub read_requires_token: bool,
+    /// Connection cap and deadlines (`[http] max_connections`, `*_timeout_s`, `shutdown_grace_s`).
+    pub http: HttpLimits,
     pub links: Vec<ResolvedLink>,
     pub gcs_sysid: u8,
     pub gcs_compid: u8,
@@ -128,6 +136,12 @@ struct RawHttp {
     bind: Option<String>,
     token_file: Option<PathBuf>,
     read_requires_token: Option<bool>,
+    // Connection cap and deadlines: `HttpLimits`.
+    max_connections: Option<i64>,
+    header_read_timeout_s: Option<f64>,
+    body_read_timeout_s: Option<f64>,
+    idle_timeout_s: Option<f64>,
+    shutdown_grace_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -217,6 +231,18 @@ impl Config {
             None => DEFAULT_BIND.parse().expect("default bind address"),
         };
 
+        let h = &raw.http;
+        let http = HttpLimits::check(
+            RawHttpLimits {
+                max_connections: h.max_connections,
+                header_read_timeout_s: h.header_read_timeout_s,
+                body_read_timeout_s: h.body_read_timeout_s,
+                idle_timeout_s: h.idle_timeout_s,
+                shutdown_grace_s: h.shutdown_grace_s,
+            },
+            &mut problems,
+        );
+
         let mut links = Vec::new();
         for (i, l) in raw.links.iter().enumerate() {
             let key_file =
@@ -286,6 +312,7 @@ impl Config {
             bind,
             token_file,
             read_requires_token: raw.http.read_requires_token.unwrap_or(false),
+            http,
             links,
             gcs_sysid,
             gcs_compid,
@@ -458,5 +485,26 @@ wait_s = 10
         assert!(c.read_token().unwrap_err().to_string().contains("empty"));
         std::fs::write(dir.path().join("t"), "s3cret\n").unwrap();
         assert_eq!(c.read_token().unwrap(), "s3cret");
+    }
+
+    #[test]
+    fn http_limits_have_defaults_and_are_checked() {
+        let d = parse("").unwrap().http;
+        assert_eq!(d, HttpLimits::default());
+        assert_eq!(d.max_connections, 1024);
+        // The documented file gives the defaults.
+        let doc = include_str!("../../deploy/config.toml");
+        assert_eq!(parse(doc).unwrap().http, d, "deploy/config.toml's [http] limits are the defaults");
+        let c = parse("[http]\nmax_connections = 64\nheader_read_timeout_s = 2.5\nshutdown_grace_s = 1\n").unwrap();
+        assert_eq!(c.http.max_connections, 64);
+        assert_eq!(c.http.header_read_timeout, Duration::from_millis(2500));
+        assert_eq!(c.http.shutdown_grace, Duration::from_secs(1));
+        assert_eq!(c.http.idle_timeout, d.idle_timeout);
+        let e = parse("[http]\nmax_connections = 0\nidle_timeout_s = -1\nbody_read_timeout_s = nan\n").unwrap_err();
+        let lines: Vec<String> = e.to_string().lines().map(String::from).collect();
+        assert_eq!(lines.len(), 3, "{e}");
+        assert!(lines[0].starts_with("c.toml:2:1: `http.max_connections`: must be within 1..=1000000, got 0"), "{e}");
+        assert!(lines[1].starts_with("c.toml:3:1: `http.idle_timeout_s`: must be a number of seconds"), "{e}");
+        assert!(lines[2].starts_with("c.toml:4:1: `http.body_read_timeout_s`"), "{e}");
     }
 }

@@ -20,11 +20,13 @@
 pub mod config;
 pub mod events;
 pub mod flights;
+pub mod http_limits;
 pub mod metrics;
 
 pub use config::{Config, ConfigError, OnAbort, Overrides};
 use events::{EVENT_BUFFER, ServiceEvent};
 use flights::Flights;
+pub use http_limits::HttpLimits;
 use metrics::{LinkSample, Metrics};
 
 use crate::link::{Gcs, GcsIdentity, LinkUrl};

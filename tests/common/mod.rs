@@ -45,11 +45,14 @@ pub struct ServerOpts<'a> {
     pub config: &'a str,
     pub link: bool,
     pub env: Vec<(&'a str, String)>,
+    /// The server's file descriptor limit (`RLIMIT_NOFILE`, soft and hard), as a unit's
+    /// `LimitNOFILE` sets it; inherited from the test without.
+    pub nofile: Option<u64>,
 }
 
 impl<'a> ServerOpts<'a> {
     pub fn new(dir: &'a Path) -> Self {
-        ServerOpts { dir, config: "", link: true, env: Vec::new() }
+        ServerOpts { dir, config: "", link: true, env: Vec::new(), nofile: None }
     }
 }
 
@@ -71,6 +74,9 @@ pub fn start(o: ServerOpts<'_>) -> Server {
     for (k, v) in &o.env {
         cmd.env(k, v);
     }
+    if let Some(n) = o.nofile {
+        limit_nofile(&mut cmd, n);
+    }
     let mut child = cmd.spawn().unwrap();
     let stdout = child.stdout.take().unwrap();
     let stderr = child.stderr.take().unwrap();
@@ -90,6 +96,36 @@ pub fn start(o: ServerOpts<'_>) -> Server {
         udp_port = l.rsplit(':').next().and_then(|p| p.parse().ok());
     }
     Server { child, addr, udp_port, stderr: erx }
+}
+
+/// Run `cmd` with `RLIMIT_NOFILE` at `n` (soft and hard).
+pub fn limit_nofile(cmd: &mut Command, n: u64) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: between fork and exec only setrlimit runs (async-signal-safe), on a local struct.
+    unsafe {
+        cmd.pre_exec(move || {
+            let lim = libc::rlimit { rlim_cur: n as libc::rlim_t, rlim_max: n as libc::rlim_t };
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
+/// Raise this process's soft `RLIMIT_NOFILE` to at least `n` (within the hard limit); the
+/// soft limit now.
+pub fn raise_nofile(n: u64) -> u64 {
+    let mut lim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit/setrlimit on a local struct.
+    unsafe {
+        assert_eq!(libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim), 0);
+        if lim.rlim_cur < n {
+            lim.rlim_cur = (n as libc::rlim_t).min(lim.rlim_max);
+            assert_eq!(libc::setrlimit(libc::RLIMIT_NOFILE, &lim), 0);
+        }
+    }
+    lim.rlim_cur
 }
 
 impl Server {
