@@ -211,3 +211,22 @@ fn a_connection_cap_over_the_fd_limit_is_refused_naming_it() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("http.max_connections = 8000 needs 8128 file descriptors") && err.contains("4096"), "{err}");
 }
+
+#[test]
+fn at_the_cap_with_every_connection_at_work_a_new_one_gets_503() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = "max_connections = 2";
+    let s = start(ServerOpts { config, link: false, ..ServerOpts::new(dir.path()) });
+    // Two event streams: requests at work, never closed for another connection.
+    let a = subscribe(s.addr);
+    let b = subscribe(s.addr);
+    for e in [&a, &b] {
+        e.recv_timeout(Duration::from_secs(10)).expect("the hello event");
+    }
+    let r = request(s.addr, "GET", "/v1/health", &[], b"");
+    assert_eq!(r.status, 503, "{}", r.text());
+    assert!(r.error().contains("http.max_connections"), "{}", r.text());
+    assert_eq!(r.header("retry-after"), Some("1"));
+    let log = s.wait_log("new ones get 503", Duration::from_secs(5)).unwrap_or_else(|l| panic!("not logged:\n{l}"));
+    assert!(log.contains("2 connections (http.max_connections)"), "{log}");
+}

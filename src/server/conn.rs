@@ -29,15 +29,18 @@ use std::pin::Pin;
 use std::sync::{Arc, Mutex};
 use std::task::{Context, Poll};
 use std::time::Duration;
-use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, ReadBuf};
 use tokio::net::TcpStream;
-use tokio::sync::Notify;
+use tokio::sync::{Notify, Semaphore};
 use tokio::time::{Instant, Sleep};
 use tokio_util::sync::CancellationToken;
 use tower::ServiceExt;
 
 /// How often the cap's and the refusals' warnings are logged at most.
 const WARN_EVERY: Duration = Duration::from_secs(10);
+/// Refusals (503 at the cap) in progress at most, and how long each may take.
+pub const REFUSING: usize = 32;
+const REFUSE_LINGER: Duration = Duration::from_secs(1);
 /// What a connection over the cap gets when no connection is idle.
 const REFUSED: &[u8] = b"HTTP/1.1 503 Service Unavailable\r\ncontent-type: application/json\r\nconnection: close\r\nretry-after: 1\r\ncontent-length: 77\r\n\r\n{\"error\":\"too many connections (http.max_connections), all busy: try again\"}\n";
 
@@ -211,9 +214,30 @@ impl Registry {
     }
 }
 
-/// Answer a connection over the cap 503 (as much as the socket takes at once) and close it.
-pub fn refuse(stream: TcpStream) {
-    let _ = stream.try_write(REFUSED);
+/// Answer a connection over the cap 503 and close it: the answer, then what the client
+/// sent is read and dropped for at most [`REFUSE_LINGER`] (closing with unread data would
+/// reset the connection and lose the answer). At most [`REFUSING`] at once, so refusals too
+/// stay within the descriptors kept beside the cap; beyond that the connection is closed
+/// at once.
+pub fn refuse(stream: TcpStream, refusing: &Arc<Semaphore>) {
+    let Ok(permit) = refusing.clone().try_acquire_owned() else { return };
+    tokio::spawn(async move {
+        let _permit = permit;
+        let mut s = stream;
+        let _ = tokio::time::timeout(REFUSE_LINGER, async {
+            s.write_all(REFUSED).await?;
+            s.shutdown().await?;
+            let mut buf = [0u8; 1024];
+            while s.read(&mut buf).await? > 0 {}
+            Ok::<_, std::io::Error>(())
+        })
+        .await;
+    });
+}
+
+/// The refusals in progress at most (see [`refuse`]).
+pub fn refusals() -> Arc<Semaphore> {
+    Arc::new(Semaphore::new(REFUSING))
 }
 
 /// The socket, telling its [`ConnState`] when bytes arrive.

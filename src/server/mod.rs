@@ -25,7 +25,8 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
 /// File descriptors kept beside `[http] max_connections`: the listener, the store, the
-/// links, the runtime, standard streams and the journal.
+/// links, the runtime, standard streams, the journal and the refusals at the cap
+/// ([`conn::REFUSING`]).
 pub const FD_RESERVE: u64 = 128;
 /// After an `accept` error (out of descriptors: EMFILE), wait this long before the next.
 const ACCEPT_BACKOFF: Duration = Duration::from_millis(100);
@@ -63,6 +64,7 @@ pub async fn run(
     let kill = CancellationToken::new();
     let registry = conn::Registry::new(limits.max_connections);
     let tasks = TaskTracker::new();
+    let refusing = conn::refusals();
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -73,7 +75,7 @@ pub async fn run(
                     Some(slot) => {
                         tasks.spawn(conn::serve(stream, slot, app.clone(), limits, stop.clone(), kill.clone()));
                     }
-                    None => conn::refuse(stream),
+                    None => conn::refuse(stream, &refusing),
                 },
                 Err(e) => accept_failed(e).await,
             },

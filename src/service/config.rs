@@ -504,7 +504,7 @@ wait_s = 10
         let lines: Vec<String> = e.to_string().lines().map(String::from).collect();
         assert_eq!(lines.len(), 3, "{e}");
         assert!(lines[0].starts_with("c.toml:2:1: `http.max_connections`: must be within 1..=1000000, got 0"), "{e}");
-        assert!(lines[1].starts_with("c.toml:3:1: `http.idle_timeout_s`: must be a number of seconds"), "{e}");
-        assert!(lines[2].starts_with("c.toml:4:1: `http.body_read_timeout_s`"), "{e}");
+        assert!(lines[1].starts_with("c.toml:4:1: `http.body_read_timeout_s`: must be a number of seconds"), "{e}");
+        assert!(lines[2].starts_with("c.toml:3:1: `http.idle_timeout_s`"), "{e}");
     }
 }
