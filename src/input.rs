@@ -1,12 +1,15 @@
-//! Reading what users hand us (mission files, plan JSON, configuration and key files):
-//! only regular files or standard input (`-`), at most [`MAX_INPUT_BYTES`].
+//! Reading what users hand us: every input file goes through here (mission files, plan
+//! JSON, the service's configuration, its bearer token, signing keys), each kind with its
+//! own size cap: [`MAX_INPUT_BYTES`] for missions and plans, [`MAX_CONFIG_BYTES`] for the
+//! configuration, [`MAX_SECRET_BYTES`] for tokens and keys.
 //!
 //! Whole files are parsed in memory, so an unbounded read is a way to eat the machine
 //! (`rendezvous plan /dev/zero` used to grow by gigabytes in seconds). A file is checked
 //! before it is read: a directory, a device (`/dev/zero`, `/dev/urandom`), a FIFO or a
 //! socket is refused at once (a FIFO is opened non-blocking, so a missing writer cannot
-//! hang us), and so is a regular file over the limit. Standard input is read up to one
-//! byte past the limit.
+//! hang us), and so is a regular file over the limit. Standard input (`-`, where a caller
+//! allows it) is read up to one byte past the limit. Text is UTF-8; a leading byte order
+//! mark (which editors on Windows write) is dropped.
 
 use std::io::Read;
 use std::path::Path;
@@ -14,6 +17,10 @@ use std::path::Path;
 /// Largest input file read: 64 MiB (the largest shipped mission is 60 KB; a plan of 50
 /// UAVs with every candidate's segments is a few MB).
 pub const MAX_INPUT_BYTES: u64 = 64 * 1024 * 1024;
+/// Largest configuration file: 1 MiB (the documented one is 2 KB).
+pub const MAX_CONFIG_BYTES: u64 = 1024 * 1024;
+/// Largest secret file (bearer token, signing key): 4 KiB.
+pub const MAX_SECRET_BYTES: u64 = 4096;
 
 /// Why an input could not be read. The callers name the file.
 #[derive(Debug, thiserror::Error)]
@@ -24,10 +31,19 @@ pub enum ReadError {
     Directory,
     #[error("is not a regular file (a device, FIFO or socket); give a file, or - for standard input")]
     NotRegular,
-    #[error("is larger than the input limit of {} MiB ({limit} bytes)", limit >> 20)]
+    #[error("is larger than the input limit of {}", size(*limit))]
     TooLarge { limit: u64 },
     #[error("is not UTF-8 text (invalid byte at offset {offset})")]
     NotUtf8 { offset: usize },
+}
+
+/// `n` bytes, in whole MiB or KiB where it is one (`64 MiB (67108864 bytes)`).
+fn size(n: u64) -> String {
+    match n {
+        n if n >= 1 << 20 && n % (1 << 20) == 0 => format!("{} MiB ({n} bytes)", n >> 20),
+        n if n >= 1 << 10 && n % (1 << 10) == 0 => format!("{} KiB ({n} bytes)", n >> 10),
+        n => format!("{n} bytes"),
+    }
 }
 
 /// How to name `path` in messages (`-` is standard input).
@@ -44,10 +60,28 @@ pub fn read_input(path: &Path) -> Result<Vec<u8>, ReadError> {
     read_limited(path, MAX_INPUT_BYTES)
 }
 
-/// Like [`read_input`], as UTF-8 text.
+/// Like [`read_input`], as UTF-8 text without a leading byte order mark.
 pub fn read_input_text(path: &Path) -> Result<String, ReadError> {
-    String::from_utf8(read_input(path)?).map_err(|e| ReadError::NotUtf8 { offset: e.utf8_error().valid_up_to() })
+    read_text_within(path, MAX_INPUT_BYTES)
 }
+
+/// The UTF-8 text of a regular file (or `-`), at most `limit` bytes, without a leading
+/// byte order mark.
+pub fn read_text_within(path: &Path, limit: u64) -> Result<String, ReadError> {
+    let mut bytes = read_limited(path, limit)?;
+    if bytes.starts_with(BOM) {
+        bytes.drain(..BOM.len());
+    }
+    String::from_utf8(bytes).map_err(|e| ReadError::NotUtf8 { offset: e.utf8_error().valid_up_to() })
+}
+
+/// The bytes of a regular file (or `-`), at most `limit`.
+pub fn read_bytes_within(path: &Path, limit: u64) -> Result<Vec<u8>, ReadError> {
+    read_limited(path, limit)
+}
+
+/// UTF-8's byte order mark.
+pub const BOM: &[u8] = b"\xEF\xBB\xBF";
 
 fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>, ReadError> {
     if is_stdin(path) {
@@ -104,6 +138,13 @@ mod tests {
         assert!(matches!(read_limited(&p, 5), Err(ReadError::TooLarge { limit: 5 })));
         std::fs::write(&p, [b'a', 0xFF, b'b']).unwrap();
         assert!(matches!(read_input_text(&p), Err(ReadError::NotUtf8 { offset: 1 })));
+        std::fs::write(&p, b"\xEF\xBB\xBFx = 1\n").unwrap();
+        assert_eq!(read_input_text(&p).unwrap(), "x = 1\n", "the byte order mark is dropped");
+        assert_eq!(read_bytes_within(&p, 64).unwrap().len(), 9, "bytes are read as they are");
+        let e = read_text_within(&p, 4).unwrap_err();
+        assert_eq!(e.to_string(), "is larger than the input limit of 4 bytes");
+        assert_eq!(size(MAX_SECRET_BYTES), "4 KiB (4096 bytes)");
+        assert_eq!(size(MAX_CONFIG_BYTES), "1 MiB (1048576 bytes)");
     }
 
     #[test]

@@ -29,14 +29,15 @@ impl SigningKey {
         SigningKey(bytes)
     }
 
-    /// Parse file contents: exactly 32 bytes, or 64 hex digits (surrounding whitespace ok).
+    /// Parse file contents: exactly 32 bytes, or 64 hex digits (surrounding whitespace and
+    /// a leading byte order mark ok).
     pub fn parse(contents: &[u8]) -> Option<Self> {
         if let Ok(b) = <[u8; 32]>::try_from(contents) {
             // 32 bytes that are all hex digits cannot be told apart from half a hex key;
             // treat exactly-32-byte files as raw, as MAVProxy's `signing` module writes them.
             return Some(SigningKey(b));
         }
-        let text = std::str::from_utf8(contents).ok()?.trim();
+        let text = std::str::from_utf8(contents).ok()?.trim_start_matches('\u{feff}').trim();
         if text.len() != 64 {
             return None;
         }
@@ -47,9 +48,11 @@ impl SigningKey {
         Some(SigningKey(out))
     }
 
+    /// Read a key file: a regular file of at most [`crate::input::MAX_SECRET_BYTES`].
     pub fn load(path: &Path) -> Result<Self, KeyError> {
         let p = path.display().to_string();
-        let bytes = crate::input::read_input(path).map_err(|source| KeyError::Read { path: p.clone(), source })?;
+        let bytes = crate::input::read_bytes_within(path, crate::input::MAX_SECRET_BYTES)
+            .map_err(|source| KeyError::Read { path: p.clone(), source })?;
         Self::parse(&bytes).ok_or(KeyError::Format { path: p, found: bytes.len() })
     }
 }
@@ -95,6 +98,8 @@ mod tests {
         assert_eq!(SigningKey::parse(&[1u8; 32]), Some(SigningKey([1; 32])));
         let hex = "0a".repeat(32) + "\n";
         assert_eq!(SigningKey::parse(hex.as_bytes()), Some(SigningKey([10; 32])));
+        let bom = format!("\u{feff}{}\r\n", "0a".repeat(32));
+        assert_eq!(SigningKey::parse(bom.as_bytes()), Some(SigningKey([10; 32])));
         assert_eq!(SigningKey::parse(b"short"), None);
         assert_eq!(SigningKey::parse("zz".repeat(32).as_bytes()), None);
         assert_eq!(format!("{:?}", SigningKey([1; 32])), "SigningKey(..)");

@@ -205,7 +205,8 @@ impl PlanDoc {
     pub fn load(path: &Path) -> Result<PlanDoc, PlanFileError> {
         let p = crate::input::display_name(path);
         let bytes = crate::input::read_input(path).map_err(|source| PlanFileError::Read { path: p.clone(), source })?;
-        let doc: PlanDoc = serde_json::from_slice(&bytes).map_err(|e| PlanFileError::Parse {
+        let json = bytes.strip_prefix(crate::input::BOM).unwrap_or(&bytes);
+        let doc: PlanDoc = serde_json::from_slice(json).map_err(|e| PlanFileError::Parse {
             path: p.clone(),
             line: e.line(),
             column: e.column(),

@@ -30,6 +30,14 @@ use std::path::Path;
 pub const DEFAULT_K: usize = 5;
 /// Largest accepted `k`: Yen's algorithm is O(k * n * Dijkstra); beyond this it is a typo.
 pub const MAX_K: usize = 100;
+/// Most obstacles in a mission file (the largest shipped has 200, the 50-UAV benchmark
+/// field 5,000): a file with more is refused before it is parsed, so that a huge one
+/// cannot cost gigabytes of memory first.
+pub const MAX_OBSTACLES: usize = 10_000;
+/// Longest `name`, in characters (it goes into the plan, the picture and the output).
+pub const MAX_NAME_CHARS: usize = 256;
+/// Longest UAV `id` or obstacle `kind`, in characters.
+pub const MAX_ID_CHARS: usize = 64;
 
 /// Share of the cruise airspeed above and below it that an aircraft may fly when its mission
 /// file writes no `min_airspeed_mps`/`max_airspeed_mps` (ArduPlane's own range,
@@ -326,11 +334,36 @@ impl Scenario {
 
     /// Parse and validate `text`; `file` names it in error messages.
     pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
+        too_many_obstacles(text, file)?;
         let raw: raw::RawScenario = parse_toml(text, file)?;
         let mut v = validate::Validator { problems: Vec::new() };
         let scenario = v.scenario(raw);
         if v.problems.is_empty() { Ok(scenario) } else { Err(located_error(text, file, v.problems)) }
     }
+}
+
+/// More `[[obstacle]]` tables than [`MAX_OBSTACLES`], found by a scan of the lines before
+/// the file is parsed: an error at the first one over the cap. (Obstacles given another
+/// way, as an inline array, are counted after parsing, in the validation.)
+fn too_many_obstacles(text: &str, file: &str) -> Result<(), ScenarioError> {
+    let is_header = |l: &str| {
+        let l = l.trim_start();
+        let Some(rest) = l.strip_prefix("[[") else { return false };
+        let Some(end) = rest.find("]]") else { return false };
+        rest[..end].trim() == "obstacle"
+    };
+    let Some((line, _)) = text.lines().enumerate().filter(|(_, l)| is_header(l)).nth(MAX_OBSTACLES) else {
+        return Ok(());
+    };
+    Err(ScenarioError {
+        file: file.to_string(),
+        problems: vec![Problem {
+            line: line + 1,
+            column: 1,
+            field: format!("obstacle[{MAX_OBSTACLES}]"),
+            message: format!("a mission file holds at most {MAX_OBSTACLES} obstacles (the limit); this one has more"),
+        }],
+    })
 }
 
 /// Read the raw shape of any TOML file with serde, a syntax, type or unknown-key error

@@ -7,8 +7,8 @@ use super::raw::{
     RawAircraft, RawBounds, RawControl, RawDiscretise, RawObstacle, RawOrigin, RawPlanner, RawScenario, RawUav,
 };
 use super::{
-    Aircraft, Bounds, ControlSettings, DEFAULT_K, DEFAULT_MAX_OVERLAP, Discretise, MAX_K, Origin, PlannerSettings,
-    Scenario, UavSpec,
+    Aircraft, Bounds, ControlSettings, DEFAULT_K, DEFAULT_MAX_OVERLAP, Discretise, MAX_ID_CHARS, MAX_K, MAX_NAME_CHARS,
+    MAX_OBSTACLES, Origin, PlannerSettings, Scenario, UavSpec,
 };
 use crate::geometry::{Obstacle, Vec3};
 use crate::ids::SystemId;
@@ -177,6 +177,19 @@ impl Validator {
         if raw.name.trim().is_empty() {
             self.err(path!["name"], "must not be empty");
         }
+        let name_chars = raw.name.chars().count();
+        if name_chars > MAX_NAME_CHARS {
+            self.err(path!["name"], format!("at most {MAX_NAME_CHARS} characters (the limit), got {name_chars}"));
+        }
+        if raw.obstacles.len() > MAX_OBSTACLES {
+            self.err(
+                path!["obstacle", MAX_OBSTACLES],
+                format!(
+                    "a mission file holds at most {MAX_OBSTACLES} obstacles (the limit), got {}",
+                    raw.obstacles.len()
+                ),
+            );
+        }
         let k = self.k(raw.k);
         let origin = self.origin(&raw.origin);
         let bounds = self.bounds(&raw.bounds);
@@ -191,7 +204,7 @@ impl Validator {
         let planner = self.planner(&raw.planner);
 
         let mut obstacles = Vec::with_capacity(raw.obstacles.len());
-        for (i, o) in raw.obstacles.iter().enumerate() {
+        for (i, o) in raw.obstacles.iter().enumerate().take(MAX_OBSTACLES) {
             if let Some(ob) = self.obstacle(i, o) {
                 obstacles.push(ob);
             }
@@ -326,8 +339,14 @@ impl Validator {
         let mut uavs: Vec<UavSpec> = Vec::with_capacity(raw.len());
         for (i, u) in raw.iter().enumerate() {
             let base = path!["uav", i];
+            let id_chars = u.id.chars().count();
             if u.id.trim().is_empty() {
                 self.err(path!["uav", i, "id"], "must not be empty");
+            } else if id_chars > MAX_ID_CHARS {
+                self.err(
+                    path!["uav", i, "id"],
+                    format!("at most {MAX_ID_CHARS} characters (the limit), got {id_chars}"),
+                );
             } else if let Some(j) = uavs.iter().position(|o| o.id == u.id) {
                 self.err(path!["uav", i, "id"], format!("duplicate id \"{}\" (also uav[{j}])", u.id));
             }
@@ -337,7 +356,8 @@ impl Validator {
             let own_range = u.min_airspeed_mps.is_some() || u.max_airspeed_mps.is_some() || given_range;
             let aircraft = self.aircraft(base.clone(), defaults, &u.limits(), own_range);
             self.check_speed_range(base.clone(), &aircraft);
-            let what = format!("uav \"{}\"", u.id);
+            // Never more of an over-long id than the limit in a message.
+            let what = format!("uav \"{}\"", u.id.chars().take(MAX_ID_CHARS).collect::<String>());
             self.placement(path!["uav", i, "position"], &what, position, bounds, obstacles, aircraft.clearance_m);
             if position.metric_distance(&target) < 1e-6 {
                 self.err(path!["uav", i, "position"], format!("{what} starts at the target"));
@@ -407,6 +427,10 @@ impl Validator {
                     );
                 }
                 Some(Obstacle::Cylinder { cx: center[0], cy: center[1], radius, base_z: base, top_z: top })
+            }
+            other if other.chars().count() > MAX_ID_CHARS => {
+                self.err(path!["obstacle", i, "kind"], "unknown obstacle kind (expected \"sphere\" or \"cylinder\")");
+                None
             }
             other => {
                 self.err(

@@ -42,6 +42,10 @@ use std::time::Duration;
 pub const DEFAULT_BIND: &str = "127.0.0.1:8080";
 pub const DEFAULT_TOKEN_FILE: &str = "/etc/rendezvous/token";
 pub const DEFAULT_STORE: &str = "/var/lib/rendezvous/rendezvous.db";
+/// The bearer token: at least this many characters (`install.sh` writes 64)...
+pub const MIN_TOKEN_CHARS: usize = 16;
+/// ...in a file of at most this many bytes.
+pub const MAX_TOKEN_FILE_BYTES: u64 = crate::input::MAX_SECRET_BYTES;
 
 /// What an abort commands every UAV of the flight to do.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -195,19 +199,21 @@ fn relative_to(dir: &Path, p: PathBuf) -> PathBuf {
 }
 
 impl Config {
-    /// Read `file` (or the defaults without one) and apply `over`.
+    /// Read `file` (or the defaults without one) and apply `over`. The file is read as
+    /// every input is ([`crate::input`]): a regular file of at most
+    /// [`crate::input::MAX_CONFIG_BYTES`], a leading byte order mark dropped.
     pub fn load(file: Option<&Path>, over: &Overrides) -> Result<Config, ConfigError> {
         match file {
             Some(path) => {
-                let name = path.display().to_string();
-                let text = std::fs::read_to_string(path).map_err(|e| {
+                let name = crate::input::display_name(path);
+                let text = crate::input::read_text_within(path, crate::input::MAX_CONFIG_BYTES).map_err(|e| {
                     ConfigError::File(ScenarioError {
                         file: name.clone(),
                         problems: vec![crate::scenario::Problem {
                             line: 0,
                             column: 0,
                             field: String::new(),
-                            message: format!("cannot read: {e}"),
+                            message: e.to_string(),
                         }],
                     })
                 })?;
@@ -371,24 +377,37 @@ impl Config {
         Ok(())
     }
 
-    /// The bearer token: the token file's first line, trimmed. Missing, unreadable or
-    /// empty is bad input, since every mutating route needs it.
+    /// The bearer token: the token file's only line, without a byte order mark and the
+    /// whitespace around it; at least [`MIN_TOKEN_CHARS`] visible ASCII characters (what an
+    /// `Authorization` header can carry), in a regular file of at most
+    /// [`MAX_TOKEN_FILE_BYTES`]. Anything else is bad input naming the file, since every
+    /// mutating route needs the token.
     pub fn read_token(&self) -> Result<String, ConfigError> {
-        let text = std::fs::read_to_string(&self.token_file).map_err(|e| {
+        let file = self.token_file.display();
+        let bad = |what: String| {
             ConfigError::Value(format!(
-                "http.token_file {}: cannot read the bearer token: {e} (write one, e.g. `head -c 32 /dev/urandom | od -An -tx1 | tr -d ' \\n' > {}`)",
-                self.token_file.display(),
-                self.token_file.display()
+                "http.token_file {file}: {what} (write one, e.g. `head -c 32 /dev/urandom | od -An -tx1 | tr -d ' \\n' > {file}`)"
             ))
-        })?;
-        let token = text.lines().next().unwrap_or("").trim().to_string();
+        };
+        let text = crate::input::read_text_within(&self.token_file, MAX_TOKEN_FILE_BYTES)
+            .map_err(|e| bad(format!("cannot read the bearer token: the file {e}")))?;
+        let token = text.trim();
         if token.is_empty() {
-            return Err(ConfigError::Value(format!(
-                "http.token_file {}: the file is empty",
-                self.token_file.display()
+            return Err(bad("the file is empty".into()));
+        }
+        if token.contains(char::is_whitespace) {
+            return Err(bad("the file holds more than one word or line; the token is its only line".into()));
+        }
+        if let Some((i, c)) = token.chars().enumerate().find(|(_, c)| !c.is_ascii_graphic()) {
+            return Err(bad(format!(
+                "character {} of the token ({c:?}) is not visible ASCII, which an Authorization header cannot carry",
+                i + 1
             )));
         }
-        Ok(token)
+        if token.len() < MIN_TOKEN_CHARS {
+            return Err(bad(format!("the token is {} characters; at least {MIN_TOKEN_CHARS} are needed", token.len())));
+        }
+        Ok(token.to_string())
     }
 }
 
@@ -475,16 +494,32 @@ wait_s = 10
     }
 
     #[test]
-    fn the_token_is_required() {
+    fn the_token_is_required_and_checked() {
         let dir = tempfile::tempdir().unwrap();
         let mut c = parse("").unwrap();
         c.token_file = dir.path().join("missing");
         assert!(c.read_token().unwrap_err().to_string().contains("cannot read"));
-        std::fs::write(dir.path().join("t"), "  \n").unwrap();
         c.token_file = dir.path().join("t");
-        assert!(c.read_token().unwrap_err().to_string().contains("empty"));
-        std::fs::write(dir.path().join("t"), "s3cret\n").unwrap();
-        assert_eq!(c.read_token().unwrap(), "s3cret");
+        let token = |text: &[u8]| {
+            std::fs::write(dir.path().join("t"), text).unwrap();
+            c.read_token().map_err(|e| e.to_string())
+        };
+        let err = token(b"  \n").unwrap_err();
+        assert!(err.starts_with(&format!("http.token_file {}: the file is empty", c.token_file.display())), "{err}");
+        assert_eq!(token(b"s3cret-s3cret-s3cret\n").unwrap(), "s3cret-s3cret-s3cret");
+        // A byte order mark, CRLF and trailing blank lines are not part of it.
+        assert_eq!(token(b"\xEF\xBB\xBFs3cret-s3cret-s3cret\r\n\r\n").unwrap(), "s3cret-s3cret-s3cret");
+        assert!(token(b"s3cret\n").unwrap_err().contains("the token is 6 characters; at least 16 are needed"));
+        assert!(token(b"s3cret-s3cret-s3cret\nsecond\n").unwrap_err().contains("more than one word or line"));
+        assert!(token("s3cret-s3cret-s3cr\u{e9}t".as_bytes()).unwrap_err().contains("character 19 of the token"));
+        let big = token(&[b'a'; 4097]).unwrap_err();
+        assert!(big.contains("the file is larger than the input limit of 4 KiB (4096 bytes)"), "{big}");
+        c.token_file = "/dev/zero".into();
+        let dev = c.read_token().unwrap_err().to_string();
+        assert!(
+            dev.starts_with("http.token_file /dev/zero: cannot read the bearer token: the file is not a regular file"),
+            "{dev}"
+        );
     }
 
     #[test]
