@@ -10,6 +10,11 @@
 //! bind = "127.0.0.1:8080"              # "127.0.0.1:0" picks a port
 //! token_file = "/etc/rendezvous/token" # bearer token for every POST/PUT/DELETE
 //! read_requires_token = false          # true: GETs need it too (health and the page excepted)
+//! max_connections = 1024               # connections held at once (under the fd limit)
+//! header_read_timeout_s = 10.0         # a request head must arrive within this
+//! body_read_timeout_s = 30.0           # a request body within this after its head (else 408)
+//! idle_timeout_s = 60.0                # a kept-alive connection without a request is closed
+//! shutdown_grace_s = 5.0               # on SIGTERM, connections still open after this are closed
 //! [[link]]
 //! url = "udpin:0.0.0.0:14550"
 //! signing_key_file = ""                # optional
@@ -25,6 +30,7 @@
 //! lead_s = 4.0                         # as `fly --lead`
 //! ```
 
+use super::http_limits::{HttpLimits, RawHttpLimits};
 use crate::link::{LinkConfig, LinkOptions, LinkUrl};
 use crate::scenario::{KeyPath, ScenarioError, Seg, located_error, parse_toml};
 use crate::wire::modes::ArduPlaneMode;
@@ -36,6 +42,10 @@ use std::time::Duration;
 pub const DEFAULT_BIND: &str = "127.0.0.1:8080";
 pub const DEFAULT_TOKEN_FILE: &str = "/etc/rendezvous/token";
 pub const DEFAULT_STORE: &str = "/var/lib/rendezvous/rendezvous.db";
+/// The bearer token: at least this many characters (`install.sh` writes 64)...
+pub const MIN_TOKEN_CHARS: usize = 16;
+/// ...in a file of at most this many bytes.
+pub const MAX_TOKEN_FILE_BYTES: u64 = crate::input::MAX_SECRET_BYTES;
 
 /// What an abort commands every UAV of the flight to do.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -74,6 +84,8 @@ pub struct Config {
     pub bind: SocketAddr,
     pub token_file: PathBuf,
     pub read_requires_token: bool,
+    /// Connection cap and deadlines (`[http] max_connections`, `*_timeout_s`, `shutdown_grace_s`).
+    pub http: HttpLimits,
     pub links: Vec<ResolvedLink>,
     pub gcs_sysid: u8,
     pub gcs_compid: u8,
@@ -128,6 +140,12 @@ struct RawHttp {
     bind: Option<String>,
     token_file: Option<PathBuf>,
     read_requires_token: Option<bool>,
+    // Connection cap and deadlines: `HttpLimits`.
+    max_connections: Option<i64>,
+    header_read_timeout_s: Option<f64>,
+    body_read_timeout_s: Option<f64>,
+    idle_timeout_s: Option<f64>,
+    shutdown_grace_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -181,19 +199,21 @@ fn relative_to(dir: &Path, p: PathBuf) -> PathBuf {
 }
 
 impl Config {
-    /// Read `file` (or the defaults without one) and apply `over`.
+    /// Read `file` (or the defaults without one) and apply `over`. The file is read as
+    /// every input is ([`crate::input`]): a regular file of at most
+    /// [`crate::input::MAX_CONFIG_BYTES`], a leading byte order mark dropped.
     pub fn load(file: Option<&Path>, over: &Overrides) -> Result<Config, ConfigError> {
         match file {
             Some(path) => {
-                let name = path.display().to_string();
-                let text = std::fs::read_to_string(path).map_err(|e| {
+                let name = crate::input::display_name(path);
+                let text = crate::input::read_text_within(path, crate::input::MAX_CONFIG_BYTES).map_err(|e| {
                     ConfigError::File(ScenarioError {
                         file: name.clone(),
                         problems: vec![crate::scenario::Problem {
                             line: 0,
                             column: 0,
                             field: String::new(),
-                            message: format!("cannot read: {e}"),
+                            message: e.to_string(),
                         }],
                     })
                 })?;
@@ -216,6 +236,18 @@ impl Config {
             }),
             None => DEFAULT_BIND.parse().expect("default bind address"),
         };
+
+        let h = &raw.http;
+        let http = HttpLimits::check(
+            RawHttpLimits {
+                max_connections: h.max_connections,
+                header_read_timeout_s: h.header_read_timeout_s,
+                body_read_timeout_s: h.body_read_timeout_s,
+                idle_timeout_s: h.idle_timeout_s,
+                shutdown_grace_s: h.shutdown_grace_s,
+            },
+            &mut problems,
+        );
 
         let mut links = Vec::new();
         for (i, l) in raw.links.iter().enumerate() {
@@ -286,6 +318,7 @@ impl Config {
             bind,
             token_file,
             read_requires_token: raw.http.read_requires_token.unwrap_or(false),
+            http,
             links,
             gcs_sysid,
             gcs_compid,
@@ -344,24 +377,37 @@ impl Config {
         Ok(())
     }
 
-    /// The bearer token: the token file's first line, trimmed. Missing, unreadable or
-    /// empty is bad input, since every mutating route needs it.
+    /// The bearer token: the token file's only line, without a byte order mark and the
+    /// whitespace around it; at least [`MIN_TOKEN_CHARS`] visible ASCII characters (what an
+    /// `Authorization` header can carry), in a regular file of at most
+    /// [`MAX_TOKEN_FILE_BYTES`]. Anything else is bad input naming the file, since every
+    /// mutating route needs the token.
     pub fn read_token(&self) -> Result<String, ConfigError> {
-        let text = std::fs::read_to_string(&self.token_file).map_err(|e| {
+        let file = self.token_file.display();
+        let bad = |what: String| {
             ConfigError::Value(format!(
-                "http.token_file {}: cannot read the bearer token: {e} (write one, e.g. `head -c 32 /dev/urandom | od -An -tx1 | tr -d ' \\n' > {}`)",
-                self.token_file.display(),
-                self.token_file.display()
+                "http.token_file {file}: {what} (write one, e.g. `head -c 32 /dev/urandom | od -An -tx1 | tr -d ' \\n' > {file}`)"
             ))
-        })?;
-        let token = text.lines().next().unwrap_or("").trim().to_string();
+        };
+        let text = crate::input::read_text_within(&self.token_file, MAX_TOKEN_FILE_BYTES)
+            .map_err(|e| bad(format!("cannot read the bearer token: the file {e}")))?;
+        let token = text.trim();
         if token.is_empty() {
-            return Err(ConfigError::Value(format!(
-                "http.token_file {}: the file is empty",
-                self.token_file.display()
+            return Err(bad("the file is empty".into()));
+        }
+        if token.contains(char::is_whitespace) {
+            return Err(bad("the file holds more than one word or line; the token is its only line".into()));
+        }
+        if let Some((i, c)) = token.chars().enumerate().find(|(_, c)| !c.is_ascii_graphic()) {
+            return Err(bad(format!(
+                "character {} of the token ({c:?}) is not visible ASCII, which an Authorization header cannot carry",
+                i + 1
             )));
         }
-        Ok(token)
+        if token.len() < MIN_TOKEN_CHARS {
+            return Err(bad(format!("the token is {} characters; at least {MIN_TOKEN_CHARS} are needed", token.len())));
+        }
+        Ok(token.to_string())
     }
 }
 
@@ -448,15 +494,52 @@ wait_s = 10
     }
 
     #[test]
-    fn the_token_is_required() {
+    fn the_token_is_required_and_checked() {
         let dir = tempfile::tempdir().unwrap();
         let mut c = parse("").unwrap();
         c.token_file = dir.path().join("missing");
         assert!(c.read_token().unwrap_err().to_string().contains("cannot read"));
-        std::fs::write(dir.path().join("t"), "  \n").unwrap();
         c.token_file = dir.path().join("t");
-        assert!(c.read_token().unwrap_err().to_string().contains("empty"));
-        std::fs::write(dir.path().join("t"), "s3cret\n").unwrap();
-        assert_eq!(c.read_token().unwrap(), "s3cret");
+        let token = |text: &[u8]| {
+            std::fs::write(dir.path().join("t"), text).unwrap();
+            c.read_token().map_err(|e| e.to_string())
+        };
+        let err = token(b"  \n").unwrap_err();
+        assert!(err.starts_with(&format!("http.token_file {}: the file is empty", c.token_file.display())), "{err}");
+        assert_eq!(token(b"s3cret-s3cret-s3cret\n").unwrap(), "s3cret-s3cret-s3cret");
+        // A byte order mark, CRLF and trailing blank lines are not part of it.
+        assert_eq!(token(b"\xEF\xBB\xBFs3cret-s3cret-s3cret\r\n\r\n").unwrap(), "s3cret-s3cret-s3cret");
+        assert!(token(b"s3cret\n").unwrap_err().contains("the token is 6 characters; at least 16 are needed"));
+        assert!(token(b"s3cret-s3cret-s3cret\nsecond\n").unwrap_err().contains("more than one word or line"));
+        assert!(token("s3cret-s3cret-s3cr\u{e9}t".as_bytes()).unwrap_err().contains("character 19 of the token"));
+        let big = token(&[b'a'; 4097]).unwrap_err();
+        assert!(big.contains("the file is larger than the input limit of 4 KiB (4096 bytes)"), "{big}");
+        c.token_file = "/dev/zero".into();
+        let dev = c.read_token().unwrap_err().to_string();
+        assert!(
+            dev.starts_with("http.token_file /dev/zero: cannot read the bearer token: the file is not a regular file"),
+            "{dev}"
+        );
+    }
+
+    #[test]
+    fn http_limits_have_defaults_and_are_checked() {
+        let d = parse("").unwrap().http;
+        assert_eq!(d, HttpLimits::default());
+        assert_eq!(d.max_connections, 1024);
+        // The documented file gives the defaults.
+        let doc = include_str!("../../deploy/config.toml");
+        assert_eq!(parse(doc).unwrap().http, d, "deploy/config.toml's [http] limits are the defaults");
+        let c = parse("[http]\nmax_connections = 64\nheader_read_timeout_s = 2.5\nshutdown_grace_s = 1\n").unwrap();
+        assert_eq!(c.http.max_connections, 64);
+        assert_eq!(c.http.header_read_timeout, Duration::from_millis(2500));
+        assert_eq!(c.http.shutdown_grace, Duration::from_secs(1));
+        assert_eq!(c.http.idle_timeout, d.idle_timeout);
+        let e = parse("[http]\nmax_connections = 0\nidle_timeout_s = -1\nbody_read_timeout_s = nan\n").unwrap_err();
+        let lines: Vec<String> = e.to_string().lines().map(String::from).collect();
+        assert_eq!(lines.len(), 3, "{e}");
+        assert!(lines[0].starts_with("c.toml:2:1: `http.max_connections`: must be within 1..=1000000, got 0"), "{e}");
+        assert!(lines[1].starts_with("c.toml:4:1: `http.body_read_timeout_s`: must be a number of seconds"), "{e}");
+        assert!(lines[2].starts_with("c.toml:3:1: `http.idle_timeout_s`"), "{e}");
     }
 }
