@@ -9,7 +9,13 @@
 //! 3. the same wind, `--no-control`: every aircraft arrives; its spread is printed.
 //!
 //! Case 1 is also flown with the pymavlink stubs (`sitl/launch.py`, their default ArduPlane
-//! guidance) and both spreads are printed side by side. After every flight no process it
+//! guidance) and both spreads are printed side by side.
+//!
+//! Then three generated fields ([`GENERATED`], issue 23's families: a city, a 200 m climb
+//! with helices, a paper-like 3/26 field with a range of starting altitudes), each flown by
+//! three ArduPlanes and by the stubs, still air, control on: `fly` exits 0, every spread
+//! under 1 s, every aircraft within 30 m of the target, the stubs' spread within 0.5 s of
+//! ArduPlane's. After every flight no process it
 //! started is left and the harness's temporary directories are gone.
 //!
 //! The binary: `ARDUPLANE_BIN` (`plane.parm` next to it, or `ARDUPLANE_DEFAULTS`), else the
@@ -243,12 +249,17 @@ fn read_lines(r: impl std::io::Read + Send + 'static, tx: mpsc::Sender<Line>, wr
 }
 
 fn fly(case: &str, bin: &Path, aircraft: Aircraft, control: bool) -> Flight {
+    fly_mission(case, &root().join(MISSION), bin, aircraft, control)
+}
+
+/// One flight of the mission file `mission`.
+fn fly_mission(case: &str, mission: &Path, bin: &Path, aircraft: Aircraft, control: bool) -> Flight {
     let started = Instant::now();
     let dir = tempfile::tempdir().unwrap();
     let dir_path = dir.path().to_path_buf();
     let (plan_path, report_path, log) =
         (dir.path().join("plan.json"), dir.path().join("report.json"), dir.path().join("aircraft.jsonl"));
-    let mission = root().join(MISSION);
+    let mission = mission.to_path_buf();
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_rendezvous"));
     cmd.arg("fly")
         .arg(&mission)
@@ -429,6 +440,13 @@ fn check_spread(f: &Flight, max_s: f64) -> Result<(), String> {
     }
 }
 
+/// The generated fields flown (family, seed): three UAVs each.
+const GENERATED: [(rendezvous::testkit::Family, u64); 3] = [
+    (rendezvous::testkit::Family::City, 0),
+    (rendezvous::testkit::Family::Climb, 11),
+    (rendezvous::testkit::Family::Paper, 0),
+];
+
 #[test]
 fn paper_mission_against_arduplane_sitl() {
     let bin = match find_arduplane() {
@@ -466,11 +484,41 @@ fn paper_mission_against_arduplane_sitl() {
     expect(check_arrived(&open), &open);
     expect(check_arrived(&stubs), &stubs);
 
+    let fields = tempfile::tempdir().unwrap();
+    let mut generated: Vec<(Flight, Flight)> = Vec::new();
+    for (i, (family, seed)) in GENERATED.into_iter().enumerate() {
+        let text = rendezvous::testkit::mission_toml(&rendezvous::testkit::family_field(family, seed)).unwrap();
+        let path = fields.path().join(format!("{family}-{seed}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let name = format!("{family}-{seed}");
+        let real = fly_mission(&format!("{name}, control (ArduPlane)"), &path, &bin, ap(3 + i as u32, None), true);
+        let stub = fly_mission(&format!("{name}, control (stubs)"), &path, &bin, Aircraft::Stubs, true);
+        generated.push((real, stub));
+    }
+    for (real, stub) in &generated {
+        for f in [real, stub] {
+            expect(check_arrived(f), f);
+            expect(check_closest(f), f);
+            expect(check_spread(f, 1.0), f);
+        }
+        let d = (real.spread().unwrap_or(f64::NAN) - stub.spread().unwrap_or(f64::NAN)).abs();
+        let near = if d < 0.5 {
+            Ok(())
+        } else {
+            Err(format!("{}: stubs' spread {d:.3} s from ArduPlane's (0.5 s allowed)", stub.case))
+        };
+        expect(near, stub);
+    }
+
     let (s_ap, s_stub) = (still.spread().unwrap_or(f64::NAN), stubs.spread().unwrap_or(f64::NAN));
     let diff = (s_stub - s_ap).abs();
     say("arduplane_e2e summary:");
     for f in [&still, &windy, &open, &stubs] {
         say(&f.summary());
+    }
+    for (real, stub) in &generated {
+        say(&real.summary());
+        say(&stub.summary());
     }
     say(&format!(
         "  case 1 spread: stubs {s_stub:.3} s, ArduPlane {s_ap:.3} s, |difference| {diff:.3} s ({} 0.5 s)",
