@@ -25,6 +25,9 @@ fn plan_writes_json_with_candidates() {
     assert_eq!(uavs.len(), 3);
     for u in uavs {
         assert!(u["id"].is_string() && u["sysid"].is_u64());
+        let range = &u["airspeed_range"];
+        assert_eq!((range["min_mps"].as_f64(), range["max_mps"].as_f64()), (Some(16.0), Some(24.0)));
+        assert_eq!(range["source"], "file", "the mission file writes the range");
         let c = u["candidates"].as_array().unwrap();
         assert_eq!(c.len(), 5);
         assert_eq!(c[0]["rank"], 1);
@@ -46,6 +49,35 @@ fn plan_writes_json_with_candidates() {
     for stage in ["graph", "kbest", "qhull"] {
         assert!(v["timings_ms"][stage].is_number(), "timings_ms.{stage}");
     }
+}
+
+#[test]
+fn a_range_not_written_is_the_default_band_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("missions/paper-3uav.toml")).unwrap();
+    let text: String = text.lines().filter(|l| !l.contains("_airspeed_mps")).map(|l| format!("{l}\n")).collect();
+    let text = text.replace("id = \"uav3\"\n", "id = \"uav3\"\nmax_airspeed_mps = 23.0\n");
+    let (mission, out) = (dir.path().join("m.toml"), dir.path().join("plan.json"));
+    std::fs::write(&mission, text).unwrap();
+    let st = rendezvous().arg("plan").arg(&mission).arg("--json").arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let got: Vec<(f64, f64, String)> = v["uavs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|u| {
+            let r = &u["airspeed_range"];
+            (r["min_mps"].as_f64().unwrap(), r["max_mps"].as_f64().unwrap(), r["source"].as_str().unwrap().to_string())
+        })
+        .collect();
+    let band = (16.0, 24.0, "default".to_string());
+    assert_eq!(got, [band.clone(), band, (16.0, 23.0, "file".to_string())]);
+    let limit = &v["uavs"][0]["limits"][1];
+    assert_eq!(
+        (limit["name"].as_str(), limit["source"].as_str()),
+        (Some("min_airspeed_mps"), Some("default band (cruise +-20%)"))
+    );
 }
 
 #[test]

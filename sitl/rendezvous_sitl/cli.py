@@ -50,8 +50,8 @@ def parser() -> argparse.ArgumentParser:
                    help="ap: set an ArduPlane parameter of the model (repeatable; also settable by PARAM_SET): "
                         + ", ".join(ApParams.names()) + "; defaults are ArduPilot SITL's plane.parm")
     g.add_argument("--load-factor", type=float, help="paper3d: max load factor eta (bank = acos(1/eta)); default file's or 1.414")
-    g.add_argument("--min-airspeed", type=float, help="AIRSPEED_MIN: DO_CHANGE_SPEED lower limit (default file's, else ap 10, paper3d 5)")
-    g.add_argument("--max-airspeed", type=float, help="AIRSPEED_MAX: DO_CHANGE_SPEED upper limit (default file's, else ap 30, paper3d 60)")
+    g.add_argument("--min-airspeed", type=float, help="AIRSPEED_MIN: DO_CHANGE_SPEED lower limit (default the file's, else plane.parm's 10)")
+    g.add_argument("--max-airspeed", type=float, help="AIRSPEED_MAX: DO_CHANGE_SPEED upper limit (default the file's, else plane.parm's 30)")
     g.add_argument("--max-accel", type=float, default=1.5, help="paper3d: airspeed change limit m/s^2")
     g.add_argument("--max-climb", type=float, help="TECS_CLMB_MAX: climb rate limit m/s (default 5)")
     g.add_argument("--max-sink", type=float, help="TECS_SINK_MAX: sink rate limit m/s (default 5)")
@@ -160,8 +160,9 @@ def build_config(a) -> Config:
         max_climb=a.max_climb if a.max_climb is not None else 5.0,
         max_sink=a.max_sink if a.max_sink is not None else 5.0,
         roll_rate=math.radians(a.roll_rate),
-        min_airspeed=minv if minv is not None else 5.0,
-        max_airspeed=maxv if maxv is not None else 60.0,
+        # no range written or given: ArduPlane's (plane.parm), which PARAM_REQUEST_READ reports
+        min_airspeed=minv if minv is not None else ApParams.AIRSPEED_MIN,
+        max_airspeed=maxv if maxv is not None else ApParams.AIRSPEED_MAX,
         lookahead_s=a.lookahead_s, lookahead_min=a.lookahead_min,
         lookahead3d_r=a.lookahead3d_r, lookahead3d_s=a.lookahead3d_s)
     lim.min_airspeed = min(lim.min_airspeed, cfg.airspeed)

@@ -79,3 +79,32 @@ def test_ap_parameters_from_plane_parm_file_and_flags():
         cfg("--param", "WP_RADIUS", "x")
     g = cfg("--gust-std", "1.5", "--gust-tau", "3", "--seed", "4")
     assert (g.gust_std, g.gust_tau) == (1.5, 3.0) and g.wind_seed is not None
+
+
+def test_airspeed_range_reads_answer_as_arduplane_does(tmp_path):
+    """PARAM_REQUEST_READ of AIRSPEED_MIN/MAX: plane.parm's 10/30 (INT16, as ArduPlane 4.5.6 types
+    them) where neither the mission file nor a flag gives a range, in both flight models; else
+    the file's or the flag's range."""
+    from conftest import Wire
+    from rendezvous_sitl.mav import mavlink as C
+    from rendezvous_sitl.vehicle import Vehicle
+
+    def answers(c):
+        veh, w, got = Vehicle(c), Wire(), {}
+        for name in ("AIRSPEED_MIN", "AIRSPEED_MAX"):
+            veh.handle(w.up(C.MAVLink_param_request_read_message(c.sysid, 1, name.encode(), -1)), 0)
+            (pv,) = w.down(veh.drain())
+            assert pv.param_id == name and pv.param_type == C.MAV_PARAM_TYPE_INT16, pv
+            got[name] = pv.param_value
+        return got["AIRSPEED_MIN"], got["AIRSPEED_MAX"]
+
+    for guidance in ("ap", "paper3d"):
+        assert answers(cfg("--mission", DATA, "--uav", "alpha", "--guidance", guidance)) == (10.0, 30.0), guidance
+        flags = cfg("--mission", DATA, "--uav", "alpha", "--guidance", guidance, "--min-airspeed", "12",
+                    "--max-airspeed", "26")
+        assert answers(flags) == (12.0, 26.0), guidance
+        written = tmp_path / f"ranged-{guidance}.toml"
+        text = open(DATA).read().replace("max_load_factor = 1.5", "max_load_factor = 1.5\nmin_airspeed_mps = 15.0\n"
+                                         "max_airspeed_mps = 27.0")
+        written.write_text(text)
+        assert answers(cfg("--mission", str(written), "--uav", "alpha", "--guidance", guidance)) == (15.0, 27.0)

@@ -13,7 +13,7 @@ use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::link::Gcs;
 use crate::plandoc::doc::LimitDoc;
-use crate::plandoc::limits::{self, AUTOPILOT_PARAMS};
+use crate::plandoc::limits::{self, AUTOPILOT_PARAMS, PX4_AIRSPEED_PARAMS};
 use crate::scenario::{AltitudeFrame, Bounds, Scenario};
 use crate::upload::Command;
 use crate::vehicle::{Position, VehicleHandle, VehicleState};
@@ -21,7 +21,8 @@ use crate::wire::modes::ArduPlaneMode;
 use futures::future::join_all;
 use mavlink::MessageData as _;
 use mavlink::dialects::common::{
-    GLOBAL_POSITION_INT_DATA, HOME_POSITION_DATA, MISSION_CURRENT_DATA, POSITION_TARGET_GLOBAL_INT_DATA, VFR_HUD_DATA,
+    GLOBAL_POSITION_INT_DATA, HOME_POSITION_DATA, MISSION_CURRENT_DATA, MavAutopilot, POSITION_TARGET_GLOBAL_INT_DATA,
+    VFR_HUD_DATA,
 };
 use std::time::Duration;
 use tokio::time::Instant;
@@ -169,13 +170,22 @@ pub(super) async fn wait_ready(
 }
 
 /// Stage 4: the aircraft's own limits, the stricter of them and the file's: the scenario as
-/// limited, and per UAV the record of every limit used.
+/// limited, and per UAV the record of every limit used. A UAV whose file writes no airspeed
+/// range plans in its autopilot's (`AIRSPEED_MIN..AIRSPEED_MAX`; PX4 `FW_AIRSPD_*`), or in
+/// the default band when the autopilot does not report one; an info line per UAV says
+/// which.
 pub(super) async fn read_limits(
     handles: &[VehicleHandle],
     scenario: &Scenario,
     events: &mut impl FnMut(FlyEvent),
 ) -> Result<(Scenario, Vec<Vec<LimitDoc>>), FlyError> {
-    let params = join_all(handles.iter().map(|h| h.read_params(AUTOPILOT_PARAMS))).await;
+    let params = join_all(handles.iter().map(|h| async move {
+        let px4 = h.state().borrow().autopilot == MavAutopilot::MAV_AUTOPILOT_PX4 as u8;
+        let names: Vec<&str> =
+            AUTOPILOT_PARAMS.iter().chain(if px4 { PX4_AIRSPEED_PARAMS } else { &[] }).copied().collect();
+        h.read_params(&names).await
+    }))
+    .await;
     let mut limited = scenario.clone();
     let mut limit_docs = Vec::with_capacity(handles.len());
     for (i, r) in params.into_iter().enumerate() {
@@ -199,9 +209,11 @@ pub(super) async fn read_limits(
             }
         };
         let u = &mut limited.uavs[i];
-        let (a, docs) = limits::apply(&u.id, &u.aircraft, &values)?;
-        u.aircraft = a;
-        limit_docs.push(docs);
+        let l = limits::apply(&u.id, &u.aircraft, u.airspeed_range, &values)?;
+        events(FlyEvent::Info(l.range_note));
+        u.aircraft = l.aircraft;
+        u.airspeed_range = l.airspeed_range;
+        limit_docs.push(l.docs);
     }
     Ok((limited, limit_docs))
 }
@@ -442,5 +454,60 @@ mod tests {
         assert!(text.starts_with("holding the aircraft in LOITER before planning failed: uav1 (sysid 1): a loiter entered here (WP_LOITER_RAD 80 m"), "{text}");
         assert!(text.contains("reaches 140 m from it: 80 m beyond the mission bounds' west edge (x = -500)"), "{text}");
         assert_eq!(peer.with(|v| (v.stats.commands, v.custom_mode())), (0, 0), "no mode was changed");
+    }
+
+    /// paper-3uav with no airspeed range in `[aircraft]` and uav3's own range written.
+    fn ranges_scenario() -> Scenario {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/paper-3uav.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let text: String = text.lines().filter(|l| !l.contains("_airspeed_mps")).map(|l| format!("{l}\n")).collect();
+        let text = text.replace("id = \"uav3\"\n", "id = \"uav3\"\nmin_airspeed_mps = 18.0\nmax_airspeed_mps = 23.0\n");
+        Scenario::parse(&text, "ranges.toml").unwrap()
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn the_autopilots_airspeed_range_is_planned_only_where_the_file_writes_none() {
+        use crate::scenario::AirspeedRangeSource::{Autopilot, Default, File};
+        let s = ranges_scenario();
+        let sources: Vec<_> = s.uavs.iter().map(|u| u.airspeed_range).collect();
+        assert_eq!(sources, [Default, Default, File]);
+        // uav1 and uav3 answer ArduPlane's plane.parm (AIRSPEED_MIN 10, AIRSPEED_MAX 30);
+        // uav2 never answers for its airspeed range.
+        let (_g1, _p1, h1) = vehicle(SimConfig::ardupilot(1)).await;
+        let mut silent = SimConfig::ardupilot(2);
+        silent.params.retain(|(n, _)| !n.starts_with("AIRSPEED_M"));
+        let (_g2, _p2, h2) = vehicle(silent).await;
+        let (_g3, _p3, h3) = vehicle(SimConfig::ardupilot(3)).await;
+        let mut told = Vec::new();
+        let (limited, docs) = read_limits(&[h1, h2, h3], &s, &mut |e| told.push(e)).await.unwrap();
+        let ranges: Vec<_> = limited
+            .uavs
+            .iter()
+            .map(|u| (u.aircraft.min_airspeed_mps, u.aircraft.max_airspeed_mps, u.airspeed_range))
+            .collect();
+        assert_eq!(ranges, [(10.0, 30.0, Autopilot), (16.0, 24.0, Default), (18.0, 23.0, File)]);
+        let lines: Vec<String> = told
+            .iter()
+            .filter_map(|e| match e {
+                FlyEvent::Info(t) => Some(t.clone()),
+                _ => None,
+            })
+            .collect();
+        let has = |want: &str| lines.iter().any(|l| l.contains(want));
+        assert!(
+            has("uav1: airspeed range 10.0..30.0 m/s from the autopilot (AIRSPEED_MIN, AIRSPEED_MAX)"),
+            "{lines:#?}"
+        );
+        assert!(has("uav2: autopilot did not report AIRSPEED_MIN, AIRSPEED_MAX"), "{lines:#?}");
+        assert!(
+            has(
+                "uav2: airspeed range 16.0..24.0 m/s, the default band (cruise +-20%): no range in the mission file and the autopilot did not report AIRSPEED_MIN/AIRSPEED_MAX"
+            ),
+            "{lines:#?}"
+        );
+        assert!(has("uav3: airspeed range 18.0..23.0 m/s from the mission file"), "{lines:#?}");
+        assert_eq!(docs[0][1].source, "autopilot AIRSPEED_MIN (no range in the mission file)");
+        assert!(docs[1][1].source.starts_with("default band"), "{:?}", docs[1][1]);
+        assert_eq!(docs[2][1].source, "mission file");
     }
 }

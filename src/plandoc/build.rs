@@ -3,7 +3,9 @@
 //! scenario as `rendezvous plan --json` writes it and `POST /v1/plans` serves it
 //! ([`plan_with_missions`]).
 
-use super::doc::{BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, TransitionDoc, UavPlan};
+use super::doc::{
+    AirspeedRangeDoc, BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, TransitionDoc, UavPlan,
+};
 use crate::geometry::frames::Geodetic;
 use crate::mission::build::{MissionError, MissionInput, UavMission, build_every_mission};
 use crate::plan::FlyablePlan;
@@ -250,8 +252,13 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
             mission_items: Vec::new(),
             mission_airspeed_mps: None,
             mission_length_m: None,
-            limits: super::limits::from_file(&u.aircraft),
+            limits: super::limits::from_file(&u.aircraft, u.airspeed_range),
             envelope: Some(envelope_doc(derated, &u.id, r.airspeed_mps)),
+            airspeed_range: Some(AirspeedRangeDoc {
+                min_mps: u.aircraft.min_airspeed_mps,
+                max_mps: u.aircraft.max_airspeed_mps,
+                source: u.airspeed_range,
+            }),
         })
         .collect();
     let t = plan.times;

@@ -100,6 +100,19 @@ pub struct UavPlan {
     /// The flight envelope the path was planned in.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub envelope: Option<EnvelopeDoc>,
+    /// The airspeed range the plan used, and where it came from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub airspeed_range: Option<AirspeedRangeDoc>,
+}
+
+/// A UAV's airspeed range as the plan used it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AirspeedRangeDoc {
+    pub min_mps: f64,
+    pub max_mps: f64,
+    /// `file` (the mission file writes it), `autopilot` (`fly` read AIRSPEED_MIN/MAX, the file
+    /// writing none) or `default` (neither: cruise +-20%).
+    pub source: crate::scenario::AirspeedRangeSource,
 }
 
 /// The flight envelope of one UAV's plan (`plan::flyable::envelope`): what its turns and lines keep to.

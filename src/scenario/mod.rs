@@ -246,6 +246,33 @@ impl Default for Aircraft {
     }
 }
 
+/// Where a UAV's airspeed range (`min_airspeed_mps..max_airspeed_mps`) came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AirspeedRangeSource {
+    /// The mission file writes it (`min_airspeed_mps` or `max_airspeed_mps`, in `[aircraft]`
+    /// or the UAV's own table). A written range always wins over the autopilot's (`fly`
+    /// still keeps it within what the autopilot accepts).
+    File,
+    /// Read from the autopilot by `fly` (ArduPlane `AIRSPEED_MIN`..`AIRSPEED_MAX`, PX4
+    /// `FW_AIRSPD_MIN`..`FW_AIRSPD_MAX`), the file writing none.
+    Autopilot,
+    /// Neither: [`DEFAULT_SPEED_BAND`] about the cruise speed.
+    #[default]
+    Default,
+}
+
+impl AirspeedRangeSource {
+    /// `file`, `autopilot` or `default`, as the plan JSON writes it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AirspeedRangeSource::File => "file",
+            AirspeedRangeSource::Autopilot => "autopilot",
+            AirspeedRangeSource::Default => "default",
+        }
+    }
+}
+
 /// One UAV of the mission, with its limits resolved (file defaults plus its overrides).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UavSpec {
@@ -255,6 +282,9 @@ pub struct UavSpec {
     /// Course over ground, degrees from north, clockwise, in [0, 360).
     pub heading_deg: f64,
     pub aircraft: Aircraft,
+    /// Where `aircraft`'s airspeed range came from.
+    #[serde(default)]
+    pub airspeed_range: AirspeedRangeSource,
 }
 
 impl UavSpec {

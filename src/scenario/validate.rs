@@ -1,7 +1,6 @@
 //! Validation of the raw shape: every problem of a mission file, each with its key path,
 //! so that all of them are reported at once.
 
-use super::DEFAULT_SPEED_BAND;
 use super::locate::{KeyPath, Seg};
 use super::raw::{
     RawAircraft, RawBounds, RawControl, RawDiscretise, RawObstacle, RawOrigin, RawPlanner, RawScenario, RawUav,
@@ -10,6 +9,7 @@ use super::{
     Aircraft, Bounds, ControlSettings, DEFAULT_K, DEFAULT_MAX_OVERLAP, Discretise, MAX_K, Origin, PlannerSettings,
     Scenario, UavSpec,
 };
+use super::{AirspeedRangeSource, DEFAULT_SPEED_BAND};
 use crate::geometry::{Obstacle, Vec3};
 use crate::ids::SystemId;
 
@@ -342,7 +342,8 @@ impl Validator {
             if position.metric_distance(&target) < 1e-6 {
                 self.err(path!["uav", i, "position"], format!("{what} starts at the target"));
             }
-            uavs.push(UavSpec { id: u.id.clone(), sysid, position, heading_deg: heading, aircraft });
+            let airspeed_range = if own_range { AirspeedRangeSource::File } else { AirspeedRangeSource::Default };
+            uavs.push(UavSpec { id: u.id.clone(), sysid, position, heading_deg: heading, aircraft, airspeed_range });
         }
         uavs
     }

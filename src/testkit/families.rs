@@ -251,6 +251,7 @@ pub fn family_field(family: Family, seed: u64) -> Scenario {
             position: p,
             heading_deg: heading,
             aircraft,
+            airspeed_range: crate::scenario::AirspeedRangeSource::File,
         });
     }
     let rooms = free_rooms(&uavs, target, room, matches!(spec.uav_z, Altitudes::Climb(_)));

@@ -65,6 +65,7 @@ pub fn random_scenario(seed: u64, spec: FieldSpec) -> Scenario {
             position: p,
             heading_deg: range(&mut rng, 0.0, 360.0),
             aircraft,
+            airspeed_range: crate::scenario::AirspeedRangeSource::File,
         });
     }
     let mut obstacles: Vec<Obstacle> = Vec::new();
@@ -176,6 +177,7 @@ pub fn dense_scenario(seed: u64, spec: DenseSpec) -> Scenario {
             position: p,
             heading_deg: range(&mut rng, 0.0, 360.0),
             aircraft,
+            airspeed_range: crate::scenario::AirspeedRangeSource::File,
         });
     }
     let mut obstacles: Vec<Obstacle> = Vec::with_capacity(spec.obstacles);
