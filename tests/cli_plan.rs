@@ -29,7 +29,10 @@ fn plan_writes_json_with_candidates() {
         assert_eq!((range["min_mps"].as_f64(), range["max_mps"].as_f64()), (Some(16.0), Some(24.0)));
         assert_eq!(range["source"], "file", "the mission file writes the range");
         let c = u["candidates"].as_array().unwrap();
-        assert_eq!(c.len(), 5);
+        // Every graph path of the paper's field shortcuts to the straight line: one distinct
+        // candidate, the others dropped as duplicates (issue 23).
+        assert_eq!((c.len(), u["distinct_candidates"].as_u64()), (1, Some(1)));
+        assert!(u["duplicates_dropped"].as_u64().unwrap() >= 4);
         assert_eq!(c[0]["rank"], 1);
         assert!(c[0]["polyline_length_m"].as_f64().unwrap() > 1000.0);
         assert_eq!(c[0]["waypoints"][0].as_array().unwrap().len(), 3);

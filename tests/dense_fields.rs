@@ -72,7 +72,14 @@ fn the_issues_fields_plan() {
         let plan = flyable_plan(&s, s.k).unwrap_or_else(|e| panic!("{what}: {e}"));
         let f = check(&s, &plan, &what);
         for p in &plan.waypoints.uavs {
-            assert_eq!(p.candidates.len(), s.k, "{what}: {} has fewer than k candidates", p.id);
+            // Fewer only where graph paths fly the same path (a UAV in sight of the target:
+            // every path shortcuts to the straight line), dropped as duplicates (issue 23).
+            assert!(
+                p.candidates.len() == s.k || p.duplicates > 0,
+                "{what}: {} has {} of k candidates and no duplicates",
+                p.id,
+                p.candidates.len()
+            );
         }
         check_ratios(&f, &what);
         if uavs == 10 {
@@ -149,7 +156,8 @@ fn the_cli_plans_the_10_200_field() {
     assert!(v["graph"]["sites"].as_u64().unwrap() > 0 && v["graph"]["nodes"].as_u64().unwrap() > 0);
     for u in v["uavs"].as_array().unwrap() {
         let c = u["candidates"].as_array().unwrap();
-        assert_eq!(c.len(), 5, "{}", u["id"]);
+        assert_eq!(u["distinct_candidates"].as_u64(), Some(c.len() as u64), "{}", u["id"]);
+        assert!(c.len() == 5 || u["duplicates_dropped"].as_u64().unwrap() > 0, "{}", u["id"]);
         for x in c {
             assert!(x["smoothed_length_m"].is_number() && x["rejected"].is_null(), "{x}");
             assert!(x["overlap"].as_f64().unwrap() <= 0.5);

@@ -55,8 +55,82 @@ fn shipped_missions_plan() {
         // A candidate whose ground track has no altitude profile within the gradients is
         // dropped since routes and altitudes are planned apart (issue 23): one of five of
         // buildings-3uav's uav1.
+        // Fewer still where graph paths fly the same path (issue 23: they are dropped).
         for p in &plan.uavs {
-            assert!(p.candidates.len() + 1 >= s.k, "{name}: {} has {} of {} paths", p.id, p.candidates.len(), s.k);
+            assert!(
+                p.candidates.len() + 1 >= s.k || p.duplicates > 0,
+                "{name}: {} has {} of {} paths and no duplicates",
+                p.id,
+                p.candidates.len(),
+                s.k
+            );
+        }
+    }
+}
+
+/// The largest distance from a point of polyline `a` (sampled every metre) to polyline `b`.
+fn farthest_from(a: &[Vec3], b: &[Vec3]) -> f64 {
+    let to_b = |p: Vec3| {
+        b.windows(2)
+            .map(|s| {
+                let d = s[1] - s[0];
+                let t = ((p - s[0]).dot(&d) / d.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+                p.metric_distance(&(s[0] + d * t))
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let mut worst: f64 = 0.0;
+    for s in a.windows(2) {
+        let n = s[0].metric_distance(&s[1]).ceil().max(1.0) as usize;
+        for i in 0..=n {
+            worst = worst.max(to_b(s[0] + (s[1] - s[0]) * (i as f64 / n as f64)));
+        }
+    }
+    worst
+}
+
+/// Issue 23 item 4: a UAV's kept candidates are distinct on what is flown (their shortcut
+/// polylines), checked here independently of the planner's own measure: each pair is more
+/// than the duplicate tolerance apart somewhere. On the paper's mission every graph path of
+/// every UAV shortcuts to the straight line to the target: one candidate each, the others
+/// counted as duplicates, and the plan JSON says so.
+#[test]
+fn kept_candidates_are_distinct_as_flown_and_counted() {
+    use rendezvous::plan::search::flown::{FLOWN_SAME_TOLERANCE_M, flown_overlap};
+    for name in ["paper-3uav.toml", "large-10uav.toml"] {
+        let s = mission(name);
+        let plan = waypoint_plan(&s, s.k).unwrap_or_else(|e| panic!("{name}: {e}"));
+        for p in &plan.uavs {
+            for i in 0..p.routes.len() {
+                for j in 0..i {
+                    let (a, b) = (&p.routes[j], &p.routes[i]);
+                    let apart = farthest_from(a, b).max(farthest_from(b, a));
+                    assert!(
+                        apart > FLOWN_SAME_TOLERANCE_M,
+                        "{name}: {} ranks {} and {} are {apart:.1} m apart",
+                        p.id,
+                        j + 1,
+                        i + 1
+                    );
+                    assert!(flown_overlap(a, b) <= s.planner.max_overlap + 1e-12, "{name}: {}", p.id);
+                }
+            }
+            assert_eq!(p.overlaps.len(), p.routes.len());
+        }
+        if name == "paper-3uav.toml" {
+            for p in &plan.uavs {
+                assert_eq!((p.routes.len(), p.routes[0].len()), (1, 2), "{}: one straight candidate", p.id);
+                assert!(p.duplicates >= s.k - 1, "{}: {} duplicates", p.id, p.duplicates);
+            }
+            let planned = rendezvous::plandoc::build::plan_scenario(&s, s.k).unwrap();
+            for (u, p) in planned.doc.uavs.iter().zip(&plan.uavs) {
+                assert_eq!(u.distinct_candidates, Some(u.candidates.len()));
+                assert_eq!((u.distinct_candidates, u.duplicates_dropped), (Some(1), Some(p.duplicates)), "{}", u.id);
+            }
+        } else {
+            // A field with real alternatives keeps k distinct candidates for most UAVs.
+            let full = plan.uavs.iter().filter(|p| p.routes.len() == s.k).count();
+            assert!(full >= 8, "{name}: {full} of {} UAVs with {} distinct candidates", plan.uavs.len(), s.k);
         }
     }
 }

@@ -58,9 +58,12 @@ pub struct UavPaths {
     /// Per candidate, its line-of-sight shortcut ([`shortcut::shortcut`]): the graph nodes
     /// kept, with the shortcut's polyline length. Smoothing and the rendezvous fly these.
     pub shortcuts: Vec<GraphPath>,
-    /// Per candidate, its largest overlap with a better one ([`kbest::overlap`]); at most
-    /// the scenario's `[planner] max_overlap`.
+    /// Per candidate, its largest overlap as flown with a better one
+    /// ([`search::flown::flown_overlap`]); at most the scenario's `[planner] max_overlap`.
     pub overlaps: Vec<f64>,
+    /// Graph paths dropped because they fly the same path as a kept candidate
+    /// ([`search::flown::same_flown_path`]).
+    pub duplicates: usize,
     /// Per candidate, the waypoints smoothing flies: its shortcut's nodes, at the nodes'
     /// altitudes, or for a route of the band search ([`bands::band_route`]) at altitudes
     /// within the gradients.
@@ -143,6 +146,7 @@ fn band_candidate(
         candidates: vec![path.clone()],
         shortcuts: vec![path],
         overlaps: vec![0.0],
+        duplicates: 0,
         routes: vec![route.waypoints],
     })
 }
@@ -241,7 +245,8 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 .into_iter()
                 .map(|p| GraphPath { length: graph.path_metres(&p.nodes), nodes: p.nodes })
                 .collect();
-            Ok(UavPaths { id: u.id.clone(), candidates, shortcuts: f.shortcuts, overlaps: f.overlaps, routes })
+            let (shortcuts, overlaps, duplicates) = (f.shortcuts, f.overlaps, f.duplicates);
+            Ok(UavPaths { id: u.id.clone(), candidates, shortcuts, overlaps, duplicates, routes })
         })
         .into_iter()
         .collect()

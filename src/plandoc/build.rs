@@ -232,6 +232,8 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
                     }
                 })
                 .collect(),
+            distinct_candidates: Some(paths.candidates.len()),
+            duplicates_dropped: Some(paths.duplicates),
             chosen_rank: Some(r.chosen_rank),
             initial_length_m: Some(r.initial_length_m),
             final_length_m: Some(r.final_length_m()),

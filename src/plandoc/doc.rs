@@ -64,6 +64,14 @@ pub struct UavPlan {
     pub id: String,
     pub sysid: u8,
     pub candidates: Vec<CandidateDoc>,
+    /// How many distinct candidates the UAV had: its candidates, no two of which fly the same
+    /// path (within `plan::search::flown::FLOWN_SAME_TOLERANCE_M`) or overlap as flown by
+    /// more than `[planner] max_overlap`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distinct_candidates: Option<usize>,
+    /// Graph paths the search found that flew the same path as a kept candidate, dropped.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duplicates_dropped: Option<usize>,
     /// Rank of the candidate flown (1-based).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chosen_rank: Option<usize>,
@@ -186,8 +194,10 @@ pub struct CandidateDoc {
     pub shortcut_waypoints: Vec<Vec3>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shortcut_length_m: Option<f64>,
-    /// Largest overlap with a better-ranked candidate of the same UAV: shared graph-edge
-    /// length over the shorter path's length (at most the mission's `[planner] max_overlap`).
+    /// Largest overlap as flown with a better-ranked candidate of the same UAV: the larger
+    /// share of either shortcut polyline's length within
+    /// `plan::search::flown::FLOWN_SAME_TOLERANCE_M` of the other (at most the mission's
+    /// `[planner] max_overlap`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub overlap: Option<f64>,
     /// Length after smoothing at the nominal airspeed (absent when rejected).

@@ -5,8 +5,13 @@
 //! Only when the graph has no flyable path left is it an error, naming the UAV and the
 //! obstacles that blocked its corners.
 //!
+//! Distinct as flown (issue 23): the candidates are held apart on their shortcut polylines,
+//! what is flown ([`super::flown`]), not on graph edges; a graph path that shortcuts to a
+//! kept candidate's flown path is a duplicate and dropped.
+//!
 //! [`fix_corners`]: crate::plan::flyable::smooth::fix_corners
 
+use super::flown::{flown_overlap, same_flown_path};
 use super::kbest::{Corner3, DistanceToGo, GraphPath, NO_NODE, Rules, distinct_paths};
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::plan::flyable::envelope::ProfileError;
@@ -16,7 +21,7 @@ use crate::plan::flyable::validate::validate_path;
 use crate::plan::graph::WaypointGraph;
 use crate::scenario::{Aircraft, Bounds};
 use rustc_hash::FxHashSet;
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
 /// Searches after forbidding corners, per UAV, before the candidates found so far are taken.
 pub const MAX_REPAIR_ROUNDS: usize = 6;
@@ -76,7 +81,12 @@ fn check(
 pub struct Flyable {
     pub candidates: Vec<GraphPath>,
     pub shortcuts: Vec<GraphPath>,
+    /// Per candidate, its largest overlap as flown ([`flown_overlap`] of the shortcut
+    /// polylines) with a better-ranked one; at most `max_overlap`.
     pub overlaps: Vec<f64>,
+    /// Graph paths the search found (in the round kept) that fly the same path as a better
+    /// one ([`same_flown_path`]), dropped.
+    pub duplicates: usize,
     /// Obstacles that blocked a corner of some rejected candidate.
     pub blocking: Vec<usize>,
     /// Why the best-ranked candidate rejected for its altitude had none (the climb does
@@ -84,9 +94,30 @@ pub struct Flyable {
     pub climb: Option<ProfileError>,
 }
 
-/// Up to `k` distinct candidates of the UAV at graph node `source` whose shortcut paths are
-/// flyable at every airspeed of `speeds`; corners that fail are forbidden and the search is
-/// run again (at most [`MAX_REPAIR_ROUNDS`] times).
+impl Flyable {
+    fn empty() -> Flyable {
+        Flyable {
+            candidates: Vec::new(),
+            shortcuts: Vec::new(),
+            overlaps: Vec::new(),
+            duplicates: 0,
+            blocking: Vec::new(),
+            climb: None,
+        }
+    }
+}
+
+/// Graph paths searched per wanted candidate when flown duplicates and overlaps leave fewer
+/// than `k` candidates of the first `k` paths (one search more, this many times `k`).
+pub const MAX_POOL_PER_CANDIDATE: usize = 4;
+
+/// Up to `k` candidates of the UAV at graph node `source` whose shortcut paths are flyable
+/// at every airspeed of `speeds` and distinct as flown: none the same flown path as a
+/// better one ([`same_flown_path`]), none overlapping a better one by more than
+/// `max_overlap` as flown ([`flown_overlap`]). Corners that fail are forbidden and the
+/// search is run again; when the flown paths are too alike the search asks the graph for
+/// more paths ([`MAX_POOL_PER_CANDIDATE`] `* k`); at most [`MAX_REPAIR_ROUNDS`] more
+/// searches in all.
 #[allow(clippy::too_many_arguments)]
 pub fn flyable_candidates(
     graph: &WaypointGraph,
@@ -105,38 +136,53 @@ pub fn flyable_candidates(
     let mut forbidden: FxHashSet<Corner3> = Default::default();
     let mut blocking: Vec<usize> = Vec::new();
     let mut rejected: HashSet<Vec<u32>> = HashSet::new();
+    let mut flyable: HashSet<Vec<u32>> = HashSet::new();
+    let mut shortcuts: HashMap<Vec<u32>, GraphPath> = HashMap::new();
     let mut climb: Option<ProfileError> = None;
-    let mut best = Flyable {
-        candidates: Vec::new(),
-        shortcuts: Vec::new(),
-        overlaps: Vec::new(),
-        blocking: Vec::new(),
-        climb: None,
-    };
+    let mut best = Flyable::empty();
+    let mut want = k;
+    let points = |p: &GraphPath| -> Vec<Vec3> { p.nodes.iter().map(|&n| graph.nodes[n as usize]).collect() };
     for _ in 0..=MAX_REPAIR_ROUNDS {
         let rules = Rules { allowed, forbidden: &forbidden, penalty: None };
-        let found = distinct_paths(graph, dtg, source, graph.target_node, k, max_overlap, &rules);
+        let found = distinct_paths(graph, dtg, source, graph.target_node, want, max_overlap, &rules);
         if found.is_empty() {
             break;
         }
-        let mut out = Flyable {
-            candidates: Vec::new(),
-            shortcuts: Vec::new(),
-            overlaps: Vec::new(),
-            blocking: Vec::new(),
-            climb: None,
-        };
+        let mut out = Flyable::empty();
+        let mut flown: Vec<Vec<Vec3>> = Vec::new();
+        let mut alike = 0;
         let mut new_forbidden = Vec::new();
         for d in &found {
-            let short = shortcut(&d.path);
+            if out.candidates.len() >= k {
+                break;
+            }
             if rejected.contains(&d.path.nodes) {
                 continue;
             }
-            match check(graph, &d.path, &short, course, a, speeds, obstacles, bounds) {
+            let short = shortcuts.entry(d.path.nodes.clone()).or_insert_with(|| shortcut(&d.path)).clone();
+            let w = points(&short);
+            if flown.iter().any(|f| same_flown_path(f, &w)) {
+                out.duplicates += 1;
+                alike += 1;
+                continue;
+            }
+            let overlap = flown.iter().map(|f| flown_overlap(f, &w)).fold(0.0, f64::max);
+            if overlap > max_overlap {
+                alike += 1;
+                continue;
+            }
+            let checked = if flyable.contains(&d.path.nodes) {
+                Ok(())
+            } else {
+                check(graph, &d.path, &short, course, a, speeds, obstacles, bounds)
+            };
+            match checked {
                 Ok(()) => {
+                    flyable.insert(d.path.nodes.clone());
                     out.candidates.push(d.path.clone());
                     out.shortcuts.push(short);
-                    out.overlaps.push(d.overlap);
+                    out.overlaps.push(overlap);
+                    flown.push(w);
                 }
                 Err(b) => {
                     rejected.insert(d.path.nodes.clone());
@@ -150,12 +196,18 @@ pub fn flyable_candidates(
                 }
             }
         }
-        let done = out.candidates.len() >= k || new_forbidden.iter().all(|c| forbidden.contains(c));
+        let short_of_flown = out.candidates.len() < k && alike > 0 && found.len() >= want;
+        let grow = short_of_flown && want < k * MAX_POOL_PER_CANDIDATE;
+        let repaired = new_forbidden.iter().any(|c| !forbidden.contains(c));
+        let done = out.candidates.len() >= k || !(repaired || grow);
         if out.candidates.len() >= best.candidates.len() {
             best = out;
         }
         if done {
             break;
+        }
+        if grow {
+            want = k * MAX_POOL_PER_CANDIDATE;
         }
         forbidden.extend(new_forbidden);
     }

@@ -3,15 +3,19 @@
 //! * `kbest`: k best loopless paths (Yen) and distinct ones (overlap-limited, penalised
 //!   searches), under per-UAV rules (allowed edges, forbidden corners);
 //! * `shortcut`: line-of-sight shortcutting of a graph path;
+//! * `flown`: how alike two candidates are as flown (on their shortcut polylines):
+//!   duplicates and overlap;
 //! * `bands`: a route search whose labels carry the altitudes an aircraft within its
 //!   gradients can be at (dense 3-D fields, autopilot guidance);
 //! * `candidates`: the k candidates of a UAV that are flyable, forbidding failing corners
-//!   and searching again.
+//!   and searching again, distinct as flown.
 //!
 //! May import: `geometry`, `scenario` and the lower rooms of `plan` (`graph`, `flyable`);
-//! never the rendezvous or the pipeline above it. Inside, `candidates` uses `kbest`.
+//! never the rendezvous or the pipeline above it. Inside, `candidates` uses `kbest` and
+//! `flown`.
 
 pub mod bands;
 pub mod candidates;
+pub mod flown;
 pub mod kbest;
 pub mod shortcut;
