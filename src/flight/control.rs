@@ -36,6 +36,12 @@ pub const MOVE_MARGIN_S: f64 = 1.0;
 /// falling behind its prediction (a lost speed command, an airspeed it cannot reach) moves
 /// the common time a few times, not at every decision; seconds.
 pub const MAX_MOVE_MARGIN_S: f64 = 8.0;
+/// Later moves more than this apart (vehicle seconds) are not "in a row": the margin starts
+/// again from [`MOVE_MARGIN_S`].
+pub const MOVE_RUN_GAP_S: f64 = 30.0;
+/// A move's margin is at most this share of the time left to the common time: near the end
+/// a large margin would make the late aircraft slow down for nothing.
+pub const MOVE_MARGIN_SHARE_OF_LEFT: f64 = 0.1;
 /// A reported wind (WIND_COV) older than this is not used, vehicle seconds.
 pub const REPORTED_WIND_MAX_AGE_S: f64 = 5.0;
 
@@ -180,8 +186,9 @@ pub struct CommonTime {
     pub policy: OnInfeasible,
     /// Aircraft already reported late under `let_late` (reported once each).
     reported: Vec<String>,
-    /// Later moves since the last earlier one (the margin doubles with each).
+    /// Later moves in a row (the margin doubles with each), and when the last was.
     later_moves: i32,
+    last_later_at_s: f64,
 }
 
 /// A change of the common time or an infeasibility, for the log and the report.
@@ -195,7 +202,14 @@ pub struct TimeEvent {
 
 impl CommonTime {
     pub fn new(planned_s: f64, policy: OnInfeasible) -> Self {
-        CommonTime { target_s: planned_s, planned_s, policy, reported: Vec::new(), later_moves: 0 }
+        CommonTime {
+            target_s: planned_s,
+            planned_s,
+            policy,
+            reported: Vec::new(),
+            later_moves: 0,
+            last_later_at_s: f64::NEG_INFINITY,
+        }
     }
 
     /// Given every active aircraft's feasible window `(id, earliest, latest)`, keep or
@@ -239,8 +253,15 @@ impl CommonTime {
         match self.policy {
             OnInfeasible::MoveTime => {
                 let old = self.target_s;
-                let margin = (MOVE_MARGIN_S * 2f64.powi(self.later_moves)).min(MAX_MOVE_MARGIN_S);
+                if at_s - self.last_later_at_s > MOVE_RUN_GAP_S {
+                    self.later_moves = 0;
+                }
+                let left = (earliest - at_s).max(0.0);
+                let margin = (MOVE_MARGIN_S * 2f64.powi(self.later_moves))
+                    .min(MAX_MOVE_MARGIN_S)
+                    .min(MOVE_MARGIN_SHARE_OF_LEFT * left);
                 self.later_moves += 1;
+                self.last_later_at_s = at_s;
                 self.target_s = earliest + margin.max(tol_s);
                 Some(TimeEvent {
                     at_s,
@@ -361,6 +382,16 @@ mod tests {
             again.update(14.0, &[("b", e, 130.0)], 0.2).unwrap();
             assert!((again.target_s - e).abs() <= MAX_MOVE_MARGIN_S + 1e-9);
         }
+        // Much later (beyond MOVE_RUN_GAP_S), the margin starts again from 1 s; near the
+        // end it is at most a tenth of the time left.
+        let mut later = again.clone();
+        let e = later.target_s + 0.5;
+        later.update(14.0 + MOVE_RUN_GAP_S + 1.0, &[("b", e, 200.0)], 0.2).unwrap();
+        assert!((later.target_s - e - MOVE_MARGIN_S).abs() < 1e-9, "{} {e}", later.target_s);
+        let mut end = again.clone();
+        let e = end.target_s + 0.5;
+        end.update(e - 5.0, &[("b", e, 200.0)], 0.2).unwrap();
+        assert!((end.target_s - e - 0.5).abs() < 1e-9, "near the end: {} {e}", end.target_s);
         // A tailwind: b cannot be as late as 105 s even at its minimum; the time moves
         // earlier, to what all can make, with the margin, but not before a's earliest.
         let e = t.update(13.0, &[("a", 95.0, 120.0), ("b", 90.0, 101.0)], 0.2).unwrap();
