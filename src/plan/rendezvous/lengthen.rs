@@ -1,7 +1,9 @@
 //! Lengthening one path to exactly a given length, in the paper's order (see
 //! [`super`]): lower gamma of gamma2 turns, revolutions on loops, gamma1 turns into loops,
 //! then a continuous close (gamma of gamma1 and simple turns, a larger loop, a lateral
-//! bump, a turn converted into a loop). Every change keeps to the field.
+//! bump, a turn converted into a loop); for autopilot guidance, where the turns cannot
+//! absorb it all, full circles at the start or the target first ([`with_circles`]). Every
+//! change keeps to the field.
 
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::plan::flyable::helix::{circle_radius, with_circles};
