@@ -147,6 +147,18 @@ struct Inner {
     warned: Option<Instant>,
 }
 
+impl Inner {
+    /// Whether a warning about the cap may be logged now (at most one every
+    /// [`WARN_EVERY`]); if so, it counts as logged.
+    fn warning_due(&mut self, now: Instant) -> bool {
+        let due = self.warned.is_none_or(|w| now - w >= WARN_EVERY);
+        if due {
+            self.warned = Some(now);
+        }
+        due
+    }
+}
+
 /// A connection's place in the [`Registry`]; leaving drops it.
 pub struct Slot {
     id: u64,
@@ -183,8 +195,7 @@ impl Registry {
             let oldest = g.conns.iter().filter_map(|(id, c)| Some((c.eviction_rank()?, *id))).min().map(|(_, id)| id);
             let Some(id) = oldest else {
                 g.refused += 1;
-                if g.warned.is_none_or(|w| now - w >= WARN_EVERY) {
-                    g.warned = Some(now);
+                if g.warning_due(now) {
                     tracing::warn!(
                         "http: {} connections (http.max_connections), each with a request at work: new ones get 503 ({} so far)",
                         self.max,
@@ -197,8 +208,7 @@ impl Registry {
                 c.evict.cancel();
             }
             g.evicted += 1;
-            if g.warned.is_none_or(|w| now - w >= WARN_EVERY) {
-                g.warned = Some(now);
+            if g.warning_due(now) {
                 tracing::warn!(
                     "http: {} connections (http.max_connections): closing the longest-idle ones for new ones ({} so far)",
                     self.max,

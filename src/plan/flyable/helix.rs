@@ -178,17 +178,13 @@ pub fn with_circles(
         let before = (h.sweep / TAU).round() as u32;
         helix_at(h.start, course, radius.max(h.radius), h.axis.z > 0.0, before + turns, h.rise)
     };
-    if let Some(h) = path.lead_helix {
+    // An existing helix turns more (the last one starts where it did and still ends at the
+    // target).
+    for (lead, course) in [(true, first), (false, last)] {
         let mut p = path.clone();
-        p.lead_helix = Some(grown(&h, first));
-        if fits(&mut p) {
-            return Some(p);
-        }
-    }
-    if let Some(h) = path.last_helix {
-        // The last helix ends at the target: it starts where it did and turns more.
-        let mut p = path.clone();
-        p.last_helix = Some(grown(&h, last));
+        let slot = if lead { &mut p.lead_helix } else { &mut p.last_helix };
+        let Some(h) = *slot else { continue };
+        *slot = Some(grown(&h, course));
         if fits(&mut p) {
             return Some(p);
         }
