@@ -16,6 +16,7 @@
 //! -- city 7`.
 
 use rendezvous::geometry::{Obstacle, Segment, Vec3};
+use rendezvous::plan::apmodel::eas2tas;
 use rendezvous::plan::flyable::envelope::SlopeLimits;
 use rendezvous::plan::flyable::fit::smooth_path;
 use rendezvous::plan::flyable::validate::validate_path;
@@ -77,31 +78,37 @@ fn has_word(text: &str, word: &str) -> bool {
         .any(|(i, _)| !part(text[..i].chars().last()) && !part(text[i + word.len()..].chars().next()))
 }
 
-/// LB, the lower bound of the common arrival time (issue 23 item 3), computed here until
-/// the plan JSON reports it: the largest over UAVs of the length of that UAV's shortest
-/// flyable candidate divided by its `max_airspeed_mps`. The candidates are
-/// `FlyablePlan.rendezvous.uavs[i].smoothed` (every k-best candidate's shortcut, smoothed
-/// at the nominal airspeed; the rejected ones are `Err` and left out), the airspeed that of
-/// the planning scenario (`FlyablePlan.planned`). The generated fields fly the default
-/// aircraft, whose nominal and maximum airspeeds are equal, so that smoothing is the one
-/// at the maximum airspeed; with a speed range it would be a slight underestimate (turns
-/// at the maximum airspeed are wider).
+/// LB, the lower bound of the common arrival time (issue 23 item 3), computed here apart
+/// from the plan's own `lower_bound_s`: the largest over UAVs of the time of that UAV's
+/// shortest candidate (every kept route, smoothed here at its `max_airspeed_mps`) flown at
+/// that equivalent airspeed over the ground, each segment at the true airspeed of its mean
+/// height (`eas2tas` of the origin's altitude plus the height: an autopilot holds the
+/// equivalent airspeed, so it flies faster over the ground up high, and no faster low).
 fn lower_bound_s(plan: &FlyablePlan) -> f64 {
+    let origin = plan.planned.origin.alt_m;
     plan.waypoints
         .uavs
         .iter()
         .zip(&plan.planned.uavs)
         .map(|(paths, u)| {
-            let a = Aircraft { airspeed_mps: u.aircraft.max_airspeed_mps, ..u.aircraft };
-            let shortest = paths
+            let v = u.aircraft.max_airspeed_mps;
+            let a = Aircraft { airspeed_mps: v, ..u.aircraft };
+            paths
                 .routes
                 .iter()
                 .filter_map(|w| {
                     smooth_path(w, Some(u.course()), &a, &plan.waypoints.obstacles, &plan.planned.bounds).ok()
                 })
-                .map(|p| p.length)
-                .fold(f64::INFINITY, f64::min);
-            shortest / (a.airspeed_mps * a.tas_factor)
+                .map(|p| {
+                    p.segments
+                        .iter()
+                        .map(|seg| {
+                            let (s, e) = (point(seg, 0.0), point(seg, seg.length()));
+                            seg.length() / (v * eas2tas(origin + 0.5 * (s.z + e.z)))
+                        })
+                        .sum::<f64>()
+                })
+                .fold(f64::INFINITY, f64::min)
         })
         .fold(0.0, f64::max)
 }
@@ -439,8 +446,9 @@ fn median(v: &mut [f64]) -> f64 {
 /// every family.
 const PLANNING_ASSERTED: &[Family] =
     &[Family::Paper, Family::D200, Family::D1000, Family::City, Family::Climb, Family::Descend];
-/// Families whose `arrival_time_s / LB` bounds are asserted (the others are printed).
-const RATIO_ASSERTED: &[Family] = &[Family::Paper];
+/// Families whose `arrival_time_s / LB` bounds are asserted (the others are printed): those
+/// of [`PLANNING_ASSERTED`].
+const RATIO_ASSERTED: &[Family] = PLANNING_ASSERTED;
 
 fn row(family: Family, outcomes: &[Outcome], breaches: &mut Vec<String>, open: &mut Vec<String>) -> String {
     let plannable: Vec<&Outcome> = outcomes.iter().filter(|o| o.paper.is_ok()).collect();

@@ -327,7 +327,14 @@ pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanEr
     let waypoints = waypoint_plan_derated(scenario, k)?;
     let input = rendezvous_input(scenario, &waypoints);
     let (rv, rendezvous_ms) = timed(|| {
-        rendezvous::match_lengths(&input, scenario.target, scenario.rendezvous, &waypoints.obstacles, &scenario.bounds)
+        rendezvous::match_lengths_over_ground(
+            &input,
+            scenario.target,
+            scenario.rendezvous,
+            &waypoints.obstacles,
+            &scenario.bounds,
+            Some(scenario.origin.alt_m),
+        )
     });
     let rv = rv?;
     for (u, spec) in rv.uavs.iter().zip(&scenario.uavs) {

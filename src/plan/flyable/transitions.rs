@@ -326,6 +326,10 @@ pub struct Bump {
     pub radius: f64,
     pub alpha: f64,
     pub extra_loops: u32,
+    /// Height gained per metre of turn (flat paths, vertical `axis`: the arcs are helices
+    /// climbing at the gradient of the line they sit on, so a bump on a climbing line
+    /// lowers that line's gradient instead of taking its run); 0 for a level bump.
+    pub gradient: f64,
 }
 
 impl Bump {
@@ -336,20 +340,37 @@ impl Bump {
     pub fn excess(&self) -> f64 {
         bump_excess(self.radius, self.alpha) + TAU_F * self.radius * self.extra_loops as f64
     }
+    /// Length of the arcs' turns (their ground length when flat).
+    pub fn turn_length(&self) -> f64 {
+        self.radius * (4.0 * self.alpha + TAU_F * self.extra_loops as f64)
+    }
+    /// Height gained over the bump.
+    pub fn rise(&self) -> f64 {
+        self.gradient * self.turn_length()
+    }
     pub fn end(&self) -> Vec3 {
-        self.start + self.q * self.span()
+        self.start + self.q * self.span() + Vec3::new(0.0, 0.0, self.rise())
     }
     pub fn arcs(&self) -> [Arc; 3] {
         let r = self.radius;
         let n = self.axis.cross(&self.q);
+        let sweeps = [self.alpha, 2.0 * self.alpha + TAU_F * self.extra_loops as f64, self.alpha];
+        let make = |center: Vec3, axis: Vec3, start: Vec3, sweep: f64| {
+            if self.gradient == 0.0 {
+                arc(center, axis, r, start, sweep)
+            } else {
+                Arc::helix(center, axis.z > 0.0, start, sweep, self.gradient * r * sweep)
+            }
+        };
         let c1 = self.start + n * r;
-        let a1 = arc(c1, self.axis, r, self.start, self.alpha);
+        let a1 = make(c1, self.axis, self.start, sweeps[0]);
         let p1 = a1.end();
         let c2 = p1 * 2.0 - c1;
-        let a2 = arc(c2, -self.axis, r, p1, 2.0 * self.alpha + TAU_F * self.extra_loops as f64);
+        let a2 = make(c2, -self.axis, p1, sweeps[1]);
         let p2 = a2.end();
+        // (A helix takes its centre's height from its start: only the ground matters.)
         let c3 = p2 * 2.0 - c2;
-        [a1, a2, arc(c3, self.axis, r, p2, self.alpha)]
+        [a1, a2, make(c3, self.axis, p2, sweeps[2])]
     }
 }
 

@@ -469,18 +469,19 @@ impl Lengthener<'_> {
     fn place_bump(&mut self, i: usize, a: f64, b: f64, want_total: f64) -> bool {
         let w0 = self.path.waypoints[i];
         let q = (self.path.waypoints[i + 1] - w0).normalize();
-        // Flat: a bump is a level manoeuvre on the envelope's turn radius, at the
-        // altitude the segment's line has there; the line keeps one gradient on both
-        // sides of it, so it needs its climb's run besides the bump's span.
+        // Flat: a bump is a manoeuvre on the envelope's turn radius about the vertical, its
+        // arcs climbing at the gradient of the line it sits on, which the bump's excess
+        // lowers: the segment's height change over its line's run and the excess
+        // (`Bump::gradient`), so the bump takes no run from the climb.
         let flat = self.path.flat;
-        let (q, climb) = if flat {
+        let q = if flat {
             let h = Vec3::new(q.x, q.y, 0.0);
             let Some(h) = h.try_normalize(crate::geometry::DIRECTION_MIN_NORM) else {
                 return false;
             };
-            (h, self.path.climb_run(i))
+            h
         } else {
-            (q, 0.0)
+            q
         };
         let u = if flat { Vec3::z() } else { transitions::lateral_normal(q) };
         let radius = if self.path.flat {
@@ -505,20 +506,20 @@ impl Lengthener<'_> {
             }
             let alpha = 0.5 * (lo + hi);
             let span = 4.0 * r * alpha.sin();
-            if span > b - a - climb {
+            if span > b - a {
                 continue;
             }
             let along = 0.5 * (a + b) - 0.5 * span;
+            let excess = transitions::bump_excess(r, alpha) + per_rev * m as f64;
+            let gradient = if flat { (self.path.waypoints[i + 1].z - w0.z) / (b - a + excess) } else { 0.0 };
             let start = if flat {
-                let dz = self.path.waypoints[i + 1].z - w0.z;
-                let share = if b - a > span { (along - a) / (b - a - span) } else { 0.5 };
                 let p = w0 + q * along;
-                Vec3::new(p.x, p.y, w0.z + dz * share)
+                Vec3::new(p.x, p.y, w0.z + gradient * (along - a))
             } else {
                 w0 + q * along
             };
             for axis in [u, -u] {
-                let bump = Bump { segment: i, start, q, axis, radius: r, alpha, extra_loops: m };
+                let bump = Bump { segment: i, start, q, axis, radius: r, alpha, extra_loops: m, gradient };
                 self.path.bumps.push(bump);
                 if self.reassembled_and_fits() {
                     self.steps.push(Step {

@@ -51,6 +51,8 @@ pub mod lengthen;
 pub mod par;
 
 use crate::geometry::{ObstacleIndex, Vec3};
+use crate::plan::apmodel::eas2tas;
+use crate::plan::flyable::envelope;
 use crate::plan::flyable::field::Field;
 use crate::plan::flyable::fit::smooth_path;
 use crate::plan::flyable::helix::circle_radius;
@@ -152,13 +154,28 @@ pub fn match_lengths(
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
 ) -> Result<RendezvousPlan, RendezvousError> {
+    match_lengths_over_ground(per_uav, target, mode, obstacles, bounds, None)
+}
+
+/// [`match_lengths`], with the lower bound timed over the ground at the true airspeed of
+/// each height flown when `origin_alt_amsl_m` (the frame's origin above mean sea level)
+/// is given: an autopilot holds equivalent airspeed, so a path low in the box is flown
+/// slower over the ground than the ceiling's `tas_factor` says ([`ground_time_s`]).
+pub fn match_lengths_over_ground(
+    per_uav: &[UavCandidates],
+    target: Vec3,
+    mode: RendezvousMode,
+    obstacles: &ObstacleIndex,
+    bounds: &Bounds,
+    origin_alt_amsl_m: Option<f64>,
+) -> Result<RendezvousPlan, RendezvousError> {
     let field = Field { obstacles, bounds };
-    let mut plan = match_mode(per_uav, target, mode, field)?;
+    let mut plan = match_mode(per_uav, target, mode, field, origin_alt_amsl_m)?;
     let other = match mode {
         RendezvousMode::EqualLength => RendezvousMode::CommonTime,
         RendezvousMode::CommonTime => RendezvousMode::EqualLength,
     };
-    let other_plan = match_mode(per_uav, target, other, field).ok();
+    let other_plan = match_mode(per_uav, target, other, field, origin_alt_amsl_m).ok();
     plan.other_mode_arrival_time_s = other_plan.as_ref().map(|p| p.arrival_time_s);
     if plan.lower_bound_s.is_none() {
         plan.lower_bound_s = other_plan.and_then(|p| p.lower_bound_s);
@@ -225,6 +242,7 @@ fn match_mode(
     target: Vec3,
     mode: RendezvousMode,
     field: Field,
+    origin_alt_amsl_m: Option<f64>,
 ) -> Result<RendezvousPlan, RendezvousError> {
     if per_uav.is_empty() {
         return Err(RendezvousError::NoUavs);
@@ -263,10 +281,24 @@ fn match_mode(
         times.iter().map(|row| row.iter().flatten().map(|c| c.0).fold(f64::INFINITY, f64::min)).collect();
     let reference_uav = (0..best.len()).max_by(|&a, &b| best[a].total_cmp(&best[b])).unwrap_or(0);
     let t0 = best[reference_uav];
-    // The same over ground speed: an autopilot holds equivalent airspeed and flies faster
-    // over the ground up high (`tas_factor`), as the flight model that times the missions.
+    // The same over the ground: an autopilot holds equivalent airspeed and flies faster
+    // over the ground up high, as the flight model that times the missions: at the true
+    // airspeed of each height flown where the origin is known, else at `tas_factor`.
     let lower_bound = (mode == RendezvousMode::CommonTime).then(|| {
-        best.iter().zip(per_uav).map(|(t, u)| t / u.aircraft.tas_factor.max(f64::MIN_POSITIVE)).fold(0.0, f64::max)
+        times
+            .iter()
+            .zip(per_uav)
+            .map(|(row, u)| {
+                let v = reference_speed(&u.aircraft, mode);
+                row.iter()
+                    .flatten()
+                    .map(|(t, p)| match origin_alt_amsl_m.filter(|_| envelope::is_flat(&u.aircraft)) {
+                        Some(origin) => ground_time_s(p, v, origin),
+                        None => t / u.aircraft.tas_factor.max(f64::MIN_POSITIVE),
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0, f64::max)
     });
     // Reference times to try: the original one, then every later candidate time.
     let mut levels: Vec<f64> = times.iter().flatten().flatten().map(|c| c.0).filter(|&t| t > t0).collect();
@@ -320,6 +352,19 @@ fn match_mode(
     }
     let (uav, reasons) = first_failure.unwrap_or_default();
     Err(RendezvousError::Infeasible { uav, time_s: t0, reasons })
+}
+
+/// Time to fly `path` at equivalent airspeed `eas_mps` over the ground in still air: each
+/// segment at the true airspeed of its mean height above an origin `origin_alt_amsl_m`
+/// above mean sea level ([`eas2tas`], as the flight model converts).
+pub fn ground_time_s(path: &SmoothedPath, eas_mps: f64, origin_alt_amsl_m: f64) -> f64 {
+    path.segments
+        .iter()
+        .map(|seg| {
+            let z = 0.5 * (seg.start().z + seg.end().z);
+            seg.length() / (eas_mps * eas2tas(origin_alt_amsl_m + z)).max(f64::MIN_POSITIVE)
+        })
+        .sum()
 }
 
 type Assignment = (usize, f64, SmoothedPath, Vec<Step>);

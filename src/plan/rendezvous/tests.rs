@@ -109,6 +109,36 @@ mod flat_tests {
     }
 
     #[test]
+    fn a_line_at_the_gradient_limit_takes_a_small_deficit_on_a_climbing_bump() {
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let b = Bounds::UNBOUNDED;
+        // One straight line climbing at 99% of the climb gradient: no turn to lower, and a
+        // level bump would take run the climb needs.
+        let lim = SlopeLimits::at_airspeed(&a, a.airspeed_mps).climb;
+        let w = [Vec3::new(0.0, 0.0, 100.0), Vec3::new(2000.0, 0.0, 100.0 + 0.99 * lim * 2000.0)];
+        let p = smooth_path(&w, None, &a, &obstacles, &b).unwrap();
+        assert!(p.lead_helix.is_none() && p.last_helix.is_none() && p.bumps.is_empty());
+        for extra in [0.5, 20.0, 97.0] {
+            let (q, steps) = lengthen(&p, p.length + extra, &a, &obstacles, &b).unwrap();
+            assert!((q.length - p.length - extra).abs() < MATCH_TOL_M, "{extra}: {}", q.length - p.length - extra);
+            assert!(steps.iter().any(|s| matches!(s.action, super::lengthen::StepAction::Bump { .. })), "{steps:?}");
+            let bump = q.bumps[0];
+            assert!(bump.gradient > 0.0 && bump.gradient < 0.99 * lim, "{bump:?}");
+            // Every piece climbs at one gradient, below the line's before.
+            for s in &q.segments {
+                let g = match *s {
+                    Segment::Line { start, end } => (end.z - start.z) / (end - start).xy().norm(),
+                    Segment::Arc { radius_m, sweep_rad, rise_m, .. } => rise_m / (radius_m * sweep_rad),
+                };
+                assert!((g - bump.gradient).abs() < 1e-9, "{extra}: {s:?} at {g} vs {}", bump.gradient);
+            }
+            let v = validate_path(&q, w[0], w[1], &a, &obstacles, &b);
+            assert!(v.is_empty(), "{extra}: {v:?}");
+        }
+    }
+
+    #[test]
     fn a_steep_route_gets_a_profile_a_climb_beyond_the_run_a_helix_and_no_room_an_error_with_its_numbers() {
         let a = autopilot();
         let obstacles = ObstacleIndex::new(Vec::new());
