@@ -36,8 +36,8 @@ pub enum PlanError {
     Rendezvous(#[from] rendezvous::RendezvousError),
     #[error("UAV {uav}: planned path fails validation: {}", joined(violations))]
     Invalid { uav: String, violations: Vec<validate::Violation> },
-    #[error("UAV {uav}: no route's ground track has room for its height change within the climb limits: {source}")]
-    Climb { uav: String, source: envelope::ProfileError },
+    #[error("UAV {uav}: no route's ground track has room for its height change within the climb limits: {profile}")]
+    Climb { uav: String, profile: envelope::ProfileError },
     #[error(
         "UAV {uav}: the waypoint graph has no flyable path: every path's smoothing loses clearance or leaves the box at a corner (blocking obstacles {obstacles:?})"
     )]
@@ -227,7 +227,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
             }
             if f.candidates.is_empty() {
                 if let Some(source) = f.climb.take() {
-                    return Err(PlanError::Climb { uav: u.id.clone(), source });
+                    return Err(PlanError::Climb { uav: u.id.clone(), profile: source });
                 }
                 let none = FxHashSet::default();
                 let rules = Rules { allowed: &allowed, forbidden: &none, penalty: None };

@@ -179,14 +179,24 @@ pub enum ProfileError {
     /// Neither profile nor helix: no helix of up to `max_turns` turns keeps the clearance
     /// and the box at the UAV's start or at the target.
     #[error(
-        "{source}; and no helix of up to {max_turns} turns of radius {radius_m:.0} m has room (clearance and box) at the UAV's start or at the target"
+        "{profile}; and no helix of up to {max_turns} turns of radius {radius_m:.0} m has room (clearance and box) at the UAV's start or at the target"
     )]
-    NoHelix { source: Box<ProfileError>, max_turns: u32, radius_m: f64 },
+    NoHelix { profile: Box<ProfileError>, max_turns: u32, radius_m: f64 },
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_failed_helix_says_its_profile_once() {
+        // The inner reason is in the message, not also a `source()` (an error chain
+        // printed with `{:#}` would repeat it).
+        let pinch = ProfileError::Pinched { at_s: 2181.0, x: 1.0, y: 2.0, free: "a".into(), reach: "b".into() };
+        let e = ProfileError::NoHelix { profile: Box::new(pinch), max_turns: 12, radius_m: 142.0 };
+        assert!(std::error::Error::source(&e).is_none());
+        assert_eq!(e.to_string().matches("at 2181 m along").count(), 1, "{e}");
+    }
 
     #[test]
     fn autopilot_limits_and_paper_none() {

@@ -88,7 +88,7 @@ pub fn with_helix(
     let gradient =
         HELIX_GRADIENT_SHARE * inner / radius.max(f64::MIN_POSITIVE) * if dz >= 0.0 { slope.climb } else { slope.sink };
     let give_up = |why: ProfileError| ProfileError::NoHelix {
-        source: Box::new(why),
+        profile: Box::new(why),
         max_turns: MAX_HELIX_TURNS,
         radius_m: radius,
     };

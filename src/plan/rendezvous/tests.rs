@@ -158,7 +158,7 @@ mod flat_tests {
         // In a box 100 m wide no circle fits: the error says why, with the numbers.
         let narrow = Bounds { min: Vec3::new(-50.0, -50.0, 0.0), max: Vec3::new(1050.0, 50.0, 1000.0) };
         match smooth_path(&w, None, &a, &obstacles, &narrow) {
-            Err(SmoothError::Profile(ProfileError::NoHelix { source, max_turns, radius_m })) => {
+            Err(SmoothError::Profile(ProfileError::NoHelix { profile: source, max_turns, radius_m })) => {
                 let ProfileError::Unreachable { need_m, needed_run_m, run_m, gradient, .. } = *source else {
                     panic!("{source:?}")
                 };
