@@ -127,8 +127,9 @@ pub struct RendezvousPlan {
     /// Common arrival time of the other mode, when it is feasible (the report shows both).
     pub other_mode_arrival_time_s: Option<f64>,
     /// The earliest any common arrival can be: over the UAVs, the largest of each one's
-    /// shortest flyable candidate's time at its maximum airspeed, over the ground (at the
-    /// true airspeed the plan is sized for, `tas_factor` times the equivalent one).
+    /// shortest flyable candidate's time at its maximum airspeed, over the ground (each
+    /// segment at the true airspeed of its height where the origin is known,
+    /// [`ground_time_s`]; else at `tas_factor` times the equivalent one).
     pub lower_bound_s: Option<f64>,
     pub raised: Option<RaisedReference>,
     pub uavs: Vec<UavRendezvous>,
