@@ -2,8 +2,9 @@
 //! default envelope (`guidance = "autopilot"`) plans every field that `guidance = "paper"`
 //! plans, or fails with an error naming the UAV and a physical reason
 //! ([`is_named_physical_failure`]); every plan passes the planner's own `validate_path`
-//! and this file's independent check of what is flown ([`check_flown`]: gradients, level
-//! turns, ground-track continuity, clearance sampled every 2 m, the box); and per family
+//! and this file's independent check of what is flown ([`check_flown`]: gradients of lines
+//! and of climbing arcs, arcs about the vertical, ground-track continuity, clearance
+//! sampled every 2 m, the box); and per family
 //! the median `arrival_time_s / LB` is at most 1.03 and the worst at most 1.10
 //! ([`lower_bound_s`]).
 //!
@@ -260,7 +261,7 @@ fn check_flown(plan: &FlyablePlan) -> Vec<String> {
                     }
                     Segment::Arc { axis, radius_m, sweep_rad, rise_m, .. } => {
                         if axis.x.hypot(axis.y) > 1e-6 {
-                            out.push(format!("arc {i} is not level: axis {:?}", axis.into_inner()));
+                            out.push(format!("arc {i} does not turn about the vertical: axis {:?}", axis.into_inner()));
                         }
                         // A helix: its rise over its turn's run.
                         let run = radius_m * sweep_rad;
@@ -626,7 +627,7 @@ fn the_independent_check_finds_what_is_wrong() {
                 *axis = rendezvous::geometry::UnitVec3::new_normalize(Vec3::new(0.01, 0.0, 1.0));
             }
         },
-        "not level",
+        "does not turn about the vertical",
     );
     spoilt(
         &|p| {

@@ -114,8 +114,14 @@ pub fn shortcut_path(
     GraphPath { length: graph.path_metres(&nodes), nodes }
 }
 
+/// Band searches per UAV: the first, and repairs that forbid the node of the route nearest
+/// to where its smoothing failed (an arc through an obstacle, a pinch of the profile).
+pub const BAND_REPAIR_ROUNDS: usize = 6;
+
 /// The route of the band search ([`bands::band_route`]) for UAV `u` at graph node `node`, as
-/// its one candidate, if it has one and it is flyable at every airspeed of `speeds`.
+/// its one candidate, if it has one and it is flyable at every airspeed of `speeds`. Where
+/// the smoothed route fails near a node of it, that node is forbidden and the search runs
+/// again, at most [`BAND_REPAIR_ROUNDS`] searches in all.
 fn band_candidate(
     graph: &WaypointGraph,
     obstacles: &ObstacleIndex,
@@ -125,30 +131,58 @@ fn band_candidate(
     speeds: &[f64],
 ) -> Option<UavPaths> {
     let a = &u.aircraft;
-    let field = bands::BandField {
-        obstacles,
-        bounds,
-        clearance: a.clearance_m,
-        slopes: climb_weights(a).scaled(bands::BAND_GRADIENT_SHARE),
-    };
-    let route = bands::band_route(graph, &field, node, graph.target_node)?;
-    let (start, target) = (route.waypoints[0], *route.waypoints.last()?);
-    for &v in speeds {
-        let at = crate::scenario::Aircraft { airspeed_mps: v, ..*a };
-        let p = flyable::fit::smooth_path(&route.waypoints, Some(u.course()), &at, obstacles, bounds).ok()?;
-        if !validate::validate_path(&p, start, target, &at, obstacles, bounds).is_empty() {
+    let slopes = climb_weights(a).scaled(bands::BAND_GRADIENT_SHARE);
+    let field = bands::BandField { obstacles, bounds, clearance: a.clearance_m, slopes };
+    let mut forbidden = FxHashSet::default();
+    for _ in 0..BAND_REPAIR_ROUNDS {
+        let route = bands::band_route(graph, &field, node, graph.target_node, &forbidden)?;
+        let Some(near) = band_route_fails_near(&route, u, speeds, obstacles, bounds) else {
+            let path = GraphPath { length: graph.path_metres(&route.nodes), nodes: route.nodes };
+            return Some(UavPaths {
+                id: u.id.clone(),
+                candidates: vec![path.clone()],
+                shortcuts: vec![path],
+                overlaps: vec![0.0],
+                duplicates: 0,
+                routes: vec![route.waypoints],
+            });
+        };
+        // The inner node of the route nearest the failure, on the ground.
+        let d = |k: usize| (route.waypoints[k].xy() - near).norm();
+        let nearest = (1..route.nodes.len().saturating_sub(1)).min_by(|&i, &j| d(i).total_cmp(&d(j)));
+        if !nearest.is_some_and(|k| forbidden.insert(route.nodes[k])) {
             return None;
         }
     }
-    let path = GraphPath { length: graph.path_metres(&route.nodes), nodes: route.nodes };
-    Some(UavPaths {
-        id: u.id.clone(),
-        candidates: vec![path.clone()],
-        shortcuts: vec![path],
-        overlaps: vec![0.0],
-        duplicates: 0,
-        routes: vec![route.waypoints],
-    })
+    None
+}
+
+/// Where, on the ground, the band route is not flyable at one of `speeds` (the obstacle an
+/// arc passes too close to, the pinch of the profile, else the route's middle), or `None`
+/// when it is flyable at all of them.
+fn band_route_fails_near(
+    route: &bands::BandRoute,
+    u: &crate::scenario::UavSpec,
+    speeds: &[f64],
+    obstacles: &ObstacleIndex,
+    bounds: &crate::scenario::Bounds,
+) -> Option<nalgebra::Vector2<f64>> {
+    use flyable::smooth::SmoothError;
+    let (start, target) = (route.waypoints[0], *route.waypoints.last()?);
+    let middle = route.waypoints[route.waypoints.len() / 2].xy();
+    for &v in speeds {
+        let at = crate::scenario::Aircraft { airspeed_mps: v, ..u.aircraft };
+        match flyable::fit::smooth_path(&route.waypoints, Some(u.course()), &at, obstacles, bounds) {
+            Ok(p) if validate::validate_path(&p, start, target, &at, obstacles, bounds).is_empty() => {}
+            Ok(_) => return Some(middle),
+            Err(SmoothError::Clearance { obstacle, .. }) => {
+                return Some(obstacles.obstacles().get(obstacle).map_or(middle, |o| o.center().xy()));
+            }
+            Err(SmoothError::Profile(e)) => return Some(e.ground_point().unwrap_or(middle)),
+            Err(_) => return Some(middle),
+        }
+    }
+    None
 }
 
 /// The gradients a UAV's route search charges for: its climb and sink limits at its

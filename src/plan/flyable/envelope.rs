@@ -156,7 +156,7 @@ impl std::fmt::Display for SlopeLimits {
 pub enum ProfileError {
     /// The target's altitude is out of reach at the end of the track.
     #[error(
-        "{verb} {need_m:.1} m from {from_z:.1} m to the target's {to_z:.1} m needs {needed_run_m:.0} m of straight run at gradient {gradient:.3}; the route's {track_m:.0} m ground track has {run_m:.0} m of straight run (its turns are level) and reaches at most {reached_z:.1} m"
+        "{verb} {need_m:.1} m from {from_z:.1} m to the target's {to_z:.1} m needs {needed_run_m:.0} m of straight run at gradient {gradient:.3}; the route's {track_m:.0} m ground track has {run_m:.0} m of run for the climb (its lines, and its turns' arcs) and reaches at most {reached_z:.1} m"
     )]
     Unreachable {
         verb: &'static str,
@@ -182,6 +182,17 @@ pub enum ProfileError {
         "{profile}; and no helix of up to {max_turns} turns of radius {radius_m:.0} m has room (clearance and box) at the UAV's start or at the target"
     )]
     NoHelix { profile: Box<ProfileError>, max_turns: u32, radius_m: f64 },
+}
+
+impl ProfileError {
+    /// Where on the ground the profile failed, when it says (a pinch).
+    pub fn ground_point(&self) -> Option<nalgebra::Vector2<f64>> {
+        match self {
+            ProfileError::Pinched { x, y, .. } => Some(nalgebra::Vector2::new(*x, *y)),
+            ProfileError::NoHelix { profile, .. } => profile.ground_point(),
+            _ => None,
+        }
+    }
 }
 
 #[cfg(test)]

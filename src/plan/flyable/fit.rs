@@ -4,7 +4,7 @@
 //! ([`with_helix`]), then the gradients, the clearance and the box.
 
 use super::helix::with_helix;
-use super::profile::fit_altitudes;
+use super::profile::fit_either;
 use super::smooth::{SmoothError, SmoothedPath, check_line_gradients, fix_corners, smooth_geometry};
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::scenario::{Aircraft, Bounds};
@@ -26,7 +26,7 @@ pub fn smooth_path(
     fix_corners(&mut path, obstacles, clearance, bounds);
     if path.flat {
         // Where the ground track is too short for the height change, a helix adds run.
-        path = match fit_altitudes(&path, aircraft, obstacles, clearance, bounds) {
+        path = match fit_either(&path, aircraft, obstacles, clearance, bounds) {
             Ok(p) => p,
             Err(why) => with_helix(&path, aircraft, obstacles, clearance, bounds, why)?,
         };
@@ -35,7 +35,7 @@ pub fn smooth_path(
         if path.check_field(obstacles, clearance, bounds).is_err()
             && fix_corners(&mut path, obstacles, clearance, bounds)
         {
-            path = fit_altitudes(&path, aircraft, obstacles, clearance, bounds)?;
+            path = fit_either(&path, aircraft, obstacles, clearance, bounds)?;
         }
     }
     check_line_gradients(&path)?;

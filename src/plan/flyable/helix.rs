@@ -19,7 +19,7 @@
 
 use super::envelope::{self, ProfileError, SlopeLimits};
 use super::field::{BOUNDS_TOL_M, bounds_exit, segment_hit};
-use super::profile::fit_altitudes;
+use super::profile::fit_either;
 use super::smooth::SmoothedPath;
 use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
 use crate::scenario::{Aircraft, Bounds};
@@ -143,7 +143,7 @@ pub fn with_helix(
                             p.last_helix = Some(h);
                         }
                     }
-                    if let Ok(fitted) = fit_altitudes(&p, aircraft, obstacles, clearance, bounds) {
+                    if let Ok(fitted) = fit_either(&p, aircraft, obstacles, clearance, bounds) {
                         return Ok(fitted);
                     }
                 }

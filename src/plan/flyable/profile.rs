@@ -1,5 +1,5 @@
 //! The altitude of a flat path (autopilot guidance), apart from its route: the smoothing
-//! fixes the ground track (lines and level turns), this file gives it heights within the
+//! fixes the ground track (lines and turns), this file gives it heights within the
 //! climb and sink gradients and the clearance (`../shared/design/altitude.md`):
 //!
 //! 1. **Corridor.** Along the ground track, sampled every [`PROFILE_STEP_M`], the free
@@ -7,7 +7,8 @@
 //!    inside the box; of them the interval holding the route's own altitude, so the route
 //!    keeps the side (above or below) it passes each obstacle on.
 //! 2. **Bands.** Forward from the UAV's altitude, the heights reachable within the
-//!    gradients (none on a turn: turns are level); backward from the target's, the heights
+//!    gradients (on a turn, over its arcs' length: a turn climbs from its entry to its exit,
+//!    [`Turn::rise`]); backward from the target's, the heights
 //!    from which the target is still reachable. Their intersection is empty nowhere exactly
 //!    when a profile exists on this ground track.
 //! 3. **Profile.** From the UAV's altitude, each step toward the straight ramp to the
@@ -54,10 +55,27 @@ struct Sample {
 }
 
 /// The samples of a flat path's polyline ground track with the free altitudes at each, and
-/// per interval whether it is level (inside a turn's entry and exit).
+/// per interval whether it is inside a turn's entry and exit, and the share of the
+/// gradients it may use there.
 struct Corridor {
     samples: Vec<Sample>,
     level: Vec<bool>,
+    /// Per interval: 1 on a line; in a turn, its arcs' length over the polyline extent it
+    /// spans (`e + x`, at most 1): a climbing turn spreads its rise over its arcs, which
+    /// are shorter than the corner they cut.
+    share: Vec<f64>,
+}
+
+/// Per waypoint, the share of the gradients its turn's polyline extent may use (see
+/// [`Corridor::share`]).
+fn turn_shares(path: &SmoothedPath) -> Vec<f64> {
+    let mut out = vec![1.0; path.waypoints.len()];
+    for t in &path.turns {
+        let extent = t.transition.e + t.transition.x;
+        let arcs: f64 = t.transition.arcs.iter().map(|a| a.turn_length()).sum();
+        out[t.waypoint] = if extent > 0.0 { (arcs / extent).clamp(0.0, 1.0) } else { 0.0 };
+    }
+    out
 }
 
 /// Turn entry (`e`) before and exit (`x`) after each waypoint, horizontal metres.
@@ -158,8 +176,10 @@ fn corridor(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, boun
     let margin = clearance + PROFILE_EXTRA_MARGIN_M;
     let floor = if bounds.min.z.is_finite() { bounds.min.z } else { -1e9 };
     let ceil = if bounds.max.z.is_finite() { bounds.max.z } else { 1e9 };
+    let shares = turn_shares(path);
     let mut samples = Vec::new();
     let mut level = Vec::new();
+    let mut share = Vec::new();
     let mut s0 = 0.0;
     for i in 0..w.len() - 1 {
         let (a, b) = (w[i], w[i + 1]);
@@ -171,7 +191,7 @@ fn corridor(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, boun
         // turn at `b`.
         let x0 = x[i].clamp(0.0, len);
         let e1 = (len - e[i + 1]).clamp(x0, len);
-        let pieces = [(0.0, x0, true), (x0, e1, false), (e1, len, true)];
+        let pieces = [(0.0, x0, true, shares[i]), (x0, e1, false, 1.0), (e1, len, true, shares[i + 1])];
         let push = |d: f64, samples: &mut Vec<Sample>| {
             let (px, py) = (a.x + q.x * d, a.y + q.y * d);
             // The route itself keeps the clearance: its altitude is free even where the
@@ -189,7 +209,7 @@ fn corridor(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, boun
         if i == 0 {
             push(0.0, &mut samples);
         }
-        for (from, to, flat) in pieces {
+        for (from, to, flat, f) in pieces {
             if to - from <= 0.0 {
                 continue;
             }
@@ -197,22 +217,23 @@ fn corridor(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, boun
             for k in 1..=steps {
                 push(from + (to - from) * k as f64 / steps as f64, &mut samples);
                 level.push(flat);
+                share.push(f);
             }
         }
         s0 += len;
     }
-    Corridor { samples, level }
+    Corridor { samples, level, share }
 }
 
 impl Corridor {
     /// The height change allowed over interval `j` (down, up).
     fn step(&self, j: usize, slope: &SlopeLimits) -> (f64, f64) {
-        let ds = self.samples[j + 1].s - self.samples[j].s;
-        if self.level[j] { (0.0, 0.0) } else { (slope.sink * ds, slope.climb * ds) }
+        let ds = (self.samples[j + 1].s - self.samples[j].s) * self.share[j];
+        (slope.sink * ds, slope.climb * ds)
     }
-    /// Horizontal run of the lines (the turns are level).
+    /// Horizontal run the climb may use: the lines', and the turns' arcs.
     fn line_run(&self) -> f64 {
-        (0..self.samples.len() - 1).filter(|&j| !self.level[j]).map(|j| self.samples[j + 1].s - self.samples[j].s).sum()
+        (0..self.samples.len() - 1).map(|j| (self.samples[j + 1].s - self.samples[j].s) * self.share[j]).sum()
     }
 }
 
@@ -355,7 +376,7 @@ fn without_straight_corners(path: &SmoothedPath) -> SmoothedPath {
     out
 }
 
-/// The flat path `path` (a ground track: lines and level turns, any heights) with the
+/// The flat path `path` (a ground track: lines and turns, any heights) with the
 /// altitudes of a profile within `aircraft`'s gradients at the path's airspeed and the
 /// corridor `obstacles` and `bounds` leave at `clearance`. The ground track, the turns'
 /// kinds and radii are kept; breakpoints of the profile become waypoints on the lines
@@ -367,10 +388,59 @@ pub fn fit_altitudes(
     clearance: f64,
     bounds: &Bounds,
 ) -> Result<SmoothedPath, ProfileError> {
+    fit_altitudes_with(path, aircraft, obstacles, clearance, bounds, TurnHeights::Climbing)
+}
+
+/// Whether a profile's turns may climb ([`Turn::rise`]) or are level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TurnHeights {
+    Climbing,
+    Level,
+}
+
+/// The profile with climbing turns where that path keeps the clearance and the box, else
+/// with level turns (a climbing turn's arcs cut inside the corner at other heights than the
+/// corridor sampled on the route), else the climbing one (for a repair to follow); the
+/// error is the level profile's.
+pub fn fit_either(
+    path: &SmoothedPath,
+    aircraft: &Aircraft,
+    obstacles: &ObstacleIndex,
+    clearance: f64,
+    bounds: &Bounds,
+) -> Result<SmoothedPath, ProfileError> {
+    let climbing = fit_altitudes_with(path, aircraft, obstacles, clearance, bounds, TurnHeights::Climbing);
+    if let Ok(p) = &climbing
+        && p.check_field(obstacles, clearance, bounds).is_ok()
+    {
+        return climbing;
+    }
+    match fit_altitudes_with(path, aircraft, obstacles, clearance, bounds, TurnHeights::Level) {
+        Ok(p) => Ok(p),
+        Err(why) => climbing.map_err(|_| why),
+    }
+}
+
+/// [`fit_altitudes`] with turns climbing or level.
+pub fn fit_altitudes_with(
+    path: &SmoothedPath,
+    aircraft: &Aircraft,
+    obstacles: &ObstacleIndex,
+    clearance: f64,
+    bounds: &Bounds,
+    turns: TurnHeights,
+) -> Result<SmoothedPath, ProfileError> {
     debug_assert!(path.flat && path.bumps.is_empty(), "a profile is fitted to a flat path before any bump");
     let base = without_straight_corners(path);
     let slope = SlopeLimits::at_airspeed(aircraft, path.airspeed_mps);
-    let c = corridor(&base, obstacles, clearance, bounds);
+    let mut c = corridor(&base, obstacles, clearance, bounds);
+    if turns == TurnHeights::Level {
+        for (share, &level) in c.share.iter_mut().zip(&c.level) {
+            if level {
+                *share = 0.0;
+            }
+        }
+    }
     // The altitudes of the first and last waypoints (after a lead helix, before a last).
     let (z0, zt) = (base.waypoints[0].z, base.waypoints[base.waypoints.len() - 1].z);
     let g = bands(&c, &slope, z0, zt)?;
@@ -384,17 +454,32 @@ pub fn fit_altitudes(
 fn rebuild(base: &SmoothedPath, c: &Corridor, z: &[f64], keep: &[bool], slope: SlopeLimits) -> SmoothedPath {
     let w = &base.waypoints;
     let n = w.len();
-    // Altitude of each waypoint: the sample at its ground position (the last of its segment
-    // or the first).
+    let (e, x) = turn_extents(base);
+    // The profile's altitude at ground distance `d` along segment `seg` (its nearest sample).
+    let z_at = |seg: usize, d: f64| -> f64 {
+        c.samples
+            .iter()
+            .enumerate()
+            .filter(|(_, sm)| sm.seg == seg)
+            .min_by(|a, b| (a.1.d - d).abs().total_cmp(&(b.1.d - d).abs()))
+            .map_or(w[seg].z, |(j, _)| z[j])
+    };
+    // Each waypoint at its turn's entry altitude (its ground position where the turn is
+    // straight), and each turn's rise to its exit.
     let mut wz = vec![w[0].z; n];
-    for (j, sm) in c.samples.iter().enumerate() {
-        if sm.d >= (w[sm.seg + 1] - w[sm.seg]).xy().norm() - 1e-9 {
-            wz[sm.seg + 1] = z[j];
-        }
+    let mut rise = vec![0.0; n];
+    for i in 1..n - 1 {
+        let len = (w[i] - w[i - 1]).xy().norm();
+        wz[i] = z_at(i - 1, (len - e[i]).max(0.0));
     }
     wz[0] = w[0].z;
     wz[n - 1] = w[n - 1].z;
-    let (e, x) = turn_extents(base);
+    for t in &base.turns {
+        let i = t.waypoint;
+        if i + 1 < n && x[i] > 0.0 {
+            rise[i] = z_at(i, x[i]) - wz[i];
+        }
+    }
     let mut waypoints = Vec::with_capacity(n + 8);
     let mut index = vec![0usize; n];
     for i in 0..n {
@@ -418,7 +503,7 @@ fn rebuild(base: &SmoothedPath, c: &Corridor, z: &[f64], keep: &[bool], slope: S
             let corner = Corner { w2: waypoints[k], ..t.corner };
             let tr =
                 transitions::build(&corner, t.kind(), t.transition.radius, t.transition.dg, t.transition.extra_loops);
-            Turn { waypoint: k, corner, transition: tr, ..t.clone() }
+            Turn { waypoint: k, corner, transition: tr, rise: rise[t.waypoint], ..t.clone() }
         })
         .collect();
     for (k, p) in waypoints.iter().enumerate() {
@@ -430,7 +515,15 @@ fn rebuild(base: &SmoothedPath, c: &Corridor, z: &[f64], keep: &[bool], slope: S
         let corner = Corner::new(*p, q, q);
         debug_assert_eq!(corner.shape, CornerShape::Straight);
         let transition = transitions::build(&corner, TransitionKind::Straight, 0.0, 0.0, 0);
-        turns.push(Turn { waypoint: k, corner, min_radius: 0.0, inclination: 0.0, case: "profile", transition });
+        turns.push(Turn {
+            waypoint: k,
+            corner,
+            min_radius: 0.0,
+            inclination: 0.0,
+            case: "profile",
+            transition,
+            rise: 0.0,
+        });
     }
     turns.sort_by_key(|t| t.waypoint);
     let polyline_length = waypoints.windows(2).map(|p| p[0].metric_distance(&p[1])).sum();

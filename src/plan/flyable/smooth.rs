@@ -82,6 +82,10 @@ pub struct Turn {
     /// Selection sub-case of spec Sec. 6 (`"7a-i"` ...), or the stage that changed it.
     pub case: &'static str,
     pub transition: Transition,
+    /// Height the turn gains from its entry (at the waypoint's altitude) to its exit,
+    /// spread over its arcs in proportion to their lengths (flat paths: the profile's
+    /// climbing turns, [`super::profile`]); 0 for a level turn.
+    pub rise: f64,
 }
 
 impl Turn {
@@ -177,7 +181,12 @@ impl SmoothedPath {
         if !self.flat {
             return 0.0;
         }
-        climb_run(&self.slope, self.waypoints[i + 1].z - self.waypoints[i].z)
+        climb_run(&self.slope, self.waypoints[i + 1].z - self.line_start_z(i))
+    }
+    /// Altitude at which segment `i`'s line starts: waypoint `i`'s, plus what a climbing
+    /// turn there gains ([`Turn::rise`]).
+    pub fn line_start_z(&self, i: usize) -> f64 {
+        self.waypoints[i].z + self.turns.iter().find(|t| t.waypoint == i).map_or(0.0, |t| t.rise)
     }
     /// Room left on the segment into turn `k` after the previous turn's exit, and on the
     /// segment out of it before the next turn's entry, each including turn `k`'s own use
@@ -340,12 +349,22 @@ pub fn assemble(waypoints: &[Vec3], turns: &[Turn], bumps: &[Bump], flat: bool) 
             seg_index = t.waypoint - 1;
             push_line(cur, entry, seg_index, &mut segs)?;
         }
+        let total: f64 = t.transition.arcs.iter().filter(|a| a.length() > MIN_PIECE_M).map(|a| a.length()).sum();
+        let mut gained = 0.0;
         for a in &t.transition.arcs {
             if a.length() > MIN_PIECE_M {
-                segs.push((*a).into());
+                if t.rise == 0.0 || !flat || total <= 0.0 {
+                    segs.push((*a).into());
+                } else {
+                    // A climbing turn: each arc about the vertical rises its share.
+                    let share = t.rise * a.length() / total;
+                    let start = a.start + Vec3::new(0.0, 0.0, gained);
+                    segs.push(Arc::helix(a.center, a.axis.z > 0.0, start, a.sweep, share).into());
+                    gained += share;
+                }
             }
         }
-        cur = t.transition.exit(&t.corner);
+        cur = t.transition.exit(&t.corner) + Vec3::new(0.0, 0.0, if flat { t.rise } else { 0.0 });
         seg_index = t.waypoint;
     }
     let target = *waypoints.last().expect("at least two waypoints");
@@ -407,6 +426,7 @@ pub fn smooth_geometry(
                 inclination: 0.0,
                 case: "straight",
                 transition: tr,
+                rise: 0.0,
             });
             wc = w[k];
             continue;
@@ -418,7 +438,15 @@ pub fn smooth_geometry(
         let sel = transitions::select(corner.beta, r, d12, d23, dsensor);
         let tr = transitions::build(&corner, sel.kind, r, sel.dg, 0);
         wc = tr.exit(&corner);
-        turns.push(Turn { waypoint: k, corner, min_radius: r, inclination: theta, case: sel.case, transition: tr });
+        turns.push(Turn {
+            waypoint: k,
+            corner,
+            min_radius: r,
+            inclination: theta,
+            case: sel.case,
+            transition: tr,
+            rise: 0.0,
+        });
     }
     let polyline_length = w.windows(2).map(|p| p[0].metric_distance(&p[1])).sum();
     let mut path = SmoothedPath {
@@ -446,21 +474,26 @@ pub fn check_line_gradients(path: &SmoothedPath) -> Result<(), SmoothError> {
         return Ok(());
     }
     for (i, seg) in path.segments.iter().enumerate() {
-        if let Segment::Line { start, end } = seg {
-            let run = (end - start).xy().norm();
-            let rise = end.z - start.z;
-            if !path.slope.allows_rise(run, rise) {
-                return Err(SmoothError::TooSteep {
-                    segment: i,
-                    from: (*start).into(),
-                    to: (*end).into(),
-                    rise_m: rise,
-                    run_m: run,
-                    gradient: if run > 0.0 { rise.abs() / run } else { f64::INFINITY },
-                    limit: path.slope.limit_for(rise),
-                    airspeed_mps: path.airspeed_mps,
-                });
+        let pieces = match seg {
+            Segment::Line { start, end } => Some(((end - start).xy().norm(), end.z - start.z, *start, *end)),
+            Segment::Arc { radius_m, sweep_rad, rise_m, .. } if *rise_m != 0.0 => {
+                Some((radius_m * sweep_rad, *rise_m, seg.start(), seg.end()))
             }
+            Segment::Arc { .. } => None,
+        };
+        if let Some((run, rise, start, end)) = pieces
+            && !path.slope.allows_rise(run, rise)
+        {
+            return Err(SmoothError::TooSteep {
+                segment: i,
+                from: start.into(),
+                to: end.into(),
+                rise_m: rise,
+                run_m: run,
+                gradient: if run > 0.0 { rise.abs() / run } else { f64::INFINITY },
+                limit: path.slope.limit_for(rise),
+                airspeed_mps: path.airspeed_mps,
+            });
         }
     }
     Ok(())

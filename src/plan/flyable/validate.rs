@@ -136,7 +136,12 @@ pub fn validate(segments: &[Segment], req: &Requirements) -> Vec<Violation> {
     }
     envelope_violations(segments, ac, flat, &mut v);
     for (k, &w) in req.sensor_waypoints.iter().enumerate() {
-        let d = segments.iter().map(|s| distance_to_point(s, w)).fold(f64::INFINITY, f64::min);
+        // Autopilot guidance: a waypoint's height is the profile's, and a climbing turn
+        // passes it above or below: the claim is on the ground track.
+        let d = segments
+            .iter()
+            .map(|s| if flat { ground_distance_to_point(s, w) } else { distance_to_point(s, w) })
+            .fold(f64::INFINITY, f64::min);
         if d > ac.sensor_range_m + SENSOR_TOL_M {
             v.push(Violation::SensorRange { waypoint: k, distance_m: d, limit_m: ac.sensor_range_m });
         }
@@ -232,11 +237,41 @@ pub fn distance_to_point(s: &Segment, p: Vec3) -> f64 {
     }
 }
 
+/// Horizontal distance from `p` to a segment whose arcs turn about the vertical (flat
+/// paths): the line's or the arc's ground projection.
+fn ground_distance_to_point(s: &Segment, p: Vec3) -> f64 {
+    let flat = |v: Vec3| Vec3::new(v.x, v.y, 0.0);
+    match s.as_arc() {
+        None => point_segment_distance(flat(p), flat(s.start()), flat(s.end())),
+        Some(a) => {
+            let level = Arc { center: flat(a.center), start: flat(a.start), rise: 0.0, ..a };
+            arc_distance(&level, flat(p))
+        }
+    }
+}
+
+/// Golden-section steps of a helix's distance to a point: the bracket of two chords
+/// shrinks by 0.618 each, to below a micrometre.
+const HELIX_DISTANCE_ITERATIONS: usize = 60;
+
 fn arc_distance(a: &Arc, p: Vec3) -> f64 {
     if a.rise != 0.0 {
-        // A helix: by its chords (within their sagitta of it).
+        // A helix: the nearest of its chords' points, then a golden-section search on the
+        // exact distance over the turn angles of the chords either side of it (the
+        // distance has one minimum along so short a piece).
         let pts = a.sample_chord(super::field::ARC_SAGITTA_M);
-        return pts.windows(2).map(|q| point_segment_distance(p, q[0], q[1])).fold(f64::INFINITY, f64::min);
+        let n = pts.len().max(2) - 1;
+        let k = (0..pts.len()).min_by(|&i, &j| p.metric_distance(&pts[i]).total_cmp(&p.metric_distance(&pts[j])));
+        let k = k.unwrap_or(0);
+        let step = a.sweep / n as f64;
+        let dist = |t: f64| p.metric_distance(&a.point_at_angle(t));
+        let (mut lo, mut hi) = ((k as f64 - 1.0).max(0.0) * step, ((k + 1) as f64 * step).min(a.sweep));
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..HELIX_DISTANCE_ITERATIONS {
+            let (m1, m2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+            if dist(m1) < dist(m2) { hi = m2 } else { lo = m1 }
+        }
+        return dist(0.5 * (lo + hi)).min(dist(0.0)).min(dist(a.sweep));
     }
     let e1 = (a.start - a.center).normalize();
     let e2 = a.axis.cross(&e1);

@@ -511,10 +511,11 @@ impl Lengthener<'_> {
             }
             let along = 0.5 * (a + b) - 0.5 * span;
             let excess = transitions::bump_excess(r, alpha) + per_rev * m as f64;
-            let gradient = if flat { (self.path.waypoints[i + 1].z - w0.z) / (b - a + excess) } else { 0.0 };
+            let z0 = if flat { self.path.line_start_z(i) } else { w0.z };
+            let gradient = if flat { (self.path.waypoints[i + 1].z - z0) / (b - a + excess) } else { 0.0 };
             let start = if flat {
                 let p = w0 + q * along;
-                Vec3::new(p.x, p.y, w0.z + gradient * (along - a))
+                Vec3::new(p.x, p.y, z0 + gradient * (along - a))
             } else {
                 w0 + q * along
             };

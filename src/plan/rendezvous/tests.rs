@@ -32,7 +32,7 @@ mod flat_tests {
     use super::*;
     use crate::geometry::Segment;
     use crate::plan::flyable::envelope::{ProfileError, SlopeLimits, flat_turn_radius};
-    use crate::plan::flyable::smooth::check_line_gradients;
+    use crate::plan::flyable::smooth::{check_line_gradients, smooth_geometry};
     use crate::plan::flyable::validate::{Violation, validate};
 
     fn autopilot() -> Aircraft {
@@ -106,6 +106,37 @@ mod flat_tests {
             let v = validate_path(&q, w[0], w[4], &a, &obstacles, &b);
             assert!(v.is_empty(), "{extra}: {v:?} after {steps:?}");
         }
+    }
+
+    #[test]
+    fn a_turn_climbs_where_the_lines_alone_are_too_short_for_the_height() {
+        use crate::plan::flyable::profile::{TurnHeights, fit_altitudes_with};
+        let a = autopilot();
+        let obstacles = ObstacleIndex::new(Vec::new());
+        let b = Bounds::UNBOUNDED;
+        let lim = SlopeLimits::at_airspeed(&a, a.airspeed_mps).climb;
+        // The ground track (flat paths: its altitudes do not move it): one right-angle turn.
+        let at = |z: f64| [Vec3::new(0.0, 0.0, 100.0), Vec3::new(600.0, 0.0, 100.0), Vec3::new(600.0, 600.0, z)];
+        let level = smooth_path(&at(100.0), Some(Vec3::x()), &a, &obstacles, &b).unwrap();
+        let (mut lines, mut arcs) = (0.0, 0.0);
+        for s in &level.segments {
+            match *s {
+                Segment::Line { start, end } => lines += (end - start).xy().norm(),
+                Segment::Arc { radius_m, sweep_rad, .. } => arcs += radius_m * sweep_rad,
+            }
+        }
+        assert!(arcs > 100.0, "{arcs}");
+        // More height than the lines' run gives, less than lines and arcs give.
+        let z = 100.0 + lim * (lines + 0.5 * arcs);
+        let p = smooth_path(&at(z), Some(Vec3::x()), &a, &obstacles, &b).unwrap();
+        assert!(p.lead_helix.is_none() && p.last_helix.is_none(), "no helix needed");
+        assert!(p.turns.iter().any(|t| t.rise > 1.0), "{:?}", p.turns.iter().map(|t| t.rise).collect::<Vec<_>>());
+        assert!((p.end().z - z).abs() < 1e-9);
+        let v = validate_path(&p, at(z)[0], at(z)[2], &a, &obstacles, &b);
+        assert!(v.is_empty(), "{v:?}");
+        // With level turns the same track has no profile.
+        let flat = smooth_geometry(&at(z), Some(Vec3::x()), &a).unwrap();
+        assert!(fit_altitudes_with(&flat, &a, &obstacles, a.clearance_m, &b, TurnHeights::Level).is_err());
     }
 
     #[test]

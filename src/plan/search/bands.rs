@@ -18,15 +18,15 @@ use crate::plan::flyable::profile::{self, PROFILE_EXTRA_MARGIN_M, Set};
 use crate::plan::graph::WaypointGraph;
 use crate::plan::search::shortcut::{MAX_BLOCKED_LOOKAHEAD, SHORTCUT_EXTRA_CLEARANCES};
 use crate::scenario::Bounds;
-use rustc_hash::FxHashMap;
+use rustc_hash::{FxHashMap, FxHashSet};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 /// Largest ground distance between two samples of an edge's free altitudes, metres.
 pub const BAND_STEP_M: f64 = 10.0;
-/// Share of the gradients the search may use: the turns at the route's corners are level
-/// and take part of the run.
-pub const BAND_GRADIENT_SHARE: f64 = 0.7;
+/// Share of the gradients the search may use: the smoothed path cuts the route's corners,
+/// so its run is a little shorter than the route's (its turns climb too, [`profile`]).
+pub const BAND_GRADIENT_SHARE: f64 = 0.9;
 /// Labels kept per node (the cheapest that no other dominates).
 pub const MAX_LABELS_PER_NODE: usize = 6;
 /// Labels expanded before the search gives up.
@@ -175,7 +175,14 @@ pub struct BandRoute {
 /// The shortest route on the ground from `source` (at its own altitude) to `target` (at
 /// its own) through `graph` that an aircraft within `field.slopes` can fly at some altitude
 /// clear of the obstacles, or `None`.
-pub fn band_route(graph: &WaypointGraph, field: &BandField, source: u32, target: u32) -> Option<BandRoute> {
+/// Nodes in `forbidden` are not passed (a repair after a route's smoothing failed near them).
+pub fn band_route(
+    graph: &WaypointGraph,
+    field: &BandField,
+    source: u32,
+    target: u32,
+    forbidden: &FxHashSet<u32>,
+) -> Option<BandRoute> {
     let nodes = &graph.nodes;
     let ground = |a: u32, b: u32| (nodes[a as usize] - nodes[b as usize]).xy().norm();
     let (z0, zt) = (nodes[source as usize].z, nodes[target as usize].z);
@@ -203,7 +210,7 @@ pub fn band_route(graph: &WaypointGraph, field: &BandField, source: u32, target:
         let (u, cost, set, parent) = (l.node, l.cost, l.set.clone(), l.parent);
         let parent_node = if parent == u32::MAX { u32::MAX } else { labels[parent as usize].node };
         for (v, _) in graph.neighbors(u) {
-            if v == parent_node {
+            if v == parent_node || forbidden.contains(&v) {
                 continue;
             }
             let leg = legs.entry((u, v)).or_insert_with(|| field.leg(nodes[u as usize], nodes[v as usize], margin));
