@@ -1,6 +1,6 @@
 //! A waypoint route made a flyable path, checked: the smoothing ([`smooth_geometry`]), the
 //! repair of corners whose turn fails ([`fix_corners`]), for autopilot guidance the
-//! altitude profile ([`fit_altitudes`]) with a helix where the track is too short for it
+//! altitude profile ([`fit_either`]) with a helix where the track is too short for it
 //! ([`with_helix`]), then the gradients, the clearance and the box.
 
 use super::helix::with_helix;

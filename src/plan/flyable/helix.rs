@@ -67,7 +67,7 @@ fn ends_course(path: &SmoothedPath) -> Option<(Vec3, Vec3)> {
     Some((first, last))
 }
 
-/// `path` (flat, without a profile: [`fit_altitudes`] failed on it with `why`) with a
+/// `path` (flat, without a profile: [`fit_either`] failed on it with `why`) with a
 /// lead or a last helix and the profile that then fits, or [`ProfileError::NoHelix`]
 /// when no helix of up to [`MAX_HELIX_TURNS`] turns fits at either place.
 pub fn with_helix(

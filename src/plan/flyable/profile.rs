@@ -67,13 +67,16 @@ struct Corridor {
 }
 
 /// Per waypoint, the share of the gradients its turn's polyline extent may use (see
-/// [`Corridor::share`]).
-fn turn_shares(path: &SmoothedPath) -> Vec<f64> {
+/// [`Corridor::share`]; 0 for level turns).
+fn turn_shares(path: &SmoothedPath, turns: TurnHeights) -> Vec<f64> {
     let mut out = vec![1.0; path.waypoints.len()];
     for t in &path.turns {
         let extent = t.transition.e + t.transition.x;
         let arcs: f64 = t.transition.arcs.iter().map(|a| a.turn_length()).sum();
-        out[t.waypoint] = if extent > 0.0 { (arcs / extent).clamp(0.0, 1.0) } else { 0.0 };
+        out[t.waypoint] = match turns {
+            TurnHeights::Climbing if extent > 0.0 => (arcs / extent).clamp(0.0, 1.0),
+            _ => 0.0,
+        };
     }
     out
 }
@@ -170,13 +173,19 @@ pub fn show(set: &Set) -> String {
     set.iter().map(|(a, b)| format!("{a:.1}..{b:.1} m")).collect::<Vec<_>>().join(", ")
 }
 
-fn corridor(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, bounds: &Bounds) -> Corridor {
+fn corridor(
+    path: &SmoothedPath,
+    obstacles: &ObstacleIndex,
+    clearance: f64,
+    bounds: &Bounds,
+    turns: TurnHeights,
+) -> Corridor {
     let w = &path.waypoints;
     let (e, x) = turn_extents(path);
     let margin = clearance + PROFILE_EXTRA_MARGIN_M;
     let floor = if bounds.min.z.is_finite() { bounds.min.z } else { -1e9 };
     let ceil = if bounds.max.z.is_finite() { bounds.max.z } else { 1e9 };
-    let shares = turn_shares(path);
+    let shares = turn_shares(path, turns);
     let mut samples = Vec::new();
     let mut level = Vec::new();
     let mut share = Vec::new();
@@ -376,21 +385,6 @@ fn without_straight_corners(path: &SmoothedPath) -> SmoothedPath {
     out
 }
 
-/// The flat path `path` (a ground track: lines and turns, any heights) with the
-/// altitudes of a profile within `aircraft`'s gradients at the path's airspeed and the
-/// corridor `obstacles` and `bounds` leave at `clearance`. The ground track, the turns'
-/// kinds and radii are kept; breakpoints of the profile become waypoints on the lines
-/// (straight corners). The UAV's and the target's altitudes are kept exactly.
-pub fn fit_altitudes(
-    path: &SmoothedPath,
-    aircraft: &Aircraft,
-    obstacles: &ObstacleIndex,
-    clearance: f64,
-    bounds: &Bounds,
-) -> Result<SmoothedPath, ProfileError> {
-    fit_altitudes_with(path, aircraft, obstacles, clearance, bounds, TurnHeights::Climbing)
-}
-
 /// Whether a profile's turns may climb ([`Turn::rise`]) or are level.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TurnHeights {
@@ -409,20 +403,25 @@ pub fn fit_either(
     clearance: f64,
     bounds: &Bounds,
 ) -> Result<SmoothedPath, ProfileError> {
-    let climbing = fit_altitudes_with(path, aircraft, obstacles, clearance, bounds, TurnHeights::Climbing);
+    let climbing = fit_altitudes(path, aircraft, obstacles, clearance, bounds, TurnHeights::Climbing);
     if let Ok(p) = &climbing
         && p.check_field(obstacles, clearance, bounds).is_ok()
     {
         return climbing;
     }
-    match fit_altitudes_with(path, aircraft, obstacles, clearance, bounds, TurnHeights::Level) {
+    match fit_altitudes(path, aircraft, obstacles, clearance, bounds, TurnHeights::Level) {
         Ok(p) => Ok(p),
         Err(why) => climbing.map_err(|_| why),
     }
 }
 
-/// [`fit_altitudes`] with turns climbing or level.
-pub fn fit_altitudes_with(
+/// The flat path `path` (a ground track: lines and turns, any heights) with the
+/// altitudes of a profile within `aircraft`'s gradients at the path's airspeed and the
+/// corridor `obstacles` and `bounds` leave at `clearance`. The ground track, the turns'
+/// kinds and radii are kept; breakpoints of the profile become waypoints on the lines
+/// (straight corners). The UAV's and the target's altitudes are kept exactly. `turns`: whether
+/// the turns may climb ([`Turn::rise`]) or stay level.
+pub fn fit_altitudes(
     path: &SmoothedPath,
     aircraft: &Aircraft,
     obstacles: &ObstacleIndex,
@@ -433,14 +432,7 @@ pub fn fit_altitudes_with(
     debug_assert!(path.flat && path.bumps.is_empty(), "a profile is fitted to a flat path before any bump");
     let base = without_straight_corners(path);
     let slope = SlopeLimits::at_airspeed(aircraft, path.airspeed_mps);
-    let mut c = corridor(&base, obstacles, clearance, bounds);
-    if turns == TurnHeights::Level {
-        for (share, &level) in c.share.iter_mut().zip(&c.level) {
-            if level {
-                *share = 0.0;
-            }
-        }
-    }
+    let c = corridor(&base, obstacles, clearance, bounds, turns);
     // The altitudes of the first and last waypoints (after a lead helix, before a last).
     let (z0, zt) = (base.waypoints[0].z, base.waypoints[base.waypoints.len() - 1].z);
     let g = bands(&c, &slope, z0, zt)?;

@@ -110,7 +110,7 @@ mod flat_tests {
 
     #[test]
     fn a_turn_climbs_where_the_lines_alone_are_too_short_for_the_height() {
-        use crate::plan::flyable::profile::{TurnHeights, fit_altitudes_with};
+        use crate::plan::flyable::profile::{TurnHeights, fit_altitudes};
         let a = autopilot();
         let obstacles = ObstacleIndex::new(Vec::new());
         let b = Bounds::UNBOUNDED;
@@ -136,7 +136,7 @@ mod flat_tests {
         assert!(v.is_empty(), "{v:?}");
         // With level turns the same track has no profile.
         let flat = smooth_geometry(&at(z), Some(Vec3::x()), &a).unwrap();
-        assert!(fit_altitudes_with(&flat, &a, &obstacles, a.clearance_m, &b, TurnHeights::Level).is_err());
+        assert!(fit_altitudes(&flat, &a, &obstacles, a.clearance_m, &b, TurnHeights::Level).is_err());
     }
 
     #[test]
