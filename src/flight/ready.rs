@@ -368,8 +368,12 @@ pub(super) async fn hold_all(
     if errors.is_empty() { Ok(holds) } else { Err(FlyError::Hold(PerUav(errors))) }
 }
 
-/// Wait until every held aircraft circles steadily (at most [`LOITER_SETTLE_S`] of vehicle
-/// time), then check that its circle, and the straight lead-in of `lead_in_s` from any point
+/// How much longer than [`LOITER_SETTLE_S`] at the clock rate the wall clock may run while
+/// a held aircraft's own clock has not yet counted it (a simulator behind on a loaded machine).
+const SETTLE_WALL_SLACK: f64 = 4.0;
+
+/// Wait until every held aircraft circles steadily (at most [`LOITER_SETTLE_S`] of its own
+/// vehicle time), then check that its circle, and the straight lead-in of `lead_in_s` from any point
 /// of it, stay inside the mission bounds.
 pub(super) async fn settle_all(
     scenario: &Scenario,
@@ -380,25 +384,31 @@ pub(super) async fn settle_all(
     lead_in_s: f64,
     events: &mut impl FnMut(FlyEvent),
 ) -> Result<(), FlyError> {
-    let deadline = Instant::now() + Duration::from_secs_f64(LOITER_SETTLE_S / rate.max(1e-3));
+    // The wait is counted on each vehicle's clock (a simulator slowed by a loaded machine
+    // runs behind the wall clock); the wall deadline only ends a wait on a stalled clock.
+    let deadline = Instant::now() + Duration::from_secs_f64(SETTLE_WALL_SLACK * LOITER_SETTLE_S / rate.max(1e-3));
     let settled_all = join_all(handles.iter().zip(holds.iter()).map(|(h, hold)| async move {
+        let now = |s: &VehicleState| vehicle_now(s, rate, std::time::Instant::now());
+        let began_s = now(&h.state().borrow()).or(hold.entered_s).unwrap_or(0.0);
         let check = |s: &VehicleState| {
-            let now_s = vehicle_now(s, rate, std::time::Instant::now()).unwrap_or(0.0);
+            let now_s = now(s).unwrap_or(0.0);
             let mut hold = hold.clone();
             hold.point = hold.point.or_else(|| reported_point(enu, s, hold.entered_s));
             settled(&hold, &track_of(enu, s), now_s)
         };
-        wait_until(h, deadline, |s| check(s).is_ok()).await;
+        let waited = |s: &VehicleState| now(s).is_some_and(|t| t - began_s >= LOITER_SETTLE_S);
+        wait_until(h, deadline, |s| check(s).is_ok() || waited(s)).await;
         let s = h.state().borrow().clone();
-        (check(&s), reported_point(enu, &s, hold.entered_s))
+        let waited_s = now(&s).map_or(0.0, |t| t - began_s);
+        (check(&s), reported_point(enu, &s, hold.entered_s), waited_s)
     }))
     .await;
     let mut errors = Vec::new();
-    for (i, ((r, reported), hold)) in settled_all.into_iter().zip(holds.iter_mut()).enumerate() {
+    for (i, ((r, reported, waited_s), hold)) in settled_all.into_iter().zip(holds.iter_mut()).enumerate() {
         let m = match r {
             Ok(m) => m,
             Err(why) => {
-                errors.push((who(scenario, i), HoldError::NotSettled { waited_s: LOITER_SETTLE_S, why }));
+                errors.push((who(scenario, i), HoldError::NotSettled { waited_s, why }));
                 continue;
             }
         };
