@@ -13,7 +13,7 @@ pub use vector::{DIRECTION_MIN_NORM, Rotation3, Unit, UnitVec3, Vec3, Vec3Ext, V
 pub const G: f64 = 9.80665;
 pub mod obstacle;
 
-pub use obstacle::{Obstacle, ObstacleIndex};
+pub use obstacle::{GroundLeg, Obstacle, ObstacleIndex};
 pub mod path;
 
 pub use path::{Arc, Line, Path, Segment};

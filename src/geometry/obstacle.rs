@@ -190,6 +190,34 @@ impl RTreeObject for Indexed {
 /// Segments longer than this are looked up in the obstacle index piece by piece, metres.
 pub const QUERY_PIECE_M: f64 = 200.0;
 
+/// How far beyond a ground segment's stretch an obstacle still counts as standing over it,
+/// metres (rounding of the stretch's ends).
+pub const GROUND_LEG_TOL_M: f64 = 1e-6;
+
+/// The obstacles a ground segment passes under or beside within a margin: per obstacle, the
+/// stretch of the segment (ground distance from its start) over which the vertical line
+/// meets the obstacle grown by that margin. Made by [`ObstacleIndex::ground_leg`]; the
+/// vertical spans themselves are [`Obstacle::forbidden_span`]'s.
+#[derive(Debug, Clone, Default)]
+pub struct GroundLeg {
+    over: Vec<(usize, f64, f64)>,
+}
+
+impl GroundLeg {
+    /// The obstacles over the point at ground distance `d` from the segment's start.
+    pub fn at(&self, d: f64) -> impl Iterator<Item = usize> + '_ {
+        self.over
+            .iter()
+            .filter(move |&&(_, lo, hi)| d >= lo - GROUND_LEG_TOL_M && d <= hi + GROUND_LEG_TOL_M)
+            .map(|&(id, _, _)| id)
+    }
+
+    /// Every obstacle over some point of the segment.
+    pub fn all(&self) -> impl Iterator<Item = usize> + '_ {
+        self.over.iter().map(|&(id, _, _)| id)
+    }
+}
+
 /// R-tree over obstacle bounding boxes: a clearance query only looks at obstacles whose
 /// box, grown by the margin, meets the query's box, instead of at all of them.
 #[derive(Debug, Clone)]
@@ -268,6 +296,54 @@ impl ObstacleIndex {
     pub fn ground_rect(&self, x0: f64, y0: f64, x1: f64, y1: f64, margin: f64) -> impl Iterator<Item = usize> + '_ {
         let env = AABB::from_corners([x0 - margin, y0 - margin, -1e12], [x1 + margin, y1 + margin, 1e12]);
         self.tree.locate_in_envelope_intersecting(&env).map(|i| i.id)
+    }
+
+    /// The obstacles standing over the ground segment `a..b` (the vertical prism over it),
+    /// grown by `margin` sideways, each with the stretch of the segment it stands over
+    /// ([`GroundLeg`]). Looked up piece by piece, like [`Self::segment_violation`]'s
+    /// queries: the box of a long diagonal leg holds most of a dense field.
+    pub fn ground_leg(&self, a: Vec3, b: Vec3, margin: f64) -> GroundLeg {
+        let (ax, ay) = (a.x, a.y);
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        let len = dx.hypot(dy);
+        let (ux, uy) = if len > 0.0 { (dx / len, dy / len) } else { (0.0, 0.0) };
+        let pieces = (len / QUERY_PIECE_M).ceil().max(1.0) as usize;
+        let mut ids: Vec<usize> = Vec::new();
+        for i in 0..pieces {
+            let (t0, t1) = (i as f64 / pieces as f64, (i + 1) as f64 / pieces as f64);
+            let (x0, y0, x1, y1) = (ax + dx * t0, ay + dy * t0, ax + dx * t1, ay + dy * t1);
+            ids.extend(self.ground_rect(x0.min(x1), y0.min(y1), x0.max(x1), y0.max(y1), margin));
+        }
+        ids.sort_unstable();
+        ids.dedup();
+        let over = ids
+            .into_iter()
+            .filter_map(|id| {
+                let o = &self.obstacles[id];
+                let c = o.center();
+                let reach = o.radius() + margin;
+                let (px, py) = (c.x - ax, c.y - ay);
+                let t = px * ux + py * uy;
+                let h = (px * uy - py * ux).abs();
+                if len == 0.0 {
+                    return (px.hypot(py) < reach).then_some((id, 0.0, 0.0));
+                }
+                (h < reach).then(|| {
+                    let half = (reach * reach - h * h).sqrt();
+                    (id, t - half, t + half)
+                })
+            })
+            .filter(|&(_, lo, hi)| hi >= -GROUND_LEG_TOL_M && lo <= len + GROUND_LEG_TOL_M)
+            .collect();
+        GroundLeg { over }
+    }
+
+    /// Every obstacle closer than `margin` to point `p`, by index.
+    pub fn near_point(&self, p: Vec3, margin: f64) -> Vec<usize> {
+        let mut ids: Vec<usize> =
+            self.candidates(p, p, margin).filter(|&id| self.obstacles[id].distance_to_point(p) < margin).collect();
+        ids.sort_unstable();
+        ids
     }
 
     /// The first obstacle closer than `margin` to point `p`, with that distance.
@@ -353,5 +429,53 @@ mod tests {
         let c = Obstacle::Cylinder { cx: 0.0, cy: 0.0, radius: 10.0, base_z: 0.0, top_z: 50.0 };
         assert!((c.signed_distance(Vec3::new(0.0, 0.0, 45.0)) + 5.0).abs() < 1e-12);
         assert!((c.signed_distance(Vec3::new(0.0, 20.0, 25.0)) - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_ground_leg_names_every_obstacle_over_each_point_of_it() {
+        // A seeded scatter of spheres and cylinders; a long diagonal leg through it.
+        let mut seed = 7u64;
+        let mut rnd = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let obstacles: Vec<Obstacle> = (0..400)
+            .map(|i| {
+                let (x, y, r) = (rnd() * 2000.0, rnd() * 2000.0, 5.0 + rnd() * 60.0);
+                if i % 2 == 0 {
+                    Obstacle::Sphere { center: Vec3::new(x, y, rnd() * 300.0), radius: r }
+                } else {
+                    Obstacle::Cylinder { cx: x, cy: y, radius: r, base_z: 0.0, top_z: rnd() * 250.0 }
+                }
+            })
+            .collect();
+        let index = ObstacleIndex::new(obstacles.clone());
+        let (a, b, margin) = (Vec3::new(30.0, 1900.0, 100.0), Vec3::new(1950.0, 80.0, 140.0), 25.0);
+        let leg = index.ground_leg(a, b, margin);
+        let len = (b - a).xy().norm();
+        let mut seen = 0;
+        for k in 0..=2000 {
+            let d = len * k as f64 / 2000.0;
+            let p = a.lerp(&b, k as f64 / 2000.0);
+            let mut listed: Vec<usize> =
+                leg.at(d).filter(|&id| obstacles[id].forbidden_span(p.x, p.y, margin).is_some()).collect();
+            let mut brute: Vec<usize> =
+                (0..obstacles.len()).filter(|&id| obstacles[id].forbidden_span(p.x, p.y, margin).is_some()).collect();
+            listed.sort_unstable();
+            brute.sort_unstable();
+            assert_eq!(listed, brute, "at {d:.1} m along the leg");
+            seen += brute.len();
+        }
+        assert!(seen > 100, "the leg passes over obstacles ({seen} sample hits)");
+        // Only obstacles the leg passes within the margin of are listed at all.
+        assert!(leg.all().count() < 120, "{} listed", leg.all().count());
+        assert!(leg.all().all(|id| {
+            let c = obstacles[id].center();
+            crate::geometry::obstacle::point_segment_distance(
+                Vec3::new(c.x, c.y, 0.0),
+                Vec3::new(a.x, a.y, 0.0),
+                Vec3::new(b.x, b.y, 0.0),
+            ) < obstacles[id].radius() + margin
+        }));
     }
 }

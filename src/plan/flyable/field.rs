@@ -96,13 +96,22 @@ pub fn segment_hit(seg: &Segment, obstacles: &ObstacleIndex, margin: f64) -> Opt
 
 /// Every arc point lies within its [`Arc::bounding_sphere`], so a sphere centre that keeps
 /// `margin + radius` from every obstacle clears the whole arc; only arcs failing that
-/// bound are checked chord by chord.
+/// bound are checked chord by chord, against the obstacles near that sphere (its chords
+/// lie inside it too: one index query per arc, not one per chord).
 fn arc_hit(a: &Arc, obstacles: &ObstacleIndex, margin: f64) -> Option<(usize, f64)> {
     let (centre, radius) = a.bounding_sphere();
     obstacles.point_violation(centre, margin + radius)?;
+    let near = obstacles.near_point(centre, margin + ARC_SAGITTA_M + radius);
+    let solids = obstacles.obstacles();
     let pts = a.sample_chord(ARC_SAGITTA_M);
     pts.windows(2)
-        .filter_map(|p| obstacles.segment_violation(p[0], p[1], margin + ARC_SAGITTA_M))
+        .filter_map(|p| {
+            // As `segment_violation` of the chord: the first obstacle (by index) too close.
+            near.iter().find_map(|&id| {
+                let d = solids[id].distance_to_segment(p[0], p[1]);
+                (d < margin + ARC_SAGITTA_M).then_some((id, d))
+            })
+        })
         .map(|(id, d)| (id, (d - ARC_SAGITTA_M).max(0.0)))
         .min_by(|x, y| x.1.total_cmp(&y.1))
 }

@@ -4,7 +4,7 @@
 //! ([`with_helix`]), then the gradients, the clearance and the box.
 
 use super::helix::with_helix;
-use super::profile::fit_either;
+use super::profile::{fit_either, fit_either_in, ground};
 use super::smooth::{SmoothError, SmoothedPath, check_line_gradients, fix_corners, smooth_geometry};
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::scenario::{Aircraft, Bounds};
@@ -26,17 +26,21 @@ pub fn smooth_path(
     fix_corners(&mut path, obstacles, clearance, bounds);
     if path.flat {
         // Where the ground track is too short for the height change, a helix adds run.
-        path = match fit_either(&path, aircraft, obstacles, clearance, bounds) {
+        let track = ground(&path, obstacles, clearance, bounds);
+        path = match fit_either_in(&track, &path, aircraft, obstacles, clearance, bounds) {
             Ok(p) => p,
-            Err(why) => with_helix(&path, aircraft, obstacles, clearance, bounds, why)?,
+            Err(why) => with_helix(&track, &path, aircraft, obstacles, clearance, bounds, why)?,
         };
         // The turns now fly at other heights: one more repair, and the profile again for
         // the turns it changed.
-        if path.check_field(obstacles, clearance, bounds).is_err()
-            && fix_corners(&mut path, obstacles, clearance, bounds)
-        {
+        let mut field = path.check_field(obstacles, clearance, bounds);
+        if field.is_err() && fix_corners(&mut path, obstacles, clearance, bounds) {
             path = fit_either(&path, aircraft, obstacles, clearance, bounds)?;
+            field = path.check_field(obstacles, clearance, bounds);
         }
+        check_line_gradients(&path)?;
+        field?;
+        return Ok(path);
     }
     check_line_gradients(&path)?;
     path.check_field(obstacles, clearance, bounds)?;

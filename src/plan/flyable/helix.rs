@@ -19,7 +19,7 @@
 
 use super::envelope::{self, ProfileError, SlopeLimits};
 use super::field::{BOUNDS_TOL_M, bounds_exit, segment_hit};
-use super::profile::fit_either;
+use super::profile::{Ground, fit_either_in};
 use super::smooth::SmoothedPath;
 use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
 use crate::scenario::{Aircraft, Bounds};
@@ -67,10 +67,12 @@ fn ends_course(path: &SmoothedPath) -> Option<(Vec3, Vec3)> {
     Some((first, last))
 }
 
-/// `path` (flat, without a profile: [`fit_either`] failed on it with `why`) with a
-/// lead or a last helix and the profile that then fits, or [`ProfileError::NoHelix`]
-/// when no helix of up to [`MAX_HELIX_TURNS`] turns fits at either place.
+/// `path` (flat, without a profile: [`super::profile::fit_either`] failed on it with
+/// `why`; `ground` is its ground track, [`super::profile::ground`]) with a lead or a last
+/// helix and the profile that then fits, or [`ProfileError::NoHelix`] when no helix of up
+/// to [`MAX_HELIX_TURNS`] turns fits at either place.
 pub fn with_helix(
+    ground: &Ground,
     path: &SmoothedPath,
     aircraft: &Aircraft,
     obstacles: &ObstacleIndex,
@@ -143,7 +145,7 @@ pub fn with_helix(
                             p.last_helix = Some(h);
                         }
                     }
-                    if let Ok(fitted) = fit_either(&p, aircraft, obstacles, clearance, bounds) {
+                    if let Ok(fitted) = fit_either_in(ground, &p, aircraft, obstacles, clearance, bounds) {
                         return Ok(fitted);
                     }
                 }

@@ -42,7 +42,7 @@ pub type Set = Vec<(f64, f64)>;
 
 /// One corridor sample.
 #[derive(Debug, Clone)]
-struct Sample {
+struct Sample<'g> {
     /// Ground distance from the UAV along the track.
     s: f64,
     /// Segment (waypoint `seg` to `seg + 1`) and ground distance from waypoint `seg`.
@@ -51,14 +51,14 @@ struct Sample {
     x: f64,
     y: f64,
     /// The free altitudes there.
-    free: Set,
+    free: &'g Set,
 }
 
 /// The samples of a flat path's polyline ground track with the free altitudes at each, and
 /// per interval whether it is inside a turn's entry and exit, and the share of the
 /// gradients it may use there.
-struct Corridor {
-    samples: Vec<Sample>,
+struct Corridor<'g> {
+    samples: Vec<Sample<'g>>,
     level: Vec<bool>,
     /// Per interval: 1 on a line; in a turn, its arcs' length over the polyline extent it
     /// spans (`e + x`, at most 1): a climbing turn spreads its rise over its arcs, which
@@ -92,16 +92,21 @@ fn turn_extents(path: &SmoothedPath) -> (Vec<f64>, Vec<f64>) {
     (e, x)
 }
 
-/// The free altitudes at `(x, y)` with `margin` inside `[floor, ceil]`.
+/// The free altitudes at `(x, y)` with `margin` inside `[floor, ceil]`, of the obstacles
+/// `near` (those that may stand over the point: [`crate::geometry::GroundLeg::at`]).
 pub fn free_set(
     obstacles: &ObstacleIndex,
-    near: &[usize],
+    near: impl IntoIterator<Item = usize>,
     (x, y): (f64, f64),
     margin: f64,
     (floor, ceil): (f64, f64),
 ) -> Set {
-    let mut spans: Vec<(f64, f64)> =
-        near.iter().filter_map(|&id| obstacles.obstacles()[id].forbidden_span(x, y, margin)).collect();
+    let spans = near.into_iter().filter_map(|id| obstacles.obstacles()[id].forbidden_span(x, y, margin)).collect();
+    free_of(spans, (floor, ceil))
+}
+
+/// The altitudes of `[floor, ceil]` outside every span of `spans`.
+fn free_of(mut spans: Vec<(f64, f64)>, (floor, ceil): (f64, f64)) -> Set {
     spans.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut out = Vec::with_capacity(spans.len() + 1);
     let mut lo = floor;
@@ -119,6 +124,26 @@ pub fn free_set(
     }
     out.retain(|(a, b)| a <= b);
     out
+}
+
+/// [`free_set`] with two margins at once, `(wide, tight)` (`tight <= wide`): an obstacle
+/// that forbids nothing with the wide margin forbids nothing with the tight one.
+fn free_sets(
+    obstacles: &ObstacleIndex,
+    near: impl IntoIterator<Item = usize>,
+    (x, y): (f64, f64),
+    (wide, tight): (f64, f64),
+    floor_ceil: (f64, f64),
+) -> (Set, Set) {
+    let solids = obstacles.obstacles();
+    let (mut w, mut t) = (Vec::new(), Vec::new());
+    for id in near {
+        if let Some(span) = solids[id].forbidden_span(x, y, wide) {
+            w.push(span);
+            t.extend(solids[id].forbidden_span(x, y, tight));
+        }
+    }
+    (free_of(w, floor_ceil), free_of(t, floor_ceil))
 }
 
 pub fn contains(set: &Set, z: f64) -> bool {
@@ -161,6 +186,35 @@ pub fn meet(p: &Set, q: &Set) -> Set {
     out
 }
 
+/// The union of two sets.
+pub fn union(p: &Set, q: &Set) -> Set {
+    let mut all: Set = p.iter().chain(q).copied().collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    grown(&all, 0.0, 0.0)
+}
+
+/// The altitudes of `p` not in `q`, without pieces narrower than `sliver`.
+pub fn minus(p: &Set, q: &Set, sliver: f64) -> Set {
+    let mut out = Vec::new();
+    for &(a, b) in p {
+        // `lo`: the lowest altitude of this interval not yet known to be in `q` (itself in
+        // `q` once an interval of `q` ends there).
+        let (mut lo, mut lo_in_q) = (a, false);
+        for &(c, d) in q.iter().filter(|&&(c, d)| d >= a && c <= b) {
+            if c > lo && c - lo >= sliver {
+                out.push((lo, c.min(b)));
+            }
+            if d >= lo {
+                (lo, lo_in_q) = (d, true);
+            }
+        }
+        if (b > lo || (b == lo && !lo_in_q)) && b - lo >= sliver {
+            out.push((lo, b));
+        }
+    }
+    out
+}
+
 /// The point of `set` nearest to `z` (`set` not empty).
 pub fn nearest(set: &Set, z: f64) -> f64 {
     set.iter().map(|&(a, b)| z.clamp(a, b)).min_by(|x, y| (x - z).abs().total_cmp(&(y - z).abs())).unwrap_or(z)
@@ -173,68 +227,101 @@ pub fn show(set: &Set) -> String {
     set.iter().map(|(a, b)| format!("{a:.1}..{b:.1} m")).collect::<Vec<_>>().join(", ")
 }
 
-fn corridor(
-    path: &SmoothedPath,
-    obstacles: &ObstacleIndex,
-    clearance: f64,
-    bounds: &Bounds,
-    turns: TurnHeights,
-) -> Corridor {
-    let w = &path.waypoints;
-    let (e, x) = turn_extents(path);
+/// The free altitudes along a flat path's ground track, once for every profile fitted to
+/// it: the track (the polyline without its straight corners, with the turns' extents) is
+/// the same whatever heights its ends are given (a helix moves only those) and whether its
+/// turns climb. Made by [`ground`]; [`fit_either_in`] and [`fit_altitudes_in`] use it.
+pub struct Ground {
+    /// Per sample: ground distance from the UAV, segment, distance along it, position, and
+    /// the free altitudes with the corridor's margin and with the clearance alone.
+    samples: Vec<GroundSample>,
+    /// Per interval: whether it is in a turn's entry or exit, and that turn's waypoint.
+    turn_of: Vec<Option<usize>>,
+    /// The ground positions of the waypoints it was sampled on.
+    track: Vec<(f64, f64)>,
+}
+
+struct GroundSample {
+    s: f64,
+    seg: usize,
+    d: f64,
+    x: f64,
+    y: f64,
+    wide: Set,
+    tight: Set,
+}
+
+/// The [`Ground`] of flat path `path` in `obstacles` and `bounds` at `clearance`.
+pub fn ground(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, bounds: &Bounds) -> Ground {
+    let base = without_straight_corners(path);
+    let w = &base.waypoints;
+    let (e, x) = turn_extents(&base);
     let margin = clearance + PROFILE_EXTRA_MARGIN_M;
     let floor = if bounds.min.z.is_finite() { bounds.min.z } else { -1e9 };
     let ceil = if bounds.max.z.is_finite() { bounds.max.z } else { 1e9 };
-    let shares = turn_shares(path, turns);
     let mut samples = Vec::new();
-    let mut level = Vec::new();
-    let mut share = Vec::new();
+    let mut turn_of = Vec::new();
     let mut s0 = 0.0;
     for i in 0..w.len() - 1 {
         let (a, b) = (w[i], w[i + 1]);
         let len = (b - a).xy().norm();
         let q = if len > 0.0 { (b - a).xy() / len } else { nalgebra::Vector2::zeros() };
-        let near: Vec<usize> =
-            obstacles.ground_rect(a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y), margin).collect();
-        // Pieces of the segment: level exit of the turn at `a`, the line, level entry of the
-        // turn at `b`.
+        let near = obstacles.ground_leg(a, b, margin);
+        // Pieces of the segment: exit of the turn at `a`, the line, entry of the turn at `b`.
         let x0 = x[i].clamp(0.0, len);
         let e1 = (len - e[i + 1]).clamp(x0, len);
-        let pieces = [(0.0, x0, true, shares[i]), (x0, e1, false, 1.0), (e1, len, true, shares[i + 1])];
-        let push = |d: f64, samples: &mut Vec<Sample>| {
+        let pieces = [(0.0, x0, Some(i)), (x0, e1, None), (e1, len, Some(i + 1))];
+        let push = |d: f64, samples: &mut Vec<GroundSample>| {
             let (px, py) = (a.x + q.x * d, a.y + q.y * d);
-            // The route itself keeps the clearance: its altitude is free even where the
-            // corridor's extra margin is not.
-            let zr = if len > 0.0 { a.z + (b.z - a.z) * d / len } else { a.z };
-            let mut free = free_set(obstacles, &near, (px, py), margin, (floor, ceil));
-            if !contains(&free, zr) {
-                let tight = free_set(obstacles, &near, (px, py), clearance, (floor, ceil));
-                if contains(&tight, zr) {
-                    free = tight;
-                }
-            }
-            samples.push(Sample { s: s0 + d, seg: i, d, x: px, y: py, free });
+            let (wide, tight) = free_sets(obstacles, near.at(d), (px, py), (margin, clearance), (floor, ceil));
+            samples.push(GroundSample { s: s0 + d, seg: i, d, x: px, y: py, wide, tight });
         };
         if i == 0 {
             push(0.0, &mut samples);
         }
-        for (from, to, flat, f) in pieces {
+        for (from, to, turn) in pieces {
             if to - from <= 0.0 {
                 continue;
             }
             let steps = ((to - from) / PROFILE_STEP_M).ceil().max(1.0) as usize;
             for k in 1..=steps {
                 push(from + (to - from) * k as f64 / steps as f64, &mut samples);
-                level.push(flat);
-                share.push(f);
+                turn_of.push(turn);
             }
         }
         s0 += len;
     }
+    Ground { samples, turn_of, track: w.iter().map(|p| (p.x, p.y)).collect() }
+}
+
+/// The corridor of `base` (a path without straight corners on `g`'s track): at each sample
+/// the free altitudes with the corridor's margin, or where the route's own altitude is not
+/// in them but keeps the clearance, those with the clearance alone (the route itself keeps
+/// the clearance: its altitude is free even where the extra margin is not).
+fn corridor<'g>(g: &'g Ground, base: &SmoothedPath, turns: TurnHeights) -> Corridor<'g> {
+    let w = &base.waypoints;
+    debug_assert!(
+        w.len() == g.track.len() && w.iter().zip(&g.track).all(|(p, &(x, y))| p.x == x && p.y == y),
+        "a profile's corridor is sampled on its own ground track"
+    );
+    let shares = turn_shares(base, turns);
+    let samples = g
+        .samples
+        .iter()
+        .map(|sm| {
+            let (a, b) = (w[sm.seg], w[sm.seg + 1]);
+            let len = (b - a).xy().norm();
+            let zr = if len > 0.0 { a.z + (b.z - a.z) * sm.d / len } else { a.z };
+            let free = if !contains(&sm.wide, zr) && contains(&sm.tight, zr) { &sm.tight } else { &sm.wide };
+            Sample { s: sm.s, seg: sm.seg, d: sm.d, x: sm.x, y: sm.y, free }
+        })
+        .collect();
+    let level = g.turn_of.iter().map(|t| t.is_some()).collect();
+    let share = g.turn_of.iter().map(|t| t.map_or(1.0, |k| shares[k])).collect();
     Corridor { samples, level, share }
 }
 
-impl Corridor {
+impl Corridor<'_> {
     /// The height change allowed over interval `j` (down, up).
     fn step(&self, j: usize, slope: &SlopeLimits) -> (f64, f64) {
         let ds = (self.samples[j + 1].s - self.samples[j].s) * self.share[j];
@@ -262,7 +349,7 @@ fn bands(c: &Corridor, slope: &SlopeLimits, z0: f64, zt: f64) -> Result<Vec<Set>
                 at_s: sm.s,
                 x: sm.x,
                 y: sm.y,
-                free: show(&sm.free),
+                free: show(sm.free),
                 reach: show(&reach),
             });
         }
@@ -403,13 +490,25 @@ pub fn fit_either(
     clearance: f64,
     bounds: &Bounds,
 ) -> Result<SmoothedPath, ProfileError> {
-    let climbing = fit_altitudes(path, aircraft, obstacles, clearance, bounds, TurnHeights::Climbing);
+    fit_either_in(&ground(path, obstacles, clearance, bounds), path, aircraft, obstacles, clearance, bounds)
+}
+
+/// [`fit_either`] on the ground track `g` of `path` ([`ground`]).
+pub fn fit_either_in(
+    g: &Ground,
+    path: &SmoothedPath,
+    aircraft: &Aircraft,
+    obstacles: &ObstacleIndex,
+    clearance: f64,
+    bounds: &Bounds,
+) -> Result<SmoothedPath, ProfileError> {
+    let climbing = fit_altitudes_in(g, path, aircraft, TurnHeights::Climbing);
     if let Ok(p) = &climbing
         && p.check_field(obstacles, clearance, bounds).is_ok()
     {
         return climbing;
     }
-    match fit_altitudes(path, aircraft, obstacles, clearance, bounds, TurnHeights::Level) {
+    match fit_altitudes_in(g, path, aircraft, TurnHeights::Level) {
         Ok(p) => Ok(p),
         Err(why) => climbing.map_err(|_| why),
     }
@@ -429,10 +528,20 @@ pub fn fit_altitudes(
     bounds: &Bounds,
     turns: TurnHeights,
 ) -> Result<SmoothedPath, ProfileError> {
+    fit_altitudes_in(&ground(path, obstacles, clearance, bounds), path, aircraft, turns)
+}
+
+/// [`fit_altitudes`] on the ground track `g` of `path` ([`ground`]).
+pub fn fit_altitudes_in(
+    g: &Ground,
+    path: &SmoothedPath,
+    aircraft: &Aircraft,
+    turns: TurnHeights,
+) -> Result<SmoothedPath, ProfileError> {
     debug_assert!(path.flat && path.bumps.is_empty(), "a profile is fitted to a flat path before any bump");
     let base = without_straight_corners(path);
     let slope = SlopeLimits::at_airspeed(aircraft, path.airspeed_mps);
-    let c = corridor(&base, obstacles, clearance, bounds, turns);
+    let c = corridor(g, &base, turns);
     // The altitudes of the first and last waypoints (after a lead helix, before a last).
     let (z0, zt) = (base.waypoints[0].z, base.waypoints[base.waypoints.len() - 1].z);
     let g = bands(&c, &slope, z0, zt)?;
@@ -447,14 +556,37 @@ fn rebuild(base: &SmoothedPath, c: &Corridor, z: &[f64], keep: &[bool], slope: S
     let w = &base.waypoints;
     let n = w.len();
     let (e, x) = turn_extents(base);
-    // The profile's altitude at ground distance `d` along segment `seg` (its nearest sample).
+    // Per segment, its samples' range (they come in segment order; a segment's start is
+    // the previous sample, at ground distance 0 of it).
+    let mut first = vec![c.samples.len(); n];
+    for (j, sm) in c.samples.iter().enumerate().rev() {
+        first[sm.seg] = j;
+    }
+    let on_seg = |seg: usize| {
+        let lo = first[seg];
+        let hi = c.samples[lo..].iter().position(|sm| sm.seg != seg).map_or(c.samples.len(), |k| lo + k);
+        lo..hi
+    };
+    // The profile's altitude at ground distance `d` along segment `seg`, between the
+    // samples about it (exact at a sample: turns' entries and exits are samples, except
+    // where a segment is shorter than its two turns' extents).
     let z_at = |seg: usize, d: f64| -> f64 {
-        c.samples
-            .iter()
-            .enumerate()
-            .filter(|(_, sm)| sm.seg == seg)
-            .min_by(|a, b| (a.1.d - d).abs().total_cmp(&(b.1.d - d).abs()))
-            .map_or(w[seg].z, |(j, _)| z[j])
+        let r = on_seg(seg);
+        if r.is_empty() {
+            return w[seg].z;
+        }
+        let (mut d0, mut z0) = if r.start == 0 { (c.samples[0].d, z[0]) } else { (0.0, z[r.start - 1]) };
+        for j in r {
+            let (d1, z1) = (c.samples[j].d, z[j]);
+            if (d - d1).abs() <= 1e-9 || (d < d1 && d1 - d0 <= 1e-12) {
+                return z1;
+            }
+            if d < d1 {
+                return z0 + (z1 - z0) * ((d - d0) / (d1 - d0)).clamp(0.0, 1.0);
+            }
+            (d0, z0) = (d1, z1);
+        }
+        z0
     };
     // Each waypoint at its turn's entry altitude (its ground position where the turn is
     // straight), and each turn's rise to its exit.
@@ -481,8 +613,9 @@ fn rebuild(base: &SmoothedPath, c: &Corridor, z: &[f64], keep: &[bool], slope: S
             break;
         }
         let len = (w[i + 1] - w[i]).xy().norm();
-        for (j, sm) in c.samples.iter().enumerate() {
-            if sm.seg == i && keep[j] && sm.d > x[i] + 1e-6 && sm.d < len - e[i + 1] - 1e-6 {
+        for j in on_seg(i) {
+            let sm = &c.samples[j];
+            if keep[j] && sm.d > x[i] + 1e-6 && sm.d < len - e[i + 1] - 1e-6 {
                 waypoints.push(Vec3::new(sm.x, sm.y, z[j]));
             }
         }
@@ -522,4 +655,42 @@ fn rebuild(base: &SmoothedPath, c: &Corridor, z: &[f64], keep: &[bool], slope: S
     let mut out = SmoothedPath { waypoints, turns, slope, polyline_length, ..base.clone() };
     out.reassemble().expect("the ground track is unchanged, so its transitions still fit");
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn altitude_sets_unite_and_subtract_as_intervals_do() {
+        let p: Set = vec![(0.0, 10.0), (20.0, 30.0)];
+        let q: Set = vec![(5.0, 22.0), (40.0, 50.0)];
+        assert_eq!(union(&p, &q), vec![(0.0, 30.0), (40.0, 50.0)]);
+        assert_eq!(minus(&p, &q, 0.0), vec![(0.0, 5.0), (22.0, 30.0)]);
+        assert_eq!(minus(&q, &p, 0.0), vec![(10.0, 20.0), (40.0, 50.0)]);
+        // Pieces narrower than the sliver are not kept; nothing of a covered set is left.
+        assert_eq!(minus(&vec![(0.0, 10.0)], &vec![(0.2, 9.9)], 0.5), Vec::<(f64, f64)>::new());
+        assert_eq!(minus(&p, &union(&p, &q), 0.0), Vec::<(f64, f64)>::new());
+        assert_eq!(minus(&vec![(5.0, 5.0)], &Vec::new(), 0.0), vec![(5.0, 5.0)]);
+        // Every altitude of p is in (p - q) or in q.
+        for k in 0..=300 {
+            let z = k as f64 * 0.1;
+            if contains(&p, z) {
+                assert!(contains(&minus(&p, &q, 0.0), z) || contains(&q, z), "{z}");
+            }
+        }
+    }
+
+    #[test]
+    fn two_margins_at_once_are_the_free_sets_of_each() {
+        let obstacles = ObstacleIndex::new(vec![
+            crate::geometry::Obstacle::Sphere { center: Vec3::new(0.0, 0.0, 100.0), radius: 30.0 },
+            crate::geometry::Obstacle::Cylinder { cx: 20.0, cy: 0.0, radius: 5.0, base_z: 0.0, top_z: 40.0 },
+        ]);
+        for x in [-40.0, -10.0, 0.0, 12.0, 25.0, 33.0, 60.0] {
+            let (w, t) = free_sets(&obstacles, 0..2, (x, 3.0), (20.0, 10.0), (0.0, 300.0));
+            assert_eq!(w, free_set(&obstacles, 0..2, (x, 3.0), 20.0, (0.0, 300.0)), "{x}");
+            assert_eq!(t, free_set(&obstacles, 0..2, (x, 3.0), 10.0, (0.0, 300.0)), "{x}");
+        }
+    }
 }

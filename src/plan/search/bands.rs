@@ -27,8 +27,14 @@ pub const BAND_STEP_M: f64 = 10.0;
 /// Share of the gradients the search may use: the smoothed path cuts the route's corners,
 /// so its run is a little shorter than the route's (its turns climb too, [`profile`]).
 pub const BAND_GRADIENT_SHARE: f64 = 0.9;
-/// Labels kept per node (the cheapest that no other dominates).
+/// Labels kept per node with whatever altitudes they carry (the cheapest that no other
+/// dominates); past them a label goes on only with the altitudes no label at the node has
+/// reached yet, so every altitude reachable at a node is carried on by some label (the
+/// search is complete on the graph's ground tracks; only its cost order is given up).
 pub const MAX_LABELS_PER_NODE: usize = 6;
+/// Altitude pieces narrower than this are not carried on past [`MAX_LABELS_PER_NODE`]
+/// labels at a node, metres.
+pub const BAND_SLIVER_M: f64 = 0.5;
 /// Labels expanded before the search gives up.
 pub const MAX_EXPANSIONS: usize = 400_000;
 /// Farthest later waypoint tried by the shortcut of a band route.
@@ -60,15 +66,14 @@ impl BandField<'_> {
         if len < 1e-9 {
             return Vec::new();
         }
-        let near: Vec<usize> =
-            self.obstacles.ground_rect(a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y), margin).collect();
+        let near = self.obstacles.ground_leg(a, b, margin);
         let steps = (len / BAND_STEP_M).ceil().max(1.0) as usize;
         let ds = len / steps as f64;
         (1..=steps)
             .map(|k| {
                 let t = k as f64 / steps as f64;
                 let (x, y) = (a.x + (b.x - a.x) * t, a.y + (b.y - a.y) * t);
-                (ds, profile::free_set(self.obstacles, &near, (x, y), margin, self.floor_ceil()))
+                (ds, profile::free_set(self.obstacles, near.at(len * t), (x, y), margin, self.floor_ceil()))
             })
             .collect()
     }
@@ -190,6 +195,8 @@ pub fn band_route(
     let mut legs: FxHashMap<(u32, u32), Leg> = FxHashMap::default();
     let mut labels = vec![Label { node: source, cost: 0.0, set: vec![(z0, z0)], parent: u32::MAX, dropped: false }];
     let mut at: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
+    // Per node, every altitude some label has reached it at.
+    let mut covered: FxHashMap<u32, Set> = FxHashMap::default();
     at.entry(source).or_default().push(0);
     let mut open = BinaryHeap::new();
     open.push(Open { f: ground(source, target), label: 0 });
@@ -232,9 +239,14 @@ pub fn band_route(
                 }
             }
             here.retain(|&o| !labels[o as usize].dropped);
+            let reached = covered.entry(v).or_default();
             if here.len() >= MAX_LABELS_PER_NODE {
-                continue;
+                next = profile::minus(&next, reached, BAND_SLIVER_M);
+                if next.is_empty() {
+                    continue;
+                }
             }
+            *reached = profile::union(reached, &next);
             let id = labels.len() as u32;
             here.push(id);
             labels.push(Label { node: v, cost: c, set: next, parent: label, dropped: false });
