@@ -162,6 +162,13 @@ fn with_point(mut set: Set, z: f64) -> Set {
 /// Every interval of `set` grown by `down` below and `up` above, merged.
 pub fn grown(set: &Set, down: f64, up: f64) -> Set {
     let mut out: Set = Vec::with_capacity(set.len());
+    grown_into(set, down, up, &mut out);
+    out
+}
+
+/// [`grown`] into `out` (its old contents dropped; no allocation once it is large enough).
+pub fn grown_into(set: &[(f64, f64)], down: f64, up: f64, out: &mut Set) {
+    out.clear();
     for &(a, b) in set {
         let (a, b) = (a - down, b + up);
         match out.last_mut() {
@@ -169,12 +176,18 @@ pub fn grown(set: &Set, down: f64, up: f64) -> Set {
             _ => out.push((a, b)),
         }
     }
-    out
 }
 
 /// The intersection of two sets.
 pub fn meet(p: &Set, q: &Set) -> Set {
     let mut out = Vec::new();
+    meet_into(p, q, &mut out);
+    out
+}
+
+/// [`meet`] into `out` (its old contents dropped).
+pub fn meet_into(p: &[(f64, f64)], q: &[(f64, f64)], out: &mut Set) {
+    out.clear();
     let (mut i, mut j) = (0, 0);
     while i < p.len() && j < q.len() {
         let (a, b) = (p[i].0.max(q[j].0), p[i].1.min(q[j].1));
@@ -183,7 +196,6 @@ pub fn meet(p: &Set, q: &Set) -> Set {
         }
         if p[i].1 < q[j].1 { i += 1 } else { j += 1 }
     }
-    out
 }
 
 /// The union of two sets.

@@ -81,8 +81,10 @@ impl BandField<'_> {
     /// The altitudes reachable at the end of `leg` from `set` at its start (empty: none).
     fn forward(&self, set: &Set, leg: &Leg) -> Set {
         let mut cur = set.clone();
+        let mut grown = Vec::with_capacity(set.len() + 4);
         for (ds, free) in leg {
-            cur = profile::meet(&profile::grown(&cur, self.slopes.sink * ds, self.slopes.climb * ds), free);
+            profile::grown_into(&cur, self.slopes.sink * ds, self.slopes.climb * ds, &mut grown);
+            profile::meet_into(&grown, free, &mut cur);
             if cur.is_empty() {
                 break;
             }
@@ -93,11 +95,14 @@ impl BandField<'_> {
     /// The altitudes at the start of `leg` from which `set` at its end is reachable.
     fn backward(&self, set: &Set, leg: &Leg) -> Set {
         let mut cur = set.clone();
+        let mut grown = Vec::with_capacity(set.len() + 4);
         for k in (0..leg.len()).rev() {
             let ds = leg[k].0;
-            cur = profile::grown(&cur, self.slopes.climb * ds, self.slopes.sink * ds);
+            profile::grown_into(&cur, self.slopes.climb * ds, self.slopes.sink * ds, &mut grown);
             if k > 0 {
-                cur = profile::meet(&cur, &leg[k - 1].1);
+                profile::meet_into(&grown, &leg[k - 1].1, &mut cur);
+            } else {
+                std::mem::swap(&mut cur, &mut grown);
             }
             if cur.is_empty() {
                 break;
