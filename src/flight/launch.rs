@@ -32,7 +32,7 @@ const MODE_AUTO: u32 = ArduPlaneMode::Auto.number();
 const START_MARGIN: Duration = Duration::from_millis(300);
 /// Tries at most of planning and uploading from the live states: again when no plan is
 /// flyable from where the aircraft will be at the start (a third of a loiter turn later,
-/// [`replan_wait_s`]), or when the uploads outlast the lead (with a doubled lead).
+/// `replan_wait_s`), or when the uploads outlast the lead (with a doubled lead).
 pub const PLAN_TRIES: usize = 3;
 /// How far round their loiter circles the aircraft fly before a failed plan is made again,
 /// in turns: each starts on another course then.

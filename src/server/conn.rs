@@ -225,7 +225,7 @@ impl Registry {
 }
 
 /// Answer a connection over the cap 503 and close it: the answer, then what the client
-/// sent is read and dropped for at most [`REFUSE_LINGER`] (closing with unread data would
+/// sent is read and dropped for at most `REFUSE_LINGER` (closing with unread data would
 /// reset the connection and lose the answer). At most [`REFUSING`] at once, so refusals too
 /// stay within the descriptors kept beside the cap; beyond that the connection is closed
 /// at once.

@@ -6,6 +6,7 @@
 //! * `envelope`: the autopilot's envelope (level turns, climb and sink gradients);
 //! * `transitions`: the transitions of a corner and their closed forms;
 //! * `field`: every question of a path against the obstacles and the flyable box;
+//! * `altitudes`: sets of altitudes, and the free altitudes over a ground point;
 //! * `smooth`: smoothing a waypoint path, with the repair of a corner whose turn fails
 //!   (`fix_corners`); for autopilot guidance the ground track alone;
 //! * `profile`: the altitudes of a ground track within the climb and sink gradients and
@@ -17,9 +18,10 @@
 //!
 //! May import: `geometry`, `scenario` and the lower rooms of `plan` (`apmodel`); never the
 //! graph, the search, the rendezvous or the pipeline above it. Inside, the files go
-//! `turn_radius`, `transitions` < `envelope` < `field` < `smooth` < `profile` < `helix` <
-//! `fit` < `validate`.
+//! `turn_radius`, `transitions` < `envelope` < `field`, `altitudes` < `smooth` < `profile` <
+//! `helix` < `fit` < `validate`.
 
+pub mod altitudes;
 pub mod envelope;
 pub mod field;
 pub mod fit;

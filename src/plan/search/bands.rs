@@ -3,7 +3,7 @@
 //! The graph's nodes stand for their ground positions only; a search label carries the set
 //! of altitudes the aircraft can be at there, having flown the route so far within its
 //! climb and sink gradients through the free altitudes the obstacles leave along the
-//! ground track ([`profile::free_set`]). An edge that no altitude of the set can fly is not
+//! ground track ([`crate::plan::flyable::altitudes::free_set`]). An edge that no altitude of the set can fly is not
 //! taken; the target is reached when its altitude is in the set. Labels whose altitudes are
 //! a subset of a cheaper label's at the same node are dropped (dominance), so the search is
 //! a multi-label A* on ground length with the ground distance to the target as heuristic.
@@ -13,8 +13,9 @@
 //! threads between obstacles at every height), this search finds a route that has one.
 
 use crate::geometry::{ObstacleIndex, Vec3};
+use crate::plan::flyable::altitudes::{self, Set};
 use crate::plan::flyable::envelope::SlopeLimits;
-use crate::plan::flyable::profile::{self, PROFILE_EXTRA_MARGIN_M, Set};
+use crate::plan::flyable::profile::PROFILE_EXTRA_MARGIN_M;
 use crate::plan::graph::WaypointGraph;
 use crate::plan::search::shortcut::{MAX_BLOCKED_LOOKAHEAD, SHORTCUT_EXTRA_CLEARANCES};
 use crate::scenario::Bounds;
@@ -25,7 +26,7 @@ use std::collections::BinaryHeap;
 /// Largest ground distance between two samples of an edge's free altitudes, metres.
 pub const BAND_STEP_M: f64 = 10.0;
 /// Share of the gradients the search may use: the smoothed path cuts the route's corners,
-/// so its run is a little shorter than the route's (its turns climb too, [`profile`]).
+/// so its run is a little shorter than the route's (its turns climb too, [`crate::plan::flyable::profile`]).
 pub const BAND_GRADIENT_SHARE: f64 = 0.9;
 /// Labels kept per node with whatever altitudes they carry (the cheapest that no other
 /// dominates); past them a label goes on only with the altitudes no label at the node has
@@ -73,7 +74,7 @@ impl BandField<'_> {
             .map(|k| {
                 let t = k as f64 / steps as f64;
                 let (x, y) = (a.x + (b.x - a.x) * t, a.y + (b.y - a.y) * t);
-                (ds, profile::free_set(self.obstacles, near.at(len * t), (x, y), margin, self.floor_ceil()))
+                (ds, altitudes::free_set(self.obstacles, near.at(len * t), (x, y), margin, self.floor_ceil()))
             })
             .collect()
     }
@@ -83,8 +84,8 @@ impl BandField<'_> {
         let mut cur = set.clone();
         let mut grown = Vec::with_capacity(set.len() + 4);
         for (ds, free) in leg {
-            profile::grown_into(&cur, self.slopes.sink * ds, self.slopes.climb * ds, &mut grown);
-            profile::meet_into(&grown, free, &mut cur);
+            altitudes::grown_into(&cur, self.slopes.sink * ds, self.slopes.climb * ds, &mut grown);
+            altitudes::meet_into(&grown, free, &mut cur);
             if cur.is_empty() {
                 break;
             }
@@ -98,9 +99,9 @@ impl BandField<'_> {
         let mut grown = Vec::with_capacity(set.len() + 4);
         for k in (0..leg.len()).rev() {
             let ds = leg[k].0;
-            profile::grown_into(&cur, self.slopes.climb * ds, self.slopes.sink * ds, &mut grown);
+            altitudes::grown_into(&cur, self.slopes.climb * ds, self.slopes.sink * ds, &mut grown);
             if k > 0 {
-                profile::meet_into(&grown, &leg[k - 1].1, &mut cur);
+                altitudes::meet_into(&grown, &leg[k - 1].1, &mut cur);
             } else {
                 std::mem::swap(&mut cur, &mut grown);
             }
@@ -122,22 +123,26 @@ impl BandField<'_> {
             }
             fwd.push(next);
         }
-        if !profile::contains(fwd.last().expect("at least the start"), zt) {
+        if !altitudes::contains(fwd.last().expect("at least the start"), zt) {
             return None;
         }
         let n = fwd.len();
         let mut back = fwd.clone();
         back[n - 1] = vec![(zt, zt)];
         for j in (0..n - 1).rev() {
-            let b = profile::meet(&self.backward(&back[j + 1], &legs[j]), &fwd[j]);
+            let b = altitudes::meet(&self.backward(&back[j + 1], &legs[j]), &fwd[j]);
             back[j] = if b.is_empty() { fwd[j].clone() } else { b };
         }
         let total = ground.last().copied().unwrap_or(0.0).max(f64::MIN_POSITIVE);
         let mut z = vec![z0];
         for j in 1..n {
-            let reach = profile::meet(&self.forward(&vec![(z[j - 1], z[j - 1])], &legs[j - 1]), &back[j]);
+            let reach = altitudes::meet(&self.forward(&vec![(z[j - 1], z[j - 1])], &legs[j - 1]), &back[j]);
             let want = z0 + (zt - z0) * ground[j] / total;
-            z.push(if reach.is_empty() { profile::nearest(&back[j], want) } else { profile::nearest(&reach, want) });
+            z.push(if reach.is_empty() {
+                altitudes::nearest(&back[j], want)
+            } else {
+                altitudes::nearest(&reach, want)
+            });
         }
         z[n - 1] = zt;
         Some(z)
@@ -228,7 +233,7 @@ pub fn band_route(
             let leg = legs.entry((u, v)).or_insert_with(|| field.leg(nodes[u as usize], nodes[v as usize], margin));
             let mut next = field.forward(&set, leg);
             if v == target {
-                next = if profile::contains(&next, zt) { vec![(zt, zt)] } else { Vec::new() };
+                next = if altitudes::contains(&next, zt) { vec![(zt, zt)] } else { Vec::new() };
             }
             if next.is_empty() {
                 continue;
@@ -246,12 +251,12 @@ pub fn band_route(
             here.retain(|&o| !labels[o as usize].dropped);
             let reached = covered.entry(v).or_default();
             if here.len() >= MAX_LABELS_PER_NODE {
-                next = profile::minus(&next, reached, BAND_SLIVER_M);
+                next = altitudes::minus(&next, reached, BAND_SLIVER_M);
                 if next.is_empty() {
                     continue;
                 }
             }
-            *reached = profile::union(reached, &next);
+            *reached = altitudes::union(reached, &next);
             let id = labels.len() as u32;
             here.push(id);
             labels.push(Label { node: v, cost: c, set: next, parent: label, dropped: false });
@@ -286,7 +291,7 @@ fn shortcut_route(graph: &WaypointGraph, field: &BandField, chain: &[u32]) -> Op
     let mut back = fwd.clone();
     back[n - 1] = vec![(zt, zt)];
     for j in (0..n - 1).rev() {
-        back[j] = profile::meet(&field.backward(&back[j + 1], &raw[j]), &fwd[j]);
+        back[j] = altitudes::meet(&field.backward(&back[j + 1], &raw[j]), &fwd[j]);
     }
     if back.iter().any(|s| s.is_empty()) {
         return None;
@@ -298,11 +303,11 @@ fn shortcut_route(graph: &WaypointGraph, field: &BandField, chain: &[u32]) -> Op
     let mut set = vec![(z0, z0)];
     let mut i = 0;
     while i + 1 < n {
-        let mut best = (i + 1, raw[i].clone(), profile::meet(&field.forward(&set, &raw[i]), &back[i + 1]));
+        let mut best = (i + 1, raw[i].clone(), altitudes::meet(&field.forward(&set, &raw[i]), &back[i + 1]));
         let mut blocked = 0;
         for j in i + 2..n.min(i + SHORTCUT_SPAN) {
             let leg = field.leg(p[i], p[j], wide);
-            let reach = profile::meet(&field.forward(&set, &leg), &back[j]);
+            let reach = altitudes::meet(&field.forward(&set, &leg), &back[j]);
             if reach.is_empty() {
                 blocked += 1;
                 if blocked >= MAX_BLOCKED_LOOKAHEAD {
