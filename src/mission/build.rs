@@ -149,78 +149,72 @@ pub fn build_every_mission(scenario: &Scenario, inputs: &[MissionInput]) -> Resu
         .zip(&nominal)
         .map(|(i, &v)| i.aircraft.min_airspeed_mps.min(v * (1.0 - MAX_SPEED_TRIM)))
         .collect();
-    let mut polylines = Vec::with_capacity(inputs.len());
-    for (inp, &v) in inputs.iter().zip(&nominal) {
-        polylines.push(polyline_of(scenario, inp, v)?);
-    }
     let params: Vec<_> = inputs.iter().map(|i| autopilot::model_params(&i.aircraft, origin_alt)).collect();
-    let course = |i: usize| inputs[i].path.segments.first().and_then(|s| s.start_tangent()).unwrap_or_else(Vec3::x);
-    // No waypoint the autopilot would miss and circle back for, at the nominal airspeed and
-    // at the trim floor (a slower aircraft turns tighter, so between them it flies alike).
-    for i in 0..inputs.len() {
-        if ap(&inputs[i]) {
-            for v in [nominal[i], floors[i]] {
-                autopilot::prune_missed(&mut polylines[i], course(i), v, inputs[i].acceptance_radius_m, &params[i])
-                    .map_err(|error| MissionError::Autopilot { uav: inputs[i].id.to_string(), error })?;
-            }
-        }
-    }
-    // The paper's aircraft fly the chords; an autopilot is flown by the model, starting
-    // along the path's course.
-    let lengths: Vec<f64> = polylines.iter().map(|p| polyline_length(p)).collect();
-    let mut flown: Vec<Option<autopilot::Flown>> = vec![None; inputs.len()];
+    let course = |i: usize| start_course(&inputs[i]);
     let model_err = |i: usize| move |error| MissionError::Autopilot { uav: inputs[i].id.to_string(), error };
     let fly = |i: usize, poly: &[Vec3], v: f64| -> Result<autopilot::Flown, MissionError> {
         autopilot::fly_model(poly, course(i), v, inputs[i].acceptance_radius_m, &params[i]).map_err(model_err(i))
     };
+    // Every UAV on its own (on every core; the results in UAV order): its polyline; no
+    // waypoint the autopilot would miss and circle back for, at the nominal airspeed and at
+    // the trim floor (a slower aircraft turns tighter, so between them it flies alike); then
+    // an autopilot's mission flown by the model, starting along the path's course (the
+    // paper's aircraft fly the chords). A failure is the first UAV's of the earliest of
+    // these stages, as one UAV after the other, stage by stage, would find it.
+    let indices: Vec<usize> = (0..inputs.len()).collect();
+    let work = inputs.len() * crate::plan::rendezvous::par::MIN_PARALLEL_WORK;
+    let prepared = crate::plan::rendezvous::par::par_map(&indices, work, |&i| {
+        let mut poly = polyline_of(scenario, &inputs[i], nominal[i]).map_err(|e| (0, e))?;
+        if !ap(&inputs[i]) {
+            return Ok((poly, None));
+        }
+        for v in [nominal[i], floors[i]] {
+            autopilot::prune_missed(&mut poly, course(i), v, inputs[i].acceptance_radius_m, &params[i])
+                .map_err(|error| (1, MissionError::Autopilot { uav: inputs[i].id.to_string(), error }))?;
+        }
+        let f = fly(i, &poly, nominal[i]).map_err(|e| (2, e))?;
+        Ok((poly, Some(f)))
+    });
+    let mut first_failure: Option<(u8, MissionError)> = None;
+    let mut polylines = Vec::with_capacity(inputs.len());
+    let mut flown: Vec<Option<autopilot::Flown>> = Vec::with_capacity(inputs.len());
+    for r in prepared {
+        match r {
+            Ok((poly, f)) => {
+                polylines.push(poly);
+                flown.push(f);
+            }
+            Err((stage, e)) => {
+                if first_failure.as_ref().is_none_or(|(s, _)| stage < *s) {
+                    first_failure = Some((stage, e));
+                }
+            }
+        }
+    }
+    if let Some((_, e)) = first_failure {
+        return Err(e.into());
+    }
+    let lengths: Vec<f64> = polylines.iter().map(|p| polyline_length(p)).collect();
     let mut arrival: f64 = 0.0;
     for i in 0..inputs.len() {
-        if ap(&inputs[i]) {
-            let f = fly(i, &polylines[i], nominal[i])?;
-            arrival = arrival.max(f.arrival_s());
-            flown[i] = Some(f);
-        } else {
-            arrival = arrival.max(lengths[i] / nominal[i]);
-        }
+        arrival = arrival.max(match &flown[i] {
+            Some(f) => f.arrival_s(),
+            None => lengths[i] / nominal[i],
+        });
     }
     let mut speeds = nominal.clone();
     let mut timing: Vec<MissionError> = Vec::new();
-    for i in 0..inputs.len() {
-        let too_slow = |needed: f64| MissionError::TooSlow {
-            uav: inputs[i].id.to_string(),
-            needed,
-            min: floors[i],
-            index: i,
-            common_s: arrival,
-            planned_mps: nominal[i],
-        };
-        match flown[i].take() {
-            None => {
-                let v = if arrival > 0.0 { lengths[i] / arrival } else { nominal[i] };
-                if v < floors[i] - 1e-9 {
-                    timing.push(too_slow(v));
-                    continue;
-                }
+    let stage = Stage { inputs, params: &params, nominal: &nominal, floors: &floors };
+    let trimmed = stage.trim_all(&polylines, &flown, &lengths, arrival);
+    for (i, (poly, result)) in trimmed.into_iter().enumerate() {
+        polylines[i] = poly;
+        match result {
+            Ok((v, f)) => {
                 speeds[i] = v;
+                flown[i] = f;
             }
-            Some(f) => {
-                let trim = Trim {
-                    index: i,
-                    input: &inputs[i],
-                    course: course(i),
-                    params: &params[i],
-                    nominal: nominal[i],
-                    floor: floors[i],
-                };
-                match trim.to(f, &mut polylines[i], arrival) {
-                    Ok(f) => {
-                        speeds[i] = f.eas_mps;
-                        flown[i] = Some(f);
-                    }
-                    Err(e) if e.extra_length_m().is_some() => timing.push(e),
-                    Err(e) => return Err(e.into()),
-                }
-            }
+            Err(e) if e.extra_length_m().is_some() => timing.push(e),
+            Err(e) => return Err(e.into()),
         }
     }
     if !timing.is_empty() {
@@ -255,6 +249,70 @@ pub fn build_every_mission(scenario: &Scenario, inputs: &[MissionInput]) -> Resu
         });
     }
     Ok(out)
+}
+
+/// What every UAV's trim needs ([`Stage::trim_all`]).
+struct Stage<'a> {
+    inputs: &'a [MissionInput<'a>],
+    params: &'a [crate::plan::apmodel::AutopilotParams],
+    nominal: &'a [f64],
+    floors: &'a [f64],
+}
+
+/// A UAV's trimmed polyline, with its airspeed and flight (an autopilot's) or why not.
+type Trimmed = (Vec<Vec3>, Result<(f64, Option<autopilot::Flown>), MissionError>);
+
+impl Stage<'_> {
+    /// Each UAV's trim to the common `arrival` (on every core; in UAV order): an
+    /// autopilot's by the flight model ([`Trim`]), the paper's chords by their length.
+    fn trim_all(
+        &self,
+        polylines: &[Vec<Vec3>],
+        flown: &[Option<autopilot::Flown>],
+        lengths: &[f64],
+        arrival: f64,
+    ) -> Vec<Trimmed> {
+        let indices: Vec<usize> = (0..self.inputs.len()).collect();
+        let work = self.inputs.len() * crate::plan::rendezvous::par::MIN_PARALLEL_WORK;
+        crate::plan::rendezvous::par::par_map(&indices, work, |&i| {
+            let (inp, nominal, floor) = (&self.inputs[i], self.nominal[i], self.floors[i]);
+            let mut poly = polylines[i].clone();
+            let result = match flown[i].clone() {
+                None => {
+                    let v = if arrival > 0.0 { lengths[i] / arrival } else { nominal };
+                    if v < floor - 1e-9 {
+                        Err(MissionError::TooSlow {
+                            uav: inp.id.to_string(),
+                            needed: v,
+                            min: floor,
+                            index: i,
+                            common_s: arrival,
+                            planned_mps: nominal,
+                        })
+                    } else {
+                        Ok((v, None))
+                    }
+                }
+                Some(f) => {
+                    let trim = Trim {
+                        index: i,
+                        input: inp,
+                        course: start_course(inp),
+                        params: &self.params[i],
+                        nominal,
+                        floor,
+                    };
+                    trim.to(f, &mut poly, arrival).map(|f| (f.eas_mps, Some(f)))
+                }
+            };
+            (poly, result)
+        })
+    }
+}
+
+/// The course a path starts on (the x axis when it has none).
+fn start_course(inp: &MissionInput) -> Vec3 {
+    inp.path.segments.first().and_then(|s| s.start_tangent()).unwrap_or_else(Vec3::x)
 }
 
 /// The waypoint polyline of one UAV's path at commanded airspeed `v`: the autopilot's

@@ -238,6 +238,30 @@ fn reference_speed(a: &Aircraft, mode: RendezvousMode) -> f64 {
     }
 }
 
+/// Per UAV, its candidates' times at the reference speed with their paths (re-smoothed
+/// there when it differs from the nominal), on every core.
+fn reference_rows(
+    per_uav: &[UavCandidates],
+    nominal: &[Vec<Result<SmoothedPath, SmoothError>>],
+    mode: RendezvousMode,
+    target: Vec3,
+    field: Field,
+    work: usize,
+) -> Vec<Vec<Option<(f64, SmoothedPath)>>> {
+    let jobs: Vec<(&UavCandidates, &Vec<Result<SmoothedPath, SmoothError>>)> = per_uav.iter().zip(nominal).collect();
+    par::par_map(&jobs, work, |&(u, nom)| {
+        let v = reference_speed(&u.aircraft, mode);
+        if v == u.aircraft.airspeed_mps {
+            nom.iter().map(|r| r.as_ref().ok().map(|p| (p.length / v, p.clone()))).collect()
+        } else {
+            u.candidates
+                .iter()
+                .map(|w| smooth_checked(u, w, &at_speed(&u.aircraft, v), target, field).ok().map(|p| (p.length / v, p)))
+                .collect()
+        }
+    })
+}
+
 fn match_mode(
     per_uav: &[UavCandidates],
     target: Vec3,
@@ -253,18 +277,9 @@ fn match_mode(
     let nominal: Vec<Vec<Result<SmoothedPath, SmoothError>>> = par::par_map(per_uav, work, |u| {
         u.candidates.iter().map(|w| smooth_checked(u, w, &u.aircraft, target, field)).collect()
     });
-    // Candidate times at the reference speed (re-smoothed there when it differs).
+    let rows = reference_rows(per_uav, &nominal, mode, target, field, work);
     let mut times: Vec<Vec<Option<(f64, SmoothedPath)>>> = Vec::with_capacity(per_uav.len());
-    for (u, nom) in per_uav.iter().zip(&nominal) {
-        let v = reference_speed(&u.aircraft, mode);
-        let row: Vec<Option<(f64, SmoothedPath)>> = if v == u.aircraft.airspeed_mps {
-            nom.iter().map(|r| r.as_ref().ok().map(|p| (p.length / v, p.clone()))).collect()
-        } else {
-            u.candidates
-                .iter()
-                .map(|w| smooth_checked(u, w, &at_speed(&u.aircraft, v), target, field).ok().map(|p| (p.length / v, p)))
-                .collect()
-        };
+    for ((u, nom), row) in per_uav.iter().zip(&nominal).zip(rows) {
         if row.iter().all(Option::is_none) {
             let mut reasons: Vec<String> = nom
                 .iter()
@@ -308,8 +323,12 @@ fn match_mode(
     while let Some(t) = next {
         let mut out = Vec::with_capacity(per_uav.len());
         let mut failed = None;
-        for (i, u) in per_uav.iter().enumerate() {
-            match assign(u, &times[i], t, mode, target, field) {
+        // Every UAV's assignment at once (they are independent); taken in UAV order up to
+        // the first that fails, as one after the other would.
+        let indices: Vec<usize> = (0..per_uav.len()).collect();
+        let assigned = par::par_map(&indices, work, |&i| assign(&per_uav[i], &times[i], t, mode, target, field));
+        for (i, (u, result)) in per_uav.iter().zip(assigned).enumerate() {
+            match result {
                 Ok((rank, initial, path, steps)) => out.push(UavRendezvous {
                     id: u.id.clone(),
                     smoothed: nominal[i].clone(),
