@@ -64,6 +64,9 @@ pub struct UavPaths {
     /// Graph paths dropped because they fly the same path as a kept candidate
     /// ([`search::flown::same_flown_path`]).
     pub duplicates: usize,
+    /// Per candidate, its route smoothed at each airspeed its flyability was checked at
+    /// (what the rendezvous takes instead of smoothing it again: [`rendezvous::match_presmoothed`]).
+    pub smoothed: Vec<Vec<flyable::fit::Smoothing>>,
     /// Per candidate, the waypoints smoothing flies: its shortcut's nodes, at the nodes'
     /// altitudes, or for a route of the band search ([`bands::band_route`]) at altitudes
     /// within the gradients.
@@ -136,16 +139,20 @@ fn band_candidate(
     let mut forbidden = FxHashSet::default();
     for _ in 0..BAND_REPAIR_ROUNDS {
         let route = bands::band_route(graph, &field, node, graph.target_node, &forbidden)?;
-        let Some(near) = band_route_fails_near(&route, u, speeds, obstacles, bounds) else {
-            let path = GraphPath { length: graph.path_metres(&route.nodes), nodes: route.nodes };
-            return Some(UavPaths {
-                id: u.id.clone(),
-                candidates: vec![path.clone()],
-                shortcuts: vec![path],
-                overlaps: vec![0.0],
-                duplicates: 0,
-                routes: vec![route.waypoints],
-            });
+        let near = match band_route_fails_near(&route, u, speeds, obstacles, bounds) {
+            Ok(smoothed) => {
+                let path = GraphPath { length: graph.path_metres(&route.nodes), nodes: route.nodes };
+                return Some(UavPaths {
+                    id: u.id.clone(),
+                    candidates: vec![path.clone()],
+                    shortcuts: vec![path],
+                    smoothed: vec![smoothed],
+                    overlaps: vec![0.0],
+                    duplicates: 0,
+                    routes: vec![route.waypoints],
+                });
+            }
+            Err(near) => near,
         };
         // The inner node of the route nearest the failure, on the ground.
         let d = |k: usize| (route.waypoints[k].xy() - near).norm();
@@ -158,31 +165,35 @@ fn band_candidate(
 }
 
 /// Where, on the ground, the band route is not flyable at one of `speeds` (the obstacle an
-/// arc passes too close to, the pinch of the profile, else the route's middle), or `None`
-/// when it is flyable at all of them.
+/// arc passes too close to, the pinch of the profile, else the route's middle), or the
+/// route smoothed at each of them when it is flyable at all of them.
 fn band_route_fails_near(
     route: &bands::BandRoute,
     u: &crate::scenario::UavSpec,
     speeds: &[f64],
     obstacles: &ObstacleIndex,
     bounds: &crate::scenario::Bounds,
-) -> Option<nalgebra::Vector2<f64>> {
+) -> Result<Vec<flyable::fit::Smoothing>, nalgebra::Vector2<f64>> {
     use flyable::smooth::SmoothError;
-    let (start, target) = (route.waypoints[0], *route.waypoints.last()?);
     let middle = route.waypoints[route.waypoints.len() / 2].xy();
+    let (start, target) = (route.waypoints[0], route.waypoints[route.waypoints.len() - 1]);
+    let course = Some(u.course());
+    let mut out = Vec::with_capacity(speeds.len());
     for &v in speeds {
         let at = crate::scenario::Aircraft { airspeed_mps: v, ..u.aircraft };
-        match flyable::fit::smooth_path(&route.waypoints, Some(u.course()), &at, obstacles, bounds) {
-            Ok(p) if validate::validate_path(&p, start, target, &at, obstacles, bounds).is_empty() => {}
-            Ok(_) => return Some(middle),
-            Err(SmoothError::Clearance { obstacle, .. }) => {
-                return Some(obstacles.obstacles().get(obstacle).map_or(middle, |o| o.center().xy()));
+        match flyable::fit::smooth_path(&route.waypoints, course, &at, obstacles, bounds) {
+            Ok(path) if validate::validate_path(&path, start, target, &at, obstacles, bounds).is_empty() => {
+                out.push(flyable::fit::Smoothing { course, aircraft: at, path });
             }
-            Err(SmoothError::Profile(e)) => return Some(e.ground_point().unwrap_or(middle)),
-            Err(_) => return Some(middle),
+            Ok(_) => return Err(middle),
+            Err(SmoothError::Clearance { obstacle, .. }) => {
+                return Err(obstacles.obstacles().get(obstacle).map_or(middle, |o| o.center().xy()));
+            }
+            Err(SmoothError::Profile(e)) => return Err(e.ground_point().unwrap_or(middle)),
+            Err(_) => return Err(middle),
         }
     }
-    None
+    Ok(out)
 }
 
 /// The gradients a UAV's route search charges for: its climb and sink limits at its
@@ -279,8 +290,8 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 .into_iter()
                 .map(|p| GraphPath { length: graph.path_metres(&p.nodes), nodes: p.nodes })
                 .collect();
-            let (shortcuts, overlaps, duplicates) = (f.shortcuts, f.overlaps, f.duplicates);
-            Ok(UavPaths { id: u.id.clone(), candidates, shortcuts, overlaps, duplicates, routes })
+            let (shortcuts, smoothed, overlaps, duplicates) = (f.shortcuts, f.smoothed, f.overlaps, f.duplicates);
+            Ok(UavPaths { id: u.id.clone(), candidates, shortcuts, smoothed, overlaps, duplicates, routes })
         })
         .into_iter()
         .collect()
@@ -360,9 +371,11 @@ pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanEr
     let scenario = &derated;
     let waypoints = waypoint_plan_derated(scenario, k)?;
     let input = rendezvous_input(scenario, &waypoints);
+    let pre: Vec<Vec<Vec<flyable::fit::Smoothing>>> = waypoints.uavs.iter().map(|u| u.smoothed.clone()).collect();
     let (rv, rendezvous_ms) = timed(|| {
-        rendezvous::match_lengths_over_ground(
+        rendezvous::match_presmoothed(
             &input,
+            &pre,
             scenario.target,
             scenario.rendezvous,
             &waypoints.obstacles,

@@ -46,3 +46,13 @@ pub fn smooth_path(
     path.check_field(obstacles, clearance, bounds)?;
     Ok(path)
 }
+
+/// A route as [`smooth_path`] smoothed it, with the course and aircraft it was smoothed
+/// for: what a later stage may take in place of smoothing the same waypoints again for the
+/// same course and aircraft.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Smoothing {
+    pub course: Option<Vec3>,
+    pub aircraft: Aircraft,
+    pub path: SmoothedPath,
+}

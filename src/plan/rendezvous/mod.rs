@@ -54,7 +54,7 @@ use crate::geometry::{ObstacleIndex, Vec3};
 use crate::plan::apmodel::eas2tas;
 use crate::plan::flyable::envelope;
 use crate::plan::flyable::field::Field;
-use crate::plan::flyable::fit::smooth_path;
+use crate::plan::flyable::fit::{Smoothing, smooth_path};
 use crate::plan::flyable::helix::circle_radius;
 use crate::plan::flyable::smooth::{SmoothError, SmoothedPath, corner_radius};
 use crate::plan::flyable::transitions;
@@ -83,6 +83,11 @@ pub struct UavCandidates {
     /// Waypoint paths in rank order (rank = index + 1), UAV position first, target last.
     pub candidates: Vec<Vec<Vec3>>,
 }
+
+/// Per UAV, per candidate, its [`Smoothing`]s (any number; empty where none was kept): the
+/// rendezvous takes one in place of smoothing the same waypoints again for the same course
+/// and aircraft (smoothing is a pure function of them), and still validates it.
+pub type Presmoothed = [Vec<Vec<Smoothing>>];
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct UavRendezvous {
@@ -170,13 +175,33 @@ pub fn match_lengths_over_ground(
     bounds: &Bounds,
     origin_alt_amsl_m: Option<f64>,
 ) -> Result<RendezvousPlan, RendezvousError> {
+    match_presmoothed(per_uav, &[], target, mode, obstacles, bounds, origin_alt_amsl_m)
+}
+
+/// [`match_lengths_over_ground`] with the candidates an earlier stage already smoothed
+/// (`pre`, per UAV; [`Smoothing`]). Every candidate is smoothed at its nominal airspeed
+/// once for both modes (the plan's, and the other one whose arrival is reported).
+pub fn match_presmoothed(
+    per_uav: &[UavCandidates],
+    pre: &Presmoothed,
+    target: Vec3,
+    mode: RendezvousMode,
+    obstacles: &ObstacleIndex,
+    bounds: &Bounds,
+    origin_alt_amsl_m: Option<f64>,
+) -> Result<RendezvousPlan, RendezvousError> {
     let field = Field { obstacles, bounds };
-    let mut plan = match_mode(per_uav, target, mode, field, origin_alt_amsl_m)?;
+    if per_uav.is_empty() {
+        return Err(RendezvousError::NoUavs);
+    }
+    per_uav.iter().try_for_each(check_limits)?;
+    let smoothed = Smoothed { pre, nominal: nominal_paths(per_uav, pre, target, field) };
+    let mut plan = match_mode(per_uav, &smoothed, target, mode, field, origin_alt_amsl_m)?;
     let other = match mode {
         RendezvousMode::EqualLength => RendezvousMode::CommonTime,
         RendezvousMode::CommonTime => RendezvousMode::EqualLength,
     };
-    let other_plan = match_mode(per_uav, target, other, field, origin_alt_amsl_m).ok();
+    let other_plan = match_mode(per_uav, &smoothed, target, other, field, origin_alt_amsl_m).ok();
     plan.other_mode_arrival_time_s = other_plan.as_ref().map(|p| p.arrival_time_s);
     if plan.lower_bound_s.is_none() {
         plan.lower_bound_s = other_plan.and_then(|p| p.lower_bound_s);
@@ -209,14 +234,20 @@ fn check_limits(u: &UavCandidates) -> Result<(), RendezvousError> {
 }
 
 /// Smooth one candidate and run [`validate_path`] on it: every path handed out is checked.
+/// Where the waypoint stage smoothed it already (`pre`, this candidate's), that path.
 fn smooth_checked(
     u: &UavCandidates,
     waypoints: &[Vec3],
+    pre: Option<&Vec<Smoothing>>,
     aircraft: &Aircraft,
     target: Vec3,
     field: Field,
 ) -> Result<SmoothedPath, SmoothError> {
-    let p = smooth_path(waypoints, u.course, aircraft, field.obstacles, field.bounds)?;
+    let known = pre.and_then(|all| all.iter().find(|s| s.course == u.course && s.aircraft == *aircraft));
+    let p = match known {
+        Some(s) => s.path.clone(),
+        None => smooth_path(waypoints, u.course, aircraft, field.obstacles, field.bounds)?,
+    };
     let v = validate_path(&p, u.position, target, aircraft, field.obstacles, field.bounds);
     if v.is_empty() {
         Ok(p)
@@ -238,25 +269,60 @@ fn reference_speed(a: &Aircraft, mode: RendezvousMode) -> f64 {
     }
 }
 
+/// The candidates as the rendezvous has them smoothed: what the waypoint stage gave
+/// (`pre`), and every candidate at its nominal airspeed.
+struct Smoothed<'a> {
+    pre: &'a Presmoothed,
+    nominal: Vec<Vec<Result<SmoothedPath, SmoothError>>>,
+}
+
+/// Rough effort of smoothing every candidate, for [`par::par_map`].
+fn smoothing_work(per_uav: &[UavCandidates]) -> usize {
+    per_uav.iter().map(|u| u.candidates.iter().map(|w| w.len()).sum::<usize>()).sum::<usize>() * 50
+}
+
+/// Every candidate smoothed (and validated) at its UAV's nominal airspeed, on every core.
+fn nominal_paths(
+    per_uav: &[UavCandidates],
+    pre: &Presmoothed,
+    target: Vec3,
+    field: Field,
+) -> Vec<Vec<Result<SmoothedPath, SmoothError>>> {
+    let jobs: Vec<(usize, &UavCandidates)> = per_uav.iter().enumerate().collect();
+    par::par_map(&jobs, smoothing_work(per_uav), |&(i, u)| {
+        let known = |k: usize| pre.get(i).and_then(|c| c.get(k));
+        u.candidates
+            .iter()
+            .enumerate()
+            .map(|(k, w)| smooth_checked(u, w, known(k), &u.aircraft, target, field))
+            .collect()
+    })
+}
+
 /// Per UAV, its candidates' times at the reference speed with their paths (re-smoothed
 /// there when it differs from the nominal), on every core.
 fn reference_rows(
     per_uav: &[UavCandidates],
-    nominal: &[Vec<Result<SmoothedPath, SmoothError>>],
+    smoothed: &Smoothed,
     mode: RendezvousMode,
     target: Vec3,
     field: Field,
-    work: usize,
 ) -> Vec<Vec<Option<(f64, SmoothedPath)>>> {
-    let jobs: Vec<(&UavCandidates, &Vec<Result<SmoothedPath, SmoothError>>)> = per_uav.iter().zip(nominal).collect();
-    par::par_map(&jobs, work, |&(u, nom)| {
+    let jobs: Vec<(usize, &UavCandidates)> = per_uav.iter().enumerate().collect();
+    par::par_map(&jobs, smoothing_work(per_uav), |&(i, u)| {
         let v = reference_speed(&u.aircraft, mode);
         if v == u.aircraft.airspeed_mps {
-            nom.iter().map(|r| r.as_ref().ok().map(|p| (p.length / v, p.clone()))).collect()
+            smoothed.nominal[i].iter().map(|r| r.as_ref().ok().map(|p| (p.length / v, p.clone()))).collect()
         } else {
+            let known = |k: usize| smoothed.pre.get(i).and_then(|c| c.get(k));
             u.candidates
                 .iter()
-                .map(|w| smooth_checked(u, w, &at_speed(&u.aircraft, v), target, field).ok().map(|p| (p.length / v, p)))
+                .enumerate()
+                .map(|(k, w)| {
+                    smooth_checked(u, w, known(k), &at_speed(&u.aircraft, v), target, field)
+                        .ok()
+                        .map(|p| (p.length / v, p))
+                })
                 .collect()
         }
     })
@@ -264,22 +330,17 @@ fn reference_rows(
 
 fn match_mode(
     per_uav: &[UavCandidates],
+    smoothed: &Smoothed,
     target: Vec3,
     mode: RendezvousMode,
     field: Field,
     origin_alt_amsl_m: Option<f64>,
 ) -> Result<RendezvousPlan, RendezvousError> {
-    if per_uav.is_empty() {
-        return Err(RendezvousError::NoUavs);
-    }
-    per_uav.iter().try_for_each(check_limits)?;
-    let work = per_uav.iter().map(|u| u.candidates.iter().map(|w| w.len()).sum::<usize>()).sum::<usize>() * 50;
-    let nominal: Vec<Vec<Result<SmoothedPath, SmoothError>>> = par::par_map(per_uav, work, |u| {
-        u.candidates.iter().map(|w| smooth_checked(u, w, &u.aircraft, target, field)).collect()
-    });
-    let rows = reference_rows(per_uav, &nominal, mode, target, field, work);
+    let work = smoothing_work(per_uav);
+    let nominal = &smoothed.nominal;
+    let rows = reference_rows(per_uav, smoothed, mode, target, field);
     let mut times: Vec<Vec<Option<(f64, SmoothedPath)>>> = Vec::with_capacity(per_uav.len());
-    for ((u, nom), row) in per_uav.iter().zip(&nominal).zip(rows) {
+    for ((u, nom), row) in per_uav.iter().zip(nominal).zip(rows) {
         if row.iter().all(Option::is_none) {
             let mut reasons: Vec<String> = nom
                 .iter()

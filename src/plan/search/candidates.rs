@@ -15,7 +15,7 @@ use super::flown::{flown_overlap, same_flown_path};
 use super::kbest::{Corner3, DistanceToGo, GraphPath, NO_NODE, Rules, distinct_paths};
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::plan::flyable::envelope::ProfileError;
-use crate::plan::flyable::fit::smooth_path;
+use crate::plan::flyable::fit::{Smoothing, smooth_path};
 use crate::plan::flyable::smooth::{SmoothError, failing_turn, smooth_geometry};
 use crate::plan::flyable::validate::validate_path;
 use crate::plan::graph::WaypointGraph;
@@ -35,7 +35,8 @@ struct Blocked {
 }
 
 /// Whether the shortcut waypoints of `graph_path` (`short`) are flyable for `a` at each of
-/// `speeds`: smoothing ([`smooth_path`], with [`fix_corners`]) and [`validate_path`].
+/// `speeds`: smoothing ([`smooth_path`], with [`fix_corners`]) and [`validate_path`]; the
+/// smoothed paths if they are.
 ///
 /// [`fix_corners`]: crate::plan::flyable::smooth::fix_corners
 #[allow(clippy::too_many_arguments)]
@@ -48,14 +49,16 @@ fn check(
     speeds: &[f64],
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
-) -> Result<(), Blocked> {
+) -> Result<Vec<Smoothing>, Blocked> {
     let w: Vec<Vec3> = short.nodes.iter().map(|&n| graph.nodes[n as usize]).collect();
     let (start, target) = (w[0], *w.last().expect("a path has two nodes"));
+    let mut out = Vec::with_capacity(speeds.len());
     for &v in speeds {
         let at = Aircraft { airspeed_mps: v, ..*a };
         let smoothed = smooth_path(&w, course, &at, obstacles, bounds);
         let ok = smoothed.as_ref().is_ok_and(|p| validate_path(p, start, target, &at, obstacles, bounds).is_empty());
         if ok {
+            out.extend(smoothed.ok().map(|path| Smoothing { course, aircraft: at, path }));
             continue;
         }
         if let Err(SmoothError::Profile(e)) = smoothed {
@@ -74,13 +77,15 @@ fn check(
         });
         return Err(Blocked { corner, obstacle, climb: None });
     }
-    Ok(())
+    Ok(out)
 }
 
 /// The flyable candidates of one UAV, with their shortcuts and overlaps.
 pub struct Flyable {
     pub candidates: Vec<GraphPath>,
     pub shortcuts: Vec<GraphPath>,
+    /// Per candidate, its shortcut smoothed at each airspeed it was checked at.
+    pub smoothed: Vec<Vec<Smoothing>>,
     /// Per candidate, its largest overlap as flown ([`flown_overlap`] of the shortcut
     /// polylines) with a better-ranked one; at most `max_overlap`.
     pub overlaps: Vec<f64>,
@@ -99,6 +104,7 @@ impl Flyable {
         Flyable {
             candidates: Vec::new(),
             shortcuts: Vec::new(),
+            smoothed: Vec::new(),
             overlaps: Vec::new(),
             duplicates: 0,
             blocking: Vec::new(),
@@ -136,7 +142,7 @@ pub fn flyable_candidates(
     let mut forbidden: FxHashSet<Corner3> = Default::default();
     let mut blocking: Vec<usize> = Vec::new();
     let mut rejected: HashSet<Vec<u32>> = HashSet::new();
-    let mut flyable: HashSet<Vec<u32>> = HashSet::new();
+    let mut flyable: HashMap<Vec<u32>, Vec<Smoothing>> = HashMap::new();
     let mut shortcuts: HashMap<Vec<u32>, GraphPath> = HashMap::new();
     let mut climb: Option<ProfileError> = None;
     let mut best = Flyable::empty();
@@ -171,16 +177,16 @@ pub fn flyable_candidates(
                 alike += 1;
                 continue;
             }
-            let checked = if flyable.contains(&d.path.nodes) {
-                Ok(())
-            } else {
-                check(graph, &d.path, &short, course, a, speeds, obstacles, bounds)
+            let checked = match flyable.get(&d.path.nodes) {
+                Some(known) => Ok(known.clone()),
+                None => check(graph, &d.path, &short, course, a, speeds, obstacles, bounds),
             };
             match checked {
-                Ok(()) => {
-                    flyable.insert(d.path.nodes.clone());
+                Ok(smoothed) => {
+                    flyable.insert(d.path.nodes.clone(), smoothed.clone());
                     out.candidates.push(d.path.clone());
                     out.shortcuts.push(short);
+                    out.smoothed.push(smoothed);
                     out.overlaps.push(overlap);
                     flown.push(w);
                 }
