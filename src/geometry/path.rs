@@ -144,6 +144,24 @@ impl Arc {
     pub fn end(&self) -> Vec3 {
         self.point_at_angle(self.sweep)
     }
+    /// Distance from `p` to the arc, exact, for an arc without rise (`None` for a helix):
+    /// the circle's nearest point lies in the direction of `p`'s projection on the arc's
+    /// plane, and where that direction is outside the sweep the nearest point is an end.
+    pub fn distance_to_point(&self, p: Vec3) -> Option<f64> {
+        if self.rise != 0.0 || self.radius <= 0.0 {
+            return None;
+        }
+        let (e1, e2) = self.frame();
+        let d = p - self.center;
+        let h = d.dot(&self.axis);
+        let (x, y) = (d.dot(&e1) / self.radius, d.dot(&e2) / self.radius);
+        let angle = y.atan2(x).rem_euclid(TAU);
+        if self.sweep >= TAU || angle <= self.sweep {
+            Some(h.hypot(x.hypot(y) - self.radius))
+        } else {
+            Some(p.metric_distance(&self.start).min(p.metric_distance(&self.end())))
+        }
+    }
     /// Angle step whose chord deviates from the arc by at most `tol` (the sagitta).
     pub fn chord_step(&self, tol: f64) -> f64 {
         if self.radius <= 0.0 || tol >= self.radius {
@@ -444,5 +462,32 @@ mod tests {
         assert!(p.point_at(1e9).unwrap().metric_distance(&Vec3::new(10.0, 1.0, 0.0)) < 1e-9);
         let s = p.sample(1.0);
         assert_eq!(s.len(), 12);
+    }
+
+    #[test]
+    fn an_arcs_distance_to_a_point_is_the_nearest_of_its_points() {
+        let tilted = UnitVec3::new_normalize(Vec3::new(0.3, -0.2, 1.0));
+        let arcs = [
+            Arc::new(Vec3::new(0.0, 0.0, 100.0), Vec3::z_axis(), Vec3::new(80.0, 0.0, 100.0), 2.0),
+            Arc::new(Vec3::new(10.0, 5.0, 50.0), -Vec3::z_axis(), Vec3::new(10.0, 65.0, 50.0), 4.5),
+            Arc::new(Vec3::new(0.0, 0.0, 0.0), Vec3::z_axis(), Vec3::new(0.0, 40.0, 0.0), 7.0),
+            Arc::new(Vec3::zeros(), tilted, Vec3::new(50.0, 0.0, -15.0), 3.0),
+        ];
+        for a in &arcs {
+            let pts: Vec<Vec3> = (0..=20000).map(|k| a.point_at_angle(a.sweep * k as f64 / 20000.0)).collect();
+            for p in [
+                Vec3::new(0.0, 0.0, 0.0),
+                Vec3::new(120.0, 30.0, 110.0),
+                Vec3::new(-90.0, -10.0, 95.0),
+                Vec3::new(5.0, -70.0, 20.0),
+                Vec3::new(40.0, 40.0, 300.0),
+            ] {
+                let brute = pts.iter().map(|q| q.metric_distance(&p)).fold(f64::INFINITY, f64::min);
+                let d = a.distance_to_point(p).expect("a planar arc");
+                assert!(d <= brute + 1e-9 && brute - d < 0.05, "{p:?}: {d} vs sampled {brute}");
+            }
+        }
+        let helix = Arc::helix(Vec3::zeros(), true, Vec3::new(50.0, 0.0, 0.0), 6.0, 30.0);
+        assert_eq!(helix.distance_to_point(Vec3::zeros()), None);
     }
 }

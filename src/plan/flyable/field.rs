@@ -5,7 +5,7 @@
 //! the validation.
 
 use super::envelope::SlopeLimits;
-use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
+use crate::geometry::{Arc, Obstacle, ObstacleIndex, Segment, Vec3};
 use crate::scenario::Bounds;
 
 /// How far a path may reach beyond a face of the flyable box, metres: waypoints on a face
@@ -16,6 +16,8 @@ pub const BOUNDS_TOL_M: f64 = 1e-3;
 /// checks; chords are checked against `clearance + ARC_SAGITTA_M`, which makes the arc
 /// check conservative (never passes an arc that is closer than the clearance).
 pub const ARC_SAGITTA_M: f64 = 0.05;
+/// Rounding slack of the bound that lets an arc's chords skip an obstacle, metres.
+const ARC_BOUND_SLACK_M: f64 = 1e-6;
 /// A leg is checked against the obstacles in pieces of at most this length: the obstacle
 /// index looks up the bounding box of each query, and the box of a kilometres-long leg
 /// would hold most of a dense field.
@@ -101,8 +103,27 @@ pub fn segment_hit(seg: &Segment, obstacles: &ObstacleIndex, margin: f64) -> Opt
 fn arc_hit(a: &Arc, obstacles: &ObstacleIndex, margin: f64) -> Option<(usize, f64)> {
     let (centre, radius) = a.bounding_sphere();
     obstacles.point_violation(centre, margin + radius)?;
-    let near = obstacles.near_point(centre, margin + ARC_SAGITTA_M + radius);
     let solids = obstacles.obstacles();
+    // An obstacle whose exact distance from the arc (a lower bound of it, for a cylinder
+    // beside a level arc) is at least the margin plus twice the sagitta cannot come within
+    // the margin plus one sagitta of a chord (every chord point is within a sagitta of the
+    // arc): its chords need not be checked.
+    let level = a.axis.z.abs() > 1.0 - 1e-12;
+    let may_hit = |id: &usize| {
+        let bound = match solids[*id] {
+            Obstacle::Sphere { center, radius } => a.distance_to_point(center).map(|d| d - radius),
+            Obstacle::Cylinder { cx, cy, radius, .. } if level => {
+                a.distance_to_point(Vec3::new(cx, cy, a.center.z)).map(|d| d - radius)
+            }
+            Obstacle::Cylinder { .. } => None,
+        };
+        bound.is_none_or(|b| b < margin + 2.0 * ARC_SAGITTA_M + ARC_BOUND_SLACK_M)
+    };
+    let near: Vec<usize> =
+        obstacles.near_point(centre, margin + ARC_SAGITTA_M + radius).into_iter().filter(may_hit).collect();
+    if near.is_empty() {
+        return None;
+    }
     let pts = a.sample_chord(ARC_SAGITTA_M);
     pts.windows(2)
         .filter_map(|p| {
