@@ -183,7 +183,7 @@ fn band_route_fails_near(
         let at = crate::scenario::Aircraft { airspeed_mps: v, ..u.aircraft };
         match flyable::fit::smooth_path(&route.waypoints, course, &at, obstacles, bounds) {
             Ok(path) if validate::validate_path(&path, start, target, &at, obstacles, bounds).is_empty() => {
-                out.push(flyable::fit::Smoothing { course, aircraft: at, path });
+                out.push(flyable::fit::Smoothing { waypoints: route.waypoints.clone(), course, aircraft: at, path });
             }
             Ok(_) => return Err(middle),
             Err(SmoothError::Clearance { obstacle, .. }) => {

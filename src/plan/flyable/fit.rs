@@ -47,11 +47,12 @@ pub fn smooth_path(
     Ok(path)
 }
 
-/// A route as [`smooth_path`] smoothed it, with the course and aircraft it was smoothed
-/// for: what a later stage may take in place of smoothing the same waypoints again for the
+/// A route as [`smooth_path`] smoothed it, with the waypoints, course and aircraft it was
+/// smoothed for: what a later stage may take in place of smoothing the same waypoints again for the
 /// same course and aircraft.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Smoothing {
+    pub waypoints: Vec<Vec3>,
     pub course: Option<Vec3>,
     pub aircraft: Aircraft,
     pub path: SmoothedPath,

@@ -86,7 +86,8 @@ pub struct UavCandidates {
 
 /// Per UAV, per candidate, its [`Smoothing`]s (any number; empty where none was kept): the
 /// rendezvous takes one in place of smoothing the same waypoints again for the same course
-/// and aircraft (smoothing is a pure function of them), and still validates it.
+/// and aircraft (smoothing is a pure function of them; all three are compared), and still
+/// validates it.
 pub type Presmoothed = [Vec<Vec<Smoothing>>];
 
 #[derive(Debug, Clone, PartialEq)]
@@ -243,7 +244,9 @@ fn smooth_checked(
     target: Vec3,
     field: Field,
 ) -> Result<SmoothedPath, SmoothError> {
-    let known = pre.and_then(|all| all.iter().find(|s| s.course == u.course && s.aircraft == *aircraft));
+    let known = pre.and_then(|all| {
+        all.iter().find(|s| s.course == u.course && s.aircraft == *aircraft && s.waypoints == waypoints)
+    });
     let p = match known {
         Some(s) => s.path.clone(),
         None => smooth_path(waypoints, u.course, aircraft, field.obstacles, field.bounds)?,

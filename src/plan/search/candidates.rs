@@ -58,7 +58,7 @@ fn check(
         let smoothed = smooth_path(&w, course, &at, obstacles, bounds);
         let ok = smoothed.as_ref().is_ok_and(|p| validate_path(p, start, target, &at, obstacles, bounds).is_empty());
         if ok {
-            out.extend(smoothed.ok().map(|path| Smoothing { course, aircraft: at, path }));
+            out.extend(smoothed.ok().map(|path| Smoothing { waypoints: w.clone(), course, aircraft: at, path }));
             continue;
         }
         if let Err(SmoothError::Profile(e)) = smoothed {
