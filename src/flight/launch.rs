@@ -70,7 +70,10 @@ pub(super) fn replannable(e: &FlyError) -> bool {
         FlyError::Plan(p) => match p {
             PlanError::Graph(g) => !matches!(g, crate::plan::graph::GraphError::Voronoi(_)),
             PlanError::Rendezvous(r) => matches!(r, R::NoFlyableCandidate { .. } | R::Infeasible { .. }),
-            PlanError::Invalid { .. } | PlanError::Climb { .. } | PlanError::NoFlyablePath { .. } => true,
+            PlanError::Invalid { .. }
+            | PlanError::Climb { .. }
+            | PlanError::NoFlyablePath { .. }
+            | PlanError::BandRoutesUnflyable { .. } => true,
         },
         _ => false,
     }

@@ -39,6 +39,10 @@ pub enum PlanError {
     #[error("UAV {uav}: no route's ground track has room for its height change within the climb limits: {profile}")]
     Climb { uav: String, profile: envelope::ProfileError },
     #[error(
+        "UAV {uav}: no k-best route has room for its height change within the climb limits, and the {routes} routes with an altitude profile the band search found are none of them flyable when smoothed at the autopilot's turn radius (the last one {last})"
+    )]
+    BandRoutesUnflyable { uav: String, routes: usize, last: String },
+    #[error(
         "UAV {uav}: the waypoint graph has no flyable path: every path's smoothing loses clearance or leaves the box at a corner (blocking obstacles {obstacles:?})"
     )]
     NoFlyablePath { uav: String, obstacles: Vec<usize> },
@@ -132,17 +136,21 @@ fn band_candidate(
     u: &crate::scenario::UavSpec,
     node: u32,
     speeds: &[f64],
-) -> Option<UavPaths> {
+) -> Result<UavPaths, BandFailure> {
     let a = &u.aircraft;
     let slopes = climb_weights(a).scaled(bands::BAND_GRADIENT_SHARE);
     let field = bands::BandField { obstacles, bounds, clearance: a.clearance_m, slopes };
     let mut forbidden = FxHashSet::default();
+    let mut failure = BandFailure { routes: 0, last: None };
     for _ in 0..BAND_REPAIR_ROUNDS {
-        let route = bands::band_route(graph, &field, node, graph.target_node, &forbidden)?;
+        let Some(route) = bands::band_route(graph, &field, node, graph.target_node, &forbidden) else {
+            return Err(failure);
+        };
+        failure.routes += 1;
         let near = match band_route_fails_near(&route, u, speeds, obstacles, bounds) {
             Ok(smoothed) => {
                 let path = GraphPath { length: graph.path_metres(&route.nodes), nodes: route.nodes };
-                return Some(UavPaths {
+                return Ok(UavPaths {
                     id: u.id.clone(),
                     candidates: vec![path.clone()],
                     shortcuts: vec![path],
@@ -152,28 +160,38 @@ fn band_candidate(
                     routes: vec![route.waypoints],
                 });
             }
-            Err(near) => near,
+            Err((near, why)) => {
+                failure.last = Some(why);
+                near
+            }
         };
         // The inner node of the route nearest the failure, on the ground.
         let d = |k: usize| (route.waypoints[k].xy() - near).norm();
         let nearest = (1..route.nodes.len().saturating_sub(1)).min_by(|&i, &j| d(i).total_cmp(&d(j)));
         if !nearest.is_some_and(|k| forbidden.insert(route.nodes[k])) {
-            return None;
+            return Err(failure);
         }
     }
-    None
+    Err(failure)
+}
+
+/// Why the band search gave a UAV no candidate: how many routes with an altitude profile it
+/// found, and why the last of them was not flyable when smoothed.
+struct BandFailure {
+    routes: usize,
+    last: Option<String>,
 }
 
 /// Where, on the ground, the band route is not flyable at one of `speeds` (the obstacle an
-/// arc passes too close to, the pinch of the profile, else the route's middle), or the
-/// route smoothed at each of them when it is flyable at all of them.
+/// arc passes too close to, the pinch of the profile, else the route's middle) and why, or
+/// the route smoothed at each of them when it is flyable at all of them.
 fn band_route_fails_near(
     route: &bands::BandRoute,
     u: &crate::scenario::UavSpec,
     speeds: &[f64],
     obstacles: &ObstacleIndex,
     bounds: &crate::scenario::Bounds,
-) -> Result<Vec<flyable::fit::Smoothing>, nalgebra::Vector2<f64>> {
+) -> Result<Vec<flyable::fit::Smoothing>, (nalgebra::Vector2<f64>, String)> {
     use flyable::smooth::SmoothError;
     let middle = route.waypoints[route.waypoints.len() / 2].xy();
     let (start, target) = (route.waypoints[0], route.waypoints[route.waypoints.len() - 1]);
@@ -181,16 +199,25 @@ fn band_route_fails_near(
     let mut out = Vec::with_capacity(speeds.len());
     for &v in speeds {
         let at = crate::scenario::Aircraft { airspeed_mps: v, ..u.aircraft };
+        let why = |e: &dyn std::fmt::Display| format!("at {v:.1} m/s: {e}");
         match flyable::fit::smooth_path(&route.waypoints, course, &at, obstacles, bounds) {
-            Ok(path) if validate::validate_path(&path, start, target, &at, obstacles, bounds).is_empty() => {
+            Ok(path) => {
+                let violations = validate::validate_path(&path, start, target, &at, obstacles, bounds);
+                if !violations.is_empty() {
+                    return Err((middle, why(&joined(&violations))));
+                }
                 out.push(flyable::fit::Smoothing { waypoints: route.waypoints.clone(), course, aircraft: at, path });
             }
-            Ok(_) => return Err(middle),
-            Err(SmoothError::Clearance { obstacle, .. }) => {
-                return Err(obstacles.obstacles().get(obstacle).map_or(middle, |o| o.center().xy()));
+            Err(e) => {
+                let near = match &e {
+                    SmoothError::Clearance { obstacle, .. } => {
+                        obstacles.obstacles().get(*obstacle).map_or(middle, |o| o.center().xy())
+                    }
+                    SmoothError::Profile(p) => p.ground_point().unwrap_or(middle),
+                    _ => middle,
+                };
+                return Err((near, why(&e)));
             }
-            Err(SmoothError::Profile(e)) => return Err(e.ground_point().unwrap_or(middle)),
-            Err(_) => return Err(middle),
         }
     }
     Ok(out)
@@ -264,13 +291,17 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 &scenario.bounds,
             );
             let mut f = f;
-            if f.candidates.is_empty()
-                && envelope::is_flat(a)
-                && let Some(b) = band_candidate(&graph, &obstacles, &scenario.bounds, u, node, &speeds)
-            {
-                return Ok(b);
+            let mut band = None;
+            if f.candidates.is_empty() && envelope::is_flat(a) {
+                match band_candidate(&graph, &obstacles, &scenario.bounds, u, node, &speeds) {
+                    Ok(b) => return Ok(b),
+                    Err(failure) => band = Some(failure),
+                }
             }
             if f.candidates.is_empty() {
+                if let Some(BandFailure { routes, last: Some(last) }) = band {
+                    return Err(PlanError::BandRoutesUnflyable { uav: u.id.clone(), routes, last });
+                }
                 if let Some(source) = f.climb.take() {
                     return Err(PlanError::Climb { uav: u.id.clone(), profile: source });
                 }
