@@ -69,6 +69,11 @@ pub struct Hold {
     pub commanded_from: Option<u32>,
     /// Vehicle time (s) LOITER was acknowledged, when commanded.
     pub entered_s: Option<f64>,
+    /// How far the loiter point may be from `point` for not being known better: the distance
+    /// the aircraft flew while the LOITER command was on its way and acknowledged (the mode
+    /// changed somewhere in that round trip; at a SITL speed-up it is the speed-up times
+    /// longer on the vehicle's clock).
+    pub point_slack_m: f64,
     /// The circle as flown (once settled, refreshed at every prediction).
     pub motion: Option<Motion>,
 }
@@ -178,9 +183,11 @@ pub async fn auto_loiter(h: &VehicleHandle, enu: &EnuFrame, loiter_rad_m: f64) -
 
 /// Command LOITER and confirm it: COMMAND_ACK accepted, then the heartbeat shows it. Returns
 /// where the aircraft was at the acknowledgement (ENU), the loiter point as ArduPlane sets
-/// it, and that moment on its clock.
-pub async fn command_loiter(h: &VehicleHandle, enu: &EnuFrame, rate: f64) -> Result<(Vec3, f64), HoldError> {
+/// it, that moment on its clock, and how far it flew during the command's round trip
+/// ([`Hold::point_slack_m`]).
+pub async fn command_loiter(h: &VehicleHandle, enu: &EnuFrame, rate: f64) -> Result<(Vec3, f64, f64), HoldError> {
     let mut texts = h.events();
+    let sent = std::time::Instant::now();
     if let Err(error) = h.command(Command::set_custom_mode(MODE_LOITER)).await {
         if !error.is_rejection() {
             return Err(HoldError::Unacknowledged(error));
@@ -193,16 +200,18 @@ pub async fn command_loiter(h: &VehicleHandle, enu: &EnuFrame, rate: f64) -> Res
         }
         return Err(HoldError::Refused { error, statustext });
     }
-    let (at, now_s) = {
+    let round_trip_s = sent.elapsed().as_secs_f64();
+    let (at, now_s, slack) = {
         let s = h.state().borrow().clone();
         let now_s = vehicle_now(&s, rate, std::time::Instant::now()).ok_or(HoldError::NoPosition)?;
-        (position_now(enu, &s, now_s).ok_or(HoldError::NoPosition)?, now_s)
+        let speed = s.valid_position().map_or(0.0, |p| (p.vel_ned_m_s[0] as f64).hypot(p.vel_ned_m_s[1] as f64));
+        (position_now(enu, &s, now_s).ok_or(HoldError::NoPosition)?, now_s, speed * rate * round_trip_s)
     };
     if !wait_until(h, Instant::now() + MODE_CONFIRM, |s| s.custom_mode == MODE_LOITER).await {
         let mode = h.state().borrow().custom_mode;
         return Err(HoldError::ModeNotShown { mode, waited: MODE_CONFIRM });
     }
-    Ok((at, now_s))
+    Ok((at, now_s, slack))
 }
 
 /// Whether the aircraft circles its loiter steadily by vehicle time `now_s`: the circle its
@@ -228,8 +237,10 @@ pub fn settled(hold: &Hold, track: &[TrackPoint], now_s: f64) -> Result<Motion, 
         }
     }
     if let Some(p) = hold.point {
-        let (d, tol) =
-            ((center.x - p.x).hypot(center.y - p.y), (LOITER_CENTRE_TOL_SHARE * radius).max(LOITER_CENTRE_TOL_M));
+        let (d, tol) = (
+            (center.x - p.x).hypot(center.y - p.y),
+            (LOITER_CENTRE_TOL_SHARE * radius).max(LOITER_CENTRE_TOL_M) + hold.point_slack_m,
+        );
         if d > tol {
             return Err(format!(
                 "circling [{:.0}, {:.0}] ({radius:.0} m), {d:.0} m from its loiter point [{:.0}, {:.0}] (at most {tol:.0})",
@@ -287,7 +298,7 @@ pub(super) mod tests {
     #[tokio::test(start_paused = true)]
     async fn loiter_is_commanded_acknowledged_and_confirmed_from_the_heartbeat() {
         let (_gcs, peer, h) = vehicle(SimConfig::ardupilot(1)).await;
-        let (at, _) = command_loiter(&h, &enu(), 1.0).await.unwrap();
+        let (at, _, _) = command_loiter(&h, &enu(), 1.0).await.unwrap();
         assert_eq!(peer.with(|v| v.custom_mode()), MODE_LOITER);
         assert_eq!(h.state().borrow().custom_mode, MODE_LOITER, "shown in the heartbeat");
         // Where it was at the acknowledgement: home, carried on at its 1 m/s.
@@ -377,7 +388,14 @@ pub(super) mod tests {
     }
 
     fn commanded(point: Vec3, loiter_rad_m: f64) -> Hold {
-        Hold { point: Some(point), loiter_rad_m, commanded_from: Some(5), entered_s: Some(0.0), motion: None }
+        Hold {
+            point: Some(point),
+            loiter_rad_m,
+            commanded_from: Some(5),
+            entered_s: Some(0.0),
+            point_slack_m: 0.0,
+            motion: None,
+        }
     }
 
     #[test]
@@ -390,6 +408,11 @@ pub(super) mod tests {
         assert!(ccw.contains("circling clockwise, but WP_LOITER_RAD -80 says counter-clockwise"), "{ccw}");
         let far = settled(&commanded(Vec3::new(1060.0, 2000.0, 150.0), 80.0), &loiter_track(40.0), 40.0).unwrap_err();
         assert!(far.contains("60 m from its loiter point [1060, 2000] (at most 26)"), "{far}");
+        // The distance flown while the command was answered widens the tolerance by as much.
+        let late = Hold { point_slack_m: 40.0, ..commanded(Vec3::new(1060.0, 2000.0, 150.0), 80.0) };
+        assert!(settled(&late, &loiter_track(40.0), 40.0).is_ok());
+        let later = Hold { point_slack_m: 30.0, ..commanded(Vec3::new(1060.0, 2000.0, 150.0), 80.0) };
+        assert!(settled(&later, &loiter_track(40.0), 40.0).unwrap_err().contains("(at most 56)"));
         // A loiter found (not commanded) is trusted as soon as it is flown steadily.
         let kept = Hold { commanded_from: None, entered_s: None, point: None, ..commanded(point, 80.0) };
         assert!(settled(&kept, &loiter_track(33.0), 33.0).is_ok());

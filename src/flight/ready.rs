@@ -321,7 +321,14 @@ pub(super) async fn hold_all(
         if holds_position(mode) || auto.is_some() {
             let point = reported_point(enu, &s, None).or(auto.map(|a| a.0));
             let loiter_rad_m = auto.map_or(r, |a| a.1);
-            holds.push(Hold { point, loiter_rad_m, commanded_from: None, entered_s: None, motion: None });
+            holds.push(Hold {
+                point,
+                loiter_rad_m,
+                commanded_from: None,
+                entered_s: None,
+                point_slack_m: 0.0,
+                motion: None,
+            });
             continue;
         }
         let here = vehicle_now(&s, rate, std::time::Instant::now()).and_then(|t| position_now(enu, &s, t));
@@ -333,7 +340,14 @@ pub(super) async fn hold_all(
         if let Err(e) = check_reach(&scenario.bounds, what, here, entry_reach_m(r)) {
             errors.push((who(scenario, i), e));
         }
-        holds.push(Hold { point: None, loiter_rad_m: r, commanded_from: Some(mode), entered_s: None, motion: None });
+        holds.push(Hold {
+            point: None,
+            loiter_rad_m: r,
+            commanded_from: Some(mode),
+            entered_s: None,
+            point_slack_m: 0.0,
+            motion: None,
+        });
     }
     if !errors.is_empty() {
         return Err(FlyError::Hold(PerUav(errors)));
@@ -348,8 +362,8 @@ pub(super) async fn hold_all(
     for (i, (hold, r)) in holds.iter_mut().zip(commanded).enumerate() {
         let id = &scenario.uavs[i].id;
         match (r, hold.commanded_from) {
-            (Some(Ok((at, t))), Some(from)) => {
-                (hold.point, hold.entered_s) = (Some(at), Some(t));
+            (Some(Ok((at, t, slack))), Some(from)) => {
+                (hold.point, hold.entered_s, hold.point_slack_m) = (Some(at), Some(t), slack);
                 events(FlyEvent::Info(format!(
                     "{id}: LOITER (was {}) at [{:.0}, {:.0}, {:.0}]: holding there while planning",
                     mode_name(from),

@@ -187,6 +187,7 @@ mod tests {
             loiter_rad_m: 80.0,
             commanded_from: Some(5),
             entered_s: Some(0.0),
+            point_slack_m: 0.0,
             motion: Some(Motion::Circling {
                 center: Vec3::new(0.0, 0.0, 0.0),
                 radius,
