@@ -198,7 +198,7 @@ pub const GROUND_LEG_TOL_M: f64 = 1e-6;
 /// stretch of the segment (ground distance from its start) over which the vertical line
 /// meets the obstacle grown by that margin. Made by [`ObstacleIndex::ground_leg`]; the
 /// vertical spans themselves are [`Obstacle::forbidden_span`]'s.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct GroundLeg {
     over: Vec<(usize, f64, f64)>,
 }
@@ -213,7 +213,8 @@ impl GroundLeg {
     }
 
     /// Every obstacle over some point of the segment.
-    pub fn all(&self) -> impl Iterator<Item = usize> + '_ {
+    #[cfg(test)]
+    fn all(&self) -> impl Iterator<Item = usize> + '_ {
         self.over.iter().map(|&(id, _, _)| id)
     }
 }
@@ -434,11 +435,8 @@ mod tests {
     #[test]
     fn a_ground_leg_names_every_obstacle_over_each_point_of_it() {
         // A seeded scatter of spheres and cylinders; a long diagonal leg through it.
-        let mut seed = 7u64;
-        let mut rnd = move || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = fastrand::Rng::with_seed(7);
+        let mut rnd = || rng.f64();
         let obstacles: Vec<Obstacle> = (0..400)
             .map(|i| {
                 let (x, y, r) = (rnd() * 2000.0, rnd() * 2000.0, 5.0 + rnd() * 60.0);

@@ -402,7 +402,7 @@ pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanEr
     let scenario = &derated;
     let waypoints = waypoint_plan_derated(scenario, k)?;
     let input = rendezvous_input(scenario, &waypoints);
-    let pre: Vec<Vec<Vec<flyable::fit::Smoothing>>> = waypoints.uavs.iter().map(|u| u.smoothed.clone()).collect();
+    let pre: Vec<&[Vec<flyable::fit::Smoothing>]> = waypoints.uavs.iter().map(|u| u.smoothed.as_slice()).collect();
     let (rv, rendezvous_ms) = timed(|| {
         rendezvous::match_presmoothed(
             &input,

@@ -102,8 +102,11 @@ pub fn segment_hit(seg: &Segment, obstacles: &ObstacleIndex, margin: f64) -> Opt
 /// lie inside it too: one index query per arc, not one per chord).
 fn arc_hit(a: &Arc, obstacles: &ObstacleIndex, margin: f64) -> Option<(usize, f64)> {
     let (centre, radius) = a.bounding_sphere();
-    obstacles.point_violation(centre, margin + radius)?;
     let solids = obstacles.obstacles();
+    let around = obstacles.near_point(centre, margin + ARC_SAGITTA_M + radius);
+    if !around.iter().any(|&id| solids[id].distance_to_point(centre) < margin + radius) {
+        return None;
+    }
     // An obstacle whose exact distance from the arc (a lower bound of it, for a cylinder
     // beside a level arc) is at least the margin plus twice the sagitta cannot come within
     // the margin plus one sagitta of a chord (every chord point is within a sagitta of the
@@ -119,8 +122,7 @@ fn arc_hit(a: &Arc, obstacles: &ObstacleIndex, margin: f64) -> Option<(usize, f6
         };
         bound.is_none_or(|b| b < margin + 2.0 * ARC_SAGITTA_M + ARC_BOUND_SLACK_M)
     };
-    let near: Vec<usize> =
-        obstacles.near_point(centre, margin + ARC_SAGITTA_M + radius).into_iter().filter(may_hit).collect();
+    let near: Vec<usize> = around.into_iter().filter(may_hit).collect();
     if near.is_empty() {
         return None;
     }

@@ -24,7 +24,7 @@ pub fn smooth_path(
     let mut path = smooth_geometry(waypoints, course, aircraft)?;
     // A corner whose turn loses clearance or leaves the box tries other transitions first.
     fix_corners(&mut path, obstacles, clearance, bounds);
-    if path.flat {
+    let field = if path.flat {
         // Where the ground track is too short for the height change, a helix adds run.
         let track = ground(&path, obstacles, clearance, bounds);
         path = match fit_either_in(&track, &path, aircraft, obstacles, clearance, bounds) {
@@ -38,12 +38,12 @@ pub fn smooth_path(
             path = fit_either(&path, aircraft, obstacles, clearance, bounds)?;
             field = path.check_field(obstacles, clearance, bounds);
         }
-        check_line_gradients(&path)?;
-        field?;
-        return Ok(path);
-    }
+        field
+    } else {
+        path.check_field(obstacles, clearance, bounds)
+    };
     check_line_gradients(&path)?;
-    path.check_field(obstacles, clearance, bounds)?;
+    field?;
     Ok(path)
 }
 

@@ -8,7 +8,6 @@ use super::turn_radius::{TurnRadiusError, min_turn_radius, plane_inclination};
 use crate::geometry::obstacle::point_segment_distance;
 use crate::geometry::{Arc, DIRECTION_MIN_NORM, ObstacleIndex, Segment, Vec3, Vec3Ext};
 use crate::scenario::{Aircraft, Bounds};
-use std::f64::consts::TAU;
 
 /// Largest position gap at a joint, metres.
 pub const MAX_GAP_M: f64 = 1e-3;
@@ -273,18 +272,8 @@ fn arc_distance(a: &Arc, p: Vec3) -> f64 {
         }
         return dist(0.5 * (lo + hi)).min(dist(0.0)).min(dist(a.sweep));
     }
-    let e1 = (a.start - a.center).normalize();
-    let e2 = a.axis.cross(&e1);
-    let d = p - a.center;
-    let (x, y, h) = (d.dot(&e1), d.dot(&e2), d.dot(&a.axis));
-    let t = y.atan2(x).rem_euclid(TAU);
-    let ends = p.metric_distance(&a.start).min(p.metric_distance(&a.end()));
-    if t <= a.sweep || a.sweep >= TAU {
-        let radial = x.hypot(y) - a.radius;
-        radial.hypot(h).min(ends)
-    } else {
-        ends
-    }
+    // A planar arc in closed form; one of no radius is its point.
+    a.distance_to_point(p).unwrap_or_else(|| p.metric_distance(&a.start))
 }
 
 /// [`validate`] for a smoothed path against the UAV position and the target, at the

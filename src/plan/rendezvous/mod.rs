@@ -88,7 +88,7 @@ pub struct UavCandidates {
 /// rendezvous takes one in place of smoothing the same waypoints again for the same course
 /// and aircraft (smoothing is a pure function of them; all three are compared), and still
 /// validates it.
-pub type Presmoothed = [Vec<Vec<Smoothing>>];
+pub type Presmoothed<'a> = [&'a [Vec<Smoothing>]];
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct UavRendezvous {
@@ -275,7 +275,7 @@ fn reference_speed(a: &Aircraft, mode: RendezvousMode) -> f64 {
 /// The candidates as the rendezvous has them smoothed: what the waypoint stage gave
 /// (`pre`), and every candidate at its nominal airspeed.
 struct Smoothed<'a> {
-    pre: &'a Presmoothed,
+    pre: &'a Presmoothed<'a>,
     nominal: Vec<Vec<Result<SmoothedPath, SmoothError>>>,
 }
 
