@@ -52,6 +52,12 @@ pub const LOITER_SETTLE_S: f64 = 120.0;
 /// lies 6 m downwind of the point).
 pub const LOITER_CENTRE_TOL_SHARE: f64 = 0.25;
 pub const LOITER_CENTRE_TOL_M: f64 = 15.0;
+/// A held aircraft circles steadily only when level: its height varies by at most this
+/// over the fit window (ArduPlane holds a loiter's height within a metre or two). One
+/// still climbing into its loiter (a take-off straight into NAV_LOITER_UNLIM) fits a circle
+/// as well, but the start predicted from it would be metres below and, as the climb
+/// changes the radius, tens of metres beside where the aircraft is.
+pub const LOITER_LEVEL_TOL_M: f64 = 5.0;
 /// Wall time for LOITER to show in the heartbeat once acknowledged.
 pub const MODE_CONFIRM: Duration = Duration::from_secs(5);
 
@@ -221,6 +227,17 @@ pub fn settled(hold: &Hold, track: &[TrackPoint], now_s: f64) -> Result<Motion, 
     let Motion::Circling { center, radius, omega, airspeed, .. } = m else {
         return Err("its track fits no circle yet".into());
     };
+    let last_s = track.last().map_or(now_s, |p| p.t_s);
+    let (lo, hi) = track
+        .iter()
+        .filter(|p| p.t_s >= last_s - FIT_WINDOW_S)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.p.z), hi.max(p.p.z)));
+    if hi - lo > LOITER_LEVEL_TOL_M {
+        return Err(format!(
+            "circling, but not level: {:.0} m of height change in the last {FIT_WINDOW_S:.0} s (at most {LOITER_LEVEL_TOL_M:.0})",
+            hi - lo
+        ));
+    }
     if let Some(entered) = hold.entered_s {
         let period = std::f64::consts::TAU * radius / airspeed.max(1.0);
         let needed = (LOITER_SETTLE_TURNS * period).max(FIT_WINDOW_S);
@@ -416,6 +433,15 @@ pub(super) mod tests {
         // A loiter found (not commanded) is trusted as soon as it is flown steadily.
         let kept = Hold { commanded_from: None, entered_s: None, point: None, ..commanded(point, 80.0) };
         assert!(settled(&kept, &loiter_track(33.0), 33.0).is_ok());
+        // The same circle flown while still climbing into it (2 m/s until 30 s): not settled
+        // until level, however well it fits a circle.
+        let climb = |until: f64| -> Vec<TrackPoint> {
+            let z = |t: f64| 100.0 + 2.0 * t.min(30.0);
+            loiter_track(until).into_iter().map(|p| TrackPoint { p: Vec3::new(p.p.x, p.p.y, z(p.t_s)), ..p }).collect()
+        };
+        let e = settled(&kept, &climb(33.0), 33.0).unwrap_err();
+        assert!(e.contains("not level: 18 m of height change in the last 12 s (at most 5)"), "{e}");
+        assert!(settled(&kept, &climb(43.0), 43.0).is_ok(), "level for the last 13 s");
     }
 
     #[test]
