@@ -5,7 +5,10 @@
 //! commanded airspeed to `AIRSPEED_MIN..AIRSPEED_MAX`, never banks beyond `ROLL_LIMIT_DEG`
 //! and never climbs faster than `TECS_CLMB_MAX`, whatever the plan assumed. So each limit
 //! is the stricter of the two, and a value the autopilot did not report (another autopilot,
-//! a lost answer) leaves the file's value in force.
+//! a lost answer) leaves the file's value in force. The L1 law's period and damping are not
+//! limits but how the aircraft tracks its legs: the autopilot's own values, where reported.
+//! Sizing turns for the longer of two periods would be conservative, but the flight model
+//! that times the mission, and places an arc's waypoints, must fly as the aircraft does.
 
 use crate::plandoc::doc::LimitDoc;
 use crate::scenario::{Aircraft, AirspeedRangeSource, DEFAULT_SPEED_BAND};
@@ -37,6 +40,11 @@ pub enum LimitsError {
 enum Stricter {
     Lower,
     Higher,
+    /// Not a limit but how the autopilot flies (its L1 law's period and damping): its own
+    /// value wherever it reports one. The flight model must track legs as the aircraft will
+    /// (a mission timed for a 17 s period on an autopilot set to 15 s cuts its S-curves
+    /// shorter and arrives 2% early), and the waypoints of an arc are placed for it.
+    Autopilot,
 }
 
 /// PX4's names of the airspeed range, read besides [`AUTOPILOT_PARAMS`] from a PX4 vehicle.
@@ -110,20 +118,9 @@ pub fn apply(
         }
     }
     let names = autopilot_range(params).map_or(("AIRSPEED_MIN", "AIRSPEED_MAX"), |(_, _, lo, hi)| (lo, hi));
-    let limit = |field: &str, file: f64, name: &str, way: Stricter, docs: &mut Vec<LimitDoc>| -> f64 {
-        let ap = read(name);
-        let (value, source) = match ap {
-            Some(v) if v.is_finite() && v > 0.0 => {
-                let ap_stricter = match way {
-                    Stricter::Lower => v < file,
-                    Stricter::Higher => v > file,
-                };
-                if ap_stricter { (v, format!("autopilot {name}")) } else { (file, "mission file".to_string()) }
-            }
-            Some(v) => (file, format!("mission file (autopilot {name} = {v} ignored)")),
-            None => (file, format!("mission file ({name} not reported)")),
-        };
-        docs.push(LimitDoc { name: field.to_string(), value, source, mission: file, autopilot: ap });
+    let limit = |field: &str, file: f64, name: &str, way: Stricter, docs: &mut Vec<LimitDoc>| {
+        let (value, doc) = limit_doc(field, file, name, read(name), way);
+        docs.push(doc);
         value
     };
     a.min_airspeed_mps = limit("min_airspeed_mps", a.min_airspeed_mps, names.0, Stricter::Higher, &mut docs);
@@ -142,9 +139,9 @@ pub fn apply(
     a.max_bank_deg = limit("max_bank_deg", a.max_bank_deg, "ROLL_LIMIT_DEG", Stricter::Lower, &mut docs);
     a.max_climb_mps = limit("max_climb_mps", a.max_climb_mps, "TECS_CLMB_MAX", Stricter::Lower, &mut docs);
     a.max_sink_mps = limit("max_sink_mps", a.max_sink_mps, "TECS_SINK_MAX", Stricter::Lower, &mut docs);
-    // A longer L1 period or more damping means a longer look-ahead: wider turns.
-    a.l1_period_s = limit("l1_period_s", a.l1_period_s, "NAVL1_PERIOD", Stricter::Higher, &mut docs);
-    a.l1_damping = limit("l1_damping", a.l1_damping, "NAVL1_DAMPING", Stricter::Higher, &mut docs);
+    // How the autopilot tracks its legs: its own values.
+    a.l1_period_s = limit("l1_period_s", a.l1_period_s, "NAVL1_PERIOD", Stricter::Autopilot, &mut docs);
+    a.l1_damping = limit("l1_damping", a.l1_damping, "NAVL1_DAMPING", Stricter::Autopilot, &mut docs);
     if a.min_airspeed_mps > a.max_airspeed_mps {
         return Err(LimitsError::NoAirspeed {
             uav: uav.to_string(),
@@ -193,6 +190,30 @@ pub fn apply(
         ),
     };
     Ok(Limited { aircraft: a, airspeed_range, range_note, docs })
+}
+
+/// The value a limit `field` takes, with the file's `file` and the autopilot's `ap` (its
+/// parameter `name`), and its record.
+fn limit_doc(field: &str, file: f64, name: &str, ap: Option<f64>, way: Stricter) -> (f64, LimitDoc) {
+    let (value, source) = match ap {
+        Some(v) if v.is_finite() && v > 0.0 => {
+            let ap_stricter = match way {
+                Stricter::Lower => v < file,
+                Stricter::Higher => v > file,
+                Stricter::Autopilot => v != file,
+            };
+            match way {
+                Stricter::Autopilot if ap_stricter => {
+                    (v, format!("autopilot {name} (how it flies; the mission file says {file})"))
+                }
+                _ if ap_stricter => (v, format!("autopilot {name}")),
+                _ => (file, "mission file".to_string()),
+            }
+        }
+        Some(v) => (file, format!("mission file (autopilot {name} = {v} ignored)")),
+        None => (file, format!("mission file ({name} not reported)")),
+    };
+    (value, LimitDoc { name: field.to_string(), value, source, mission: file, autopilot: ap })
 }
 
 /// The record of the mission file's own limits, for plans made without an autopilot
@@ -255,6 +276,14 @@ mod tests {
         assert!(by("max_sink_mps").source.contains("ignored"), "{:?}", by("max_sink_mps"));
         assert!(by("l1_damping").source.contains("not reported"));
         assert_eq!(docs.len(), 9);
+        // A shorter L1 period on the autopilot is how it flies: it wins too.
+        let short = params(&[("NAVL1_PERIOD", 15.0), ("NAVL1_DAMPING", 0.75)]);
+        let file17 = Aircraft { l1_period_s: 17.0, l1_damping: 0.75, ..file };
+        let Limited { aircraft: a, docs, .. } = apply("uav1", &file17, File, &short).unwrap();
+        assert_eq!((a.l1_period_s, a.l1_damping), (15.0, 0.75));
+        let by = |n: &str| docs.iter().find(|d| d.name == n).unwrap().clone();
+        assert_eq!(by("l1_period_s").source, "autopilot NAVL1_PERIOD (how it flies; the mission file says 17)");
+        assert_eq!(by("l1_damping").source, "mission file", "the same value: nothing to say");
     }
 
     #[test]
