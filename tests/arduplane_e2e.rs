@@ -15,8 +15,8 @@
 //! with helices, a paper-like 3/26 field with a range of starting altitudes), each flown by
 //! three ArduPlanes and by the stubs, still air, control on: `fly` exits 0, every spread
 //! under 1 s, every aircraft within 30 m of the target, the stubs' spread within 0.5 s of
-//! ArduPlane's (asserted on the climb and the paper-like field, measured on the city). After every flight no process it
-//! started is left and the harness's temporary directories are gone.
+//! ArduPlane's. After every flight no process it started is left and the harness's temporary
+//! directories are gone.
 //!
 //! The binary: `ARDUPLANE_BIN` (`plane.parm` next to it, or `ARDUPLANE_DEFAULTS`), else the
 //! per-user `~/.local/share/rendezvous/arduplane/arduplane` (as
@@ -440,14 +440,13 @@ fn check_spread(f: &Flight, max_s: f64) -> Result<(), String> {
     }
 }
 
-/// The generated fields flown (family, seed, asserted): three UAVs each. The city field is
-/// measured and printed, not asserted: on it real ArduPlane arrives seconds apart where the
-/// stubs arrive together (issue 23 is open on it: the flight model and the stubs do not
-/// see what ArduPlane does on the first turns out of its loiter there).
-const GENERATED: [(rendezvous::testkit::Family, u64, bool); 3] = [
-    (rendezvous::testkit::Family::City, 0, false),
-    (rendezvous::testkit::Family::Climb, 11, true),
-    (rendezvous::testkit::Family::Paper, 0, true),
+/// The generated fields flown (family, seed): three UAVs each. On the city field the
+/// aircraft take off straight into their loiters: `fly` waits until they circle level (a
+/// start predicted while they still climbed put them tens of metres beside it, seconds late).
+const GENERATED: [(rendezvous::testkit::Family, u64); 3] = [
+    (rendezvous::testkit::Family::City, 0),
+    (rendezvous::testkit::Family::Climb, 11),
+    (rendezvous::testkit::Family::Paper, 0),
 ];
 
 #[test]
@@ -488,18 +487,17 @@ fn paper_mission_against_arduplane_sitl() {
     expect(check_arrived(&stubs), &stubs);
 
     let fields = tempfile::tempdir().unwrap();
-    let mut generated: Vec<(Flight, Flight, bool)> = Vec::new();
-    for (i, (family, seed, asserted)) in GENERATED.into_iter().enumerate() {
+    let mut generated: Vec<(Flight, Flight)> = Vec::new();
+    for (i, (family, seed)) in GENERATED.into_iter().enumerate() {
         let text = rendezvous::testkit::mission_toml(&rendezvous::testkit::family_field(family, seed)).unwrap();
         let path = fields.path().join(format!("{family}-{seed}.toml"));
         std::fs::write(&path, text).unwrap();
         let name = format!("{family}-{seed}");
         let real = fly_mission(&format!("{name}, control (ArduPlane)"), &path, &bin, ap(3 + i as u32, None), true);
         let stub = fly_mission(&format!("{name}, control (stubs)"), &path, &bin, Aircraft::Stubs, true);
-        generated.push((real, stub, asserted));
+        generated.push((real, stub));
     }
-    let mut not_met: Vec<String> = Vec::new();
-    for (real, stub, asserted) in &generated {
+    for (real, stub) in &generated {
         let d = (real.spread().unwrap_or(f64::NAN) - stub.spread().unwrap_or(f64::NAN)).abs();
         let near = if d < 0.5 {
             Ok(())
@@ -511,10 +509,7 @@ fn paper_mission_against_arduplane_sitl() {
             .flat_map(|f| [(check_arrived(f), f), (check_closest(f), f), (check_spread(f, 1.0), f)])
             .chain([(near, stub)]);
         for (r, f) in checks {
-            match r {
-                Err(e) if !asserted => not_met.push(e),
-                r => expect(r, f),
-            }
+            expect(r, f);
         }
     }
 
@@ -524,12 +519,9 @@ fn paper_mission_against_arduplane_sitl() {
     for f in [&still, &windy, &open, &stubs] {
         say(&f.summary());
     }
-    for (real, stub, _) in &generated {
+    for (real, stub) in &generated {
         say(&real.summary());
         say(&stub.summary());
-    }
-    if !not_met.is_empty() {
-        say(&format!("NOT MET yet (issue 23 open; measured, not asserted):\n  {}", not_met.join("\n  ")));
     }
     say(&format!(
         "  case 1 spread: stubs {s_stub:.3} s, ArduPlane {s_ap:.3} s, |difference| {diff:.3} s ({} 0.5 s)",

@@ -112,7 +112,8 @@ pub struct Decision {
     /// The airspeed to command now, if any.
     pub command: Option<f64>,
     /// Earliest and latest arrival the aircraft can still make (at its maximum and
-    /// minimum airspeed).
+    /// minimum airspeed); both the predicted arrival when no further command can be sent
+    /// before control stops.
     pub earliest_s: f64,
     pub latest_s: f64,
 }
@@ -151,10 +152,17 @@ impl SpeedController {
     /// the start point, past the target), where only the prediction is made.
     pub fn decide(&self, t_s: f64, s: f64, path: &PlannedPath, wind: Vec3, target_s: f64, active: bool) -> Decision {
         let predicted = t_s + path.time_to_go(s, self.commanded, wind);
-        let earliest_s = t_s + path.time_to_go(s, self.max_mps, wind);
-        let latest_s = t_s + path.time_to_go(s, self.min_mps, wind);
+        let next_command_s = self.last_command_t.map_or(t_s, |t0| (t0 + self.settings.min_interval_s).max(t_s));
+        // An aircraft that can be sent no further command before control stops will
+        // arrive when it is predicted to: its window is that one time, whatever its speed
+        // range (a common time moved away from it would leave it behind).
+        let (earliest_s, latest_s) = if next_command_s < target_s - self.settings.stop_before_s {
+            (t_s + path.time_to_go(s, self.max_mps, wind), t_s + path.time_to_go(s, self.min_mps, wind))
+        } else {
+            (predicted, predicted)
+        };
         let needed = path.airspeed_for(s, target_s - t_s, wind, self.min_mps, self.max_mps);
-        let due = self.last_command_t.is_none_or(|t0| t_s - t0 >= self.settings.min_interval_s);
+        let due = next_command_s <= t_s;
         let time_left = target_s - t_s;
         let command = (active
             && due
@@ -217,7 +225,10 @@ impl CommonTime {
     /// Under `move_time` it moves later when someone cannot make it at its maximum
     /// airspeed, and earlier (to the latest time all can make) when someone cannot be that
     /// late at its minimum; where no time suits all, only later, so two aircraft can never
-    /// make it oscillate. `let_late` keeps it and lets the late ones fly at their limit.
+    /// make it oscillate. A move's margin never takes it beyond the window of anyone: an
+    /// aircraft that can no longer be commanded before control stops has a window of one
+    /// time ([`SpeedController::decide`]), and the time moves to it rather than past it.
+    /// `let_late` keeps it and lets the late ones fly at their limit.
     pub fn update(&mut self, at_s: f64, windows: &[(&str, f64, f64)], tol_s: f64) -> Option<TimeEvent> {
         let (late_id, earliest) = windows
             .iter()
@@ -238,6 +249,8 @@ impl CommonTime {
             }
             let old = self.target_s;
             self.later_moves = 0;
+            // Never before what anyone can make: an aircraft that can no longer be
+            // commanded (its window one time) keeps the time at its arrival.
             self.target_s = (latest - MOVE_MARGIN_S.max(tol_s)).max(earliest);
             return Some(TimeEvent {
                 at_s,
@@ -262,7 +275,11 @@ impl CommonTime {
                     .min(MOVE_MARGIN_SHARE_OF_LEFT * left);
                 self.later_moves += 1;
                 self.last_later_at_s = at_s;
-                self.target_s = earliest + margin.max(tol_s);
+                // The margin never takes the time beyond what anyone can make as late: an
+                // aircraft at its minimum airspeed, or one that can no longer be commanded
+                // (its window one time), would be left early by it.
+                let latest = windows.iter().map(|w| w.2).filter(|l| l.is_finite()).fold(f64::INFINITY, f64::min);
+                self.target_s = (earliest + margin.max(tol_s)).min(latest).max(earliest);
                 Some(TimeEvent {
                     at_s,
                     message: format!(
@@ -360,6 +377,58 @@ mod tests {
         let d = c.decide(later + 14.0, 0.0, &p, calm, 100.0, true);
         assert_eq!(d.command, Some(25.0));
         assert!(d.earliest_s > 100.0);
+    }
+
+    #[test]
+    fn an_aircraft_that_cannot_be_commanded_again_has_one_possible_arrival() {
+        // 2000 m at 20 m/s = 100 s; commands 15 s apart, none in the last 15 s. A command at
+        // 80 s: the next could come at 95 s, within stop_before_s of the target, so the
+        // aircraft will arrive when it is predicted to.
+        let p = line(2000.0);
+        let calm = Vec3::new(0.0, 0.0, 0.0);
+        let slow = ControlSettings { min_interval_s: 15.0, stop_before_s: 15.0, ..settings() };
+        let mut c = SpeedController::new(slow, 15.0, 25.0, 20.0);
+        let free = c.decide(70.0, 20.0 * k() * 70.0, &p, calm, 100.0, true);
+        assert!(free.earliest_s < free.predicted_arrival_s && free.predicted_arrival_s < free.latest_s, "{free:?}");
+        c.accepted(80.0, 20.0);
+        let d = c.decide(81.0, 20.0 * k() * 81.0, &p, calm, 100.0, true);
+        assert!(d.command.is_none());
+        assert_eq!((d.earliest_s, d.latest_s), (d.predicted_arrival_s, d.predicted_arrival_s), "{d:?}");
+        // Before the stop, with an interval that has run out, the range is back.
+        let mut early = SpeedController::new(slow, 15.0, 25.0, 20.0);
+        early.accepted(10.0, 20.0);
+        let d = early.decide(30.0, 20.0 * k() * 30.0, &p, calm, 100.0, true);
+        assert!(d.earliest_s < d.latest_s);
+    }
+
+    #[test]
+    fn a_common_time_move_never_leaves_behind_an_aircraft_that_cannot_follow() {
+        // a and c fly at their minimum and can no longer be commanded (their windows are
+        // their predictions, 86.1 s and 86.0 s); b can: c cannot be as late as 86.4 s, but
+        // no time suits a and c both, so nothing moves (b alone keeps to 86.4 s).
+        let mut t = CommonTime::new(86.4, OnInfeasible::MoveTime);
+        let w = [("a", 86.1, 86.1), ("b", 80.0, 95.0), ("c", 86.0, 86.0)];
+        assert!(t.update(68.0, &w, 0.3).is_none());
+        // c alone fixed and early: the time moves to c's arrival, with no margin.
+        let w = [("b", 80.0, 95.0), ("c", 85.5, 85.5)];
+        t.update(68.0, &w, 0.3).unwrap();
+        assert!((t.target_s - 85.5).abs() < 1e-9, "{}", t.target_s);
+        // A fixed aircraft late: the time moves to its arrival, with no margin.
+        let mut t = CommonTime::new(86.4, OnInfeasible::MoveTime);
+        t.update(68.0, &[("b", 80.0, 95.0), ("c", 87.0, 87.0)], 0.3).unwrap();
+        assert!((t.target_s - 87.0).abs() < 1e-9, "{}", t.target_s);
+        // b late and commandable, a and c fixed and earlier (arriving at 76.0 s): the time
+        // moves only to b's earliest, not a margin beyond it (which would leave a and c 1.3 s
+        // early where they could be 0.3 s).
+        let mut t = CommonTime::new(76.0, OnInfeasible::MoveTime);
+        let w = [("a", 76.0, 76.0), ("b", 76.3, 90.0), ("c", 76.0, 76.0)];
+        let e = t.update(55.0, &w, 0.2).unwrap();
+        assert!(e.message.contains("b cannot arrive at 76.0 s"), "{}", e.message);
+        assert!((t.target_s - 76.3).abs() < 1e-9, "{}", t.target_s);
+        // With room (a and c can still be as late as 80 s), the margin applies, up to it.
+        let mut t = CommonTime::new(76.0, OnInfeasible::MoveTime);
+        t.update(55.0, &[("a", 70.0, 80.0), ("b", 76.3, 90.0), ("c", 70.0, 76.8)], 0.2).unwrap();
+        assert!((t.target_s - 76.8).abs() < 1e-9, "{}", t.target_s);
     }
 
     #[test]

@@ -119,8 +119,12 @@ impl Default for ControlSettings {
             enabled: true,
             on_infeasible: OnInfeasible::MoveTime,
             deadband_mps: 0.2,
-            min_interval_s: 15.0,
-            stop_before_s: 15.0,
+            // ArduPlane reaches a new airspeed within about 3 s (TECS): a command 8 s before
+            // the target still acts, and one every 8 s lets the last stretch, where the flight
+            // model's errors show, be corrected twice more than at 15 s (city-0 on ArduPlane
+            // SITL: spread 0.07-0.51 s, where 15 s gave 0.10-0.91 s).
+            min_interval_s: 8.0,
+            stop_before_s: 8.0,
         }
     }
 }
