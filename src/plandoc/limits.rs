@@ -42,8 +42,8 @@ enum Stricter {
     Higher,
     /// Not a limit but how the autopilot flies (its L1 law's period and damping): its own
     /// value wherever it reports one. The flight model must track legs as the aircraft will
-    /// (a mission timed for a 17 s period on an autopilot set to 15 s cuts its S-curves
-    /// shorter and arrives 2% early), and the waypoints of an arc are placed for it.
+    /// (a climb-11 mission timed for a 17 s period, flown by ArduPlane SITL set to 15 s,
+    /// arrived 3.3 s early over 86 s), and the waypoints of an arc are placed for it.
     Autopilot,
 }
 

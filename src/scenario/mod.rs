@@ -119,10 +119,11 @@ impl Default for ControlSettings {
             enabled: true,
             on_infeasible: OnInfeasible::MoveTime,
             deadband_mps: 0.2,
-            // ArduPlane reaches a new airspeed within about 3 s (TECS): a command 8 s before
-            // the target still acts, and one every 8 s lets the last stretch, where the flight
-            // model's errors show, be corrected twice more than at 15 s (city-0 on ArduPlane
-            // SITL: spread 0.07-0.51 s, where 15 s gave 0.10-0.91 s).
+            // ArduPlane ramps its airspeed demand at about 1.1 m/s^2 up and 0.8 down
+            // (docs/autopilots.md): the sub-m/s changes of the control are flown within a
+            // second or two, so a command 8 s before the target still acts, and one every 8 s
+            // corrects the last stretch, where the flight model's errors show, twice as often
+            // as at 15 s (city-0 on ArduPlane SITL: 0.07-0.51 s, where 15 s gave 0.10-0.91 s).
             min_interval_s: 8.0,
             stop_before_s: 8.0,
         }
