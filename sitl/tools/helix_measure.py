@@ -10,7 +10,8 @@ helix tangent to the lead-in at (L1 + 200 m, 0), of `turns` turns and `rise` met
 600 m straight on east at the top. The planned profile climbs evenly with the angle turned
 (the gradient the planner sized the helix for). Printed per variant: the time from the
 helix's entry to the exit waypoint, the mean radius flown, the largest height error from
-the planned profile while turning, the steepest climb, and the height error at the exit.
+the planned profile while turning (entry to the helix's last item), the steepest climb, and
+the height error at the exit.
 """
 
 from __future__ import annotations
@@ -88,17 +89,20 @@ def fly(kind, a, instance):
                                                      s.pitch, s.throttle, s.seq] for s in ap.rec.samples],
                    reached=ap.rec.reached)
     _, track = cf.ap_track(raw)
-    return measure(track, centre, a, dict(raw["reached"]).get(exit_seq))
+    reached = dict(raw["reached"])
+    # The helix ends where its last item completes (the last waypoint on the circle, or the
+    # loiter item): the turning metrics stop there, before the run to the exit waypoint.
+    return measure(track, centre, a, reached.get(exit_seq - 1), reached.get(exit_seq))
 
 
-def measure(track, centre, a, t_exit):
+def measure(track, centre, a, t_leave, t_exit):
     x0 = cf.L1_X + 200.0
     t_in = next(s[0] for s in track if s[1] >= x0 and abs(s[2]) < 50)
     top = cf.ALT + a.rise
     swept, prev, radii, worst_dz, climb = 0.0, None, [], 0.0, 0.0
     total = 2 * math.pi * a.turns
     for s in track:
-        if s[0] < t_in or (t_exit is not None and s[0] > t_exit):
+        if s[0] < t_in or (t_leave is not None and s[0] > t_leave):
             continue
         ang = math.atan2(s[2] - centre[1], s[1] - centre[0])
         if prev is not None:
@@ -106,10 +110,9 @@ def measure(track, centre, a, t_exit):
             swept += d
         prev = ang
         climb = max(climb, s[6])
-        if swept < total - 0.3:
-            radii.append(math.hypot(s[1] - centre[0], s[2] - centre[1]))
-            planned = cf.ALT + a.rise * max(swept, 0.0) / total
-            worst_dz = max(worst_dz, abs(s[3] - planned))
+        radii.append(math.hypot(s[1] - centre[0], s[2] - centre[1]))
+        planned = cf.ALT + a.rise * min(max(swept, 0.0) / total, 1.0)
+        worst_dz = max(worst_dz, abs(s[3] - planned))
     end_z = next((s[3] for s in track if t_exit is not None and s[0] >= t_exit), float("nan"))
     return dict(section_s=None if t_exit is None else round(t_exit - t_in, 1), turns=round(swept / (2 * math.pi), 2),
                 radius_m=round(sum(radii) / max(len(radii), 1), 1), worst_dz_m=round(worst_dz, 1),

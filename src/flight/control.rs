@@ -235,15 +235,17 @@ impl CommonTime {
             .filter(|(_, e, _)| e.is_finite())
             .map(|(id, e, _)| (*id, *e))
             .max_by(|a, b| a.1.total_cmp(&b.1))?;
+        // The latest time all can make, and whose window ends there.
+        let soonest_latest = windows
+            .iter()
+            .filter(|(_, _, l)| l.is_finite())
+            .map(|(id, _, l)| (*id, *l))
+            .min_by(|a, b| a.1.total_cmp(&b.1));
         if earliest <= self.target_s + tol_s {
             // Someone who cannot be as late as the common time even at its minimum airspeed
             // (a tailwind): under move_time the time moves earlier, to the latest time all
             // can make, but never before what the latest of them can make at its maximum.
-            let (early_id, latest) = windows
-                .iter()
-                .filter(|(_, _, l)| l.is_finite())
-                .map(|(id, _, l)| (*id, *l))
-                .min_by(|a, b| a.1.total_cmp(&b.1))?;
+            let (early_id, latest) = soonest_latest?;
             if self.policy != OnInfeasible::MoveTime || latest >= self.target_s - tol_s || latest < earliest {
                 return None;
             }
@@ -278,7 +280,7 @@ impl CommonTime {
                 // The margin never takes the time beyond what anyone can make as late: an
                 // aircraft at its minimum airspeed, or one that can no longer be commanded
                 // (its window one time), would be left early by it.
-                let latest = windows.iter().map(|w| w.2).filter(|l| l.is_finite()).fold(f64::INFINITY, f64::min);
+                let latest = soonest_latest.map_or(f64::INFINITY, |(_, l)| l);
                 self.target_s = (earliest + margin.max(tol_s)).min(latest).max(earliest);
                 Some(TimeEvent {
                     at_s,

@@ -196,20 +196,14 @@ pub fn apply(
 /// parameter `name`), and its record.
 fn limit_doc(field: &str, file: f64, name: &str, ap: Option<f64>, way: Stricter) -> (f64, LimitDoc) {
     let (value, source) = match ap {
-        Some(v) if v.is_finite() && v > 0.0 => {
-            let ap_stricter = match way {
-                Stricter::Lower => v < file,
-                Stricter::Higher => v > file,
-                Stricter::Autopilot => v != file,
-            };
-            match way {
-                Stricter::Autopilot if ap_stricter => {
-                    (v, format!("autopilot {name} (how it flies; the mission file says {file})"))
-                }
-                _ if ap_stricter => (v, format!("autopilot {name}")),
-                _ => (file, "mission file".to_string()),
+        Some(v) if v.is_finite() && v > 0.0 => match way {
+            Stricter::Autopilot if v != file => {
+                (v, format!("autopilot {name} (how it flies; the mission file says {file})"))
             }
-        }
+            Stricter::Lower if v < file => (v, format!("autopilot {name}")),
+            Stricter::Higher if v > file => (v, format!("autopilot {name}")),
+            _ => (file, "mission file".to_string()),
+        },
         Some(v) => (file, format!("mission file (autopilot {name} = {v} ignored)")),
         None => (file, format!("mission file ({name} not reported)")),
     };
