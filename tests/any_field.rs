@@ -34,7 +34,7 @@ const SEEDS: [(Family, u64); 7] = [
     (Family::Paper, 40),
     (Family::D200, 20),
     (Family::D1000, 8),
-    (Family::D5000, 3),
+    (Family::D5000, 6),
     (Family::City, 30),
     (Family::Climb, 15),
     (Family::Descend, 15),

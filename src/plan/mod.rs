@@ -123,7 +123,7 @@ pub fn shortcut_path(
 
 /// Band searches per UAV: the first, and repairs that forbid the node of the route nearest
 /// to where its smoothing failed (an arc through an obstacle, a pinch of the profile).
-pub const BAND_REPAIR_ROUNDS: usize = 6;
+pub const BAND_REPAIR_ROUNDS: usize = 12;
 
 /// The route of the band search ([`bands::band_route`]) for UAV `u` at graph node `node`, as
 /// its one candidate, if it has one and it is flyable at every airspeed of `speeds`. Where
@@ -136,14 +136,17 @@ fn band_candidate(
     u: &crate::scenario::UavSpec,
     node: u32,
     speeds: &[f64],
+    to_go: &[f64],
 ) -> Result<UavPaths, BandFailure> {
     let a = &u.aircraft;
     let slopes = climb_weights(a).scaled(bands::BAND_GRADIENT_SHARE);
     let field = bands::BandField { obstacles, bounds, clearance: a.clearance_m, slopes };
     let mut forbidden = FxHashSet::default();
     let mut failure = BandFailure { routes: 0, last: None };
+    let mut legs = bands::BandLegs::default();
     for _ in 0..BAND_REPAIR_ROUNDS {
-        let Some(route) = bands::band_route(graph, &field, node, graph.target_node, &forbidden) else {
+        let Some(route) = bands::band_route(graph, &field, node, graph.target_node, &forbidden, &mut legs, to_go)
+        else {
             return Err(failure);
         };
         failure.routes += 1;
@@ -257,6 +260,8 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 per_limits.push((slopes, g, d));
             }
         }
+        // The band search's heuristic, for all UAVs (same target), if one needs it.
+        let ground_to_go = std::sync::OnceLock::new();
         let jobs: Vec<(&crate::scenario::UavSpec, u32)> =
             scenario.uavs.iter().zip(graph.uav_nodes.iter().copied()).collect();
         par::par_map(&jobs, jobs.len() * graph.len(), |&(u, node)| {
@@ -293,7 +298,8 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
             let mut f = f;
             let mut band = None;
             if f.candidates.is_empty() && envelope::is_flat(a) {
-                match band_candidate(&graph, &obstacles, &scenario.bounds, u, node, &speeds) {
+                let to_go = ground_to_go.get_or_init(|| bands::ground_to_go(&graph, graph.target_node));
+                match band_candidate(&graph, &obstacles, &scenario.bounds, u, node, &speeds, to_go) {
                     Ok(b) => return Ok(b),
                     Err(failure) => band = Some(failure),
                 }

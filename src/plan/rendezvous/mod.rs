@@ -66,8 +66,15 @@ use std::f64::consts::TAU;
 /// Share above its minimum airspeed an autopilot's slowest planned airspeed keeps, so that
 /// the missions' timing on the flight model has room to trim down (`mission::build`).
 pub const TIMING_SPEED_RESERVE: f64 = 0.04;
-/// Airspeed bisection stops when the bracket is this narrow (m/s).
+/// The airspeed search of a common-time rendezvous stops when the bracket is this narrow
+/// (m/s)...
 const AIRSPEED_TOL_MPS: f64 = 1e-9;
+/// ...or when the path at the faster end is at most this much shorter than the time asks
+/// (metres): within [`MATCH_TOL_M`], so the lengthening has nothing left to do (a
+/// lengthening of even a few centimetres reshapes a turn, and its mission has more items).
+const SLOWDOWN_SLACK_M: f64 = 0.5 * MATCH_TOL_M;
+/// Least share of the bracket a chord guess cuts off either end.
+const SECANT_GUARD: f64 = 0.02;
 /// A raised reference level must exceed the failed one by this relative margin, so a
 /// level equal up to rounding is not retried forever.
 const LEVEL_REL_EPS: f64 = 1e-12;
@@ -543,16 +550,50 @@ fn slow_down(
     let low = smooth_at(vmin);
     let chosen = match low {
         Some(p) if g(&p) >= 0.0 => p,
-        _ => {
-            let mut lo = vmin;
+        low => {
+            // The slowest airspeed whose path still fits in `t` (`g >= 0`), to within
+            // `SLOWDOWN_SLACK_M` of slack. `g` is nearly linear in the airspeed (the path
+            // grows slowly with the turn radii), so the guesses are on the chord (the
+            // Illinois regula falsi, aiming at half the slack): 4-10 smoothings on the
+            // 50/5000 fields where halving the bracket to 1e-9 m/s took 33. Where a
+            // smoothing fails there is no chord and the bracket is halved (33 again); a
+            // guess cuts at least `SECANT_GUARD` of the bracket off either end.
+            let aim = 0.5 * SLOWDOWN_SLACK_M;
+            let mut g_hi = g(&hi.1);
+            // The chord's end values (`g - aim`), the one kept twice in a row halved.
+            let mut f_hi = g_hi - aim;
+            let mut lo = (vmin, low.as_ref().map(|p| g(p) - aim));
+            let mut kept_lo = false;
+            let mut kept_hi = false;
             for _ in 0..BISECTION_ITERATIONS {
-                if hi.0 - lo <= AIRSPEED_TOL_MPS {
+                let width = hi.0 - lo.0;
+                if width <= AIRSPEED_TOL_MPS || g_hi <= SLOWDOWN_SLACK_M {
                     break;
                 }
-                let mid = 0.5 * (lo + hi.0);
+                let mid = match lo.1 {
+                    Some(f_lo) if f_hi > f_lo => {
+                        let x = lo.0 + width * (-f_lo) / (f_hi - f_lo);
+                        x.clamp(lo.0 + width * SECANT_GUARD, hi.0 - width * SECANT_GUARD)
+                    }
+                    _ => lo.0 + 0.5 * width,
+                };
                 match smooth_at(mid) {
-                    Some(p) if g(&p) >= 0.0 => hi = (mid, p),
-                    _ => lo = mid,
+                    Some(p) if g(&p) >= 0.0 => {
+                        g_hi = g(&p);
+                        f_hi = g_hi - aim;
+                        hi = (mid, p);
+                        if kept_lo {
+                            lo.1 = lo.1.map(|f| 0.5 * f);
+                        }
+                        (kept_lo, kept_hi) = (true, false);
+                    }
+                    p => {
+                        lo = (mid, p.as_ref().map(|p| g(p) - aim));
+                        if kept_hi {
+                            f_hi *= 0.5;
+                        }
+                        (kept_lo, kept_hi) = (false, true);
+                    }
                 }
             }
             hi.1

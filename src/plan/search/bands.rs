@@ -6,7 +6,10 @@
 //! ground track ([`crate::plan::flyable::altitudes::free_set`]). An edge that no altitude of the set can fly is not
 //! taken; the target is reached when its altitude is in the set. Labels whose altitudes are
 //! a subset of a cheaper label's at the same node are dropped (dominance), so the search is
-//! a multi-label A* on ground length with the ground distance to the target as heuristic.
+//! a multi-label A* on ground length; its heuristic is each node's shortest ground length
+//! through the graph to the target ([`ground_to_go`], one Dijkstra for all UAVs), which on
+//! the dense fields expands a tenth of the labels the straight-line distance did. A repair
+//! searches again with a few nodes forbidden, on the edges already sampled ([`BandLegs`]).
 //!
 //! The k-best search ([`super::kbest`]) ranks routes by their climb-costed weight; where none
 //! of its candidates has an altitude profile (dense 3-D fields, where the Voronoi graph
@@ -174,10 +177,26 @@ struct Label {
     dropped: bool,
 }
 
-/// Whether every altitude of `a` is in `b`.
+/// Whether every altitude of `a` is in `b` (to [`SUBSET_TOL_M`]). Both sorted (as every
+/// [`Set`] is), so one walk: the intervals of `b` that can hold one of `a` end at or above
+/// its top, and start at or below its bottom.
 fn subset(a: &Set, b: &Set) -> bool {
-    a.iter().all(|&(lo, hi)| b.iter().any(|&(p, q)| lo >= p - 1e-6 && hi <= q + 1e-6))
+    let mut j = 0;
+    a.iter().all(|&(lo, hi)| {
+        while j < b.len() && b[j].1 + SUBSET_TOL_M < hi {
+            j += 1;
+        }
+        b[j..].iter().take_while(|&&(p, _)| p - SUBSET_TOL_M <= lo).any(|&(_, q)| hi <= q + SUBSET_TOL_M)
+    })
 }
+
+/// Tolerance of [`subset`], metres.
+const SUBSET_TOL_M: f64 = 1e-6;
+
+/// The free altitudes of the graph edges one aircraft's band searches sampled, kept from one
+/// search to the next (the repairs search the same graph with a few nodes forbidden).
+#[derive(Default)]
+pub struct BandLegs(FxHashMap<(u32, u32), Leg>);
 
 /// A route with an altitude profile: the graph nodes it passes and its waypoints (the
 /// nodes' ground positions at altitudes within the gradients).
@@ -191,25 +210,34 @@ pub struct BandRoute {
 /// its own) through `graph` that an aircraft within `field.slopes` can fly at some altitude
 /// clear of the obstacles, or `None`.
 /// Nodes in `forbidden` are not passed (a repair after a route's smoothing failed near them).
+/// `legs` holds the edges sampled so far for this aircraft (same clearance), and gains the
+/// ones this search samples. `to_go` is [`ground_to_go`] of `target`, the search's
+/// heuristic (exact on the ground, so the search walks down the graph's shortest ground
+/// routes and spreads only where the altitudes close them).
 pub fn band_route(
     graph: &WaypointGraph,
     field: &BandField,
     source: u32,
     target: u32,
     forbidden: &FxHashSet<u32>,
+    legs: &mut BandLegs,
+    to_go: &[f64],
 ) -> Option<BandRoute> {
     let nodes = &graph.nodes;
     let ground = |a: u32, b: u32| (nodes[a as usize] - nodes[b as usize]).xy().norm();
     let (z0, zt) = (nodes[source as usize].z, nodes[target as usize].z);
     let margin = field.clearance + PROFILE_EXTRA_MARGIN_M;
-    let mut legs: FxHashMap<(u32, u32), Leg> = FxHashMap::default();
+    let legs = &mut legs.0;
     let mut labels = vec![Label { node: source, cost: 0.0, set: vec![(z0, z0)], parent: u32::MAX, dropped: false }];
-    let mut at: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
-    // Per node, every altitude some label has reached it at.
-    let mut covered: FxHashMap<u32, Set> = FxHashMap::default();
-    at.entry(source).or_default().push(0);
+    // Per node, its labels, and every altitude some label has reached it at.
+    let mut at: Vec<Vec<u32>> = vec![Vec::new(); nodes.len()];
+    let mut covered: Vec<Set> = vec![Vec::new(); nodes.len()];
+    at[source as usize].push(0);
     let mut open = BinaryHeap::new();
-    open.push(Open { f: ground(source, target), label: 0 });
+    if !to_go[source as usize].is_finite() {
+        return None;
+    }
+    open.push(Open { f: to_go[source as usize], label: 0 });
     let mut expanded = 0usize;
     let found = loop {
         let Some(Open { label, .. }) = open.pop() else { break None };
@@ -227,7 +255,7 @@ pub fn band_route(
         let (u, cost, set, parent) = (l.node, l.cost, l.set.clone(), l.parent);
         let parent_node = if parent == u32::MAX { u32::MAX } else { labels[parent as usize].node };
         for (v, _) in graph.neighbors(u) {
-            if v == parent_node || forbidden.contains(&v) {
+            if v == parent_node || forbidden.contains(&v) || !to_go[v as usize].is_finite() {
                 continue;
             }
             let leg = legs.entry((u, v)).or_insert_with(|| field.leg(nodes[u as usize], nodes[v as usize], margin));
@@ -239,7 +267,7 @@ pub fn band_route(
                 continue;
             }
             let c = cost + ground(u, v);
-            let here = at.entry(v).or_default();
+            let here = &mut at[v as usize];
             if here.iter().any(|&o| labels[o as usize].cost <= c && subset(&next, &labels[o as usize].set)) {
                 continue;
             }
@@ -249,7 +277,7 @@ pub fn band_route(
                 }
             }
             here.retain(|&o| !labels[o as usize].dropped);
-            let reached = covered.entry(v).or_default();
+            let reached = &mut covered[v as usize];
             if here.len() >= MAX_LABELS_PER_NODE {
                 next = altitudes::minus(&next, reached, BAND_SLIVER_M);
                 if next.is_empty() {
@@ -260,7 +288,7 @@ pub fn band_route(
             let id = labels.len() as u32;
             here.push(id);
             labels.push(Label { node: v, cost: c, set: next, parent: label, dropped: false });
-            open.push(Open { f: c + ground(v, target), label: id });
+            open.push(Open { f: c + to_go[v as usize], label: id });
         }
     };
     let mut chain = Vec::new();
@@ -270,19 +298,53 @@ pub fn band_route(
         cur = labels[cur as usize].parent;
     }
     chain.reverse();
-    shortcut_route(graph, field, &chain)
+    shortcut_route(graph, field, &chain, legs)
+}
+
+/// Per node of `graph`, the length on the ground of its shortest route to `target` (infinite
+/// where there is none): Dijkstra over the edges' ground lengths. A lower bound of every
+/// band route's cost from there, and a consistent one ([`band_route`]'s heuristic).
+pub fn ground_to_go(graph: &WaypointGraph, target: u32) -> Vec<f64> {
+    let nodes = &graph.nodes;
+    let mut dist = vec![f64::INFINITY; nodes.len()];
+    let mut heap = BinaryHeap::new();
+    dist[target as usize] = 0.0;
+    heap.push(Open { f: 0.0, label: target });
+    while let Some(Open { f, label: u }) = heap.pop() {
+        if f > dist[u as usize] {
+            continue;
+        }
+        for (v, _) in graph.reverse_neighbors(u) {
+            let d = f + (nodes[u as usize] - nodes[v as usize]).xy().norm();
+            if d < dist[v as usize] {
+                dist[v as usize] = d;
+                heap.push(Open { f: d, label: v });
+            }
+        }
+    }
+    dist
 }
 
 /// The band route through `chain` with its corners cut where a straight ground leg keeps
 /// an altitude profile (and `SHORTCUT_EXTRA_CLEARANCES` of clearance more, for the turns
 /// that cut inside the corners left), with the waypoints' altitudes.
-fn shortcut_route(graph: &WaypointGraph, field: &BandField, chain: &[u32]) -> Option<BandRoute> {
+fn shortcut_route(
+    graph: &WaypointGraph,
+    field: &BandField,
+    chain: &[u32],
+    edges: &mut FxHashMap<(u32, u32), Leg>,
+) -> Option<BandRoute> {
     let p: Vec<Vec3> = chain.iter().map(|&n| graph.nodes[n as usize]).collect();
     let n = p.len();
     let (z0, zt) = (p[0].z, p[n - 1].z);
     let edge_margin = field.clearance + PROFILE_EXTRA_MARGIN_M;
     let wide = field.clearance * (1.0 + SHORTCUT_EXTRA_CLEARANCES) + PROFILE_EXTRA_MARGIN_M;
-    let raw: Vec<Leg> = p.windows(2).map(|w| field.leg(w[0], w[1], edge_margin)).collect();
+    // The search sampled every edge of the chain with the same margin.
+    let raw: Vec<Leg> = (0..n - 1)
+        .map(|k| {
+            edges.entry((chain[k], chain[k + 1])).or_insert_with(|| field.leg(p[k], p[k + 1], edge_margin)).clone()
+        })
+        .collect();
     // Forward and backward sets at every node of the raw route.
     let mut fwd: Vec<Set> = vec![vec![(z0, z0)]];
     for leg in &raw {
@@ -303,7 +365,7 @@ fn shortcut_route(graph: &WaypointGraph, field: &BandField, chain: &[u32]) -> Op
     let mut set = vec![(z0, z0)];
     let mut i = 0;
     while i + 1 < n {
-        let mut best = (i + 1, raw[i].clone(), altitudes::meet(&field.forward(&set, &raw[i]), &back[i + 1]));
+        let mut best = (i + 1, altitudes::meet(&field.forward(&set, &raw[i]), &back[i + 1]));
         let mut blocked = 0;
         for j in i + 2..n.min(i + SHORTCUT_SPAN) {
             let leg = field.leg(p[i], p[j], wide);
@@ -316,14 +378,14 @@ fn shortcut_route(graph: &WaypointGraph, field: &BandField, chain: &[u32]) -> Op
                 continue;
             }
             blocked = 0;
-            best = (j, field.leg(p[i], p[j], edge_margin), reach);
+            best = (j, reach);
         }
-        let (j, leg, reach) = best;
+        let (j, reach) = best;
         if reach.is_empty() {
             return None;
         }
         kept.push(j);
-        legs.push(leg);
+        legs.push(if j == i + 1 { raw[i].clone() } else { field.leg(p[i], p[j], edge_margin) });
         set = reach;
         i = j;
     }
@@ -336,4 +398,85 @@ fn shortcut_route(graph: &WaypointGraph, field: &BandField, chain: &[u32]) -> Op
         nodes: kept.iter().map(|&k| chain[k]).collect(),
         waypoints: kept.iter().zip(&z).map(|(&k, &z)| Vec3::new(p[k].x, p[k].y, z)).collect(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng, rngs::StdRng};
+
+    /// The heuristic is the graph's distance on the ground: on a flat graph, Dijkstra's on
+    /// the edges' own lengths; and with heights, never more than any route's ground length.
+    #[test]
+    fn ground_to_go_is_the_ground_distance_through_the_graph() {
+        let mut rng = StdRng::seed_from_u64(3);
+        for round in 0..20 {
+            let n = 40;
+            let tall = round % 2 == 1;
+            let nodes: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    let z = if tall { rng.r#gen::<f64>() * 50.0 } else { 0.0 };
+                    Vec3::new(rng.r#gen::<f64>() * 100.0, rng.r#gen::<f64>() * 100.0, z)
+                })
+                .collect();
+            let edges: Vec<(u32, u32)> = (0..n as u32)
+                .flat_map(|a| (a + 1..n as u32).map(move |b| (a, b)))
+                .filter(|_| rng.r#gen::<f64>() < 0.1)
+                .collect();
+            let g = WaypointGraph::from_edges(nodes, &edges, vec![0], (n - 1) as u32);
+            let h = ground_to_go(&g, g.target_node);
+            assert_eq!(h[g.target_node as usize], 0.0);
+            // Every edge: consistent (h(u) <= ground(u, v) + h(v)) and tight somewhere.
+            for u in 0..n as u32 {
+                let ground = |v: u32| (g.nodes[u as usize] - g.nodes[v as usize]).xy().norm();
+                for (v, _) in g.neighbors(u) {
+                    assert!(h[u as usize] <= ground(v) + h[v as usize] + 1e-9);
+                }
+                if u != g.target_node && h[u as usize].is_finite() {
+                    let tight = g.neighbors(u).any(|(v, _)| (h[u as usize] - ground(v) - h[v as usize]).abs() < 1e-9);
+                    assert!(tight, "node {u} has a next step on its shortest ground route");
+                }
+            }
+            if !tall {
+                let exact = crate::plan::search::kbest::distance_to_go(&g, g.target_node);
+                for (a, b) in h.iter().zip(&exact.dist) {
+                    assert!((a - b).abs() < 1e-9 || (a.is_infinite() && b.is_infinite()));
+                }
+            }
+        }
+    }
+
+    /// The walk of [`subset`] against the definition, on sets of a few intervals.
+    #[test]
+    fn subset_walk_agrees_with_its_definition() {
+        let by_definition = |a: &Set, b: &Set| {
+            a.iter().all(|&(lo, hi)| b.iter().any(|&(p, q)| lo >= p - SUBSET_TOL_M && hi <= q + SUBSET_TOL_M))
+        };
+        // A small LCG: every pair of sorted disjoint sets on a 0..40 m grid.
+        let mut seed = 7u64;
+        let mut next = |m: u64| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) % m
+        };
+        let set = |next: &mut dyn FnMut(u64) -> u64| -> Set {
+            let mut out = Vec::new();
+            let mut z = next(5) as f64;
+            for _ in 0..next(5) {
+                let top = z + next(8) as f64;
+                out.push((z, top));
+                z = top + 1.0 + next(6) as f64;
+            }
+            out
+        };
+        let mut agreed = (0, 0);
+        for _ in 0..5000 {
+            let (a, b) = (set(&mut next), set(&mut next));
+            let want = by_definition(&a, &b);
+            assert_eq!(subset(&a, &b), want, "a {a:?} b {b:?}");
+            if want { agreed.0 += 1 } else { agreed.1 += 1 }
+        }
+        assert!(agreed.0 > 100 && agreed.1 > 100, "both answers were tried: {agreed:?}");
+        assert!(subset(&vec![(2.0, 3.0)], &vec![(0.0, 1.0), (2.0 - 1e-7, 3.0 + 1e-7)]));
+        assert!(!subset(&vec![(0.5, 2.5)], &vec![(0.0, 1.0), (1.0, 3.0)]));
+    }
 }
