@@ -266,3 +266,24 @@ proptest! {
         }
     }
 }
+
+/// The time matching builds every mission again after lengthening some paths; what it
+/// remembers between rounds gives the missions of a fresh build, for the UAVs it changed
+/// and those it did not.
+#[test]
+fn missions_built_again_from_the_memo_are_those_of_a_fresh_build() {
+    use rendezvous::mission::build::{MissionMemo, build_every_mission, build_every_mission_again};
+    let s = mission("paper-3uav.toml");
+    let plan = flyable_plan(&s, s.k).unwrap();
+    let inputs = rendezvous::plandoc::mission_inputs(&s, &plan, &[]);
+    let fresh = build_every_mission(&s, &inputs).unwrap();
+    let mut memo = MissionMemo::default();
+    assert_eq!(build_every_mission_again(&s, &inputs, &mut memo).unwrap(), fresh);
+    assert_eq!(build_every_mission_again(&s, &inputs, &mut memo).unwrap(), fresh, "all from the memo");
+    // One UAV's input changes (a start waypoint, as `fly` asks): its mission is built anew.
+    let mut changed = inputs.clone();
+    changed[1].start_waypoint = true;
+    let want = build_every_mission(&s, &changed).unwrap();
+    assert_ne!(want[1], fresh[1], "the change shows in the mission");
+    assert_eq!(build_every_mission_again(&s, &changed, &mut memo).unwrap(), want);
+}

@@ -197,30 +197,33 @@ pub const MISSED_LEG_SLACK_M: f64 = 30.0;
 /// Remove the waypoints the model misses (and loops back for) at `eas_mps`, one at a time,
 /// re-flying after each: on short back-to-back turns of opposite sense the L1 law cuts the
 /// curve, finds the next waypoint behind its finish line and circles for it; without that
-/// waypoint it flies the S cleanly. Returns how many were removed.
+/// waypoint it flies the S cleanly. Returns how many were removed, and the model's flight
+/// of what is left at `eas_mps` (its last flight: the callers need no other).
 pub fn prune_missed(
     poly: &mut Vec<Vec3>,
     course: Vec3,
     eas_mps: f64,
     acceptance_radius_m: f64,
     params: &AutopilotParams,
-) -> Result<usize, AutopilotMissionError> {
+) -> Result<(usize, Flown), AutopilotMissionError> {
     let mut removed = 0;
-    while poly.len() > 2 {
+    loop {
         let f = fly_model(poly, course, eas_mps, acceptance_radius_m, params)?;
+        if poly.len() <= 2 {
+            return Ok((removed, f));
+        }
         let missed = (0..poly.len() - 1).find(|&k| {
             f.leg_flown_m[k] > MISSED_LEG_FACTOR * poly[k].metric_distance(&poly[k + 1]) + MISSED_LEG_SLACK_M
         });
-        let Some(k) = missed else { break };
+        let Some(k) = missed else { return Ok((removed, f)) };
         // The waypoint that ends the missed leg, unless it is the target; then the one before.
         let drop = if k + 1 < poly.len() - 1 { k + 1 } else { k };
         if drop == 0 {
-            break;
+            return Ok((removed, f));
         }
         poly.remove(drop);
         removed += 1;
     }
-    Ok(removed)
 }
 
 /// Fly every mission with the model and trim each one's airspeed (down from `eas_mps[i]`,

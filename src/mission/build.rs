@@ -30,7 +30,7 @@ pub const MAX_SPEED_TRIM: f64 = 0.02;
 const LOITER_TURN_RADII: f64 = 2.0;
 
 /// What one UAV's mission is built from.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MissionInput<'a> {
     pub id: &'a str,
     pub path: Path,
@@ -139,6 +139,50 @@ impl From<MissionError> for MissionFailures {
 /// [`build_missions`], with every UAV's timing failure ([`MissionError::extra_length_m`])
 /// when some fail (any other failure alone).
 pub fn build_every_mission(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Vec<UavMission>, MissionFailures> {
+    build_every_mission_again(scenario, inputs, &mut MissionMemo::default())
+}
+
+/// What [`build_every_mission_again`] worked out for each UAV: its polyline and flight
+/// (which depend on its input alone) and its trim (on its input and the common arrival).
+/// The time matching builds every mission again after lengthening a few paths; the others
+/// are then taken from here, not flown again. Only for one scenario.
+#[derive(Default)]
+pub struct MissionMemo {
+    prepared: Vec<Option<(MemoKey, Prepared)>>,
+    trimmed: Vec<Option<(MemoKey, f64, Trimmed)>>,
+}
+
+/// A UAV's polyline and its nominal flight (an autopilot's), or the failing stage and why.
+type Prepared = Result<(Vec<Vec3>, Option<autopilot::Flown>), (u8, MissionError)>;
+
+/// A UAV's input as the memo keeps it: its id, and the rest of its input (the id blank).
+type MemoKey = (String, MissionInput<'static>);
+
+fn memo_key(inp: &MissionInput) -> MemoKey {
+    (inp.id.to_string(), MissionInput { id: "", ..inp.clone() })
+}
+
+fn is_key_of(k: &MemoKey, inp: &MissionInput) -> bool {
+    k.0 == inp.id && k.1 == MissionInput { id: "", ..inp.clone() }
+}
+
+impl MissionMemo {
+    fn prepared(&self, i: usize, inp: &MissionInput) -> Option<Prepared> {
+        self.prepared.get(i)?.as_ref().filter(|(k, _)| is_key_of(k, inp)).map(|(_, p)| p.clone())
+    }
+    fn trimmed(&self, i: usize, inp: &MissionInput, arrival: f64) -> Option<Trimmed> {
+        let hit = |(k, a, _): &&(MemoKey, f64, Trimmed)| *a == arrival && is_key_of(k, inp);
+        self.trimmed.get(i)?.as_ref().filter(hit).map(|(_, _, t)| t.clone())
+    }
+}
+
+/// [`build_every_mission`] with what an earlier call on the same scenario worked out
+/// (`memo`), which it updates: a UAV whose input is unchanged is not flown again.
+pub fn build_every_mission_again(
+    scenario: &Scenario,
+    inputs: &[MissionInput],
+    memo: &mut MissionMemo,
+) -> Result<Vec<UavMission>, MissionFailures> {
     let enu = EnuFrame::new(Geodetic::new(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_m));
     let origin_alt = scenario.origin.alt_m;
     let ap = |inp: &MissionInput| inp.aircraft.guidance == Guidance::Autopilot;
@@ -163,18 +207,28 @@ pub fn build_every_mission(scenario: &Scenario, inputs: &[MissionInput]) -> Resu
     // these stages, as one UAV after the other, stage by stage, would find it.
     let indices: Vec<usize> = (0..inputs.len()).collect();
     let work = inputs.len() * crate::plan::rendezvous::par::MIN_PARALLEL_WORK;
-    let prepared = crate::plan::rendezvous::par::par_map(&indices, work, |&i| {
+    let prepared = crate::plan::rendezvous::par::par_map(&indices, work, |&i| -> Prepared {
+        if let Some(known) = memo.prepared(i, &inputs[i]) {
+            return known;
+        }
         let mut poly = polyline_of(scenario, &inputs[i], nominal[i]).map_err(|e| (0, e))?;
         if !ap(&inputs[i]) {
             return Ok((poly, None));
         }
-        for v in [nominal[i], floors[i]] {
-            autopilot::prune_missed(&mut poly, course(i), v, inputs[i].acceptance_radius_m, &params[i])
-                .map_err(|error| (1, MissionError::Autopilot { uav: inputs[i].id.to_string(), error }))?;
-        }
-        let f = fly(i, &poly, nominal[i]).map_err(|e| (2, e))?;
+        let prune = |poly: &mut Vec<Vec3>, v: f64| {
+            autopilot::prune_missed(poly, course(i), v, inputs[i].acceptance_radius_m, &params[i])
+                .map_err(|error| (1, MissionError::Autopilot { uav: inputs[i].id.to_string(), error }))
+        };
+        let (_, at_nominal) = prune(&mut poly, nominal[i])?;
+        // Where the floor's pruning left the polyline as it was, the nominal flight of it
+        // is the one the first pruning ended with.
+        let f = match prune(&mut poly, floors[i])? {
+            (0, _) => at_nominal,
+            _ => fly(i, &poly, nominal[i]).map_err(|e| (2, e))?,
+        };
         Ok((poly, Some(f)))
     });
+    memo.prepared = inputs.iter().zip(&prepared).map(|(inp, p)| Some((memo_key(inp), p.clone()))).collect();
     let mut first_failure: Option<(u8, MissionError)> = None;
     let mut polylines = Vec::with_capacity(inputs.len());
     let mut flown: Vec<Option<autopilot::Flown>> = Vec::with_capacity(inputs.len());
@@ -205,7 +259,8 @@ pub fn build_every_mission(scenario: &Scenario, inputs: &[MissionInput]) -> Resu
     let mut speeds = nominal.clone();
     let mut timing: Vec<MissionError> = Vec::new();
     let stage = Stage { inputs, params: &params, nominal: &nominal, floors: &floors };
-    let trimmed = stage.trim_all(&polylines, &flown, &lengths, arrival);
+    let trimmed = stage.trim_all(&polylines, &flown, &lengths, arrival, memo);
+    memo.trimmed = inputs.iter().zip(&trimmed).map(|(inp, t)| Some((memo_key(inp), arrival, t.clone()))).collect();
     for (i, (poly, result)) in trimmed.into_iter().enumerate() {
         polylines[i] = poly;
         match result {
@@ -271,11 +326,15 @@ impl Stage<'_> {
         flown: &[Option<autopilot::Flown>],
         lengths: &[f64],
         arrival: f64,
+        memo: &MissionMemo,
     ) -> Vec<Trimmed> {
         let indices: Vec<usize> = (0..self.inputs.len()).collect();
         let work = self.inputs.len() * crate::plan::rendezvous::par::MIN_PARALLEL_WORK;
         crate::plan::rendezvous::par::par_map(&indices, work, |&i| {
             let (inp, nominal, floor) = (&self.inputs[i], self.nominal[i], self.floors[i]);
+            if let Some(known) = memo.trimmed(i, inp, arrival) {
+                return known;
+            }
             let mut poly = polylines[i].clone();
             let result = match flown[i].clone() {
                 None => {
@@ -369,10 +428,9 @@ impl Trim<'_> {
                     planned_mps: self.nominal,
                 });
             }
-            autopilot::prune_missed(poly, self.course, v, self.input.acceptance_radius_m, self.params)
-                .map_err(model_err)?;
-            f = autopilot::fly_model(poly, self.course, v, self.input.acceptance_radius_m, self.params)
-                .map_err(model_err)?;
+            f = autopilot::prune_missed(poly, self.course, v, self.input.acceptance_radius_m, self.params)
+                .map_err(model_err)?
+                .1;
         }
         if (f.arrival_s() - arrival).abs() > autopilot::TIME_MATCH_TOL_S {
             return Err(MissionError::Unmatched {

@@ -7,7 +7,7 @@ use super::doc::{
     AirspeedRangeDoc, BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, TransitionDoc, UavPlan,
 };
 use crate::geometry::frames::Geodetic;
-use crate::mission::build::{MissionError, MissionInput, UavMission, build_every_mission};
+use crate::mission::build::{MissionError, MissionInput, MissionMemo, UavMission, build_every_mission_again};
 use crate::plan::FlyablePlan;
 use crate::plan::flyable::smooth::SmoothedPath;
 use crate::plan::flyable::transitions::TransitionKind;
@@ -79,13 +79,15 @@ pub fn timed_missions(
     start_waypoint: bool,
 ) -> Result<Vec<UavMission>, MissionError> {
     let mut round = 0;
+    // The UAVs a round did not lengthen are not flown again.
+    let mut memo = MissionMemo::default();
     loop {
         let built = {
             let mut inputs = mission_inputs(scenario, plan, homes);
             for i in &mut inputs {
                 i.start_waypoint = start_waypoint;
             }
-            build_every_mission(scenario, &inputs)
+            build_every_mission_again(scenario, &inputs, &mut memo)
         };
         let mut errors = match built {
             Ok(m) => return Ok(m),
