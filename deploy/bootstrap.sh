@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Installs what the build and the tests need on a fresh Debian machine that has only Rust
 # and Python: libclang (bindgen for the qhull crate), Debian's chromium (the status page
-# test) and a Python virtual environment with the pinned pymavlink for sitl/. Safe to run
-# again: it only does what is missing.
+# test), socat (the serial-link flights) and a Python virtual environment with the pinned
+# pymavlink for sitl/. Safe to run again: it only does what is missing.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
@@ -35,6 +35,18 @@ if [ ! -x /usr/bin/chromium ]; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
   else
     echo "bootstrap: chromium is missing, the status page test will be skipped; to run it: sudo apt-get install -y chromium" >&2
+  fi
+fi
+
+# socat, for the flights over serial links (tests/e2e_links.rs: a pty pair per aircraft, as
+# a telemetry radio's port would be); without it that test is skipped with a message.
+if ! command -v socat >/dev/null; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "bootstrap: installing socat (the serial-link flight test makes pty pairs with it)" >&2
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq socat >/dev/null
+  else
+    echo "bootstrap: socat is missing, the serial-link flight test will be skipped; to run it: sudo apt-get install -y socat" >&2
   fi
 fi
 

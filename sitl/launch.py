@@ -40,6 +40,9 @@ def parser():
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("mission", help="rendezvous mission file (TOML)")
     p.add_argument("--gcs", default="udp:127.0.0.1:14550", help="GCS address for every stub (default %(default)s)")
+    p.add_argument("--gcs-for", action="append", default=[], metavar="ID=URL",
+                   help="this UAV's own GCS address in place of --gcs, e.g. uav2=serial:/dev/ttyUSB1:57600 "
+                        "or uav2=tcpin:127.0.0.1:5762 (repeatable)")
     p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second (default 1)")
     p.add_argument("--uav", action="append", metavar="ID", help="only these UAVs (repeatable; default all)")
     p.add_argument("--base-port", type=int, default=0,
@@ -67,11 +70,19 @@ def stub_commands(a) -> list[tuple[str, list[str]]]:
             raise SystemExit(f"launch.py: no [[uav]] with id {', '.join(sorted(missing))}")
     if not uavs:
         raise SystemExit("launch.py: the mission file has no [[uav]]")
+    own = {}
+    for item in a.gcs_for:
+        uav, sep, url = item.partition("=")
+        if not sep or not url:
+            raise SystemExit(f"launch.py: --gcs-for {item!r}: expected ID=URL")
+        if uav not in {u.id for u in mf.uavs}:
+            raise SystemExit(f"launch.py: --gcs-for {item!r}: no [[uav]] with id {uav}")
+        own[uav] = url
     cmds = []
     epoch = time.time()
     for i, u in enumerate(uavs):
         cmd = [sys.executable, os.path.join(HERE, "stub.py"), "--mission", a.mission, "--uav", u.id,
-               "--gcs", a.gcs, "--speedup", repr(a.speedup)]
+               "--gcs", own.get(u.id, a.gcs), "--speedup", repr(a.speedup)]
         if a.base_port:
             cmd += ["--source-port", str(a.base_port + i)]
         if a.drop:

@@ -101,7 +101,7 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--mode", default="MANUAL", choices=sorted(MODE_NAMES.values()), help="start mode")
     g = p.add_argument_group("link")
     g.add_argument("--gcs", default="udp:127.0.0.1:14550",
-                   help="udp:HOST:PORT (client, like SITL), udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT")
+                   help="udp:HOST:PORT (client, like SITL), udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, serial:PATH[:BAUD]")
     g.add_argument("--listen", type=int, metavar="PORT", help="shorthand for --gcs udpin:0.0.0.0:PORT")
     g.add_argument("--source-port", type=int, default=0, help="local UDP port of the udp client (0: ephemeral)")
     g.add_argument("--drop", type=float, default=0.0, help="packet loss probability")

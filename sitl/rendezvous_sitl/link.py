@@ -237,10 +237,79 @@ class TcpServer(Transport):
         self.lsock.close()
 
 
+class SerialPort(Transport):
+    """A serial device (a telemetry radio's port, or one end of a pty pair such as socat
+    makes): raw mode at `baud`, non-blocking; a byte stream like TCP."""
+
+    def __init__(self, path: str, baud: int):
+        import os
+        import stat
+        import termios
+        import tty
+        # O_NONBLOCK first: a FIFO or a device without carrier must not hang the open.
+        fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        if not stat.S_ISCHR(os.fstat(fd).st_mode):
+            os.close(fd)
+            raise ValueError(f"serial:{path}: not a character device")
+        tty.setraw(fd)
+        attrs = termios.tcgetattr(fd)
+        speed = getattr(termios, f"B{baud}", None)
+        if speed is None:
+            os.close(fd)
+            raise ValueError(f"serial:{path}: unsupported baud rate {baud}")
+        attrs[4] = attrs[5] = speed
+        termios.tcsetattr(fd, termios.TCSANOW, attrs)
+        self.fd, self.path = fd, path
+
+    def fileno(self):
+        return self.fd if self.fd is not None else -1
+
+    def local_address(self):
+        return self.path
+
+    def send_raw(self, data):
+        import os
+        view = memoryview(data)
+        while view and self.fd is not None:
+            try:
+                view = view[os.write(self.fd, view):]
+            except BlockingIOError:
+                select.select([], [self.fd], [], 0.05)
+            except OSError:
+                return  # the other end is gone: like UDP, keep going
+
+    def recv_raw(self):
+        import os
+        out = []
+        while self.fd is not None:
+            try:
+                d = os.read(self.fd, 65535)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:
+                return out  # EIO while the pty's other end is closed
+            if not d:
+                return out
+            out.append(d)
+        return out
+
+    def close(self):
+        import os
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
 def open_transport(url: str, bind_port: int = 0) -> Transport:
     """udp:HOST:PORT (client, own source port `bind_port` or ephemeral), udpin:HOST:PORT,
-    tcp:HOST:PORT (client), tcpin:HOST:PORT (server)."""
+    tcp:HOST:PORT (client), tcpin:HOST:PORT (server), serial:PATH[:BAUD] (57600 when not
+    given)."""
     scheme, _, rest = url.partition(":")
+    if scheme == "serial":
+        path, _, baud = rest.rpartition(":")
+        if not path or not baud.isdigit():
+            path, baud = rest, "57600"
+        return SerialPort(path, int(baud))
     if not rest:
         scheme, rest = "udp", url
     host, _, port = rest.rpartition(":")
@@ -254,7 +323,7 @@ def open_transport(url: str, bind_port: int = 0) -> Transport:
         return TcpClient(host, port)
     if scheme == "tcpin":
         return TcpServer(host, port)
-    raise ValueError(f"unknown link scheme {scheme!r} (udp, udpin, tcp, tcpin)")
+    raise ValueError(f"unknown link scheme {scheme!r} (udp, udpin, tcp, tcpin, serial)")
 
 
 class Link:

@@ -1,7 +1,12 @@
 """The socket transports, in-process on loopback."""
 
+import importlib.util
+import os
 import socket
 import time
+import tty
+
+import pytest
 
 from rendezvous_sitl.link import Link, open_transport
 
@@ -54,3 +59,55 @@ def test_tcp_server_and_client():
     assert b"".join(_poll(cli)) == b"xyz"
     cli.close()
     srv.close()
+
+
+def test_serial_port_on_a_pty_pair_moves_bytes_both_ways():
+    master, slave = os.openpty()
+    tty.setraw(master)
+    link = Link(open_transport(f"serial:{os.ttyname(slave)}:57600"))
+    try:
+        # A frame's worth of bytes, in pieces: a stream, as over TCP.
+        data = bytes(range(256)) * 4
+        link.send(data, 0)
+        got = b""
+        end = time.monotonic() + 2
+        while len(got) < len(data) and time.monotonic() < end:
+            try:
+                got += os.read(master, 65535)
+            except BlockingIOError:
+                time.sleep(0.01)
+        assert got == data
+        os.write(master, b"from the gcs")
+        assert b"".join(_poll(link)) == b"from the gcs"
+    finally:
+        link.close()
+        os.close(master)
+        os.close(slave)
+
+
+def test_serial_url_needs_a_character_device(tmp_path):
+    plain = tmp_path / "not-a-port"
+    plain.write_bytes(b"")
+    with pytest.raises(ValueError, match="not a character device"):
+        open_transport(f"serial:{plain}:57600")
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match="not a character device"):
+        open_transport(f"serial:{fifo}")  # opened without blocking, then refused
+
+
+def test_launcher_gives_each_uav_its_own_gcs_address():
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    spec = importlib.util.spec_from_file_location("launch", os.path.join(here, "launch.py"))
+    launch = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(launch)
+    mission = os.path.join(os.path.dirname(here), "missions", "paper-3uav.toml")
+    a = launch.parser().parse_args([mission, "--gcs", "udp:127.0.0.1:9", "--gcs-for", "uav2=serial:/dev/ttyUSB1:57600"])
+    a.extra = []
+    gcs = {uav: cmd[cmd.index("--gcs") + 1] for uav, cmd in launch.stub_commands(a)}
+    assert gcs == {"uav1": "udp:127.0.0.1:9", "uav2": "serial:/dev/ttyUSB1:57600", "uav3": "udp:127.0.0.1:9"}
+    for bad in ("uav2", "uav9=tcp:127.0.0.1:1", "uav2="):
+        a = launch.parser().parse_args([mission, "--gcs-for", bad])
+        a.extra = []
+        with pytest.raises(SystemExit):
+            launch.stub_commands(a)

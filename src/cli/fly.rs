@@ -106,15 +106,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         identity.timing.command_min_timeout = crate::flight::COMMAND_MIN_TIMEOUT;
         let mut gcs = Gcs::new(identity);
         for (url, link_opts) in links {
-            // Bind udpin sockets here, so that port 0 works and the real port is printed.
-            if let LinkUrl::UdpIn { addr } = &url {
-                let sock = tokio::net::UdpSocket::bind(addr).await.with_context(|| format!("binding {url}"))?;
-                let local = sock.local_addr()?;
-                gcs.open_udp_socket(sock, link_opts)?;
-                println!("listening on udpin:{local}");
-            } else {
-                println!("link {url}");
-                gcs.open(url, link_opts);
+            // Bind udpin sockets and tcpin listeners here, so that port 0 works and the
+            // real port is printed.
+            match &url {
+                LinkUrl::UdpIn { addr } => {
+                    let sock = tokio::net::UdpSocket::bind(addr).await.with_context(|| format!("binding {url}"))?;
+                    let local = sock.local_addr()?;
+                    gcs.open_udp_socket(sock, link_opts)?;
+                    println!("listening on udpin:{local}");
+                }
+                LinkUrl::TcpIn { addr } => {
+                    let listener =
+                        tokio::net::TcpListener::bind(addr).await.with_context(|| format!("binding {url}"))?;
+                    let local = listener.local_addr()?;
+                    gcs.open_tcp_listener(listener, link_opts)?;
+                    println!("listening on tcpin:{local}");
+                }
+                _ => {
+                    println!("link {url}");
+                    gcs.open(url, link_opts);
+                }
             }
         }
         let _ = std::io::stdout().flush();

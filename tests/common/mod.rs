@@ -470,7 +470,15 @@ pub struct FlyRun {
 impl FlyRun {
     /// Spawn `cmd` (a `fly` with one `udpin:127.0.0.1:0` link) and wait up to `within` for
     /// it to name its port.
-    pub fn start(mut cmd: Command, within: Duration) -> FlyRun {
+    pub fn start(cmd: Command, within: Duration) -> FlyRun {
+        let (mut run, ports) = FlyRun::start_listening(cmd, within, "listening on udpin:127.0.0.1:", 1);
+        run.port = ports.into_iter().next().expect("one port");
+        run
+    }
+
+    /// Spawn `cmd` (a `fly`) and wait up to `within` for `n` lines starting with `prefix`
+    /// (each naming a port after it; `n = 0`: none awaited). `port` stays empty.
+    pub fn start_listening(mut cmd: Command, within: Duration, prefix: &str, n: usize) -> (FlyRun, Vec<String>) {
         let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
         let (stdout, stderr) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
         let (tx, rx) = mpsc::channel::<String>();
@@ -480,16 +488,17 @@ impl FlyRun {
             BufReader::new(stderr).lines().map_while(Result::ok).for_each(|l| drop(tx2.send(l)))
         });
         let mut run = FlyRun { child: Guard(child), rx, output: String::new(), port: String::new() };
-        run.port = loop {
+        let mut ports = Vec::new();
+        while ports.len() < n {
             let line =
                 run.rx.recv_timeout(within).unwrap_or_else(|_| panic!("the GCS names its port:\n{}", run.output));
             run.output.push_str(&line);
             run.output.push('\n');
-            if let Some(p) = line.strip_prefix("listening on udpin:127.0.0.1:") {
-                break p.trim().to_string();
+            if let Some(p) = line.strip_prefix(prefix) {
+                ports.push(p.trim().to_string());
             }
-        };
-        run
+        }
+        (run, ports)
     }
 
     fn take_output(&mut self) {
