@@ -2,7 +2,8 @@
 # Installs what the build and the tests need on a fresh Debian machine that has only Rust
 # and Python: libclang (bindgen for the qhull crate), Debian's chromium (the status page
 # test), socat (the serial-link flights) and a Python virtual environment with the pinned
-# pymavlink for sitl/. Safe to run again: it only does what is missing.
+# pymavlink for sitl/ and MAVProxy (the router flight). Safe to run again: it only does what
+# is missing.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
@@ -53,7 +54,7 @@ fi
 if [ -f "$here/sitl/requirements.txt" ]; then
   venv="$here/sitl/.venv"
   stamp="$venv/.requirements.sha"
-  want="$(sha256sum "$here/sitl/requirements.txt" | cut -d' ' -f1)"
+  want="$(cat "$here/sitl/requirements.txt" "$here/sitl/requirements-router.txt" | sha256sum | cut -d' ' -f1)"
   if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
     if ! python3 -m venv "$venv" 2>/dev/null; then
       if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
@@ -66,6 +67,7 @@ if [ -f "$here/sitl/requirements.txt" ]; then
       fi
     fi
     "$venv/bin/pip" install -q --disable-pip-version-check -r "$here/sitl/requirements.txt"
+    "$venv/bin/pip" install -q --disable-pip-version-check --no-deps -r "$here/sitl/requirements-router.txt"
     echo "$want" > "$stamp"
   fi
 fi

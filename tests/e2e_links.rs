@@ -1,11 +1,11 @@
 //! Links as deployed (issue 19): `rendezvous fly` flies the paper mission with the three
-//! SITL stubs over TCP (one `tcpin` link per aircraft, as MAVProxy's or a companion
-//! computer's TCP ports are) and over serial links (a pty pair per aircraft made by socat,
-//! as a telemetry radio's port is), not only over UDP (`tests/e2e_sitl.rs`).
+//! SITL stubs over TCP (one `tcpin` link per aircraft, as a companion computer's TCP ports
+//! are), over serial links (a pty pair per aircraft made by socat, as a telemetry radio's
+//! port is) and through a MAVProxy router, not only straight over UDP (`tests/e2e_sitl.rs`).
 //!
-//! Needs the stubs' virtual environment (`sitl/.venv`) and, for the serial flight, socat
-//! (`deploy/bootstrap.sh` installs both); without socat the serial flight is skipped with a
-//! message on the terminal.
+//! Needs the stubs' virtual environment (`sitl/.venv`, with MAVProxy in it) and socat
+//! (`deploy/bootstrap.sh` installs them); without one the flight that needs it is skipped
+//! with a message on the terminal (a failure under `CI=true`, where bootstrap installs it).
 
 mod common;
 use common::{FlyRun, Guard, python, root};
@@ -17,9 +17,15 @@ const SPEEDUP: &str = "10";
 const FLIGHT_TIMEOUT: Duration = Duration::from_secs(150);
 const UAVS: [&str; 3] = ["uav1", "uav2", "uav3"];
 
-/// One flight: `fly` with `links`, the stubs each on their own GCS address (`gcs_for`,
-/// given `fly`'s printed ports); checked as `e2e_sitl` checks a UDP flight.
-fn fly_and_check(links: &[String], listening: Option<&str>, gcs_for: impl Fn(usize, &[String]) -> String) {
+/// One flight: `fly` with `links`, then what stands between (`middle`, given `fly`'s
+/// printed ports: a router), then the stubs each on their own GCS address (`gcs_for`);
+/// checked as `e2e_sitl` checks a UDP flight.
+fn fly_and_check(
+    links: &[String],
+    listening: Option<&str>,
+    middle: impl FnOnce(&[String]) -> Option<Guard>,
+    gcs_for: impl Fn(usize, &[String]) -> String,
+) {
     let dir = tempfile::tempdir().unwrap();
     let (plan_path, report_path, log) =
         (dir.path().join("plan.json"), dir.path().join("report.json"), dir.path().join("sitl.jsonl"));
@@ -34,6 +40,7 @@ fn fly_and_check(links: &[String], listening: Option<&str>, gcs_for: impl Fn(usi
         Some(prefix) => FlyRun::start_listening(cmd, Duration::from_secs(20), prefix, links.len()),
         None => FlyRun::start_listening(cmd, Duration::from_secs(20), "", 0),
     };
+    let router = middle(&ports);
     let mut stubs = Command::new(python());
     stubs.arg(root().join("sitl/launch.py")).arg(&mission);
     for (i, id) in UAVS.iter().enumerate() {
@@ -52,6 +59,7 @@ fn fly_and_check(links: &[String], listening: Option<&str>, gcs_for: impl Fn(usi
     let output = std::mem::take(&mut gcs.output);
     let status = status.unwrap_or_else(|| panic!("fly did not finish in {FLIGHT_TIMEOUT:?}:\n{output}"));
     drop(stubs);
+    drop(router);
     assert!(status.success(), "fly failed over {links:?}:\n{output}");
     let read_json = |p: &Path| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}\n{output}", p.display())))
@@ -82,7 +90,8 @@ fn fly_and_check(links: &[String], listening: Option<&str>, gcs_for: impl Fn(usi
 #[test]
 fn paper_mission_flies_over_tcp_links() {
     let links = vec!["tcpin:127.0.0.1:0".to_string(); UAVS.len()];
-    fly_and_check(&links, Some("listening on tcpin:127.0.0.1:"), |i, ports| format!("tcp:127.0.0.1:{}", ports[i]));
+    let tcp = |i: usize, ports: &[String]| format!("tcp:127.0.0.1:{}", ports[i]);
+    fly_and_check(&links, Some("listening on tcpin:127.0.0.1:"), |_| None, tcp);
 }
 
 /// A socat pty pair (`gcs`, `aircraft` symlinks); socat is stopped on drop.
@@ -128,5 +137,48 @@ fn paper_mission_flies_over_serial_links() {
         .collect();
     let _pairs: Vec<PtyPair> = ends.iter().map(|(g, a)| PtyPair::make(g, a)).collect();
     let links: Vec<String> = ends.iter().map(|(g, _)| format!("serial:{}:57600", g.display())).collect();
-    fly_and_check(&links, None, |i, _| format!("serial:{}:57600", ends[i].1.display()));
+    fly_and_check(&links, None, |_| None, |i, _| format!("serial:{}:57600", ends[i].1.display()));
+}
+
+/// Through a MAVLink router that other ground programs share, as in the field: MAVProxy
+/// (from PyPI, in the stubs' virtual environment) with one `udpin` master per aircraft and
+/// `fly`'s `udpin` port as its output. MAVProxy is itself a GCS on the same link (system
+/// 254 here): it sends its own heartbeats and asks the aircraft for their missions and
+/// parameters, which `fly` must not take for its own.
+#[test]
+fn paper_mission_flies_through_a_mavproxy_router() {
+    let mavproxy = root().join("sitl/.venv/bin/mavproxy.py");
+    if !mavproxy.exists() {
+        common::skip(
+            "paper_mission_flies_through_a_mavproxy_router",
+            &format!("{} is missing (deploy/bootstrap.sh installs MAVProxy from PyPI)", mavproxy.display()),
+            true,
+        );
+        return;
+    }
+    let state = tempfile::tempdir().unwrap();
+    // MAVProxy binds its masters itself: ports the OS just gave out, released for it (the
+    // only ports of the suite not held from bind to use).
+    let free: Vec<u16> = (0..UAVS.len())
+        .map(|_| std::net::UdpSocket::bind("127.0.0.1:0").unwrap())
+        .collect::<Vec<_>>()
+        .iter()
+        .map(|s| s.local_addr().unwrap().port())
+        .collect();
+    let router = |ports: &[String]| {
+        let mut cmd = Command::new(python());
+        cmd.arg(&mavproxy);
+        for p in &free {
+            cmd.arg(format!("--master=udpin:127.0.0.1:{p}"));
+        }
+        cmd.arg(format!("--out=udpout:127.0.0.1:{}", ports[0]))
+            .args(["--source-system=254", "--daemon", "--non-interactive"])
+            .arg(format!("--state-basedir={}", state.path().display()))
+            .current_dir(state.path())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        Some(Guard(cmd.spawn().expect("mavproxy.py runs")))
+    };
+    let links = vec!["udpin:127.0.0.1:0".to_string()];
+    fly_and_check(&links, Some("listening on udpin:127.0.0.1:"), router, |i, _| format!("udp:127.0.0.1:{}", free[i]));
 }
