@@ -185,7 +185,6 @@ pub fn build_every_mission_again(
 ) -> Result<Vec<UavMission>, MissionFailures> {
     let enu = EnuFrame::new(Geodetic::new(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_m));
     let origin_alt = scenario.origin.alt_m;
-    let ap = |inp: &MissionInput| inp.aircraft.guidance == Guidance::Autopilot;
     // Nominal commanded airspeed and the lowest it may be trimmed to.
     let nominal: Vec<f64> = inputs.iter().map(|i| i.airspeed_mps).collect();
     let floors: Vec<f64> = inputs
@@ -194,39 +193,13 @@ pub fn build_every_mission_again(
         .map(|(i, &v)| i.aircraft.min_airspeed_mps.min(v * (1.0 - MAX_SPEED_TRIM)))
         .collect();
     let params: Vec<_> = inputs.iter().map(|i| autopilot::model_params(&i.aircraft, origin_alt)).collect();
-    let course = |i: usize| start_course(&inputs[i]);
-    let model_err = |i: usize| move |error| MissionError::Autopilot { uav: inputs[i].id.to_string(), error };
-    let fly = |i: usize, poly: &[Vec3], v: f64| -> Result<autopilot::Flown, MissionError> {
-        autopilot::fly_model(poly, course(i), v, inputs[i].acceptance_radius_m, &params[i]).map_err(model_err(i))
-    };
-    // Every UAV on its own (on every core; the results in UAV order): its polyline; no
-    // waypoint the autopilot would miss and circle back for, at the nominal airspeed and at
-    // the trim floor (a slower aircraft turns tighter, so between them it flies alike); then
-    // an autopilot's mission flown by the model, starting along the path's course (the
-    // paper's aircraft fly the chords). A failure is the first UAV's of the earliest of
-    // these stages, as one UAV after the other, stage by stage, would find it.
+    // Every UAV on its own (on every core; the results in UAV order), unless the memo has
+    // it ([`prepare`]). A failure is the first UAV's of the earliest stage, as one UAV after
+    // the other, stage by stage, would find it.
     let indices: Vec<usize> = (0..inputs.len()).collect();
     let work = inputs.len() * crate::plan::rendezvous::par::MIN_PARALLEL_WORK;
     let prepared = crate::plan::rendezvous::par::par_map(&indices, work, |&i| -> Prepared {
-        if let Some(known) = memo.prepared(i, &inputs[i]) {
-            return known;
-        }
-        let mut poly = polyline_of(scenario, &inputs[i], nominal[i]).map_err(|e| (0, e))?;
-        if !ap(&inputs[i]) {
-            return Ok((poly, None));
-        }
-        let prune = |poly: &mut Vec<Vec3>, v: f64| {
-            autopilot::prune_missed(poly, course(i), v, inputs[i].acceptance_radius_m, &params[i])
-                .map_err(|error| (1, MissionError::Autopilot { uav: inputs[i].id.to_string(), error }))
-        };
-        let (_, at_nominal) = prune(&mut poly, nominal[i])?;
-        // Where the floor's pruning left the polyline as it was, the nominal flight of it
-        // is the one the first pruning ended with.
-        let f = match prune(&mut poly, floors[i])? {
-            (0, _) => at_nominal,
-            _ => fly(i, &poly, nominal[i]).map_err(|e| (2, e))?,
-        };
-        Ok((poly, Some(f)))
+        memo.prepared(i, &inputs[i]).unwrap_or_else(|| prepare(scenario, &inputs[i], nominal[i], floors[i], &params[i]))
     });
     memo.prepared = inputs.iter().zip(&prepared).map(|(inp, p)| Some((memo_key(inp), p.clone()))).collect();
     let mut first_failure: Option<(u8, MissionError)> = None;
@@ -304,6 +277,37 @@ pub fn build_every_mission_again(
         });
     }
     Ok(out)
+}
+
+/// One UAV's polyline; no waypoint the autopilot would miss and circle back for, at the
+/// nominal airspeed and at the trim floor (a slower aircraft turns tighter, so between them
+/// it flies alike); then an autopilot's mission flown by the model, starting along the
+/// path's course (the paper's aircraft fly the chords). A failure names its stage (0-2).
+fn prepare(
+    scenario: &Scenario,
+    inp: &MissionInput,
+    nominal: f64,
+    floor: f64,
+    params: &crate::plan::apmodel::AutopilotParams,
+) -> Prepared {
+    let mut poly = polyline_of(scenario, inp, nominal).map_err(|e| (0, e))?;
+    if inp.aircraft.guidance != Guidance::Autopilot {
+        return Ok((poly, None));
+    }
+    let course = start_course(inp);
+    let model_err = |error| MissionError::Autopilot { uav: inp.id.to_string(), error };
+    let prune = |poly: &mut Vec<Vec3>, v: f64| {
+        autopilot::prune_missed(poly, course, v, inp.acceptance_radius_m, params).map_err(|e| (1, model_err(e)))
+    };
+    let (_, at_nominal) = prune(&mut poly, nominal)?;
+    // Where the floor's pruning left the polyline as it was, the nominal flight of it is the
+    // one the first pruning ended with.
+    let f = match prune(&mut poly, floor)? {
+        (0, _) => at_nominal,
+        _ => autopilot::fly_model(&poly, course, nominal, inp.acceptance_radius_m, params)
+            .map_err(|e| (2, model_err(e)))?,
+    };
+    Ok((poly, Some(f)))
 }
 
 /// What every UAV's trim needs ([`Stage::trim_all`]).
