@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -43,6 +44,8 @@ def parser():
     p.add_argument("--gcs-for", action="append", default=[], metavar="ID=URL",
                    help="this UAV's own GCS address in place of --gcs, e.g. uav2=serial:/dev/ttyUSB1:57600 "
                         "or uav2=tcpin:127.0.0.1:5762 (repeatable)")
+    p.add_argument("--args-for", action="append", default=[], metavar="ID=ARGS",
+                   help="more stub.py flags for this UAV alone, e.g. 'uav2=--refuse-mode AUTO' (repeatable)")
     p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second (default 1)")
     p.add_argument("--uav", action="append", metavar="ID", help="only these UAVs (repeatable; default all)")
     p.add_argument("--base-port", type=int, default=0,
@@ -78,6 +81,12 @@ def stub_commands(a) -> list[tuple[str, list[str]]]:
         if uav not in {u.id for u in mf.uavs}:
             raise SystemExit(f"launch.py: --gcs-for {item!r}: no [[uav]] with id {uav}")
         own[uav] = url
+    more = {}
+    for item in a.args_for:
+        uav, sep, args = item.partition("=")
+        if not sep or uav not in {u.id for u in mf.uavs}:
+            raise SystemExit(f"launch.py: --args-for {item!r}: expected ID=ARGS with the id of a [[uav]]")
+        more.setdefault(uav, []).extend(shlex.split(args))
     cmds = []
     epoch = time.time()
     for i, u in enumerate(uavs):
@@ -99,7 +108,7 @@ def stub_commands(a) -> list[tuple[str, list[str]]]:
             cmd += ["--duration", repr(a.duration)]
         if not a.no_shared_clock:
             cmd += ["--sim-epoch", repr(epoch)]
-        cmd += a.extra
+        cmd += a.extra + more.get(u.id, [])
         cmds.append((u.id, cmd))
     return cmds
 

@@ -210,3 +210,33 @@ fn a_failed_first_plan_is_made_again_with_the_aircraft_loitering_inside_the_boun
         assert!(off < 40.0, "{id}: reached its start waypoint {off:.0} m from where try 2 predicted it\n{out}");
     }
 }
+
+/// All or nothing (issue 19): uav2 refuses AUTO at the start while uav1 and uav3 switch to
+/// it and fly off on the new mission. `fly` then commands every aircraft `--on-abort`
+/// (RTL by default), each confirmed by its ACK and its mode; exits 1 naming who failed
+/// and who is in which mode; the plan and the report are written. The stubs' own log shows
+/// every aircraft in RTL at the end, the two that had started after their AUTO, and
+/// uav2 never in AUTO.
+#[test]
+fn a_start_that_fails_for_one_aircraft_puts_every_aircraft_in_rtl() {
+    let f = fly(&["--args-for", "uav2=--refuse-mode AUTO"], &[]);
+    assert_eq!(f.fly_status.code(), Some(1), "{}", f.fly_output);
+    let err = f.fly_output.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{}", f.fly_output));
+    assert!(err.contains("start failed") && err.contains("uav2 (sysid 2)"), "{err}");
+    assert!(err.contains("every UAV commanded RTL: uav1, uav2, uav3 in RTL (acknowledged and shown)"), "{err}");
+    for id in ["uav1", "uav2", "uav3"] {
+        let modes: Vec<&str> = f
+            .events
+            .iter()
+            .filter(|e| e["event"] == "mode" && e["uav"] == id)
+            .map(|e| e["mode"].as_str().unwrap())
+            .collect();
+        assert_eq!(modes.last(), Some(&"RTL"), "{id} ends in RTL: {modes:?}\n{}", f.fly_output);
+        let started = modes.contains(&"AUTO");
+        assert_eq!(started, id != "uav2", "{id}: AUTO {started} in {modes:?}\n{}", f.fly_output);
+    }
+    assert!(f.events.iter().any(|e| e["event"] == "mode_refused" && e["uav"] == "uav2"), "uav2 refused AUTO");
+    let uavs = f.report["uavs"].as_array().expect("the report is written");
+    assert!(uavs.iter().all(|u| u["arrival_s"].is_null() && u["upload"]["items"].is_number()), "{uavs:?}");
+    assert!(f.plan["uavs"].as_array().is_some_and(|u| u.len() == 3), "the plan is written");
+}

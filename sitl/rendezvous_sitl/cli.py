@@ -99,6 +99,9 @@ def parser() -> argparse.ArgumentParser:
                         "ground below its centre")
     g.add_argument("--armed", action="store_true", help="start armed")
     g.add_argument("--mode", default="MANUAL", choices=sorted(MODE_NAMES.values()), help="start mode")
+    g.add_argument("--refuse-mode", action="append", default=[], choices=sorted(MODE_NAMES.values()),
+                   help="test aid: never enter this mode (a mode change to it fails, as ArduPlane refuses AUTO "
+                        "without a usable mission); repeatable")
     g = p.add_argument_group("link")
     g.add_argument("--gcs", default="udp:127.0.0.1:14550",
                    help="udp:HOST:PORT (client, like SITL), udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, serial:PATH[:BAUD]")
@@ -199,6 +202,7 @@ def build_config(a) -> Config:
     cfg.ardupilot_readback = a.ardupilot_readback
     cfg.rerequest_ms = a.rerequest_ms
     cfg.ack_delay_ms = a.ack_delay_ms
+    cfg.refuse_modes = tuple(a.refuse_mode)
     cfg.opaque_ids = a.opaque_id
     cfg.navl1_period = a.navl1_period if a.navl1_period is not None else 15.0
     cfg.armed = a.armed

@@ -119,6 +119,7 @@ class Config:
     sysid: int = 1
     compid: int = 1
     uav_id: str = ""
+    refuse_modes: tuple = ()  # test aid: mode names this aircraft will not enter
     origin: geo.Origin = field(default_factory=lambda: geo.Origin(-35.363262, 149.165237, 584.0))
     home: tuple[float, float, float] | None = None  # (lat, lon, alt AMSL); default: the origin
     start: tuple[float, float, float] = (0.0, 0.0, 100.0)  # ENU
@@ -373,6 +374,9 @@ class Vehicle:
     def set_mode(self, mode: int) -> bool:
         if mode not in MODE_NAMES:
             return False
+        if MODE_NAMES[mode] in self.cfg.refuse_modes:
+            self._event("mode_refused", mode=MODE_NAMES[mode])
+            return False  # as ArduPlane refuses AUTO without a usable mission, say
         if mode == self.mode:
             return True  # e.g. AUTO while in AUTO: accepted, does nothing (ArduPlane)
         if self.mode == AUTO and self.mstate == RUNNING:

@@ -85,6 +85,7 @@ async fn create(
         lead: secs("lead", q.lead, svc.config.lead)?,
         k,
         control: q.control.unwrap_or(true),
+        on_abort: svc.config.on_abort,
         ..FlyOptions::default()
     };
     if svc.shutdown.is_cancelled() {

@@ -57,6 +57,10 @@ pub struct Args {
     /// with the aircraft loitering.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub fail_first_plans: usize,
+    /// What every aircraft is commanded when the start fails for one of them (others may be
+    /// flying the new mission): RTL or LOITER, each confirmed by its ACK and its mode
+    #[arg(long, value_enum, default_value = "rtl")]
+    pub on_abort: crate::flight::OnAbort,
 }
 
 fn start_delays(args: &[String], scenario: &Scenario) -> Result<Vec<(String, f64)>, InputError> {
@@ -96,6 +100,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         late_after_s: secs(args.late_after, "late-after")?.as_secs_f64(),
         start_delays: start_delays(&args.start_delay, &scenario)?,
         fail_first_plans: args.fail_first_plans,
+        on_abort: args.on_abort,
         ..FlyOptions::default()
     };
     let rt = runtime().context("starting the async runtime")?;

@@ -36,6 +36,9 @@ pub struct FlyOptions {
     /// Test aid: count the plans of the first this many tries as failed (as if nothing were
     /// flyable from the live states), to fly the re-plan.
     pub fail_first_plans: usize,
+    /// What the aircraft are commanded when the start fails for one of them after others
+    /// may have started ([`super::abort`]).
+    pub on_abort: super::abort::OnAbort,
 }
 
 impl Default for FlyOptions {
@@ -49,6 +52,7 @@ impl Default for FlyOptions {
             control: true,
             start_delays: Vec::new(),
             fail_first_plans: 0,
+            on_abort: super::abort::OnAbort::default(),
         }
     }
 }
@@ -82,6 +86,10 @@ pub enum FlyError {
     TooSlow { attempts: usize, lead: Duration },
     #[error("start failed: {0}")]
     Start(PerUav<StartFailure>),
+    /// Some aircraft may have started: every one was commanded `on_abort`; the report
+    /// (the plan, the uploads, no arrivals) is kept.
+    #[error("start failed: {start}; every UAV commanded {mode}: {aborted}")]
+    StartAborted { start: PerUav<StartFailure>, mode: &'static str, aborted: String, report: Box<FlyReport> },
     /// The flight happened: the report (plan, arrivals of the others) is kept.
     #[error("did not arrive: {late}")]
     NotArrived { late: String, report: Box<FlyReport> },
@@ -95,7 +103,7 @@ impl FlyError {
     /// The flight's report, where it got as far as flying (some aircraft did not arrive).
     pub fn report(&self) -> Option<&FlyReport> {
         match self {
-            FlyError::NotArrived { report, .. } => Some(report),
+            FlyError::NotArrived { report, .. } | FlyError::StartAborted { report, .. } => Some(report),
             _ => None,
         }
     }

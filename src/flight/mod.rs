@@ -7,6 +7,7 @@
 //! May import: `link`, `vehicle`, `upload`, `plandoc`, `mission`, `plan`, `scenario`,
 //! `geometry`, `wire`, `ids`.
 
+pub mod abort;
 pub mod arrival;
 pub mod control;
 pub mod flow;
@@ -17,6 +18,8 @@ pub mod live;
 pub mod progress;
 pub mod ready;
 pub mod run;
+
+pub use abort::OnAbort;
 
 /// Floor of the command re-send timeout while flying (`fly` and the service's flights set
 /// it on their links): the start is one command per vehicle and its timing is the

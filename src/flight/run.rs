@@ -46,7 +46,21 @@ pub async fn fly(
         plan_and_upload(gcs, scenario, &handles, &enu, &mut holds, &limit_docs, rate, opts, &mut events).await?;
 
     events(FlyEvent::Stage(FlyStage::Starting));
-    start_all(scenario, &handles, &launch, rate, opts).await?;
+    if let Err(e) = start_all(scenario, &handles, &launch, rate, opts).await {
+        let FlyError::Start(start) = e else { return Err(e) };
+        // All or nothing: an aircraft whose start went through flies the new mission, and
+        // one whose start failed may have started all the same (a lost ACK); none is left
+        // flying it unfollowed.
+        let uavs: Vec<(String, VehicleHandle)> =
+            scenario.uavs.iter().map(|u| u.id.clone()).zip(handles.iter().cloned()).collect();
+        let results = super::abort::abort_all(&uavs, opts.on_abort).await;
+        let aborted = super::abort::summary(&uavs, &results, opts.on_abort);
+        events(FlyEvent::Info(format!("start failed: every UAV commanded {}: {aborted}", opts.on_abort.name())));
+        let planned = launch.missions.first().map_or(0.0, |m| m.arrival_time_s);
+        let none = vec![Followed::default(); scenario.uavs.len()];
+        let report = report(scenario, launch, none, planned, rate, planned, Vec::new(), opts);
+        return Err(FlyError::StartAborted { start, mode: opts.on_abort.name(), aborted, report: Box::new(report) });
+    }
     let start_wall = std::time::Instant::now();
     events(FlyEvent::Info("all UAVs started".to_string()));
     events(FlyEvent::Stage(FlyStage::Flying));

@@ -33,7 +33,6 @@
 use super::http_limits::{HttpLimits, RawHttpLimits};
 use crate::link::{LinkConfig, LinkOptions, LinkUrl};
 use crate::scenario::{KeyPath, ScenarioError, Seg, located_error, parse_toml};
-use crate::wire::modes::ArduPlaneMode;
 use serde::Deserialize;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -47,29 +46,7 @@ pub const MIN_TOKEN_CHARS: usize = 16;
 /// ...in a file of at most this many bytes.
 pub const MAX_TOKEN_FILE_BYTES: u64 = crate::input::MAX_SECRET_BYTES;
 
-/// What an abort commands every UAV of the flight to do.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum OnAbort {
-    Rtl,
-    Loiter,
-}
-
-impl OnAbort {
-    /// The ArduPlane mode it commands.
-    pub fn arduplane_mode(self) -> ArduPlaneMode {
-        match self {
-            OnAbort::Rtl => ArduPlaneMode::Rtl,
-            OnAbort::Loiter => ArduPlaneMode::Loiter,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            OnAbort::Rtl => "RTL",
-            OnAbort::Loiter => "LOITER",
-        }
-    }
-}
+pub use crate::flight::OnAbort;
 
 /// One link, resolved (URL parsed, key loaded).
 #[derive(Debug, Clone)]

@@ -8,15 +8,14 @@
 //! or loiter and waits for the acknowledgements.
 
 use super::Service;
-use super::config::OnAbort;
 use super::events::ServiceEvent;
+use crate::flight::abort::{AbortFailure, OnAbort, abort_one};
 use crate::flight::run::{FlyError, FlyEvent, FlyOptions, FlyReport, FlyStage, UavProgress, fly};
 use crate::link::Gcs;
 use crate::link::GcsError;
 use crate::plandoc::doc::PlanDoc;
 use crate::scenario::Scenario;
 use crate::store::{FlightStatus, FlightView, NewEvent, NewPlan, StoreError, UavStatus, UavView, UploadView, unix_now};
-use crate::upload::{Command, MissionError};
 use crate::vehicle::UploadReport;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -28,10 +27,6 @@ use tokio_util::task::TaskTracker;
 /// Progress is written to the store at most this often (status changes always are), so a
 /// restarted service shows recent progress without a write per telemetry tick.
 const PROGRESS_PERSIST_EVERY: Duration = Duration::from_secs(2);
-/// How long an abort waits for every UAV's acknowledgement (the command itself re-sends
-/// on its own timeouts within this).
-const ABORT_TIMEOUT: Duration = Duration::from_secs(15);
-
 struct Running {
     view: watch::Receiver<FlightView>,
     abort: CancellationToken,
@@ -224,29 +219,14 @@ async fn run_flight(
     svc.flights.lock().remove(&id);
 }
 
-/// Why one aircraft of an aborted flight was not commanded.
-#[derive(Debug, thiserror::Error)]
-pub enum AbortFailure {
-    #[error("{uav}: never heard, nothing to command")]
-    NotHeard { uav: String },
-    #[error("{uav}: {mode} not acknowledged: {error}")]
-    Refused { uav: String, mode: &'static str, error: MissionError },
-    #[error("{uav}: {mode} not acknowledged within {waited:?}")]
-    Timeout { uav: String, mode: &'static str, waited: Duration },
-}
-
-/// Command every UAV of the flight to `on_abort`'s mode, concurrently; per UAV the result.
+/// Command every UAV of the flight to `on_abort`'s mode, concurrently, each confirmed by
+/// its ACK and its mode ([`crate::flight::abort`]); per UAV the result.
 async fn command_all(gcs: &Gcs, scenario: &Scenario, on_abort: OnAbort) -> Vec<Result<(), AbortFailure>> {
-    let mode = on_abort.arduplane_mode().number();
     futures::future::join_all(scenario.uavs.iter().map(|u| async move {
         let Some(h) = gcs.vehicle_now(u.sysid) else {
             return Err(AbortFailure::NotHeard { uav: u.id.clone() });
         };
-        match tokio::time::timeout(ABORT_TIMEOUT, h.command(Command::set_custom_mode(mode))).await {
-            Ok(Ok(_)) => Ok(()),
-            Ok(Err(error)) => Err(AbortFailure::Refused { uav: u.id.clone(), mode: on_abort.name(), error }),
-            Err(_) => Err(AbortFailure::Timeout { uav: u.id.clone(), mode: on_abort.name(), waited: ABORT_TIMEOUT }),
-        }
+        abort_one(&u.id, &h, on_abort).await
     }))
     .await
 }
@@ -461,9 +441,14 @@ impl Tracker {
 
     fn failed(&mut self, e: &FlyError) {
         let msg = e.to_string();
+        // A start that failed for one aircraft aborts the flight for all ([`crate::flight::abort`]).
+        let (status, word) = match e {
+            FlyError::StartAborted { .. } => (FlightStatus::Aborted, "aborted"),
+            _ => (FlightStatus::Failed, "failed"),
+        };
         // Some aircraft did not arrive: the others' arrivals and the flown plan still count.
-        self.finish(vec![NewEvent::new("status", format!("failed: {msg}"))], e.report().map(stored_report), |v| {
-            v.status = FlightStatus::Failed;
+        self.finish(vec![NewEvent::new("status", format!("{word}: {msg}"))], e.report().map(stored_report), |v| {
+            v.status = status;
             v.error = Some(msg.clone());
             if let Some(r) = e.report() {
                 v.planned_arrival_s = Some(r.planned_arrival_s);
