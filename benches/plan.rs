@@ -2,7 +2,8 @@
 //! on the paper mission, the older 10/200 and 50/5000 fields, the dense fields of issue 13
 //! (5 km x 5 km x 1.5 km, spheres of 18-130 m, clearance 10 m: 10/200, 20/1000, 50/5000;
 //! the paper's guidance), and issue 23's generated `d200` and `d5000` fields
-//! (`testkit::family_field`, seed 0) with the default guidance, k = 5. The k-best stage is
+//! (`testkit::family_field`, seed 0, and `d5000` seed 1, which plans) with the default
+//! guidance, k = 5. The k-best stage is
 //! timed as the planner runs it: for autopilot guidance on the graph with the climb in its
 //! weights (`WaypointGraph::with_climb_cost`), for the paper's on the graph filtered by its
 //! slopes. The "whole plan" of the one-line summary is `plandoc::plan_scenario`, what
@@ -41,6 +42,8 @@ fn fields() -> Vec<(&'static str, Scenario)> {
         ("dense-50uav-5000obs", dense_scenario(1, DenseSpec::issue(50, 5000))),
         ("d200-0-autopilot", family_field(Family::D200, 0)),
         ("d5000-0-autopilot", family_field(Family::D5000, 0)),
+        // Seed 0 does not plan yet (issue 23); seed 1 does: the whole plan's time is on it.
+        ("d5000-1-autopilot", family_field(Family::D5000, 1)),
     ]
 }
 
