@@ -240,3 +240,89 @@ fn a_start_that_fails_for_one_aircraft_puts_every_aircraft_in_rtl() {
     assert!(uavs.iter().all(|u| u["arrival_s"].is_null() && u["upload"]["items"].is_number()), "{uavs:?}");
     assert!(f.plan["uavs"].as_array().is_some_and(|u| u.len() == 3), "the plan is written");
 }
+
+/// All or nothing with a spoofer (issue 19): a second sender claiming uav2's system id
+/// appears after the uploads, just before the start. uav2's start is refused (an identity
+/// conflict: nothing is sent to a contested id), so every aircraft is commanded RTL: uav1
+/// and uav3, which had started, end in RTL, confirmed; uav2 never leaves its loiter (its
+/// RTL is refused too, named in the error). The spoofer is sent no mission message.
+#[test]
+fn a_spoofer_at_the_start_leaves_no_aircraft_flying_the_mission_unattended() {
+    let dir = tempfile::tempdir().unwrap();
+    let (plan_path, report_path, log, spoof_log) = (
+        dir.path().join("plan.json"),
+        dir.path().join("report.json"),
+        dir.path().join("sitl.jsonl"),
+        dir.path().join("spoofer.jsonl"),
+    );
+    let mission = root().join("missions/paper-3uav.toml");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_rendezvous"));
+    cmd.arg("fly")
+        .arg(&mission)
+        .args(["--link", "udpin:127.0.0.1:0", "--wait", "30", "--lead", "8"])
+        .arg("--json")
+        .arg(&plan_path)
+        .arg("--report")
+        .arg(&report_path);
+    let mut gcs = FlyRun::start(cmd, Duration::from_secs(20));
+    let port = gcs.port.clone();
+    let stubs = Command::new(python())
+        .arg(root().join("sitl/launch.py"))
+        .arg(&mission)
+        .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", SPEEDUP, "--log"])
+        .arg(&log)
+        .args(["--", "--armed"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let stubs = Guard(stubs);
+    assert!(gcs.wait_for_lines("items uploaded and verified", 3, FLIGHT_TIMEOUT), "no uploads:\n{}", gcs.output);
+    let spoofer = Command::new(python())
+        .arg(root().join("sitl/tools/spoofer.py"))
+        .args(["--gcs", &format!("127.0.0.1:{port}"), "--sysid", "2", "--log"])
+        .arg(&spoof_log)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let spoofer = Guard(spoofer);
+    let status = gcs.wait(FLIGHT_TIMEOUT).unwrap_or_else(|| panic!("fly did not finish:\n{}", gcs.output));
+    drop(spoofer);
+    drop(stubs);
+    let out = &gcs.output;
+    assert_eq!(status.code(), Some(1), "{out}");
+    let err = out.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{out}"));
+    assert!(err.contains("start failed") && err.contains("uav2 (sysid 2)"), "{err}");
+    assert!(err.contains("every UAV commanded RTL: uav1, uav3 in RTL (acknowledged and shown); not: uav2"), "{err}");
+    println!("{err}");
+    let events: Vec<serde_json::Value> =
+        std::fs::read_to_string(&log).unwrap().lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    for id in ["uav1", "uav2", "uav3"] {
+        let modes: Vec<&str> = events
+            .iter()
+            .filter(|e| e["event"] == "mode" && e["uav"] == id)
+            .map(|e| e["mode"].as_str().unwrap())
+            .collect();
+        if id == "uav2" {
+            assert_eq!(modes.last(), Some(&"LOITER"), "uav2 stays in its loiter: {modes:?}\n{out}");
+            assert!(!modes.contains(&"AUTO"), "uav2 never started: {modes:?}\n{out}");
+        } else {
+            assert_eq!(modes.last(), Some(&"RTL"), "{id} ends in RTL: {modes:?}\n{out}");
+            assert!(modes.contains(&"AUTO"), "{id} had started: {modes:?}\n{out}");
+        }
+    }
+    let got: Vec<String> = std::fs::read_to_string(&spoof_log)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter_map(|v| v["type"].as_str().map(str::to_string))
+        .collect();
+    assert!(!got.iter().any(|t| t.starts_with("MISSION_")), "the spoofer was sent {got:?}");
+    assert!(read(&report_path)["uavs"].as_array().is_some_and(|u| u.len() == 3), "the report is written");
+    assert!(read(&plan_path)["uavs"].as_array().is_some_and(|u| u.len() == 3), "the plan is written");
+}
+
+fn read(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+}

@@ -508,6 +508,30 @@ impl FlyRun {
         }
     }
 
+    /// Collect the output until `n` lines of it hold `needle` (true), `fly` exits or
+    /// `within` has passed (false).
+    pub fn wait_for_lines(&mut self, needle: &str, n: usize, within: Duration) -> bool {
+        let deadline = Instant::now() + within;
+        let mut seen = self.output.lines().filter(|l| l.contains(needle)).count();
+        while seen < n {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.rx.recv_timeout(left.min(Duration::from_millis(100))) {
+                Ok(line) => {
+                    seen += usize::from(line.contains(needle));
+                    self.output.push_str(&line);
+                    self.output.push('\n');
+                }
+                Err(_) if Instant::now() >= deadline => return false,
+                Err(_) => {
+                    if let Ok(Some(_)) = self.child.0.try_wait() {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+
     /// Collect the output until `fly` exits (its status) or `within` has passed (`None`).
     pub fn wait(&mut self, within: Duration) -> Option<ExitStatus> {
         let deadline = Instant::now() + within;
