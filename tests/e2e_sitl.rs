@@ -241,13 +241,41 @@ fn a_start_that_fails_for_one_aircraft_puts_every_aircraft_in_rtl() {
     assert!(f.plan["uavs"].as_array().is_some_and(|u| u.len() == 3), "the plan is written");
 }
 
-/// All or nothing with a spoofer (issue 19): a second sender claiming uav2's system id
-/// appears after the uploads, just before the start. uav2's start is refused (an identity
-/// conflict: nothing is sent to a contested id), so every aircraft is commanded RTL: uav1
-/// and uav3, which had started, end in RTL, confirmed; uav2 never leaves its loiter (its
-/// RTL is refused too, named in the error). The spoofer is sent no mission message.
-#[test]
-fn a_spoofer_at_the_start_leaves_no_aircraft_flying_the_mission_unattended() {
+/// When the spoofer of [`fly_with_spoofer`] appears.
+#[derive(Clone, Copy, PartialEq)]
+enum When {
+    /// Before the aircraft: it is heard first for uav2's system id.
+    BeforeTheWait,
+    /// Once `fly` has printed the three verified uploads, before the start.
+    AtTheStart,
+    /// Once `fly` has printed that every aircraft started.
+    InFlight,
+}
+
+struct Spoofed {
+    status: std::process::ExitStatus,
+    out: String,
+    events: Vec<serde_json::Value>,
+    /// The types of the messages the spoofer was sent.
+    sent: Vec<String>,
+    plan: Option<serde_json::Value>,
+    report: Option<serde_json::Value>,
+}
+
+impl Spoofed {
+    fn modes(&self, id: &str) -> Vec<&str> {
+        self.events
+            .iter()
+            .filter(|e| e["event"] == "mode" && e["uav"] == id)
+            .map(|e| e["mode"].as_str().unwrap())
+            .collect()
+    }
+}
+
+/// The paper mission flown with a second sender claiming uav2's system id
+/// (`sitl/tools/spoofer.py`: HEARTBEATs from its own port, logging what it is sent),
+/// appearing `when`.
+fn fly_with_spoofer(when: When, wait_s: &str) -> Spoofed {
     let dir = tempfile::tempdir().unwrap();
     let (plan_path, report_path, log, spoof_log) = (
         dir.path().join("plan.json"),
@@ -259,13 +287,33 @@ fn a_spoofer_at_the_start_leaves_no_aircraft_flying_the_mission_unattended() {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_rendezvous"));
     cmd.arg("fly")
         .arg(&mission)
-        .args(["--link", "udpin:127.0.0.1:0", "--wait", "30", "--lead", "8"])
+        .args(["--link", "udpin:127.0.0.1:0", "--wait", wait_s, "--lead", "8"])
         .arg("--json")
         .arg(&plan_path)
         .arg("--report")
         .arg(&report_path);
     let mut gcs = FlyRun::start(cmd, Duration::from_secs(20));
     let port = gcs.port.clone();
+    let spoof = || {
+        let child = Command::new(python())
+            .arg(root().join("sitl/tools/spoofer.py"))
+            .args(["--gcs", &format!("127.0.0.1:{port}"), "--sysid", "2", "--log"])
+            .arg(&spoof_log)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let spoofer = Guard(child);
+        // Heard first: wait until its log exists (it opens it before its first heartbeat).
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while !spoof_log.exists() {
+            assert!(std::time::Instant::now() < deadline, "the spoofer did not start");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        spoofer
+    };
+    let mut spoofer = (when == When::BeforeTheWait).then(spoof);
+    std::thread::sleep(Duration::from_millis(if spoofer.is_some() { 300 } else { 0 }));
     let stubs = Command::new(python())
         .arg(root().join("sitl/launch.py"))
         .arg(&mission)
@@ -277,52 +325,97 @@ fn a_spoofer_at_the_start_leaves_no_aircraft_flying_the_mission_unattended() {
         .spawn()
         .unwrap();
     let stubs = Guard(stubs);
-    assert!(gcs.wait_for_lines("items uploaded and verified", 3, FLIGHT_TIMEOUT), "no uploads:\n{}", gcs.output);
-    let spoofer = Command::new(python())
-        .arg(root().join("sitl/tools/spoofer.py"))
-        .args(["--gcs", &format!("127.0.0.1:{port}"), "--sysid", "2", "--log"])
-        .arg(&spoof_log)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let spoofer = Guard(spoofer);
+    let trigger = match when {
+        When::BeforeTheWait => None,
+        When::AtTheStart => Some(("items uploaded and verified", 3)),
+        When::InFlight => Some(("all UAVs started", 1)),
+    };
+    if let Some((needle, n)) = trigger {
+        assert!(gcs.wait_for_lines(needle, n, FLIGHT_TIMEOUT), "no {needle:?}:\n{}", gcs.output);
+        spoofer = Some(spoof());
+    }
     let status = gcs.wait(FLIGHT_TIMEOUT).unwrap_or_else(|| panic!("fly did not finish:\n{}", gcs.output));
     drop(spoofer);
     drop(stubs);
-    let out = &gcs.output;
-    assert_eq!(status.code(), Some(1), "{out}");
-    let err = out.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{out}"));
-    assert!(err.contains("start failed") && err.contains("uav2 (sysid 2)"), "{err}");
-    assert!(err.contains("every UAV commanded RTL: uav1, uav3 in RTL (acknowledged and shown); not: uav2"), "{err}");
-    println!("{err}");
-    let events: Vec<serde_json::Value> =
-        std::fs::read_to_string(&log).unwrap().lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
-    for id in ["uav1", "uav2", "uav3"] {
-        let modes: Vec<&str> = events
-            .iter()
-            .filter(|e| e["event"] == "mode" && e["uav"] == id)
-            .map(|e| e["mode"].as_str().unwrap())
-            .collect();
-        if id == "uav2" {
-            assert_eq!(modes.last(), Some(&"LOITER"), "uav2 stays in its loiter: {modes:?}\n{out}");
-            assert!(!modes.contains(&"AUTO"), "uav2 never started: {modes:?}\n{out}");
-        } else {
-            assert_eq!(modes.last(), Some(&"RTL"), "{id} ends in RTL: {modes:?}\n{out}");
-            assert!(modes.contains(&"AUTO"), "{id} had started: {modes:?}\n{out}");
-        }
-    }
-    let got: Vec<String> = std::fs::read_to_string(&spoof_log)
+    let events = std::fs::read_to_string(&log).unwrap().lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    let sent = std::fs::read_to_string(&spoof_log)
         .unwrap_or_default()
         .lines()
         .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
         .filter_map(|v| v["type"].as_str().map(str::to_string))
         .collect();
-    assert!(!got.iter().any(|t| t.starts_with("MISSION_")), "the spoofer was sent {got:?}");
-    assert!(read(&report_path)["uavs"].as_array().is_some_and(|u| u.len() == 3), "the report is written");
-    assert!(read(&plan_path)["uavs"].as_array().is_some_and(|u| u.len() == 3), "the plan is written");
+    let read = |p: &Path| std::fs::read_to_string(p).ok().and_then(|t| serde_json::from_str(&t).ok());
+    Spoofed {
+        status,
+        out: std::mem::take(&mut gcs.output),
+        events,
+        sent,
+        plan: read(&plan_path),
+        report: read(&report_path),
+    }
 }
 
-fn read(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+/// Every message the spoofer was sent is from the GCS's own traffic (its heartbeat and
+/// requests to the system id), none of the mission protocol.
+fn sent_no_mission(f: &Spoofed) {
+    assert!(!f.sent.iter().any(|t| t.starts_with("MISSION_")), "the spoofer was sent {:?}\n{}", f.sent, f.out);
+}
+
+/// All or nothing with a spoofer (issue 19), at the start: it appears after the uploads.
+/// uav2's start is refused (an identity conflict: nothing is sent to a contested id), so
+/// every aircraft is commanded RTL: uav1 and uav3, which had started, end in RTL,
+/// confirmed; uav2 never leaves its loiter (its RTL is refused too, named in the error).
+#[test]
+fn a_spoofer_at_the_start_leaves_no_aircraft_flying_the_mission_unattended() {
+    let f = fly_with_spoofer(When::AtTheStart, "30");
+    let out = &f.out;
+    assert_eq!(f.status.code(), Some(1), "{out}");
+    let err = out.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{out}"));
+    assert!(err.contains("start failed") && err.contains("uav2 (sysid 2)"), "{err}");
+    assert!(err.contains("every UAV commanded RTL: uav1, uav3 in RTL (acknowledged and shown); not: uav2"), "{err}");
+    println!("{err}");
+    for id in ["uav1", "uav3"] {
+        let modes = f.modes(id);
+        assert_eq!(modes.last(), Some(&"RTL"), "{id} ends in RTL: {modes:?}\n{out}");
+        assert!(modes.contains(&"AUTO"), "{id} had started: {modes:?}\n{out}");
+    }
+    let modes = f.modes("uav2");
+    assert_eq!(modes.last(), Some(&"LOITER"), "uav2 stays in its loiter: {modes:?}\n{out}");
+    assert!(!modes.contains(&"AUTO"), "uav2 never started: {modes:?}\n{out}");
+    sent_no_mission(&f);
+    assert!(f.report.as_ref().is_some_and(|r| r["uavs"].as_array().is_some_and(|u| u.len() == 3)), "report");
+    assert!(f.plan.as_ref().is_some_and(|p| p["uavs"].as_array().is_some_and(|u| u.len() == 3)), "plan");
+}
+
+/// Heard first for uav2's id, the spoofer holds it: the real uav2 is the rival, the id is
+/// in conflict the whole wait, and `fly` gives up before it sends any aircraft anything
+/// (no mode change, no upload), naming the conflict.
+#[test]
+fn a_spoofer_before_the_wait_gets_nothing_and_no_aircraft_is_commanded() {
+    let f = fly_with_spoofer(When::BeforeTheWait, "10");
+    let out = &f.out;
+    assert_eq!(f.status.code(), Some(1), "{out}");
+    let err = out.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{out}"));
+    assert!(err.contains("not ready to plan") && err.contains("uav2 (sysid 2): identity conflict"), "{err}");
+    println!("{err}");
+    for id in ["uav1", "uav2", "uav3"] {
+        assert!(f.modes(id).is_empty(), "{id} was commanded: {:?}\n{out}", f.modes(id));
+        let uploads = f.events.iter().filter(|e| e["event"] == "mission_changed" && e["uav"] == id).count();
+        assert!(uploads <= 1, "{id}: a mission was uploaded (only its boot mission expected)\n{out}");
+    }
+    sent_no_mission(&f);
+}
+
+/// In flight the spoofer changes nothing: the id is in conflict (commands to uav2 would be
+/// refused) but its own frames never reach the flight; every aircraft arrives together.
+#[test]
+fn a_spoofer_in_flight_does_not_stop_the_rendezvous() {
+    let f = fly_with_spoofer(When::InFlight, "30");
+    let out = &f.out;
+    assert!(f.status.success(), "{out}");
+    assert!(out.contains("identity conflict"), "the conflict is seen and logged:\n{out}");
+    let spread = f.report.as_ref().and_then(|r| r["spread_s"].as_f64()).unwrap_or_else(|| panic!("{out}"));
+    println!("a spoofer in flight: spread {spread:.3} s");
+    assert!(spread < 1.0, "spread {spread:.3} s\n{out}");
+    sent_no_mission(&f);
 }

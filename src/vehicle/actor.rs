@@ -60,11 +60,7 @@ impl Request {
 
 /// The error for a vehicle whose system id is in conflict, if it is.
 fn conflict_error(s: &VehicleState) -> Option<MissionError> {
-    s.identity_conflict.as_ref().map(|c| MissionError::IdentityConflict {
-        kept: c.kept,
-        rival: c.rival,
-        silence: s.conflict_silence,
-    })
+    s.conflict_error()
 }
 
 /// An upload that was read back and verified.
