@@ -249,19 +249,15 @@ impl VehicleState {
         self.armed && self.system_status == MavState::MAV_STATE_ACTIVE as u8
     }
 
-    /// The error for anything sent to this vehicle while its system id is in conflict, if it
-    /// is (uploads and commands are refused meanwhile).
+    /// The error of anything sent while its system id is in conflict (refused meanwhile).
     pub fn conflict_error(&self) -> Option<crate::upload::MissionError> {
-        self.identity_conflict.as_ref().map(|c| crate::upload::MissionError::IdentityConflict {
-            kept: c.kept,
-            rival: c.rival,
-            silence: self.conflict_silence,
-        })
+        let silence = self.conflict_silence;
+        let c = self.identity_conflict.as_ref()?;
+        Some(crate::upload::MissionError::IdentityConflict { kept: c.kept, rival: c.rival, silence })
     }
 
     /// What the vehicle lacks to be planned from, for error messages; `None` when ready. A
-    /// system id in conflict comes first: which address is the vehicle is not known, so
-    /// nothing it reports can be planned from.
+    /// system id in conflict first: which address is the vehicle is not known.
     pub fn not_ready(&self) -> Option<String> {
         if let Some(e) = self.conflict_error() {
             return Some(e.to_string());
