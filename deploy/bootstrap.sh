@@ -16,12 +16,20 @@ have_libclang() {
   [ -n "${LIBCLANG_PATH:-}" ] && compgen -G "${LIBCLANG_PATH}/libclang*.so*" >/dev/null
 }
 
-if ! have_libclang; then
+# Installs Debian package $1 when run as root on a Debian machine (saying why: $2) and
+# returns 0; otherwise returns 1 and the caller says what to do.
+apt_install() {
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-    echo "bootstrap: installing libclang-dev (needed by the qhull crate's bindgen)" >&2
+    echo "bootstrap: installing $1 ($2)" >&2
     apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libclang-dev >/dev/null
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$1" >/dev/null
   else
+    return 1
+  fi
+}
+
+if ! have_libclang; then
+  if ! apt_install libclang-dev "needed by the qhull crate's bindgen"; then
     echo "bootstrap: libclang is missing; run: sudo apt-get install -y libclang-dev" >&2
     exit 1
   fi
@@ -30,11 +38,7 @@ fi
 # Debian's headless Chromium, for the status-page test (tests/service_e2e.rs); without it
 # that check is skipped with a message, everything else runs.
 if [ ! -x /usr/bin/chromium ]; then
-  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-    echo "bootstrap: installing chromium (the status page test opens the page headless)" >&2
-    apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
-  else
+  if ! apt_install chromium "the status page test opens the page headless"; then
     echo "bootstrap: chromium is missing, the status page test will be skipped; to run it: sudo apt-get install -y chromium" >&2
   fi
 fi
@@ -42,11 +46,7 @@ fi
 # socat, for the flights over serial links (tests/e2e_links.rs: a pty pair per aircraft, as
 # a telemetry radio's port would be); without it that test is skipped with a message.
 if ! command -v socat >/dev/null; then
-  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-    echo "bootstrap: installing socat (the serial-link flight test makes pty pairs with it)" >&2
-    apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq socat >/dev/null
-  else
+  if ! apt_install socat "the serial-link flight test makes pty pairs with it"; then
     echo "bootstrap: socat is missing, the serial-link flight test will be skipped; to run it: sudo apt-get install -y socat" >&2
   fi
 fi
@@ -57,9 +57,7 @@ if [ -f "$here/sitl/requirements.txt" ]; then
   want="$(cat "$here/sitl/requirements.txt" "$here/sitl/requirements-router.txt" | sha256sum | cut -d' ' -f1)"
   if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
     if ! python3 -m venv "$venv" 2>/dev/null; then
-      if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-        apt-get update -qq
-        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv >/dev/null
+      if apt_install python3-venv "the stubs' virtual environment"; then
         python3 -m venv "$venv"
       else
         echo "bootstrap: python3 venv is missing; run: sudo apt-get install -y python3-venv" >&2

@@ -263,6 +263,13 @@ struct Spoofed {
 }
 
 impl Spoofed {
+    /// `fly`'s error line, asserting it exited 1.
+    fn error(&self) -> &str {
+        let out = &self.out;
+        assert_eq!(self.status.code(), Some(1), "{out}");
+        out.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{out}"))
+    }
+
     fn modes(&self, id: &str) -> Vec<&str> {
         self.events
             .iter()
@@ -368,9 +375,7 @@ fn sent_no_mission(f: &Spoofed) {
 #[test]
 fn a_spoofer_at_the_start_leaves_no_aircraft_flying_the_mission_unattended() {
     let f = fly_with_spoofer(When::AtTheStart, "30");
-    let out = &f.out;
-    assert_eq!(f.status.code(), Some(1), "{out}");
-    let err = out.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{out}"));
+    let (out, err) = (&f.out, f.error());
     assert!(err.contains("start failed") && err.contains("uav2 (sysid 2)"), "{err}");
     assert!(err.contains("every UAV commanded RTL: uav1, uav3 in RTL (acknowledged and shown); not: uav2"), "{err}");
     println!("{err}");
@@ -393,9 +398,7 @@ fn a_spoofer_at_the_start_leaves_no_aircraft_flying_the_mission_unattended() {
 #[test]
 fn a_spoofer_before_the_wait_gets_nothing_and_no_aircraft_is_commanded() {
     let f = fly_with_spoofer(When::BeforeTheWait, "10");
-    let out = &f.out;
-    assert_eq!(f.status.code(), Some(1), "{out}");
-    let err = out.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{out}"));
+    let (out, err) = (&f.out, f.error());
     assert!(err.contains("not ready to plan") && err.contains("uav2 (sysid 2): identity conflict"), "{err}");
     println!("{err}");
     for id in ["uav1", "uav2", "uav3"] {
