@@ -121,14 +121,15 @@ pub fn shortcut_path(
     GraphPath { length: graph.path_metres(&nodes), nodes }
 }
 
-/// Band searches per UAV: the first, and repairs that forbid the node of the route nearest
-/// to where its smoothing failed (an arc through an obstacle, a pinch of the profile).
+/// Band searches per UAV and clearance ([`BAND_WIDENINGS`]): the first, and repairs that
+/// forbid the node of the route nearest to where its smoothing failed (an arc through an
+/// obstacle, a pinch of the profile).
 pub const BAND_REPAIR_ROUNDS: usize = 12;
 
 /// The route of the band search ([`bands::band_route`]) for UAV `u` at graph node `node`, as
 /// its one candidate, if it has one and it is flyable at every airspeed of `speeds`. Where
 /// the smoothed route fails near a node of it, that node is forbidden and the search runs
-/// again, at most [`BAND_REPAIR_ROUNDS`] searches in all.
+/// again, at most [`BAND_REPAIR_ROUNDS`] searches per clearance of [`BAND_WIDENINGS`].
 fn band_candidate(
     graph: &WaypointGraph,
     obstacles: &ObstacleIndex,
@@ -140,20 +141,47 @@ fn band_candidate(
 ) -> Result<UavPaths, BandFailure> {
     let a = &u.aircraft;
     let slopes = climb_weights(a).scaled(bands::BAND_GRADIENT_SHARE);
-    let field = bands::BandField { obstacles, bounds, clearance: a.clearance_m, slopes };
-    let mut forbidden = FxHashSet::default();
+    // The widest turns are those at the fastest airspeed smoothed.
+    let fastest = speeds.iter().copied().fold(a.airspeed_mps, f64::max);
+    let turns = Some((crate::scenario::Aircraft { airspeed_mps: fastest, ..*a }, Some(u.course())));
     let mut failure = BandFailure { routes: 0, last: None };
+    for widen in BAND_WIDENINGS {
+        let clearance = a.clearance_m * (1.0 + widen);
+        let field = bands::BandField { obstacles, bounds, clearance, slopes, turns };
+        if let Some(paths) = band_candidate_at(graph, &field, u, node, speeds, to_go, &mut failure) {
+            return Ok(paths);
+        }
+    }
+    Err(failure)
+}
+
+/// The clearances the band search keeps, in turn: the aircraft's times one plus each of
+/// these. Where no route kept at the aircraft's own clearance is flyable when smoothed (its
+/// turns, wider than the corridors between the nodes, cut into obstacles), routes through
+/// wider gaps (the smoothed path is still checked at the aircraft's own).
+pub const BAND_WIDENINGS: [f64; 2] = [0.0, 1.0];
+
+/// [`band_candidate`] with one band field: `None` when its repairs are used up, `failure`
+/// counting on.
+fn band_candidate_at(
+    graph: &WaypointGraph,
+    field: &bands::BandField,
+    u: &crate::scenario::UavSpec,
+    node: u32,
+    speeds: &[f64],
+    to_go: &[f64],
+    failure: &mut BandFailure,
+) -> Option<UavPaths> {
+    let (obstacles, bounds) = (field.obstacles, field.bounds);
+    let mut forbidden = FxHashSet::default();
     let mut legs = bands::BandLegs::default();
     for _ in 0..BAND_REPAIR_ROUNDS {
-        let Some(route) = bands::band_route(graph, &field, node, graph.target_node, &forbidden, &mut legs, to_go)
-        else {
-            return Err(failure);
-        };
+        let route = bands::band_route(graph, field, node, graph.target_node, &forbidden, &mut legs, to_go)?;
         failure.routes += 1;
         let near = match band_route_fails_near(&route, u, speeds, obstacles, bounds) {
             Ok(smoothed) => {
                 let path = GraphPath { length: graph.path_metres(&route.nodes), nodes: route.nodes };
-                return Ok(UavPaths {
+                return Some(UavPaths {
                     id: u.id.clone(),
                     candidates: vec![path.clone()],
                     shortcuts: vec![path],
@@ -172,10 +200,10 @@ fn band_candidate(
         let d = |k: usize| (route.waypoints[k].xy() - near).norm();
         let nearest = (1..route.nodes.len().saturating_sub(1)).min_by(|&i, &j| d(i).total_cmp(&d(j)));
         if !nearest.is_some_and(|k| forbidden.insert(route.nodes[k])) {
-            return Err(failure);
+            return None;
         }
     }
-    Err(failure)
+    None
 }
 
 /// Why the band search gave a UAV no candidate: how many routes with an altitude profile it

@@ -10,6 +10,8 @@
 //! through the graph to the target ([`ground_to_go`], one Dijkstra for all UAVs), which on
 //! the dense fields expands a tenth of the labels the straight-line distance did. A repair
 //! searches again with a few nodes forbidden, on the edges already sampled ([`BandLegs`]).
+//! A route does not turn back at a node ([`MAX_CORNER_TURN_RAD`]), and its shortcut drops
+//! the waypoints where the smoother would fly a loop, where it can ([`ease_loops`]).
 //!
 //! The k-best search ([`super::kbest`]) ranks routes by their climb-costed weight; where none
 //! of its candidates has an altitude profile (dense 3-D fields, where the Voronoi graph
@@ -19,9 +21,11 @@ use crate::geometry::{ObstacleIndex, Vec3};
 use crate::plan::flyable::altitudes::{self, Set};
 use crate::plan::flyable::envelope::SlopeLimits;
 use crate::plan::flyable::profile::PROFILE_EXTRA_MARGIN_M;
+use crate::plan::flyable::smooth::smooth_geometry;
+use crate::plan::flyable::transitions::TransitionKind;
 use crate::plan::graph::WaypointGraph;
 use crate::plan::search::shortcut::{MAX_BLOCKED_LOOKAHEAD, SHORTCUT_EXTRA_CLEARANCES};
-use crate::scenario::Bounds;
+use crate::scenario::{Aircraft, Bounds};
 use rustc_hash::{FxHashMap, FxHashSet};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -55,6 +59,9 @@ pub struct BandField<'a> {
     pub clearance: f64,
     /// The gradients of the search ([`BAND_GRADIENT_SHARE`] of the aircraft's).
     pub slopes: SlopeLimits,
+    /// The aircraft at the airspeed of its widest turns, and its course at the start: the
+    /// turns [`ease_loops`] smooths the route's corners with.
+    pub turns: Option<(Aircraft, Option<Vec3>)>,
 }
 
 impl BandField<'_> {
@@ -258,6 +265,9 @@ pub fn band_route(
             if v == parent_node || forbidden.contains(&v) || !to_go[v as usize].is_finite() {
                 continue;
             }
+            if parent_node != u32::MAX && reverses(nodes[parent_node as usize], nodes[u as usize], nodes[v as usize]) {
+                continue;
+            }
             let leg = legs.entry((u, v)).or_insert_with(|| field.leg(nodes[u as usize], nodes[v as usize], margin));
             let mut next = field.forward(&set, leg);
             if v == target {
@@ -299,6 +309,18 @@ pub fn band_route(
     }
     chain.reverse();
     shortcut_route(graph, field, &chain, legs)
+}
+
+/// Largest change of ground course at one node of a band route, rad: a sharper corner
+/// turns the track back on itself, which the aircraft flies only as a loop of its turn
+/// radius (the search would use such zigzags between nearby nodes to gain run for a climb).
+pub const MAX_CORNER_TURN_RAD: f64 = 2.0 * std::f64::consts::FRAC_PI_3;
+
+/// Whether the ground course `a -> b -> c` turns by more than [`MAX_CORNER_TURN_RAD`] at `b`.
+fn reverses(a: Vec3, b: Vec3, c: Vec3) -> bool {
+    let (q1, q2) = ((b - a).xy(), (c - b).xy());
+    let n = q1.norm() * q2.norm();
+    n > 0.0 && q1.dot(&q2) < n * MAX_CORNER_TURN_RAD.cos()
 }
 
 /// Per node of `graph`, the length on the ground of its shortest route to `target` (infinite
@@ -389,6 +411,7 @@ fn shortcut_route(
         set = reach;
         i = j;
     }
+    ease_loops(field, &p, &back, &mut kept, &mut legs);
     let mut ground = vec![0.0];
     for w in kept.windows(2) {
         ground.push(ground.last().expect("start") + (p[w[1]] - p[w[0]]).xy().norm());
@@ -398,6 +421,60 @@ fn shortcut_route(
         nodes: kept.iter().map(|&k| chain[k]).collect(),
         waypoints: kept.iter().zip(&z).map(|(&k, &z)| Vec3::new(p[k].x, p[k].y, z)).collect(),
     })
+}
+
+/// Drops kept waypoints where the smoother would fly a loop ([`TransitionKind::Loop`]: a
+/// corner whose neighbouring legs are shorter than its turn needs, as a route through a
+/// dense field's Voronoi nodes has many), so that the corner merges with its neighbour
+/// into one turn: of the loop's waypoint, the next one and the one before, the first whose
+/// removal leaves a ground leg from which every later kept waypoint is still reached
+/// within the gradients and `back` (the raw route's sets). `legs` follows `kept`.
+fn ease_loops(field: &BandField, p: &[Vec3], back: &[Set], kept: &mut Vec<usize>, legs: &mut Vec<Leg>) {
+    let Some((aircraft, course)) = &field.turns else { return };
+    let margin = field.clearance + PROFILE_EXTRA_MARGIN_M;
+    let z0 = p[0].z;
+    // Every kept waypoint still reached from the start through `legs`.
+    let reached = |kept: &[usize], legs: &[Leg]| {
+        let mut set = vec![(z0, z0)];
+        legs.iter().zip(&kept[1..]).all(|(leg, &k)| {
+            set = altitudes::meet(&field.forward(&set, leg), &back[k]);
+            !set.is_empty()
+        })
+    };
+    for _ in 0..kept.len() {
+        let w: Vec<Vec3> = kept.iter().map(|&k| p[k]).collect();
+        let Ok(path) = smooth_geometry(&w, *course, aircraft) else { return };
+        // Kept index of each waypoint the smoother kept (it drops ones under a metre apart).
+        let mut at = Vec::with_capacity(path.waypoints.len());
+        let mut next = 0;
+        for q in &path.waypoints {
+            let Some(off) = w[next..].iter().position(|v| v.x == q.x && v.y == q.y) else { return };
+            next += off;
+            at.push(next);
+        }
+        let loops = path.turns.iter().filter(|t| t.kind() == TransitionKind::Loop).map(|t| at[t.waypoint]);
+        let mut eased = false;
+        'turns: for m in loops.collect::<Vec<_>>() {
+            for c in [m, m + 1, m.saturating_sub(1)] {
+                if c == 0 || c + 1 >= kept.len() {
+                    continue;
+                }
+                let leg = field.leg(p[kept[c - 1]], p[kept[c + 1]], margin);
+                let mut k2 = kept.clone();
+                k2.remove(c);
+                let mut l2 = legs.clone();
+                l2.splice(c - 1..=c, [leg]);
+                if reached(&k2, &l2) {
+                    (*kept, *legs) = (k2, l2);
+                    eased = true;
+                    break 'turns;
+                }
+            }
+        }
+        if !eased {
+            return;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -444,6 +521,80 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A level route along two sides of a square whose nodes step sideways every 20 m (as
+    /// a dense field's Voronoi nodes do): the smoother flies a loop at such corners. Eased,
+    /// no loop is left and the ends stay; with a tower inside the square's corner, which
+    /// the eased legs would cut, fewer loops are left and no kept leg passes the tower.
+    #[test]
+    fn ease_loops_merges_corners_whose_legs_are_too_short_for_the_turn() {
+        let aircraft = Aircraft::default();
+        let side = |k: usize| 6.0 * (k % 2) as f64;
+        let mut p: Vec<Vec3> = (0..=15).map(|k| Vec3::new(20.0 * k as f64, side(k), 100.0)).collect();
+        p.extend((1..=15).map(|k| Vec3::new(300.0 + side(k), 20.0 * k as f64, 100.0)));
+        let loops = |kept: &[usize]| {
+            let w: Vec<Vec3> = kept.iter().map(|&k| p[k]).collect();
+            let path = smooth_geometry(&w, Some(Vec3::x()), &aircraft).expect("smooths");
+            path.turns.iter().filter(|t| t.kind() == TransitionKind::Loop).count()
+        };
+        for tower in [false, true] {
+            let obstacles = ObstacleIndex::new(if tower {
+                vec![crate::geometry::Obstacle::Cylinder {
+                    cx: 260.0,
+                    cy: 40.0,
+                    radius: 5.0,
+                    base_z: 0.0,
+                    top_z: 1000.0,
+                }]
+            } else {
+                Vec::new()
+            });
+            let bounds = Bounds::UNBOUNDED;
+            let turns = Some((aircraft, Some(Vec3::x())));
+            let slopes = SlopeLimits::of(&aircraft);
+            let field = BandField { obstacles: &obstacles, bounds: &bounds, clearance: 15.0, slopes, turns };
+            let margin = field.clearance + PROFILE_EXTRA_MARGIN_M;
+            let mut kept: Vec<usize> = (0..p.len()).collect();
+            let mut legs: Vec<Leg> = p.windows(2).map(|w| field.leg(w[0], w[1], margin)).collect();
+            assert!(legs.iter().flatten().all(|(_, free)| !free.is_empty()), "the raw route is clear");
+            let before = loops(&kept);
+            assert!(before > 10, "the zigzag makes loops: {before}");
+            let back = vec![vec![(-1e9, 1e9)]; p.len()];
+            ease_loops(&field, &p, &back, &mut kept, &mut legs);
+            assert_eq!((kept[0], *kept.last().unwrap()), (0, p.len() - 1));
+            assert_eq!(legs.len(), kept.len() - 1);
+            for w in kept.windows(2) {
+                let leg = field.leg(p[w[0]], p[w[1]], margin);
+                assert!(leg.iter().all(|(_, free)| !free.is_empty()), "leg {w:?} passes the tower");
+            }
+            let after = loops(&kept);
+            if tower {
+                assert!(after < before && kept.len() > 3, "{after} loops of {before}, kept {kept:?}");
+            } else {
+                assert_eq!(after, 0, "kept {kept:?}");
+            }
+        }
+    }
+
+    /// Corners of more than [`MAX_CORNER_TURN_RAD`] are a reversal; gentler ones are not.
+    #[test]
+    fn a_corner_that_turns_back_reverses() {
+        let (a, b) = (Vec3::zeros(), Vec3::new(10.0, 0.0, 0.0));
+        let at = |deg: f64| {
+            let t = deg.to_radians();
+            b + Vec3::new(t.cos(), t.sin(), 0.0) * 10.0
+        };
+        assert!(!reverses(a, b, at(0.0)));
+        assert!(!reverses(a, b, at(119.0)));
+        assert!(!reverses(a, b, at(-119.0)));
+        assert!(reverses(a, b, at(121.0)));
+        assert!(reverses(a, b, at(-150.0)));
+        assert!(reverses(a, b, at(180.0)));
+        // Heights do not count: a climb straight on is no corner.
+        assert!(!reverses(a, b, Vec3::new(20.0, 0.0, 50.0)));
+        // Nor does a node above another (no ground course).
+        assert!(!reverses(a, b, Vec3::new(10.0, 0.0, 30.0)));
     }
 
     /// The walk of [`subset`] against the definition, on sets of a few intervals.
