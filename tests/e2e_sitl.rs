@@ -246,6 +246,12 @@ fn a_start_that_fails_for_one_aircraft_puts_every_aircraft_in_rtl() {
 enum When {
     /// Before the aircraft: it is heard first for uav2's system id.
     BeforeTheWait,
+    /// Once `fly` has heard the three aircraft: while it waits for them to be ready, reads
+    /// their limits, holds them or plans (whichever it is at then).
+    DuringTheWait,
+    /// Once `fly` has printed that it is uploading: uav2's link is slowed (150 ms each way,
+    /// the stub's `--delay`) so that its upload is under way for seconds.
+    DuringTheUpload,
     /// Once `fly` has printed the three verified uploads, before the start.
     AtTheStart,
     /// Once `fly` has printed that every aircraft started.
@@ -326,6 +332,7 @@ fn fly_with_spoofer(when: When, wait_s: &str) -> Spoofed {
         .arg(&mission)
         .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", SPEEDUP, "--log"])
         .arg(&log)
+        .args(if when == When::DuringTheUpload { &["--args-for", "uav2=--delay 150"][..] } else { &[] })
         .args(["--", "--armed"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -334,6 +341,8 @@ fn fly_with_spoofer(when: When, wait_s: &str) -> Spoofed {
     let stubs = Guard(stubs);
     let trigger = match when {
         When::BeforeTheWait => None,
+        When::DuringTheWait => Some(("3 UAVs heard", 1)),
+        When::DuringTheUpload => Some(("; uploading", 1)),
         When::AtTheStart => Some(("items uploaded and verified", 3)),
         When::InFlight => Some(("all UAVs started", 1)),
     };
@@ -405,6 +414,47 @@ fn a_spoofer_before_the_wait_gets_nothing_and_no_aircraft_is_commanded() {
         assert!(f.modes(id).is_empty(), "{id} was commanded: {:?}\n{out}", f.modes(id));
         let uploads = f.events.iter().filter(|e| e["event"] == "mission_changed" && e["uav"] == id).count();
         assert!(uploads <= 1, "{id}: a mission was uploaded (only its boot mission expected)\n{out}");
+    }
+    sent_no_mission(&f);
+}
+
+/// No aircraft of `f` was ever put in AUTO (none started a mission).
+fn none_started(f: &Spoofed) {
+    for id in ["uav1", "uav2", "uav3"] {
+        assert!(!f.modes(id).contains(&"AUTO"), "{id} was started: {:?}\n{}", f.modes(id), f.out);
+    }
+}
+
+/// Appearing once the aircraft are heard, the spoofer makes uav2's id contested for the
+/// rest of the flight: whichever stage `fly` is at then (the wait, the limits, the hold,
+/// the planning), it gives up naming the conflict, with no aircraft started and nothing of
+/// the mission protocol sent to the spoofer.
+#[test]
+fn a_spoofer_during_the_wait_stops_fly_before_any_start() {
+    let f = fly_with_spoofer(When::DuringTheWait, "10");
+    let err = f.error();
+    assert!(err.contains("uav2") && err.contains("identity conflict"), "{err}\n{}", f.out);
+    println!("{err}");
+    none_started(&f);
+    sent_no_mission(&f);
+}
+
+/// Appearing while uav2's upload is under way, the spoofer makes `fly` abandon that upload
+/// (an exchange with a contested id stops at once): `fly` gives up naming uav2 and the
+/// conflict, no aircraft is started (uav1 and uav3, whose uploads went through, stay in
+/// their loiters), and no item went to the spoofer.
+#[test]
+fn a_spoofer_during_the_upload_stops_it_and_no_aircraft_is_started() {
+    let f = fly_with_spoofer(When::DuringTheUpload, "30");
+    let (out, err) = (&f.out, f.error());
+    assert!(err.contains("uav2") && err.contains("identity conflict"), "{err}\n{out}");
+    println!("{err}");
+    // The upload was under way (an exchange running when the conflict began, not one refused
+    // before it started).
+    assert!(out.contains("system 2: exchange abandoned: identity conflict"), "{out}");
+    none_started(&f);
+    for id in ["uav1", "uav3"] {
+        assert_eq!(f.modes(id).last(), Some(&"LOITER"), "{id} is held: {:?}\n{out}", f.modes(id));
     }
     sent_no_mission(&f);
 }
