@@ -2,7 +2,8 @@
 //! paper mission. A flight requested with `POST /v1/flights` and polled until `arrived`
 //! (spread under 1 s), its plan exported as a QGroundControl plan, the status page in
 //! headless Chromium; then, with the same store, a service killed (`kill -9`) while a
-//! flight is in the air, restarted: that flight is `interrupted`, everything else served.
+//! flight is in the air, restarted: that flight is `interrupted`, everything else served; and a
+//! flight whose start one aircraft refuses: `aborted`, every aircraft in RTL.
 //!
 //! Needs the stubs' virtual environment (`deploy/bootstrap.sh`, which the README's test
 //! command runs first). The page check needs Debian's `chromium` (bootstrap installs it as
@@ -260,4 +261,33 @@ fn a_flight_through_the_api_then_a_kill_during_the_next() {
     });
     let kinds = s.get_json(&format!("/v1/flights/{third}/events"));
     assert!(kinds.as_array().unwrap().iter().any(|e| e["kind"] == "abort"), "{kinds}");
+}
+
+/// A start refused by one aircraft, through the API (issue 19): the flight ends `aborted`
+/// with the reason (which aircraft refused, and that every UAV was commanded RTL,
+/// acknowledged and shown), and every vehicle is in RTL.
+#[test]
+fn a_start_refused_by_one_aircraft_aborts_the_flight_for_all() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = mission("paper-3uav.toml");
+    let s = start(ServerOpts::new(dir.path()));
+    let _stubs = Stubs::launch_with(&paper, s.udp_port.unwrap(), SPEEDUP, &["--args-for", "uav2=--refuse-mode AUTO"]);
+    let r = s.post_mission("/v1/flights?wait=30", &paper);
+    assert_eq!(r.status, 202, "{}", r.text());
+    let id = r.json()["id"].as_i64().unwrap();
+    let f = poll(&s, &format!("/v1/flights/{id}"), FLIGHT_TIMEOUT, |v| {
+        v["status"].as_str().is_some_and(|s| ["arrived", "failed", "aborted"].contains(&s))
+    });
+    assert_eq!(f["status"], "aborted", "{f}\n{}", s.log());
+    let err = f["error"].as_str().unwrap();
+    assert!(err.contains("start failed") && err.contains("uav2 (sysid 2)"), "{err}");
+    assert!(err.contains("every UAV commanded RTL: uav1, uav2, uav3 in RTL (acknowledged and shown)"), "{err}");
+    println!("flight {id} aborted: {err}");
+    assert!(f["uavs"].as_array().unwrap().iter().all(|u| u["arrival_s"].is_null()), "{f}");
+    const ARDUPLANE_RTL: u64 = 11;
+    poll(&s, "/v1/vehicles", Duration::from_secs(10), |v| {
+        v.as_array().unwrap().iter().all(|x| x["custom_mode"].as_u64() == Some(ARDUPLANE_RTL))
+    });
+    let m = s.get("/metrics").text();
+    assert!(m.lines().any(|l| l == "rendezvous_flights{status=\"aborted\"} 1"), "{m}");
 }

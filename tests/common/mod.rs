@@ -388,10 +388,16 @@ pub fn python() -> PathBuf {
 
 impl Stubs {
     pub fn launch(mission: &Path, port: u16, speedup: &str) -> Stubs {
+        Stubs::launch_with(mission, port, speedup, &[])
+    }
+
+    /// [`Stubs::launch`] with more `launch.py` flags (`--args-for uav2=...`).
+    pub fn launch_with(mission: &Path, port: u16, speedup: &str, extra: &[&str]) -> Stubs {
         let child = Command::new(python())
             .arg(root().join("sitl/launch.py"))
             .arg(mission)
             .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", speedup])
+            .args(extra)
             // Aircraft already flying (armed, in the air), as `fly` requires, with their
             // default guidance: ArduPlane's.
             .args(["--", "--armed"])
