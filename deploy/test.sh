@@ -12,6 +12,8 @@ bash deploy/bootstrap.sh
 cores="$(nproc 2>/dev/null || echo 2)"
 export RUST_TEST_THREADS="${RUST_TEST_THREADS:-$(( cores > 3 ? cores : 3 ))}"
 cargo test --release --all-targets
+# The flight through a MAVProxy router, alone (it is #[ignore]d in the run above).
+cargo test --release --test e2e_links -- --ignored
 # The systemd unit, where systemd-analyze exists (a note otherwise).
 bash deploy/verify-unit.sh
 if [ -d sitl/tests ] && [ -x sitl/.venv/bin/python ]; then

@@ -8,6 +8,7 @@
 //! with a message on the terminal (a failure under `CI=true`, where bootstrap installs it).
 
 mod common;
+use common::flight::{Flight, check};
 use common::{FlyRun, Guard, python, root};
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -19,7 +20,7 @@ const UAVS: [&str; 3] = ["uav1", "uav2", "uav3"];
 
 /// One flight: `fly` with `links`, then what stands between (`middle`, given `fly`'s
 /// printed ports: a router), then the stubs each on their own GCS address (`gcs_for`);
-/// checked as `e2e_sitl` checks a UDP flight.
+/// checked as `e2e_sitl` checks a UDP flight (`common::flight::check`).
 fn fly_and_check(
     links: &[String],
     listening: Option<&str>,
@@ -60,31 +61,8 @@ fn fly_and_check(
     let status = status.unwrap_or_else(|| panic!("fly did not finish in {FLIGHT_TIMEOUT:?}:\n{output}"));
     drop(stubs);
     drop(router);
-    assert!(status.success(), "fly failed over {links:?}:\n{output}");
-    let read_json = |p: &Path| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}\n{output}", p.display())))
-            .unwrap()
-    };
-    let (plan, report) = (read_json(&plan_path), read_json(&report_path));
-    let events: Vec<serde_json::Value> =
-        std::fs::read_to_string(&log).unwrap().lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
-    let mut arrivals = Vec::new();
-    for u in plan["uavs"].as_array().unwrap() {
-        let id = u["id"].as_str().unwrap();
-        let items = u["mission_items"].as_array().unwrap();
-        let target_seq = items.len() as u64 - 2;
-        let reached = events
-            .iter()
-            .find(|e| e["event"] == "item_reached" && e["uav"] == id && e["seq"].as_u64() == Some(target_seq))
-            .unwrap_or_else(|| panic!("{id}: no MISSION_ITEM_REACHED for the target item {target_seq}\n{output}"));
-        arrivals.push(reached["sim_time_s"].as_f64().unwrap());
-        let r = report["uavs"].as_array().unwrap().iter().find(|r| r["id"] == id).unwrap();
-        assert_eq!(r["upload"]["items"].as_u64(), Some(items.len() as u64), "{id}: upload report");
-        assert!(r["arrival_s"].is_number(), "{id}: fly saw no arrival\n{output}");
-    }
-    let spread = arrivals.iter().cloned().fold(f64::MIN, f64::max) - arrivals.iter().cloned().fold(f64::MAX, f64::min);
+    let spread = check(&Flight::read(status, output, &plan_path, &report_path, &log), 1.0);
     println!("over {links:?}: arrival spread {spread:.3} s (sim)");
-    assert!(spread < 1.0, "arrival spread {spread:.3} s over {links:?}: {arrivals:?}\n{output}");
 }
 
 #[test]
@@ -145,7 +123,12 @@ fn paper_mission_flies_over_serial_links() {
 /// `fly`'s `udpin` port as its output. MAVProxy is itself a GCS on the same link (system
 /// 254 here): it sends its own heartbeats and asks the aircraft for their missions and
 /// parameters, which `fly` must not take for its own.
+///
+/// Flown alone (`deploy/test.sh` runs it with `--ignored` after the others): MAVProxy, a
+/// Python GCS relaying every frame, once delayed the items past the stub's upload timeout
+/// (8 s of its clock, 0.8 s of wall time at 10x) beside two other flights on 2 cores.
 #[test]
+#[ignore = "flown alone: deploy/test.sh runs it with --ignored after the other tests"]
 fn paper_mission_flies_through_a_mavproxy_router() {
     let mavproxy = root().join("sitl/.venv/bin/mavproxy.py");
     if !mavproxy.exists() {

@@ -6,6 +6,7 @@
 //! the README's test command runs first).
 
 mod common;
+use common::flight::{Flight, check};
 use common::{FlyRun, Guard, python, root};
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -13,14 +14,6 @@ use std::time::Duration;
 
 const SPEEDUP: &str = "10";
 const FLIGHT_TIMEOUT: Duration = Duration::from_secs(150);
-
-struct Flight {
-    fly_status: std::process::ExitStatus,
-    fly_output: String,
-    events: Vec<serde_json::Value>,
-    plan: serde_json::Value,
-    report: serde_json::Value,
-}
 
 fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
     let dir = tempfile::tempdir().unwrap();
@@ -56,56 +49,7 @@ fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
     let output = std::mem::take(&mut gcs.output);
     let status = status.unwrap_or_else(|| panic!("fly did not finish in {FLIGHT_TIMEOUT:?}:\n{output}"));
     drop(stubs);
-    let read_json = |p: &Path| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}\n{output}", p.display())))
-            .unwrap()
-    };
-    let events = std::fs::read_to_string(&log).unwrap().lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
-    Flight {
-        fly_status: status,
-        plan: read_json(&plan_path),
-        report: read_json(&report_path),
-        fly_output: output,
-        events,
-    }
-}
-
-/// The checks of the issue: every UAV arrives, the stubs' MISSION_ITEM_REACHED for the
-/// target item spread under 1 s of simulated time, and what was uploaded read back equal
-/// (fly verifies every upload by reading it back; here the stubs' own count agrees).
-fn check(f: &Flight, max_spread_s: f64) {
-    assert!(f.fly_status.success(), "fly failed:\n{}", f.fly_output);
-    let mut arrivals = Vec::new();
-    for u in f.plan["uavs"].as_array().unwrap() {
-        let id = u["id"].as_str().unwrap();
-        let items = u["mission_items"].as_array().unwrap();
-        let target_seq = items.len() as u64 - 2;
-        let reached = f
-            .events
-            .iter()
-            .find(|e| e["event"] == "item_reached" && e["uav"] == id && e["seq"].as_u64() == Some(target_seq))
-            .unwrap_or_else(|| {
-                panic!("{id}: no MISSION_ITEM_REACHED for the target item {target_seq}\n{}", f.fly_output)
-            });
-        arrivals.push((id.to_string(), reached["sim_time_s"].as_f64().unwrap()));
-        let count = f
-            .events
-            .iter()
-            .filter(|e| e["event"] == "mission_changed" && e["uav"] == id)
-            .filter_map(|e| e["count"].as_u64())
-            .next_back();
-        assert_eq!(count, Some(items.len() as u64), "{id}: the stub holds a different mission");
-        let r = f.report["uavs"].as_array().unwrap().iter().find(|r| r["id"] == id).unwrap();
-        assert_eq!(r["upload"]["items"].as_u64(), Some(items.len() as u64), "{id}: upload report");
-        assert!(r["arrival_s"].is_number(), "{id}: fly saw no arrival");
-    }
-    let times: Vec<f64> = arrivals.iter().map(|a| a.1).collect();
-    let spread = times.iter().cloned().fold(f64::MIN, f64::max) - times.iter().cloned().fold(f64::MAX, f64::min);
-    assert!(
-        spread < max_spread_s,
-        "arrival spread {spread:.3} s (sim) over {max_spread_s}: {arrivals:?}\n{}",
-        f.fly_output
-    );
+    Flight::read(status, output, &plan_path, &report_path, &log)
 }
 
 #[test]

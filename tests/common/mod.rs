@@ -2,6 +2,8 @@
 //! HTTP/1.1 client over `std::net::TcpStream` (no client crate needed), the SITL stubs.
 #![allow(dead_code)]
 
+pub mod flight;
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
