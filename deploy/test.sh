@@ -8,7 +8,7 @@ cd "$here"
 bash deploy/bootstrap.sh
 # Three tests at a time at least: the end-to-end ones mostly wait on simulated flights (a
 # flight keeps about a fifth of a 2-core machine busy), so on 2 cores a third thread
-# overlaps them (e2e_links 77 -> 39 s, e2e_sitl about 170 -> 115 s) without starving the stubs.
+# overlaps them (e2e_sitl's nine tests about 170 -> 115 s) without starving the stubs.
 cores="$(nproc 2>/dev/null || echo 2)"
 export RUST_TEST_THREADS="${RUST_TEST_THREADS:-$(( cores > 3 ? cores : 3 ))}"
 cargo test --release --all-targets

@@ -17,7 +17,8 @@ impl Flight {
     /// panic with the output where one is missing) and the stubs' log.
     pub fn read(status: std::process::ExitStatus, output: String, plan: &Path, report: &Path, log: &Path) -> Flight {
         let read_json = |p: &Path| -> serde_json::Value {
-            let text = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}\n{output}", p.display()));
+            let text =
+                std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e} (fly {status})\n{output}", p.display()));
             serde_json::from_str(&text).unwrap()
         };
         let events =
