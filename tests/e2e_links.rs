@@ -9,7 +9,7 @@
 
 mod common;
 use common::flight::{Flight, check};
-use common::{FlyRun, Guard, python, root};
+use common::{FlyRun, Guard, Stubs, python, root};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -42,20 +42,13 @@ fn fly_and_check(
         None => FlyRun::start_listening(cmd, Duration::from_secs(20), "", 0),
     };
     let router = middle(&ports);
-    let mut stubs = Command::new(python());
-    stubs.arg(root().join("sitl/launch.py")).arg(&mission);
+    let mut flags: Vec<String> = Vec::new();
     for (i, id) in UAVS.iter().enumerate() {
-        stubs.args(["--gcs-for", &format!("{id}={}", gcs_for(i, &ports))]);
+        flags.extend(["--gcs-for".to_string(), format!("{id}={}", gcs_for(i, &ports))]);
     }
-    let stubs = stubs
-        .args(["--speedup", SPEEDUP, "--log"])
-        .arg(&log)
-        .args(["--", "--armed"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let stubs = Guard(stubs);
+    flags.extend(["--speedup", SPEEDUP, "--log"].map(String::from));
+    flags.push(log.display().to_string());
+    let stubs = Stubs::spawn(&mission, flags);
     let status = gcs.wait(FLIGHT_TIMEOUT);
     let output = std::mem::take(&mut gcs.output);
     let status = status.unwrap_or_else(|| panic!("fly did not finish in {FLIGHT_TIMEOUT:?}:\n{output}"));

@@ -7,7 +7,7 @@
 
 mod common;
 use common::flight::{Flight, check};
-use common::{FlyRun, Guard, python, root};
+use common::{FlyRun, Guard, Stubs, python, root};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -31,20 +31,9 @@ fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
         .args(fly_args);
     let mut gcs = FlyRun::start(cmd, Duration::from_secs(20));
     let port = gcs.port.clone();
-    let stubs = Command::new(python())
-        .arg(root().join("sitl/launch.py"))
-        .arg(&mission)
-        .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", SPEEDUP, "--log"])
-        .arg(&log)
-        .args(stub_args)
-        // The stubs are aircraft already flying (armed, in the air), as `fly` requires, with
-        // their default guidance: ArduPlane's (L1, TECS, EAS2TAS).
-        .args(["--", "--armed"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let stubs = Guard(stubs);
+    let (gcs_url, log_arg) = (format!("udp:127.0.0.1:{port}"), log.display().to_string());
+    let flags = ["--gcs", &gcs_url, "--speedup", SPEEDUP, "--log", &log_arg];
+    let stubs = Stubs::spawn(&mission, flags.iter().chain(stub_args));
     let status = gcs.wait(FLIGHT_TIMEOUT);
     let output = std::mem::take(&mut gcs.output);
     let status = status.unwrap_or_else(|| panic!("fly did not finish in {FLIGHT_TIMEOUT:?}:\n{output}"));
@@ -271,18 +260,10 @@ fn fly_with_spoofer(when: When, wait_s: &str) -> Spoofed {
     };
     let mut spoofer = (when == When::BeforeTheWait).then(spoof);
     std::thread::sleep(Duration::from_millis(if spoofer.is_some() { 300 } else { 0 }));
-    let stubs = Command::new(python())
-        .arg(root().join("sitl/launch.py"))
-        .arg(&mission)
-        .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", SPEEDUP, "--log"])
-        .arg(&log)
-        .args(if when == When::DuringTheUpload { &["--args-for", "uav2=--delay 150"][..] } else { &[] })
-        .args(["--", "--armed"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let stubs = Guard(stubs);
+    let (gcs_url, log_arg) = (format!("udp:127.0.0.1:{port}"), log.display().to_string());
+    let slow: &[&str] = if when == When::DuringTheUpload { &["--args-for", "uav2=--delay 150"] } else { &[] };
+    let flags = ["--gcs", &gcs_url, "--speedup", SPEEDUP, "--log", &log_arg];
+    let stubs = Stubs::spawn(&mission, flags.iter().chain(slow));
     let trigger = match when {
         When::BeforeTheWait => None,
         When::DuringTheWait => Some(("3 UAVs heard", 1)),

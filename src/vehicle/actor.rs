@@ -58,11 +58,6 @@ impl Request {
     }
 }
 
-/// The error for a vehicle whose system id is in conflict, if it is.
-fn conflict_error(s: &VehicleState) -> Option<MissionError> {
-    s.conflict_error()
-}
-
 /// An upload that was read back and verified.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct UploadReport {
@@ -123,7 +118,7 @@ impl VehicleHandle {
     /// system id is in conflict ([`MissionError::IdentityConflict`]); one running when a
     /// conflict starts is abandoned with that error.
     async fn call<T>(&self, make: impl FnOnce(Reply<T>) -> Request) -> Result<T, MissionError> {
-        if let Some(e) = conflict_error(&self.state.borrow()) {
+        if let Some(e) = self.state.borrow().conflict_error() {
             return Err(e);
         }
         let (tx, rx) = oneshot::channel();
@@ -376,7 +371,7 @@ async fn run(
         // Start the next exchange when idle.
         while active.is_none() {
             let Some(req) = queue.pop_front() else { break };
-            if let Some(e) = conflict_error(&state.borrow()) {
+            if let Some(e) = state.borrow().conflict_error() {
                 req.refuse(e);
                 continue;
             }
@@ -436,7 +431,7 @@ async fn run(
             Ok(()) = t.identity.changed() => {
                 let id = t.identity.borrow_and_update().clone();
                 state.send_modify(|s| s.set_identity(&id));
-                if let Some(e) = conflict_error(&state.borrow())
+                if let Some(e) = state.borrow().conflict_error()
                     && let Some(mut a) = active.take()
                 {
                     tracing::warn!("system {}: exchange abandoned: {e}", t.peer.system);

@@ -395,13 +395,17 @@ impl Stubs {
 
     /// [`Stubs::launch`] with more `launch.py` flags (`--args-for uav2=...`).
     pub fn launch_with(mission: &Path, port: u16, speedup: &str, extra: &[&str]) -> Stubs {
+        let gcs = format!("udp:127.0.0.1:{port}");
+        Stubs::spawn(mission, ["--gcs", &gcs, "--speedup", speedup].iter().chain(extra))
+    }
+
+    /// `sitl/launch.py MISSION FLAGS...` for aircraft already flying (armed, in the air), as
+    /// `fly` requires, with their default guidance: ArduPlane's (L1, TECS, EAS2TAS).
+    pub fn spawn<S: AsRef<std::ffi::OsStr>>(mission: &Path, flags: impl IntoIterator<Item = S>) -> Stubs {
         let child = Command::new(python())
             .arg(root().join("sitl/launch.py"))
             .arg(mission)
-            .args(["--gcs", &format!("udp:127.0.0.1:{port}"), "--speedup", speedup])
-            .args(extra)
-            // Aircraft already flying (armed, in the air), as `fly` requires, with their
-            // default guidance: ArduPlane's.
+            .args(flags)
             .args(["--", "--armed"])
             .stdout(Stdio::null())
             .stderr(Stdio::null())

@@ -433,15 +433,21 @@ fn ease_loops(field: &BandField, p: &[Vec3], back: &[Set], kept: &mut Vec<usize>
     let Some((aircraft, course)) = &field.turns else { return };
     let margin = field.clearance + PROFILE_EXTRA_MARGIN_M;
     let z0 = p[0].z;
-    // Every kept waypoint still reached from the start through `legs`.
-    let reached = |kept: &[usize], legs: &[Leg]| {
-        let mut set = vec![(z0, z0)];
-        legs.iter().zip(&kept[1..]).all(|(leg, &k)| {
+    // Every kept waypoint from the `from`-th on still reached through `legs` from `set` there.
+    let reached = |mut set: Set, from: usize, kept: &[usize], legs: &[Leg]| {
+        legs[from..].iter().zip(&kept[from + 1..]).all(|(leg, &k)| {
             set = altitudes::meet(&field.forward(&set, leg), &back[k]);
             !set.is_empty()
         })
     };
     for _ in 0..kept.len() {
+        // The altitudes reached at each kept waypoint as the route stands (the prefix a
+        // removal leaves unchanged).
+        let mut at_kept = vec![vec![(z0, z0)]];
+        for (leg, &k) in legs.iter().zip(&kept[1..]) {
+            let next = altitudes::meet(&field.forward(at_kept.last().expect("the start"), leg), &back[k]);
+            at_kept.push(next);
+        }
         let w: Vec<Vec3> = kept.iter().map(|&k| p[k]).collect();
         let Ok(path) = smooth_geometry(&w, *course, aircraft) else { return };
         // Kept index of each waypoint the smoother kept (it drops ones under a metre apart).
@@ -464,7 +470,7 @@ fn ease_loops(field: &BandField, p: &[Vec3], back: &[Set], kept: &mut Vec<usize>
                 k2.remove(c);
                 let mut l2 = legs.clone();
                 l2.splice(c - 1..=c, [leg]);
-                if reached(&k2, &l2) {
+                if reached(at_kept[c - 1].clone(), c - 1, &k2, &l2) {
                     (*kept, *legs) = (k2, l2);
                     eased = true;
                     break 'turns;
