@@ -287,3 +287,29 @@ fn missions_built_again_from_the_memo_are_those_of_a_fresh_build() {
     assert_ne!(want[1], fresh[1], "the change shows in the mission");
     assert_eq!(build_every_mission_again(&s, &changed, &mut memo).unwrap(), want);
 }
+
+/// A UAV below its lowest airspeed: the first lengthening asks for the margin to its
+/// planned airspeed (`LENGTHEN_SHARE` of it), the least (after a lengthening, or where the
+/// margin finds no room) only what brings it to its lowest airspeed, with a share more.
+#[test]
+fn a_uav_too_fast_is_lengthened_by_the_margin_or_by_the_least() {
+    use rendezvous::mission::build::{LEAST_EXTRA_SHARE, LENGTHEN_SHARE, MissionError, UNMATCHED_NUDGE_M};
+    let e = MissionError::TooSlow {
+        uav: "uav3".into(),
+        needed: 15.9,
+        min: 16.0,
+        index: 2,
+        common_s: 200.0,
+        planned_mps: 16.64,
+    };
+    let (i, margin) = e.extra_length_m().unwrap();
+    let (j, least) = e.least_extra_length_m().unwrap();
+    assert_eq!((i, j), (2, 2));
+    assert!((margin - LENGTHEN_SHARE * 200.0 * 0.74).abs() < 1e-9, "{margin}");
+    assert!((least - (LEAST_EXTRA_SHARE * 200.0 * 0.1 + UNMATCHED_NUDGE_M)).abs() < 1e-9, "{least}");
+    assert!(least < margin && least > 200.0 * 0.1, "the least closes the gap to 16 m/s: {least} of {margin}");
+    // Other timing failures have one figure.
+    let u =
+        MissionError::Unmatched { uav: "uav1".into(), index: 0, arrival_s: 99.0, common_s: 100.0, airspeed_mps: 20.0 };
+    assert_eq!(u.least_extra_length_m(), u.extra_length_m());
+}

@@ -285,3 +285,40 @@ fn candidates_keep_the_climb_limit() {
         }
     }
 }
+
+/// Where a flown piece strays from the polyline the corridor was sampled on (a turn's arcs
+/// cut inside their corner: issue 23's dense fields), the corridor is narrowed along it
+/// ([`Ground::keep_clear_along`]) and a profile fitted again keeps that piece's heights
+/// clear: a pole 25 m beside a level leg is outside the corridor's margin, so the profile
+/// stays level; narrowed along a piece passing over the pole, it climbs or sinks by it.
+#[test]
+fn a_corridor_narrowed_along_a_stray_piece_keeps_its_heights_clear() {
+    use rendezvous::geometry::{ObstacleIndex, Segment};
+    use rendezvous::plan::flyable::profile::{PROFILE_EXTRA_MARGIN_M, fit_either_in, ground};
+    use rendezvous::plan::flyable::smooth::smooth_geometry;
+    use rendezvous::scenario::{Aircraft, Bounds};
+    let a = Aircraft::default();
+    let w = [Vec3::new(0.0, 0.0, 100.0), Vec3::new(2000.0, 0.0, 100.0)];
+    let path = smooth_geometry(&w, Some(Vec3::x()), &a).unwrap();
+    let pole = Obstacle::Sphere { center: Vec3::new(1000.0, 25.0, 100.0), radius: 1.0 };
+    let obstacles = ObstacleIndex::new(vec![pole]);
+    let bounds = Bounds::UNBOUNDED;
+    let c = a.clearance_m;
+    let mut track = ground(&path, &obstacles, c, &bounds);
+    let level = fit_either_in(&track, &path, &a, &obstacles, c, &bounds).unwrap();
+    let z_at = |p: &rendezvous::plan::flyable::smooth::SmoothedPath, x: f64| {
+        let s = p.segments.iter().find(|s| s.start().x <= x && x <= s.end().x).unwrap();
+        let t = (x - s.start().x) / (s.end().x - s.start().x);
+        s.start().z + (s.end().z - s.start().z) * t
+    };
+    assert!((z_at(&level, 1000.0) - 100.0).abs() < 1e-6, "the pole leaves the corridor as it was");
+    let stray = Segment::Line { start: Vec3::new(900.0, 25.0, 100.0), end: Vec3::new(1100.0, 25.0, 100.0) };
+    assert!(track.keep_clear_along(&stray, &obstacles, c, &bounds));
+    assert!(!track.keep_clear_along(&stray, &obstacles, c, &bounds), "narrowed once is narrowed");
+    let clear = fit_either_in(&track, &path, &a, &obstacles, c, &bounds).unwrap();
+    let z = z_at(&clear, 1000.0);
+    let need = 1.0 + c + PROFILE_EXTRA_MARGIN_M;
+    assert!((z - 100.0).abs() >= need - 1e-6, "over or under the pole by {need} m: at {z:.2} m");
+    // Ends as they were.
+    assert_eq!((clear.start(), clear.end()), (w[0], w[1]));
+}

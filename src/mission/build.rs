@@ -119,7 +119,25 @@ impl MissionError {
             _ => None,
         }
     }
+
+    /// The least of [`MissionError::extra_length_m`] that still closes the gap: for a UAV
+    /// below its lowest airspeed, what brings it to that airspeed ([`LEAST_EXTRA_SHARE`] of
+    /// it, and [`UNMATCHED_NUDGE_M`]), where lengthening by the whole margin to its planned
+    /// airspeed finds no room (a dense field's turns and circles cut into obstacles).
+    pub fn least_extra_length_m(&self) -> Option<(usize, f64)> {
+        match *self {
+            MissionError::TooSlow { index, needed, min, common_s, .. } => {
+                Some((index, LEAST_EXTRA_SHARE * common_s * (min - needed).max(0.0) + UNMATCHED_NUDGE_M))
+            }
+            _ => self.extra_length_m(),
+        }
+    }
 }
+
+/// Share of the least missing length ([`MissionError::least_extra_length_m`]) a path is
+/// lengthened by: more than all of it, since the flight model's time is not exactly
+/// proportional to length over speed.
+pub const LEAST_EXTRA_SHARE: f64 = 1.5;
 
 /// Build the missions of all UAVs so that their planned arrival times agree.
 pub fn build_missions(scenario: &Scenario, inputs: &[MissionInput]) -> Result<Vec<UavMission>, MissionError> {

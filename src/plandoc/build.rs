@@ -81,6 +81,7 @@ pub fn timed_missions(
     let mut round = 0;
     // The UAVs a round did not lengthen are not flown again.
     let mut memo = MissionMemo::default();
+    let mut lengthened = std::collections::BTreeSet::new();
     loop {
         let built = {
             let mut inputs = mission_inputs(scenario, plan, homes);
@@ -98,11 +99,17 @@ pub fn timed_missions(
             return Err(errors.swap_remove(0));
         }
         // Every UAV that needs it, each by what it misses; one that cannot be lengthened
-        // keeps its error.
+        // keeps its error. A UAV lengthened before and still early (its flight model flies the added turns
+        // shorter than drawn) gets the least that closes its gap, not the margin to its
+        // planned airspeed again; the least also where the margin finds no room.
         for (k, &(i, extra)) in fixes.iter().enumerate() {
-            if !lengthen_for_time(plan, i, extra) {
+            let least = errors[k].least_extra_length_m().map_or(extra, |(_, m)| m.min(extra));
+            let first = if lengthened.contains(&i) { least } else { extra };
+            let done = lengthen_for_time(plan, i, first) || (least < first && lengthen_for_time(plan, i, least));
+            if !done {
                 return Err(errors.swap_remove(k));
             }
+            lengthened.insert(i);
         }
         round += 1;
     }
@@ -110,7 +117,10 @@ pub fn timed_missions(
 
 /// Lengthen UAV `i`'s final path by `extra` metres (checked); false if it cannot be. The
 /// lengthening starts again from the chosen route smoothed at the flown airspeed (one
-/// lengthening of the whole deficit, not one stacked on another).
+/// lengthening of the whole deficit, not one stacked on another), else from the final path
+/// as it stands; where neither has room (a dense field's turns and circles all cut into
+/// obstacles), from the UAV's other candidate routes, best rank first, each smoothed at the
+/// flown airspeed: the one lengthened is then the one flown.
 fn lengthen_for_time(plan: &mut FlyablePlan, i: usize, extra: f64) -> bool {
     use crate::plan::rendezvous::lengthen::lengthen;
     let (Some(r), Some(spec)) = (plan.rendezvous.uavs.get(i), plan.planned.uavs.get(i)) else { return false };
@@ -118,22 +128,28 @@ fn lengthen_for_time(plan: &mut FlyablePlan, i: usize, extra: f64) -> bool {
     let obstacles = &plan.waypoints.obstacles;
     let bounds = &plan.planned.bounds;
     let want = r.final_path.length + extra;
-    let route = plan.waypoints.uavs.get(i).and_then(|u| u.routes.get(r.chosen_rank.saturating_sub(1)));
-    let fresh = route.and_then(|w| {
-        let p = crate::plan::flyable::fit::smooth_path(w, r.final_path.course, &a, obstacles, bounds).ok()?;
-        lengthen(&p, want, &a, obstacles, bounds).ok()
-    });
-    let Some((p, steps)) = fresh.or_else(|| lengthen(&r.final_path, want, &a, obstacles, bounds).ok()) else {
-        return false;
+    let routes = plan.waypoints.uavs.get(i).map_or(&[][..], |u| &u.routes[..]);
+    let chosen = r.chosen_rank.saturating_sub(1);
+    let valid = |p: &crate::plan::flyable::smooth::SmoothedPath| {
+        crate::plan::flyable::validate::validate_path(p, spec.position, plan.planned.target, &a, obstacles, bounds)
+            .is_empty()
     };
-    let v =
-        crate::plan::flyable::validate::validate_path(&p, spec.position, plan.planned.target, &a, obstacles, bounds);
-    if !v.is_empty() {
-        return false;
-    }
+    // (rank, smoothed length before lengthening, path, steps).
+    let from_route = |k: usize| {
+        let w = routes.get(k)?;
+        let p = crate::plan::flyable::fit::smooth_path(w, r.final_path.course, &a, obstacles, bounds).ok()?;
+        let (q, steps) = lengthen(&p, want, &a, obstacles, bounds).ok()?;
+        valid(&q).then_some((k + 1, p.length, q, steps))
+    };
+    let found = from_route(chosen)
+        .or_else(|| {
+            let (q, steps) = lengthen(&r.final_path, want, &a, obstacles, bounds).ok()?;
+            valid(&q).then_some((r.chosen_rank, r.initial_length_m, q, steps))
+        })
+        .or_else(|| (0..routes.len()).filter(|&k| k != chosen).find_map(from_route));
+    let Some((rank, initial, p, steps)) = found else { return false };
     let r = &mut plan.rendezvous.uavs[i];
-    r.final_path = p;
-    r.steps = steps;
+    (r.chosen_rank, r.initial_length_m, r.final_path, r.steps) = (rank, initial, p, steps);
     true
 }
 

@@ -25,7 +25,7 @@ use super::altitudes::{Set, contains, free_sets, grown, meet, nearest, show, wit
 use super::envelope::{ProfileError, SlopeLimits};
 use super::smooth::{SmoothedPath, Turn};
 use super::transitions::{self, Corner, CornerShape, TransitionKind};
-use crate::geometry::{ObstacleIndex, Vec3};
+use crate::geometry::{ObstacleIndex, Segment, Vec3};
 use crate::scenario::{Aircraft, Bounds};
 
 /// Largest ground distance between two samples of the corridor, metres.
@@ -152,6 +152,45 @@ pub fn ground(path: &SmoothedPath, obstacles: &ObstacleIndex, clearance: f64, bo
         s0 += len;
     }
     Ground { samples, turn_of, track: w.iter().map(|p| (p.x, p.y)).collect() }
+}
+
+impl Ground {
+    /// Narrow the corridor where a flown piece strays from the polyline it was sampled on
+    /// (a turn's arcs cut inside their corner, on a dense field into an obstacle the
+    /// polyline passes clear of): at points along `seg` every half [`PROFILE_STEP_M`], the
+    /// free altitudes over the point (with the corridor's margins) are met into the
+    /// nearest sample's. Returns whether some sample's altitudes narrowed: then a profile
+    /// fitted again keeps the piece's heights clear there ([`super::fit::smooth_path`]).
+    pub fn keep_clear_along(
+        &mut self,
+        seg: &Segment,
+        obstacles: &ObstacleIndex,
+        clearance: f64,
+        bounds: &Bounds,
+    ) -> bool {
+        let margin = clearance + PROFILE_EXTRA_MARGIN_M;
+        let floor = if bounds.min.z.is_finite() { bounds.min.z } else { -1e9 };
+        let ceil = if bounds.max.z.is_finite() { bounds.max.z } else { 1e9 };
+        let len = seg.length();
+        let steps = (len / (PROFILE_STEP_M / 2.0)).ceil().max(1.0) as usize;
+        let mut narrowed = false;
+        for k in 0..=steps {
+            let p = seg.point_at(len * k as f64 / steps as f64);
+            let near = obstacles.ground_rect(p.x, p.y, p.x, p.y, margin);
+            let (wide, _) = free_sets(obstacles, near, (p.x, p.y), (margin, clearance), (floor, ceil));
+            let d2 = |sm: &GroundSample| (sm.x - p.x).powi(2) + (sm.y - p.y).powi(2);
+            let Some(sm) = self.samples.iter_mut().min_by(|a, b| d2(a).total_cmp(&d2(b))) else { return false };
+            // The clearance alone is no longer enough there (the piece passed within it
+            // between the samples): the margin everywhere.
+            let w = meet(&sm.wide, &wide);
+            let t = w.clone();
+            if w != sm.wide || t != sm.tight {
+                (sm.wide, sm.tight) = (w, t);
+                narrowed = true;
+            }
+        }
+        narrowed
+    }
 }
 
 /// The corridor of `base` (a path without straight corners on `g`'s track): at each sample
