@@ -313,3 +313,51 @@ fn a_uav_too_fast_is_lengthened_by_the_margin_or_by_the_least() {
         MissionError::Unmatched { uav: "uav1".into(), index: 0, arrival_s: 99.0, common_s: 100.0, airspeed_mps: 20.0 };
     assert_eq!(u.least_extra_length_m(), u.extra_length_m());
 }
+
+/// The plan reports its smallest separation (issue 20), recomputed here by brute force from
+/// each mission's polyline and planned times (20 ms steps): on the shipped missions, where
+/// every UAV arrives at the one target at the one time, it is 0 m at the arrival, between
+/// two named UAVs, and the plan warns of the collision.
+#[test]
+fn the_plan_reports_its_smallest_separation() {
+    use rendezvous::plandoc::build::COLLISION_WARNING;
+    for name in ["paper-3uav.toml", "large-10uav.toml"] {
+        let s = mission(name);
+        let plan = flyable_plan(&s, s.k).unwrap();
+        let missions = build_missions(&s, &rendezvous::plandoc::mission_inputs(&s, &plan, &[])).unwrap();
+        let mut doc = rendezvous::plandoc::plan_doc(&s, &plan);
+        rendezvous::plandoc::attach_missions(&mut doc, &missions);
+        let at = |m: &rendezvous::mission::build::UavMission, t: f64| {
+            let ts = &m.vertex_times_s;
+            let k = ts.iter().position(|&x| x > t).unwrap_or(ts.len());
+            if k == 0 || k == ts.len() {
+                return m.polyline[k.saturating_sub(1).min(ts.len() - 1)];
+            }
+            let f = (t - ts[k - 1]) / (ts[k] - ts[k - 1]);
+            m.polyline[k - 1] + (m.polyline[k] - m.polyline[k - 1]) * f
+        };
+        let end = missions[0].arrival_time_s;
+        let mut brute = (f64::INFINITY, 0, 0, 0.0);
+        for step in 0..=(end / 0.02) as usize {
+            let t = step as f64 * 0.02;
+            for a in 0..missions.len() {
+                for b in a + 1..missions.len() {
+                    let d = (at(&missions[a], t) - at(&missions[b], t)).norm();
+                    if d < brute.0 {
+                        brute = (d, a, b, t);
+                    }
+                }
+            }
+        }
+        let sep = doc.separation.as_ref().expect("a separation");
+        assert!(sep.min_m <= brute.0 + 1e-6 && sep.min_m < 1.0, "{name}: {sep:?} against {brute:?}");
+        assert!((sep.time_s - end).abs() < 0.5, "{name}: at the arrival {end}: {sep:?}");
+        assert!(s.uavs.iter().any(|u| u.id == sep.uavs[0]) && sep.uavs[0] != sep.uavs[1], "{sep:?}");
+        let warned: Vec<&String> = doc.warnings.iter().filter(|w| w.starts_with(COLLISION_WARNING)).collect();
+        assert_eq!(warned.len(), 1, "{name}: {:?}", doc.warnings);
+        assert!(warned[0].contains(&sep.uavs[0]) && warned[0].contains("at the arrival"), "{}", warned[0]);
+        // Attached again (the service does after a re-plan): still one warning.
+        rendezvous::plandoc::attach_missions(&mut doc, &missions);
+        assert_eq!(doc.warnings.iter().filter(|w| w.starts_with(COLLISION_WARNING)).count(), 1);
+    }
+}

@@ -65,6 +65,10 @@ pub struct UavMission {
     /// Ground distance the aircraft is expected to fly on each polyline leg (the chord for
     /// the paper's model; what the flight model flew for an autopilot, corners included).
     pub leg_flown_m: Vec<f64>,
+    /// When each polyline point is reached, seconds after the start (the flight model's
+    /// completion times for an autopilot, the chords at the airspeed for the paper's), the
+    /// target at the common arrival: the time-parameterised path [`super::separation`] reads.
+    pub vertex_times_s: Vec<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -292,6 +296,7 @@ pub fn build_every_mission_again(
             airspeed_mps: speeds[i],
             arrival_time_s: *times.last().expect("a start and an end"),
             leg_flown_m,
+            vertex_times_s: times,
         });
     }
     Ok(out)

@@ -8,5 +8,6 @@ pub mod build;
 pub mod check;
 pub mod discretise;
 pub mod items;
+pub mod separation;
 
 pub use items::MissionItem;

@@ -4,7 +4,8 @@
 //! ([`plan_with_missions`]).
 
 use super::doc::{
-    AirspeedRangeDoc, BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, TransitionDoc, UavPlan,
+    AirspeedRangeDoc, BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, SeparationDoc, TransitionDoc,
+    UavPlan,
 };
 use crate::geometry::frames::Geodetic;
 use crate::mission::build::{MissionError, MissionInput, MissionMemo, UavMission, build_every_mission_again};
@@ -198,7 +199,34 @@ pub fn attach_missions(doc: &mut PlanDoc, missions: &[UavMission]) {
         doc.arrival_time_s = Some(m.arrival_time_s);
         doc.arrival_over_lower_bound = doc.lower_bound_s.filter(|lb| *lb > 0.0).map(|lb| m.arrival_time_s / lb);
     }
+    use crate::mission::separation::{Track, closest_approach};
+    let tracks: Vec<Track> =
+        missions.iter().map(|m| Track { points: &m.polyline, times_s: &m.vertex_times_s }).collect();
+    doc.separation = closest_approach(&tracks).map(|c| SeparationDoc {
+        min_m: c.distance_m,
+        uavs: [doc.uavs[c.a].id.clone(), doc.uavs[c.b].id.clone()],
+        time_s: c.time_s,
+        vertical_m: c.vertical_m,
+    });
+    doc.warnings.retain(|w| !w.starts_with(COLLISION_WARNING));
+    if let Some(s) = doc.separation.as_ref().filter(|s| s.min_m < COLLISION_WARNING_M) {
+        doc.warnings.push(format!(
+            "{COLLISION_WARNING}: {} and {} are planned {:.1} m apart ({:.1} m in height) at {:.1} s after the start{}; every UAV is planned to the one target point at the one arrival time",
+            s.uavs[0],
+            s.uavs[1],
+            s.min_m,
+            s.vertical_m,
+            s.time_s,
+            if doc.arrival_time_s.is_some_and(|t| (t - s.time_s).abs() < 1.0) { ", at the arrival" } else { "" },
+        ));
+    }
 }
+
+/// How the warning on a plan whose aircraft come close starts.
+pub const COLLISION_WARNING: &str = "aircraft planned to collide";
+/// Below this smallest planned separation a plan carries [`COLLISION_WARNING`], metres
+/// (issue 20's default `separation_m`).
+pub const COLLISION_WARNING_M: f64 = 60.0;
 
 /// The envelope UAV `id` was planned in (the planning scenario's, with its true airspeed).
 fn envelope_doc(planning: &Scenario, id: &str, airspeed_mps: f64) -> EnvelopeDoc {
@@ -313,6 +341,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
         .collect(),
         graph: Some(plan.graph.stats.clone()),
         warnings: super::steep::steep_paper_paths(full),
+        separation: None,
     }
 }
 

@@ -57,6 +57,20 @@ pub struct PlanDoc {
     /// aircraft's climb or sink rate.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// The closest two aircraft come at the same moment on the planned missions
+    /// ([`crate::mission::separation`]); absent with fewer than two UAVs or no missions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub separation: Option<SeparationDoc>,
+}
+
+/// The plan's smallest separation: between which two UAVs, how far (3-D), when (seconds
+/// after the start) and how far apart in height.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeparationDoc {
+    pub min_m: f64,
+    pub uavs: [String; 2],
+    pub time_s: f64,
+    pub vertical_m: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
