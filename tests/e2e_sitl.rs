@@ -45,6 +45,14 @@ fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
 fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
     let clean = fly(&[], &[]);
     check(&clean, 1.0);
+    // The measured separation (issue 20): every UAV flies to the one target point at the
+    // one time, so two of them come within metres of each other at the arrival.
+    let sep = &clean.report["separation"];
+    let (min, at) = (sep["min_m"].as_f64().unwrap(), sep["time_s"].as_f64().unwrap());
+    let planned = clean.report["planned_arrival_s"].as_f64().unwrap();
+    assert!(min < 30.0 && (at - planned).abs() < 5.0, "{sep} (planned arrival {planned})\n{}", clean.fly_output);
+    assert!(sep["uavs"][0] != sep["uavs"][1] && clean.plan["separation"]["min_m"].as_f64() == Some(0.0), "{sep}");
+    assert!(clean.fly_output.contains("smallest separation measured:"), "{}", clean.fly_output);
     let lossy = fly(&["--drop", "0.2", "--seed", "7"], &[]);
     check(&lossy, 1.0);
     let retries: u64 = lossy.report["uavs"]

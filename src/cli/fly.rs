@@ -203,6 +203,12 @@ fn print_report(r: &FlyReport) {
             if r.control { ", airspeed control on" } else { ", airspeed control off" }
         );
     }
+    if let Some(s) = &r.separation {
+        println!(
+            "smallest separation measured: {:.1} m ({:.1} m in height) between {} and {} at {:.1} s after the start",
+            s.min_m, s.vertical_m, s.uavs[0], s.uavs[1], s.time_s
+        );
+    }
 }
 
 /// A live table on a terminal, plain log lines otherwise.

@@ -142,6 +142,10 @@ pub struct FlyReport {
     pub target_arrival_s: f64,
     /// Infeasibilities found in flight and what was done about them.
     pub control_events: Vec<TimeEvent>,
+    /// The closest two aircraft came at the same moment, measured from their position
+    /// reports (each on its own clock from the common start, until it passed the target):
+    /// which two, how far, when and how far apart in height. `None` with one aircraft.
+    pub separation: Option<crate::plandoc::doc::SeparationDoc>,
 }
 
 /// One line of progress per UAV, for the CLI's display.

@@ -67,6 +67,9 @@ pub(super) struct Followed {
     pub refused: u32,
     /// Given up on because its position stopped coming, not because it was late.
     pub silent: bool,
+    /// Its positions (ENU) from the start until it was done, at plan time (its own clock
+    /// from the common start): what the flight's measured separation is made of.
+    pub track: Vec<(f64, Vec3)>,
 }
 
 /// Per-aircraft state of the follow loop.
@@ -90,6 +93,7 @@ struct Follower {
     /// When its latest position sample came (wall clock).
     heard_wall: std::time::Instant,
     silent: bool,
+    track: Vec<(f64, Vec3)>,
 }
 
 /// A speed command's outcome: aircraft, airspeed, plan time it was sent, its answer.
@@ -124,6 +128,7 @@ impl Follower {
             refused: 0,
             heard_wall: start_wall,
             silent: false,
+            track: Vec::new(),
         }
     }
 
@@ -150,6 +155,9 @@ impl Follower {
         self.approach.push(Sample { t_s: t_boot, p: q });
         self.progress.update(q, to_vertex);
         self.t_s = t_boot - self.start_s;
+        if self.done.is_none() && self.t_s >= 0.0 && self.track.last().is_none_or(|&(t, _)| self.t_s > t) {
+            self.track.push((self.t_s, q));
+        }
         let ground = Vec3::new(p.vel_ned_m_s[1] as f64, p.vel_ned_m_s[0] as f64, -p.vel_ned_m_s[2] as f64);
         if let (Some(hdg), Some(eas)) = (p.heading_deg, s.airspeed_m_s) {
             self.wind.sample(t_boot, ground, hdg as f64, eas as f64, p.alt_amsl_m);
@@ -232,6 +240,7 @@ impl Follower {
             wind: Some([w.x, w.y]),
             refused: self.refused,
             silent: self.silent,
+            track: self.track,
         }
     }
 }

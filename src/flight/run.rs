@@ -124,6 +124,7 @@ fn report(
     control_events: Vec<TimeEvent>,
     opts: &FlyOptions,
 ) -> FlyReport {
+    let separation = measured_separation(scenario, &outcomes);
     let uavs: Vec<UavOutcome> = scenario
         .uavs
         .iter()
@@ -153,7 +154,24 @@ fn report(
         control: scenario.control.enabled && opts.control,
         target_arrival_s,
         control_events,
+        separation,
     }
+}
+
+/// The flight's smallest separation from the followed tracks ([`crate::mission::separation`]).
+fn measured_separation(scenario: &Scenario, outcomes: &[Followed]) -> Option<crate::plandoc::doc::SeparationDoc> {
+    use crate::mission::separation::{Track, closest_approach};
+    let split: Vec<(Vec<crate::geometry::Vec3>, Vec<f64>)> = outcomes
+        .iter()
+        .map(|o| (o.track.iter().map(|s| s.1).collect(), o.track.iter().map(|s| s.0).collect()))
+        .collect();
+    let tracks: Vec<Track> = split.iter().map(|(p, t)| Track { points: p, times_s: t }).collect();
+    closest_approach(&tracks).map(|c| crate::plandoc::doc::SeparationDoc {
+        min_m: c.distance_m,
+        uavs: [scenario.uavs[c.a].id.clone(), scenario.uavs[c.b].id.clone()],
+        time_s: c.time_s,
+        vertical_m: c.vertical_m,
+    })
 }
 
 #[cfg(test)]

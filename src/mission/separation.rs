@@ -4,10 +4,11 @@
 //! over every pair the smallest 3-D distance, with the pair, the moment and their height
 //! difference then.
 //!
-//! Each track is resampled on one clock every [`SEPARATION_STEP_S`]; between two ticks
-//! both aircraft move straight at constant speed, so the closest approach of a pair in a
-//! tick is the minimum of a quadratic, found exactly. An aircraft holds its last point
-//! after its own arrival (the plan says nothing of what follows).
+//! A pair's tracks are resampled on one clock every [`SEPARATION_STEP_S`] over the time both
+//! fly; between two ticks both aircraft move straight at constant speed, so the closest
+//! approach of a pair in a tick is the minimum of a quadratic, found exactly. The same
+//! measure serves a flight's telemetry (`fly`'s report): each aircraft's positions on its
+//! own clock from the common start, until it passed the target.
 //!
 //! May import: `geometry` only.
 
@@ -59,22 +60,31 @@ pub struct Closest {
     pub vertical_m: f64,
 }
 
-/// The closest approach over every pair of `tracks` from the start to the last arrival;
-/// `None` for fewer than two tracks.
+/// The closest approach over every pair of `tracks`, each pair over the time both are
+/// flying (from the later start to the earlier end: a plan's tracks all run from 0 to the
+/// arrival; telemetry's end where each aircraft arrived); `None` for fewer than two tracks
+/// or no pair flying at the same time.
 pub fn closest_approach(tracks: &[Track]) -> Option<Closest> {
-    if tracks.len() < 2 {
-        return None;
-    }
-    let end = tracks.iter().map(Track::end_s).fold(0.0, f64::max);
-    let ticks = (end / SEPARATION_STEP_S).ceil().max(1.0) as usize;
-    let dt = end / ticks as f64;
-    let grid: Vec<Vec<Vec3>> =
-        tracks.iter().map(|tr| (0..=ticks).map(|k| tr.position_at(dt * k as f64)).collect()).collect();
     let mut best: Option<Closest> = None;
     for a in 0..tracks.len() {
         for b in a + 1..tracks.len() {
+            let (ta, tb) = (&tracks[a], &tracks[b]);
+            let (Some(&sa), Some(&sb)) = (ta.times_s.first(), tb.times_s.first()) else { continue };
+            let (lo, hi) = (sa.max(sb), ta.end_s().min(tb.end_s()));
+            if hi < lo
+                || hi.is_nan()
+                || lo.is_nan()
+                || ta.points.len() != ta.times_s.len()
+                || tb.points.len() != tb.times_s.len()
+            {
+                continue;
+            }
+            let ticks = ((hi - lo) / SEPARATION_STEP_S).ceil().max(1.0) as usize;
+            let dt = (hi - lo) / ticks as f64;
+            let at = |k: usize| lo + dt * k as f64;
+            let mut d0 = tb.position_at(at(0)) - ta.position_at(at(0));
             for k in 0..ticks {
-                let (d0, d1) = (grid[b][k] - grid[a][k], grid[b][k + 1] - grid[a][k + 1]);
+                let d1 = tb.position_at(at(k + 1)) - ta.position_at(at(k + 1));
                 // |d0 + (d1 - d0) s|^2 over s in [0, 1].
                 let v = d1 - d0;
                 let vv = v.norm_squared();
@@ -82,8 +92,9 @@ pub fn closest_approach(tracks: &[Track]) -> Option<Closest> {
                 let d = d0 + v * s;
                 let dist = d.norm();
                 if best.is_none_or(|c| dist < c.distance_m) {
-                    best = Some(Closest { a, b, distance_m: dist, time_s: dt * (k as f64 + s), vertical_m: d.z.abs() });
+                    best = Some(Closest { a, b, distance_m: dist, time_s: at(k) + dt * s, vertical_m: d.z.abs() });
                 }
+                d0 = d1;
             }
         }
     }
@@ -130,8 +141,7 @@ mod tests {
         assert!(closest_approach(&tracks[..1]).is_none());
     }
 
-    /// An aircraft that has arrived holds its last point; one that has not started yet
-    /// (a later first time) holds its first.
+    /// Outside its times a track holds its ends; a pair is measured only while both fly.
     #[test]
     fn positions_hold_outside_the_track() {
         let (p, t) = line(Vec3::zeros(), Vec3::new(100.0, 0.0, 0.0), 10.0, 4);
@@ -140,5 +150,14 @@ mod tests {
         assert_eq!(tr.position_at(11.0), p[4]);
         assert!((tr.position_at(3.75) - Vec3::new(37.5, 0.0, 0.0)).norm() < 1e-9);
         assert!((tr.position_at(5.0) - Vec3::new(50.0, 0.0, 0.0)).norm() < 1e-9);
+        // B passes A's end point at 20 s, after A's track ended at 10 s: not measured there;
+        // while both fly (from 5 s, B's start, to 10 s) B is at least 50 m behind.
+        let (pb, mut tb) = line(Vec3::new(-100.0, 0.0, 0.0), Vec3::new(200.0, 0.0, 0.0), 30.0, 3);
+        tb.iter_mut().for_each(|t| *t += 5.0);
+        let c = closest_approach(&[tr, Track { points: &pb, times_s: &tb }]).unwrap();
+        assert!((c.time_s - 5.0).abs() < 1e-9 && (c.distance_m - 150.0).abs() < 1e-9, "{c:?}");
+        let (pc, mut tc) = line(Vec3::zeros(), Vec3::x(), 1.0, 1);
+        tc.iter_mut().for_each(|t| *t += 50.0);
+        assert!(closest_approach(&[tr, Track { points: &pc, times_s: &tc }]).is_none(), "never both flying");
     }
 }
