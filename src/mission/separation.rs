@@ -4,19 +4,15 @@
 //! over every pair the smallest 3-D distance, with the pair, the moment and their height
 //! difference then.
 //!
-//! A pair's tracks are resampled on one clock every [`SEPARATION_STEP_S`] over the time both
-//! fly; between two ticks both aircraft move straight at constant speed, so the closest
-//! approach of a pair in a tick is the minimum of a quadratic, found exactly. The same
+//! Over the time both of a pair fly, between two instants at which either turns (a vertex
+//! of its track) both move straight at constant speed, so the closest approach there is
+//! the minimum of a quadratic: the measure is exact for the tracks as given. The same
 //! measure serves a flight's telemetry (`fly`'s report): each aircraft's positions on its
 //! own clock from the common start, until it passed the target.
 //!
 //! May import: `geometry` only.
 
 use crate::geometry::Vec3;
-
-/// Clock step of the resampled tracks, seconds: at 25 m/s a 6 m chord, whose sagitta on
-/// the tightest turn an autopilot plan flies (40 m) is 0.1 m.
-pub const SEPARATION_STEP_S: f64 = 0.25;
 
 /// One aircraft's planned flight: polyline points and the time each is reached (seconds
 /// after the start, non-decreasing, one per point).
@@ -65,40 +61,118 @@ pub struct Closest {
 /// arrival; telemetry's end where each aircraft arrived); `None` for fewer than two tracks
 /// or no pair flying at the same time.
 pub fn closest_approach(tracks: &[Track]) -> Option<Closest> {
+    let valid = |t: &Track| !t.times_s.is_empty() && t.points.len() == t.times_s.len();
+    let spans: Vec<Option<(f64, f64)>> =
+        tracks.iter().map(|t| valid(t).then(|| (t.times_s[0], t.end_s())).filter(|(a, b)| a <= b)).collect();
+    // Each track's fastest leg: a pair cannot close faster than the sum, so while it is
+    // further apart than the best so far it skips the time it cannot close that in.
+    let fastest: Vec<f64> = tracks
+        .iter()
+        .map(|t| {
+            let v = t.points.windows(2).zip(t.times_s.windows(2)).map(|(p, s)| {
+                let (d, dt) = (p[0].metric_distance(&p[1]), s[1] - s[0]);
+                if dt > 0.0 {
+                    d / dt
+                } else if d > 0.0 {
+                    f64::INFINITY
+                } else {
+                    0.0
+                }
+            });
+            v.fold(0.0, f64::max)
+        })
+        .collect();
     let mut best: Option<Closest> = None;
+    let mut instants = Vec::new();
     for a in 0..tracks.len() {
         for b in a + 1..tracks.len() {
-            let (ta, tb) = (&tracks[a], &tracks[b]);
-            let (Some(&sa), Some(&sb)) = (ta.times_s.first(), tb.times_s.first()) else { continue };
-            let (lo, hi) = (sa.max(sb), ta.end_s().min(tb.end_s()));
-            if hi < lo
-                || hi.is_nan()
-                || lo.is_nan()
-                || ta.points.len() != ta.times_s.len()
-                || tb.points.len() != tb.times_s.len()
-            {
+            let (Some((sa, ea)), Some((sb, eb))) = (spans[a], spans[b]) else { continue };
+            let (lo, hi) = (sa.max(sb), ea.min(eb));
+            if hi < lo {
                 continue;
             }
-            let ticks = ((hi - lo) / SEPARATION_STEP_S).ceil().max(1.0) as usize;
-            let dt = (hi - lo) / ticks as f64;
-            let at = |k: usize| lo + dt * k as f64;
-            let mut d0 = tb.position_at(at(0)) - ta.position_at(at(0));
-            for k in 0..ticks {
-                let d1 = tb.position_at(at(k + 1)) - ta.position_at(at(k + 1));
-                // |d0 + (d1 - d0) s|^2 over s in [0, 1].
+            pair_instants(tracks[a].times_s, tracks[b].times_s, lo, hi, &mut instants);
+            let closing = fastest[a] + fastest[b];
+            let (mut wa, mut wb) = (Walk::default(), Walk::default());
+            let mut rel = |t: f64| wb.at(&tracks[b], t) - wa.at(&tracks[a], t);
+            let mut j = 0;
+            let mut d0 = rel(instants[0]);
+            while j + 1 < instants.len() {
+                let (t0, t1) = (instants[j], instants[j + 1]);
+                let far = d0.norm() - best.map_or(f64::INFINITY, |c| c.distance_m);
+                if far > 0.0 && closing.is_finite() && closing > 0.0 && t0 + far / closing > t1 {
+                    // Not within the best before t0 + far / closing: on from the last instant
+                    // before that.
+                    let until = t0 + far / closing;
+                    let k = j + 1 + instants[j + 1..].partition_point(|&t| t <= until).saturating_sub(1);
+                    if k > j + 1 {
+                        j = k;
+                        d0 = rel(instants[j]);
+                        continue;
+                    }
+                }
+                let d1 = rel(t1);
+                // Both move straight between two instants: |d0 + (d1 - d0) s|^2 over [0, 1].
                 let v = d1 - d0;
                 let vv = v.norm_squared();
                 let s = if vv > 0.0 { (-d0.dot(&v) / vv).clamp(0.0, 1.0) } else { 0.0 };
                 let d = d0 + v * s;
                 let dist = d.norm();
                 if best.is_none_or(|c| dist < c.distance_m) {
-                    best = Some(Closest { a, b, distance_m: dist, time_s: at(k) + dt * s, vertical_m: d.z.abs() });
+                    best = Some(Closest { a, b, distance_m: dist, time_s: t0 + (t1 - t0) * s, vertical_m: d.z.abs() });
                 }
-                d0 = d1;
+                (j, d0) = (j + 1, d1);
             }
         }
     }
     best
+}
+
+/// The instants at which either of two tracks (their times `ta`, `tb`) turns, within
+/// `lo..=hi`, with both ends, sorted: between two of them both move straight.
+fn pair_instants(ta: &[f64], tb: &[f64], lo: f64, hi: f64, out: &mut Vec<f64>) {
+    out.clear();
+    out.push(lo);
+    let inside = |s: &[f64]| {
+        let from = s.partition_point(|&t| t <= lo);
+        let to = s.partition_point(|&t| t < hi);
+        from.min(to)..to
+    };
+    let (ra, rb) = (inside(ta), inside(tb));
+    let (mut i, mut k) = (ra.start, rb.start);
+    while i < ra.end || k < rb.end {
+        let take_a = k >= rb.end || (i < ra.end && ta[i] <= tb[k]);
+        out.push(if take_a { ta[i] } else { tb[k] });
+        if take_a {
+            i += 1;
+        } else {
+            k += 1;
+        }
+    }
+    out.push(hi);
+}
+
+/// A cursor on a track for times that only grow: [`Track::position_at`] without the search.
+#[derive(Default)]
+struct Walk(usize);
+
+impl Walk {
+    fn at(&mut self, tr: &Track, t: f64) -> Vec3 {
+        let ts = tr.times_s;
+        while self.0 + 1 < ts.len() && ts[self.0 + 1] <= t {
+            self.0 += 1;
+        }
+        if t <= ts[0] {
+            return tr.points[0];
+        }
+        let k = self.0;
+        if k + 1 >= ts.len() {
+            return tr.points[ts.len() - 1];
+        }
+        let (t0, t1) = (ts[k], ts[k + 1]);
+        let f = if t1 > t0 { ((t - t0) / (t1 - t0)).clamp(0.0, 1.0) } else { 1.0 };
+        tr.points[k] + (tr.points[k + 1] - tr.points[k]) * f
+    }
 }
 
 #[cfg(test)]
@@ -139,6 +213,61 @@ mod tests {
         let c = closest_approach(&tracks).unwrap();
         assert!(c.distance_m < 1e-9 && (c.time_s - 120.0).abs() < 1e-9, "{c:?}");
         assert!(closest_approach(&tracks[..1]).is_none());
+    }
+
+    /// Random flights (a few legs each, starting and ending at different times) against
+    /// the distance sampled every 5 ms: the same closest approach (to what 5 ms of flight
+    /// can miss), the time a pair cannot close in skipped.
+    #[test]
+    fn random_flights_agree_with_a_fine_sampling() {
+        let mut seed = 11u64;
+        let mut r = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for round in 0..40 {
+            let n = 2 + round % 4;
+            let flights: Vec<(Vec<Vec3>, Vec<f64>)> = (0..n)
+                .map(|_| {
+                    let mut t = 20.0 * r();
+                    let mut p = Vec3::new(600.0 * r(), 600.0 * r(), 100.0 + 50.0 * r());
+                    let (mut points, mut times) = (vec![p], vec![t]);
+                    for _ in 0..1 + (r() * 5.0) as usize {
+                        let dt = 5.0 + 20.0 * r();
+                        let heading = std::f64::consts::TAU * r();
+                        p += Vec3::new(heading.cos(), heading.sin(), 0.2 * (r() - 0.5)) * (15.0 + 10.0 * r()) * dt;
+                        t += dt;
+                        points.push(p);
+                        times.push(t);
+                    }
+                    (points, times)
+                })
+                .collect();
+            let tracks: Vec<Track> = flights.iter().map(|(p, t)| Track { points: p, times_s: t }).collect();
+            let mut fine = f64::INFINITY;
+            for a in 0..n {
+                for b in a + 1..n {
+                    let lo = tracks[a].times_s[0].max(tracks[b].times_s[0]);
+                    let hi = tracks[a].end_s().min(tracks[b].end_s());
+                    let mut t = lo;
+                    while t <= hi {
+                        fine = fine.min((tracks[a].position_at(t) - tracks[b].position_at(t)).norm());
+                        t += 0.005;
+                    }
+                }
+            }
+            match closest_approach(&tracks) {
+                Some(c) => {
+                    let there = (tracks[c.a].position_at(c.time_s) - tracks[c.b].position_at(c.time_s)).norm();
+                    assert!(
+                        c.distance_m <= fine + 1e-9 && fine - c.distance_m < 0.25,
+                        "round {round}: {c:?}, sampled {fine}"
+                    );
+                    assert!((there - c.distance_m).abs() < 1e-6, "round {round}: {c:?} is {there} there");
+                }
+                None => assert!(fine.is_infinite(), "round {round}: none, sampled {fine}"),
+            }
+        }
     }
 
     /// Outside its times a track holds its ends; a pair is measured only while both fly.
