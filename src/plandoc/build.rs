@@ -100,9 +100,9 @@ pub fn timed_missions(
             return Err(errors.swap_remove(0));
         }
         // Every UAV that needs it, each by what it misses; one that cannot be lengthened
-        // keeps its error. A UAV lengthened before and still early (its flight model flies the added turns
-        // shorter than drawn) gets the least that closes its gap, not the margin to its
-        // planned airspeed again; the least also where the margin finds no room.
+        // keeps its error. A UAV lengthened before and still early (its flight model flies
+        // the added turns shorter than drawn) gets the least that closes its gap, not the
+        // margin to its planned airspeed again; the least also where the margin finds no room.
         for (k, &(i, extra)) in fixes.iter().enumerate() {
             let least = errors[k].least_extra_length_m().map_or(extra, |(_, m)| m.min(extra));
             let first = if lengthened.contains(&i) { least } else { extra };
@@ -211,7 +211,7 @@ pub fn attach_missions(doc: &mut PlanDoc, missions: &[UavMission]) {
     doc.warnings.retain(|w| !w.starts_with(COLLISION_WARNING));
     if let Some(s) = doc.separation.as_ref().filter(|s| s.min_m < COLLISION_WARNING_M) {
         doc.warnings.push(format!(
-            "{COLLISION_WARNING}: {} and {} are planned {:.1} m apart ({:.1} m in height) at {:.1} s after the start{}; every UAV is planned to the one target point at the one arrival time",
+            "{COLLISION_WARNING}: {} and {} are planned {:.1} m apart ({:.1} m in height) at {:.1} s after the start{}, less than {COLLISION_WARNING_M} m: every UAV is planned to the one target point at the one arrival time",
             s.uavs[0],
             s.uavs[1],
             s.min_m,
@@ -223,7 +223,7 @@ pub fn attach_missions(doc: &mut PlanDoc, missions: &[UavMission]) {
 }
 
 /// How the warning on a plan whose aircraft come close starts.
-pub const COLLISION_WARNING: &str = "aircraft planned to collide";
+pub const COLLISION_WARNING: &str = "aircraft planned too close";
 /// Below this smallest planned separation a plan carries [`COLLISION_WARNING`], metres
 /// (issue 20's default `separation_m`).
 pub const COLLISION_WARNING_M: f64 = 60.0;

@@ -21,7 +21,7 @@
 //!
 //! [`Obstacle::forbidden_span`]: crate::geometry::Obstacle::forbidden_span
 
-use super::altitudes::{Set, contains, free_sets, grown, meet, nearest, show, with_point};
+use super::altitudes::{Set, contains, free_set, free_sets, grown, meet, nearest, show, with_point};
 use super::envelope::{ProfileError, SlopeLimits};
 use super::smooth::{SmoothedPath, Turn};
 use super::transitions::{self, Corner, CornerShape, TransitionKind};
@@ -158,8 +158,8 @@ impl Ground {
     /// Narrow the corridor where a flown piece strays from the polyline it was sampled on
     /// (a turn's arcs cut inside their corner, on a dense field into an obstacle the
     /// polyline passes clear of): at points along `seg` every half [`PROFILE_STEP_M`], the
-    /// free altitudes over the point (with the corridor's margins) are met into the
-    /// nearest sample's. Returns whether some sample's altitudes narrowed: then a profile
+    /// free altitudes over the point with the corridor's margin are met into the nearest
+    /// sample's (its altitudes with the clearance alone become those too). Returns whether some sample's altitudes narrowed: then a profile
     /// fitted again keeps the piece's heights clear there ([`super::fit::smooth_path`]).
     pub fn keep_clear_along(
         &mut self,
@@ -177,15 +177,15 @@ impl Ground {
         for k in 0..=steps {
             let p = seg.point_at(len * k as f64 / steps as f64);
             let near = obstacles.ground_rect(p.x, p.y, p.x, p.y, margin);
-            let (wide, _) = free_sets(obstacles, near, (p.x, p.y), (margin, clearance), (floor, ceil));
+            let free = free_set(obstacles, near, (p.x, p.y), margin, (floor, ceil));
             let d2 = |sm: &GroundSample| (sm.x - p.x).powi(2) + (sm.y - p.y).powi(2);
             let Some(sm) = self.samples.iter_mut().min_by(|a, b| d2(a).total_cmp(&d2(b))) else { return false };
             // The clearance alone is no longer enough there (the piece passed within it
-            // between the samples): the margin everywhere.
-            let w = meet(&sm.wide, &wide);
-            let t = w.clone();
-            if w != sm.wide || t != sm.tight {
-                (sm.wide, sm.tight) = (w, t);
+            // between the samples): the margin, whatever the route's own height.
+            let w = meet(&sm.wide, &free);
+            if w != sm.wide || w != sm.tight {
+                sm.tight = w.clone();
+                sm.wide = w;
                 narrowed = true;
             }
         }
