@@ -53,6 +53,9 @@ fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
     assert!(min < 30.0 && (at - planned).abs() < 5.0, "{sep} (planned arrival {planned})\n{}", clean.fly_output);
     assert!(sep["uavs"][0] != sep["uavs"][1] && clean.plan["separation"]["min_m"].as_f64() == Some(0.0), "{sep}");
     assert!(clean.fly_output.contains("smallest separation measured:"), "{}", clean.fly_output);
+    // Watched in flight too: two of them are told closer than 60 m on their way in.
+    let warned = clean.fly_output.lines().find(|l| l.contains("m apart (") && l.ends_with("closer than 60 m"));
+    assert!(warned.is_some(), "no separation warning in flight:\n{}", clean.fly_output);
     let lossy = fly(&["--drop", "0.2", "--seed", "7"], &[]);
     check(&lossy, 1.0);
     let retries: u64 = lossy.report["uavs"]

@@ -274,7 +274,7 @@ fn line(r: &UavProgress) -> String {
     match r.arrived_s {
         Some(t) => format!("{:<10} arrived at {:.3} s", r.id, t),
         None => format!(
-            "{:<10} item {:>4}/{:<4} {:>8.0} m to target  t+{:.1} s  arrive {}  ({})  {:.1} m/s  wind {:+.1}/{:+.1}",
+            "{:<10} item {:>4}/{:<4} {:>8.0} m to target  t+{:.1} s  arrive {}  ({})  {:.1} m/s  wind {:+.1}/{:+.1}  nearest {}",
             r.id,
             r.current,
             r.total,
@@ -284,7 +284,8 @@ fn line(r: &UavProgress) -> String {
             r.predicted_arrival_s.map_or("-".to_string(), |p| format!("{:+.1} s", p - r.target_arrival_s)),
             r.commanded_airspeed_mps,
             r.wind_mps[0],
-            r.wind_mps[1]
+            r.wind_mps[1],
+            r.nearest_m.map_or("-".to_string(), |d| format!("{d:.0} m"))
         ),
     }
 }

@@ -165,6 +165,9 @@ pub struct UavProgress {
     pub commanded_airspeed_mps: f64,
     /// Wind estimate, east and north, m/s.
     pub wind_mps: [f64; 2],
+    /// Distance to the nearest other aircraft still flying, from the latest reports
+    /// ([`super::watch`]); `None` when none is comparable.
+    pub nearest_m: Option<f64>,
 }
 
 /// The stages of the flow, in order, for callers that track where a flight is (the

@@ -227,6 +227,7 @@ impl Follower {
             target_arrival_s: common_s,
             commanded_airspeed_mps: self.control.commanded(),
             wind_mps: [w.x, w.y],
+            nearest_m: None,
         }
     }
 
@@ -289,6 +290,7 @@ pub(super) async fn follow(
     let mut tick = tokio::time::interval(Duration::from_millis(50));
     let mut shown = std::time::Instant::now() - Duration::from_secs(10);
     let mut commands: Pending = FuturesUnordered::new();
+    let mut watch = super::watch::SeparationWatch::new(n, crate::plandoc::build::COLLISION_WARNING_M);
     while f.iter().any(|x| x.done.is_none()) {
         tokio::select! {
             _ = tick.tick() => {}
@@ -323,13 +325,29 @@ pub(super) async fn follow(
                 time_events.push(ev);
             }
         }
+        let latest: Vec<Option<(f64, Vec3)>> =
+            f.iter().map(|x| if x.done.is_none() { x.track.last().copied() } else { None }).collect();
+        for c in watch.update(&latest) {
+            let message = format!(
+                "{} and {} are {:.0} m apart ({:.0} m in height) at t+{:.1} s, closer than {:.0} m",
+                scenario.uavs[c.a].id,
+                scenario.uavs[c.b].id,
+                c.distance_m,
+                c.vertical_m,
+                c.at_s,
+                watch.threshold_m()
+            );
+            tracing::warn!("{message}");
+            events(FlyEvent::Info(message));
+        }
         if shown.elapsed() >= Duration::from_millis(200) || f.iter().all(|x| x.done.is_some()) {
             shown = std::time::Instant::now();
             let rows = (0..n)
                 .map(|i| {
                     let s = handles[i].state().borrow().clone();
                     let items = missions[i].items.len();
-                    f[i].row(&scenario.uavs[i].id, &s, enu, scenario.target, items, rate, common.target_s)
+                    let row = f[i].row(&scenario.uavs[i].id, &s, enu, scenario.target, items, rate, common.target_s);
+                    UavProgress { nearest_m: watch.nearest(i), ..row }
                 })
                 .collect();
             events(FlyEvent::Progress(rows));

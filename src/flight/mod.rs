@@ -1,8 +1,8 @@
 //! Flying a rendezvous: the aircraft held in LOITER while it plans ([`hold`]), a plan from
 //! where they will be on their circles, a coordinated start, following the flights to the
 //! target ([`run::fly`]), with in-flight arrival control ([`control`]), the live states the
-//! plan starts from ([`live`]) and progress along the planned path ([`progress`],
-//! [`arrival`]). Used by `rendezvous fly` and the service's flights.
+//! plan starts from ([`live`]), progress along the planned path ([`progress`],
+//! [`arrival`]) and the separation between the aircraft ([`watch`]). Used by `rendezvous fly` and the service's flights.
 //!
 //! May import: `link`, `vehicle`, `upload`, `plandoc`, `mission`, `plan`, `scenario`,
 //! `geometry`, `wire`, `ids`.
@@ -18,6 +18,7 @@ pub mod live;
 pub mod progress;
 pub mod ready;
 pub mod run;
+pub mod watch;
 
 pub use abort::OnAbort;
 
