@@ -34,10 +34,15 @@ impl Track<'_> {
             return last;
         }
         // First time after t: the point before it is at or before t.
-        let k = ts.partition_point(|&x| x <= t);
-        let (t0, t1) = (ts[k - 1], ts[k]);
-        let f = if t1 > t0 { (t - t0) / (t1 - t0) } else { 1.0 };
-        p[k - 1] + (p[k] - p[k - 1]) * f
+        self.on_leg(ts.partition_point(|&x| x <= t) - 1, t)
+    }
+
+    /// The position at `t` on leg `k` (point `k` to `k + 1`, `t` within its times).
+    fn on_leg(&self, k: usize, t: f64) -> Vec3 {
+        let (p, ts) = (self.points, self.times_s);
+        let (t0, t1) = (ts[k], ts[k + 1]);
+        let f = if t1 > t0 { ((t - t0) / (t1 - t0)).clamp(0.0, 1.0) } else { 1.0 };
+        p[k] + (p[k + 1] - p[k]) * f
     }
 
     fn end_s(&self) -> f64 {
@@ -163,15 +168,12 @@ impl Walk {
             self.0 += 1;
         }
         if t <= ts[0] {
-            return tr.points[0];
+            tr.points[0]
+        } else if self.0 + 1 >= ts.len() {
+            tr.points[ts.len() - 1]
+        } else {
+            tr.on_leg(self.0, t)
         }
-        let k = self.0;
-        if k + 1 >= ts.len() {
-            return tr.points[ts.len() - 1];
-        }
-        let (t0, t1) = (ts[k], ts[k + 1]);
-        let f = if t1 > t0 { ((t - t0) / (t1 - t0)).clamp(0.0, 1.0) } else { 1.0 };
-        tr.points[k] + (tr.points[k + 1] - tr.points[k]) * f
     }
 }
 
@@ -185,8 +187,9 @@ mod tests {
         (points, times)
     }
 
-    /// Two aircraft crossing: the exact closest approach between ticks, not the nearest
-    /// tick's; and the common arrival at one point is a distance of 0 at the arrival.
+    /// Two aircraft crossing: the exact closest approach between their tracks' vertices,
+    /// not the nearest vertex's; and the common arrival at one point is a distance of 0 at
+    /// the arrival.
     #[test]
     fn crossing_and_meeting_aircraft() {
         // A flies east along y = 0, B north along x = 7.3 at 10 m above, both at 10 m/s;
