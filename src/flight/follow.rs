@@ -329,7 +329,7 @@ pub(super) async fn follow(
             f.iter().map(|x| if x.done.is_none() { x.track.last().copied() } else { None }).collect();
         for c in watch.update(&latest) {
             let message = format!(
-                "{} and {} are {:.0} m apart ({:.0} m in height) at t+{:.1} s, closer than {:.0} m",
+                "{} and {} are {:.1} m apart ({:.1} m in height) at t+{:.1} s, closer than {:.0} m",
                 scenario.uavs[c.a].id,
                 scenario.uavs[c.b].id,
                 c.distance_m,
