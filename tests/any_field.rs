@@ -441,12 +441,10 @@ fn median(v: &mut [f64]) -> f64 {
 
 /// The family's row of the table, with the contract's breaches appended to `breaches`.
 /// Families on which issue 23's planning contract (every paper-plannable field plans, or
-/// fails for a named physical reason) is asserted. The others are measured and printed: the
-/// issue is open on them (the band search does not yet route the `d5000` UAVs), and
-/// asserting them would stop the suite. The independent geometry check is asserted on
-/// every family.
+/// fails for a named physical reason) is asserted: all of them. The independent geometry
+/// check is asserted on every family.
 const PLANNING_ASSERTED: &[Family] =
-    &[Family::Paper, Family::D200, Family::D1000, Family::City, Family::Climb, Family::Descend];
+    &[Family::Paper, Family::D200, Family::D1000, Family::D5000, Family::City, Family::Climb, Family::Descend];
 /// Families whose `arrival_time_s / LB` bounds are asserted (the others are printed): those
 /// of [`PLANNING_ASSERTED`].
 const RATIO_ASSERTED: &[Family] = PLANNING_ASSERTED;

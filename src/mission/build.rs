@@ -124,6 +124,14 @@ impl MissionError {
         }
     }
 
+    /// For a UAV too slow for the common time: the airspeed its path needs.
+    pub fn too_slow(&self) -> Option<f64> {
+        match *self {
+            MissionError::TooSlow { needed, .. } => Some(needed),
+            _ => None,
+        }
+    }
+
     /// The least of [`MissionError::extra_length_m`] that still closes the gap: for a UAV
     /// below its lowest airspeed, what brings it to that airspeed ([`LEAST_EXTRA_SHARE`] of
     /// it, and [`UNMATCHED_NUDGE_M`]), where lengthening by the whole margin to its planned

@@ -72,8 +72,8 @@ pub struct UavPaths {
     /// (what the rendezvous takes instead of smoothing it again: [`rendezvous::match_presmoothed`]).
     pub smoothed: Vec<Vec<flyable::fit::Smoothing>>,
     /// Per candidate, the waypoints smoothing flies: its shortcut's nodes, at the nodes'
-    /// altitudes, or for a route of the band search ([`bands::band_route`]) at altitudes
-    /// within the gradients.
+    /// altitudes, or for a route of the band search ([`bands::band_route`]) or of the turn
+    /// search ([`search::turns::turn_route`]) at altitudes within the gradients.
     pub routes: Vec<Vec<Vec3>>,
 }
 
@@ -130,6 +130,9 @@ pub const BAND_REPAIR_ROUNDS: usize = 12;
 /// its one candidate, if it has one and it is flyable at every airspeed of `speeds`. Where
 /// the smoothed route fails near a node of it, that node is forbidden and the search runs
 /// again, at most [`BAND_REPAIR_ROUNDS`] searches per clearance of [`BAND_WIDENINGS`].
+/// Where none of those routes is flyable (a dense field's nodes thread legs shorter than
+/// the autopilot's turns), the route of the turn search ([`search::turns::turn_route`]),
+/// which passes no graph node but its ends (its graph path is `[node, target]`).
 fn band_candidate(
     graph: &WaypointGraph,
     obstacles: &ObstacleIndex,
@@ -143,7 +146,8 @@ fn band_candidate(
     let slopes = climb_weights(a).scaled(bands::BAND_GRADIENT_SHARE);
     // The widest turns are those at the fastest airspeed smoothed.
     let fastest = speeds.iter().copied().fold(a.airspeed_mps, f64::max);
-    let turns = Some((crate::scenario::Aircraft { airspeed_mps: fastest, ..*a }, Some(u.course())));
+    let widest = crate::scenario::Aircraft { airspeed_mps: fastest, ..*a };
+    let turns = Some((widest, Some(u.course())));
     let mut failure = BandFailure { routes: 0, last: None };
     for widen in BAND_WIDENINGS {
         let clearance = a.clearance_m * (1.0 + widen);
@@ -152,7 +156,42 @@ fn band_candidate(
             return Ok(paths);
         }
     }
-    Err(failure)
+    // The routes through the graph's nodes are too tight for the turns: a route of turns.
+    let field = bands::BandField { obstacles, bounds, clearance: a.clearance_m, slopes, turns };
+    let radius = envelope::flat_turn_radius(&widest, fastest).map_err(|e| BandFailure {
+        routes: failure.routes,
+        last: Some(format!("no turn radius at {fastest:.1} m/s: {e}")),
+    })?;
+    let (start, target) = (graph.nodes[node as usize], graph.nodes[graph.target_node as usize]);
+    let Some(route) = search::turns::turn_route(&field, radius, start, u.course(), target) else {
+        tracing::debug!(uav = %u.id, "no route of turns");
+        return Err(failure);
+    };
+    failure.routes += 1;
+    match band_route_fails_near(&route.waypoints, u, speeds, obstacles, bounds) {
+        Ok(smoothed) => {
+            let path = GraphPath { length: polyline_length(&route.waypoints), nodes: vec![node, graph.target_node] };
+            Ok(UavPaths {
+                id: u.id.clone(),
+                candidates: vec![path.clone()],
+                shortcuts: vec![path],
+                smoothed: vec![smoothed],
+                overlaps: vec![0.0],
+                duplicates: 0,
+                routes: vec![route.waypoints],
+            })
+        }
+        Err((_, why)) => {
+            tracing::debug!(uav = %u.id, expanded = route.expanded, "route of turns not flyable: {why}");
+            failure.last = Some(why);
+            Err(failure)
+        }
+    }
+}
+
+/// The length of the polyline through `w`, metres.
+fn polyline_length(w: &[Vec3]) -> f64 {
+    w.windows(2).map(|p| (p[1] - p[0]).norm()).sum()
 }
 
 /// The clearances the band search keeps, in turn: the aircraft's times one plus each of
@@ -178,7 +217,7 @@ fn band_candidate_at(
     for _ in 0..BAND_REPAIR_ROUNDS {
         let route = bands::band_route(graph, field, node, graph.target_node, &forbidden, &mut legs, to_go)?;
         failure.routes += 1;
-        let near = match band_route_fails_near(&route, u, speeds, obstacles, bounds) {
+        let near = match band_route_fails_near(&route.waypoints, u, speeds, obstacles, bounds) {
             Ok(smoothed) => {
                 let path = GraphPath { length: graph.path_metres(&route.nodes), nodes: route.nodes };
                 return Some(UavPaths {
@@ -192,6 +231,7 @@ fn band_candidate_at(
                 });
             }
             Err((near, why)) => {
+                tracing::debug!(uav = %u.id, route = failure.routes, clearance = field.clearance, "band route not flyable: {why}");
                 failure.last = Some(why);
                 near
             }
@@ -217,27 +257,27 @@ struct BandFailure {
 /// arc passes too close to, the pinch of the profile, else the route's middle) and why, or
 /// the route smoothed at each of them when it is flyable at all of them.
 fn band_route_fails_near(
-    route: &bands::BandRoute,
+    waypoints: &[Vec3],
     u: &crate::scenario::UavSpec,
     speeds: &[f64],
     obstacles: &ObstacleIndex,
     bounds: &crate::scenario::Bounds,
 ) -> Result<Vec<flyable::fit::Smoothing>, (nalgebra::Vector2<f64>, String)> {
     use flyable::smooth::SmoothError;
-    let middle = route.waypoints[route.waypoints.len() / 2].xy();
-    let (start, target) = (route.waypoints[0], route.waypoints[route.waypoints.len() - 1]);
+    let middle = waypoints[waypoints.len() / 2].xy();
+    let (start, target) = (waypoints[0], waypoints[waypoints.len() - 1]);
     let course = Some(u.course());
     let mut out = Vec::with_capacity(speeds.len());
     for &v in speeds {
         let at = crate::scenario::Aircraft { airspeed_mps: v, ..u.aircraft };
         let why = |e: &dyn std::fmt::Display| format!("at {v:.1} m/s: {e}");
-        match flyable::fit::smooth_path(&route.waypoints, course, &at, obstacles, bounds) {
+        match flyable::fit::smooth_path(waypoints, course, &at, obstacles, bounds) {
             Ok(path) => {
                 let violations = validate::validate_path(&path, start, target, &at, obstacles, bounds);
                 if !violations.is_empty() {
                     return Err((middle, why(&joined(&violations))));
                 }
-                out.push(flyable::fit::Smoothing { waypoints: route.waypoints.clone(), course, aircraft: at, path });
+                out.push(flyable::fit::Smoothing { waypoints: waypoints.to_vec(), course, aircraft: at, path });
             }
             Err(e) => {
                 let near = match &e {

@@ -106,7 +106,9 @@ pub fn timed_missions(
         for (k, &(i, extra)) in fixes.iter().enumerate() {
             let least = errors[k].least_extra_length_m().map_or(extra, |(_, m)| m.min(extra));
             let first = if lengthened.contains(&i) { least } else { extra };
-            let done = lengthen_for_time(plan, i, first) || (least < first && lengthen_for_time(plan, i, least));
+            let done = lengthen_for_time(plan, i, first)
+                || (least < first && lengthen_for_time(plan, i, least))
+                || errors[k].too_slow().is_some_and(|needed| orbit_for_time(plan, i, needed));
             if !done {
                 return Err(errors.swap_remove(k));
             }
@@ -151,6 +153,68 @@ fn lengthen_for_time(plan: &mut FlyablePlan, i: usize, extra: f64) -> bool {
     let Some((rank, initial, p, steps)) = found else { return false };
     let r = &mut plan.rendezvous.uavs[i];
     (r.chosen_rank, r.initial_length_m, r.final_path, r.steps) = (rank, initial, p, steps);
+    true
+}
+
+/// Places along a route at which orbits are smoothed and checked, per number of orbits.
+pub const MAX_ORBIT_TRIES: usize = 16;
+/// Share of the airspeed range an orbit's path keeps from each end of it (the flight model's
+/// time is not exactly length over airspeed).
+pub const ORBIT_SPEED_RESERVE: f64 = 0.06;
+
+/// Where UAV `i`'s routes have no room to be lengthened on their own turns nor by circles at
+/// their ends (a dense field) and its final path needs `needed` m/s for the common time,
+/// below its lowest airspeed: orbits at a place along its chosen route where the field has
+/// room ([`crate::plan::rendezvous::orbit`]), as many as bring the airspeed the common
+/// time needs nearest the middle of its range ([`ORBIT_SPEED_RESERVE`] inside it); the
+/// path is planned at its highest airspeed (the trim only slows a UAV down, to the common
+/// time) and the route with the orbits becomes its chosen route. False if no place has
+/// room.
+fn orbit_for_time(plan: &mut FlyablePlan, i: usize, needed: f64) -> bool {
+    use crate::plan::flyable::{envelope::flat_turn_radius, fit::smooth_path, validate::validate_path};
+    use crate::plan::rendezvous::orbit;
+    let (Some(r), Some(spec)) = (plan.rendezvous.uavs.get(i), plan.planned.uavs.get(i)) else { return false };
+    let rank = r.chosen_rank.saturating_sub(1);
+    let Some(route) = plan.waypoints.uavs.get(i).and_then(|u| u.routes.get(rank)) else { return false };
+    if needed <= 0.0 {
+        return false;
+    }
+    // The common time, and the path planned at the highest airspeed (the widest turns,
+    // which the orbits' places are sized for; the trim slows it down to the common time).
+    let common_s = r.final_path.length / needed;
+    let fastest = spec.aircraft.max_airspeed_mps.max(spec.aircraft.airspeed_mps);
+    let a = crate::scenario::Aircraft { airspeed_mps: fastest, ..spec.aircraft };
+    let (obstacles, bounds, course) = (&plan.waypoints.obstacles, &plan.planned.bounds, r.final_path.course);
+    let Ok(widest) = flat_turn_radius(&a, fastest) else { return false };
+    // Lengths whose airspeed for the common time is within the range, with a reserve.
+    let lo = common_s * a.min_airspeed_mps * (1.0 + ORBIT_SPEED_RESERVE);
+    let hi = common_s * fastest * (1.0 - ORBIT_SPEED_RESERVE);
+    let aim = 0.5 * (lo + hi);
+    let Ok(base) = smooth_path(route, course, &a, obstacles, bounds) else { return false };
+    let per_orbit = std::f64::consts::TAU * widest * (1.0 + orbit::ORBIT_RADIUS_SLACK);
+    let near = ((aim - base.length) / per_orbit).round().max(1.0) as u32;
+    let valid =
+        |p: &SmoothedPath| validate_path(p, spec.position, plan.planned.target, &a, obstacles, bounds).is_empty();
+    let mut best: Option<(f64, Vec<crate::geometry::Vec3>, SmoothedPath)> = None;
+    for n in [near.saturating_sub(1), near, near + 1].into_iter().filter(|&n| n > 0) {
+        let places = orbit::orbit_places(route, course, widest, n, obstacles, a.clearance_m, bounds);
+        let stride = places.len().div_ceil(MAX_ORBIT_TRIES).max(1);
+        let found = places.into_iter().step_by(stride).find_map(|place| {
+            let w = orbit::with_orbits(route, place, widest, n);
+            let p = smooth_path(&w, course, &a, obstacles, bounds).ok().filter(|p| valid(p))?;
+            Some((w, p))
+        });
+        if let Some((w, p)) = found
+            && (lo..=hi).contains(&p.length)
+            && best.as_ref().is_none_or(|(d, _, _)| (p.length - aim).abs() < *d)
+        {
+            best = Some(((p.length - aim).abs(), w, p));
+        }
+    }
+    let Some((_, w, p)) = best else { return false };
+    let r = &mut plan.rendezvous.uavs[i];
+    (r.initial_length_m, r.airspeed_mps, r.final_path, r.steps) = (p.length, fastest, p, Vec::new());
+    plan.waypoints.uavs[i].routes[rank] = w;
     true
 }
 

@@ -42,12 +42,14 @@
 //! the airspeed) and the remaining length, if any, is closed as above.
 //!
 //! The planner's rendezvous stage: this file picks each UAV's candidate and the common
-//! arrival; `lengthen` makes one path exactly as long as asked (the order above); `par`
+//! arrival; `lengthen` makes one path exactly as long as asked (the order above); `orbit`
+//! lengthens a route by circles of waypoints where its own turns have no room; `par`
 //! runs per-UAV work on every core (also for the pipeline's searches). May import:
 //! `geometry`, `scenario` and the lower rooms of `plan` (`flyable`, `search`, `graph`);
 //! never the pipeline above it.
 
 pub mod lengthen;
+pub mod orbit;
 pub mod par;
 
 use crate::geometry::{ObstacleIndex, Vec3};
@@ -329,9 +331,17 @@ fn reference_rows(
                 .iter()
                 .enumerate()
                 .map(|(k, w)| {
-                    smooth_checked(u, w, known(k), &at_speed(&u.aircraft, v), target, field)
+                    let fast = smooth_checked(u, w, known(k), &at_speed(&u.aircraft, v), target, field)
                         .ok()
-                        .map(|p| (p.length / v, p))
+                        .map(|p| (p.length / v, p));
+                    // Autopilot turns grow with the airspeed: where the widest ones do not
+                    // fit the route's legs (a loop in a dense field) the nominal airspeed may
+                    // arrive first; the candidate is timed at whichever does.
+                    let nominal = smoothed.nominal[i][k].as_ref().ok().filter(|_| envelope::is_flat(&u.aircraft));
+                    match (fast, nominal.map(|p| (p.length / p.airspeed_mps, p.clone()))) {
+                        (Some(f), Some(n)) if n.0 < f.0 => Some(n),
+                        (f, n) => f.or(n),
+                    }
                 })
                 .collect()
         }
@@ -376,11 +386,11 @@ fn match_mode(
             .iter()
             .zip(per_uav)
             .map(|(row, u)| {
-                let v = reference_speed(&u.aircraft, mode);
+                // Each candidate at the airspeed it arrives first at ([`reference_rows`]).
                 row.iter()
                     .flatten()
                     .map(|(t, p)| match origin_alt_amsl_m.filter(|_| envelope::is_flat(&u.aircraft)) {
-                        Some(origin) => ground_time_s(p, v, origin),
+                        Some(origin) => ground_time_s(p, p.airspeed_mps, origin),
                         None => t / u.aircraft.tas_factor.max(f64::MIN_POSITIVE),
                     })
                     .fold(f64::INFINITY, f64::min)
@@ -531,7 +541,9 @@ fn min_loop_gain(path: &SmoothedPath, aircraft: &Aircraft) -> Option<f64> {
 
 /// Common time: the slowest airspeed need not be taken; the UAV flies the largest
 /// slowdown that its re-smoothed path allows, `g(v) = t v - L(v) >= 0`, then closes
-/// `g(v)` by lengthening. `at_vmax` is the candidate smoothed at the maximum airspeed.
+/// `g(v)` by lengthening. `at_vmax` is the candidate smoothed at the airspeed it arrives
+/// first at ([`reference_rows`]: the maximum, or for autopilot turns that do not fit the
+/// route at the maximum, the nominal one).
 fn slow_down(
     u: &UavCandidates,
     waypoints: &[Vec3],
@@ -542,7 +554,7 @@ fn slow_down(
     let a = &u.aircraft;
     let smooth_at = |v: f64| smooth_path(waypoints, u.course, &at_speed(a, v), field.obstacles, field.bounds).ok();
     let g = |p: &SmoothedPath| t * p.airspeed_mps - p.length;
-    let mut hi = (a.max_airspeed_mps, at_vmax.clone());
+    let mut hi = (at_vmax.airspeed_mps, at_vmax.clone());
     // Autopilot guidance keeps a share of the range above its minimum for the missions'
     // timing on the flight model (which trims the speed down a little, never up).
     let reserve = if crate::plan::flyable::envelope::is_flat(a) { TIMING_SPEED_RESERVE } else { 0.0 };
@@ -616,7 +628,14 @@ fn slow_down(
         .filter_map(smooth_at)
         .filter(|p| g(p) >= 0.0)
         .find_map(|p| at(&p).ok());
-    faster.map_or(first, Ok)
+    if faster.is_some() {
+        return faster.map_or(first, Ok);
+    }
+    // No room on the turns nor at the ends at any of those speeds: orbits along the route.
+    match orbit::orbit_match(waypoints, u.course, a, t, vmin, field) {
+        Some((_, p)) => Ok((p.length, p, Vec::new())),
+        None => first,
+    }
 }
 
 /// Speeds tried above the slowest when a path cannot be lengthened at it (see

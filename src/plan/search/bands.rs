@@ -50,7 +50,7 @@ const SHORTCUT_SPAN: usize = 40;
 
 /// Free altitudes along a ground leg: per sample after the start, the ground distance from
 /// the previous sample and the free set there.
-type Leg = Vec<(f64, Set)>;
+pub type Leg = Vec<(f64, Set)>;
 
 /// What a band search works in.
 pub struct BandField<'a> {
@@ -90,7 +90,7 @@ impl BandField<'_> {
     }
 
     /// The altitudes reachable at the end of `leg` from `set` at its start (empty: none).
-    fn forward(&self, set: &Set, leg: &Leg) -> Set {
+    pub fn forward(&self, set: &Set, leg: &Leg) -> Set {
         let mut cur = set.clone();
         let mut grown = Vec::with_capacity(set.len() + 4);
         for (ds, free) in leg {
@@ -104,7 +104,7 @@ impl BandField<'_> {
     }
 
     /// The altitudes at the start of `leg` from which `set` at its end is reachable.
-    fn backward(&self, set: &Set, leg: &Leg) -> Set {
+    pub fn backward(&self, set: &Set, leg: &Leg) -> Set {
         let mut cur = set.clone();
         let mut grown = Vec::with_capacity(set.len() + 4);
         for k in (0..leg.len()).rev() {

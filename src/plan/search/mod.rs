@@ -7,6 +7,8 @@
 //!   duplicates and overlap;
 //! * `bands`: a route search whose labels carry the altitudes an aircraft within its
 //!   gradients can be at (dense 3-D fields, autopilot guidance);
+//! * `turns`: a route search whose moves are the aircraft's turns (a hybrid A*), where the
+//!   band routes through a dense field's nodes are too tight for them;
 //! * `candidates`: the k candidates of a UAV that are flyable, forbidding failing corners
 //!   and searching again, distinct as flown.
 //!
@@ -19,3 +21,4 @@ pub mod candidates;
 pub mod flown;
 pub mod kbest;
 pub mod shortcut;
+pub mod turns;
