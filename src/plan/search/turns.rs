@@ -53,8 +53,8 @@ pub const FINAL_TRY_M: f64 = 600.0;
 /// Altitude pieces narrower than this do not make a state worth expanding again, metres.
 const SLIVER_M: f64 = 0.5;
 
-/// One move of a route: a straight line or an arc (`turn` > 0 left, < 0 right, its heading
-/// change in rad) from a pose, with the free altitudes along it.
+/// One move of a route: a straight line (`turn` 0) or an arc (`turn` > 0 left, < 0 right,
+/// its heading change in rad) of ground length `length` from a pose.
 #[derive(Debug, Clone)]
 struct Move {
     from: Pose,
@@ -75,8 +75,8 @@ impl Pose {
         (self.heading.cos(), self.heading.sin())
     }
 
-    /// Where `m` from here ends, with the points every [`super::bands::BAND_STEP_M`] on the
-    /// way (the end last).
+    /// Where the move `turn`, `length` (on circles of `radius`) from here ends, with its
+    /// points every [`super::bands::BAND_STEP_M`] on the way (the end last).
     fn fly(&self, turn: f64, length: f64, radius: f64) -> (Pose, Vec<(f64, f64)>) {
         let steps = (length / super::bands::BAND_STEP_M).ceil().max(1.0) as usize;
         let at = |t: f64| -> Pose {
