@@ -197,6 +197,18 @@ fn is_key_of(k: &MemoKey, inp: &MissionInput) -> bool {
 }
 
 impl MissionMemo {
+    /// Each UAV's arrival at its nominal airspeed on the flight model, as the last build
+    /// flew it (`None` for the paper's aircraft or a UAV that failed before).
+    pub fn nominal_arrivals(&self) -> Vec<Option<f64>> {
+        self.prepared
+            .iter()
+            .map(|p| match p {
+                Some((_, Ok((_, Some(f))))) => Some(f.arrival_s()),
+                _ => None,
+            })
+            .collect()
+    }
+
     fn prepared(&self, i: usize, inp: &MissionInput) -> Option<Prepared> {
         self.prepared.get(i)?.as_ref().filter(|(k, _)| is_key_of(k, inp)).map(|(_, p)| p.clone())
     }

@@ -72,12 +72,50 @@ pub const TIME_MATCH_ROUNDS: usize = 8;
 /// mission arrives early even at its lowest airspeed, or its time jumps with the airspeed
 /// (waypoint switching), its path is lengthened by what is missing
 /// ([`MissionError::extra_length_m`], on the rendezvous' continuous lengthening) and the
-/// missions are built again: time is matched, never refused for a speed range.
+/// missions are built again: time is matched, never refused for a speed range. A UAV the
+/// flight model flies much later at its planned airspeed than the rendezvous' reference UAV
+/// (its circles and turns flown wider than planned) would set everyone's arrival: it is
+/// first planned again faster ([`speed_up`]), and that plan is kept where it arrives earlier.
 pub fn timed_missions(
     scenario: &Scenario,
     plan: &mut FlyablePlan,
     homes: &[(String, Geodetic)],
     start_waypoint: bool,
+) -> Result<Vec<UavMission>, MissionError> {
+    let before = plan.clone();
+    let mut sped = false;
+    let faster = timed_missions_with(scenario, plan, homes, start_waypoint, Some(&mut sped));
+    if !sped {
+        return faster;
+    }
+    // The late UAV was planned again faster: that plan where it arrives earlier than the
+    // plan as it was (every UAV matched to the late one's arrival), else the plan as it was.
+    let mut plain = before;
+    let as_was = timed_missions_with(scenario, &mut plain, homes, start_waypoint, None);
+    let arrival = |m: &[UavMission]| m.first().map_or(f64::INFINITY, |m| m.arrival_time_s);
+    match (faster, as_was) {
+        (Ok(f), Ok(w)) if arrival(&f) <= arrival(&w) => Ok(f),
+        (Ok(f), Err(_)) => Ok(f),
+        (_, w) => {
+            *plan = plain;
+            w
+        }
+    }
+}
+
+/// A UAV whose flight-model arrival at its planned airspeed is later than the rendezvous'
+/// reference UAV's by more than this share is planned again faster ([`speed_up`]) before
+/// the others are matched to it.
+pub const LATE_SHARE: f64 = 0.02;
+
+/// [`timed_missions`]; `speed_up` set: a UAV much later than the reference on the flight model
+/// at the first round is planned again faster ([`LATE_SHARE`]), and the flag says it was.
+fn timed_missions_with(
+    scenario: &Scenario,
+    plan: &mut FlyablePlan,
+    homes: &[(String, Geodetic)],
+    start_waypoint: bool,
+    mut sped: Option<&mut bool>,
 ) -> Result<Vec<UavMission>, MissionError> {
     let mut round = 0;
     // The UAVs a round did not lengthen are not flown again.
@@ -91,6 +129,15 @@ pub fn timed_missions(
             }
             build_every_mission_again(scenario, &inputs, &mut memo)
         };
+        if round == 0
+            && let Some(flag) = sped.as_deref_mut()
+            && !*flag
+            && let Some((i, factor)) = late_uav(plan, &memo.nominal_arrivals())
+            && speed_up(plan, i, factor)
+        {
+            *flag = true;
+            continue;
+        }
         let mut errors = match built {
             Ok(m) => return Ok(m),
             Err(e) => e.0,
@@ -155,6 +202,68 @@ fn lengthen_for_time(plan: &mut FlyablePlan, i: usize, extra: f64) -> bool {
     (r.chosen_rank, r.initial_length_m, r.final_path, r.steps) = (rank, initial, p, steps);
     true
 }
+
+/// The UAV arriving last on the flight model at its planned airspeed (`arrivals`), if it is
+/// not the rendezvous' reference UAV and arrives more than [`LATE_SHARE`] after it: its index
+/// and how much later (the ratio of the two arrivals).
+fn late_uav(plan: &FlyablePlan, arrivals: &[Option<f64>]) -> Option<(usize, f64)> {
+    let reference = plan.rendezvous.reference_uav;
+    let at_ref = arrivals.get(reference).copied().flatten()?;
+    let (i, last) =
+        arrivals.iter().enumerate().filter_map(|(i, a)| a.map(|a| (i, a))).max_by(|a, b| a.1.total_cmp(&b.1))?;
+    (i != reference && at_ref > 0.0 && last > at_ref * (1.0 + LATE_SHARE)).then_some((i, last / at_ref))
+}
+
+/// UAV `i` planned again at `factor` times its airspeed (at most its highest): its chosen
+/// route smoothed there and lengthened to its final path's length, so that its arrival comes
+/// earlier by about that factor, or where that has no room, orbits along the route at an
+/// airspeed that does ([`crate::plan::rendezvous::orbit::orbit_match`]); false where the
+/// airspeed has no room or the path none.
+fn speed_up(plan: &mut FlyablePlan, i: usize, factor: f64) -> bool {
+    use crate::plan::flyable::{fit::smooth_path, validate::validate_path};
+    use crate::plan::rendezvous::{lengthen::lengthen, orbit};
+    let (Some(r), Some(spec)) = (plan.rendezvous.uavs.get(i), plan.planned.uavs.get(i)) else { return false };
+    let rank = r.chosen_rank.saturating_sub(1);
+    let Some(route) = plan.waypoints.uavs.get(i).and_then(|u| u.routes.get(rank)) else { return false };
+    let top = spec.aircraft.max_airspeed_mps.max(spec.aircraft.airspeed_mps);
+    let (v0, least) = (r.airspeed_mps, r.airspeed_mps * (1.0 + LATE_SHARE / 2.0));
+    let fastest = (v0 * factor).min(top);
+    if fastest <= least {
+        return false;
+    }
+    let (obstacles, bounds, course) = (&plan.waypoints.obstacles, &plan.planned.bounds, r.final_path.course);
+    let want = r.final_path.length;
+    // The fastest of a few airspeeds down to a little above the planned one at which the
+    // route lengthened to the final path's length has room (wider turns and circles may not).
+    let at = |v: f64| {
+        let a = crate::scenario::Aircraft { airspeed_mps: v, ..spec.aircraft };
+        let valid =
+            |p: &SmoothedPath| validate_path(p, spec.position, plan.planned.target, &a, obstacles, bounds).is_empty();
+        let p = smooth_path(route, course, &a, obstacles, bounds).ok().filter(|p| valid(p) && p.length <= want)?;
+        let (q, steps) = lengthen(&p, want, &a, obstacles, bounds).ok().filter(|(q, _)| valid(q))?;
+        Some((p.length, v, q, steps))
+    };
+    let found =
+        (0..SPEED_UP_TRIES).map(|k| fastest - (fastest - least) * k as f64 / SPEED_UP_TRIES as f64).find_map(at);
+    if let Some((initial, v, q, steps)) = found {
+        let r = &mut plan.rendezvous.uavs[i];
+        (r.initial_length_m, r.airspeed_mps, r.final_path, r.steps) = (initial, v, q, steps);
+        return true;
+    }
+    // No room to lengthen it at those airspeeds: orbits along its route, at an airspeed from
+    // its planned one up that arrives `factor` earlier on its path's time.
+    let a = crate::scenario::Aircraft { airspeed_mps: fastest, ..spec.aircraft };
+    let t = want / v0 / factor;
+    let field = crate::plan::flyable::field::Field { obstacles, bounds };
+    let Some((w, q)) = orbit::orbit_match(route, course, &a, t, v0, field) else { return false };
+    let r = &mut plan.rendezvous.uavs[i];
+    (r.initial_length_m, r.airspeed_mps, r.final_path, r.steps) = (q.length, q.airspeed_mps, q, Vec::new());
+    plan.waypoints.uavs[i].routes[rank] = w;
+    true
+}
+
+/// Airspeeds [`speed_up`] tries, from the one that would make up the whole delay down.
+pub const SPEED_UP_TRIES: usize = 4;
 
 /// Places along a route at which orbits are smoothed and checked, per number of orbits.
 pub const MAX_ORBIT_TRIES: usize = 16;
