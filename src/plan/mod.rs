@@ -77,6 +77,27 @@ pub struct UavPaths {
     pub routes: Vec<Vec<Vec3>>,
 }
 
+impl UavPaths {
+    /// The one candidate of a UAV the band or the turn search routed: its graph path as its
+    /// own shortcut, smoothed at each airspeed checked, flying `waypoints`.
+    fn one(
+        u: &crate::scenario::UavSpec,
+        path: GraphPath,
+        smoothed: Vec<flyable::fit::Smoothing>,
+        waypoints: Vec<Vec3>,
+    ) -> Self {
+        UavPaths {
+            id: u.id.clone(),
+            candidates: vec![path.clone()],
+            shortcuts: vec![path],
+            smoothed: vec![smoothed],
+            overlaps: vec![0.0],
+            duplicates: 0,
+            routes: vec![waypoints],
+        }
+    }
+}
+
 /// Wall time of each stage, milliseconds.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StageTimes {
@@ -170,16 +191,9 @@ fn band_candidate(
     failure.routes += 1;
     match band_route_fails_near(&route.waypoints, u, speeds, obstacles, bounds) {
         Ok(smoothed) => {
-            let path = GraphPath { length: polyline_length(&route.waypoints), nodes: vec![node, graph.target_node] };
-            Ok(UavPaths {
-                id: u.id.clone(),
-                candidates: vec![path.clone()],
-                shortcuts: vec![path],
-                smoothed: vec![smoothed],
-                overlaps: vec![0.0],
-                duplicates: 0,
-                routes: vec![route.waypoints],
-            })
+            let length = shortcut::polyline_length(&route.waypoints);
+            let path = GraphPath { length, nodes: vec![node, graph.target_node] };
+            Ok(UavPaths::one(u, path, smoothed, route.waypoints))
         }
         Err((_, why)) => {
             tracing::debug!(uav = %u.id, expanded = route.expanded, "route of turns not flyable: {why}");
@@ -187,11 +201,6 @@ fn band_candidate(
             Err(failure)
         }
     }
-}
-
-/// The length of the polyline through `w`, metres.
-fn polyline_length(w: &[Vec3]) -> f64 {
-    w.windows(2).map(|p| (p[1] - p[0]).norm()).sum()
 }
 
 /// The clearances the band search keeps, in turn: the aircraft's times one plus each of
@@ -220,15 +229,7 @@ fn band_candidate_at(
         let near = match band_route_fails_near(&route.waypoints, u, speeds, obstacles, bounds) {
             Ok(smoothed) => {
                 let path = GraphPath { length: graph.path_metres(&route.nodes), nodes: route.nodes };
-                return Some(UavPaths {
-                    id: u.id.clone(),
-                    candidates: vec![path.clone()],
-                    shortcuts: vec![path],
-                    smoothed: vec![smoothed],
-                    overlaps: vec![0.0],
-                    duplicates: 0,
-                    routes: vec![route.waypoints],
-                });
+                return Some(UavPaths::one(u, path, smoothed, route.waypoints));
             }
             Err((near, why)) => {
                 tracing::debug!(uav = %u.id, route = failure.routes, clearance = field.clearance, "band route not flyable: {why}");

@@ -628,8 +628,8 @@ fn slow_down(
         .filter_map(smooth_at)
         .filter(|p| g(p) >= 0.0)
         .find_map(|p| at(&p).ok());
-    if faster.is_some() {
-        return faster.map_or(first, Ok);
+    if let Some(f) = faster {
+        return Ok(f);
     }
     // No room on the turns nor at the ends at any of those speeds: orbits along the route.
     match orbit::orbit_match(waypoints, u.course, a, t, vmin, field) {

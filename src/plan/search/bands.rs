@@ -159,10 +159,12 @@ impl BandField<'_> {
     }
 }
 
+/// An entry of a best-first search's open list: the smallest `f` first, then the lowest
+/// `label` (the turn search's states too, [`super::turns`]).
 #[derive(Clone, Copy, PartialEq)]
-struct Open {
-    f: f64,
-    label: u32,
+pub(super) struct Open {
+    pub(super) f: f64,
+    pub(super) label: u32,
 }
 impl Eq for Open {}
 impl Ord for Open {

@@ -18,12 +18,11 @@
 //! corner (on the turn radius, a little tighter than the search's) flies within a few
 //! metres of the searched arcs and fits on the legs between.
 
-use super::bands::{BandField, Leg};
+use super::bands::{BandField, Leg, Open};
 use crate::geometry::Vec3;
 use crate::plan::flyable::altitudes::{self, Set};
 use crate::plan::flyable::profile::PROFILE_EXTRA_MARGIN_M;
 use rustc_hash::FxHashMap;
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::f64::consts::{PI, TAU};
 
@@ -110,12 +109,10 @@ fn side(turn: f64) -> i32 {
 }
 
 /// A route the turn search found: its waypoints (the UAV's position, the corners, the
-/// target) at altitudes within the gradients, and its ground length as searched.
+/// target) at altitudes within the gradients, and how many states the search expanded.
 #[derive(Debug, Clone)]
 pub struct TurnRoute {
     pub waypoints: Vec<Vec3>,
-    pub ground_m: f64,
-    /// States expanded.
     pub expanded: usize,
 }
 
@@ -127,23 +124,6 @@ struct State {
     set: Set,
     parent: u32,
     turn: f64,
-}
-
-#[derive(Clone, Copy, PartialEq)]
-struct Open {
-    f: f64,
-    id: u32,
-}
-impl Eq for Open {}
-impl Ord for Open {
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.f.total_cmp(&self.f).then_with(|| o.id.cmp(&self.id))
-    }
-}
-impl PartialOrd for Open {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
 }
 
 /// The search in one field: the band field's obstacles, box and gradients, the turn
@@ -270,11 +250,11 @@ pub fn turn_route(field: &BandField, turn_radius: f64, start: Vec3, course: Vec3
         vec![State { pose: start_pose, k: 0, cost: 0.0, set: vec![(start.z, start.z)], parent: u32::MAX, turn: 0.0 }];
     let mut covered: FxHashMap<(i64, i64, i32), Set> = FxHashMap::default();
     let mut open = BinaryHeap::new();
-    open.push(Open { f: HEURISTIC_WEIGHT * estimate(&start_pose, &states[0].set), id: 0 });
+    open.push(Open { f: HEURISTIC_WEIGHT * estimate(&start_pose, &states[0].set), label: 0 });
     let mut nearest = f64::INFINITY;
     let mut expanded = 0usize;
     let (end, last) = loop {
-        let Open { id, .. } = open.pop()?;
+        let Open { label: id, .. } = open.pop()?;
         expanded += 1;
         if expanded > MAX_TURN_EXPANSIONS {
             return None;
@@ -301,7 +281,7 @@ pub fn turn_route(field: &BandField, turn_radius: f64, start: Vec3, course: Vec3
             let nid = states.len() as u32;
             let c = cost + step_len;
             states.push(State { pose: next_pose, k: nk, cost: c, set: next, parent: id, turn });
-            open.push(Open { f: c + HEURISTIC_WEIGHT * estimate(&next_pose, &states[nid as usize].set), id: nid });
+            open.push(Open { f: c + HEURISTIC_WEIGHT * estimate(&next_pose, &states[nid as usize].set), label: nid });
         }
     };
     // The moves from the start, then the final ones.
@@ -324,9 +304,8 @@ pub fn turn_route(field: &BandField, turn_radius: f64, start: Vec3, course: Vec3
         moves.push(Move { from: pose, turn: *turn, length: *length });
         pose = pose.fly(*turn, *length, search.radius).0;
     }
-    let ground_m = states[end as usize].cost + last.iter().map(|(_, l, _)| l).sum::<f64>();
     let waypoints = corners(&search, &moves, start, target)?;
-    Some(TurnRoute { waypoints, ground_m, expanded })
+    Some(TurnRoute { waypoints, expanded })
 }
 
 /// The route's waypoints from its moves: the UAV's position, per run of arcs turning one
