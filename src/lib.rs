@@ -4,7 +4,8 @@
 //! The rooms, bottom first; each imports only the rooms below it (held by
 //! `tests/architecture.rs`):
 //!
-//! - [`ids`], [`input`]: identifier newtypes; reading input files within limits.
+//! - [`ids`], [`input`], [`par`]: identifier newtypes; reading input files within limits;
+//!   per-item work on every core.
 //! - [`geometry`]: vectors, frames, obstacles, lines and arcs.
 //! - [`scenario`]: mission files (TOML): types, raw shape, validation, source locations.
 //! - [`plan`]: planning, pure and synchronous, by stage: `apmodel` (ArduPlane's guidance
@@ -32,6 +33,7 @@ pub mod ids;
 pub mod input;
 pub mod link;
 pub mod mission;
+pub mod par;
 pub mod plan;
 pub mod plandoc;
 pub mod scenario;

@@ -21,7 +21,7 @@ const MAX_FN_LINES: usize = 120;
 /// The rooms of `src/`, bottom layer first. A file belongs to the room with the longest
 /// matching module prefix; a room may use the rooms of the layers below its own.
 const LAYERS: &[&[&str]] = &[
-    &["ids", "input"],
+    &["ids", "input", "par"],
     &["geometry"],
     &["scenario"],
     &["plan::apmodel"],

@@ -239,8 +239,8 @@ pub fn build_every_mission_again(
     // it ([`prepare`]). A failure is the first UAV's of the earliest stage, as one UAV after
     // the other, stage by stage, would find it.
     let indices: Vec<usize> = (0..inputs.len()).collect();
-    let work = inputs.len() * crate::plan::rendezvous::par::MIN_PARALLEL_WORK;
-    let prepared = crate::plan::rendezvous::par::par_map(&indices, work, |&i| -> Prepared {
+    let work = inputs.len() * crate::par::MIN_PARALLEL_WORK;
+    let prepared = crate::par::par_map(&indices, work, |&i| -> Prepared {
         memo.prepared(i, &inputs[i]).unwrap_or_else(|| prepare(scenario, &inputs[i], nominal[i], floors[i], &params[i]))
     });
     memo.prepared = inputs.iter().zip(&prepared).map(|(inp, p)| Some((memo_key(inp), p.clone()))).collect();
@@ -376,8 +376,8 @@ impl Stage<'_> {
         memo: &MissionMemo,
     ) -> Vec<Trimmed> {
         let indices: Vec<usize> = (0..self.inputs.len()).collect();
-        let work = self.inputs.len() * crate::plan::rendezvous::par::MIN_PARALLEL_WORK;
-        crate::plan::rendezvous::par::par_map(&indices, work, |&i| {
+        let work = self.inputs.len() * crate::par::MIN_PARALLEL_WORK;
+        crate::par::par_map(&indices, work, |&i| {
             let (inp, nominal, floor) = (&self.inputs[i], self.nominal[i], self.floors[i]);
             if let Some(known) = memo.trimmed(i, inp, arrival) {
                 return known;

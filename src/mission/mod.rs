@@ -1,7 +1,7 @@
 //! Mission items: from planned paths to the MAVLink items an autopilot flies.
 //!
-//! May import: `plan` (its flight model, and `plan::rendezvous::par` for per-UAV work on every
-//! core), `scenario`, `geometry`, `ids`. Never `plandoc` or above.
+//! May import: `plan` (its flight model), `par` (per-UAV work on every core), `scenario`,
+//! `geometry`, `ids`. Never `plandoc` or above.
 
 pub mod autopilot;
 pub mod build;

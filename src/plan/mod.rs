@@ -3,14 +3,14 @@
 //! Pure: no I/O, no async. The only clock read is the timing of each stage for reports.
 //!
 //! One room per stage, bottom first; a room imports only the rooms below it (and
-//! `geometry`, `scenario`, `ids`), never one above:
+//! `geometry`, `scenario`, `ids`, `par`), never one above:
 //!
 //! 1. `apmodel`: the ArduPlane guidance model (how the autopilot flies a polyline);
 //! 2. `flyable`: turn radius, envelope, transitions, the field's queries (obstacles and
 //!    box), smoothing with its corner repair, validation;
 //! 3. `graph`: the waypoint graph (Voronoi diagram via Delaunay);
 //! 4. `search`: k-best and distinct paths, shortcuts, the flyable candidates;
-//! 5. `rendezvous`: length and time matching (and `par`, per-UAV work on every core);
+//! 5. `rendezvous`: length and time matching;
 //! 6. this file: the pipeline ([`waypoint_plan`], [`flyable_plan`], [`derate_turns`]).
 
 pub mod apmodel;
@@ -20,10 +20,10 @@ pub mod rendezvous;
 pub mod search;
 
 use crate::geometry::{ObstacleIndex, Vec3};
+use crate::par;
 use crate::scenario::Scenario;
 use flyable::{envelope, validate};
 use graph::{GraphError, WaypointGraph, build_graph, timed};
-use rendezvous::par;
 use rustc_hash::FxHashSet;
 use search::kbest::{self, GraphPath, Rules, distance_to_go, distinct_paths};
 use search::{bands, candidates, shortcut};
@@ -333,7 +333,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
         let ground_to_go = std::sync::OnceLock::new();
         let jobs: Vec<(&crate::scenario::UavSpec, u32)> =
             scenario.uavs.iter().zip(graph.uav_nodes.iter().copied()).collect();
-        par::par_map(&jobs, jobs.len() * graph.len(), |&(u, node)| {
+        let search = |&(u, node): &(&crate::scenario::UavSpec, u32)| {
             let a = &u.aircraft;
             let slopes = climb_weights(a);
             let allowed = |_: u32, _: u32| true;
@@ -398,6 +398,11 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 .collect();
             let (shortcuts, smoothed, overlaps, duplicates) = (f.shortcuts, f.smoothed, f.overlaps, f.duplicates);
             Ok(UavPaths { id: u.id.clone(), candidates, shortcuts, smoothed, overlaps, duplicates, routes })
+        };
+        par::par_map(&jobs, jobs.len() * graph.len(), |job| {
+            let (r, ms) = timed(|| search(job));
+            tracing::debug!(uav = %job.0.id, ms, "candidates searched");
+            r
         })
         .into_iter()
         .collect()

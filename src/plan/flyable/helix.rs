@@ -17,9 +17,10 @@
 //! A helix is flown as waypoints on its offset circle, like every arc of an autopilot
 //! mission ([`crate::mission`]), each a little higher (or lower) than the last.
 
+use super::altitudes::Set;
 use super::envelope::{self, ProfileError, SlopeLimits};
 use super::field::{BOUNDS_TOL_M, bounds_exit, segment_hit};
-use super::profile::{Ground, fit_either_in};
+use super::profile::{Ground, fit_either_in, helix_room};
 use super::smooth::SmoothedPath;
 use crate::geometry::{Arc, ObstacleIndex, Segment, Vec3};
 use crate::scenario::{Aircraft, Bounds};
@@ -51,6 +52,16 @@ fn helix_at(at: Vec3, course: Vec3, radius: f64, ccw: bool, turns: u32, rise: f6
     let left = Vec3::new(-course.y, course.x, 0.0);
     let centre = if ccw { at + left * radius } else { at - left * radius };
     Arc::helix(centre, ccw, at, TAU * turns as f64, rise)
+}
+
+/// Tolerance of [`contains_near`], metres: the relaxed bands of [`helix_room`] are
+/// computed on intervals where the profile's are on points, so their ends may differ by
+/// rounding.
+const ROOM_TOL_M: f64 = 1e-3;
+
+/// Whether `z` is in `set` or within [`ROOM_TOL_M`] of it.
+fn contains_near(set: &Set, z: f64) -> bool {
+    set.iter().any(|&(a, b)| z >= a - ROOM_TOL_M && z <= b + ROOM_TOL_M)
 }
 
 /// Whether `h` keeps `clearance` from every obstacle and stays inside `bounds`.
@@ -108,6 +119,12 @@ pub fn with_helix(
     // Sides that are still clear at the last turn count tried (a taller helix on the same
     // circle covers every height of a shorter one, so a blocked side stays blocked).
     let mut open = [[true; 2]; 2];
+    // The heights a profile can leave a lead helix at or join a last one from.
+    let room = helix_room(ground, path, aircraft);
+    let has_room = |place: Place, rise: f64| match place {
+        Place::Lead => contains_near(&room.lead, z0 + rise),
+        Place::Last => contains_near(&room.last, zt - rise),
+    };
     for turns in 1..=MAX_HELIX_TURNS {
         let most = (per_turn * turns as f64).min(dz.abs());
         let mut rises = vec![most];
@@ -133,6 +150,9 @@ pub fn with_helix(
                             open[pi][si] = false;
                         }
                         break;
+                    }
+                    if !has_room(place, rise) {
+                        continue;
                     }
                     let mut p = path.clone();
                     match place {
@@ -224,6 +244,66 @@ pub fn circle_radius(path: &SmoothedPath, aircraft: &Aircraft) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The room of a helix is a relaxation of every profile: no start or end height outside
+    /// it has one (so skipping those heights leaves the helices [`with_helix`] finds as
+    /// they were), and it is not the whole range either (it does skip heights).
+    #[test]
+    fn no_height_outside_the_room_has_a_profile() {
+        use super::super::profile::ground;
+        use super::super::smooth::smooth_geometry;
+        use crate::geometry::Obstacle;
+        use rand::{Rng, SeedableRng, rngs::StdRng};
+        let a = Aircraft::default();
+        let bounds = Bounds::UNBOUNDED;
+        let mut rng = StdRng::seed_from_u64(23);
+        let (mut inside, mut fitted, mut checked) = (0, 0, 0);
+        for _ in 0..16 {
+            let (z0, dz) = (400.0, rng.gen_range(150.0..300.0) * if rng.gen_bool(0.5) { 1.0 } else { -1.0 });
+            let n = 5;
+            let w: Vec<Vec3> = (0..n)
+                .map(|k| {
+                    let y = if k == 0 || k == n - 1 { 0.0 } else { rng.gen_range(-150.0..150.0) };
+                    Vec3::new(400.0 * k as f64, y, z0 + dz * k as f64 / (n - 1) as f64)
+                })
+                .collect();
+            let spheres = (0..40)
+                .map(|_| Obstacle::Sphere {
+                    center: Vec3::new(
+                        rng.gen_range(0.0..1600.0),
+                        rng.gen_range(-250.0..250.0),
+                        rng.gen_range(0.0..800.0),
+                    ),
+                    radius: rng.gen_range(20.0..60.0),
+                })
+                .collect();
+            let obstacles = ObstacleIndex::new(spheres);
+            let path = smooth_geometry(&w, Some(Vec3::x()), &a).expect("smooths");
+            let g = ground(&path, &obstacles, a.clearance_m, &bounds);
+            let room = helix_room(&g, &path, &a);
+            let zt = z0 + dz;
+            for k in 0..=30 {
+                let rise = dz * k as f64 / 30.0;
+                for place in [Place::Lead, Place::Last] {
+                    let mut p = path.clone();
+                    let (z, set) = match place {
+                        Place::Lead => (z0 + rise, &room.lead),
+                        Place::Last => (zt - rise, &room.last),
+                    };
+                    match place {
+                        Place::Lead => p.waypoints[0].z = z,
+                        Place::Last => p.waypoints[n - 1].z = z,
+                    }
+                    let fits = fit_either_in(&g, &p, &a, &obstacles, a.clearance_m, &bounds).is_ok();
+                    assert!(!fits || contains_near(set, z), "{place:?} at {z:.2} m fits outside its room {set:?}");
+                    checked += 1;
+                    inside += usize::from(contains_near(set, z));
+                    fitted += usize::from(fits);
+                }
+            }
+        }
+        assert!(fitted > 0 && inside < checked, "{fitted} fitted, {inside} of {checked} heights in the room");
+    }
 
     #[test]
     fn a_helix_returns_over_its_start_on_its_course_at_its_rise() {

@@ -378,6 +378,57 @@ pub enum TurnHeights {
     Level,
 }
 
+/// The altitudes a helix may leave the route at or join it from, for any profile on the
+/// ground track `g` of flat path `path` (`aircraft` at the path's airspeed): `lead`, the
+/// start altitudes from which the target's altitude is reachable, `last`, the end
+/// altitudes reachable from the UAV's. A relaxation of every corridor [`fit_either_in`]
+/// samples (each sample's altitudes with the clearance alone, which hold those with the
+/// corridor's margin; the turns climbing): a height outside it has no profile, so
+/// [`super::helix::with_helix`] fits only heights inside it, and the helices it finds are
+/// the same.
+pub struct HelixRoom {
+    pub lead: Set,
+    pub last: Set,
+}
+
+/// [`HelixRoom`] of `path` on `g`.
+pub fn helix_room(g: &Ground, path: &SmoothedPath, aircraft: &Aircraft) -> HelixRoom {
+    let base = without_straight_corners(path);
+    let slope = SlopeLimits::at_airspeed(aircraft, path.airspeed_mps);
+    let shares = turn_shares(&base, TurnHeights::Climbing);
+    let n = g.samples.len();
+    let (z0, zt) = (base.waypoints[0].z, base.waypoints[base.waypoints.len() - 1].z);
+    if n < 2 {
+        return HelixRoom { lead: vec![(zt, zt)], last: vec![(z0, z0)] };
+    }
+    let step = |j: usize| {
+        let ds = (g.samples[j + 1].s - g.samples[j].s) * g.turn_of[j].map_or(1.0, |k| shares[k]);
+        (slope.sink * ds, slope.climb * ds)
+    };
+    // Backward from the target's altitude (the last sample holds it whatever its free
+    // altitudes); the first sample is the start itself, not met with its free altitudes.
+    let mut lead: Set = vec![(zt, zt)];
+    for j in (0..n - 1).rev() {
+        let (down, up) = step(j);
+        let back = grown(&lead, up, down);
+        lead = if j > 0 { meet(&back, &g.samples[j].tight) } else { back };
+        if lead.is_empty() {
+            break;
+        }
+    }
+    // Forward from the UAV's; the last sample holds any end altitude that is reached.
+    let mut last: Set = vec![(z0, z0)];
+    for j in 0..n - 1 {
+        let (down, up) = step(j);
+        let reach = grown(&last, down, up);
+        last = if j + 1 == n - 1 { reach } else { meet(&reach, &g.samples[j + 1].tight) };
+        if last.is_empty() {
+            break;
+        }
+    }
+    HelixRoom { lead, last }
+}
+
 /// The profile with climbing turns where that path keeps the clearance and the box, else
 /// with level turns (a climbing turn's arcs cut inside the corner at other heights than the
 /// corridor sampled on the route), else the climbing one (for a repair to follow); the

@@ -4,13 +4,14 @@
 //! The planner's graph stage: this file builds the graph from the diagram of `voronoi`,
 //! which is the dual of the tetrahedralisation of `delaunay` (Qhull where it meets a
 //! degeneracy). May import: `geometry`, `scenario` and the lower rooms of `plan`
-//! (`flyable`, for the envelope, the turn radius and the obstacle queries of its `field`);
-//! never the search, the rendezvous or the pipeline above it.
+//! (`flyable`, for the envelope, the turn radius and the obstacle queries of its `field`),
+//! `par`; never the search, the rendezvous or the pipeline above it.
 
 pub mod delaunay;
 pub mod voronoi;
 
 use crate::geometry::{Obstacle, ObstacleIndex, Vec3};
+use crate::par;
 use crate::plan::flyable::envelope::SlopeLimits;
 use crate::plan::flyable::field::line_is_clear;
 use crate::plan::flyable::turn_radius::min_turn_radius;
@@ -369,19 +370,25 @@ pub fn voronoi_box(scenario: &Scenario) -> Bounds {
     b.inset(margin)
 }
 
-/// The edges of the diagram that keep `margin` from every obstacle, and how many did not.
+/// The edges of the diagram that keep `margin` from every obstacle, in the diagram's order,
+/// and how many did not (checked on every core, in chunks of [`EDGE_CHUNK`]).
 fn clear_edges(vor: &Voronoi, obstacles: &ObstacleIndex, margin: f64) -> (Vec<(u32, u32)>, usize) {
-    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(vor.edges.len());
-    let mut blocked = 0;
-    for &(a, b) in &vor.edges {
-        if line_is_clear(obstacles, vor.vertices[a as usize], vor.vertices[b as usize], margin) {
-            edges.push((a, b));
-        } else {
-            blocked += 1;
-        }
-    }
+    let chunks: Vec<&[(u32, u32)]> = vor.edges.chunks(EDGE_CHUNK).collect();
+    let clear =
+        |&(a, b): &(u32, u32)| line_is_clear(obstacles, vor.vertices[a as usize], vor.vertices[b as usize], margin);
+    let kept = par::par_map(&chunks, vor.edges.len() * EDGE_WORK, |chunk| {
+        chunk.iter().copied().filter(|e| clear(e)).collect::<Vec<_>>()
+    });
+    let edges: Vec<(u32, u32)> = kept.into_iter().flatten().collect();
+    let blocked = vor.edges.len() - edges.len();
     (edges, blocked)
 }
+
+/// Edges per job of [`clear_edges`].
+const EDGE_CHUNK: usize = 2048;
+/// Rough effort of one edge's check, in [`par::par_map`]'s units (graph nodes): a few
+/// obstacle queries.
+const EDGE_WORK: usize = 4;
 
 /// How a UAV or the target is joined to the diagram's vertices: straight links that keep
 /// the clearance, to the vertices of its own cell (or the nearest ones), and within climb

@@ -43,16 +43,15 @@
 //!
 //! The planner's rendezvous stage: this file picks each UAV's candidate and the common
 //! arrival; `lengthen` makes one path exactly as long as asked (the order above); `orbit`
-//! lengthens a route by circles of waypoints where its own turns have no room; `par`
-//! runs per-UAV work on every core (also for the pipeline's searches). May import:
-//! `geometry`, `scenario` and the lower rooms of `plan` (`flyable`, `search`, `graph`);
-//! never the pipeline above it.
+//! lengthens a route by circles of waypoints where its own turns have no room. Per-UAV
+//! work runs on every core ([`crate::par`]). May import: `geometry`, `scenario`, `par` and
+//! the lower rooms of `plan` (`flyable`, `search`, `graph`); never the pipeline above it.
 
 pub mod lengthen;
 pub mod orbit;
-pub mod par;
 
 use crate::geometry::{ObstacleIndex, Vec3};
+use crate::par;
 use crate::plan::apmodel::eas2tas;
 use crate::plan::flyable::envelope;
 use crate::plan::flyable::field::Field;

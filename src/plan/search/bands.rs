@@ -49,7 +49,8 @@ pub const MAX_EXPANSIONS: usize = 400_000;
 const SHORTCUT_SPAN: usize = 40;
 
 /// Free altitudes along a ground leg: per sample after the start, the ground distance from
-/// the previous sample and the free set there.
+/// the previous sample and the free set there (a run of samples with the whole box free is
+/// one sample, [`BandField::leg`]).
 pub type Leg = Vec<(f64, Set)>;
 
 /// What a band search works in.
@@ -80,13 +81,21 @@ impl BandField<'_> {
         let near = self.obstacles.ground_leg(a, b, margin);
         let steps = (len / BAND_STEP_M).ceil().max(1.0) as usize;
         let ds = len / steps as f64;
-        (1..=steps)
-            .map(|k| {
-                let t = k as f64 / steps as f64;
-                let (x, y) = (a.x + (b.x - a.x) * t, a.y + (b.y - a.y) * t);
-                (ds, altitudes::free_set(self.obstacles, near.at(len * t), (x, y), margin, self.floor_ceil()))
-            })
-            .collect()
+        let (floor, ceil) = self.floor_ceil();
+        let mut leg: Leg = Vec::new();
+        for k in 1..=steps {
+            let t = k as f64 / steps as f64;
+            let (x, y) = (a.x + (b.x - a.x) * t, a.y + (b.y - a.y) * t);
+            let free = altitudes::free_set(self.obstacles, near.at(len * t), (x, y), margin, (floor, ceil));
+            // Samples with nothing over them are one (growing by the sum and cutting to
+            // the box once is what growing and cutting at each of them does).
+            let open = |f: &Set| f.len() == 1 && f[0] == (floor, ceil);
+            match leg.last_mut() {
+                Some(last) if open(&free) && open(&last.1) => last.0 += ds,
+                _ => leg.push((ds, free)),
+            }
+        }
+        leg
     }
 
     /// The altitudes reachable at the end of `leg` from `set` at its start (empty: none).
@@ -103,7 +112,8 @@ impl BandField<'_> {
         cur
     }
 
-    /// The altitudes at the start of `leg` from which `set` at its end is reachable.
+    /// The altitudes at the start of `leg` from which `set` at its end is reachable (not cut
+    /// to the box at the start: callers meet it with the altitudes reached there).
     pub fn backward(&self, set: &Set, leg: &Leg) -> Set {
         let mut cur = set.clone();
         let mut grown = Vec::with_capacity(set.len() + 4);
@@ -202,10 +212,15 @@ fn subset(a: &Set, b: &Set) -> bool {
 /// Tolerance of [`subset`], metres.
 const SUBSET_TOL_M: f64 = 1e-6;
 
-/// The free altitudes of the graph edges one aircraft's band searches sampled, kept from one
-/// search to the next (the repairs search the same graph with a few nodes forbidden).
+/// The free altitudes of the ground legs one aircraft's band searches sampled, kept from one
+/// search to the next (the repairs search the same graph with a few nodes forbidden, and
+/// their shortcuts try the same straight legs): between two nodes, with the corridor's
+/// margin (the graph's edges and the legs kept) and with the shortcut's wider one.
 #[derive(Default)]
-pub struct BandLegs(FxHashMap<(u32, u32), Leg>);
+pub struct BandLegs {
+    edges: FxHashMap<(u32, u32), Leg>,
+    wide: FxHashMap<(u32, u32), Leg>,
+}
 
 /// A route with an altitude profile: the graph nodes it passes and its waypoints (the
 /// nodes' ground positions at altitudes within the gradients).
@@ -236,7 +251,8 @@ pub fn band_route(
     let ground = |a: u32, b: u32| (nodes[a as usize] - nodes[b as usize]).xy().norm();
     let (z0, zt) = (nodes[source as usize].z, nodes[target as usize].z);
     let margin = field.clearance + PROFILE_EXTRA_MARGIN_M;
-    let legs = &mut legs.0;
+    let all = legs;
+    let legs = &mut all.edges;
     let mut labels = vec![Label { node: source, cost: 0.0, set: vec![(z0, z0)], parent: u32::MAX, dropped: false }];
     // Per node, its labels, and every altitude some label has reached it at.
     let mut at: Vec<Vec<u32>> = vec![Vec::new(); nodes.len()];
@@ -310,7 +326,7 @@ pub fn band_route(
         cur = labels[cur as usize].parent;
     }
     chain.reverse();
-    shortcut_route(graph, field, &chain, legs)
+    shortcut_route(graph, field, &chain, all)
 }
 
 /// Largest change of ground course at one node of a band route, rad: a sharper corner
@@ -352,12 +368,8 @@ pub fn ground_to_go(graph: &WaypointGraph, target: u32) -> Vec<f64> {
 /// The band route through `chain` with its corners cut where a straight ground leg keeps
 /// an altitude profile (and `SHORTCUT_EXTRA_CLEARANCES` of clearance more, for the turns
 /// that cut inside the corners left), with the waypoints' altitudes.
-fn shortcut_route(
-    graph: &WaypointGraph,
-    field: &BandField,
-    chain: &[u32],
-    edges: &mut FxHashMap<(u32, u32), Leg>,
-) -> Option<BandRoute> {
+fn shortcut_route(graph: &WaypointGraph, field: &BandField, chain: &[u32], cache: &mut BandLegs) -> Option<BandRoute> {
+    let BandLegs { edges, wide: wide_legs } = cache;
     let p: Vec<Vec3> = chain.iter().map(|&n| graph.nodes[n as usize]).collect();
     let n = p.len();
     let (z0, zt) = (p[0].z, p[n - 1].z);
@@ -392,8 +404,8 @@ fn shortcut_route(
         let mut best = (i + 1, altitudes::meet(&field.forward(&set, &raw[i]), &back[i + 1]));
         let mut blocked = 0;
         for j in i + 2..n.min(i + SHORTCUT_SPAN) {
-            let leg = field.leg(p[i], p[j], wide);
-            let reach = altitudes::meet(&field.forward(&set, &leg), &back[j]);
+            let leg = wide_legs.entry((chain[i], chain[j])).or_insert_with(|| field.leg(p[i], p[j], wide));
+            let reach = altitudes::meet(&field.forward(&set, leg), &back[j]);
             if reach.is_empty() {
                 blocked += 1;
                 if blocked >= MAX_BLOCKED_LOOKAHEAD {
@@ -409,7 +421,11 @@ fn shortcut_route(
             return None;
         }
         kept.push(j);
-        legs.push(if j == i + 1 { raw[i].clone() } else { field.leg(p[i], p[j], edge_margin) });
+        legs.push(if j == i + 1 {
+            raw[i].clone()
+        } else {
+            edges.entry((chain[i], chain[j])).or_insert_with(|| field.leg(p[i], p[j], edge_margin)).clone()
+        });
         set = reach;
         i = j;
     }
@@ -489,6 +505,49 @@ fn ease_loops(field: &BandField, p: &[Vec3], back: &[Set], kept: &mut Vec<usize>
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng, rngs::StdRng};
+
+    /// A leg's runs of open samples are one sample: the altitudes reached forward and
+    /// backward through it are those through every sample of [`BAND_STEP_M`] one by one.
+    #[test]
+    fn a_run_of_open_samples_is_one_sample() {
+        use crate::geometry::Obstacle;
+        let spheres = vec![
+            Obstacle::Sphere { center: Vec3::new(300.0, 5.0, 120.0), radius: 40.0 },
+            Obstacle::Sphere { center: Vec3::new(700.0, -8.0, 60.0), radius: 30.0 },
+        ];
+        let obstacles = ObstacleIndex::new(spheres);
+        let bounds = Bounds { min: Vec3::new(-1e4, -1e4, 0.0), max: Vec3::new(1e4, 1e4, 400.0) };
+        let slopes = SlopeLimits { climb: 0.08, sink: 0.1 };
+        let field = BandField { obstacles: &obstacles, bounds: &bounds, clearance: 15.0, slopes, turns: None };
+        let (a, b) = (Vec3::new(0.0, 0.0, 100.0), Vec3::new(1000.0, 0.0, 100.0));
+        let margin = 15.0 + PROFILE_EXTRA_MARGIN_M;
+        let merged = field.leg(a, b, margin);
+        let steps = (1000.0 / BAND_STEP_M).ceil() as usize;
+        let near = obstacles.ground_leg(a, b, margin);
+        let each: Leg = (1..=steps)
+            .map(|k| {
+                let t = k as f64 / steps as f64;
+                let free =
+                    altitudes::free_set(&obstacles, near.at(1000.0 * t), (1000.0 * t, 0.0), margin, (0.0, 400.0));
+                (1000.0 / steps as f64, free)
+            })
+            .collect();
+        assert!(merged.len() < each.len() / 2, "{} samples of {}", merged.len(), each.len());
+        assert!((merged.iter().map(|l| l.0).sum::<f64>() - 1000.0).abs() < 1e-9);
+        let close = |p: &Set, q: &Set| {
+            p.len() == q.len() && p.iter().zip(q).all(|(x, y)| (x.0 - y.0).abs() < 1e-9 && (x.1 - y.1).abs() < 1e-9)
+        };
+        for z in [20.0, 100.0, 150.0, 200.0, 390.0] {
+            let set = vec![(z, z)];
+            let (f1, f2) = (field.forward(&set, &merged), field.forward(&set, &each));
+            assert!(close(&f1, &f2), "forward from {z}: {f1:?} against {f2:?}");
+            // Backward, the leg's start is not cut to the box (every caller meets it with
+            // the altitudes reached there, inside it).
+            let in_box = |s: &Set| altitudes::meet(s, &vec![(0.0, 400.0)]);
+            let (b1, b2) = (in_box(&field.backward(&set, &merged)), in_box(&field.backward(&set, &each)));
+            assert!(close(&b1, &b2), "backward from {z}: {b1:?} against {b2:?}");
+        }
+    }
 
     /// The heuristic is the graph's distance on the ground: on a flat graph, Dijkstra's on
     /// the edges' own lengths; and with heights, never more than any route's ground length.

@@ -1,6 +1,8 @@
-//! Per-UAV work on every core: the UAVs' searches and smoothings are independent, and the
-//! results come back in UAV order whatever the thread count, so a plan is the same on one
-//! core or many. Pure computation on scoped threads: no runtime, no global pool.
+//! Per-item work on every core: the UAVs' searches and smoothings, the graph's edge checks
+//! and the missions' timing are independent per item, and the results come back in item
+//! order whatever the thread count, so a plan is the same on one core or many. Pure
+//! computation on scoped threads: no runtime, no global pool. May import: nothing of the
+//! crate (the bottom layer).
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
