@@ -54,7 +54,7 @@ fi
 if [ -f "$here/sitl/requirements.txt" ]; then
   venv="$here/sitl/.venv"
   stamp="$venv/.requirements.sha"
-  want="$(cat "$here/sitl/requirements.txt" "$here/sitl/requirements-router.txt" | sha256sum | cut -d' ' -f1)"
+  want="$(cat "$here/sitl/requirements.txt" "$here/sitl/requirements-router.txt" "$here/sitl/requirements-api.txt" | sha256sum | cut -d' ' -f1)"
   if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
     if ! python3 -m venv "$venv" 2>/dev/null; then
       if apt_install python3-venv "the stubs' virtual environment"; then
@@ -66,6 +66,7 @@ if [ -f "$here/sitl/requirements.txt" ]; then
     fi
     "$venv/bin/pip" install -q --disable-pip-version-check -r "$here/sitl/requirements.txt"
     "$venv/bin/pip" install -q --disable-pip-version-check --no-deps -r "$here/sitl/requirements-router.txt"
+    "$venv/bin/pip" install -q --disable-pip-version-check -r "$here/sitl/requirements-api.txt"
     echo "$want" > "$stamp"
   fi
 fi

@@ -61,6 +61,84 @@ fn paper() -> std::path::PathBuf {
     mission("paper-3uav.toml")
 }
 
+/// The API's contract as a client sees it: the OpenAPI document the service serves passes a
+/// real validator (openapi-spec-validator), and a Python client generated from it
+/// (openapi-python-client, both in `sitl/.venv` from `sitl/requirements-api.txt`) calls the
+/// running service: its health, and the flights listed with a query parameter.
+#[test]
+fn the_openapi_document_validates_and_a_client_generated_from_it_calls_the_service() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = start(ServerOpts::new(dir.path()));
+    let doc = s.get("/v1/openapi.json");
+    assert_eq!(doc.status, 200);
+    let spec = dir.path().join("openapi.json");
+    std::fs::write(&spec, doc.text()).unwrap();
+    let py = python();
+    let bin = py.parent().unwrap();
+    let run = |cmd: &mut std::process::Command, what: &str| {
+        let out = cmd.output().unwrap_or_else(|e| panic!("{what}: {e} (run `bash deploy/bootstrap.sh`)"));
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success(), "{what} failed:\n{text}");
+        text
+    };
+    let checked = run(
+        std::process::Command::new(&py).args(["-m", "openapi_spec_validator"]).arg(&spec),
+        "openapi-spec-validator",
+    );
+    assert!(checked.contains(": OK"), "{checked}");
+    // Every query parameter is declared in the query, every path parameter in the path.
+    let doc: serde_json::Value = serde_json::from_str(&doc.text()).unwrap();
+    for (path, item) in doc["paths"].as_object().unwrap() {
+        for (method, op) in item.as_object().unwrap() {
+            for p in op["parameters"].as_array().into_iter().flatten() {
+                let (name, place) = (p["name"].as_str().unwrap(), p["in"].as_str().unwrap());
+                let in_path = path.contains(&format!("{{{name}}}"));
+                assert_eq!(place == "path", in_path, "{method} {path}: parameter {name} is declared in {place}");
+            }
+        }
+    }
+    // The bounds and defaults it states are the service's own.
+    let param = |op: &str, name: &str| -> serde_json::Value {
+        let ops = doc["paths"].as_object().unwrap().values().flat_map(|i| i.as_object().unwrap().values());
+        let op = ops.into_iter().find(|o| o["operationId"] == op).unwrap_or_else(|| panic!("no operation {op}"));
+        op["parameters"].as_array().unwrap().iter().find(|p| p["name"] == name).unwrap()["schema"].clone()
+    };
+    for op in ["create_plan", "create_flight"] {
+        assert_eq!(param(op, "k")["maximum"].as_f64(), Some(rendezvous::scenario::MAX_K as f64), "{op} k");
+    }
+    for op in ["list_plans", "list_flights"] {
+        assert_eq!(param(op, "limit")["default"].as_u64(), Some(rendezvous::api::DEFAULT_LIMIT as u64), "{op}");
+    }
+    let out = dir.path().join("client");
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
+    run(
+        std::process::Command::new(bin.join("openapi-python-client"))
+            .args(["generate", "--path"])
+            .arg(&spec)
+            .arg("--output-path")
+            .arg(&out)
+            .env("PATH", path),
+        "openapi-python-client generate",
+    );
+    let script = format!(
+        r#"
+from rendezvous_client import Client
+from rendezvous_client.api.service import get_health
+from rendezvous_client.api.flights import list_flights
+c = Client(base_url="http://{addr}")
+h = get_health.sync(client=c)
+print("health", h.status, h.version)
+r = list_flights.sync_detailed(client=c, limit=1)
+print("flights", r.status_code, len(r.parsed))
+"#,
+        addr = s.addr
+    );
+    let said =
+        run(std::process::Command::new(&py).arg("-c").arg(script).env("PYTHONPATH", &out), "the generated client");
+    assert!(said.contains(&format!("health ok {}", env!("CARGO_PKG_VERSION"))), "{said}");
+    assert!(said.contains("flights 200 0"), "{said}");
+}
+
 #[test]
 fn every_route_with_its_errors() {
     let dir = tempfile::tempdir().unwrap();

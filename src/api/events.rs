@@ -24,7 +24,7 @@ fn sse_event(e: &ServiceEvent) -> Event {
 
 /// Vehicles seen and lost, flight status changes, per-UAV progress, plans made.
 #[utoipa::path(
-    get, path = "/events", tag = "service",
+    get, path = "/events", tag = "service", operation_id = "service_events",
     responses((status = 200, description = "text/event-stream of ServiceEvent (SSE event name = its `type`)", body = ServiceEvent, content_type = "text/event-stream"))
 )]
 async fn events(State(svc): State<AppState>) -> Sse<impl Stream<Item = Result<Event, Infallible>>> {

@@ -26,15 +26,20 @@ pub fn router() -> OpenApiRouter<AppState> {
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct CreateQuery {
     /// Candidate paths per UAV (overrides the file's `k`).
+    #[param(minimum = 1, maximum = 100)]
     k: Option<usize>,
     /// Seconds to wait for every UAV's heartbeat and GPS fix (default: `[flight] wait_s`).
+    #[param(minimum = 0)]
     wait: Option<f64>,
     /// Wall seconds from planning to the common start (default: `[flight] lead_s`).
+    #[param(minimum = 0)]
     lead: Option<f64>,
     /// `false`: fly open loop, without in-flight airspeed commands towards the common
     /// time (as `fly --no-control`; the mission's `[control] enabled` also applies).
+    #[param(default = true)]
     control: Option<bool>,
 }
 
@@ -57,7 +62,7 @@ fn secs(name: &str, v: Option<f64>, default: Duration) -> ApiResult<Duration> {
 /// Fly a mission file (TOML body): wait for its UAVs, plan from their live states, upload
 /// and verify, start them together, follow them, report arrivals. Poll the flight.
 #[utoipa::path(
-    post, path = "/flights", tag = "flights",
+    post, path = "/flights", tag = "flights", operation_id = "create_flight",
     params(CreateQuery),
     request_body(content = String, content_type = "application/toml", description = "A mission file"),
     security(("bearer" = [])),
@@ -103,14 +108,16 @@ async fn create(
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct ListQuery {
-    /// At most this many (default 50, at most 1000).
+    /// At most this many, newest first (a larger number is taken as 1000).
+    #[param(default = 50, minimum = 1)]
     limit: Option<usize>,
 }
 
 /// Flights, newest first (running ones live).
 #[utoipa::path(
-    get, path = "/flights", tag = "flights",
+    get, path = "/flights", tag = "flights", operation_id = "list_flights",
     params(ListQuery),
     responses((status = 200, body = [FlightView]), (status = 400, body = ErrorBody))
 )]
@@ -139,7 +146,7 @@ fn flight(svc: &AppState, raw: &str) -> ApiResult<FlightView> {
 
 /// One flight: status, plan, each UAV's progress, upload and arrival.
 #[utoipa::path(
-    get, path = "/flights/{id}", tag = "flights",
+    get, path = "/flights/{id}", tag = "flights", operation_id = "get_flight",
     params(("id" = i64, Path, description = "Flight id")),
     responses((status = 200, body = FlightView), (status = 404, body = ErrorBody))
 )]
@@ -149,7 +156,7 @@ async fn one(State(svc): State<AppState>, Path(id): Path<String>) -> ApiResult<J
 
 /// A flight's stored events: stage changes, plans, uploads, messages, the end.
 #[utoipa::path(
-    get, path = "/flights/{id}/events", tag = "flights",
+    get, path = "/flights/{id}/events", tag = "flights", operation_id = "flight_events",
     params(("id" = i64, Path, description = "Flight id")),
     responses((status = 200, body = [FlightEvent]), (status = 404, body = ErrorBody))
 )]
@@ -161,7 +168,7 @@ async fn events(State(svc): State<AppState>, Path(id): Path<String>) -> ApiResul
 /// Abort a running flight: every UAV is commanded to RTL or loiter (`[flight] on_abort`)
 /// and its acknowledgement awaited; `error` names any that did not acknowledge.
 #[utoipa::path(
-    post, path = "/flights/{id}/abort", tag = "flights",
+    post, path = "/flights/{id}/abort", tag = "flights", operation_id = "abort_flight",
     params(("id" = i64, Path, description = "Flight id")),
     security(("bearer" = [])),
     responses(

@@ -30,7 +30,7 @@ pub fn router() -> OpenApiRouter<AppState> {
 }
 
 /// This document: every route and schema, generated from the code.
-#[utoipa::path(get, path = "/openapi.json", tag = "service", responses((status = 200, description = "OpenAPI 3 document", body = Object)))]
+#[utoipa::path(get, path = "/openapi.json", tag = "service", operation_id = "openapi_document", responses((status = 200, description = "OpenAPI 3 document", body = Object)))]
 async fn openapi(
     axum::Extension(doc): axum::Extension<std::sync::Arc<utoipa::openapi::OpenApi>>,
 ) -> Json<serde_json::Value> {
@@ -38,7 +38,7 @@ async fn openapi(
 }
 
 /// Service health, version and links.
-#[utoipa::path(get, path = "/health", tag = "service", responses((status = 200, body = Health)))]
+#[utoipa::path(get, path = "/health", tag = "service", operation_id = "get_health", responses((status = 200, body = Health)))]
 async fn health(State(svc): State<AppState>) -> Json<Health> {
     let links = svc
         .link_samples()

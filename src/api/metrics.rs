@@ -14,7 +14,7 @@ pub fn router() -> OpenApiRouter<AppState> {
 /// Vehicles, messages in/out and bad frames per link, uploads and their retries, plan and
 /// upload durations, flights by status.
 #[utoipa::path(
-    get, path = "/metrics", tag = "service",
+    get, path = "/metrics", tag = "service", operation_id = "get_metrics",
     responses((status = 200, description = "OpenMetrics text exposition 1.0.0 (Prometheus scrapes it)", body = String, content_type = "application/openmetrics-text"))
 )]
 async fn metrics(State(svc): State<AppState>) -> impl IntoResponse {

@@ -149,9 +149,10 @@ fn mission_body(
     Ok((scenario, text))
 }
 
-/// `?limit=`: default and ceiling of list routes.
-const DEFAULT_LIMIT: usize = 50;
-const MAX_LIMIT: usize = 1000;
+/// Items a list route returns when `limit` is not given (the OpenAPI document says so too).
+pub const DEFAULT_LIMIT: usize = 50;
+/// Most items a list route returns (a larger `limit` is taken as this).
+pub const MAX_LIMIT: usize = 1000;
 
 fn limit(l: Option<usize>) -> ApiResult<usize> {
     match l {

@@ -13,7 +13,7 @@ pub fn router() -> OpenApiRouter<AppState> {
 }
 
 /// The status page: vehicles, flights, the plan's picture.
-#[utoipa::path(get, path = "/", tag = "service", responses((status = 200, description = "HTML", body = String, content_type = "text/html")))]
+#[utoipa::path(get, path = "/", tag = "service", operation_id = "status_page", responses((status = 200, description = "HTML", body = String, content_type = "text/html")))]
 async fn page() -> Html<&'static str> {
     Html(PAGE)
 }

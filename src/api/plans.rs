@@ -28,10 +28,13 @@ pub fn router() -> OpenApiRouter<AppState> {
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct CreateQuery {
     /// Plan from the UAVs' live positions and courses instead of the file's.
+    #[param(default = false)]
     live: Option<bool>,
     /// Candidate paths per UAV (overrides the file's `k`, as `--k`).
+    #[param(minimum = 1, maximum = 100)]
     k: Option<usize>,
 }
 
@@ -83,7 +86,7 @@ fn live_now(svc: &AppState, scenario: &Scenario) -> ApiResult<Scenario> {
 
 /// Plan a mission file (TOML body), as `rendezvous plan` does; store it.
 #[utoipa::path(
-    post, path = "/plans", tag = "plans",
+    post, path = "/plans", tag = "plans", operation_id = "create_plan",
     params(CreateQuery),
     request_body(content = String, content_type = "application/toml", description = "A mission file"),
     security(("bearer" = [])),
@@ -158,14 +161,16 @@ fn record(s: PlanSummary, plan: Value) -> PlanRecord {
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct ListQuery {
-    /// At most this many (default 50, at most 1000).
+    /// At most this many, newest first (a larger number is taken as 1000).
+    #[param(default = 50, minimum = 1)]
     limit: Option<usize>,
 }
 
 /// Stored plans, newest first (without their plan JSON).
 #[utoipa::path(
-    get, path = "/plans", tag = "plans",
+    get, path = "/plans", tag = "plans", operation_id = "list_plans",
     params(ListQuery),
     responses((status = 200, body = [PlanSummary]), (status = 400, body = ErrorBody))
 )]
@@ -185,7 +190,7 @@ fn load(svc: &AppState, raw: &str) -> ApiResult<(PlanSummary, String)> {
 
 /// One plan with its plan JSON.
 #[utoipa::path(
-    get, path = "/plans/{id}", tag = "plans",
+    get, path = "/plans/{id}", tag = "plans", operation_id = "get_plan",
     params(("id" = i64, Path, description = "Plan id")),
     responses((status = 200, body = PlanRecord), (status = 404, body = ErrorBody))
 )]
@@ -196,8 +201,10 @@ async fn one(State(svc): State<AppState>, Path(id): Path<String>) -> ApiResult<J
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct ExportQuery {
     /// `qgc` (QGroundControl .plan), `wpl` (QGC WPL 110), `geojson` or `svg`.
+    #[param(pattern = "^(qgc|wpl|geojson|svg)$", example = "qgc")]
     format: String,
     /// The vehicle (its id in the plan); `qgc` and `wpl` hold one, and need it when the
     /// plan has several.
@@ -218,7 +225,7 @@ fn format_of(s: &str) -> ApiResult<(Format, &'static str, &'static str)> {
 
 /// The plan as a file other tools open: the same files as `rendezvous export`.
 #[utoipa::path(
-    get, path = "/plans/{id}/export", tag = "plans",
+    get, path = "/plans/{id}/export", tag = "plans", operation_id = "export_plan",
     params(("id" = i64, Path, description = "Plan id"), ExportQuery),
     responses(
         (status = 200, description = "The file (application/json for qgc, text/plain for wpl, application/geo+json, image/svg+xml)", body = String),

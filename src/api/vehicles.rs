@@ -25,7 +25,7 @@ pub fn vehicle_json(s: &VehicleState, now: Instant) -> Value {
 
 /// Every vehicle heard (one entry per vehicle and link), by system id.
 #[utoipa::path(
-    get, path = "/vehicles", tag = "vehicles",
+    get, path = "/vehicles", tag = "vehicles", operation_id = "list_vehicles",
     responses((status = 200, description = "Vehicle states as `rendezvous vehicles --json` prints them, plus `last_seen_s`", body = [Object]))
 )]
 async fn list(State(svc): State<AppState>) -> Json<Vec<Value>> {
@@ -35,7 +35,7 @@ async fn list(State(svc): State<AppState>) -> Json<Vec<Value>> {
 
 /// One vehicle by MAVLink system id (the first link that heard it).
 #[utoipa::path(
-    get, path = "/vehicles/{sysid}", tag = "vehicles",
+    get, path = "/vehicles/{sysid}", tag = "vehicles", operation_id = "get_vehicle",
     params(("sysid" = u8, Path, description = "MAVLink system id")),
     responses(
         (status = 200, description = "The vehicle's state, plus `last_seen_s`", body = Object),
