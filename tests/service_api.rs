@@ -443,6 +443,44 @@ fn bad_configuration_exits_2_naming_file_line_column_and_field() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
 }
 
+/// `serve --check-config` (what `deploy/install.sh` runs before systemd starts the service):
+/// 0 with a summary for a configuration the service would start with, binding nothing (its
+/// port may be taken) and creating no store; 2 naming what is wrong, as `serve` would.
+#[test]
+fn check_config_says_what_the_service_would_start_with_and_touches_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    std::fs::write(dir.path().join("token"), TOKEN).unwrap();
+    let store = dir.path().join("store.db");
+    let cfg = dir.path().join("c.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[http]\nbind = \"127.0.0.1:{port}\"\ntoken_file = \"token\"\n[store]\npath = \"{}\"\n[[link]]\nurl = \"udpin:127.0.0.1:0\"\n",
+            store.display()
+        ),
+    )
+    .unwrap();
+    let out = serve_output(&["--config", cfg.to_str().unwrap(), "--check-config"], &[]);
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{said}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(said.contains(": OK") && said.contains(&format!("127.0.0.1:{port}")), "{said}");
+    assert!(said.contains("links: 1") && said.contains("udpin:127.0.0.1:0"), "{said}");
+    assert!(said.contains(&format!("({} characters)", TOKEN.len())), "{said}");
+    assert!(!store.exists(), "a check creates no store");
+
+    // Bad input: exit 2 naming the field, or the token file.
+    std::fs::write(&cfg, "[http]\nbind = \"here\"\n").unwrap();
+    let out = serve_output(&["--config", cfg.to_str().unwrap(), "--check-config"], &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains(":2:1: `http.bind`"), "{:?}", out);
+    std::fs::write(&cfg, "[http]\nbind = \"127.0.0.1:0\"\ntoken_file = \"nope\"\n").unwrap();
+    let out = serve_output(&["--config", cfg.to_str().unwrap(), "--check-config"], &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the bearer token"), "{:?}", out);
+}
+
 #[test]
 fn environment_overrides_the_file() {
     let dir = tempfile::tempdir().unwrap();

@@ -39,6 +39,11 @@ pub struct Args {
     /// What an abort commands the UAVs to do.
     #[arg(long, value_enum, env = "RENDEZVOUS_ON_ABORT")]
     pub on_abort: Option<OnAbort>,
+    /// Check the configuration (the file, the overrides, the token file) and exit: 0 and a
+    /// summary when the service would start with it, 2 naming what is wrong. Binds nothing,
+    /// opens no link and no store.
+    #[arg(long)]
+    pub check_config: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -54,6 +59,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         on_abort: args.on_abort,
     };
     let config = Config::load(args.config.as_deref(), &over)?;
+    if args.check_config {
+        let token = config.read_token()?;
+        let file = args.config.as_deref().map_or("(defaults)".to_string(), |p| p.display().to_string());
+        println!("{}", config_summary(&file, &config, token.len()));
+        return Ok(());
+    }
     let rt = super::link_args::runtime().context("starting the async runtime")?;
     rt.block_on(async {
         let shutdown = async {
@@ -76,4 +87,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         other => other.into(),
     })?;
     Ok(())
+}
+
+/// What `serve --check-config` says of a configuration the service would start with.
+fn config_summary(file: &str, c: &Config, token_chars: usize) -> String {
+    let mut out = format!(
+        "configuration {file}: OK\n  http: {} (reads {}), token {} ({token_chars} characters)\n  store: {}\n  links: {}",
+        c.bind,
+        if c.read_requires_token { "need the token" } else { "open" },
+        c.token_file.display(),
+        c.store_path.display(),
+        c.links.len()
+    );
+    for l in &c.links {
+        out.push_str(&format!("\n    {}", l.url));
+    }
+    if c.links.is_empty() {
+        out.push_str(" (no vehicle will be heard)");
+    }
+    out
 }
