@@ -139,6 +139,68 @@ print("flights", r.status_code, len(r.parsed))
     assert!(said.contains("flights 200 0"), "{said}");
 }
 
+/// `/metrics` as Prometheus reads it: the OpenMetrics parser of the Prometheus Python client
+/// takes the whole exposition, and it holds the HTTP requests per route (with their
+/// latency), the build, the store's size, the process, and every link counter.
+#[test]
+fn metrics_parse_as_openmetrics_with_requests_per_route_links_store_and_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = start(ServerOpts::new(dir.path()));
+    for _ in 0..3 {
+        assert_eq!(s.get("/v1/health").status, 200);
+    }
+    assert_eq!(s.get("/v1/flights/12345").status, 404);
+    assert_eq!(s.get("/v1/nothing").status, 404);
+    assert_eq!(request(s.addr, "POST", "/v1/plans", &[], b"").status, 401);
+    let m = s.get("/metrics");
+    assert_eq!(m.status, 200);
+    let file = dir.path().join("metrics.txt");
+    std::fs::write(&file, m.text()).unwrap();
+    let script = r#"
+import sys
+from prometheus_client.openmetrics.parser import text_string_to_metric_families
+for fam in text_string_to_metric_families(open(sys.argv[1]).read()):
+    for s in fam.samples:
+        labels = ",".join(f"{k}={v}" for k, v in sorted(s.labels.items()))
+        print(f"{fam.type} {s.name} {{{labels}}} {s.value}")
+"#;
+    let out = std::process::Command::new(python()).arg("-c").arg(script).arg(&file).output().unwrap();
+    let parsed = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "the OpenMetrics parser refused /metrics:\n{}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        m.text()
+    );
+    let value = |prefix: &str| -> f64 {
+        let line = parsed.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no {prefix}:\n{parsed}"));
+        line.rsplit(' ').next().unwrap().parse().unwrap()
+    };
+    assert_eq!(value("counter rendezvous_http_requests_total {method=GET,route=/v1/health,status=200}"), 3.0);
+    assert_eq!(value("counter rendezvous_http_requests_total {method=GET,route=/v1/flights/{id},status=404}"), 1.0);
+    assert_eq!(value("counter rendezvous_http_requests_total {method=GET,route=unmatched,status=404}"), 1.0);
+    assert_eq!(value("counter rendezvous_http_requests_total {method=POST,route=/v1/plans,status=401}"), 1.0);
+    assert_eq!(value("histogram rendezvous_http_request_duration_seconds_count {method=GET,route=/v1/health}"), 3.0);
+    assert_eq!(value(&format!("gauge rendezvous_build_info {{version={}}}", env!("CARGO_PKG_VERSION"))), 1.0);
+    assert!(value("gauge rendezvous_store_bytes {}") > 0.0);
+    assert!(value("gauge process_resident_memory_bytes {}") > 1e6);
+    assert!(value("gauge process_open_fds {}") > 3.0);
+    assert!(value("counter process_cpu_seconds_total {}") >= 0.0);
+    let link = format!("link=udpin:127.0.0.1:{}", s.udp_port.unwrap());
+    for name in [
+        "garbage_bytes",
+        "unknown_messages",
+        "oversize_datagrams",
+        "identity_conflicts",
+        "foreign_frames",
+        "reopens",
+        "messages_in",
+    ] {
+        assert_eq!(value(&format!("counter rendezvous_link_{name}_total {{{link}}}")), 0.0, "{name}");
+    }
+    assert_eq!(value(&format!("counter rendezvous_link_bad_frames_total {{{link},reason=sysid}}")), 0.0);
+}
+
 #[test]
 fn every_route_with_its_errors() {
     let dir = tempfile::tempdir().unwrap();

@@ -22,6 +22,7 @@ async fn metrics(State(svc): State<AppState>) -> impl IntoResponse {
         tracing::error!("metrics: {e}");
         Vec::new()
     });
-    let text = svc.metrics.render(&svc.link_samples(), &flights);
+    let store_bytes = crate::store::Store::size_on_disk(&svc.config.store_path);
+    let text = svc.metrics.render(&svc.link_samples(), &flights, store_bytes);
     ([(header::CONTENT_TYPE, crate::service::metrics::CONTENT_TYPE)], text)
 }

@@ -83,6 +83,7 @@ pub fn routes() -> (axum::Router<AppState>, utoipa::openapi::OpenApi) {
 /// The whole application for `svc`: routes, the OpenAPI document, auth, limits.
 pub fn app(svc: AppState) -> axum::Router {
     let (router, doc) = routes();
+    let templates: Arc<Vec<String>> = Arc::new(doc.paths.paths.keys().cloned().collect());
     let doc = Arc::new(doc);
     router
         .fallback(not_found)
@@ -90,7 +91,41 @@ pub fn app(svc: AppState) -> axum::Router {
         .layer(axum::Extension(doc))
         .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
         .layer(axum::middleware::from_fn_with_state(svc.clone(), auth))
+        .layer(axum::middleware::from_fn_with_state((svc.clone(), templates), record))
         .with_state(svc)
+}
+
+/// Counts every request in `/metrics` by method, route template and status, with its time
+/// to the response's headers (outside the auth, so 401s count too).
+async fn record(State((svc, templates)): State<(AppState, Arc<Vec<String>>)>, req: Request, next: Next) -> Response {
+    let started = std::time::Instant::now();
+    let method = match *req.method() {
+        Method::GET | Method::HEAD | Method::POST | Method::PUT | Method::DELETE | Method::OPTIONS | Method::PATCH => {
+            req.method().to_string()
+        }
+        _ => "OTHER".to_string(),
+    };
+    let route = route_of(&templates, req.uri().path()).unwrap_or("unmatched").to_string();
+    let resp = next.run(req).await;
+    svc.metrics.http_request(&method, &route, resp.status().as_u16(), started.elapsed());
+    resp
+}
+
+/// The route template of `templates` (`/v1/flights/{id}`) that `path` matches, segment by
+/// segment (`{...}` matches any one segment).
+fn route_of<'t>(templates: &'t [String], path: &str) -> Option<&'t str> {
+    let segs: Vec<&str> = path.split('/').collect();
+    templates
+        .iter()
+        .find(|t| {
+            let ts: Vec<&str> = t.split('/').collect();
+            ts.len() == segs.len()
+                && ts
+                    .iter()
+                    .zip(&segs)
+                    .all(|(t, s)| (t.starts_with('{') && t.ends_with('}') && !s.is_empty()) || t == s)
+        })
+        .map(String::as_str)
 }
 
 async fn not_found(method: Method, uri: axum::http::Uri) -> ApiError {

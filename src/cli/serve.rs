@@ -67,8 +67,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let rt = super::link_args::runtime().context("starting the async runtime")?;
     rt.block_on(async {
-        let shutdown = async {
-            let s = crate::server::shutdown_signal().await;
+        // Installed now, before the service says it is listening.
+        let signal = crate::server::shutdown_signal();
+        let shutdown = async move {
+            let s = signal.await;
             tracing::info!("{s} received");
         };
         crate::server::serve(config, Notifier::from_env(), watchdog_from_env(), shutdown, |started| {

@@ -48,12 +48,30 @@ fn force_recv_buffer<S: std::os::fd::AsFd>(sock: &S, bytes: usize) {
 }
 
 /// Datagrams the kernel dropped on this socket because its receive buffer was full, since
-/// the socket was created: the `drops` column of `/proc/net/udp` (or `udp6`) for the
-/// socket's inode. `None` where the OS does not report it.
+/// the socket was created: the socket's own count (`SO_MEMINFO`, which a service whose
+/// `/proc` shows only its processes, systemd's `ProcSubset=pid`, still reads), else the
+/// `drops` column of `/proc/net/udp` (or `udp6`) for the socket's inode. `None` where the
+/// OS does not report it.
 pub fn kernel_drops<S: std::os::fd::AsFd>(sock: &S) -> Option<u64> {
     #[cfg(target_os = "linux")]
     {
         use std::os::fd::AsRawFd;
+        let mut info = [0u32; libc::SK_MEMINFO_DROPS as usize + 1];
+        let mut len = std::mem::size_of_val(&info) as libc::socklen_t;
+        // SAFETY: `info` is writable for `len` bytes, and the kernel writes at most `len`.
+        let r = unsafe {
+            libc::getsockopt(
+                sock.as_fd().as_raw_fd(),
+                libc::SOL_SOCKET,
+                libc::SO_MEMINFO,
+                info.as_mut_ptr().cast(),
+                &mut len,
+            )
+        };
+        let drops = libc::SK_MEMINFO_DROPS as usize;
+        if r == 0 && len as usize >= (drops + 1) * std::mem::size_of::<u32>() {
+            return Some(u64::from(info[drops]));
+        }
         let link = std::fs::read_link(format!("/proc/self/fd/{}", sock.as_fd().as_raw_fd())).ok()?;
         let inode = link.to_str()?.strip_prefix("socket:[")?.strip_suffix(']')?.to_string();
         ["/proc/net/udp", "/proc/net/udp6"].iter().find_map(|p| drops_in(&std::fs::read_to_string(p).ok()?, &inode))
@@ -93,9 +111,9 @@ mod tests {
         let rx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
         let got = set_recv_buffer(&rx, 4096).unwrap();
         assert!(got >= 4096, "{got}");
-        // Some kernels (gVisor sandboxes) list no sockets in /proc/net/udp: nothing to see.
+        // Some kernels (gVisor sandboxes) report no drops at all: nothing to see.
         let Some(before) = kernel_drops(&rx) else {
-            eprintln!("skipped: this kernel does not report per-socket drops in /proc/net/udp");
+            eprintln!("skipped: this kernel reports no per-socket drops (SO_MEMINFO, /proc/net/udp)");
             return;
         };
         assert_eq!(before, 0);

@@ -122,6 +122,18 @@ impl std::fmt::Debug for Store {
 }
 
 impl Store {
+    /// Bytes the store at `path` takes on disk: its file and SQLite's write-ahead log and
+    /// shared-memory files beside it; `None` when the file cannot be read.
+    pub fn size_on_disk(path: &Path) -> Option<u64> {
+        let main = std::fs::metadata(path).ok()?.len();
+        let beside = ["-wal", "-shm"].iter().filter_map(|suffix| {
+            let mut p = path.as_os_str().to_owned();
+            p.push(suffix);
+            std::fs::metadata(std::path::PathBuf::from(p)).ok().map(|m| m.len())
+        });
+        Some(main + beside.sum::<u64>())
+    }
+
     /// Open (creating it and its directory if needed) and migrate the store, then mark
     /// every flight that was still running as interrupted. Returns the store and the ids
     /// of the flights it marked.
