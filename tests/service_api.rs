@@ -21,10 +21,12 @@ const ROUTES: &[(&str, &str)] = &[
     ("get", "/v1/plans"),
     ("post", "/v1/plans"),
     ("get", "/v1/plans/{id}"),
+    ("delete", "/v1/plans/{id}"),
     ("get", "/v1/plans/{id}/export"),
     ("get", "/v1/flights"),
     ("post", "/v1/flights"),
     ("get", "/v1/flights/{id}"),
+    ("delete", "/v1/flights/{id}"),
     ("get", "/v1/flights/{id}/events"),
     ("post", "/v1/flights/{id}/abort"),
 ];
@@ -199,6 +201,59 @@ for fam in text_string_to_metric_families(open(sys.argv[1]).read()):
         assert_eq!(value(&format!("counter rendezvous_link_{name}_total {{{link}}}")), 0.0, "{name}");
     }
     assert_eq!(value(&format!("counter rendezvous_link_bad_frames_total {{{link},reason=sysid}}")), 0.0);
+}
+
+/// Housekeeping: lists page with `before` and a `Link: rel="next"` header, flights filter by
+/// status, and a plan or a finished flight is deleted (with the token; a running flight and
+/// a flight's plan are refused with why).
+#[test]
+fn lists_page_and_filter_and_what_is_finished_is_deleted() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = start(ServerOpts::new(dir.path()));
+    let ids: Vec<i64> = (0..3)
+        .map(|_| {
+            let r = s.post_mission("/v1/plans", &paper());
+            assert_eq!(r.status, 201, "{}", r.text());
+            r.json()["id"].as_i64().unwrap()
+        })
+        .collect();
+    let first = s.get("/v1/plans?limit=2");
+    let page1: Vec<i64> = first.json().as_array().unwrap().iter().map(|p| p["id"].as_i64().unwrap()).collect();
+    assert_eq!(page1, vec![ids[2], ids[1]]);
+    let next = first.header("link").expect("a full page links the next one").to_string();
+    assert_eq!(next, format!("</v1/plans?limit=2&before={}>; rel=\"next\"", ids[1]));
+    let second = s.get(&next[1..next.find('>').unwrap()]);
+    let page2: Vec<i64> = second.json().as_array().unwrap().iter().map(|p| p["id"].as_i64().unwrap()).collect();
+    assert_eq!(page2, vec![ids[0]]);
+    assert!(second.header("link").is_none(), "the last page links nothing");
+
+    // Delete a plan: the token is needed, then 204, then it is gone.
+    let path = format!("/v1/plans/{}", ids[1]);
+    assert_eq!(request(s.addr, "DELETE", &path, &[], b"").status, 401);
+    let auth = format!("Bearer {TOKEN}");
+    let del = |p: &str| request(s.addr, "DELETE", p, &[("Authorization", &auth)], b"");
+    assert_eq!(del(&path).status, 204);
+    assert_eq!(s.get(&path).status, 404);
+    assert_eq!(del(&path).status, 404);
+    assert_eq!(del("/v1/plans/seven").status, 404);
+
+    // A waiting flight: filtered by status, not deleted while it runs, deleted once aborted.
+    let r = s.post_mission("/v1/flights?wait=120", &paper());
+    assert_eq!(r.status, 202, "{}", r.text());
+    let fid = r.json()["id"].as_i64().unwrap();
+    assert_eq!(s.get_json("/v1/flights?status=waiting").as_array().unwrap().len(), 1);
+    assert!(s.get_json("/v1/flights?status=arrived").as_array().unwrap().is_empty());
+    let bad = s.get("/v1/flights?status=landed");
+    assert_eq!(bad.status, 400);
+    assert!(bad.error().contains("landed") && bad.error().contains("interrupted"), "{}", bad.text());
+    let r = del(&format!("/v1/flights/{fid}"));
+    assert_eq!(r.status, 409);
+    assert!(r.error().contains("abort it"), "{}", r.text());
+    assert_eq!(s.post(&format!("/v1/flights/{fid}/abort"), "application/json", b"").status, 200);
+    assert_eq!(s.get_json("/v1/flights?status=aborted")[0]["id"].as_i64(), Some(fid));
+    assert_eq!(del(&format!("/v1/flights/{fid}")).status, 204);
+    assert_eq!(s.get(&format!("/v1/flights/{fid}")).status, 404);
+    assert!(s.get_json("/v1/flights").as_array().unwrap().is_empty());
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! `POST /v1/flights` (what `rendezvous fly` runs), `GET /v1/flights`,
 //! `GET /v1/flights/{id}`, `GET /v1/flights/{id}/events`, `POST /v1/flights/{id}/abort`.
 
-use super::{ApiError, ApiResult, AppState, ErrorBody, limit, mission_body, parse_id};
+use super::{ApiError, ApiResult, AppState, ErrorBody, deleted, limit, mission_body, page, parse_id};
 use crate::flight::run::FlyOptions;
 use crate::service::flights::{AbortError, StartError};
 use crate::store::{FlightEvent, FlightStatus, FlightView};
@@ -20,7 +20,7 @@ use utoipa_axum::routes;
 pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(create, list))
-        .routes(routes!(one))
+        .routes(routes!(one, delete))
         .routes(routes!(events))
         .routes(routes!(abort))
 }
@@ -113,27 +113,70 @@ pub struct ListQuery {
     /// At most this many, newest first (a larger number is taken as 1000).
     #[param(default = 50, minimum = 1)]
     limit: Option<usize>,
+    /// Only flights with an id below this one: the next page after the one whose last
+    /// flight it is (the `Link: rel="next"` header of a full page says it).
+    before: Option<i64>,
+    /// Only flights in this status (`waiting`, `planning`, `uploading`, `starting`,
+    /// `flying`, `arrived`, `failed`, `aborted`, `interrupted`).
+    #[param(pattern = "^(waiting|planning|uploading|starting|flying|arrived|failed|aborted|interrupted)$")]
+    status: Option<String>,
 }
 
 /// Flights, newest first (running ones live).
 #[utoipa::path(
     get, path = "/flights", tag = "flights", operation_id = "list_flights",
     params(ListQuery),
-    responses((status = 200, body = [FlightView]), (status = 400, body = ErrorBody))
+    responses(
+        (status = 200, body = [FlightView], headers(("Link" = String, description = "rel=\"next\": the next page, when this one is full"))),
+        (status = 400, body = ErrorBody)
+    )
 )]
-async fn list(
-    State(svc): State<AppState>,
-    query: Result<Query<ListQuery>, QueryRejection>,
-) -> ApiResult<Json<Vec<FlightView>>> {
+async fn list(State(svc): State<AppState>, query: Result<Query<ListQuery>, QueryRejection>) -> ApiResult<Response> {
     let Query(q) = query?;
+    let status = match q.status.as_deref() {
+        None => None,
+        Some(s) => Some(FlightStatus::parse(s).ok_or_else(|| {
+            let all: Vec<&str> = FlightStatus::ALL.iter().map(|s| s.as_str()).collect();
+            ApiError::BadRequest(format!("status `{s}` is none of {}", all.join(", ")))
+        })?),
+    };
+    let n = limit(q.limit)?;
     let live = svc.flights.views();
-    let mut flights = svc.store.flights(limit(q.limit)?)?;
+    let mut flights = svc.store.flights_before(n, q.before, status)?;
     for f in &mut flights {
         if let Some(l) = live.iter().find(|l| l.id == f.id) {
             *f = l.clone();
         }
     }
-    Ok(Json(flights))
+    let last = flights.last().map(|f| f.id);
+    let query = status.map_or(String::new(), |s| format!("&status={}", s.as_str()));
+    Ok(page(flights, n, last, "/v1/flights", &query))
+}
+
+/// Delete a finished flight with its events, arrival reports and plans (a running one is
+/// refused: abort it first).
+#[utoipa::path(
+    delete, path = "/flights/{id}", tag = "flights", operation_id = "delete_flight",
+    params(("id" = i64, Path, description = "Flight id")),
+    security(("bearer" = [])),
+    responses(
+        (status = 204, description = "Deleted"),
+        (status = 401, body = ErrorBody),
+        (status = 404, body = ErrorBody),
+        (status = 409, description = "The flight is running", body = ErrorBody)
+    )
+)]
+async fn delete(State(svc): State<AppState>, Path(id): Path<String>) -> ApiResult<StatusCode> {
+    let id = parse_id("flight", &id)?;
+    if let Some(v) = svc.flights.view(id)
+        && !v.status.is_final()
+    {
+        return Err(ApiError::Conflict(format!(
+            "flight {id} is {}: abort it (POST /v1/flights/{id}/abort) before deleting it",
+            v.status.as_str()
+        )));
+    }
+    deleted("flight", id, svc.store.delete_flight(id)?)
 }
 
 fn flight(svc: &AppState, raw: &str) -> ApiResult<FlightView> {

@@ -22,9 +22,9 @@ pub use error::{ApiError, ApiResult, ErrorBody};
 
 use crate::service::Service;
 use axum::extract::{DefaultBodyLimit, Request, State};
-use axum::http::{HeaderMap, Method, header};
+use axum::http::{HeaderMap, Method, StatusCode, header};
 use axum::middleware::Next;
-use axum::response::Response;
+use axum::response::{IntoResponse, Response};
 use std::sync::Arc;
 use utoipa::OpenApi;
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
@@ -188,6 +188,29 @@ fn mission_body(
 pub const DEFAULT_LIMIT: usize = 50;
 /// Most items a list route returns (a larger `limit` is taken as this).
 pub const MAX_LIMIT: usize = 1000;
+
+/// A list page's response: the items, with a `Link: <...>; rel="next"` header to the next
+/// page (`before` its last id) when the page is full.
+fn page<T: serde::Serialize>(items: Vec<T>, limit: usize, last_id: Option<i64>, path: &str, query: &str) -> Response {
+    let full = items.len() >= limit;
+    let mut resp = axum::Json(items).into_response();
+    if let (true, Some(last)) = (full, last_id) {
+        let link = format!("<{path}?limit={limit}&before={last}{query}>; rel=\"next\"");
+        if let Ok(v) = axum::http::HeaderValue::from_str(&link) {
+            resp.headers_mut().insert(header::LINK, v);
+        }
+    }
+    resp
+}
+
+/// The answer to a DELETE: 204, 404 naming what is missing, or 409 with why not.
+fn deleted(what: &str, id: i64, d: crate::store::Deleted) -> ApiResult<StatusCode> {
+    match d {
+        crate::store::Deleted::Done => Ok(StatusCode::NO_CONTENT),
+        crate::store::Deleted::NotFound => Err(ApiError::NotFound(format!("no {what} {id}: see /v1/{what}s"))),
+        crate::store::Deleted::Refused(why) => Err(ApiError::Conflict(why)),
+    }
+}
 
 fn limit(l: Option<usize>) -> ApiResult<usize> {
     match l {

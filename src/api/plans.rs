@@ -1,7 +1,7 @@
 //! `POST /v1/plans`, `GET /v1/plans`, `GET /v1/plans/{id}`, `GET /v1/plans/{id}/export`:
 //! what `rendezvous plan` and `rendezvous export` do, through the same functions.
 
-use super::{ApiError, ApiResult, AppState, ErrorBody, limit, mission_body, parse_id};
+use super::{ApiError, ApiResult, AppState, ErrorBody, deleted, limit, mission_body, page, parse_id};
 use crate::flight::live::{course_deg, fix_of, live_scenario, track_point};
 use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
@@ -24,7 +24,7 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 pub fn router() -> OpenApiRouter<AppState> {
-    OpenApiRouter::new().routes(routes!(create, list)).routes(routes!(one)).routes(routes!(export))
+    OpenApiRouter::new().routes(routes!(create, list)).routes(routes!(one, delete)).routes(routes!(export))
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
@@ -166,20 +166,43 @@ pub struct ListQuery {
     /// At most this many, newest first (a larger number is taken as 1000).
     #[param(default = 50, minimum = 1)]
     limit: Option<usize>,
+    /// Only plans with an id below this one: the next page after the one whose last plan
+    /// it is (the `Link: rel="next"` header of a full page says it).
+    before: Option<i64>,
 }
 
 /// Stored plans, newest first (without their plan JSON).
 #[utoipa::path(
     get, path = "/plans", tag = "plans", operation_id = "list_plans",
     params(ListQuery),
-    responses((status = 200, body = [PlanSummary]), (status = 400, body = ErrorBody))
+    responses(
+        (status = 200, body = [PlanSummary], headers(("Link" = String, description = "rel=\"next\": the next page, when this one is full"))),
+        (status = 400, body = ErrorBody)
+    )
 )]
-async fn list(
-    State(svc): State<AppState>,
-    query: Result<Query<ListQuery>, QueryRejection>,
-) -> ApiResult<Json<Vec<PlanSummary>>> {
+async fn list(State(svc): State<AppState>, query: Result<Query<ListQuery>, QueryRejection>) -> ApiResult<Response> {
     let Query(q) = query?;
-    Ok(Json(svc.store.plans(limit(q.limit)?)?))
+    let n = limit(q.limit)?;
+    let plans = svc.store.plans_before(n, q.before)?;
+    let last = plans.last().map(|p| p.id);
+    Ok(page(plans, n, last, "/v1/plans", ""))
+}
+
+/// Delete a plan (a flight's plan goes with its flight: `DELETE /v1/flights/{id}`).
+#[utoipa::path(
+    delete, path = "/plans/{id}", tag = "plans", operation_id = "delete_plan",
+    params(("id" = i64, Path, description = "Plan id")),
+    security(("bearer" = [])),
+    responses(
+        (status = 204, description = "Deleted"),
+        (status = 401, body = ErrorBody),
+        (status = 404, body = ErrorBody),
+        (status = 409, description = "The plan is a flight's", body = ErrorBody)
+    )
+)]
+async fn delete(State(svc): State<AppState>, Path(id): Path<String>) -> ApiResult<StatusCode> {
+    let id = parse_id("plan", &id)?;
+    deleted("plan", id, svc.store.delete_plan(id)?)
 }
 
 fn load(svc: &AppState, raw: &str) -> ApiResult<(PlanSummary, String)> {

@@ -64,6 +64,15 @@ CREATE TABLE arrivals (
 );
 "#];
 
+/// What a delete did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Deleted {
+    Done,
+    NotFound,
+    /// Not deleted, and why (a running flight, a flight's plan).
+    Refused(String),
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     #[error("store {path}: {source}")]
@@ -238,13 +247,61 @@ impl Store {
 
     /// Newest first.
     pub fn plans(&self, limit: usize) -> Result<Vec<PlanSummary>, StoreError> {
+        self.plans_before(limit, None)
+    }
+
+    /// Newest first, only those with an id below `before` (the next page after the one
+    /// whose last id it is).
+    pub fn plans_before(&self, limit: usize, before: Option<i64>) -> Result<Vec<PlanSummary>, StoreError> {
         let conn = self.conn();
         let mut q = conn.prepare(
             "SELECT id, created_unix_s, mission, source, flight_id, arrival_time_s, uavs
-             FROM plans ORDER BY id DESC LIMIT ?1",
+             FROM plans WHERE (?2 IS NULL OR id < ?2) ORDER BY id DESC LIMIT ?1",
         )?;
-        let rows = q.query_map([limit as i64], plan_summary)?.collect::<Result<Vec<_>, _>>()?;
+        let rows = q.query_map(params![limit as i64, before], plan_summary)?.collect::<Result<Vec<_>, _>>()?;
         rows.into_iter().map(|r| r.map_err(StoreError::from)).collect()
+    }
+
+    /// Delete plan `id`, unless it is a flight's (then the flight is deleted with it).
+    pub fn delete_plan(&self, id: i64) -> Result<Deleted, StoreError> {
+        let conn = self.conn();
+        let owner: Option<Option<i64>> =
+            conn.query_row("SELECT flight_id FROM plans WHERE id = ?1", [id], |r| r.get(0)).optional()?;
+        match owner {
+            None => Ok(Deleted::NotFound),
+            Some(Some(flight)) => Ok(Deleted::Refused(format!(
+                "plan {id} is flight {flight}'s: delete the flight (DELETE /v1/flights/{flight}) to delete it"
+            ))),
+            Some(None) => {
+                conn.execute("DELETE FROM plans WHERE id = ?1", [id])?;
+                Ok(Deleted::Done)
+            }
+        }
+    }
+
+    /// Delete flight `id` with its events, arrival reports and plans, unless it is still
+    /// running (its stored status not final).
+    pub fn delete_flight(&self, id: i64) -> Result<Deleted, StoreError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction()?;
+        let status: Option<String> =
+            tx.query_row("SELECT status FROM flights WHERE id = ?1", [id], |r| r.get(0)).optional()?;
+        let Some(status) = status else { return Ok(Deleted::NotFound) };
+        if !FlightStatus::parse(&status).is_some_and(FlightStatus::is_final) {
+            return Ok(Deleted::Refused(format!(
+                "flight {id} is {status}: abort it (POST /v1/flights/{id}/abort) before deleting it"
+            )));
+        }
+        for sql in [
+            "DELETE FROM flight_events WHERE flight_id = ?1",
+            "DELETE FROM arrivals WHERE flight_id = ?1",
+            "DELETE FROM plans WHERE flight_id = ?1",
+            "DELETE FROM flights WHERE id = ?1",
+        ] {
+            tx.execute(sql, [id])?;
+        }
+        tx.commit()?;
+        Ok(Deleted::Done)
     }
 
     /// A new flight; its id is filled into `view`.
@@ -313,9 +370,24 @@ impl Store {
 
     /// Newest first.
     pub fn flights(&self, limit: usize) -> Result<Vec<FlightView>, StoreError> {
+        self.flights_before(limit, None, None)
+    }
+
+    /// Newest first, only those with an id below `before` and, if given, in `status`.
+    pub fn flights_before(
+        &self,
+        limit: usize,
+        before: Option<i64>,
+        status: Option<FlightStatus>,
+    ) -> Result<Vec<FlightView>, StoreError> {
         let conn = self.conn();
-        let mut q = conn.prepare("SELECT view_json FROM flights ORDER BY id DESC LIMIT ?1")?;
-        let rows = q.query_map([limit as i64], |r| r.get::<_, String>(0))?.collect::<Result<Vec<_>, _>>()?;
+        let mut q = conn.prepare(
+            "SELECT view_json FROM flights WHERE (?2 IS NULL OR id < ?2) AND (?3 IS NULL OR status = ?3)
+             ORDER BY id DESC LIMIT ?1",
+        )?;
+        let rows = q
+            .query_map(params![limit as i64, before, status.map(FlightStatus::as_str)], |r| r.get::<_, String>(0))?
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(rows.iter().map(|j| serde_json::from_str(j)).collect::<Result<_, _>>()?)
     }
 
