@@ -227,8 +227,15 @@ fn lists_page_and_filter_and_what_is_finished_is_deleted() {
     assert_eq!(page2, vec![ids[0]]);
     assert!(second.header("link").is_none(), "the last page links nothing");
 
-    // Delete a plan: the token is needed, then 204, then it is gone.
+    // A plan's ETag: the same plan again is 304, without a body.
     let path = format!("/v1/plans/{}", ids[1]);
+    let one = s.get(&path);
+    let etag = one.header("etag").expect("a plan has an ETag").to_string();
+    let again = request(s.addr, "GET", &path, &[("If-None-Match", &etag)], b"");
+    assert_eq!((again.status, again.body.len()), (304, 0));
+    assert_eq!(request(s.addr, "GET", &path, &[("If-None-Match", "\"plan-0\"")], b"").status, 200);
+
+    // Delete a plan: the token is needed, then 204, then it is gone.
     assert_eq!(request(s.addr, "DELETE", &path, &[], b"").status, 401);
     let auth = format!("Bearer {TOKEN}");
     let del = |p: &str| request(s.addr, "DELETE", p, &[("Authorization", &auth)], b"");

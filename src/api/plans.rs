@@ -214,13 +214,33 @@ fn load(svc: &AppState, raw: &str) -> ApiResult<(PlanSummary, String)> {
 /// One plan with its plan JSON.
 #[utoipa::path(
     get, path = "/plans/{id}", tag = "plans", operation_id = "get_plan",
-    params(("id" = i64, Path, description = "Plan id")),
-    responses((status = 200, body = PlanRecord), (status = 404, body = ErrorBody))
+    params(
+        ("id" = i64, Path, description = "Plan id"),
+        ("If-None-Match" = Option<String>, Header, description = "An ETag this plan was served with: 304 if it still is")
+    ),
+    responses(
+        (status = 200, body = PlanRecord, headers(("ETag" = String, description = "The plan's version (a stored plan never changes)"))),
+        (status = 304, description = "Not modified"),
+        (status = 404, body = ErrorBody)
+    )
 )]
-async fn one(State(svc): State<AppState>, Path(id): Path<String>) -> ApiResult<Json<PlanRecord>> {
+async fn one(State(svc): State<AppState>, Path(id): Path<String>, headers: HeaderMap) -> ApiResult<Response> {
     let (summary, json) = load(&svc, &id)?;
+    // A stored plan never changes and ids are never reused: its id is its version.
+    let etag = format!("\"plan-{}\"", summary.id);
+    let tag = HeaderValue::from_str(&etag).map_err(|e| ApiError::Internal(e.to_string()))?;
+    let matches = headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .map(|t| t.trim().trim_start_matches("W/"))
+        .any(|t| t == "*" || t == etag);
+    if matches {
+        return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, tag)]).into_response());
+    }
     let plan: Value = serde_json::from_str(&json).map_err(|e| ApiError::Internal(format!("stored plan: {e}")))?;
-    Ok(Json(record(summary, plan)))
+    Ok(([(header::ETAG, tag)], Json(record(summary, plan))).into_response())
 }
 
 #[derive(Debug, Deserialize, IntoParams)]

@@ -147,6 +147,9 @@ pub fn fit_fd_limit(limits: &HttpLimits) -> Result<u64, ConfigError> {
     Ok(need)
 }
 
+/// How often finished flights and plans older than `[store] keep_days` are deleted.
+pub const PRUNE_EVERY: std::time::Duration = std::time::Duration::from_secs(3600);
+
 /// What `rendezvous serve` runs: bind `config.bind`, open the service, call `on_ready`
 /// (before readiness is reported to systemd), keep systemd's watchdog fed, serve until
 /// `shutdown`.
@@ -170,6 +173,11 @@ pub async fn serve(
     if let Some(every) = watchdog {
         let n = notifier.clone();
         svc.every(every, move || n.notify_or_log("WATCHDOG=1"));
+    }
+    if let Some(keep) = svc.config.keep {
+        // Retention: at the start, then every PRUNE_EVERY.
+        let s = svc.clone();
+        svc.every(PRUNE_EVERY, move || s.prune(keep));
     }
     let shutdown = async move {
         shutdown.await;

@@ -24,6 +24,7 @@
 //! compid = 190
 //! [store]
 //! path = "/var/lib/rendezvous/rendezvous.db"
+//! keep_days = 90                       # optional: finished flights and plans older go
 //! [flight]
 //! on_abort = "rtl"                     # or "loiter"
 //! wait_s = 60.0                        # as `fly --wait`
@@ -55,6 +56,9 @@ pub struct ResolvedLink {
     pub options: LinkOptions,
 }
 
+/// Largest `[store] keep_days` (a century).
+pub const MAX_KEEP_DAYS: f64 = 36_500.0;
+
 /// The configuration in force.
 #[derive(Debug, Clone)]
 pub struct Config {
@@ -67,6 +71,8 @@ pub struct Config {
     pub gcs_sysid: u8,
     pub gcs_compid: u8,
     pub store_path: PathBuf,
+    /// How long finished flights and plans are kept (`[store] keep_days`); `None`: for ever.
+    pub keep: Option<Duration>,
     pub on_abort: OnAbort,
     pub wait: Duration,
     pub lead: Duration,
@@ -152,6 +158,7 @@ struct RawGcs {
 #[serde(deny_unknown_fields)]
 struct RawStore {
     path: Option<PathBuf>,
+    keep_days: Option<f64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -284,6 +291,17 @@ impl Config {
         };
         let wait = secs("wait_s", raw.flight.wait_s, defaults.wait);
         let lead = secs("lead_s", raw.flight.lead_s, defaults.lead);
+        let keep = match raw.store.keep_days {
+            None => None,
+            Some(d) if d.is_finite() && d > 0.0 && d <= MAX_KEEP_DAYS => Some(Duration::from_secs_f64(d * 86_400.0)),
+            Some(d) => {
+                problems.push((
+                    key(&["store", "keep_days"]),
+                    format!("must be a number of days above 0 and at most {MAX_KEEP_DAYS}, got {d}"),
+                ));
+                None
+            }
+        };
 
         if !problems.is_empty() {
             return Err(located_error(text, file, problems).into());
@@ -300,6 +318,7 @@ impl Config {
             gcs_sysid,
             gcs_compid,
             store_path,
+            keep,
             on_abort,
             wait,
             lead,
@@ -431,6 +450,13 @@ wait_s = 10
         assert_eq!(d.bind.to_string(), DEFAULT_BIND);
         assert_eq!(d.on_abort, OnAbort::Rtl);
         assert!(d.links.is_empty());
+        assert_eq!(d.keep, None, "kept for ever unless the file says");
+        let k = parse("[store]\nkeep_days = 30\n").unwrap();
+        assert_eq!(k.keep, Some(Duration::from_secs(30 * 86_400)));
+        for bad in ["0", "-1", "nan", "40000"] {
+            let s = parse(&format!("[store]\nkeep_days = {bad}\n")).unwrap_err().to_string();
+            assert!(s.starts_with("c.toml:2:1: `store.keep_days`: must be a number of days above 0"), "{bad}: {s}");
+        }
     }
 
     #[test]

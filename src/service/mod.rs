@@ -123,6 +123,20 @@ impl Service {
         Ok((svc, Opened { links: names, interrupted }))
     }
 
+    /// Delete finished flights and plans created more than `keep` ago ([`Store::prune`]),
+    /// and log what went.
+    pub fn prune(&self, keep: Duration) {
+        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+        let before = now.saturating_sub(keep).as_secs_f64();
+        match self.store.prune(before) {
+            Ok((0, 0)) => {}
+            Ok((plans, flights)) => {
+                tracing::info!("store: {flights} finished flights and {plans} plans older than {keep:?} deleted")
+            }
+            Err(e) => tracing::error!("store: pruning what is older than {keep:?}: {e}"),
+        }
+    }
+
     /// Call `tick` every `every` until the service stops, while the store answers (a
     /// watchdog: only a service whose runtime turns and whose store answers is alive).
     pub fn every(self: &Arc<Self>, every: Duration, tick: impl Fn() + Send + 'static) {

@@ -262,6 +262,32 @@ impl Store {
         rows.into_iter().map(|r| r.map_err(StoreError::from)).collect()
     }
 
+    /// Delete what is older than `before_unix_s`: finished flights (with their events,
+    /// arrival reports and plans) and plans of no flight. Running flights stay, whatever
+    /// their age. Returns how many plans and flights went.
+    pub fn prune(&self, before_unix_s: f64) -> Result<(usize, usize), StoreError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction()?;
+        let finished: Vec<&str> = FlightStatus::ALL.iter().filter(|s| s.is_final()).map(|s| s.as_str()).collect();
+        let list = finished.iter().map(|s| format!("'{s}'")).collect::<Vec<_>>().join(",");
+        let old = format!("SELECT id FROM flights WHERE created_unix_s < ?1 AND status IN ({list})");
+        let mut plans = 0;
+        for sql in [
+            format!("DELETE FROM flight_events WHERE flight_id IN ({old})"),
+            format!("DELETE FROM arrivals WHERE flight_id IN ({old})"),
+            format!("DELETE FROM plans WHERE flight_id IN ({old})"),
+        ] {
+            let n = tx.execute(&sql, [before_unix_s])?;
+            if sql.contains("FROM plans") {
+                plans += n;
+            }
+        }
+        let flights = tx.execute(&format!("DELETE FROM flights WHERE id IN ({old})"), [before_unix_s])?;
+        plans += tx.execute("DELETE FROM plans WHERE flight_id IS NULL AND created_unix_s < ?1", [before_unix_s])?;
+        tx.commit()?;
+        Ok((plans, flights))
+    }
+
     /// Delete plan `id`, unless it is a flight's (then the flight is deleted with it).
     pub fn delete_plan(&self, id: i64) -> Result<Deleted, StoreError> {
         let conn = self.conn();
@@ -567,6 +593,59 @@ mod tests {
         // Opening again marks nothing more.
         drop(store);
         assert!(Store::open(&path).unwrap().1.is_empty());
+    }
+
+    /// Retention deletes what is old and finished, with what belongs to it, and keeps a
+    /// running flight whatever its age and what is new; a flight's plan is deleted with its
+    /// flight only.
+    #[test]
+    fn pruning_keeps_running_flights_and_new_things_and_plans_go_with_their_flights() {
+        let dir = tempfile::tempdir().unwrap();
+        let (store, _) = Store::open(&dir.path().join("r.db")).unwrap();
+        let mut old_done = view(FlightStatus::Arrived);
+        old_done.created_unix_s = 1000.0;
+        store.insert_flight(&mut old_done, "toml").unwrap();
+        store.finish_flight(&old_done, Some("{}"), &[NewEvent::new("status", "arrived")]).unwrap();
+        let mut old_running = view(FlightStatus::Flying);
+        old_running.created_unix_s = 1000.0;
+        store.insert_flight(&mut old_running, "toml").unwrap();
+        let mut new_done = view(FlightStatus::Failed);
+        new_done.created_unix_s = 5000.0;
+        store.insert_flight(&mut new_done, "toml").unwrap();
+        let plan = |flight_id: Option<i64>| NewPlan {
+            mission: "m",
+            source: if flight_id.is_some() { "flight" } else { "file" },
+            flight_id,
+            arrival_time_s: None,
+            uavs: vec!["uav1".into()],
+            plan_json: "{}",
+            mission_toml: "",
+        };
+        let of_flight = store.insert_plan(&plan(Some(old_done.id))).unwrap();
+        let of_running = store.insert_plan(&plan(Some(old_running.id))).unwrap();
+        assert_eq!(
+            store.delete_plan(of_flight.id).unwrap(),
+            Deleted::Refused(format!(
+                "plan {} is flight {}'s: delete the flight (DELETE /v1/flights/{}) to delete it",
+                of_flight.id, old_done.id, old_done.id
+            ))
+        );
+        // Plans get the insert's time: age them by hand.
+        let standalone = store.insert_plan(&plan(None)).unwrap();
+        let fresh = store.insert_plan(&plan(None)).unwrap();
+        store.conn().execute("UPDATE plans SET created_unix_s = 1000 WHERE id = ?1", [standalone.id]).unwrap();
+        assert_eq!(store.prune(2000.0).unwrap(), (2, 1), "the finished flight's plan and the old plan; one flight");
+        assert!(store.flight(old_done.id).unwrap().is_none());
+        assert!(
+            store.flight_events(old_done.id).unwrap().is_empty() && store.arrivals(old_done.id).unwrap().is_empty()
+        );
+        assert!(store.plan(of_flight.id).unwrap().is_none() && store.plan(standalone.id).unwrap().is_none());
+        assert!(store.flight(old_running.id).unwrap().is_some() && store.plan(of_running.id).unwrap().is_some());
+        assert!(store.flight(new_done.id).unwrap().is_some() && store.plan(fresh.id).unwrap().is_some());
+        assert_eq!(store.prune(2000.0).unwrap(), (0, 0));
+        assert!(matches!(store.delete_flight(old_running.id).unwrap(), Deleted::Refused(_)));
+        assert_eq!(store.delete_flight(new_done.id).unwrap(), Deleted::Done);
+        assert_eq!(store.delete_flight(new_done.id).unwrap(), Deleted::NotFound);
     }
 
     #[test]
