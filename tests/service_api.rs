@@ -7,6 +7,7 @@ mod common;
 
 use common::*;
 use std::os::unix::net::UnixDatagram;
+use std::sync::mpsc;
 use std::time::Duration;
 
 /// Every route the service serves: the OpenAPI document must list exactly these.
@@ -261,6 +262,60 @@ fn lists_page_and_filter_and_what_is_finished_is_deleted() {
     assert_eq!(del(&format!("/v1/flights/{fid}")).status, 204);
     assert_eq!(s.get(&format!("/v1/flights/{fid}")).status, 404);
     assert!(s.get_json("/v1/flights").as_array().unwrap().is_empty());
+}
+
+/// A client that drops and resumes with `Last-Event-ID` misses no event and gets none twice:
+/// the kept ones after its last come first, then the live ones; `?kind=` keeps only those
+/// kinds, and a bad kind or id is 400.
+#[test]
+fn an_event_stream_resumes_after_its_last_event_id_without_loss_or_repeat() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = start(ServerOpts::new(dir.path()));
+    let plan = || {
+        let r = s.post_mission("/v1/plans", &paper());
+        assert_eq!(r.status, 201, "{}", r.text());
+        r.json()["id"].as_i64().unwrap()
+    };
+    let next = |rx: &mpsc::Receiver<(String, String, String)>| {
+        rx.recv_timeout(Duration::from_secs(10)).expect("an event within 10 s")
+    };
+    let first = subscribe_with(s.addr, "/v1/events?kind=plan", &[]);
+    assert_eq!(next(&first).1, "hello");
+    let before: Vec<i64> = (0..2).map(|_| plan()).collect();
+    let mut last = String::new();
+    for want in &before {
+        let (id, name, data) = next(&first);
+        assert_eq!(name, "plan", "only plans: {data}");
+        assert_eq!(serde_json::from_str::<serde_json::Value>(&data).unwrap()["id"].as_i64(), Some(*want));
+        assert!(!id.is_empty(), "every event has an id");
+        last = id;
+    }
+    drop(first);
+    // Missed while away.
+    let missed: Vec<i64> = (0..2).map(|_| plan()).collect();
+    let again = subscribe_with(s.addr, "/v1/events?kind=plan", &[("Last-Event-ID", &last)]);
+    assert_eq!(next(&again).1, "hello");
+    let mut got = Vec::new();
+    let mut ids = vec![last.parse::<i64>().unwrap()];
+    for _ in 0..2 {
+        let (id, name, data) = next(&again);
+        assert_eq!(name, "plan");
+        got.push(serde_json::from_str::<serde_json::Value>(&data).unwrap()["id"].as_i64().unwrap());
+        ids.push(id.parse().unwrap());
+    }
+    assert_eq!(got, missed, "the missed plans, in order");
+    let live = plan();
+    let (id, _, data) = next(&again);
+    assert_eq!(serde_json::from_str::<serde_json::Value>(&data).unwrap()["id"].as_i64(), Some(live), "then live");
+    ids.push(id.parse().unwrap());
+    assert!(ids.windows(2).all(|w| w[1] > w[0]), "ids grow, none twice: {ids:?}");
+    assert!(again.recv_timeout(Duration::from_millis(300)).is_err(), "nothing more");
+
+    let bad = s.get("/v1/events?kind=weather");
+    assert_eq!(bad.status, 400);
+    assert!(bad.error().contains("weather") && bad.error().contains("vehicle_seen"), "{}", bad.text());
+    let bad = request(s.addr, "GET", "/v1/events", &[("Last-Event-ID", "yesterday")], b"");
+    assert_eq!(bad.status, 400, "{}", bad.text());
 }
 
 #[test]

@@ -133,7 +133,7 @@ async fn create(
         mission_toml: &text,
     })?;
     tracing::info!("plan {}: {} ({source}) in {:.1} ms", stored.id, doc.mission, took.as_secs_f64() * 1e3);
-    let _ = svc.events.send(ServiceEvent::Plan {
+    svc.events.send(ServiceEvent::Plan {
         id: stored.id,
         mission: doc.mission.clone(),
         source: source.into(),

@@ -137,7 +137,7 @@ impl Service {
         running.insert(view.id, Running { view: rx, abort: abort.clone() });
         drop(running);
         tracing::info!("flight {}: {} for {} UAVs", view.id, scenario.name, scenario.uavs.len());
-        let _ = self.events.send(flight_event(&view));
+        self.events.send(flight_event(&view));
         let svc = self.clone();
         self.flights.tasks.spawn(run_flight(svc, scenario, opts, tx, abort));
         Ok(view)
@@ -294,7 +294,7 @@ impl Tracker {
                 }
             }
         });
-        let _ = self.svc.events.send(flight_event(&self.view.borrow()));
+        self.svc.events.send(flight_event(&self.view.borrow()));
     }
 
     fn planned(&mut self, doc: &PlanDoc) {
@@ -335,13 +335,13 @@ impl Tracker {
                 }
             }
         });
-        let _ = self.svc.events.send(ServiceEvent::Plan {
+        self.svc.events.send(ServiceEvent::Plan {
             id: plan_id,
             mission: doc.mission.clone(),
             source: "flight".into(),
             flight_id: Some(id),
         });
-        let _ = self.svc.events.send(flight_event(&self.view.borrow()));
+        self.svc.events.send(flight_event(&self.view.borrow()));
     }
 
     fn uploaded(&mut self, uav: &str, result: &Result<UploadReport, Arc<GcsError>>) {
@@ -380,7 +380,7 @@ impl Tracker {
         let id = self.id();
         tracing::info!("flight {id}: {message}");
         self.change(vec![NewEvent::new("info", message.clone())], |_| {});
-        let _ = self.svc.events.send(ServiceEvent::Info { flight_id: id, message });
+        self.svc.events.send(ServiceEvent::Info { flight_id: id, message });
     }
 
     fn progress(&mut self, rows: &[UavProgress]) {
@@ -400,7 +400,7 @@ impl Tracker {
             }
         });
         let uavs = self.view.borrow().uavs.clone();
-        let _ = self.svc.events.send(ServiceEvent::Progress { flight_id: id, uavs });
+        self.svc.events.send(ServiceEvent::Progress { flight_id: id, uavs });
     }
 
     fn finish(&mut self, events: Vec<NewEvent>, report: Option<String>, f: impl FnOnce(&mut FlightView)) {
@@ -418,7 +418,7 @@ impl Tracker {
         if let Err(e) = self.svc.store.finish_flight(&v, report.as_deref(), &events) {
             tracing::error!("flight {}: {e}", v.id);
         }
-        let _ = self.svc.events.send(flight_event(&v));
+        self.svc.events.send(flight_event(&v));
     }
 
     fn arrived(&mut self, r: &FlyReport) {

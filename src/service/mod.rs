@@ -24,7 +24,7 @@ pub mod http_limits;
 pub mod metrics;
 
 pub use config::{Config, ConfigError, OnAbort, Overrides};
-use events::{EVENT_BUFFER, ServiceEvent};
+use events::EventBus;
 use flights::Flights;
 pub use http_limits::HttpLimits;
 use metrics::{LinkSample, Metrics};
@@ -33,7 +33,6 @@ use crate::link::{Gcs, GcsIdentity, LinkUrl};
 use crate::store::{Store, StoreError};
 use std::sync::Arc;
 use std::time::Duration;
-use tokio::sync::broadcast;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
@@ -46,8 +45,8 @@ pub struct Service {
     token: String,
     pub gcs: Arc<Gcs>,
     link_count: usize,
-    pub store: Store,
-    pub events: broadcast::Sender<ServiceEvent>,
+    pub store: Arc<Store>,
+    pub events: Arc<EventBus>,
     pub metrics: Metrics,
     pub flights: Flights,
     /// Cancelled when the service stops: flights, event streams and watchers end.
@@ -82,6 +81,7 @@ impl Service {
     pub async fn open(config: Config) -> Result<(Arc<Service>, Opened), ServiceError> {
         let token = config.read_token()?;
         let (store, interrupted) = Store::open(&config.store_path)?;
+        let store = Arc::new(store);
         for id in &interrupted {
             tracing::warn!("flight {id} was running when the service stopped: marked interrupted");
         }
@@ -112,8 +112,8 @@ impl Service {
             config,
             token,
             gcs: gcs.clone(),
+            events: Arc::new(EventBus::new(Arc::clone(&store))),
             store,
-            events: broadcast::channel(EVENT_BUFFER).0,
             metrics: Metrics::default(),
             flights: Flights::default(),
             shutdown: CancellationToken::new(),

@@ -357,6 +357,46 @@ pub fn subscribe(addr: SocketAddr) -> mpsc::Receiver<(String, String)> {
     rx
 }
 
+/// Server-sent events of `path` (with `headers`) as (id, name, data); the id is empty for an
+/// event without one. The connection closes once the receiver is dropped (at the next event).
+pub fn subscribe_with(
+    addr: SocketAddr,
+    path: &str,
+    headers: &[(&str, &str)],
+) -> mpsc::Receiver<(String, String, String)> {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.write_all(&head_request(addr, "GET", path, headers, b"", false)).unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let mut r = BufReader::new(s);
+        let (mut id, mut name, mut data, mut line) = (String::new(), String::new(), None::<String>, String::new());
+        // An event's fields come in any order and end at a blank line; chunked framing
+        // adds hex size lines and blank lines without data, which dispatch nothing.
+        loop {
+            line.clear();
+            match r.read_line(&mut line) {
+                Ok(0) | Err(_) => return,
+                Ok(_) => {}
+            }
+            let l = line.trim_end();
+            if l.is_empty() {
+                if let Some(d) = data.take()
+                    && tx.send((std::mem::take(&mut id), std::mem::take(&mut name), d)).is_err()
+                {
+                    return;
+                }
+            } else if let Some(n) = l.strip_prefix("event:") {
+                name = n.trim().to_string();
+            } else if let Some(i) = l.strip_prefix("id:") {
+                id = i.trim().to_string();
+            } else if let Some(d) = l.strip_prefix("data:") {
+                data = Some(d.trim().to_string());
+            }
+        }
+    });
+    rx
+}
+
 /// Wait for an event named `name` whose data satisfies `ok`; the events seen before it.
 pub fn wait_event(
     rx: &mpsc::Receiver<(String, String)>,
