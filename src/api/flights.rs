@@ -1,5 +1,6 @@
-//! `POST /v1/flights` (what `rendezvous fly` runs), `GET /v1/flights`,
-//! `GET /v1/flights/{id}`, `GET /v1/flights/{id}/events`, `POST /v1/flights/{id}/abort`.
+//! `POST /v1/flights` (what `rendezvous fly` runs), `GET /v1/flights` (paged, by status),
+//! `GET` and `DELETE /v1/flights/{id}`, `GET /v1/flights/{id}/events`,
+//! `POST /v1/flights/{id}/abort`.
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, deleted, limit, mission_body, page, parse_id};
 use crate::flight::run::FlyOptions;

@@ -1,5 +1,6 @@
-//! `POST /v1/plans`, `GET /v1/plans`, `GET /v1/plans/{id}`, `GET /v1/plans/{id}/export`:
-//! what `rendezvous plan` and `rendezvous export` do, through the same functions.
+//! `POST /v1/plans`, `GET /v1/plans` (paged), `GET` (with its ETag) and `DELETE
+//! /v1/plans/{id}`, `GET /v1/plans/{id}/export`: what `rendezvous plan` and `rendezvous
+//! export` do, through the same functions.
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, deleted, limit, mission_body, page, parse_id};
 use crate::flight::live::{course_deg, fix_of, live_scenario, track_point};
