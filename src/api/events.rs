@@ -41,8 +41,8 @@ pub struct EventsQuery {
     kind: Option<String>,
 }
 
-fn sse_event(id: Option<i64>, e: &ServiceEvent) -> Event {
-    let ev = Event::default().event(e.name()).data(serde_json::to_string(e).unwrap_or_default());
+fn sse_event(id: Option<i64>, e: &ServiceEvent, json: &str) -> Event {
+    let ev = Event::default().event(e.name()).data(json);
     match id {
         Some(id) => ev.id(id.to_string()),
         None => ev,
@@ -106,7 +106,7 @@ async fn events(
         for (id, _, json) in kept {
             sent = sent.max(id);
             match serde_json::from_str::<ServiceEvent>(&json) {
-                Ok(e) if filter.passes(&e) => queue.push_back(sse_event(Some(id), &e)),
+                Ok(e) if filter.passes(&e) => queue.push_back(sse_event(Some(id), &e, &json)),
                 Ok(_) => {}
                 Err(e) => tracing::warn!("kept event {id} not read back: {e}"),
             }
@@ -123,11 +123,11 @@ async fn events(
                 tokio::select! {
                     _ = stop.cancelled() => return None,
                     r = rx.recv() => match r {
-                        Ok(Stamped { id, event }) => {
+                        Ok(Stamped { id, event, json }) => {
                             if id.is_some_and(|id| last.is_some() && id <= sent) || !filter.passes(&event) {
                                 continue;
                             }
-                            return Some((Ok(sse_event(id, &event)), (rx, stop, queue)));
+                            return Some((Ok(sse_event(id, &event, &json)), (rx, stop, queue)));
                         }
                         Err(RecvError::Lagged(n)) => {
                             let ev = Event::default().event("lagged").data(format!("{{\"missed\":{n}}}"));

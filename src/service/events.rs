@@ -39,12 +39,13 @@ pub enum ServiceEvent {
     Plan { id: i64, mission: String, source: String, flight_id: Option<i64> },
 }
 
-/// An event as it was published: its id (`None` when the store could not keep it) and the
-/// event.
+/// An event as it was published: its id (`None` when the store could not keep it), the
+/// event, and its JSON (made once, for the store and every stream).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stamped {
     pub id: Option<i64>,
     pub event: ServiceEvent,
+    pub json: String,
 }
 
 /// Publishes the service's events: kept in the store, then broadcast live.
@@ -60,17 +61,15 @@ impl EventBus {
 
     /// Keep `e` and send it to every live stream.
     pub fn send(&self, e: ServiceEvent) {
-        let id = serde_json::to_string(&e)
-            .map_err(|err| err.to_string())
-            .and_then(|json| self.store.append_service_event(e.name(), &json).map_err(|err| err.to_string()));
-        let id = match id {
+        let json = serde_json::to_string(&e).unwrap_or_default();
+        let id = match self.store.append_service_event(e.name(), &json) {
             Ok(id) => Some(id),
             Err(why) => {
                 tracing::error!("event {} not kept for resuming streams: {why}", e.name());
                 None
             }
         };
-        let _ = self.tx.send(Stamped { id, event: e });
+        let _ = self.tx.send(Stamped { id, event: e, json });
     }
 
     pub fn subscribe(&self) -> broadcast::Receiver<Stamped> {

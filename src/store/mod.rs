@@ -284,17 +284,10 @@ impl Store {
         let finished: Vec<&str> = FlightStatus::ALL.iter().filter(|s| s.is_final()).map(|s| s.as_str()).collect();
         let list = finished.iter().map(|s| format!("'{s}'")).collect::<Vec<_>>().join(",");
         let old = format!("SELECT id FROM flights WHERE created_unix_s < ?1 AND status IN ({list})");
-        let mut plans = 0;
-        for sql in [
-            format!("DELETE FROM flight_events WHERE flight_id IN ({old})"),
-            format!("DELETE FROM arrivals WHERE flight_id IN ({old})"),
-            format!("DELETE FROM plans WHERE flight_id IN ({old})"),
-        ] {
-            let n = tx.execute(&sql, [before_unix_s])?;
-            if sql.contains("FROM plans") {
-                plans += n;
-            }
+        for table in ["flight_events", "arrivals"] {
+            tx.execute(&format!("DELETE FROM {table} WHERE flight_id IN ({old})"), [before_unix_s])?;
         }
+        let mut plans = tx.execute(&format!("DELETE FROM plans WHERE flight_id IN ({old})"), [before_unix_s])?;
         let flights = tx.execute(&format!("DELETE FROM flights WHERE id IN ({old})"), [before_unix_s])?;
         plans += tx.execute("DELETE FROM plans WHERE flight_id IS NULL AND created_unix_s < ?1", [before_unix_s])?;
         tx.commit()?;

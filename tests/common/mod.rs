@@ -330,26 +330,11 @@ impl KeepAlive {
 
 /// Server-sent events from `/v1/events`, read by a thread: (event name, data).
 pub fn subscribe(addr: SocketAddr) -> mpsc::Receiver<(String, String)> {
-    let mut s = TcpStream::connect(addr).unwrap();
-    s.write_all(&head_request(addr, "GET", "/v1/events", &[], b"", false)).unwrap();
+    let events = subscribe_with(addr, "/v1/events", &[]);
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
-        let mut r = BufReader::new(s);
-        let mut name = String::new();
-        let mut line = String::new();
-        // Chunked framing: chunk-size lines are hex numbers; event lines carry a colon.
-        loop {
-            line.clear();
-            match r.read_line(&mut line) {
-                Ok(0) | Err(_) => return,
-                Ok(_) => {}
-            }
-            let l = line.trim_end();
-            if let Some(n) = l.strip_prefix("event: ").or_else(|| l.strip_prefix("event:")) {
-                name = n.trim().to_string();
-            } else if let Some(d) = l.strip_prefix("data: ").or_else(|| l.strip_prefix("data:"))
-                && tx.send((name.clone(), d.trim().to_string())).is_err()
-            {
+        while let Ok((_, name, data)) = events.recv() {
+            if tx.send((name, data)).is_err() {
                 return;
             }
         }
