@@ -30,7 +30,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.bench_function("rendezvous_equal_length", |b| {
-        b.iter(|| black_box(match_lengths(&input, s.target, RendezvousMode::EqualLength, &plan.obstacles, &s.bounds)))
+        b.iter(|| black_box(match_lengths(&input, RendezvousMode::EqualLength, &plan.obstacles, &s.bounds)))
     });
     g.finish();
 }

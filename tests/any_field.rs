@@ -224,7 +224,7 @@ fn inside(b: &Bounds, p: Vec3) -> bool {
 /// planning scenario's aircraft at the flown airspeed, and checked to be within the
 /// aircraft's climb and sink rates over its planning true airspeed): (a) every line of an
 /// autopilot plan within the gradient limit; (b) every arc of an autopilot plan level;
-/// (c) the path starts at the UAV along its course, ends at the target, and is continuous
+/// (c) the path starts at the UAV along its course, ends at its arrival point, and is continuous
 /// in position and in direction (the ground track's for autopilot plans, whose lines climb
 /// between level arcs); (d) every sample, every [`SAMPLE_M`], at least the clearance from
 /// every obstacle; (e) every sample inside the box. Then the planner's own
@@ -233,9 +233,11 @@ fn check_flown(plan: &FlyablePlan) -> Vec<String> {
     let s = &plan.planned;
     let grid = Grid::new(&s.obstacles, s.max_clearance() + 1.0);
     let mut bad = Vec::new();
-    for (u, r) in s.uavs.iter().zip(&plan.rendezvous.uavs) {
+    for (i, (u, r)) in s.uavs.iter().zip(&plan.rendezvous.uavs).enumerate() {
         let mut out: Vec<String> = Vec::new();
         let a = &u.aircraft;
+        // Its own arrival point (the target for a `point` arrival; issue 20).
+        let arrival = plan.arrival_point(i);
         let autopilot = a.guidance == Guidance::Autopilot;
         let segs: Vec<Segment> = r.final_path.segments.iter().copied().filter(|g| g.length() > 1e-9).collect();
         if autopilot {
@@ -281,8 +283,8 @@ fn check_flown(plan: &FlyablePlan) -> Vec<String> {
                 if (first.start() - u.position).norm() > JOINT_GAP_M {
                     out.push(format!("starts {:.3e} m from the UAV", (first.start() - u.position).norm()));
                 }
-                if (last.end() - s.target).norm() > JOINT_GAP_M {
-                    out.push(format!("ends {:.3e} m from the target", (last.end() - s.target).norm()));
+                if (last.end() - arrival).norm() > JOINT_GAP_M {
+                    out.push(format!("ends {:.3e} m from its arrival point", (last.end() - arrival).norm()));
                 }
                 let off = tangent(first, false).map_or(f64::NAN, |t| angle(t, course_vector(u.heading_deg), true));
                 if off.is_nan() || off > JOINT_ANGLE_RAD {
@@ -328,7 +330,7 @@ fn check_flown(plan: &FlyablePlan) -> Vec<String> {
         if let Some((i, p)) = outside {
             out.push(format!("segment {i} leaves the box at [{:.1}, {:.1}, {:.1}]", p.x, p.y, p.z));
         }
-        let v = validate_path(&r.final_path, u.position, s.target, a, &plan.waypoints.obstacles, &s.bounds);
+        let v = validate_path(&r.final_path, u.position, arrival, a, &plan.waypoints.obstacles, &s.bounds);
         out.extend(v.iter().map(|x| format!("validate_path: {x}")));
         bad.extend(out.into_iter().map(|m| format!("{}: {m}", u.id)));
     }
@@ -360,7 +362,7 @@ fn plan(s: &Scenario) -> (Option<FlyablePlan>, Result<f64, String>) {
             Ok(mut p) => {
                 let doc = plan_with_missions(s, &mut p)
                     .map(|(d, _)| d.arrival_time_s.unwrap_or(f64::NAN))
-                    .map_err(|e| PlanDocError::from(e).to_string());
+                    .map_err(|e| e.to_string());
                 (Some(p), doc)
             }
         }
@@ -376,7 +378,10 @@ fn plan(s: &Scenario) -> (Option<FlyablePlan>, Result<f64, String>) {
 
 fn run_field(family: Family, seed: u64) -> Outcome {
     let t0 = Instant::now();
-    let s = family_field(family, seed);
+    // Issue 23's contract is the routing to the target: every UAV to the one point (the
+    // arrival geometries of issue 20 are `tests/arrive_apart.rs`'s).
+    let mut s = family_field(family, seed);
+    s.arrival.geometry = rendezvous::scenario::ArrivalGeometry::Point;
     let mut paper_s = s.clone();
     for u in &mut paper_s.uavs {
         u.aircraft.guidance = Guidance::Paper;

@@ -67,10 +67,11 @@ fn sampled_excess(segments: &[Segment], b: &Bounds) -> f64 {
 fn check_inside(name: &str, s: &Scenario, plan: &FlyablePlan) {
     let b = &s.bounds;
     let tol = BOUNDS_TOL_M + 1e-9;
-    for (u, spec) in plan.rendezvous.uavs.iter().zip(&s.uavs) {
+    for (i, (u, spec)) in plan.rendezvous.uavs.iter().zip(&s.uavs).enumerate() {
         let e = sampled_excess(&u.final_path.segments, b);
         assert!(e <= tol, "{name}: {} final path leaves the bounds by {e:.4} m", u.id);
-        let v = validate_path(&u.final_path, spec.position, s.target, &spec.aircraft, &plan.waypoints.obstacles, b);
+        let end = plan.arrival_point(i);
+        let v = validate_path(&u.final_path, spec.position, end, &spec.aircraft, &plan.waypoints.obstacles, b);
         assert!(v.is_empty(), "{name}: {}: {v:?}", u.id);
         for (i, c) in u.smoothed.iter().enumerate() {
             if let Ok(p) = c {
@@ -225,7 +226,7 @@ fn candidate_leaving_the_bounds_is_rejected_with_reason() {
     let good = vec![w[0], Vec3::new(20.0, 300.0, 100.0), w[2]];
     let u =
         UavCandidates { id: "v".into(), position: w[0], course: None, aircraft: a, candidates: vec![w.to_vec(), good] };
-    let plan = match_lengths(&[u], w[2], RendezvousMode::EqualLength, &none, &b).unwrap();
+    let plan = match_lengths(&[u], RendezvousMode::EqualLength, &none, &b).unwrap();
     let r = &plan.uavs[0];
     let reason = r.smoothed[0].as_ref().unwrap_err().to_string();
     assert!(reason.contains("leaves the flyable box"), "{reason}");
@@ -328,7 +329,7 @@ proptest! {
         let b = Bounds { min: lo - Vec3::new(slack, slack, slack), max: hi + Vec3::new(slack, slack, slack) };
         let none = ObstacleIndex::new(Vec::new());
         for mode in [RendezvousMode::EqualLength, RendezvousMode::CommonTime] {
-            let Ok(plan) = match_lengths(&input, target, mode, &none, &b) else { continue };
+            let Ok(plan) = match_lengths(&input, mode, &none, &b) else { continue };
             for (u, spec) in plan.uavs.iter().zip(&input) {
                 let e = sampled_excess(&u.final_path.segments, &b);
                 prop_assert!(e <= BOUNDS_TOL_M, "{mode:?} {}: final path leaves by {e}", u.id);

@@ -30,12 +30,13 @@ fn check(s: &Scenario, plan: &FlyablePlan, what: &str) -> Figures {
     let max_overlap = s.planner.max_overlap;
     let mut corners = Vec::new();
     let mut ratios = Vec::new();
-    for ((u, paths), rv) in s.uavs.iter().zip(&wp.uavs).zip(&plan.rendezvous.uavs) {
+    for (k, ((u, paths), rv)) in s.uavs.iter().zip(&wp.uavs).zip(&plan.rendezvous.uavs).enumerate() {
+        let end = plan.arrival_point(k);
         assert!(!paths.candidates.is_empty(), "{what}: {} has no candidate", u.id);
         assert_eq!(paths.candidates.len(), paths.shortcuts.len());
         for (i, (p, r)) in paths.candidates.iter().zip(&rv.smoothed).enumerate() {
             let sm = r.as_ref().unwrap_or_else(|e| panic!("{what}: {} rank {} not flyable: {e}", u.id, i + 1));
-            let v = validate_path(sm, u.position, s.target, &sm_aircraft(plan, u), &wp.obstacles, &s.bounds);
+            let v = validate_path(sm, u.position, end, &sm_aircraft(plan, u), &wp.obstacles, &s.bounds);
             assert!(v.is_empty(), "{what}: {} rank {}: {v:?}", u.id, i + 1);
             corners.push(paths.shortcuts[i].nodes.len() - 2);
             ratios.push(sm.length / p.length);
@@ -45,7 +46,7 @@ fn check(s: &Scenario, plan: &FlyablePlan, what: &str) -> Figures {
                 assert!(o <= max_overlap + 1e-12, "{what}: {} rank {} overlaps a better one by {o}", u.id, i + 1);
             }
         }
-        let v = validate_path(&rv.final_path, u.position, s.target, &sm_aircraft(plan, u), &wp.obstacles, &s.bounds);
+        let v = validate_path(&rv.final_path, u.position, end, &sm_aircraft(plan, u), &wp.obstacles, &s.bounds);
         assert!(v.is_empty(), "{what}: {} final path: {v:?}", u.id);
     }
     let median_ratio = median(&mut ratios);
@@ -67,11 +68,19 @@ fn check_ratios(f: &Figures, what: &str) {
 #[test]
 fn the_issues_fields_plan() {
     for (uavs, obstacles) in [(10, 200), (20, 1000), (50, 5000)] {
-        let s = dense_scenario(1, DenseSpec::issue(uavs, obstacles));
+        // Every UAV to the target point: the issue-13 fields put the target 250-750 m from
+        // two faces of the box, where no ring of 50 points 75 m apart (1.25 separations)
+        // fits inside the box clear of 5,000 obstacles (at best 24 points, on circles up to
+        // 1,194 m: the ring's own error). The rings of the smaller fields are flown by
+        // `twenty_more_seeds_plan`.
+        let mut s = dense_scenario(1, DenseSpec::issue(uavs, obstacles));
+        s.arrival.geometry = rendezvous::scenario::ArrivalGeometry::Point;
         let what = format!("{uavs}/{obstacles}");
         let plan = flyable_plan(&s, s.k).unwrap_or_else(|e| panic!("{what}: {e}"));
         let f = check(&s, &plan, &what);
-        for p in &plan.waypoints.uavs {
+        // The waypoint stage's candidates (before the arrival moved them to each UAV's own
+        // point, which may drop one that cannot be moved there).
+        for p in &plan.before_arrival {
             // Fewer only where graph paths fly the same path (a UAV in sight of the target:
             // every path shortcuts to the straight line), dropped as duplicates (issue 23).
             assert!(
@@ -119,6 +128,8 @@ fn mission_toml(s: &Scenario) -> String {
         a.airspeed_mps, a.max_load_factor, a.sensor_range_m, a.clearance_m
     );
     let _ = write!(t, "[planner]\nmax_overlap = {}\n[target]\nposition = {}\n", s.planner.max_overlap, v(s.target));
+    let arrival = serde_json::to_value(s.arrival.geometry).unwrap();
+    let _ = writeln!(t, "arrival = {arrival}");
     for o in &s.obstacles {
         if let Obstacle::Sphere { center, radius } = o {
             let _ = write!(t, "[[obstacle]]\ncenter = {}\nradius = {radius}\n", v(*center));
@@ -139,7 +150,11 @@ fn mission_toml(s: &Scenario) -> String {
 
 #[test]
 fn the_cli_plans_the_10_200_field() {
-    let s = dense_scenario(1, DenseSpec::issue(10, 200));
+    // Every UAV to the target point (`arrival = "point"`): as a ring, two of this field's
+    // aircraft cross 39.7 m apart, 29.98 m in height, 89 s after the start, which the
+    // arrivals assigned again do not resolve (issue 20 open: no altitude offsets yet).
+    let mut s = dense_scenario(1, DenseSpec::issue(10, 200));
+    s.arrival.geometry = rendezvous::scenario::ArrivalGeometry::Point;
     let dir = tempfile::tempdir().unwrap();
     let mission = dir.path().join("dense.toml");
     std::fs::write(&mission, mission_toml(&s)).unwrap();

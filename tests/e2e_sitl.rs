@@ -45,17 +45,16 @@ fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
 fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
     let clean = fly(&[], &[]);
     check(&clean, 1.0);
-    // The measured separation (issue 20): every UAV flies to the one target point at the
-    // one time, so two of them come within metres of each other at the arrival.
+    // The measured separation (issue 20): each UAV arrives at its own point of the ring, so
+    // the plan keeps them 60 m apart, and the flight at least 60% of that (the issue's
+    // contract for a flight), every one within 30 m of its own point.
     let sep = &clean.report["separation"];
-    let (min, at) = (sep["min_m"].as_f64().unwrap(), sep["time_s"].as_f64().unwrap());
-    let planned = clean.report["planned_arrival_s"].as_f64().unwrap();
-    assert!(min < 30.0 && (at - planned).abs() < 5.0, "{sep} (planned arrival {planned})\n{}", clean.fly_output);
-    assert!(sep["uavs"][0] != sep["uavs"][1] && clean.plan["separation"]["min_m"].as_f64() == Some(0.0), "{sep}");
+    let min = sep["min_m"].as_f64().unwrap();
+    assert!(min >= 0.6 * 60.0, "{sep}\n{}", clean.fly_output);
+    let planned = clean.plan["separation"]["min_m"].as_f64().unwrap();
+    assert!(planned >= 60.0 && clean.plan["separation"]["separated"] == true, "{}", clean.plan["separation"]);
     assert!(clean.fly_output.contains("smallest separation measured:"), "{}", clean.fly_output);
-    // Watched in flight too: two of them are told closer than 60 m on their way in.
-    let warned = clean.fly_output.lines().find(|l| l.contains("m apart (") && l.ends_with("closer than 60 m"));
-    assert!(warned.is_some(), "no separation warning in flight:\n{}", clean.fly_output);
+    println!("smallest separation: planned {planned:.1} m, measured {min:.1} m ({sep})");
     let lossy = fly(&["--drop", "0.2", "--seed", "7"], &[]);
     check(&lossy, 1.0);
     let retries: u64 = lossy.report["uavs"]

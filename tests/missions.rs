@@ -30,7 +30,8 @@ fn plan_doc(s: &Scenario) -> PlanDoc {
 fn check_items(s: &Scenario, doc: &PlanDoc) {
     let enu = EnuFrame::new(Geodetic::new(s.origin.lat, s.origin.lon, s.origin.alt_m));
     let mut arrivals = Vec::new();
-    for u in &doc.uavs {
+    let ends = &doc.arrival.as_ref().expect("the arrival geometry").points;
+    for (k, u) in doc.uavs.iter().enumerate() {
         let it = &u.mission_items;
         assert!(it.len() >= 4, "{}", u.id);
         for (i, x) in it.iter().enumerate() {
@@ -55,7 +56,7 @@ fn check_items(s: &Scenario, doc: &PlanDoc) {
             }
         };
         let p = enu.to_enu(Geodetic::new(e7_to_deg(last.x), e7_to_deg(last.y), alt(last)));
-        assert!(p.metric_distance(&s.target) < 0.05, "{}: last waypoint {p:?} is not the target", u.id);
+        assert!(p.metric_distance(&ends[k]) < 0.05, "{}: last waypoint {p:?} is not its arrival point", u.id);
         let after = it.last().unwrap();
         match s.after_arrival {
             AfterArrival::Loiter => assert_eq!(after.command, cmd::NAV_LOITER_UNLIM),
@@ -322,7 +323,9 @@ fn a_uav_too_fast_is_lengthened_by_the_margin_or_by_the_least() {
 fn the_plan_reports_its_smallest_separation() {
     use rendezvous::plandoc::build::COLLISION_WARNING;
     for name in ["paper-3uav.toml", "large-10uav.toml"] {
-        let s = mission(name);
+        // The paper's case: every UAV at the target point (a ring is `tests/arrive_apart.rs`'s).
+        let mut s = mission(name);
+        s.arrival.geometry = rendezvous::scenario::ArrivalGeometry::Point;
         let plan = flyable_plan(&s, s.k).unwrap();
         let missions = build_missions(&s, &rendezvous::plandoc::mission_inputs(&s, &plan, &[])).unwrap();
         let mut doc = rendezvous::plandoc::plan_doc(&s, &plan);

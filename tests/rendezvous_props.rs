@@ -72,7 +72,7 @@ proptest! {
     #[test]
     fn equal_length_is_exact_and_follows_the_paper(uavs in scenario()) {
         let obstacles = no_obstacles();
-        let plan = match_lengths(&uavs, TARGET, RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap();
+        let plan = match_lengths(&uavs, RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap();
         prop_assert!(plan.raised.is_none());
         let l_ref = plan.reference_length_m;
         // L_ref = max over UAVs of the shortest smoothed candidate.
@@ -105,7 +105,7 @@ proptest! {
     #[test]
     fn common_time_arrivals_agree(uavs in scenario()) {
         let obstacles = no_obstacles();
-        let plan = match_lengths(&uavs, TARGET, RendezvousMode::CommonTime, &obstacles, &Bounds::UNBOUNDED).unwrap();
+        let plan = match_lengths(&uavs, RendezvousMode::CommonTime, &obstacles, &Bounds::UNBOUNDED).unwrap();
         let eq = plan.other_mode_arrival_time_s.unwrap();
         prop_assert!(plan.arrival_time_s <= eq + 1e-6, "common time {} later than equal length {eq}", plan.arrival_time_s);
         for (u, spec) in plan.uavs.iter().zip(&uavs) {
@@ -187,8 +187,7 @@ fn straight_path_in_a_tube_cannot_be_lengthened() {
         aircraft: a,
         candidates: vec![vec![Vec3::new(0.0, 5000.0, 300.0), TARGET]],
     };
-    let err =
-        match_lengths(&[boxed, far], TARGET, RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap_err();
+    let err = match_lengths(&[boxed, far], RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap_err();
     assert!(matches!(err, RendezvousError::Infeasible { ref uav, .. } if uav == "boxed"), "{err}");
 }
 
@@ -196,7 +195,7 @@ fn straight_path_in_a_tube_cannot_be_lengthened() {
 fn inconsistent_limits_are_typed() {
     let mut u = uav(0, Vec3::new(1000.0, 0.0, 300.0), 0.0, &[vec![(0.0, 0.0, 0.0)]], 20.0);
     u.aircraft.min_airspeed_mps = 30.0;
-    let err = match_lengths(&[u], TARGET, RendezvousMode::CommonTime, &no_obstacles(), &Bounds::UNBOUNDED).unwrap_err();
+    let err = match_lengths(&[u], RendezvousMode::CommonTime, &no_obstacles(), &Bounds::UNBOUNDED).unwrap_err();
     assert!(matches!(err, RendezvousError::InconsistentLimits { .. }), "{err}");
 }
 
@@ -208,8 +207,7 @@ fn every_lengthening_device_occurs() {
     let mut seen = std::collections::BTreeMap::new();
     for _ in 0..150 {
         let uavs = scenario().new_tree(&mut runner).unwrap().current();
-        let plan =
-            match_lengths(&uavs, TARGET, RendezvousMode::EqualLength, &no_obstacles(), &Bounds::UNBOUNDED).unwrap();
+        let plan = match_lengths(&uavs, RendezvousMode::EqualLength, &no_obstacles(), &Bounds::UNBOUNDED).unwrap();
         for u in &plan.uavs {
             for s in &u.steps {
                 let name = match s.action {
@@ -253,7 +251,7 @@ fn missions_rendezvous_exactly() {
             let plan = flyable_plan(&s, s.k).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
             let rv = &plan.rendezvous;
             let obstacles = &plan.waypoints.obstacles;
-            for (u, spec) in rv.uavs.iter().zip(&s.uavs) {
+            for (k, (u, spec)) in rv.uavs.iter().zip(&s.uavs).enumerate() {
                 match mode {
                     RendezvousMode::EqualLength => {
                         assert!((u.final_length_m() - rv.reference_length_m).abs() < 1e-3, "{}", f.display());
@@ -272,7 +270,8 @@ fn missions_rendezvous_exactly() {
                         assert!((u.arrival_time_s() - rv.arrival_time_s).abs() < 1e-3, "{}", f.display())
                     }
                 }
-                let v = validate_path(&u.final_path, spec.position, s.target, &spec.aircraft, obstacles, &s.bounds);
+                let end = plan.arrival_point(k);
+                let v = validate_path(&u.final_path, spec.position, end, &spec.aircraft, obstacles, &s.bounds);
                 assert!(v.is_empty(), "{}: {v:?}", f.display());
                 assert!(u.steps.windows(2).all(|w| w[0].phase <= w[1].phase));
             }
@@ -368,8 +367,7 @@ fn reference_is_raised_to_the_smallest_reachable_length() {
         aircraft: a,
         candidates: vec![vec![b0, TARGET]],
     };
-    let plan =
-        match_lengths(&[boxed, free], TARGET, RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap();
+    let plan = match_lengths(&[boxed, free], RendezvousMode::EqualLength, &obstacles, &Bounds::UNBOUNDED).unwrap();
     let raised = plan.raised.as_ref().expect("reference must be raised");
     assert!((raised.from_time_s - 160.0).abs() < 1e-9, "{raised:?}");
     let r = rendezvous::plan::flyable::turn_radius::min_turn_radius(20.0, a.max_load_factor, 0.0).unwrap();

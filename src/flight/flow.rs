@@ -71,6 +71,8 @@ pub enum FlyError {
     Plan(#[from] PlanError),
     #[error(transparent)]
     Mission(#[from] MissionError),
+    #[error(transparent)]
+    Separation(#[from] crate::plandoc::apart::SeparationError),
     #[error("holding the aircraft in LOITER before planning failed: {0}")]
     Hold(PerUav<HoldError>),
     #[error(

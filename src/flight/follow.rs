@@ -104,7 +104,8 @@ impl Follower {
     fn new(scenario: &Scenario, i: usize, m: &UavMission, start_s: f64, start_wall: std::time::Instant) -> Follower {
         let (u, settings) = (&scenario.uavs[i], scenario.control);
         Follower {
-            approach: ClosestApproach::new(scenario.target),
+            // Each aircraft's own arrival point (a ring's or a stack's): its mission's end.
+            approach: ClosestApproach::new(m.polyline.last().copied().unwrap_or(scenario.target)),
             progress: ProgressTracker::new(PlannedPath::with_legs(
                 m.polyline.clone(),
                 &m.leg_flown_m,
@@ -290,7 +291,7 @@ pub(super) async fn follow(
     let mut tick = tokio::time::interval(Duration::from_millis(50));
     let mut shown = std::time::Instant::now() - Duration::from_secs(10);
     let mut commands: Pending = FuturesUnordered::new();
-    let mut watch = super::watch::SeparationWatch::new(n, crate::plandoc::build::COLLISION_WARNING_M);
+    let mut watch = super::watch::SeparationWatch::new(n, scenario.arrival.separation_m);
     while f.iter().any(|x| x.done.is_none()) {
         tokio::select! {
             _ = tick.tick() => {}
@@ -346,7 +347,8 @@ pub(super) async fn follow(
                 .map(|i| {
                     let s = handles[i].state().borrow().clone();
                     let items = missions[i].items.len();
-                    let row = f[i].row(&scenario.uavs[i].id, &s, enu, scenario.target, items, rate, common.target_s);
+                    let end = missions[i].polyline.last().copied().unwrap_or(scenario.target);
+                    let row = f[i].row(&scenario.uavs[i].id, &s, enu, end, items, rate, common.target_s);
                     UavProgress { nearest_m: watch.nearest(i), ..row }
                 })
                 .collect();

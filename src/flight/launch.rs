@@ -17,7 +17,7 @@ use crate::mission::build::UavMission;
 use crate::mission::items::first_nav_item;
 use crate::plan::{FlyablePlan, PlanError, flyable_plan};
 use crate::plandoc::doc::{LimitDoc, PlanDoc};
-use crate::plandoc::{attach_missions, plan_doc, timed_missions};
+use crate::plandoc::{attach_missions, plan_doc};
 use crate::scenario::Scenario;
 use crate::vehicle::{UploadReport, VehicleHandle};
 use crate::wire::modes::ArduPlaneMode;
@@ -66,10 +66,12 @@ pub(super) fn plan_live(scenario: &Scenario, starts: &Starts, k: usize) -> Resul
 pub(super) fn replannable(e: &FlyError) -> bool {
     use crate::plan::rendezvous::RendezvousError as R;
     match e {
-        FlyError::Live(LiveError::TooClose { .. }) | FlyError::FailedByRequest(_) => true,
+        FlyError::Live(LiveError::TooClose { .. }) | FlyError::FailedByRequest(_) | FlyError::Separation(_) => true,
         FlyError::Plan(p) => match p {
             PlanError::Graph(g) => !matches!(g, crate::plan::graph::GraphError::Voronoi(_)),
             PlanError::Rendezvous(r) => matches!(r, R::NoFlyableCandidate { .. } | R::Infeasible { .. }),
+            // The ring or stack itself is the file's; the way into a point is the start's.
+            PlanError::Arrival(a) => matches!(a, crate::plan::arrival::ArrivalError::Unreachable { .. }),
             PlanError::Invalid { .. }
             | PlanError::Climb { .. }
             | PlanError::NoFlyablePath { .. }
@@ -152,7 +154,11 @@ fn missions_of(
                 .map(|hm| (u.id.clone(), Geodetic::new(hm.lat_deg, hm.lon_deg, hm.alt_amsl_m)))
         })
         .collect();
-    let missions = timed_missions(live, plan, &homes, true)?;
+    let missions = crate::plandoc::apart::separated_missions(live, plan, &homes, true).map_err(|e| match e {
+        crate::plandoc::PlanDocError::Plan(p) => FlyError::Plan(p),
+        crate::plandoc::PlanDocError::Mission(m) => FlyError::Mission(m),
+        crate::plandoc::PlanDocError::Separation(s) => FlyError::Separation(s),
+    })?;
     let mut doc = plan_doc(live, plan);
     attach_missions(&mut doc, &missions);
     for (u, docs) in doc.uavs.iter_mut().zip(limit_docs) {

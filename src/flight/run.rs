@@ -171,6 +171,7 @@ fn measured_separation(scenario: &Scenario, outcomes: &[Followed]) -> Option<cra
         uavs: [scenario.uavs[c.a].id.clone(), scenario.uavs[c.b].id.clone()],
         time_s: c.time_s,
         vertical_m: c.vertical_m,
+        separated: None,
     })
 }
 

@@ -29,6 +29,21 @@ pub const MAX_SPEED_TRIM: f64 = 0.02;
 /// Loiter radius at the target, in level minimum turn radii.
 const LOITER_TURN_RADII: f64 = 2.0;
 
+/// Where an aircraft that arrived at `end` loiters, and the signed radius (negative:
+/// counter-clockwise, as ArduPilot and PX4 read NAV_LOITER_UNLIM's param 3): on a `ring`,
+/// the ring itself around the target, counter-clockwise (every aircraft on the one orbit,
+/// a ring spacing apart, as the tangent arrival flies into it); else round its own
+/// arrival point at `radius` (a `stack`'s levels keep their heights apart).
+pub fn after_arrival_orbit(scenario: &Scenario, end: Vec3, radius: f64) -> (Vec3, f64) {
+    let t = scenario.target;
+    let ring = (end - t).xy().norm();
+    if scenario.arrival.geometry == crate::scenario::ArrivalGeometry::Ring && ring > 1.0 {
+        (Vec3::new(t.x, t.y, end.z), -ring)
+    } else {
+        (end, radius)
+    }
+}
+
 /// What one UAV's mission is built from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MissionInput<'a> {
@@ -555,21 +570,23 @@ fn mission_items(
         items.push(waypoint(*p, times[k]));
     }
     let arrival = *times.last().expect("a start and an end");
-    let (x, y, z) = at(*poly.last().expect("a polyline has an end"));
+    let end = *poly.last().expect("a polyline has an end");
     match scenario.after_arrival {
         AfterArrival::Loiter => {
             let level_radius = match inp.aircraft.guidance {
                 Guidance::Paper => speed * speed / (G * (inp.max_load_factor * inp.max_load_factor - 1.0).sqrt()),
                 // As tight as the L1 law holds a circle (it widens a loiter itself).
                 Guidance::Autopilot => {
-                    let tas = speed * crate::plan::apmodel::eas2tas(scenario.origin.alt_m + z as f64);
+                    let tas = speed * crate::plan::apmodel::eas2tas(scenario.origin.alt_m + end.z);
                     autopilot::L1_CIRCLE_OFFSET_PER_PV * inp.aircraft.l1_period_s * tas
                 }
             };
+            let (centre, radius) = after_arrival_orbit(scenario, end, LOITER_TURN_RADII * level_radius);
+            let (x, y, z) = at(centre);
             items.push(MissionItem {
                 frame: nav_frame,
                 command: cmd::NAV_LOITER_UNLIM,
-                param3: (LOITER_TURN_RADII * level_radius) as f32,
+                param3: radius as f32,
                 x,
                 y,
                 z,

@@ -11,9 +11,11 @@
 //! 3. `graph`: the waypoint graph (Voronoi diagram via Delaunay);
 //! 4. `search`: k-best and distinct paths, shortcuts, the flyable candidates;
 //! 5. `rendezvous`: length and time matching;
-//! 6. this file: the pipeline ([`waypoint_plan`], [`flyable_plan`], [`derate_turns`]).
+//! 6. this file: the pipeline ([`waypoint_plan`], [`flyable_plan`], [`derate_turns`]),
+//!    with `arrival`: each UAV's own arrival point, and its routes moved to end there.
 
 pub mod apmodel;
+pub mod arrival;
 pub mod flyable;
 pub mod graph;
 pub mod rendezvous;
@@ -34,6 +36,8 @@ pub enum PlanError {
     Graph(#[from] GraphError),
     #[error(transparent)]
     Rendezvous(#[from] rendezvous::RendezvousError),
+    #[error(transparent)]
+    Arrival(#[from] arrival::ArrivalError),
     #[error("UAV {uav}: planned path fails validation: {}", joined(violations))]
     Invalid { uav: String, violations: Vec<validate::Violation> },
     #[error("UAV {uav}: no route's ground track has room for its height change within the climb limits: {profile}")]
@@ -78,6 +82,16 @@ pub struct UavPaths {
 }
 
 impl UavPaths {
+    /// Only the candidates whose `keep` is true (with their shortcuts, overlaps, routes and
+    /// smoothings).
+    fn keep_where(&mut self, keep: &[bool]) {
+        keep_where(&mut self.candidates, keep);
+        keep_where(&mut self.shortcuts, keep);
+        keep_where(&mut self.overlaps, keep);
+        keep_where(&mut self.routes, keep);
+        keep_where(&mut self.smoothed, keep);
+    }
+
     /// The one candidate of a UAV the band or the turn search routed: its graph path as its
     /// own shortcut, smoothed at each airspeed checked, flying `waypoints`.
     fn one(
@@ -455,6 +469,20 @@ pub struct FlyablePlan {
     /// The scenario the plan was made in: the one given, with its turns derated once
     /// ([`derate_turns`]). What the plan's envelope is read from, so nothing derates again.
     pub planned: Scenario,
+    /// Where each UAV arrives ([`arrival`]): what every final path ends at.
+    pub arrivals: arrival::Arrivals,
+    /// The waypoint stage's candidates before they were moved to the arrivals (what
+    /// [`replan_arrivals`] assigns again from).
+    pub before_arrival: Vec<UavPaths>,
+    /// Per UAV, per candidate flown, its index among [`FlyablePlan::before_arrival`]'s.
+    pub candidate_origin: Vec<Vec<usize>>,
+}
+
+impl FlyablePlan {
+    /// Where UAV `i` arrives: its final path's end.
+    pub fn arrival_point(&self, i: usize) -> Vec3 {
+        self.arrivals.slots.get(i).map_or(self.planned.target, |s| s.point)
+    }
 }
 
 /// The candidates of every UAV as the rendezvous stage takes them.
@@ -479,15 +507,43 @@ pub fn rendezvous_input(scenario: &Scenario, plan: &WaypointPlan) -> Vec<rendezv
 /// ([`FlyablePlan::planned`]).
 pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanError> {
     let derated = derate_turns(scenario);
+    let waypoints = waypoint_plan_derated(&derated, k)?;
+    finish_plan(derated, waypoints, &arrival::Constraints::default())
+}
+
+/// `plan` made again from the same waypoint stage under `constraints` (no UAV of an
+/// [`arrival::Avoid`] at its point, no dropped candidate flown): what a conflict between two
+/// aircraft is resolved with (`plandoc::apart`).
+pub fn replan_arrivals(plan: &FlyablePlan, constraints: &arrival::Constraints) -> Result<FlyablePlan, PlanError> {
+    let mut waypoints = plan.waypoints.clone();
+    waypoints.uavs = plan.before_arrival.clone();
+    finish_plan(plan.planned.clone(), waypoints, constraints)
+}
+
+/// The stages after the waypoint stage, in the derated scenario `derated`: the arrivals,
+/// the rendezvous, and every final path validated.
+fn finish_plan(
+    derated: Scenario,
+    mut waypoints: WaypointPlan,
+    constraints: &arrival::Constraints,
+) -> Result<FlyablePlan, PlanError> {
     let scenario = &derated;
-    let waypoints = waypoint_plan_derated(scenario, k)?;
+    let before_arrival = waypoints.uavs.clone();
+    let mut candidate_origin: Vec<Vec<usize>> = waypoints.uavs.iter().map(|u| (0..u.routes.len()).collect()).collect();
+    for (i, u) in waypoints.uavs.iter_mut().enumerate() {
+        let keep: Vec<bool> = (0..u.routes.len()).map(|k| !constraints.dropped.contains(&(i, k))).collect();
+        if keep.iter().any(|&k| k) {
+            u.keep_where(&keep);
+            keep_where(&mut candidate_origin[i], &keep);
+        }
+    }
+    let arrivals = arrive_apart(scenario, &mut waypoints, &constraints.avoid, &mut candidate_origin)?;
     let input = rendezvous_input(scenario, &waypoints);
     let pre: Vec<&[Vec<flyable::fit::Smoothing>]> = waypoints.uavs.iter().map(|u| u.smoothed.as_slice()).collect();
     let (rv, rendezvous_ms) = timed(|| {
         rendezvous::match_presmoothed(
             &input,
             &pre,
-            scenario.target,
             scenario.rendezvous,
             &waypoints.obstacles,
             &scenario.bounds,
@@ -495,11 +551,11 @@ pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanEr
         )
     });
     let rv = rv?;
-    for (u, spec) in rv.uavs.iter().zip(&scenario.uavs) {
+    for ((u, spec), slot) in rv.uavs.iter().zip(&scenario.uavs).zip(&arrivals.slots) {
         let v = validate::validate_path(
             &u.final_path,
             spec.position,
-            scenario.target,
+            slot.point,
             &spec.aircraft,
             &waypoints.obstacles,
             &scenario.bounds,
@@ -508,5 +564,58 @@ pub fn flyable_plan(scenario: &Scenario, k: usize) -> Result<FlyablePlan, PlanEr
             return Err(PlanError::Invalid { uav: u.id.clone(), violations: v });
         }
     }
-    Ok(FlyablePlan { waypoints, rendezvous: rv, rendezvous_ms, planned: derated })
+    Ok(FlyablePlan {
+        waypoints,
+        rendezvous: rv,
+        rendezvous_ms,
+        planned: derated,
+        arrivals,
+        before_arrival,
+        candidate_origin,
+    })
+}
+
+/// Each UAV's arrival point ([`arrival::arrivals`], assigned on its best route), and every
+/// candidate route moved to end there ([`arrival::rewrite`]): a route that cannot is
+/// dropped, with its smoothings (a moved route is smoothed again by the rendezvous).
+fn arrive_apart(
+    scenario: &Scenario,
+    plan: &mut WaypointPlan,
+    avoid: &[arrival::Avoid],
+    origin: &mut [Vec<usize>],
+) -> Result<arrival::Arrivals, PlanError> {
+    let field = arrival::ArrivalField {
+        obstacles: &plan.obstacles,
+        bounds: &scenario.bounds,
+        clearance: scenario.max_clearance(),
+    };
+    let best: Vec<&[Vec3]> = plan.uavs.iter().map(|u| u.routes[0].as_slice()).collect();
+    let arrivals = arrival::arrivals(scenario, &best, field, avoid)?;
+    if arrivals.is_point() {
+        return Ok(arrivals);
+    }
+    for ((u, slot), origin) in plan.uavs.iter_mut().zip(&arrivals.slots).zip(origin) {
+        let moved: Vec<Option<Vec<Vec3>>> = u.routes.iter().map(|r| arrival::rewrite(r, slot, field)).collect();
+        if moved.iter().all(Option::is_none) {
+            let entry = slot.entry.unwrap_or(slot.point);
+            return Err(arrival::ArrivalError::Unreachable {
+                uav: u.id.clone(),
+                point: slot.point.into(),
+                entry: entry.into(),
+            }
+            .into());
+        }
+        let keep: Vec<bool> = moved.iter().map(Option::is_some).collect();
+        u.keep_where(&keep);
+        keep_where(origin, &keep);
+        u.routes = moved.into_iter().flatten().collect();
+        u.smoothed = vec![Vec::new(); u.routes.len()];
+    }
+    Ok(arrivals)
+}
+
+/// `v` without the items whose `keep` is false.
+fn keep_where<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut flags = keep.iter();
+    v.retain(|_| flags.next().copied().unwrap_or(true));
 }

@@ -4,8 +4,8 @@
 //! ([`plan_with_missions`]).
 
 use super::doc::{
-    AirspeedRangeDoc, BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, SeparationDoc, TransitionDoc,
-    UavPlan,
+    AirspeedRangeDoc, ArrivalDoc, BumpDoc, CandidateDoc, EnvelopeDoc, PlanDoc, SCHEMA_VERSION, SeparationDoc,
+    TransitionDoc, UavPlan,
 };
 use crate::geometry::frames::Geodetic;
 use crate::mission::build::{MissionError, MissionInput, MissionMemo, UavMission, build_every_mission_again};
@@ -26,6 +26,8 @@ pub enum PlanDocError {
     Plan(#[from] crate::plan::PlanError),
     #[error(transparent)]
     Mission(#[from] MissionError),
+    #[error(transparent)]
+    Separation(#[from] super::apart::SeparationError),
 }
 
 impl PlanDocError {
@@ -58,8 +60,8 @@ pub fn plan_scenario(scenario: &Scenario, k: usize) -> Result<Planned, PlanDocEr
 pub fn plan_with_missions(
     scenario: &Scenario,
     plan: &mut FlyablePlan,
-) -> Result<(PlanDoc, Vec<UavMission>), MissionError> {
-    let missions = timed_missions(scenario, plan, &[], false)?;
+) -> Result<(PlanDoc, Vec<UavMission>), PlanDocError> {
+    let missions = super::apart::separated_missions(scenario, plan, &[], false)?;
     let mut doc = plan_doc(scenario, plan);
     attach_missions(&mut doc, &missions);
     Ok((doc, missions))
@@ -181,7 +183,7 @@ fn lengthen_for_time(plan: &mut FlyablePlan, i: usize, extra: f64) -> bool {
     let routes = plan.waypoints.uavs.get(i).map_or(&[][..], |u| &u.routes[..]);
     let chosen = r.chosen_rank.saturating_sub(1);
     let valid = |p: &crate::plan::flyable::smooth::SmoothedPath| {
-        crate::plan::flyable::validate::validate_path(p, spec.position, plan.planned.target, &a, obstacles, bounds)
+        crate::plan::flyable::validate::validate_path(p, spec.position, plan.arrival_point(i), &a, obstacles, bounds)
             .is_empty()
     };
     // (rank, smoothed length before lengthening, path, steps).
@@ -238,7 +240,7 @@ fn speed_up(plan: &mut FlyablePlan, i: usize, factor: f64) -> bool {
     let at = |v: f64| {
         let a = crate::scenario::Aircraft { airspeed_mps: v, ..spec.aircraft };
         let valid =
-            |p: &SmoothedPath| validate_path(p, spec.position, plan.planned.target, &a, obstacles, bounds).is_empty();
+            |p: &SmoothedPath| validate_path(p, spec.position, plan.arrival_point(i), &a, obstacles, bounds).is_empty();
         let p = smooth_path(route, course, &a, obstacles, bounds).ok().filter(|p| valid(p) && p.length <= want)?;
         let (q, steps) = lengthen(&p, want, &a, obstacles, bounds).ok().filter(|(q, _)| valid(q))?;
         Some((p.length, v, q, steps))
@@ -303,7 +305,7 @@ fn orbit_for_time(plan: &mut FlyablePlan, i: usize, needed: f64) -> bool {
     let per_orbit = std::f64::consts::TAU * widest * (1.0 + orbit::ORBIT_RADIUS_SLACK);
     let near = ((aim - base.length) / per_orbit).round().max(1.0) as u32;
     let valid =
-        |p: &SmoothedPath| validate_path(p, spec.position, plan.planned.target, &a, obstacles, bounds).is_empty();
+        |p: &SmoothedPath| validate_path(p, spec.position, plan.arrival_point(i), &a, obstacles, bounds).is_empty();
     let mut best: Option<(f64, Vec<crate::geometry::Vec3>, SmoothedPath)> = None;
     for n in [near.saturating_sub(1), near, near + 1].into_iter().filter(|&n| n > 0) {
         let places = orbit::orbit_places(route, course, widest, n, obstacles, a.clearance_m, bounds);
@@ -380,9 +382,20 @@ pub fn attach_missions(doc: &mut PlanDoc, missions: &[UavMission]) {
         uavs: [doc.uavs[c.a].id.clone(), doc.uavs[c.b].id.clone()],
         time_s: c.time_s,
         vertical_m: c.vertical_m,
+        separated: None,
     });
     doc.warnings.retain(|w| !w.starts_with(COLLISION_WARNING));
-    if let Some(s) = doc.separation.as_ref().filter(|s| s.min_m < COLLISION_WARNING_M) {
+    let apart = doc.arrival.as_ref().map(|a| crate::scenario::ArrivalSettings {
+        separation_m: a.separation_m,
+        vertical_separation_m: a.vertical_separation_m,
+        ..Default::default()
+    });
+    let conflict = apart.map(|settings| super::apart::worst_conflict(&settings, missions));
+    if let (Some(s), Some(conflict)) = (doc.separation.as_mut(), conflict) {
+        s.separated = Some(conflict.is_none());
+    }
+    let point = doc.arrival.as_ref().is_none_or(|a| a.geometry == crate::scenario::ArrivalGeometry::Point);
+    if let Some(s) = doc.separation.as_ref().filter(|s| point && s.min_m < COLLISION_WARNING_M) {
         doc.warnings.push(format!(
             "{COLLISION_WARNING}: {} and {} are planned {:.1} m apart ({:.1} m in height) at {:.1} s after the start{}, less than {COLLISION_WARNING_M} m: every UAV is planned to the one target point at the one arrival time",
             s.uavs[0],
@@ -392,6 +405,24 @@ pub fn attach_missions(doc: &mut PlanDoc, missions: &[UavMission]) {
             s.time_s,
             if doc.arrival_time_s.is_some_and(|t| (t - s.time_s).abs() < 1.0) { ", at the arrival" } else { "" },
         ));
+    }
+}
+
+/// The plan's arrival geometry as the document shows it.
+fn arrival_doc(scenario: &Scenario, a: &crate::plan::arrival::Arrivals) -> ArrivalDoc {
+    let ring = a.ring_radius_m.is_some();
+    ArrivalDoc {
+        geometry: a.geometry,
+        course: ring.then_some(a.course),
+        ring_radius_m: a.ring_radius_m,
+        separation_m: scenario.arrival.separation_m,
+        vertical_separation_m: scenario.arrival.vertical_separation_m,
+        points: a.slots.iter().map(|s| s.point).collect(),
+        courses_deg: if ring {
+            a.slots.iter().filter_map(|s| s.course()).map(|c| c.x.atan2(c.y).to_degrees().rem_euclid(360.0)).collect()
+        } else {
+            Vec::new()
+        },
     }
 }
 
@@ -515,6 +546,7 @@ pub fn plan_doc(scenario: &Scenario, full: &FlyablePlan) -> PlanDoc {
         graph: Some(plan.graph.stats.clone()),
         warnings: super::steep::steep_paper_paths(full),
         separation: None,
+        arrival: Some(arrival_doc(scenario, &full.arrivals)),
     }
 }
 

@@ -61,6 +61,31 @@ pub struct PlanDoc {
     /// ([`crate::mission::separation`]); absent with fewer than two UAVs or no missions.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub separation: Option<SeparationDoc>,
+    /// Where the aircraft arrive (issue 20): the geometry, the separation kept, and each
+    /// UAV's arrival point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arrival: Option<ArrivalDoc>,
+}
+
+/// The plan's arrival geometry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArrivalDoc {
+    /// `ring`, `stack` or `point`.
+    pub geometry: crate::scenario::ArrivalGeometry,
+    /// The course through a ring's points (`tangent`: counter-clockwise along the ring;
+    /// `inbound`: towards the target); absent for a stack or a point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub course: Option<crate::scenario::ArrivalCourse>,
+    /// The ring's radius round the target, metres.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ring_radius_m: Option<f64>,
+    pub separation_m: f64,
+    pub vertical_separation_m: f64,
+    /// Each UAV's arrival point (ENU metres), in the order of `uavs`.
+    pub points: Vec<Vec3>,
+    /// Each UAV's arrival course, degrees from north, where one is flown (a ring's).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub courses_deg: Vec<f64>,
 }
 
 /// The plan's smallest separation: between which two UAVs, how far (3-D), when (seconds
@@ -71,6 +96,10 @@ pub struct SeparationDoc {
     pub uavs: [String; 2],
     pub time_s: f64,
     pub vertical_m: f64,
+    /// Whether every pair keeps `separation_m`, or `vertical_separation_m` in height, at
+    /// every moment (a `point` plan never does).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub separated: Option<bool>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -7,6 +7,7 @@
 //!
 //! May import: `mission`, `plan`, `scenario`, `geometry`, `ids`, `input`.
 
+pub mod apart;
 pub mod build;
 pub mod doc;
 pub mod export;

@@ -76,6 +76,93 @@ pub enum AltitudeFrame {
     Amsl,
 }
 
+/// `[target] arrival`: where each aircraft arrives (issue 20).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ArrivalGeometry {
+    /// Each aircraft at its own point of a circle around the target, the points at least
+    /// `separation_m` apart, all at the target's altitude, at the one arrival time.
+    #[default]
+    Ring,
+    /// Every aircraft over the target, at altitudes `vertical_separation_m` apart.
+    Stack,
+    /// Every aircraft at the target point itself (the paper's case): a plan with more than
+    /// one aircraft carries a warning that names the collision.
+    Point,
+}
+
+/// `[target] arrival_course`: the course a `ring` arrival flies through its point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ArrivalCourse {
+    /// Along the circle, counter-clockwise seen from above: every aircraft arrives on the
+    /// one orbit it loiters on afterwards, the others a ring spacing ahead and behind.
+    #[default]
+    Tangent,
+    /// Through the circle towards the target.
+    Inbound,
+}
+
+/// `[target] on_conflict`: what a flight does when two aircraft come closer than
+/// `min_separation_m`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OnConflict {
+    /// An event and a warning, nothing commanded.
+    #[default]
+    Warn,
+    /// The later-arriving aircraft of the pair is commanded to LOITER where it is.
+    Loiter,
+}
+
+/// Default `[target] separation_m`: the least planned distance between two aircraft.
+pub const DEFAULT_SEPARATION_M: f64 = 60.0;
+/// Default `[target] vertical_separation_m`: a pair this far apart in height is separated
+/// whatever their horizontal distance (and a `stack`'s levels are this far apart).
+pub const DEFAULT_VERTICAL_SEPARATION_M: f64 = 30.0;
+/// Default `[target] min_separation_m`: the hard floor in flight.
+pub const DEFAULT_MIN_SEPARATION_M: f64 = 20.0;
+/// Largest accepted separation (either kind), metres: beyond it is a typo.
+pub const MAX_SEPARATION_M: f64 = 10_000.0;
+
+/// The arrival geometry and the separation the plan and the flight keep (`[target]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ArrivalSettings {
+    pub geometry: ArrivalGeometry,
+    pub course: ArrivalCourse,
+    pub separation_m: f64,
+    pub vertical_separation_m: f64,
+    pub min_separation_m: f64,
+    pub on_conflict: OnConflict,
+}
+
+impl Default for ArrivalSettings {
+    fn default() -> Self {
+        ArrivalSettings {
+            geometry: ArrivalGeometry::Ring,
+            course: ArrivalCourse::Tangent,
+            separation_m: DEFAULT_SEPARATION_M,
+            vertical_separation_m: DEFAULT_VERTICAL_SEPARATION_M,
+            min_separation_m: DEFAULT_MIN_SEPARATION_M,
+            on_conflict: OnConflict::Warn,
+        }
+    }
+}
+
+impl ArrivalSettings {
+    /// Whether two aircraft `distance_m` apart (3-D), `vertical_m` in height, keep the
+    /// planned separation: far enough apart, or far enough apart in height.
+    pub fn separated(&self, distance_m: f64, vertical_m: f64) -> bool {
+        distance_m >= self.separation_m - SEPARATION_TOL_M
+            || vertical_m >= self.vertical_separation_m - SEPARATION_TOL_M
+    }
+}
+
+/// Rounding allowed on a separation check, metres: mission items carry their altitudes as
+/// `f32` (a few hundredths of a millimetre at these heights), so two aircraft planned
+/// exactly `vertical_separation_m` apart read back a hair under it.
+pub const SEPARATION_TOL_M: f64 = 0.01;
+
 /// Which flight envelope the plan is made for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -336,6 +423,10 @@ pub struct Scenario {
     pub origin: Origin,
     pub bounds: Bounds,
     pub target: Vec3,
+    /// `[target]`'s arrival geometry and separation (absent from plans stored before it:
+    /// the defaults).
+    #[serde(default)]
+    pub arrival: ArrivalSettings,
     pub obstacles: Vec<Obstacle>,
     pub uavs: Vec<UavSpec>,
     pub rendezvous: RendezvousMode,

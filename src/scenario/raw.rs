@@ -2,7 +2,9 @@
 //! `deny_unknown_fields`, so an unknown key is an error at its line; optional keys are
 //! `Option`s, filled with defaults and checked by [`super::validate`].
 
-use super::{AfterArrival, AltitudeFrame, Guidance, OnInfeasible, RendezvousMode};
+use super::{
+    AfterArrival, AltitudeFrame, ArrivalCourse, ArrivalGeometry, Guidance, OnConflict, OnInfeasible, RendezvousMode,
+};
 use serde::Deserialize;
 
 #[derive(Debug, Deserialize)]
@@ -68,6 +70,12 @@ pub(super) struct RawBounds {
 #[serde(deny_unknown_fields)]
 pub(super) struct RawTarget {
     pub(super) position: [f64; 3],
+    pub(super) arrival: Option<ArrivalGeometry>,
+    pub(super) arrival_course: Option<ArrivalCourse>,
+    pub(super) separation_m: Option<f64>,
+    pub(super) vertical_separation_m: Option<f64>,
+    pub(super) min_separation_m: Option<f64>,
+    pub(super) on_conflict: Option<OnConflict>,
 }
 
 #[derive(Debug, Deserialize)]

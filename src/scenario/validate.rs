@@ -3,13 +3,14 @@
 
 use super::locate::{KeyPath, Seg};
 use super::raw::{
-    RawAircraft, RawBounds, RawControl, RawDiscretise, RawObstacle, RawOrigin, RawPlanner, RawScenario, RawUav,
+    RawAircraft, RawBounds, RawControl, RawDiscretise, RawObstacle, RawOrigin, RawPlanner, RawScenario, RawTarget,
+    RawUav,
 };
 use super::{
     Aircraft, Bounds, ControlSettings, DEFAULT_K, DEFAULT_MAX_OVERLAP, Discretise, MAX_ID_CHARS, MAX_K, MAX_NAME_CHARS,
     MAX_OBSTACLES, Origin, PlannerSettings, Scenario, UavSpec,
 };
-use super::{AirspeedRangeSource, DEFAULT_SPEED_BAND};
+use super::{AirspeedRangeSource, ArrivalSettings, DEFAULT_SPEED_BAND, MAX_SEPARATION_M, OnConflict};
 use crate::geometry::{Obstacle, Vec3};
 use crate::ids::SystemId;
 
@@ -215,6 +216,7 @@ impl Validator {
         self.placement(path!["target", "position"], "the target", target, &bounds, &obstacles, margin);
 
         let uavs = self.uavs(&raw.uavs, defaults, given_range, &bounds, &obstacles, target);
+        let arrival = self.arrival(&raw.target);
 
         Scenario {
             name: raw.name,
@@ -222,6 +224,7 @@ impl Validator {
             origin,
             bounds,
             target,
+            arrival,
             obstacles,
             uavs,
             rendezvous: raw.rendezvous,
@@ -302,6 +305,52 @@ impl Validator {
             stop_before_s: rc
                 .stop_before_s
                 .map_or(d.stop_before_s, |x| self.non_negative(path!["control", "stop_before_s"], x, "stop time")),
+        }
+    }
+
+    /// `[target]`'s arrival keys: separations positive and at most [`MAX_SEPARATION_M`],
+    /// the in-flight floor not above the planned separation.
+    fn arrival(&mut self, raw: &RawTarget) -> ArrivalSettings {
+        let d = ArrivalSettings::default();
+        let distance = |v: &mut Self, key: &'static str, x: Option<f64>, default: f64, what: &str| {
+            let Some(x) = x else { return default };
+            let x = v.finite(path!["target", key], x);
+            if !(x > 0.0 && x <= MAX_SEPARATION_M) {
+                v.err(path!["target", key], format!("{what} must be within (0, {MAX_SEPARATION_M}] m, got {x}"));
+                return default;
+            }
+            x
+        };
+        let separation_m = distance(self, "separation_m", raw.separation_m, d.separation_m, "the separation");
+        let vertical_separation_m = distance(
+            self,
+            "vertical_separation_m",
+            raw.vertical_separation_m,
+            d.vertical_separation_m,
+            "the vertical separation",
+        );
+        let min_separation_m =
+            distance(self, "min_separation_m", raw.min_separation_m, d.min_separation_m.min(separation_m), "the floor");
+        if min_separation_m > separation_m {
+            self.err(
+                path!["target", "min_separation_m"],
+                format!("the in-flight floor {min_separation_m} m is above separation_m {separation_m} m"),
+            );
+        }
+        let on_conflict = raw.on_conflict.unwrap_or(d.on_conflict);
+        if on_conflict == OnConflict::Loiter {
+            self.err(
+                path!["target", "on_conflict"],
+                "\"loiter\" is not built yet: in flight a pair closer than min_separation_m is a warning (\"warn\", the default)",
+            );
+        }
+        ArrivalSettings {
+            geometry: raw.arrival.unwrap_or(d.geometry),
+            course: raw.arrival_course.unwrap_or(d.course),
+            separation_m,
+            vertical_separation_m,
+            min_separation_m,
+            on_conflict,
         }
     }
 

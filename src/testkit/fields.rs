@@ -212,6 +212,7 @@ pub(super) fn field(
         origin: FIELD_ORIGIN,
         bounds,
         target,
+        arrival: crate::scenario::ArrivalSettings::default(),
         obstacles,
         uavs,
         rendezvous: RendezvousMode::default(),

@@ -114,6 +114,21 @@ pub fn mission_toml(s: &Scenario) -> Result<String, MissionTomlError> {
     );
     let _ = writeln!(out, "\n[planner]\nmax_overlap = {}", num(s.planner.max_overlap));
     let _ = writeln!(out, "\n[target]\nposition = {}", vec3(s.target));
+    let a = &s.arrival;
+    let geometry = match a.geometry {
+        crate::scenario::ArrivalGeometry::Ring => "ring",
+        crate::scenario::ArrivalGeometry::Stack => "stack",
+        crate::scenario::ArrivalGeometry::Point => "point",
+    };
+    let course = match a.course {
+        crate::scenario::ArrivalCourse::Tangent => "tangent",
+        crate::scenario::ArrivalCourse::Inbound => "inbound",
+    };
+    let _ = writeln!(
+        out,
+        "arrival = \"{geometry}\"\narrival_course = \"{course}\"\nseparation_m = {:?}\nvertical_separation_m = {:?}\nmin_separation_m = {:?}",
+        a.separation_m, a.vertical_separation_m, a.min_separation_m
+    );
     for ob in &s.obstacles {
         obstacle(&mut out, ob);
     }

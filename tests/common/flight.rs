@@ -55,6 +55,9 @@ pub fn check(f: &Flight, max_spread_s: f64) -> f64 {
         let r = f.report["uavs"].as_array().unwrap().iter().find(|r| r["id"] == id).unwrap();
         assert_eq!(r["upload"]["items"].as_u64(), Some(items.len() as u64), "{id}: upload report");
         assert!(r["arrival_s"].is_number(), "{id}: fly saw no arrival");
+        // Every aircraft reaches its own arrival point (issue 20: within 30 m).
+        let closest = r["closest_m"].as_f64().unwrap_or(f64::INFINITY);
+        assert!(closest <= 30.0, "{id}: closest approach to its arrival point {closest:.1} m\n{}", f.fly_output);
     }
     let times: Vec<f64> = arrivals.iter().map(|a| a.1).collect();
     let spread = times.iter().cloned().fold(f64::MIN, f64::max) - times.iter().cloned().fold(f64::MAX, f64::min);

@@ -88,7 +88,8 @@ pub struct UavCandidates {
     /// Current course (unit ENU); the first turn starts from it.
     pub course: Option<Vec3>,
     pub aircraft: Aircraft,
-    /// Waypoint paths in rank order (rank = index + 1), UAV position first, target last.
+    /// Waypoint paths in rank order (rank = index + 1), UAV position first, its arrival
+    /// point last (what the final path is checked to end at).
     pub candidates: Vec<Vec<Vec3>>,
 }
 
@@ -161,15 +162,14 @@ pub enum RendezvousError {
     Infeasible { uav: String, time_s: f64, reasons: Vec<String> },
 }
 
-/// Plan a simultaneous arrival of all UAVs at `target`.
+/// Plan a simultaneous arrival of all UAVs, each at the end of its candidates.
 pub fn match_lengths(
     per_uav: &[UavCandidates],
-    target: Vec3,
     mode: RendezvousMode,
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
 ) -> Result<RendezvousPlan, RendezvousError> {
-    match_lengths_over_ground(per_uav, target, mode, obstacles, bounds, None)
+    match_lengths_over_ground(per_uav, mode, obstacles, bounds, None)
 }
 
 /// [`match_lengths`], with the lower bound timed over the ground at the true airspeed of
@@ -178,13 +178,12 @@ pub fn match_lengths(
 /// slower over the ground than the ceiling's `tas_factor` says ([`ground_time_s`]).
 pub fn match_lengths_over_ground(
     per_uav: &[UavCandidates],
-    target: Vec3,
     mode: RendezvousMode,
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
     origin_alt_amsl_m: Option<f64>,
 ) -> Result<RendezvousPlan, RendezvousError> {
-    match_presmoothed(per_uav, &[], target, mode, obstacles, bounds, origin_alt_amsl_m)
+    match_presmoothed(per_uav, &[], mode, obstacles, bounds, origin_alt_amsl_m)
 }
 
 /// [`match_lengths_over_ground`] with the candidates an earlier stage already smoothed
@@ -193,7 +192,6 @@ pub fn match_lengths_over_ground(
 pub fn match_presmoothed(
     per_uav: &[UavCandidates],
     pre: &Presmoothed,
-    target: Vec3,
     mode: RendezvousMode,
     obstacles: &ObstacleIndex,
     bounds: &Bounds,
@@ -204,13 +202,13 @@ pub fn match_presmoothed(
         return Err(RendezvousError::NoUavs);
     }
     per_uav.iter().try_for_each(check_limits)?;
-    let smoothed = Smoothed { pre, nominal: nominal_paths(per_uav, pre, target, field) };
-    let mut plan = match_mode(per_uav, &smoothed, target, mode, field, origin_alt_amsl_m)?;
+    let smoothed = Smoothed { pre, nominal: nominal_paths(per_uav, pre, field) };
+    let mut plan = match_mode(per_uav, &smoothed, mode, field, origin_alt_amsl_m)?;
     let other = match mode {
         RendezvousMode::EqualLength => RendezvousMode::CommonTime,
         RendezvousMode::CommonTime => RendezvousMode::EqualLength,
     };
-    let other_plan = match_mode(per_uav, &smoothed, target, other, field, origin_alt_amsl_m).ok();
+    let other_plan = match_mode(per_uav, &smoothed, other, field, origin_alt_amsl_m).ok();
     plan.other_mode_arrival_time_s = other_plan.as_ref().map(|p| p.arrival_time_s);
     if plan.lower_bound_s.is_none() {
         plan.lower_bound_s = other_plan.and_then(|p| p.lower_bound_s);
@@ -249,7 +247,6 @@ fn smooth_checked(
     waypoints: &[Vec3],
     pre: Option<&Vec<Smoothing>>,
     aircraft: &Aircraft,
-    target: Vec3,
     field: Field,
 ) -> Result<SmoothedPath, SmoothError> {
     let known = pre.and_then(|all| {
@@ -259,6 +256,7 @@ fn smooth_checked(
         Some(s) => s.path.clone(),
         None => smooth_path(waypoints, u.course, aircraft, field.obstacles, field.bounds)?,
     };
+    let target = *waypoints.last().expect("a candidate has an end");
     let v = validate_path(&p, u.position, target, aircraft, field.obstacles, field.bounds);
     if v.is_empty() {
         Ok(p)
@@ -296,17 +294,12 @@ fn smoothing_work(per_uav: &[UavCandidates]) -> usize {
 fn nominal_paths(
     per_uav: &[UavCandidates],
     pre: &Presmoothed,
-    target: Vec3,
     field: Field,
 ) -> Vec<Vec<Result<SmoothedPath, SmoothError>>> {
     let jobs: Vec<(usize, &UavCandidates)> = per_uav.iter().enumerate().collect();
     par::par_map(&jobs, smoothing_work(per_uav), |&(i, u)| {
         let known = |k: usize| pre.get(i).and_then(|c| c.get(k));
-        u.candidates
-            .iter()
-            .enumerate()
-            .map(|(k, w)| smooth_checked(u, w, known(k), &u.aircraft, target, field))
-            .collect()
+        u.candidates.iter().enumerate().map(|(k, w)| smooth_checked(u, w, known(k), &u.aircraft, field)).collect()
     })
 }
 
@@ -316,7 +309,6 @@ fn reference_rows(
     per_uav: &[UavCandidates],
     smoothed: &Smoothed,
     mode: RendezvousMode,
-    target: Vec3,
     field: Field,
 ) -> Vec<Vec<Option<(f64, SmoothedPath)>>> {
     let jobs: Vec<(usize, &UavCandidates)> = per_uav.iter().enumerate().collect();
@@ -330,7 +322,7 @@ fn reference_rows(
                 .iter()
                 .enumerate()
                 .map(|(k, w)| {
-                    let fast = smooth_checked(u, w, known(k), &at_speed(&u.aircraft, v), target, field)
+                    let fast = smooth_checked(u, w, known(k), &at_speed(&u.aircraft, v), field)
                         .ok()
                         .map(|p| (p.length / v, p));
                     // Autopilot turns grow with the airspeed: where the widest ones do not
@@ -350,14 +342,13 @@ fn reference_rows(
 fn match_mode(
     per_uav: &[UavCandidates],
     smoothed: &Smoothed,
-    target: Vec3,
     mode: RendezvousMode,
     field: Field,
     origin_alt_amsl_m: Option<f64>,
 ) -> Result<RendezvousPlan, RendezvousError> {
     let work = smoothing_work(per_uav);
     let nominal = &smoothed.nominal;
-    let rows = reference_rows(per_uav, smoothed, mode, target, field);
+    let rows = reference_rows(per_uav, smoothed, mode, field);
     let mut times: Vec<Vec<Option<(f64, SmoothedPath)>>> = Vec::with_capacity(per_uav.len());
     for ((u, nom), row) in per_uav.iter().zip(nominal).zip(rows) {
         if row.iter().all(Option::is_none) {
@@ -406,7 +397,7 @@ fn match_mode(
         // Every UAV's assignment at once (they are independent); taken in UAV order up to
         // the first that fails, as one after the other would.
         let indices: Vec<usize> = (0..per_uav.len()).collect();
-        let assigned = par::par_map(&indices, work, |&i| assign(&per_uav[i], &times[i], t, mode, target, field));
+        let assigned = par::par_map(&indices, work, |&i| assign(&per_uav[i], &times[i], t, mode, field));
         for (i, (u, result)) in per_uav.iter().zip(assigned).enumerate() {
             match result {
                 Ok((rank, initial, path, steps)) => out.push(UavRendezvous {
@@ -476,7 +467,6 @@ fn assign(
     row: &[Option<(f64, SmoothedPath)>],
     t: f64,
     mode: RendezvousMode,
-    target: Vec3,
     field: Field,
 ) -> Result<Assignment, (Vec<String>, Vec<f64>)> {
     let tol = MATCH_TOL_M / reference_speed(&u.aircraft, mode);
@@ -507,6 +497,7 @@ fn assign(
         };
         match attempt {
             Ok((initial, p, steps)) => {
+                let target = *u.candidates[i].last().expect("a candidate has an end");
                 let v = validate_path(&p, u.position, target, &u.aircraft, field.obstacles, field.bounds);
                 if v.is_empty() {
                     return Ok((i + 1, initial, p, steps));

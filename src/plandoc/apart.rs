@@ -1,0 +1,160 @@
+//! Separation all the way (issue 20): a plan's missions, flown on their planned times (the
+//! flight model's for an autopilot), must keep every pair of aircraft `separation_m` apart,
+//! or `vertical_separation_m` apart in height, at every moment. Where a `ring` or `stack`
+//! plan does not, the plan is made again from its waypoint stage
+//! ([`crate::plan::replan_arrivals`]) with the pair's arrival points taken from them, or the
+//! candidate one of them flew, in turn, for at most [`SEPARATION_ROUNDS`] rounds; what
+//! is still in conflict then is an error naming the pair, the moment and the distance. A
+//! `point` plan is measured and warned about (`attach_missions`), never refused.
+//!
+//! May import: `plan`, `mission`, `scenario`, `geometry`.
+
+use crate::geometry::Vec3;
+use crate::geometry::frames::Geodetic;
+use crate::mission::build::UavMission;
+use crate::plan::arrival::{Avoid, Constraints};
+use crate::plan::{FlyablePlan, replan_arrivals};
+use crate::scenario::{ArrivalGeometry, ArrivalSettings, Scenario};
+
+/// Rounds of assigning the arrivals again after a conflict.
+pub const SEPARATION_ROUNDS: usize = 8;
+/// Time step of the conflict search over the missions' tracks, seconds (between two steps
+/// each track is taken straight and uniform, and the pair's closest approach there found).
+pub const CONFLICT_STEP_S: f64 = 0.05;
+
+/// Two aircraft planned too close.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "UAVs {a} and {b} are planned {distance_m:.1} m apart ({vertical_m:.2} m in height) at {time_s:.1} s after the start, less than separation_m {separation_m} m and vertical_separation_m {vertical_separation_m} m, with every arrival assignment tried ({rounds} more)"
+)]
+pub struct SeparationError {
+    pub a: String,
+    pub b: String,
+    pub distance_m: f64,
+    pub vertical_m: f64,
+    pub time_s: f64,
+    pub separation_m: f64,
+    pub vertical_separation_m: f64,
+    pub rounds: usize,
+}
+
+/// The worst moment two aircraft are not separated: pair indices, 3-D distance, height
+/// difference, time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Conflict {
+    pub a: usize,
+    pub b: usize,
+    pub distance_m: f64,
+    pub vertical_m: f64,
+    pub time_s: f64,
+}
+
+/// Every mission's position each [`CONFLICT_STEP_S`] from the start to its arrival.
+fn sampled(m: &UavMission, end_s: f64) -> Vec<Vec3> {
+    let track = crate::mission::separation::Track { points: &m.polyline, times_s: &m.vertex_times_s };
+    let steps = (end_s / CONFLICT_STEP_S).ceil() as usize;
+    (0..=steps).map(|i| track.position_at((i as f64 * CONFLICT_STEP_S).min(end_s))).collect()
+}
+
+/// The closest moment any pair of `missions` is neither `separation_m` apart nor
+/// `vertical_separation_m` apart in height, over the time both fly; `None` when every pair
+/// is separated throughout.
+pub fn worst_conflict(s: &ArrivalSettings, missions: &[UavMission]) -> Option<Conflict> {
+    let end_s = missions.iter().map(|m| m.vertex_times_s.last().copied().unwrap_or(0.0)).fold(f64::INFINITY, f64::min);
+    if missions.len() < 2 || !end_s.is_finite() {
+        return None;
+    }
+    let tracks: Vec<Vec<Vec3>> = missions.iter().map(|m| sampled(m, end_s)).collect();
+    let mut worst: Option<Conflict> = None;
+    for a in 0..tracks.len() {
+        for b in a + 1..tracks.len() {
+            let (ta, tb) = (&tracks[a], &tracks[b]);
+            for i in 0..ta.len().min(tb.len()).saturating_sub(1) {
+                let (d0, d1) = (ta[i] - tb[i], ta[i + 1] - tb[i + 1]);
+                // Far apart at both ends of the step, further than the step can close: skip.
+                if d0.norm().min(d1.norm()) - (d1 - d0).norm() > s.separation_m {
+                    continue;
+                }
+                let dd = d1 - d0;
+                let u = if dd.norm_squared() > 0.0 { (-d0.dot(&dd) / dd.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
+                let d = d0 + dd * u;
+                let (distance_m, vertical_m) = (d.norm(), d.z.abs());
+                if !s.separated(distance_m, vertical_m) && worst.is_none_or(|w| distance_m < w.distance_m) {
+                    let time_s = (i as f64 + u) * CONFLICT_STEP_S;
+                    worst = Some(Conflict { a, b, distance_m, vertical_m, time_s });
+                }
+            }
+        }
+    }
+    worst
+}
+
+/// The missions of `plan` ([`super::timed_missions`]) with every pair separated: for a
+/// `ring` or `stack`, the arrivals assigned again round each conflict (the plan then is the
+/// one flown); for a `point`, as they are.
+pub fn separated_missions(
+    scenario: &Scenario,
+    plan: &mut FlyablePlan,
+    homes: &[(String, Geodetic)],
+    start_waypoint: bool,
+) -> Result<Vec<UavMission>, super::PlanDocError> {
+    let missions = super::timed_missions(scenario, plan, homes, start_waypoint)?;
+    if scenario.arrival.geometry == ArrivalGeometry::Point || plan.arrivals.is_point() {
+        return Ok(missions);
+    }
+    let Some(mut conflict) = worst_conflict(&scenario.arrival, &missions) else { return Ok(missions) };
+    let mut constraints = Constraints::default();
+    // The last plan tried (whose conflict is avoided next) and the least bad one.
+    let mut last = plan.clone();
+    let mut best = (conflict.distance_m, plan.clone(), missions);
+    for round in 1..=SEPARATION_ROUNDS {
+        // Odd rounds take the pair's points from them; even ones the candidate one of them
+        // flies (the second, then the first), where it has another.
+        let (a, b) = (conflict.a, conflict.b);
+        if round % 2 == 1 {
+            for i in [a, b] {
+                constraints.avoid.push(Avoid { uav: i, point: last.arrival_point(i) });
+            }
+        } else {
+            let i = if round % 4 == 2 { b } else { a };
+            let rank = last.rendezvous.uavs.get(i).map_or(1, |u| u.chosen_rank);
+            if let Some(&k) = last.candidate_origin.get(i).and_then(|o| o.get(rank - 1)) {
+                constraints.dropped.push((i, k));
+            }
+        }
+        let attempt = replan_arrivals(&last, &constraints).map_err(super::PlanDocError::from).and_then(|mut p| {
+            let m = super::timed_missions(scenario, &mut p, homes, start_waypoint)?;
+            Ok((p, m))
+        });
+        let Ok((p, m)) = attempt else {
+            tracing::debug!(round, "arrivals assigned again: no plan");
+            continue;
+        };
+        match worst_conflict(&scenario.arrival, &m) {
+            None => {
+                *plan = p;
+                return Ok(m);
+            }
+            Some(c) => {
+                tracing::debug!(round, distance_m = c.distance_m, "arrivals assigned again: still in conflict");
+                conflict = c;
+                last = p.clone();
+                if c.distance_m > best.0 {
+                    best = (c.distance_m, p, m);
+                }
+            }
+        }
+    }
+    let c = worst_conflict(&scenario.arrival, &best.2).unwrap_or(conflict);
+    let name = |i: usize| scenario.uavs.get(i).map_or_else(String::new, |u| u.id.clone());
+    Err(super::PlanDocError::Separation(SeparationError {
+        a: name(c.a),
+        b: name(c.b),
+        distance_m: c.distance_m,
+        vertical_m: c.vertical_m,
+        time_s: c.time_s,
+        separation_m: scenario.arrival.separation_m,
+        vertical_separation_m: scenario.arrival.vertical_separation_m,
+        rounds: SEPARATION_ROUNDS,
+    }))
+}
