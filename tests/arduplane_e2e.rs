@@ -41,6 +41,10 @@ const STOP_TIMEOUT: Duration = Duration::from_secs(20);
 /// Instances per flight (`-I`): at least the mission's UAV count.
 const INSTANCES_PER_FLIGHT: u32 = 4;
 const MAX_CLOSEST_M: f64 = 30.0;
+/// Least share of the mission's `separation_m` (the default 60 m: every mission here
+/// arrives on a ring) the smallest separation measured over a flight may be (issue 20).
+const MIN_SEPARATION_SHARE: f64 = 0.6;
+const SEPARATION_M: f64 = rendezvous::scenario::DEFAULT_SEPARATION_M;
 const WIND: (f64, f64) = (5.0, 270.0);
 
 fn root() -> &'static Path {
@@ -194,6 +198,11 @@ impl Flight {
         self.report["spread_s"].as_f64()
     }
 
+    /// The smallest separation measured from telemetry over the flight, metres.
+    fn separation(&self) -> Option<f64> {
+        self.report["separation"]["min_m"].as_f64()
+    }
+
     fn uavs(&self) -> &[Value] {
         self.report["uavs"].as_array().map_or(&[], Vec::as_slice)
     }
@@ -219,12 +228,13 @@ impl Flight {
     fn summary(&self) -> String {
         let (acc, refused) = self.commands();
         format!(
-            "  {:<36} spread {:>7} s  commands {:>3} (refused {})  closest max {:>6} m  wall {:>5.1} s",
+            "  {:<36} spread {:>7} s  commands {:>3} (refused {})  closest max {:>6} m  separation {:>6} m  wall {:>5.1} s",
             self.case,
             self.spread().map_or("-".into(), |s| format!("{s:.3}")),
             acc + refused as usize,
             refused,
             self.closest_max().map_or("-".into(), |c| format!("{c:.1}")),
+            self.separation().map_or("-".into(), |c| format!("{c:.1}")),
             self.wall.as_secs_f64()
         )
     }
@@ -421,11 +431,22 @@ fn check_arrived(f: &Flight) -> Result<(), String> {
     f.spread().map(drop).ok_or_else(|| format!("{}: no spread in the report", f.case))
 }
 
+/// The smallest separation measured over the flight is at least [`MIN_SEPARATION_SHARE`]
+/// of `separation_m`.
+fn check_separation(f: &Flight) -> Result<(), String> {
+    let least = MIN_SEPARATION_SHARE * SEPARATION_M;
+    match f.separation() {
+        Some(m) if m >= least => Ok(()),
+        Some(m) => Err(format!("{}: two aircraft came {m:.1} m apart (< {least:.0} m)", f.case)),
+        None => Err(format!("{}: no separation in the report", f.case)),
+    }
+}
+
 fn check_closest(f: &Flight) -> Result<(), String> {
     for u in f.uavs() {
         let c = u["closest_m"].as_f64().unwrap_or(f64::INFINITY);
         if c > MAX_CLOSEST_M {
-            return Err(format!("{}: {} passed {c:.1} m from the target (> {MAX_CLOSEST_M})", f.case, u["id"]));
+            return Err(format!("{}: {} passed {c:.1} m from its arrival point (> {MAX_CLOSEST_M})", f.case, u["id"]));
         }
     }
     Ok(())
@@ -485,6 +506,9 @@ fn paper_mission_against_arduplane_sitl() {
     expect(check_spread(&windy, 1.0), &windy);
     expect(check_arrived(&open), &open);
     expect(check_arrived(&stubs), &stubs);
+    for f in [&still, &windy, &open, &stubs] {
+        expect(check_separation(f), f);
+    }
 
     let fields = tempfile::tempdir().unwrap();
     let mut generated: Vec<(Flight, Flight)> = Vec::new();
@@ -506,7 +530,9 @@ fn paper_mission_against_arduplane_sitl() {
         };
         let checks = [real, stub]
             .into_iter()
-            .flat_map(|f| [(check_arrived(f), f), (check_closest(f), f), (check_spread(f, 1.0), f)])
+            .flat_map(|f| {
+                [(check_arrived(f), f), (check_closest(f), f), (check_spread(f, 1.0), f), (check_separation(f), f)]
+            })
             .chain([(near, stub)]);
         for (r, f) in checks {
             expect(r, f);

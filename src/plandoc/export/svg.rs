@@ -1,9 +1,11 @@
 //! A picture of the plan, hand-written SVG: the top view (obstacles, candidate paths
 //! faint, chosen paths bold, one colour per UAV, the target) and beside it altitude against
-//! distance flown, with a legend and a scale bar.
+//! distance flown, with a legend and a scale bar; in the top view's corner a close-up of the
+//! arrival (the ring or the stack and every UAV's arrival point).
 
 use crate::geometry::{Obstacle, Path, Vec3};
-use crate::plandoc::doc::{PlanDoc, UavPlan};
+use crate::plandoc::doc::{ArrivalDoc, PlanDoc, UavPlan};
+use crate::scenario::ArrivalGeometry;
 use std::fmt::Write as _;
 
 const PANEL: f64 = 560.0;
@@ -135,6 +137,10 @@ fn top_view(s: &mut String, plan: &PlanDoc, uavs: &[&UavPlan]) {
         })
         .collect();
     let _ = writeln!(s, r#"<polygon points="{}" fill="gold" stroke="black"/>"#, star.join(" "));
+    if let Some(a) = &plan.arrival {
+        arrival_marks(s, plan, a, &tx, scale);
+        arrival_inset(s, plan, uavs, a);
+    }
     // Scale bar.
     let bar = nice(span / 5.0);
     let (sx, sy) = (MARGIN + 10.0, MARGIN + PANEL - 12.0);
@@ -144,6 +150,90 @@ fn top_view(s: &mut String, plan: &PlanDoc, uavs: &[&UavPlan]) {
         sx + bar * scale
     );
     let _ = writeln!(s, r#"<text x="{sx:.1}" y="{:.1}">{} m</text>"#, sy - 6.0, bar);
+}
+
+/// The ring (dashed, round the target) and each UAV's arrival point (a ring of its colour)
+/// on the top view.
+fn arrival_marks(s: &mut String, plan: &PlanDoc, a: &ArrivalDoc, tx: &dyn Fn(Vec3) -> (f64, f64), scale: f64) {
+    let (x, y) = tx(plan.target);
+    if let Some(r) = a.ring_radius_m {
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="none" stroke="#333" stroke-dasharray="3,2"/>"##,
+            (r * scale).max(3.0)
+        );
+    }
+    for (i, p) in a.points.iter().enumerate() {
+        let (px, py) = tx(*p);
+        let _ = writeln!(s, r#"<circle cx="{px:.1}" cy="{py:.1}" r="3" fill="white" stroke="{}"/>"#, colour(i));
+    }
+}
+
+/// Side of the arrival inset, pixels, in the top view's upper-left corner.
+const INSET: f64 = 170.0;
+
+/// A close-up of the arrival in the top view's corner: the ring (or the stack's point),
+/// every UAV's arrival point with its height and the last of its path, and the geometry.
+fn arrival_inset(s: &mut String, plan: &PlanDoc, uavs: &[&UavPlan], a: &ArrivalDoc) {
+    let t = plan.target;
+    let reach = a.points.iter().map(|p| (p - t).xy().norm()).fold(a.ring_radius_m.unwrap_or(0.0), f64::max);
+    let half = (reach * 2.5).max(4.0 * a.separation_m);
+    let k = INSET / (2.0 * half);
+    let (ox, oy) = (MARGIN + 6.0, MARGIN + 6.0);
+    let tx = |p: Vec3| (ox + INSET / 2.0 + (p.x - t.x) * k, oy + INSET / 2.0 - (p.y - t.y) * k);
+    let _ =
+        writeln!(s, r##"<rect x="{ox:.1}" y="{oy:.1}" width="{INSET}" height="{INSET}" fill="white" stroke="#333"/>"##);
+    let inside = |p: Vec3| (p.x - t.x).abs() <= half && (p.y - t.y).abs() <= half;
+    for (i, u) in uavs.iter().enumerate() {
+        // Long lines are sampled too, so the part of each inside the close-up is drawn.
+        let step = half / 25.0;
+        let mut pts: Vec<Vec3> = Vec::new();
+        for w in Path::new(u.segments.clone()).sample_chord(DRAW_TOLERANCE_M).windows(2) {
+            let n = ((w[1] - w[0]).norm() / step).ceil().max(1.0) as usize;
+            pts.extend((0..n).map(|j| w[0].lerp(&w[1], j as f64 / n as f64)).filter(|p| inside(*p)));
+        }
+        if let Some(&end) = u.segments.last().map(|g| g.end()).as_ref().filter(|p| inside(**p)) {
+            pts.push(end);
+        }
+        if pts.len() >= 2 {
+            let _ = writeln!(
+                s,
+                r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="1.5"/>"#,
+                polyline(&pts, &tx),
+                colour(i)
+            );
+        }
+    }
+    let (cx, cy) = tx(t);
+    if let Some(r) = a.ring_radius_m {
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{cx:.1}" cy="{cy:.1}" r="{:.1}" fill="none" stroke="#333" stroke-dasharray="4,3"/>"##,
+            r * k
+        );
+    }
+    let _ = writeln!(s, r#"<circle cx="{cx:.1}" cy="{cy:.1}" r="3" fill="gold" stroke="black"/>"#);
+    for (i, p) in a.points.iter().enumerate() {
+        let (px, py) = tx(*p);
+        let _ = writeln!(s, r#"<circle cx="{px:.1}" cy="{py:.1}" r="4" fill="{}" stroke="black"/>"#, colour(i));
+        if a.ring_radius_m.is_none() {
+            let _ = writeln!(
+                s,
+                r#"<text x="{:.1}" y="{:.1}" font-size="10" fill="{}">{:.0} m</text>"#,
+                px + 8.0,
+                py - 4.0 + 11.0 * i as f64,
+                colour(i),
+                p.z
+            );
+        }
+    }
+    let what = match (a.geometry, a.ring_radius_m) {
+        (ArrivalGeometry::Ring, Some(r)) => format!("ring r {r:.0} m, {} m apart", a.separation_m),
+        (ArrivalGeometry::Stack, _) => format!("stack, {} m apart in height", a.vertical_separation_m),
+        _ => "one point".to_string(),
+    };
+    let _ =
+        writeln!(s, r#"<text x="{:.1}" y="{:.1}" font-size="11">arrival: {}</text>"#, ox + 4.0, oy + 13.0, esc(&what));
 }
 
 /// Altitude against distance flown, beside the top view at `x0`.
