@@ -1,22 +1,26 @@
 //! Arrival geometry (issue 20): where each UAV arrives, so that no two arrive at one point.
 //!
-//! * `ring`: `n` points evenly spaced on a circle around the target at its altitude, of the
-//!   radius that spaces neighbours `separation_m` apart and never tighter than the orbit
-//!   every aircraft can loiter on afterwards ([`ORBIT_TURN_RADII`] of its widest turn). A
+//! * `ring`: points on a circle round the target at its altitude, neighbours at least
+//!   [`RING_SPACING_SHARE`] more than `separation_m` apart, the circle never tighter than
+//!   the orbit every aircraft can loiter on afterwards ([`ORBIT_TURN_RADII`] of its widest
+//!   turn) and grown ([`RING_GROWTH`]) until enough points are free: a grid of
+//!   [`RING_GRID_PER_SPACING`] points per spacing, the free ones picked going round. A
 //!   `tangent` arrival flies through its point along the circle, counter-clockwise seen
 //!   from above (the course of the after-arrival orbit); an `inbound` one towards the
-//!   target. Each point has an entry [`ENTRY_TURN_RADII`] turn radii before it on that
-//!   course, so every route ends on one straight leg flown on the arrival course.
-//! * `stack`: the target's ground point, at altitudes `vertical_separation_m` apart
-//!   centred on the target's (shifted to fit the box).
+//!   target. Each point has an entry [`ENTRY_TURN_RADII`] (else [`SHORT_ENTRY_TURN_RADII`])
+//!   turn radii before it on that course, so every route ends on one straight leg flown on
+//!   the arrival course.
+//! * `stack`: the target's ground point, at altitudes [`STACK_MARGIN_M`] more than
+//!   `vertical_separation_m` apart, centred on the target's (shifted to fit the box), each
+//!   on a level final leg.
 //! * `point`: the target itself for everyone (the paper's case).
 //!
 //! Which UAV takes which point is an assignment over the points that makes the longest
 //! flight shortest (a bottleneck assignment, then the least total among those: Hungarian
-//! method), on each UAV's best route with its end moved to the point; for a ring over
-//! [`RING_ROTATIONS`] rotations of the circle too. The route of every candidate is then
-//! rewritten to end at its UAV's point ([`rewrite`]): from its last vertex that sees the
-//! entry in the clear, the entry, then the point.
+//! method), on each UAV's best route with its end moved to the point; for a ring over a few
+//! rotations of the grid too. The route of every candidate is then rewritten to end at its
+//! UAV's point ([`rewrite`]): from its last vertex that sees the entry in the clear, the
+//! entry, then the point. Points a conflict took from a UAV ([`Avoid`]) are not assigned.
 //!
 //! Part of the pipeline (`plan`): may import `geometry`, `scenario` and the rooms of `plan`.
 
