@@ -8,11 +8,12 @@
 //!   between samples (independently of the planner's own measure, `plandoc::apart`);
 //! * arrives together: every mission at the one arrival time, within 1 ms;
 //! * puts each UAV on its own point: on one circle round the target at its altitude (a
-//!   ring), over the target (a stack).
+//!   ring; or on tiers of it `vertical_separation_m` apart in height, where the plan says
+//!   it split the ring), over the target (a stack).
 //!
 //! Not met yet, and so measured and printed, not asserted (issue 20 is open): a common
 //! arrival within 2% of the `point` plan's everywhere, and a plan on every field of the
-//! dense and city families (asserted on [`RING_ASSERTED`] for the ring).
+//! families not in [`RING_ASSERTED`] (for the ring) and [`STACK_ASSERTED`] (the stack).
 //!
 //! `cargo test --release --test arrive_apart -- --nocapture` prints a table per family.
 //! `ARRIVE_FAMILY=city` and `ARRIVE_SEEDS=0..5` plan only those fields.
@@ -152,10 +153,10 @@ struct Outcome {
 }
 
 /// Families on which every field the `point` arrival plans must plan as a ring / a stack.
-/// The others (dense fields of 10 to 50 UAVs, a city's streets) are measured and printed:
-/// issue 20 is open there.
-const RING_ASSERTED: &[Family] = &[Family::Paper, Family::Climb, Family::Descend];
-const STACK_ASSERTED: &[Family] = &[];
+/// The others (for the ring, the dense fields of 20 and 50 UAVs; for the stack, the dense
+/// ones and a city's streets) are measured and printed: issue 20 is open there.
+const RING_ASSERTED: &[Family] = &[Family::Paper, Family::D200, Family::City, Family::Climb, Family::Descend];
+const STACK_ASSERTED: &[Family] = &[Family::Paper, Family::Climb, Family::Descend];
 
 fn with(s: &Scenario, g: ArrivalGeometry) -> Scenario {
     let mut s = s.clone();
@@ -180,9 +181,13 @@ fn check(s: &Scenario, p: &Planned, breaches: &mut Vec<String>) -> f64 {
     for (i, e) in ends.iter().enumerate() {
         match g {
             ArrivalGeometry::Ring => {
+                // One circle at the target's altitude, or tiers of it apart in height.
+                let levels = p.doc.arrival.as_ref().map(|a| a.ring_levels_m.clone()).unwrap_or_default();
+                let tiers = if levels.is_empty() { vec![target.z] } else { levels };
+                let apart = tiers.windows(2).all(|w| w[1] - w[0] >= s.arrival.vertical_separation_m);
                 let r0 = (ends[0] - target).xy().norm();
                 let r = (e - target).xy().norm();
-                if (r - r0).abs() > 0.5 || (e.z - target.z).abs() > 0.5 {
+                if !apart || (r - r0).abs() > 0.5 || tiers.iter().all(|z| (e.z - z).abs() > 0.5) {
                     breaches.push(format!("{what}: {} ends at {e:?}, off the ring ({r:.1} m, not {r0:.1})", names[i]));
                 }
             }

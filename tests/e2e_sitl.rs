@@ -1,6 +1,7 @@
 //! End to end: `rendezvous fly` against the three pymavlink SITL stubs of the paper
-//! mission, in simulated time, without and with 20% packet loss on every stub, and with a
-//! first plan that fails, made again with the aircraft held in LOITER.
+//! mission, in simulated time, without and with 20% packet loss on every stub, with a
+//! first plan that fails, made again with the aircraft held in LOITER, and with a pair
+//! closer than the separation floor (one of them then held in LOITER).
 //!
 //! Needs the stubs' virtual environment (`sitl/.venv`, made by `deploy/bootstrap.sh`, which
 //! the README's test command runs first).
@@ -16,13 +17,16 @@ const SPEEDUP: &str = "10";
 const FLIGHT_TIMEOUT: Duration = Duration::from_secs(150);
 
 fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
+    fly_mission(&root().join("missions/paper-3uav.toml"), stub_args, fly_args)
+}
+
+fn fly_mission(mission: &Path, stub_args: &[&str], fly_args: &[&str]) -> Flight {
     let dir = tempfile::tempdir().unwrap();
     let (plan_path, report_path, log) =
         (dir.path().join("plan.json"), dir.path().join("report.json"), dir.path().join("sitl.jsonl"));
-    let mission = root().join("missions/paper-3uav.toml");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_rendezvous"));
     cmd.arg("fly")
-        .arg(&mission)
+        .arg(mission)
         .args(["--link", "udpin:127.0.0.1:0", "--wait", "30"])
         .arg("--json")
         .arg(&plan_path)
@@ -33,7 +37,7 @@ fn fly(stub_args: &[&str], fly_args: &[&str]) -> Flight {
     let port = gcs.port.clone();
     let (gcs_url, log_arg) = (format!("udp:127.0.0.1:{port}"), log.display().to_string());
     let flags = ["--gcs", &gcs_url, "--speedup", SPEEDUP, "--log", &log_arg];
-    let stubs = Stubs::spawn(&mission, flags.iter().chain(stub_args));
+    let stubs = Stubs::spawn(mission, flags.iter().chain(stub_args));
     let status = gcs.wait(FLIGHT_TIMEOUT);
     let output = std::mem::take(&mut gcs.output);
     let status = status.unwrap_or_else(|| panic!("fly did not finish in {FLIGHT_TIMEOUT:?}:\n{output}"));
@@ -67,6 +71,52 @@ fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
         })
         .sum();
     assert!(retries > 0, "20% loss should have cost some retransmissions:\n{}", lossy.fly_output);
+}
+
+/// The in-flight hard floor (issue 20): the paper mission planned to one `point` (every
+/// aircraft at the target at the one time) with `on_conflict = "loiter"`. As two of them
+/// close below `min_separation_m` (20 m) near the target, `fly` says so and commands the
+/// one with more of its path to go to LOITER where it is; the stubs show it in LOITER, it
+/// does not arrive and is named with the other aircraft and the distance, `fly` exits 1,
+/// and at least one aircraft still arrives.
+#[test]
+fn a_pair_below_the_separation_floor_puts_the_later_one_in_loiter() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("missions/paper-3uav.toml")).unwrap();
+    assert!(text.contains("\n[target]\n"), "the paper mission has a [target] table");
+    let variant = dir.path().join("paper-3uav-point-loiter.toml");
+    let keys = "[target]\narrival = \"point\"\non_conflict = \"loiter\"\nmin_separation_m = 20\n";
+    std::fs::write(&variant, text.replacen("\n[target]\n", &format!("\n{keys}"), 1)).unwrap();
+    let f = fly_mission(&variant, &[], &[]);
+    let out = &f.fly_output;
+    assert_eq!(f.fly_status.code(), Some(1), "{out}");
+    let told: Vec<&str> = out.lines().filter(|l| l.contains("below min_separation_m 20 m")).collect();
+    assert!(!told.is_empty(), "the floor is told:\n{out}");
+    let held: Vec<String> = f.report["uavs"]
+        .as_array()
+        .expect("the report is written")
+        .iter()
+        .filter(|u| u["arrival_s"].is_null())
+        .map(|u| u["id"].as_str().unwrap().to_string())
+        .collect();
+    assert!(!held.is_empty() && held.len() < 3, "some held, some arrived: {held:?}\n{out}");
+    let err = out.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{out}"));
+    println!("{}\n{err}", told.join("\n"));
+    for id in &held {
+        assert!(
+            told.iter().any(|l| l.contains(&format!("{id} commanded to LOITER (on_conflict = \"loiter\")"))),
+            "{id} commanded:\n{out}"
+        );
+        assert!(err.contains(&format!("{id} (sysid")) && err.contains("held in LOITER after coming"), "{err}");
+        let modes: Vec<&str> = f
+            .events
+            .iter()
+            .filter(|e| e["event"] == "mode" && e["uav"] == id.as_str())
+            .filter_map(|e| e["mode"].as_str())
+            .collect();
+        assert_eq!(modes.last(), Some(&"LOITER"), "{id} ends in LOITER: {modes:?}\n{out}");
+        assert!(out.contains(&format!("{id}: in LOITER (acknowledged and shown)")), "{out}");
+    }
 }
 
 /// An aircraft more than `late_after` (60 s) behind the common time is given up on when its

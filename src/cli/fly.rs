@@ -253,7 +253,8 @@ impl LiveTable {
                     for r in &rows {
                         let _ = writeln!(out, "\x1b[2K{}", line(r));
                     }
-                    self.drawn = rows.len();
+                    let _ = writeln!(out, "\x1b[2K{}", smallest(&rows));
+                    self.drawn = rows.len() + 1;
                 } else {
                     let due = self.last_log.is_none_or(|t| t.elapsed() >= Duration::from_secs(2));
                     let finished = rows.iter().all(|r| r.arrived_s.is_some());
@@ -262,11 +263,22 @@ impl LiveTable {
                         for r in &rows {
                             let _ = writeln!(out, "{}", line(r));
                         }
+                        let _ = writeln!(out, "{}", smallest(&rows));
                     }
                 }
             }
         }
         let _ = out.flush();
+    }
+}
+
+/// The live table's last line: the smallest separation between two aircraft now.
+fn smallest(rows: &[UavProgress]) -> String {
+    let least = rows.iter().filter_map(|r| r.nearest_m).fold(f64::INFINITY, f64::min);
+    if least.is_finite() {
+        format!("smallest separation now {least:.0} m")
+    } else {
+        "smallest separation now -".to_string()
     }
 }
 

@@ -1,7 +1,10 @@
 //! The last stage of `fly`: following every aircraft to the target, with in-flight
 //! airspeed control towards the common time, until each one has flown past it (or is late
-//! on its own clock, or silent).
+//! on its own clock, or silent, or held in LOITER by `on_conflict`), watching the
+//! separation of every pair (below `separation_m` an event; below `min_separation_m` the
+//! configured action).
 
+use super::abort::{AbortFailure, OnAbort, abort_one};
 use super::arrival::{ClosestApproach, Sample};
 use super::control::{CommonTime, Decision, SpeedController, TimeEvent, WindEstimator};
 use super::flow::{FlyEvent, FlyOptions, UavProgress};
@@ -11,7 +14,7 @@ use crate::geometry::Vec3;
 use crate::geometry::frames::{EnuFrame, Geodetic};
 use crate::mission::build::UavMission;
 use crate::mission::items::cmd;
-use crate::scenario::Scenario;
+use crate::scenario::{OnConflict, Scenario};
 use crate::upload::{Command, CommandReport, MissionError};
 use crate::vehicle::{VehicleHandle, VehicleState};
 use futures::stream::{FuturesUnordered, StreamExt};
@@ -70,6 +73,9 @@ pub(super) struct Followed {
     /// Its positions (ENU) from the start until it was done, at plan time (its own clock
     /// from the common start): what the flight's measured separation is made of.
     pub track: Vec<(f64, Vec3)>,
+    /// Commanded to LOITER by `on_conflict = "loiter"` (the other aircraft, its distance):
+    /// it does not arrive.
+    pub held: Option<(String, f64)>,
 }
 
 /// Per-aircraft state of the follow loop.
@@ -94,6 +100,7 @@ struct Follower {
     heard_wall: std::time::Instant,
     silent: bool,
     track: Vec<(f64, Vec3)>,
+    held: Option<(String, f64)>,
 }
 
 /// A speed command's outcome: aircraft, airspeed, plan time it was sent, its answer.
@@ -130,6 +137,7 @@ impl Follower {
             heard_wall: start_wall,
             silent: false,
             track: Vec::new(),
+            held: None,
         }
     }
 
@@ -156,7 +164,9 @@ impl Follower {
         self.approach.push(Sample { t_s: t_boot, p: q });
         self.progress.update(q, to_vertex);
         self.t_s = t_boot - self.start_s;
-        if self.done.is_none() && self.t_s >= 0.0 && self.track.last().is_none_or(|&(t, _)| self.t_s > t) {
+        // A held aircraft is still in the air: its track counts for the separation.
+        let flying = self.done.is_none() || self.held.is_some();
+        if flying && self.t_s >= 0.0 && self.track.last().is_none_or(|&(t, _)| self.t_s > t) {
             self.track.push((self.t_s, q));
         }
         let ground = Vec3::new(p.vel_ned_m_s[1] as f64, p.vel_ned_m_s[0] as f64, -p.vel_ned_m_s[2] as f64);
@@ -243,6 +253,7 @@ impl Follower {
             refused: self.refused,
             silent: self.silent,
             track: self.track,
+            held: self.held,
         }
     }
 }
@@ -292,12 +303,18 @@ pub(super) async fn follow(
     let mut shown = std::time::Instant::now() - Duration::from_secs(10);
     let mut commands: Pending = FuturesUnordered::new();
     let mut watch = super::watch::SeparationWatch::new(n, scenario.arrival.separation_m);
+    let mut floor = super::watch::SeparationWatch::new(n, scenario.arrival.min_separation_m);
+    let mut holds: Holds = FuturesUnordered::new();
     while f.iter().any(|x| x.done.is_none()) {
         tokio::select! {
             _ = tick.tick() => {}
             Some(done) = commands.next() => {
                 let i = done.0;
                 answered(&mut f[i], &scenario.uavs[i].id, done, events);
+                continue;
+            }
+            Some((id, r)) = holds.next() => {
+                held(&id, r, events);
                 continue;
             }
         }
@@ -326,8 +343,10 @@ pub(super) async fn follow(
                 time_events.push(ev);
             }
         }
-        let latest: Vec<Option<(f64, Vec3)>> =
-            f.iter().map(|x| if x.done.is_none() { x.track.last().copied() } else { None }).collect();
+        let latest: Vec<Option<(f64, Vec3)>> = f
+            .iter()
+            .map(|x| if x.done.is_none() || x.held.is_some() { x.track.last().copied() } else { None })
+            .collect();
         for c in watch.update(&latest) {
             let message = format!(
                 "{} and {} are {:.1} m apart ({:.1} m in height) at t+{:.1} s, closer than {:.0} m",
@@ -340,6 +359,9 @@ pub(super) async fn follow(
             );
             tracing::warn!("{message}");
             events(FlyEvent::Info(message));
+        }
+        for c in floor.update(&latest) {
+            below_floor(scenario, &mut f, handles, c, &mut holds, events);
         }
         if shown.elapsed() >= Duration::from_millis(200) || f.iter().all(|x| x.done.is_some()) {
             shown = std::time::Instant::now();
@@ -355,5 +377,58 @@ pub(super) async fn follow(
             events(FlyEvent::Progress(rows));
         }
     }
+    // Every LOITER commanded is answered (or timed out) before the flight is reported.
+    while let Some((id, r)) = holds.next().await {
+        held(&id, r, events);
+    }
     (f.into_iter().map(Follower::finish).collect(), common, time_events)
+}
+
+/// A LOITER commanded by `on_conflict`: the aircraft and its outcome.
+type Holds = FuturesUnordered<Pin<Box<dyn Future<Output = (String, Result<(), AbortFailure>)> + Send>>>;
+
+/// A pair closer than `min_separation_m`, the hard floor: an event; with `on_conflict =
+/// "loiter"` the one of the two with more of its path still to fly (the later to arrive,
+/// had the plan been kept) is commanded to LOITER where it is, and followed no further.
+fn below_floor(
+    scenario: &Scenario,
+    f: &mut [Follower],
+    handles: &[VehicleHandle],
+    c: super::watch::TooClose,
+    holds: &mut Holds,
+    events: &mut impl FnMut(FlyEvent),
+) {
+    let a = &scenario.arrival;
+    let (ia, ib) = (&scenario.uavs[c.a].id, &scenario.uavs[c.b].id);
+    let mut message = format!(
+        "{ia} and {ib} are {:.1} m apart ({:.1} m in height) at t+{:.1} s, below min_separation_m {:.0} m",
+        c.distance_m, c.vertical_m, c.at_s, a.min_separation_m
+    );
+    if a.on_conflict == OnConflict::Loiter {
+        let later = if f[c.b].progress.remaining() > f[c.a].progress.remaining() { c.b } else { c.a };
+        let other = if later == c.a { c.b } else { c.a };
+        if f[later].done.is_none() {
+            let id = scenario.uavs[later].id.clone();
+            message += &format!(": {id} commanded to LOITER (on_conflict = \"loiter\")");
+            f[later].held = Some((scenario.uavs[other].id.clone(), c.distance_m));
+            f[later].done = Some((None, f[later].approach.best().map(|b| b.distance_m)));
+            let h = handles[later].clone();
+            holds.push(Box::pin(async move {
+                let r = abort_one(&id, &h, OnAbort::Loiter).await;
+                (id, r)
+            }));
+        }
+    }
+    tracing::warn!("{message}");
+    events(FlyEvent::Info(message));
+}
+
+/// The answer to a LOITER commanded by `on_conflict`, as an event.
+fn held(id: &str, r: Result<(), AbortFailure>, events: &mut impl FnMut(FlyEvent)) {
+    let message = match r {
+        Ok(()) => format!("{id}: in LOITER (acknowledged and shown), held after coming too close"),
+        Err(e) => format!("{id}: LOITER after coming too close failed: {e}"),
+    };
+    tracing::warn!("{message}");
+    events(FlyEvent::Info(message));
 }

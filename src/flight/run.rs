@@ -96,7 +96,13 @@ fn lateness(
         let closest = o.closest_m.map_or("none".to_string(), |d| format!("{d:.0} m"));
         let item = s.mission.map_or(0, |m| m.current);
         let items = launch.missions[i].items.len();
-        late.push(if o.silent {
+        late.push(if let Some((other, d)) = &o.held {
+            format!(
+                "{}: held in LOITER after coming {d:.1} m from {other}, below min_separation_m {:.0} m (on_conflict = \"loiter\"; closest approach to its arrival point {closest}, at item {item} of {items})",
+                who(scenario, i),
+                scenario.arrival.min_separation_m,
+            )
+        } else if o.silent {
             format!(
                 "{}: no position for {SILENT_GIVE_UP_S:.0} s (vehicle time) before it passed the target (closest approach {closest}, at item {item} of {items})",
                 who(scenario, i),

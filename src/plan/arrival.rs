@@ -9,21 +9,26 @@
 //!   from above (the course of the after-arrival orbit); an `inbound` one towards the
 //!   target. Each point has an entry [`ENTRY_TURN_RADII`] (else [`SHORT_ENTRY_TURN_RADII`])
 //!   turn radii before it on that course, so every route ends on one straight leg flown on
-//!   the arrival course.
+//!   the arrival course. Where no circle at the target's altitude has room, the ring is
+//!   split into tiers ([`ring_levels`], up to [`MAX_RING_TIERS`]) `vertical_separation_m`
+//!   apart in height, each a smaller circle; a conflict near the arrival spreads the ring
+//!   ([`Constraints::ring_spread`]).
 //! * `stack`: the target's ground point, at altitudes [`STACK_MARGIN_M`] more than
-//!   `vertical_separation_m` apart, centred on the target's (shifted to fit the box), each
-//!   on a level final leg.
+//!   `vertical_separation_m` apart, centred on the target's (shifted to fit the box, and
+//!   up or down off an obstacle), each on a level final leg.
 //! * `point`: the target itself for everyone (the paper's case).
 //!
 //! Which UAV takes which point is an assignment over the points that makes the longest
-//! flight shortest (a bottleneck assignment, then the least total among those: Hungarian
-//! method), on each UAV's best route with its end moved to the point; for a ring over a few
+//! flight shortest (`plan::assign`: a bottleneck assignment, then the least total among
+//! those), on each UAV's best route with its end moved to the point; for a ring over a few
 //! rotations of the grid too. The route of every candidate is then rewritten to end at its
-//! UAV's point ([`rewrite`]): from its last vertex that sees the entry in the clear, the
-//! entry, then the point. Points a conflict took from a UAV ([`Avoid`]) are not assigned.
+//! UAV's point ([`rewrites`], tried by `plan::approach`): from its last vertex that sees
+//! the entry in the clear (or one a little earlier), the entry, then the point. Points a
+//! conflict or an unflyable approach took from a UAV ([`Avoid`]) are not assigned.
 //!
 //! Part of the pipeline (`plan`): may import `geometry`, `scenario` and the rooms of `plan`.
 
+use super::assign::{Score, assign};
 use crate::geometry::{ObstacleIndex, Vec3};
 use crate::plan::flyable::envelope::{self, SlopeLimits};
 use crate::plan::flyable::field::leg_is_clear;
@@ -63,14 +68,33 @@ pub struct Avoid {
 }
 
 /// What a plan's arrivals are assigned again under after conflicts (`plandoc::apart`):
-/// points some UAVs must not take, candidates some must not fly.
+/// points some UAVs must not take, candidates some must not fly, a ring spread wider.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Constraints {
     pub avoid: Vec<Avoid>,
     /// (UAV, index of the candidate in the waypoint stage's list) not to fly; a UAV keeps
     /// its last candidate whatever this says.
     pub dropped: Vec<(usize, usize)>,
+    /// Times the ring is spread: its points [`RING_SPREAD`] further apart (the circle as
+    /// much wider) on odd steps, one tier of altitude more on even ones (neighbours further
+    /// apart, or apart in height, on the last legs where the aircraft converge).
+    pub ring_spread: u32,
 }
+
+impl Constraints {
+    /// The spacing of the ring's points as a multiple of its least.
+    pub fn ring_scale(&self) -> f64 {
+        RING_SPREAD.powi(self.ring_spread.div_ceil(2) as i32)
+    }
+    /// The fewest tiers the ring is split into.
+    pub fn min_tiers(&self) -> usize {
+        1 + (self.ring_spread / 2) as usize
+    }
+}
+
+/// Growth of the spacing of the ring's points per spreading step
+/// ([`Constraints::ring_spread`]).
+pub const RING_SPREAD: f64 = 1.3;
 
 /// Share of `separation_m` round an avoided point where no point is assigned to its UAV.
 pub const AVOID_RADIUS_SHARE: f64 = 0.5;
@@ -103,6 +127,9 @@ pub struct Arrivals {
     pub slots: Vec<Slot>,
     /// The ring's radius (a ring of two or more UAVs).
     pub ring_radius_m: Option<f64>,
+    /// The altitudes of a ring split into tiers ([`ring_levels`]); empty for one circle at
+    /// the target's altitude.
+    pub ring_levels_m: Vec<f64>,
 }
 
 impl Arrivals {
@@ -113,6 +140,7 @@ impl Arrivals {
             course: settings.course,
             slots: vec![Slot { point: target, entry: None }; n],
             ring_radius_m: None,
+            ring_levels_m: Vec::new(),
         }
     }
 
@@ -125,15 +153,15 @@ impl Arrivals {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ArrivalError {
     #[error(
-        "no ring of {n} arrival points {separation_m} m apart fits around the target: on every circle up to {radius_m:.1} m and every rotation of it, fewer points than UAVs are clear of the obstacles by the clearance and inside the box with a final leg of {entry_m:.0} m (at best {free} points)"
+        "no ring of {n} arrival points {separation_m} m apart fits around the target: on every circle up to {radius_m:.1} m (in up to {tiers} tiers of altitude) and every rotation of it, fewer points than UAVs are clear of the obstacles by the clearance and inside the box with a final leg of {entry_m:.0} m (at best {free} points)"
     )]
-    RingBlocked { n: usize, separation_m: f64, radius_m: f64, entry_m: f64, free: usize },
+    RingBlocked { n: usize, separation_m: f64, radius_m: f64, tiers: usize, entry_m: f64, free: usize },
     #[error(
         "a stack of {n} arrival altitudes {vertical_m} m apart needs {needed_m:.1} m of height over the target, the box leaves {room_m:.1} m ({low:.1} to {high:.1} m)"
     )]
     StackTooTall { n: usize, vertical_m: f64, needed_m: f64, room_m: f64, low: f64, high: f64 },
     #[error(
-        "the stack's arrival altitude {z:.1} m over the target is closer than the clearance to obstacle {obstacle}"
+        "the stack's arrival altitude {z:.1} m over the target is closer than the clearance to obstacle {obstacle}, and so is one level of the stack at every height the box leaves"
     )]
     StackBlocked { z: f64, obstacle: usize },
     #[error(
@@ -180,7 +208,7 @@ pub fn arrivals(
     scenario: &Scenario,
     best: &[&[Vec3]],
     field: ArrivalField,
-    avoid: &[Avoid],
+    constraints: &Constraints,
 ) -> Result<Arrivals, ArrivalError> {
     let n = scenario.uavs.len();
     let settings = &scenario.arrival;
@@ -188,8 +216,8 @@ pub fn arrivals(
         return Ok(Arrivals::point(settings, scenario.target, n));
     }
     match settings.geometry {
-        ArrivalGeometry::Ring => ring(scenario, best, field, avoid),
-        ArrivalGeometry::Stack => stack(scenario, best, field, avoid),
+        ArrivalGeometry::Ring => ring(scenario, best, field, constraints),
+        ArrivalGeometry::Stack => stack(scenario, best, field, &constraints.avoid),
         ArrivalGeometry::Point => unreachable!("handled above"),
     }
 }
@@ -236,24 +264,86 @@ fn cost(scenario: &Scenario, u: usize, route: &[Vec3], slot: &Slot, field: Arriv
 /// [`ENTRY_TURN_RADII`] then [`SHORT_ENTRY_TURN_RADII`] turn radii, as many points as fit
 /// `separation_m` apart (evenly spaced), every rotation tried; the first circle and leg
 /// with a free point for every UAV, and of its assignments the one whose longest flight is
-/// shortest.
-fn ring(scenario: &Scenario, best: &[&[Vec3]], field: ArrivalField, avoid: &[Avoid]) -> Result<Arrivals, ArrivalError> {
+/// shortest. Where no circle at the target's altitude has room (many UAVs, a target near
+/// the box's side or among obstacles), the ring is split into tiers ([`ring_levels`]):
+/// two, three... circles `vertical_separation_m` (and [`STACK_MARGIN_M`]) apart in height,
+/// each holding its share of the UAVs on a smaller circle.
+fn ring(
+    scenario: &Scenario,
+    best: &[&[Vec3]],
+    field: ArrivalField,
+    constraints: &Constraints,
+) -> Result<Arrivals, ArrivalError> {
     let (n, s) = (scenario.uavs.len(), &scenario.arrival);
+    let avoid = constraints.avoid.as_slice();
     let widest = scenario.uavs.iter().map(|u| widest_turn_radius(&u.aircraft)).fold(0.0, f64::max);
-    let least = ring_radius(n, s.separation_m, ORBIT_TURN_RADII * widest);
     let mut most_free = 0;
-    for entry_m in [ENTRY_TURN_RADII * widest, SHORT_ENTRY_TURN_RADII * widest] {
-        for growth in RING_GROWTH {
-            let radius = least * growth;
-            let (found, free) = ring_at(scenario, best, field, radius, entry_m, avoid);
-            most_free = most_free.max(free);
-            if let Some(slots) = found {
-                return Ok(Arrivals { geometry: s.geometry, course: s.course, slots, ring_radius_m: Some(radius) });
+    // Spread: the points further apart (and the circle as much wider as that needs).
+    let spacing_m = s.separation_m * constraints.ring_scale();
+    let mut tried = (1, ring_radius(n, spacing_m, ORBIT_TURN_RADII * widest));
+    let fewest = constraints.min_tiers().min(n);
+    for tiers in fewest..=n.min(MAX_RING_TIERS).max(fewest) {
+        let Some(levels) = ring_levels(scenario.target.z, tiers, s, field) else { break };
+        let least = ring_radius(n.div_ceil(tiers), spacing_m, ORBIT_TURN_RADII * widest);
+        tried = (tiers, least * RING_GROWTH[RING_GROWTH.len() - 1]);
+        for entry_m in [ENTRY_TURN_RADII * widest, SHORT_ENTRY_TURN_RADII * widest] {
+            for growth in RING_GROWTH {
+                let radius = least * growth;
+                let (found, free) =
+                    ring_at(scenario, best, field, RingShape { radius, spacing_m, entry_m, levels: &levels }, avoid);
+                most_free = most_free.max(free);
+                if let Some(slots) = found {
+                    return Ok(Arrivals {
+                        geometry: s.geometry,
+                        course: s.course,
+                        slots,
+                        ring_radius_m: Some(radius),
+                        ring_levels_m: if tiers > 1 { levels } else { Vec::new() },
+                    });
+                }
             }
         }
     }
-    let (radius_m, entry_m) = (least * RING_GROWTH[RING_GROWTH.len() - 1], SHORT_ENTRY_TURN_RADII * widest);
-    Err(ArrivalError::RingBlocked { n, separation_m: s.separation_m, radius_m, entry_m, free: most_free })
+    let entry_m = SHORT_ENTRY_TURN_RADII * widest;
+    Err(ArrivalError::RingBlocked {
+        n,
+        separation_m: s.separation_m,
+        radius_m: tried.1,
+        tiers: tried.0,
+        entry_m,
+        free: most_free,
+    })
+}
+
+/// Most tiers a ring is split into.
+pub const MAX_RING_TIERS: usize = 4;
+
+/// The altitudes of a ring of `tiers` circles: [`STACK_MARGIN_M`] more than
+/// `vertical_separation_m` apart, centred on `target_z`, shifted into the box (with the
+/// clearance below and above); `None` where they do not fit. One tier is the target's
+/// altitude itself.
+pub fn ring_levels(target_z: f64, tiers: usize, s: &ArrivalSettings, field: ArrivalField) -> Option<Vec<f64>> {
+    if tiers <= 1 {
+        return Some(vec![target_z]);
+    }
+    let spacing = s.vertical_separation_m + STACK_MARGIN_M;
+    let needed = spacing * (tiers - 1) as f64;
+    let (low, high) = (field.bounds.min.z + field.clearance, field.bounds.max.z - field.clearance);
+    if needed > high - low {
+        return None;
+    }
+    let bottom = (target_z - needed / 2.0).clamp(low, high - needed);
+    Some((0..tiers).map(|i| bottom + spacing * i as f64).collect())
+}
+
+/// One ring tried: its radius, the spacing of its points (`separation_m`, or more where
+/// it is spread), its final legs' length, its tiers' altitudes.
+#[derive(Debug, Clone, Copy)]
+struct RingShape<'a> {
+    radius: f64,
+    spacing_m: f64,
+    entry_m: f64,
+    levels: &'a [f64],
 }
 
 /// Radii of the ring tried, as multiples of the least ([`ring_radius`]).
@@ -262,38 +352,44 @@ pub const RING_GROWTH: [f64; 4] = [1.0, 1.25, 1.6, 2.0];
 /// radii.
 pub const SHORT_ENTRY_TURN_RADII: f64 = 1.25;
 
-/// The ring of `radius` with final legs `entry_m` long: its best assignment, if one puts
-/// every UAV on a free point, and the most free points of any rotation.
+/// The ring `shape`: its best assignment, if one puts every UAV on a free point, and the
+/// most free points of any rotation. Each tier's points are offset by half a spacing from
+/// the tier below's.
 fn ring_at(
     scenario: &Scenario,
     best: &[&[Vec3]],
     field: ArrivalField,
-    radius: f64,
-    entry_m: f64,
+    shape: RingShape,
     avoid: &[Avoid],
 ) -> (Option<Vec<Slot>>, usize) {
     let (n, s, t) = (scenario.uavs.len(), &scenario.arrival, scenario.target);
-    // The least angle between two points, and a grid of RING_GRID_SHARE of it round the
-    // circle: each rotation picks, going round, every free grid point at least that angle
-    // after the last one picked (and before the first).
-    let chord = s.separation_m * (1.0 + RING_SPACING_SHARE);
+    let RingShape { radius, spacing_m, entry_m, levels } = shape;
+    // The least angle between two points, and a grid of RING_GRID_PER_SPACING per it round
+    // the circle: each rotation picks, going round, every free grid point at least that
+    // angle after the last one picked (and before the first).
+    let chord = spacing_m * (1.0 + RING_SPACING_SHARE);
     let step = 2.0 * (chord / (2.0 * radius)).min(1.0).asin();
     let per_step = RING_GRID_PER_SPACING;
-    let grid = ((TAU / step).floor() as usize).max(n) * per_step;
-    let at = |i: usize| {
+    let per_tier = n.div_ceil(levels.len());
+    let grid = ((TAU / step).floor() as usize).max(per_tier) * per_step;
+    let at = |i: usize, z: f64| {
         let a = TAU * i as f64 / grid as f64;
         let radial = Vec3::new(a.cos(), a.sin(), 0.0);
-        let point = t + radial * radius;
+        let point = Vec3::new(t.x, t.y, z) + radial * radius;
         let course = match s.course {
             ArrivalCourse::Tangent => Vec3::new(-a.sin(), a.cos(), 0.0),
             ArrivalCourse::Inbound => -radial,
         };
         Slot { point, entry: Some(point - course * entry_m) }
     };
-    let slots: Vec<Slot> = (0..grid).map(at).collect();
-    let open: Vec<bool> = slots
+    let slots: Vec<Vec<Slot>> = levels.iter().map(|&z| (0..grid).map(|i| at(i, z)).collect()).collect();
+    let open: Vec<Vec<bool>> = slots
         .iter()
-        .map(|x| field.free(x.point) && x.entry.is_some_and(|e| field.free(e) && field.clear(e, x.point)))
+        .map(|tier| {
+            tier.iter()
+                .map(|x| field.free(x.point) && x.entry.is_some_and(|e| field.free(e) && field.clear(e, x.point)))
+                .collect()
+        })
         .collect();
     // Grid steps a pick must be past the last (the angle of `step`, rounded up).
     let apart = ((step / (TAU / grid as f64)) - 1e-9).ceil() as usize;
@@ -301,16 +397,19 @@ fn ring_at(
     let mut found: Option<(Score, Vec<Slot>)> = None;
     let mut most_free = 0;
     for k in 0..rotations {
-        let first = k * apart / rotations;
-        let mut picked: Vec<usize> = Vec::new();
-        for i in first..first + grid {
-            let fits =
-                picked.last().is_none_or(|&l| i - l >= apart) && picked.first().is_none_or(|&f| f + grid - i >= apart);
-            if open[i % grid] && fits {
-                picked.push(i);
+        let mut picked: Vec<Slot> = Vec::new();
+        for (tier, open) in open.iter().enumerate() {
+            let first = k * apart / rotations + tier * apart / 2;
+            let mut ids: Vec<usize> = Vec::new();
+            for i in first..first + grid {
+                let fits =
+                    ids.last().is_none_or(|&l| i - l >= apart) && ids.first().is_none_or(|&f| f + grid - i >= apart);
+                if open[i % grid] && fits {
+                    ids.push(i);
+                }
             }
+            picked.extend(ids.into_iter().map(|i| slots[tier][i % grid]));
         }
-        let picked: Vec<usize> = picked.into_iter().map(|i| i % grid).collect();
         let m = picked.len();
         most_free = most_free.max(m);
         if m < n {
@@ -321,14 +420,14 @@ fn ring_at(
             .map(|u| {
                 picked
                     .iter()
-                    .map(|&j| if u < n { cost(scenario, u, best[u], &slots[j], field, avoid) } else { 0.0 })
+                    .map(|slot| if u < n { cost(scenario, u, best[u], slot, field, avoid) } else { 0.0 })
                     .collect()
             })
             .collect();
         if let Some((score, order)) = assign(&costs)
             && found.as_ref().is_none_or(|(f, _)| score < *f)
         {
-            found = Some((score, order[..n].iter().map(|&j| slots[picked[j]]).collect()));
+            found = Some((score, order[..n].iter().map(|&j| picked[j]).collect()));
         }
     }
     (found.map(|(_, slots)| slots), most_free)
@@ -336,7 +435,7 @@ fn ring_at(
 
 /// The stack: `n` levels [`STACK_MARGIN_M`] more than `vertical_separation_m` apart,
 /// centred on the target's altitude, shifted into the box (with the clearance below and
-/// above), assigned like the ring's points; each UAV's final leg is level at its height,
+/// above) and, where an obstacle takes a level, up or down until none does; assigned like the ring's points; each UAV's final leg is level at its height,
 /// [`ENTRY_TURN_RADII`] turn radii long on the course its best route comes in on (where
 /// that leg is clear), so that over the target the levels are flown.
 fn stack(
@@ -353,13 +452,26 @@ fn stack(
         let room_m = (high - low).max(0.0);
         return Err(ArrivalError::StackTooTall { n, vertical_m: spacing, needed_m, room_m, low, high });
     }
-    let bottom = (t.z - needed_m / 2.0).clamp(low, high - needed_m);
-    let levels: Vec<Vec3> = (0..n).map(|i| Vec3::new(t.x, t.y, bottom + spacing * i as f64)).collect();
-    for &p in &levels {
-        if let Some((obstacle, _)) = field.obstacles.point_violation(p, field.clearance) {
-            return Err(ArrivalError::StackBlocked { z: p.z, obstacle });
-        }
-    }
+    // Centred on the target's altitude; where an obstacle takes a level, the stack moved
+    // up or down by half a spacing at a time (nearest first) until every level is free.
+    let centred = (t.z - needed_m / 2.0).clamp(low, high - needed_m);
+    let at = |bottom: f64| -> Vec<Vec3> { (0..n).map(|i| Vec3::new(t.x, t.y, bottom + spacing * i as f64)).collect() };
+    let blocked = |levels: &[Vec3]| {
+        levels.iter().find_map(|&p| field.obstacles.point_violation(p, field.clearance).map(|(o, _)| (p.z, o)))
+    };
+    let shifts = ((high - low - needed_m) / (spacing / 2.0)).ceil() as usize;
+    let levels = (0..=2 * shifts)
+        .map(|k| {
+            let d = (k.div_ceil(2)) as f64 * spacing / 2.0;
+            centred + if k % 2 == 1 { d } else { -d }
+        })
+        .filter(|b| (low..=high - needed_m).contains(b))
+        .map(at)
+        .find(|l| blocked(l).is_none());
+    let Some(levels) = levels else {
+        let (z, obstacle) = blocked(&at(centred)).expect("the centred stack is blocked");
+        return Err(ArrivalError::StackBlocked { z, obstacle });
+    };
     let entry_of = |u: usize, p: Vec3| -> Option<Vec3> {
         let route = best[u];
         let from = route[route.len().saturating_sub(2)];
@@ -380,6 +492,7 @@ fn stack(
         course: s.course,
         slots: order.iter().enumerate().map(|(u, &j)| slot(u, levels[j])).collect(),
         ring_radius_m: None,
+        ring_levels_m: Vec::new(),
     })
 }
 
@@ -391,193 +504,40 @@ pub const STACK_MARGIN_M: f64 = 4.0;
 /// target, and must be on their levels by then.
 pub const STACK_LEG_SEPARATIONS: f64 = 4.0;
 
-/// An assignment's quality: its longest time, then its total (smaller is better).
-#[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
-struct Score(f64, f64);
-
-/// The assignment of rows (UAVs) to columns (points) whose largest cost is least, and
-/// among those the least total: per row its column, with its score; `None` where every
-/// assignment has an infinite cost.
-fn assign(costs: &[Vec<f64>]) -> Option<(Score, Vec<usize>)> {
-    let n = costs.len();
-    let mut levels: Vec<f64> = costs.iter().flatten().copied().filter(|c| c.is_finite()).collect();
-    levels.sort_by(f64::total_cmp);
-    levels.dedup();
-    // The least level under which a perfect matching exists (binary search).
-    let fits = |cap: f64| matching(costs, cap).is_some();
-    let (mut lo, mut hi) = (0usize, levels.len());
-    if hi == 0 || !fits(levels[hi - 1]) {
-        return None;
-    }
-    while lo < hi {
-        let mid = (lo + hi) / 2;
-        if fits(levels[mid]) { hi = mid } else { lo = mid + 1 }
-    }
-    let cap = levels[lo];
-    let capped: Vec<Vec<f64>> =
-        costs.iter().map(|r| r.iter().map(|&c| if c <= cap { c } else { f64::INFINITY }).collect()).collect();
-    let order = hungarian(&capped).or_else(|| matching(costs, cap))?;
-    let total = (0..n).map(|i| costs[i][order[i]]).sum();
-    Some((Score(cap, total), order))
-}
-
-/// A perfect matching using only costs at most `cap` (Kuhn's augmenting paths).
-fn matching(costs: &[Vec<f64>], cap: f64) -> Option<Vec<usize>> {
-    let n = costs.len();
-    let mut col_of_row = vec![usize::MAX; n];
-    let mut row_of_col = vec![usize::MAX; n];
-    fn augment(
-        r: usize,
-        costs: &[Vec<f64>],
-        cap: f64,
-        seen: &mut [bool],
-        row_of_col: &mut [usize],
-        col_of_row: &mut [usize],
-    ) -> bool {
-        for c in 0..costs.len() {
-            if costs[r][c] <= cap && !seen[c] {
-                seen[c] = true;
-                if row_of_col[c] == usize::MAX || augment(row_of_col[c], costs, cap, seen, row_of_col, col_of_row) {
-                    row_of_col[c] = r;
-                    col_of_row[r] = c;
-                    return true;
-                }
-            }
-        }
-        false
-    }
-    for r in 0..n {
-        let mut seen = vec![false; n];
-        if !augment(r, costs, cap, &mut seen, &mut row_of_col, &mut col_of_row) {
-            return None;
-        }
-    }
-    Some(col_of_row)
-}
-
-/// The least-total assignment (Hungarian method with potentials, O(n^3)); `None` where
-/// every assignment uses an infinite cost.
-fn hungarian(costs: &[Vec<f64>]) -> Option<Vec<usize>> {
-    let n = costs.len();
-    // Infinite costs as a large finite one, so the potentials stay finite.
-    let big = 1.0 + costs.iter().flatten().copied().filter(|c| c.is_finite()).fold(0.0, |a: f64, c| a + c.abs());
-    let c = |i: usize, j: usize| if costs[i][j].is_finite() { costs[i][j] } else { big * (n as f64 + 1.0) };
-    let (mut u, mut v) = (vec![0.0; n + 1], vec![0.0; n + 1]);
-    let (mut p, mut way) = (vec![0usize; n + 1], vec![0usize; n + 1]);
-    for i in 1..=n {
-        p[0] = i;
-        let mut j0 = 0;
-        let mut minv = vec![f64::INFINITY; n + 1];
-        let mut used = vec![false; n + 1];
-        loop {
-            used[j0] = true;
-            let (i0, mut delta, mut j1) = (p[j0], f64::INFINITY, 0);
-            for j in 1..=n {
-                if !used[j] {
-                    let cur = c(i0 - 1, j - 1) - u[i0] - v[j];
-                    if cur < minv[j] {
-                        minv[j] = cur;
-                        way[j] = j0;
-                    }
-                    if minv[j] < delta {
-                        delta = minv[j];
-                        j1 = j;
-                    }
-                }
-            }
-            for j in 0..=n {
-                if used[j] {
-                    u[p[j]] += delta;
-                    v[j] -= delta;
-                } else {
-                    minv[j] -= delta;
-                }
-            }
-            j0 = j1;
-            if p[j0] == 0 {
-                break;
-            }
-        }
-        loop {
-            let j1 = way[j0];
-            p[j0] = p[j1];
-            j0 = j1;
-            if j0 == 0 {
-                break;
-            }
-        }
-    }
-    let mut order = vec![0; n];
-    for j in 1..=n {
-        order[p[j] - 1] = j - 1;
-    }
-    (0..n).all(|i| costs[i][order[i]].is_finite()).then_some(order)
-}
-
-/// `route` (start first, target last) moved to end at `slot`: up to its last vertex from
-/// which the leg to the slot's entry (or point) is clear, then the entry and the point;
-/// `None` where no vertex has such a leg or the final leg is not clear. A route already
-/// ending at the point without a course comes back as it is.
-pub fn rewrite(route: &[Vec3], slot: &Slot, field: ArrivalField) -> Option<Vec<Vec3>> {
-    let last = *route.last()?;
+/// Ways of moving `route` (start first, target last) to end at `slot`, best first: up to
+/// one of its last vertices from which the leg to the slot's entry (or point) is clear,
+/// then the entry and the point; the latest such vertex first, then
+/// [`REWRITE_TRIES`]` - 1` earlier ones (a longer way whose corners may be smoothed where
+/// the first's are not). None where no vertex has such a leg or the final leg is not
+/// clear. A route already ending at the point without a course comes back as it is.
+pub fn rewrites(route: &[Vec3], slot: &Slot, field: ArrivalField) -> Vec<Vec<Vec3>> {
+    let Some(&last) = route.last() else { return Vec::new() };
     if slot.entry.is_none() && last == slot.point {
-        return Some(route.to_vec());
+        return vec![route.to_vec()];
     }
     let to = slot.entry.unwrap_or(slot.point);
     if slot.entry.is_some_and(|e| !field.clear(e, slot.point)) {
-        return None;
+        return Vec::new();
     }
-    let j = (0..route.len() - 1).rev().find(|&j| field.clear(route[j], to))?;
-    let mut out = route[..=j].to_vec();
-    out.extend(slot.entry);
-    out.push(slot.point);
-    Some(out)
+    (0..route.len() - 1)
+        .rev()
+        .filter(|&j| field.clear(route[j], to))
+        .take(REWRITE_TRIES)
+        .map(|j| {
+            let mut out = route[..=j].to_vec();
+            out.extend(slot.entry);
+            out.push(slot.point);
+            out
+        })
+        .collect()
 }
+
+/// Most ways of moving one route to its arrival tried ([`rewrites`]).
+pub const REWRITE_TRIES: usize = 3;
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_bottleneck_assignment_makes_the_longest_shortest() {
-        // The diagonal's longest is 100; row 2 on column 0 (9), rows 0 and 1 on columns 1
-        // and 2 (5 each) make the longest 9.
-        let c = vec![vec![1.0, 5.0, 10.0], vec![10.0, 1.0, 5.0], vec![9.0, 50.0, 100.0]];
-        let (score, order) = assign(&c).unwrap();
-        assert_eq!(score.0, 9.0);
-        assert_eq!(order, vec![1, 2, 0]);
-        assert_eq!(score.1, 19.0);
-        let inf = f64::INFINITY;
-        assert!(assign(&[vec![inf, 1.0], vec![inf, 2.0]]).is_none());
-    }
-
-    #[test]
-    fn the_hungarian_method_finds_the_least_total() {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
-        for _ in 0..200 {
-            let n = rng.gen_range(1..6);
-            let c: Vec<Vec<f64>> = (0..n).map(|_| (0..n).map(|_| rng.gen_range(0.0..10.0)).collect()).collect();
-            let order = hungarian(&c).unwrap();
-            let total: f64 = (0..n).map(|i| c[i][order[i]]).sum();
-            // Against every permutation.
-            let mut perm: Vec<usize> = (0..n).collect();
-            let mut best = f64::INFINITY;
-            permutations(&mut perm, 0, &mut |p| best = best.min((0..n).map(|i| c[i][p[i]]).sum()));
-            assert!((total - best).abs() < 1e-9, "{total} vs {best}");
-        }
-    }
-
-    fn permutations(p: &mut Vec<usize>, k: usize, f: &mut dyn FnMut(&[usize])) {
-        if k == p.len() {
-            return f(p);
-        }
-        for i in k..p.len() {
-            p.swap(k, i);
-            permutations(p, k + 1, f);
-            p.swap(k, i);
-        }
-    }
 
     #[test]
     fn ring_points_are_spaced_by_the_separation() {

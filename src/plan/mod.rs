@@ -12,10 +12,13 @@
 //! 4. `search`: k-best and distinct paths, shortcuts, the flyable candidates;
 //! 5. `rendezvous`: length and time matching;
 //! 6. this file: the pipeline ([`waypoint_plan`], [`flyable_plan`], [`derate_turns`]),
-//!    with `arrival`: each UAV's own arrival point, and its routes moved to end there.
+//!    with `arrival`: each UAV's own arrival point (`assign`: which UAV takes which),
+//!    and `approach`: its routes moved to end there, smoothed.
 
 pub mod apmodel;
+pub mod approach;
 pub mod arrival;
+pub mod assign;
 pub mod flyable;
 pub mod graph;
 pub mod rendezvous;
@@ -271,7 +274,7 @@ struct BandFailure {
 /// Where, on the ground, the band route is not flyable at one of `speeds` (the obstacle an
 /// arc passes too close to, the pinch of the profile, else the route's middle) and why, or
 /// the route smoothed at each of them when it is flyable at all of them.
-fn band_route_fails_near(
+pub(crate) fn band_route_fails_near(
     waypoints: &[Vec3],
     u: &crate::scenario::UavSpec,
     speeds: &[f64],
@@ -307,6 +310,16 @@ fn band_route_fails_near(
         }
     }
     Ok(out)
+}
+
+/// The airspeeds a candidate must be flyable at: the nominal, and the fastest where the
+/// rendezvous may fly it faster (a common time).
+pub(crate) fn check_speeds(scenario: &Scenario, a: &crate::scenario::Aircraft) -> Vec<f64> {
+    let mut speeds = vec![a.airspeed_mps];
+    if scenario.rendezvous == crate::scenario::RendezvousMode::CommonTime && a.max_airspeed_mps != a.airspeed_mps {
+        speeds.push(a.max_airspeed_mps);
+    }
+    speeds
 }
 
 /// The gradients a UAV's route search charges for: its climb and sink limits at its
@@ -358,12 +371,7 @@ fn waypoint_plan_derated(scenario: &Scenario, k: usize) -> Result<WaypointPlan, 
                 *shortcut_total.lock().expect("not poisoned") += ms;
                 s
             };
-            let mut speeds = vec![a.airspeed_mps];
-            if scenario.rendezvous == crate::scenario::RendezvousMode::CommonTime
-                && a.max_airspeed_mps != a.airspeed_mps
-            {
-                speeds.push(a.max_airspeed_mps);
-            }
+            let speeds = check_speeds(scenario, a);
             let f = candidates::flyable_candidates(
                 weighted,
                 dtg,
@@ -520,14 +528,61 @@ pub fn replan_arrivals(plan: &FlyablePlan, constraints: &arrival::Constraints) -
     finish_plan(plan.planned.clone(), waypoints, constraints)
 }
 
+/// Times the arrivals are assigned again, each without the point of the UAV none of whose
+/// routes moved there could be flown, before a plan is given up.
+pub const ARRIVAL_RETRIES: usize = 8;
+
 /// The stages after the waypoint stage, in the derated scenario `derated`: the arrivals,
-/// the rendezvous, and every final path validated.
+/// the rendezvous, and every final path validated. Where a UAV's routes moved to its
+/// arrival point have no flyable smoothing (a rewritten route's new corners are smoothed
+/// into an obstacle, its point cannot be reached in time), its point is taken from it
+/// ([`arrival::Avoid`]) and the arrivals assigned again, [`ARRIVAL_RETRIES`] times at most.
 fn finish_plan(
     derated: Scenario,
-    mut waypoints: WaypointPlan,
+    waypoints: WaypointPlan,
     constraints: &arrival::Constraints,
 ) -> Result<FlyablePlan, PlanError> {
-    let scenario = &derated;
+    let mut constraints = constraints.clone();
+    let mut retries = 0;
+    loop {
+        let failed = match finish_once(&derated, waypoints.clone(), &constraints) {
+            Ok(plan) => return Ok(plan),
+            Err(failed) => *failed,
+        };
+        match failed {
+            (e, Some(avoid)) if retries < ARRIVAL_RETRIES => {
+                tracing::debug!(uav = avoid.uav, error = %e, "arrival point taken from a UAV that cannot fly to it");
+                constraints.avoid.push(avoid);
+                retries += 1;
+            }
+            (e, _) => return Err(e),
+        }
+    }
+}
+
+/// The UAV a rendezvous or validation error names, with its arrival point, where the
+/// arrivals are not one point (assigning them again may help).
+fn failed_arrival(scenario: &Scenario, arrivals: &arrival::Arrivals, e: &PlanError) -> Option<arrival::Avoid> {
+    use rendezvous::RendezvousError as R;
+    let id = match e {
+        PlanError::Rendezvous(R::NoFlyableCandidate { uav, .. } | R::Infeasible { uav, .. })
+        | PlanError::Invalid { uav, .. } => uav,
+        _ => return None,
+    };
+    let i = scenario.uavs.iter().position(|u| &u.id == id)?;
+    (!arrivals.is_point()).then(|| arrival::Avoid { uav: i, point: arrivals.slots[i].point })
+}
+
+/// A stage's error, with the arrival to avoid next where assigning again may help.
+pub(crate) type Failed = Box<(PlanError, Option<arrival::Avoid>)>;
+
+/// [`finish_plan`] under `constraints` once: the error with the arrival to avoid next.
+fn finish_once(
+    derated: &Scenario,
+    mut waypoints: WaypointPlan,
+    constraints: &arrival::Constraints,
+) -> Result<FlyablePlan, Failed> {
+    let scenario = derated;
     let before_arrival = waypoints.uavs.clone();
     let mut candidate_origin: Vec<Vec<usize>> = waypoints.uavs.iter().map(|u| (0..u.routes.len()).collect()).collect();
     for (i, u) in waypoints.uavs.iter_mut().enumerate() {
@@ -537,7 +592,11 @@ fn finish_plan(
             keep_where(&mut candidate_origin[i], &keep);
         }
     }
-    let arrivals = arrive_apart(scenario, &mut waypoints, &constraints.avoid, &mut candidate_origin)?;
+    let arrivals = approach::arrive_apart(scenario, &mut waypoints, constraints, &mut candidate_origin)?;
+    let failed = |e: PlanError| {
+        let avoid = failed_arrival(scenario, &arrivals, &e);
+        Box::new((e, avoid))
+    };
     let input = rendezvous_input(scenario, &waypoints);
     let pre: Vec<&[Vec<flyable::fit::Smoothing>]> = waypoints.uavs.iter().map(|u| u.smoothed.as_slice()).collect();
     let (rv, rendezvous_ms) = timed(|| {
@@ -550,7 +609,7 @@ fn finish_plan(
             Some(scenario.origin.alt_m),
         )
     });
-    let rv = rv?;
+    let rv = rv.map_err(|e| failed(e.into()))?;
     for ((u, spec), slot) in rv.uavs.iter().zip(&scenario.uavs).zip(&arrivals.slots) {
         let v = validate::validate_path(
             &u.final_path,
@@ -561,61 +620,22 @@ fn finish_plan(
             &scenario.bounds,
         );
         if !v.is_empty() {
-            return Err(PlanError::Invalid { uav: u.id.clone(), violations: v });
+            return Err(failed(PlanError::Invalid { uav: u.id.clone(), violations: v }));
         }
     }
     Ok(FlyablePlan {
         waypoints,
         rendezvous: rv,
         rendezvous_ms,
-        planned: derated,
+        planned: derated.clone(),
         arrivals,
         before_arrival,
         candidate_origin,
     })
 }
 
-/// Each UAV's arrival point ([`arrival::arrivals`], assigned on its best route), and every
-/// candidate route moved to end there ([`arrival::rewrite`]): a route that cannot is
-/// dropped, with its smoothings (a moved route is smoothed again by the rendezvous).
-fn arrive_apart(
-    scenario: &Scenario,
-    plan: &mut WaypointPlan,
-    avoid: &[arrival::Avoid],
-    origin: &mut [Vec<usize>],
-) -> Result<arrival::Arrivals, PlanError> {
-    let field = arrival::ArrivalField {
-        obstacles: &plan.obstacles,
-        bounds: &scenario.bounds,
-        clearance: scenario.max_clearance(),
-    };
-    let best: Vec<&[Vec3]> = plan.uavs.iter().map(|u| u.routes[0].as_slice()).collect();
-    let arrivals = arrival::arrivals(scenario, &best, field, avoid)?;
-    if arrivals.is_point() {
-        return Ok(arrivals);
-    }
-    for ((u, slot), origin) in plan.uavs.iter_mut().zip(&arrivals.slots).zip(origin) {
-        let moved: Vec<Option<Vec<Vec3>>> = u.routes.iter().map(|r| arrival::rewrite(r, slot, field)).collect();
-        if moved.iter().all(Option::is_none) {
-            let entry = slot.entry.unwrap_or(slot.point);
-            return Err(arrival::ArrivalError::Unreachable {
-                uav: u.id.clone(),
-                point: slot.point.into(),
-                entry: entry.into(),
-            }
-            .into());
-        }
-        let keep: Vec<bool> = moved.iter().map(Option::is_some).collect();
-        u.keep_where(&keep);
-        keep_where(origin, &keep);
-        u.routes = moved.into_iter().flatten().collect();
-        u.smoothed = vec![Vec::new(); u.routes.len()];
-    }
-    Ok(arrivals)
-}
-
 /// `v` without the items whose `keep` is false.
-fn keep_where<T>(v: &mut Vec<T>, keep: &[bool]) {
+pub(crate) fn keep_where<T>(v: &mut Vec<T>, keep: &[bool]) {
     let mut flags = keep.iter();
     v.retain(|_| flags.next().copied().unwrap_or(true));
 }

@@ -2,8 +2,9 @@
 //! flight model's for an autopilot), must keep every pair of aircraft `separation_m` apart,
 //! or `vertical_separation_m` apart in height, at every moment. Where a `ring` or `stack`
 //! plan does not, the plan is made again from its waypoint stage
-//! ([`crate::plan::replan_arrivals`]) with the pair's arrival points taken from them, or the
-//! candidate one of them flew, in turn, for at most [`SEPARATION_ROUNDS`] rounds; what
+//! ([`crate::plan::replan_arrivals`]) with, in turn, the pair's arrival points taken from
+//! them, a ring spread wider or into one more tier of altitude, or the candidate one of
+//! them flew dropped, for at most [`SEPARATION_ROUNDS`] rounds; what
 //! is still in conflict then is an error naming the pair, the moment and the distance. A
 //! `point` plan is measured and warned about (`attach_missions`), never refused.
 //!
@@ -17,7 +18,7 @@ use crate::plan::{FlyablePlan, replan_arrivals};
 use crate::scenario::{ArrivalGeometry, ArrivalSettings, Scenario};
 
 /// Rounds of assigning the arrivals again after a conflict.
-pub const SEPARATION_ROUNDS: usize = 8;
+pub const SEPARATION_ROUNDS: usize = 12;
 /// Time step of the conflict search over the missions' tracks, seconds (between two steps
 /// each track is taken straight and uniform, and the pair's closest approach there found).
 pub const CONFLICT_STEP_S: f64 = 0.05;
@@ -89,6 +90,24 @@ pub fn worst_conflict(s: &ArrivalSettings, missions: &[UavMission]) -> Option<Co
     worst
 }
 
+/// Whether `c` happens where the aircraft converge on the ring: both within
+/// [`NEAR_ARRIVAL_RADII`] ring radii (and their final legs) of the target.
+fn near_arrival(scenario: &Scenario, plan: &FlyablePlan, missions: &[UavMission], c: &Conflict) -> bool {
+    let Some(r) = plan.arrivals.ring_radius_m else { return false };
+    let leg =
+        plan.arrivals.slots.iter().filter_map(|s| s.entry.map(|e| e.metric_distance(&s.point))).fold(0.0, f64::max);
+    let reach = NEAR_ARRIVAL_RADII * r + leg;
+    [c.a, c.b].iter().all(|&i| {
+        missions.get(i).is_some_and(|m| {
+            let track = crate::mission::separation::Track { points: &m.polyline, times_s: &m.vertex_times_s };
+            (track.position_at(c.time_s) - scenario.target).xy().norm() < reach
+        })
+    })
+}
+
+/// How far from the target, in ring radii (and final legs), a conflict is one of the ring.
+pub const NEAR_ARRIVAL_RADII: f64 = 2.0;
+
 /// The missions of `plan` ([`super::timed_missions`]) with every pair separated: for a
 /// `ring` or `stack`, the arrivals assigned again round each conflict (the plan then is the
 /// one flown); for a `point`, as they are.
@@ -107,16 +126,24 @@ pub fn separated_missions(
     // The last plan tried (whose conflict is avoided next) and the least bad one.
     let mut last = plan.clone();
     let mut best = (conflict.distance_m, plan.clone(), missions);
+    let mut drops = 0;
+    let mut last_missions = best.2.clone();
     for round in 1..=SEPARATION_ROUNDS {
-        // Odd rounds take the pair's points from them; even ones the candidate one of them
-        // flies (the second, then the first), where it has another.
+        // In turn: the pair's points taken from them, then, for a conflict on the ring's
+        // last legs, the ring spread (wider, then in one tier more), else the candidate one
+        // of them flies (the second, then the first) dropped, where it has another.
         let (a, b) = (conflict.a, conflict.b);
+        let spread = scenario.arrival.geometry == ArrivalGeometry::Ring
+            && near_arrival(scenario, &last, &last_missions, &conflict);
         if round % 2 == 1 {
             for i in [a, b] {
                 constraints.avoid.push(Avoid { uav: i, point: last.arrival_point(i) });
             }
+        } else if spread {
+            constraints.ring_spread += 1;
         } else {
-            let i = if round % 4 == 2 { b } else { a };
+            let i = if drops % 2 == 0 { b } else { a };
+            drops += 1;
             let rank = last.rendezvous.uavs.get(i).map_or(1, |u| u.chosen_rank);
             if let Some(&k) = last.candidate_origin.get(i).and_then(|o| o.get(rank - 1)) {
                 constraints.dropped.push((i, k));
@@ -139,6 +166,7 @@ pub fn separated_missions(
                 tracing::debug!(round, distance_m = c.distance_m, "arrivals assigned again: still in conflict");
                 conflict = c;
                 last = p.clone();
+                last_missions = m.clone();
                 if c.distance_m > best.0 {
                     best = (c.distance_m, p, m);
                 }

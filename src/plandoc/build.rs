@@ -415,6 +415,7 @@ fn arrival_doc(scenario: &Scenario, a: &crate::plan::arrival::Arrivals) -> Arriv
         geometry: a.geometry,
         course: ring.then_some(a.course),
         ring_radius_m: a.ring_radius_m,
+        ring_levels_m: a.ring_levels_m.clone(),
         separation_m: scenario.arrival.separation_m,
         vertical_separation_m: scenario.arrival.vertical_separation_m,
         points: a.slots.iter().map(|s| s.point).collect(),

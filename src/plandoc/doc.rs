@@ -79,6 +79,11 @@ pub struct ArrivalDoc {
     /// The ring's radius round the target, metres.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ring_radius_m: Option<f64>,
+    /// The altitudes of the ring's tiers (ENU metres), where it is split into circles
+    /// `vertical_separation_m` apart in height because one at the target's altitude has
+    /// no room for every UAV; absent for one circle.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ring_levels_m: Vec<f64>,
     pub separation_m: f64,
     pub vertical_separation_m: f64,
     /// Each UAV's arrival point (ENU metres), in the order of `uavs`.

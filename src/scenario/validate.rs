@@ -10,7 +10,7 @@ use super::{
     Aircraft, Bounds, ControlSettings, DEFAULT_K, DEFAULT_MAX_OVERLAP, Discretise, MAX_ID_CHARS, MAX_K, MAX_NAME_CHARS,
     MAX_OBSTACLES, Origin, PlannerSettings, Scenario, UavSpec,
 };
-use super::{AirspeedRangeSource, ArrivalSettings, DEFAULT_SPEED_BAND, MAX_SEPARATION_M, OnConflict};
+use super::{AirspeedRangeSource, ArrivalSettings, DEFAULT_SPEED_BAND, MAX_SEPARATION_M};
 use crate::geometry::{Obstacle, Vec3};
 use crate::ids::SystemId;
 
@@ -338,12 +338,6 @@ impl Validator {
             );
         }
         let on_conflict = raw.on_conflict.unwrap_or(d.on_conflict);
-        if on_conflict == OnConflict::Loiter {
-            self.err(
-                path!["target", "on_conflict"],
-                "\"loiter\" is not built yet: in flight a pair closer than min_separation_m is a warning (\"warn\", the default)",
-            );
-        }
         ArrivalSettings {
             geometry: raw.arrival.unwrap_or(d.geometry),
             course: raw.arrival_course.unwrap_or(d.course),

@@ -128,6 +128,7 @@ impl Service {
                     predicted_arrival_s: None,
                     arrival_s: None,
                     upload: None,
+                    nearest_m: None,
                 })
                 .collect(),
         };
@@ -393,6 +394,7 @@ impl Tracker {
                     u.distance_to_target_m = r.distance_to_target_m.is_finite().then_some(r.distance_to_target_m);
                     u.predicted_arrival_s = r.predicted_arrival_s;
                     u.arrival_s = r.arrived_s;
+                    u.nearest_m = r.nearest_m;
                     if r.arrived_s.is_some() {
                         u.status = UavStatus::Arrived;
                     }

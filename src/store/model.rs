@@ -109,6 +109,11 @@ pub struct UavView {
     /// Arrival at the target (closest approach), seconds after the start, vehicle clock.
     pub arrival_s: Option<f64>,
     pub upload: Option<UploadView>,
+    /// Distance to the nearest other aircraft of the flight still flying, from their latest
+    /// reports (null before two of them report together); the flight's smallest current
+    /// separation is the least of these.
+    #[serde(default)]
+    pub nearest_m: Option<f64>,
 }
 
 /// A flight as `GET /v1/flights/{id}` shows it.

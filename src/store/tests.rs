@@ -21,6 +21,7 @@ fn view(status: FlightStatus) -> FlightView {
             distance_to_target_m: Some(100.0),
             predicted_arrival_s: None,
             arrival_s: None,
+            nearest_m: None,
             upload: None,
         }],
     }

@@ -228,6 +228,9 @@ fn arrival_inset(s: &mut String, plan: &PlanDoc, uavs: &[&UavPlan], a: &ArrivalD
         }
     }
     let what = match (a.geometry, a.ring_radius_m) {
+        (ArrivalGeometry::Ring, Some(r)) if a.ring_levels_m.len() > 1 => {
+            format!("ring r {r:.0} m in {} tiers, {} m apart", a.ring_levels_m.len(), a.separation_m)
+        }
         (ArrivalGeometry::Ring, Some(r)) => format!("ring r {r:.0} m, {} m apart", a.separation_m),
         (ArrivalGeometry::Stack, _) => format!("stack, {} m apart in height", a.vertical_separation_m),
         _ => "one point".to_string(),
