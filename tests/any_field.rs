@@ -16,6 +16,9 @@
 //! as a mission file with `cargo run --release --features test-util --example gen_field
 //! -- city 7`.
 
+#[path = "common/segments.rs"]
+mod segments;
+
 use rendezvous::geometry::{Obstacle, Segment, Vec3};
 use rendezvous::plan::apmodel::eas2tas;
 use rendezvous::plan::flyable::envelope::SlopeLimits;
@@ -104,7 +107,7 @@ fn lower_bound_s(plan: &FlyablePlan) -> f64 {
                     p.segments
                         .iter()
                         .map(|seg| {
-                            let (s, e) = (point(seg, 0.0), point(seg, seg.length()));
+                            let (s, e) = (segments::point(seg, 0.0), segments::point(seg, segments::length(seg)));
                             seg.length() / (v * eas2tas(origin + 0.5 * (s.z + e.z)))
                         })
                         .sum::<f64>()
@@ -175,24 +178,6 @@ impl Grid {
 
     fn near(&self, p: Vec3) -> &[usize] {
         self.index(p.x, p.y).map_or(&[], |(c, r)| &self.cells[r * self.cols + c])
-    }
-}
-
-/// Point of a segment at arc length `s`, computed here from its definition (a line from
-/// `start` to `end`; an arc from `start` turning by the right-hand rule about `axis`
-/// through `center`, rising `rise_m` linearly with its angle: a helix when not 0).
-fn point(seg: &Segment, s: f64) -> Vec3 {
-    match *seg {
-        Segment::Line { start, end } => {
-            let len = (end - start).norm();
-            if len == 0.0 { start } else { start + (end - start) * (s / len) }
-        }
-        Segment::Arc { center, axis, radius_m, start, sweep_rad, rise_m } => {
-            let e1 = start - center;
-            let e2 = axis.into_inner().cross(&e1);
-            let t = s / (radius_m * sweep_rad).hypot(rise_m) * sweep_rad;
-            center + e1 * t.cos() + e2 * t.sin() + Vec3::new(0.0, 0.0, rise_m * t / sweep_rad)
-        }
     }
 }
 
@@ -312,7 +297,7 @@ fn check_flown(plan: &FlyablePlan) -> Vec<String> {
         for (i, g) in segs.iter().enumerate() {
             let n = (g.length() / SAMPLE_M).ceil().max(1.0) as usize;
             for k in 0..=n {
-                let p = point(g, g.length() * k as f64 / n as f64);
+                let p = segments::point(g, segments::length(g) * k as f64 / n as f64);
                 if outside.is_none() && !inside(&s.bounds, p) {
                     outside = Some((i, p));
                 }

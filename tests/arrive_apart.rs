@@ -18,6 +18,9 @@
 //! `cargo test --release --test arrive_apart -- --nocapture` prints a table per family.
 //! `ARRIVE_FAMILY=city` and `ARRIVE_SEEDS=0..5` plan only those fields.
 
+#[path = "common/segments.rs"]
+mod segments;
+
 use rendezvous::geometry::{Segment, Vec3};
 use rendezvous::mission::build::UavMission;
 use rendezvous::plandoc::{Planned, plan_scenario};
@@ -46,43 +49,20 @@ const SPREAD_S: f64 = 1e-3;
 /// uniform, and the pair's closest approach there is what is compared).
 const SLACK_M: f64 = 0.01;
 
-/// A point `s` metres along a segment.
-fn point(seg: &Segment, s: f64) -> Vec3 {
-    match *seg {
-        Segment::Line { start, end } => {
-            let len = (end - start).norm();
-            if len == 0.0 { start } else { start + (end - start) * (s / len) }
-        }
-        Segment::Arc { center, axis, radius_m, start, sweep_rad, rise_m } => {
-            let e1 = start - center;
-            let e2 = axis.into_inner().cross(&e1);
-            let t = s / (radius_m * sweep_rad).hypot(rise_m) * sweep_rad;
-            center + e1 * t.cos() + e2 * t.sin() + Vec3::new(0.0, 0.0, rise_m * t / sweep_rad)
-        }
-    }
-}
-
-fn seg_len(seg: &Segment) -> f64 {
-    match *seg {
-        Segment::Line { start, end } => (end - start).norm(),
-        Segment::Arc { radius_m, sweep_rad, rise_m, .. } => (radius_m * sweep_rad).hypot(rise_m),
-    }
-}
-
 /// Positions every [`SAMPLE_S`] from 0 to `t_end` of a path flown at constant speed so
 /// that it ends at `t_end`.
 fn sample_segments(segs: &[Segment], t_end: f64) -> Vec<Vec3> {
-    let total: f64 = segs.iter().map(seg_len).sum();
+    let total: f64 = segs.iter().map(segments::length).sum();
     let steps = (t_end / SAMPLE_S).ceil() as usize;
     let mut out = Vec::with_capacity(steps + 1);
     let (mut k, mut before) = (0, 0.0);
     for i in 0..=steps {
         let s = total * (i as f64 * SAMPLE_S / t_end).min(1.0);
-        while k + 1 < segs.len() && before + seg_len(&segs[k]) < s {
-            before += seg_len(&segs[k]);
+        while k + 1 < segs.len() && before + segments::length(&segs[k]) < s {
+            before += segments::length(&segs[k]);
             k += 1;
         }
-        out.push(point(&segs[k], s - before));
+        out.push(segments::point(&segs[k], s - before));
     }
     out
 }

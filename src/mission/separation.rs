@@ -66,6 +66,15 @@ pub struct Closest {
 /// arrival; telemetry's end where each aircraft arrived); `None` for fewer than two tracks
 /// or no pair flying at the same time.
 pub fn closest_approach(tracks: &[Track]) -> Option<Closest> {
+    closest_within(tracks, f64::INFINITY)
+}
+
+/// [`closest_approach`] over the moments only at which the pair is less than `vertical_m`
+/// apart in height: the closest two aircraft come that are not separated vertically (a
+/// conflict where that is under the horizontal separation; `plandoc::apart`). Exact as
+/// [`closest_approach`] is: between two instants the height difference changes linearly,
+/// so the moments it is under `vertical_m` are one interval of each step.
+pub fn closest_within(tracks: &[Track], vertical_m: f64) -> Option<Closest> {
     let valid = |t: &Track| !t.times_s.is_empty() && t.points.len() == t.times_s.len();
     let spans: Vec<Option<(f64, f64)>> =
         tracks.iter().map(|t| valid(t).then(|| (t.times_s[0], t.end_s())).filter(|(a, b)| a <= b)).collect();
@@ -117,20 +126,39 @@ pub fn closest_approach(tracks: &[Track]) -> Option<Closest> {
                     }
                 }
                 let d1 = rel(t1);
-                // Both move straight between two instants: |d0 + (d1 - d0) s|^2 over [0, 1].
+                // Both move straight between two instants: |d0 + (d1 - d0) s|^2 over the part
+                // of [0, 1] where the height difference is under `vertical_m`.
                 let v = d1 - d0;
-                let vv = v.norm_squared();
-                let s = if vv > 0.0 { (-d0.dot(&v) / vv).clamp(0.0, 1.0) } else { 0.0 };
-                let d = d0 + v * s;
-                let dist = d.norm();
-                if best.is_none_or(|c| dist < c.distance_m) {
-                    best = Some(Closest { a, b, distance_m: dist, time_s: t0 + (t1 - t0) * s, vertical_m: d.z.abs() });
+                if let Some((lo_s, hi_s)) = under(d0.z, v.z, vertical_m) {
+                    let vv = v.norm_squared();
+                    let s = if vv > 0.0 { (-d0.dot(&v) / vv).clamp(lo_s, hi_s) } else { lo_s };
+                    let d = d0 + v * s;
+                    let dist = d.norm();
+                    if best.is_none_or(|c| dist < c.distance_m) {
+                        let time_s = t0 + (t1 - t0) * s;
+                        best = Some(Closest { a, b, distance_m: dist, time_s, vertical_m: d.z.abs() });
+                    }
                 }
                 (j, d0) = (j + 1, d1);
             }
         }
     }
     best
+}
+
+/// The part of `[0, 1]` where `|z0 + vz s| < limit` (all of it for an infinite limit),
+/// `None` where there is none.
+fn under(z0: f64, vz: f64, limit: f64) -> Option<(f64, f64)> {
+    if limit.is_infinite() {
+        return Some((0.0, 1.0));
+    }
+    let (lo, hi) = if vz == 0.0 {
+        if z0.abs() < limit { (0.0, 1.0) } else { return None }
+    } else {
+        let (p, q) = ((-limit - z0) / vz, (limit - z0) / vz);
+        (p.min(q).max(0.0), p.max(q).min(1.0))
+    };
+    (lo < hi || (lo == hi && (z0 + vz * lo).abs() < limit)).then_some((lo, hi))
 }
 
 /// The instants at which either of two tracks (their times `ta`, `tb`) turns, within
@@ -247,17 +275,31 @@ mod tests {
                 })
                 .collect();
             let tracks: Vec<Track> = flights.iter().map(|(p, t)| Track { points: p, times_s: t }).collect();
-            let mut fine = f64::INFINITY;
+            // Sampled: the closest of all, and of the moments under 10 m apart in height.
+            let (mut fine, mut fine_within) = (f64::INFINITY, f64::INFINITY);
             for a in 0..n {
                 for b in a + 1..n {
                     let lo = tracks[a].times_s[0].max(tracks[b].times_s[0]);
                     let hi = tracks[a].end_s().min(tracks[b].end_s());
                     let mut t = lo;
                     while t <= hi {
-                        fine = fine.min((tracks[a].position_at(t) - tracks[b].position_at(t)).norm());
+                        let d = tracks[a].position_at(t) - tracks[b].position_at(t);
+                        fine = fine.min(d.norm());
+                        if d.z.abs() < 10.0 {
+                            fine_within = fine_within.min(d.norm());
+                        }
                         t += 0.005;
                     }
                 }
+            }
+            match closest_within(&tracks, 10.0) {
+                Some(c) => assert!(
+                    c.distance_m <= fine_within + 1e-9
+                        && fine_within - c.distance_m < 0.25
+                        && c.vertical_m <= 10.0 + 1e-9,
+                    "round {round}: within 10 m in height {c:?}, sampled {fine_within}"
+                ),
+                None => assert!(fine_within.is_infinite(), "round {round}: none within, sampled {fine_within}"),
             }
             match closest_approach(&tracks) {
                 Some(c) => {

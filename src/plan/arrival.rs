@@ -485,7 +485,9 @@ fn stack(
     let costs: Vec<Vec<f64>> = (0..n)
         .map(|u| (0..n).map(|j| cost(scenario, u, best[u], &slot(u, levels[j]), field, avoid)).collect())
         .collect();
-    // Every level is reachable by some leg: an unreachable one is the rewrite's error.
+    // No assignment on the estimate (its legs are tried from a route's last few vertices
+    // only): the levels in order, and the rewrite, which tries every vertex, says which UAV
+    // cannot reach its level.
     let order = assign(&costs).map(|(_, o)| o).unwrap_or_else(|| (0..n).collect());
     Ok(Arrivals {
         geometry: s.geometry,

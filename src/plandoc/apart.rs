@@ -10,7 +10,6 @@
 //!
 //! May import: `plan`, `mission`, `scenario`, `geometry`.
 
-use crate::geometry::Vec3;
 use crate::geometry::frames::Geodetic;
 use crate::mission::build::UavMission;
 use crate::plan::arrival::{Avoid, Constraints};
@@ -19,9 +18,6 @@ use crate::scenario::{ArrivalGeometry, ArrivalSettings, Scenario};
 
 /// Rounds of assigning the arrivals again after a conflict.
 pub const SEPARATION_ROUNDS: usize = 12;
-/// Time step of the conflict search over the missions' tracks, seconds (between two steps
-/// each track is taken straight and uniform, and the pair's closest approach there found).
-pub const CONFLICT_STEP_S: f64 = 0.05;
 
 /// Two aircraft planned too close.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -50,44 +46,26 @@ pub struct Conflict {
     pub time_s: f64,
 }
 
-/// Every mission's position each [`CONFLICT_STEP_S`] from the start to its arrival.
-fn sampled(m: &UavMission, end_s: f64) -> Vec<Vec3> {
-    let track = crate::mission::separation::Track { points: &m.polyline, times_s: &m.vertex_times_s };
-    let steps = (end_s / CONFLICT_STEP_S).ceil() as usize;
-    (0..=steps).map(|i| track.position_at((i as f64 * CONFLICT_STEP_S).min(end_s))).collect()
-}
-
 /// The closest moment any pair of `missions` is neither `separation_m` apart nor
-/// `vertical_separation_m` apart in height, over the time both fly; `None` when every pair
-/// is separated throughout.
+/// `vertical_separation_m` apart in height, over the time both fly (exact on the tracks:
+/// [`crate::mission::separation::closest_within`]); `None` when every pair is separated
+/// throughout.
 pub fn worst_conflict(s: &ArrivalSettings, missions: &[UavMission]) -> Option<Conflict> {
-    let end_s = missions.iter().map(|m| m.vertex_times_s.last().copied().unwrap_or(0.0)).fold(f64::INFINITY, f64::min);
-    if missions.len() < 2 || !end_s.is_finite() {
-        return None;
-    }
-    let tracks: Vec<Vec<Vec3>> = missions.iter().map(|m| sampled(m, end_s)).collect();
-    let mut worst: Option<Conflict> = None;
-    for a in 0..tracks.len() {
-        for b in a + 1..tracks.len() {
-            let (ta, tb) = (&tracks[a], &tracks[b]);
-            for i in 0..ta.len().min(tb.len()).saturating_sub(1) {
-                let (d0, d1) = (ta[i] - tb[i], ta[i + 1] - tb[i + 1]);
-                // Far apart at both ends of the step, further than the step can close: skip.
-                if d0.norm().min(d1.norm()) - (d1 - d0).norm() > s.separation_m {
-                    continue;
-                }
-                let dd = d1 - d0;
-                let u = if dd.norm_squared() > 0.0 { (-d0.dot(&dd) / dd.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
-                let d = d0 + dd * u;
-                let (distance_m, vertical_m) = (d.norm(), d.z.abs());
-                if !s.separated(distance_m, vertical_m) && worst.is_none_or(|w| distance_m < w.distance_m) {
-                    let time_s = (i as f64 + u) * CONFLICT_STEP_S;
-                    worst = Some(Conflict { a, b, distance_m, vertical_m, time_s });
-                }
-            }
-        }
-    }
-    worst
+    use crate::mission::separation::{Track, closest_within};
+    let tracks: Vec<Track> =
+        missions.iter().map(|m| Track { points: &m.polyline, times_s: &m.vertex_times_s }).collect();
+    let vertical = s.vertical_separation_m - crate::scenario::SEPARATION_TOL_M;
+    let c = closest_within(&tracks, vertical)?;
+    // Closer than `separation_m` while under `vertical_separation_m` apart in height (at
+    // worst just at it: the closest moment of a step may be where its height difference
+    // reaches the limit, and another pair then closer in height must not be missed).
+    (c.distance_m < s.separation_m - crate::scenario::SEPARATION_TOL_M).then_some(Conflict {
+        a: c.a,
+        b: c.b,
+        distance_m: c.distance_m,
+        vertical_m: c.vertical_m,
+        time_s: c.time_s,
+    })
 }
 
 /// Whether `c` happens where the aircraft converge on the ring: both within
