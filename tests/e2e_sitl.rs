@@ -58,6 +58,12 @@ fn paper_mission_flies_to_a_common_arrival_with_and_without_loss() {
     let planned = clean.plan["separation"]["min_m"].as_f64().unwrap();
     assert!(planned >= 60.0 && clean.plan["separation"]["separated"] == true, "{}", clean.plan["separation"]);
     assert!(clean.fly_output.contains("smallest separation measured:"), "{}", clean.fly_output);
+    // On the ring's shared orbit after the arrival every aircraft flies one airspeed.
+    let orbit: Vec<&str> =
+        clean.fly_output.lines().filter(|l| l.contains(": on the ring's orbit at ") && !l.contains(" INFO ")).collect();
+    assert_eq!(orbit.len(), 3, "{}", clean.fly_output);
+    let speed = |l: &str| l.split(" at ").nth(1).and_then(|r| r.split(' ').next()).map(str::to_string);
+    assert!(orbit.iter().all(|l| speed(l) == speed(orbit[0])), "{orbit:?}");
     println!("smallest separation: planned {planned:.1} m, measured {min:.1} m ({sep})");
     let lossy = fly(&["--drop", "0.2", "--seed", "7"], &[]);
     check(&lossy, 1.0);

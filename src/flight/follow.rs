@@ -305,6 +305,8 @@ pub(super) async fn follow(
     let mut watch = super::watch::SeparationWatch::new(n, scenario.arrival.separation_m);
     let mut floor = super::watch::SeparationWatch::new(n, scenario.arrival.min_separation_m);
     let mut holds: Holds = FuturesUnordered::new();
+    let orbit_v = orbit_airspeed(scenario, missions);
+    let mut orbits: Orbits = FuturesUnordered::new();
     while f.iter().any(|x| x.done.is_none()) {
         tokio::select! {
             _ = tick.tick() => {}
@@ -315,6 +317,10 @@ pub(super) async fn follow(
             }
             Some((id, r)) = holds.next() => {
                 held(&id, r, events);
+                continue;
+            }
+            Some((id, v, r)) = orbits.next() => {
+                orbiting(&id, v, r, events);
                 continue;
             }
         }
@@ -328,7 +334,16 @@ pub(super) async fn follow(
                 let t = x.t_s;
                 commands.push(Box::pin(async move { (i, v, t, h.command(Command::change_speed(0, v as f32)).await) }));
             }
+            let was_done = x.done.is_some();
             x.check_done(&s, common.target_s, opts.late_after_s, silent_after);
+            // Arrived onto the ring's shared orbit: the one airspeed every aircraft flies it at.
+            if let (Some(v), false, Some((Some(_), _))) = (orbit_v, was_done, x.done) {
+                let (h, id) = (handles[i].clone(), scenario.uavs[i].id.clone());
+                orbits.push(Box::pin(async move {
+                    let r = h.command(Command::change_speed(0, v as f32)).await;
+                    (id, v, r)
+                }));
+            }
         }
         if control_on {
             let ids: Vec<(&str, f64, f64)> =
@@ -377,11 +392,49 @@ pub(super) async fn follow(
             events(FlyEvent::Progress(rows));
         }
     }
-    // Every LOITER commanded is answered (or timed out) before the flight is reported.
+    // Every LOITER and orbit airspeed commanded is answered (or timed out) before the
+    // flight is reported.
     while let Some((id, r)) = holds.next().await {
         held(&id, r, events);
     }
+    while let Some((id, v, r)) = orbits.next().await {
+        orbiting(&id, v, r, events);
+    }
     (f.into_iter().map(Follower::finish).collect(), common, time_events)
+}
+
+/// An orbit airspeed commanded at an arrival: the aircraft, the airspeed, the answer.
+type Orbits =
+    FuturesUnordered<Pin<Box<dyn Future<Output = (String, f64, Result<CommandReport, MissionError>)> + Send>>>;
+
+/// The airspeed every aircraft of a `ring` plan is commanded as it arrives, where they
+/// share one orbit after the arrival (NAV_LOITER_UNLIM round the target on the ring, a
+/// ring spacing apart, at one height per tier): at their own airspeeds a faster one would
+/// close on the one ahead of it within a few turns. The slowest mission airspeed, within
+/// every aircraft's range; `None` for a stack or a point (each on its own circle or the
+/// paper's case), after `rtl`, or where no airspeed is in every range.
+fn orbit_airspeed(scenario: &Scenario, missions: &[UavMission]) -> Option<f64> {
+    use crate::scenario::{AfterArrival, ArrivalGeometry};
+    if scenario.arrival.geometry != ArrivalGeometry::Ring
+        || scenario.after_arrival != AfterArrival::Loiter
+        || scenario.uavs.len() < 2
+    {
+        return None;
+    }
+    let lo = scenario.uavs.iter().map(|u| u.aircraft.min_airspeed_mps).fold(0.0, f64::max);
+    let hi = scenario.uavs.iter().map(|u| u.aircraft.max_airspeed_mps).fold(f64::INFINITY, f64::min);
+    let slowest = missions.iter().map(|m| m.airspeed_mps).fold(f64::INFINITY, f64::min);
+    (lo <= hi && slowest.is_finite()).then(|| slowest.clamp(lo, hi))
+}
+
+/// The answer to an orbit airspeed, as an event.
+fn orbiting(id: &str, v: f64, r: Result<CommandReport, MissionError>, events: &mut impl FnMut(FlyEvent)) {
+    let message = match r {
+        Ok(_) => format!("{id}: on the ring's orbit at {v:.2} m/s, the airspeed every aircraft flies there"),
+        Err(e) => format!("{id}: the ring's orbit airspeed {v:.2} m/s (DO_CHANGE_SPEED) failed: {e}"),
+    };
+    tracing::info!("{message}");
+    events(FlyEvent::Info(message));
 }
 
 /// A LOITER commanded by `on_conflict`: the aircraft and its outcome.
