@@ -338,11 +338,7 @@ pub(super) async fn follow(
             x.check_done(&s, common.target_s, opts.late_after_s, silent_after);
             // Arrived onto the ring's shared orbit: the one airspeed every aircraft flies it at.
             if let (Some(v), false, Some((Some(_), _))) = (orbit_v, was_done, x.done) {
-                let (h, id) = (handles[i].clone(), scenario.uavs[i].id.clone());
-                orbits.push(Box::pin(async move {
-                    let r = h.command(Command::change_speed(0, v as f32)).await;
-                    (id, v, r)
-                }));
+                orbits.push(orbit_command(&scenario.uavs[i].id, &handles[i], v));
             }
         }
         if control_on {
@@ -392,20 +388,33 @@ pub(super) async fn follow(
             events(FlyEvent::Progress(rows));
         }
     }
-    // Every LOITER and orbit airspeed commanded is answered (or timed out) before the
-    // flight is reported.
+    answer_all(holds, orbits, events).await;
+    (f.into_iter().map(Follower::finish).collect(), common, time_events)
+}
+
+/// Every LOITER and orbit airspeed commanded is answered (or timed out) before the flight
+/// is reported.
+async fn answer_all(mut holds: Holds, mut orbits: Orbits, events: &mut impl FnMut(FlyEvent)) {
     while let Some((id, r)) = holds.next().await {
         held(&id, r, events);
     }
     while let Some((id, v, r)) = orbits.next().await {
         orbiting(&id, v, r, events);
     }
-    (f.into_iter().map(Follower::finish).collect(), common, time_events)
+}
+
+/// The orbit airspeed `v` commanded to aircraft `id`.
+fn orbit_command(id: &str, h: &VehicleHandle, v: f64) -> OrbitCommand {
+    let (h, id) = (h.clone(), id.to_string());
+    Box::pin(async move {
+        let r = h.command(Command::change_speed(0, v as f32)).await;
+        (id, v, r)
+    })
 }
 
 /// An orbit airspeed commanded at an arrival: the aircraft, the airspeed, the answer.
-type Orbits =
-    FuturesUnordered<Pin<Box<dyn Future<Output = (String, f64, Result<CommandReport, MissionError>)> + Send>>>;
+type Orbits = FuturesUnordered<OrbitCommand>;
+type OrbitCommand = Pin<Box<dyn Future<Output = (String, f64, Result<CommandReport, MissionError>)> + Send>>;
 
 /// The airspeed every aircraft of a `ring` plan is commanded as it arrives, where they
 /// share one orbit after the arrival (NAV_LOITER_UNLIM round the target on the ring, a
