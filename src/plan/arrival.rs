@@ -509,8 +509,8 @@ pub const STACK_LEG_SEPARATIONS: f64 = 4.0;
 /// Ways of moving `route` (start first, target last) to end at `slot`, best first: up to
 /// one of its last vertices from which the leg to the slot's entry (or point) is clear,
 /// then the entry and the point; the latest such vertex first, then
-/// [`REWRITE_TRIES`]` - 1` earlier ones (a longer way whose corners may be smoothed where
-/// the first's are not). None where no vertex has such a leg or the final leg is not
+/// [`REWRITE_TRIES`]` - 1` earlier ones (a straight cut past more of the route, whose
+/// corners may be smoothed clear where the first's are not). None where no vertex has such a leg or the final leg is not
 /// clear. A route already ending at the point without a course comes back as it is.
 pub fn rewrites(route: &[Vec3], slot: &Slot, field: ArrivalField) -> Vec<Vec<Vec3>> {
     let Some(&last) = route.last() else { return Vec::new() };
